@@ -1,0 +1,122 @@
+/* mb-info - show what an mb stream is and how it was made. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "mb.h"
+
+static const char usage[] = "mb-info [-H] [-k key] [file ...]";
+
+struct options {
+	int header_only;    /* -H: no pass over the records */
+	const char *key;    /* -k: print only this key's value */
+};
+
+struct field_stats {
+	double min, max, sum;
+	size_t n, nan, inf;
+};
+
+static void print_header(const struct mbs_header *h)
+{
+	/* The header exactly as a reader sees it, so it can be pasted into a
+	 * text stream (mb-cat -T). */
+	mbs_write_header(stdout, h);
+}
+
+static void scan_records(struct mbs_reader *r)
+{
+	const struct mbs_header *h = &r->hdr;
+	struct field_stats *st = mb_calloc(h->nfields, sizeof *st);
+	size_t maxcount = 0;
+	for (size_t f = 0; f < h->nfields; f++) {
+		st[f].min = HUGE_VAL;
+		st[f].max = -HUGE_VAL;
+		if (h->fields[f].count > maxcount)
+			maxcount = h->fields[f].count;
+	}
+	double *v = mb_mallocarray(maxcount, sizeof *v);
+	const void *rec;
+	while ((rec = mbs_read(r))) {
+		for (size_t f = 0; f < h->nfields; f++) {
+			const struct mbs_field *fd = &h->fields[f];
+			mbs_get_f64(fd, rec, v);
+			for (size_t i = 0; i < fd->count; i++) {
+				if (isnan(v[i])) { st[f].nan++; continue; }
+				if (isinf(v[i])) { st[f].inf++; continue; }
+				if (v[i] < st[f].min) st[f].min = v[i];
+				if (v[i] > st[f].max) st[f].max = v[i];
+				st[f].sum += v[i];
+				st[f].n++;
+			}
+		}
+	}
+	printf("records %lld\n", (long long)r->index);
+	for (size_t f = 0; f < h->nfields; f++) {
+		const struct mbs_field *fd = &h->fields[f];
+		printf("field %s %s[%zu] offset %zu", fd->name, mbs_type_name(fd->type), fd->count, fd->offset);
+		if (st[f].n)
+			printf(" min %.9g max %.9g mean %.9g", st[f].min, st[f].max, st[f].sum / (double)st[f].n);
+		else
+			printf(" min - max - mean -");
+		printf(" nan %zu inf %zu\n", st[f].nan, st[f].inf);
+	}
+	free(v);
+	free(st);
+}
+
+static int info_file(const char *path, const struct options *o)
+{
+	struct mbs_reader *r = mbs_open(path);
+	int status = 0;
+	do {
+		const struct mbs_header *h = &r->hdr;
+		if (o->key) {
+			const char *v = mbs_get(h, o->key);
+			char buf[32];
+			if (!v && strcmp(o->key, "COUNT") == 0 && h->count >= 0)
+				snprintf(buf, sizeof buf, "%lld", (long long)h->count), v = buf;
+			else if (!v && strcmp(o->key, "WIDTH") == 0 && h->width)
+				snprintf(buf, sizeof buf, "%ld", h->width), v = buf;
+			else if (!v && strcmp(o->key, "HEIGHT") == 0 && h->height)
+				snprintf(buf, sizeof buf, "%ld", h->height), v = buf;
+			if (!v)
+				mb_die("%s: header has no %s", r->name, o->key);
+			printf("%s\n", v);
+		} else {
+			if (r->nstream > 1)
+				printf("\n");
+			printf("file %s stream %d\n", r->name, r->nstream);
+			print_header(h);
+			printf("record_size %zu\n", h->record_size);
+			if (!o->header_only)
+				scan_records(r);
+		}
+		if (o->header_only || o->key)
+			break;   /* the header of the first stream is what was asked */
+	} while (mbs_next_stream(r));
+	mbs_close(r);
+	return status;
+}
+
+int main(int argc, char **argv)
+{
+	struct options o = {0};
+	int c;
+	mb_init(argc, argv, usage);
+	while ((c = getopt(argc, argv, "Hk:")) != -1) {
+		switch (c) {
+		case 'H': o.header_only = 1; break;
+		case 'k': o.key = optarg; break;
+		default: mb_usage();
+		}
+	}
+	if (optind == argc)
+		info_file("-", &o);
+	for (int i = optind; i < argc; i++)
+		info_file(argv[i], &o);
+	mb_close_stdout();
+	return 0;
+}

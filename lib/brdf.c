@@ -1,0 +1,379 @@
+/*
+ * brdf.c - the representative BRDF (mb-brdf.h): shadowing from the tabulated
+ * NDF, Fresnel, frames, evaluation, and the representative record.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mb-util.h"
+#include "mbs.h"
+#include "mb-brdf.h"
+
+#define PI 3.14159265358979323846
+
+void
+mb_brdf_init(struct mb_brdf *b, int ndf_res)
+{
+	memset(b, 0, sizeof *b);
+	for (int c = 0; c < 3; c++)
+		b->c_s[c] = 1;
+	b->eta = 1.5f;
+	mb_ndf_init(&b->ndf, ndf_res);
+}
+
+void
+mb_brdf_free(struct mb_brdf *b)
+{
+	mb_ndf_free(&b->ndf);
+	free(b->area);
+	memset(b, 0, sizeof *b);
+}
+
+/*
+ * A(k) = integral (k.h)+ D(h) dw_h at the (K+1)^2 nodes.  The cells of level
+ * 0 are gathered into blocks of about R/32 cells a side, each keeping its
+ * mass and first moment m_b = sum D_c h_c 2pi/R^2; then A(k) = sum (k.m_b)+,
+ * exact wherever a block lies on one side of k's horizon (the clamp matters
+ * only there), and at most 65^2 x 32^2 products instead of 65^2 x R^2.
+ */
+static void
+area_table(struct mb_brdf *b)
+{
+	const struct mb_ndf *t = &b->ndf;
+	int n = t->res, bs = (n + 31) / 32, g = (n + bs - 1) / bs, k = MB_AREA_RES;
+	double *mom = mb_calloc((size_t)g * g * 3, sizeof(double));
+	double w = 2 * PI / ((double)n * n);
+	size_t used = 0;
+
+	for (int j = 0; j < n; j++)
+		for (int i = 0; i < n; i++) {
+			double d = t->lev[0][(size_t)j * n + i], h[3];
+			double *m;
+			if (d == 0)
+				continue;
+			mb_sc_to_dir((i + 0.5) / n, (j + 0.5) / n, h);
+			m = mom + 3 * ((size_t)(j / bs) * g + i / bs);
+			m[0] += d * w * h[0];
+			m[1] += d * w * h[1];
+			m[2] += d * w * h[2];
+		}
+	/* keep only the blocks with mass: narrow lobes touch a handful */
+	for (size_t q = 0; q < (size_t)g * g; q++)
+		if (mom[3 * q] != 0 || mom[3 * q + 1] != 0 || mom[3 * q + 2] != 0) {
+			memmove(mom + 3 * used, mom + 3 * q, 3 * sizeof(double));
+			used++;
+		}
+	free(b->area);
+	b->area_res = k;
+	b->area = mb_mallocarray((size_t)(k + 1) * (k + 1), sizeof(float));
+	for (int j = 0; j <= k; j++)
+		for (int i = 0; i <= k; i++) {
+			double dir[3], a = 0;
+			mb_sc_to_dir((double)i / k, (double)j / k, dir);
+			for (size_t q = 0; q < used; q++) {
+				double p = dir[0] * mom[3 * q] + dir[1] * mom[3 * q + 1] +
+					dir[2] * mom[3 * q + 2];
+				if (p > 0)
+					a += p;
+			}
+			b->area[(size_t)j * (k + 1) + i] = (float)a;
+		}
+	free(mom);
+}
+
+void
+mb_brdf_prepare(struct mb_brdf *b)
+{
+	mb_ndf_pyramid(&b->ndf);
+	area_table(b);
+}
+
+void
+mb_brdf_analytic(struct mb_brdf *b, int ndf_res, const struct mb_ndf_param *p,
+	const float rho_d[3], const float c_s[3], double eta)
+{
+	mb_brdf_init(b, ndf_res);
+	for (int c = 0; c < 3; c++) {
+		b->rho_d[c] = rho_d[c];
+		b->c_s[c] = c_s[c];
+	}
+	b->eta = (float)eta;
+	mb_ndf_tabulate(&b->ndf, p, 0);
+	area_table(b);
+}
+
+/* bilinear between nodes; the table spans the square including its border */
+static double
+area_lookup(const struct mb_brdf *b, const double k[3])
+{
+	int n = b->area_res, i0, j0;
+	double u, v, x, y;
+	const float *a = b->area;
+
+	mb_sc_from_dir(k, &u, &v);
+	x = u * n;
+	y = v * n;
+	i0 = (int)x;
+	j0 = (int)y;
+	if (i0 > n - 1)
+		i0 = n - 1;
+	if (j0 > n - 1)
+		j0 = n - 1;
+	x -= i0;
+	y -= j0;
+	a += (size_t)j0 * (n + 1) + i0;
+	return (1 - y) * ((1 - x) * a[0] + x * a[1]) + y * ((1 - x) * a[n + 1] + x * a[n + 2]);
+}
+
+double
+mb_brdf_area(const struct mb_brdf *b, const double k[3])
+{
+	return k[2] > 0 ? area_lookup(b, k) : 0;
+}
+
+double
+mb_brdf_shadow(const struct mb_brdf *b, const double k[3])
+{
+	if (k[2] <= 0)
+		return 0;
+	return k[2] / fmax(area_lookup(b, k), k[2]);
+}
+
+double
+mb_fresnel(double eta, double c)
+{
+	double g2, g, a, q;
+
+	if (eta <= 0)
+		return 1;
+	c = fabs(c);
+	g2 = eta * eta - 1 + c * c;
+	if (g2 <= 0)
+		return 1;           /* total internal reflection (eta < 1 only) */
+	g = sqrt(g2);
+	a = (g - c) / (g + c);
+	q = (c * (g + c) - 1) / (c * (g - c) + 1);
+	return 0.5 * a * a * (1 + q * q);
+}
+
+/* ---- frames ---- */
+
+/* the smallest rotation taking z to n (Rodrigues about z x n) */
+static void
+min_rotation(double m[9], const double n[3])
+{
+	double c = n[2], f;
+
+	if (c < -1 + 1e-12) {
+		static const double half[9] = { 1, 0, 0, 0, -1, 0, 0, 0, -1 };
+		memcpy(m, half, sizeof half);
+		return;
+	}
+	f = 1 / (1 + c);
+	m[0] = 1 - n[0] * n[0] * f;  m[1] = -n[0] * n[1] * f;      m[2] = n[0];
+	m[3] = -n[0] * n[1] * f;     m[4] = 1 - n[1] * n[1] * f;   m[5] = n[1];
+	m[6] = -n[0];                m[7] = -n[1];                 m[8] = c;
+}
+
+void
+mb_frame_make(double R[9], const double n[3], double phi)
+{
+	double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+	double u[3] = { n[0] / len, n[1] / len, n[2] / len }, m[9];
+	double c = cos(phi), s = sin(phi);
+
+	min_rotation(m, u);
+	/* R = M Rz(phi): columns (c m0 + s m1, -s m0 + c m1, m2) */
+	for (int r = 0; r < 3; r++) {
+		double m0 = m[3 * r], m1 = m[3 * r + 1];
+		R[3 * r] = c * m0 + s * m1;
+		R[3 * r + 1] = -s * m0 + c * m1;
+		R[3 * r + 2] = m[3 * r + 2];
+	}
+}
+
+void
+mb_frame_normal(const double R[9], double n[3])
+{
+	for (int r = 0; r < 3; r++)
+		n[r] = R[3 * r + 2];
+}
+
+void
+mb_frame_tangent(const double R[9], double t[3])
+{
+	for (int r = 0; r < 3; r++)
+		t[r] = R[3 * r];
+}
+
+double
+mb_frame_phi(const double R[9])
+{
+	double n[3], m[9], x = 0, y = 0;
+
+	mb_frame_normal(R, n);
+	min_rotation(m, n);
+	/* M^T t = Rz(phi) x = (cos phi, sin phi, 0) */
+	for (int r = 0; r < 3; r++) {
+		x += m[3 * r] * R[3 * r];
+		y += m[3 * r + 1] * R[3 * r];
+	}
+	return atan2(y, x);
+}
+
+void
+mb_frame_to_local(const double *R, const double w[3], double l[3])
+{
+	if (!R) {
+		l[0] = w[0]; l[1] = w[1]; l[2] = w[2];
+		return;
+	}
+	for (int c = 0; c < 3; c++)
+		l[c] = R[c] * w[0] + R[3 + c] * w[1] + R[6 + c] * w[2];
+}
+
+/* ---- evaluation ---- */
+
+double
+mb_brdf_projected(const struct mb_brdf *b, const double k[3])
+{
+	return k[2] > 0 ? fmax(area_lookup(b, k), k[2]) : 0;
+}
+
+double
+mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3],
+	double ao, double ai, double footprint)
+{
+	double h[3] = { o[0] + i[0], o[1] + i[1], o[2] + i[2] };
+	double len = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]), oh, d;
+
+	if (!(ao > 0) || !(ai > 0) || len < 1e-12)
+		return 0;
+	h[0] /= len; h[1] /= len; h[2] /= len;
+	oh = o[0] * h[0] + o[1] * h[1] + o[2] * h[2];
+	if (oh <= 0)
+		return 0;
+	d = mb_ndf_eval(&b->ndf, h, footprint > 0 ? footprint / (4 * oh) : 0);
+	if (d == 0)
+		return 0;
+	return d * mb_fresnel(b->eta, oh) / (PI * ao * ai);
+}
+
+void
+mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3],
+	const double i[3], double footprint, double rgb[3])
+{
+	double lo[3], li[3], s;
+
+	mb_frame_to_local(R, o, lo);
+	mb_frame_to_local(R, i, li);
+	if (lo[2] <= 0 || li[2] <= 0) {
+		rgb[0] = rgb[1] = rgb[2] = 0;
+		return;
+	}
+	s = mb_brdf_specular(b, lo, li, mb_brdf_projected(b, lo), mb_brdf_projected(b, li),
+		footprint);
+	for (int c = 0; c < 3; c++)
+		rgb[c] = b->rho_d[c] + b->c_s[c] * s;
+}
+
+void
+mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double o[3],
+	size_t n, const double *dirs, double footprint, float *rgb)
+{
+	double lo[3], ao;
+
+	mb_frame_to_local(R, o, lo);
+	if (lo[2] <= 0) {
+		memset(rgb, 0, n * 3 * sizeof(float));
+		return;
+	}
+	ao = mb_brdf_projected(b, lo);
+	for (size_t k = 0; k < n; k++) {
+		double li[3], s;
+		mb_frame_to_local(R, dirs + 3 * k, li);
+		if (li[2] <= 0) {
+			rgb[3 * k] = rgb[3 * k + 1] = rgb[3 * k + 2] = 0;
+			continue;
+		}
+		s = mb_brdf_specular(b, lo, li, ao, mb_brdf_projected(b, li), footprint);
+		for (int c = 0; c < 3; c++)
+			rgb[3 * k + c] = (float)(b->rho_d[c] + b->c_s[c] * s);
+	}
+}
+
+/* ---- records ---- */
+
+void
+mb_brdf_add_fields(struct mbs_header *h, int ndf_res)
+{
+	if (ndf_res < 1 || ndf_res > MB_NDF_RES_MAX)
+		mb_die("NDF resolution %d outside [1, %d]", ndf_res, MB_NDF_RES_MAX);
+	mbs_set(h, "NDF_RES", "%d", ndf_res);
+	mbs_add_field(h, "rho_d", MBS_F32, 3);
+	mbs_add_field(h, "c_s", MBS_F32, 3);
+	mbs_add_field(h, "eta", MBS_F32, 1);
+	mbs_add_field(h, "ndf", MBS_F32, (size_t)ndf_res * ndf_res);
+}
+
+void
+mb_brdf_find_fields(struct mb_brdf_fields *f, const struct mbs_header *h, const char *src)
+{
+	f->ndf_res = (int)mbs_need_int(h, "NDF_RES", 1, MB_NDF_RES_MAX, src);
+	f->rho_d = mbs_need_field(h, "rho_d", 3, src);
+	f->c_s = mbs_need_field(h, "c_s", 3, src);
+	f->eta = mbs_need_field(h, "eta", 1, src);
+	f->ndf = mbs_need_field(h, "ndf", (size_t)f->ndf_res * f->ndf_res, src);
+}
+
+const char *
+mb_brdf_get(struct mb_brdf *b, const struct mb_brdf_fields *f, const void *rec)
+{
+	float rho_d[3], c_s[3], eta;
+	size_t n = (size_t)f->ndf_res * f->ndf_res;
+	float *d;
+	double mass;
+
+	mbs_get_f32(f->rho_d, rec, rho_d);
+	mbs_get_f32(f->c_s, rec, c_s);
+	mbs_get_f32(f->eta, rec, &eta);
+	for (int c = 0; c < 3; c++) {
+		if (!isfinite(rho_d[c]) || rho_d[c] < 0)
+			return "rho_d is negative or not finite";
+		if (!isfinite(c_s[c]) || c_s[c] < 0)
+			return "c_s is negative or not finite";
+	}
+	if (!(eta > 1 && eta <= 3))
+		return "eta is outside (1, 3]";
+	if (b->ndf.res != f->ndf_res || !b->ndf.lev[0]) {
+		mb_brdf_free(b);
+		mb_brdf_init(b, f->ndf_res);
+	}
+	d = b->ndf.lev[0];
+	mbs_get_f32(f->ndf, rec, d);
+	for (size_t k = 0; k < n; k++)
+		if (!isfinite(d[k]) || d[k] < 0)
+			return "ndf has a negative or non-finite element";
+	mass = mb_ndf_mass(&b->ndf, 0);
+	if (!(fabs(mass - 1) <= 0.01))
+		return "ndf is not normalised (projected area off by more than 1%)";
+	mb_ndf_normalize(&b->ndf);
+	memcpy(b->rho_d, rho_d, sizeof rho_d);
+	memcpy(b->c_s, c_s, sizeof c_s);
+	b->eta = eta;
+	mb_brdf_prepare(b);
+	return NULL;
+}
+
+void
+mb_brdf_put(const struct mb_brdf *b, const struct mb_brdf_fields *f, void *rec)
+{
+	if (b->ndf.res != f->ndf_res)
+		mb_die("representative with %dx%d NDF in a stream of NDF_RES=%d",
+			b->ndf.res, b->ndf.res, f->ndf_res);
+	mbs_put_f32(f->rho_d, rec, b->rho_d);
+	mbs_put_f32(f->c_s, rec, b->c_s);
+	mbs_put_f32(f->eta, rec, &b->eta);
+	mbs_put_f32(f->ndf, rec, b->ndf.lev[0]);
+}

@@ -1,0 +1,284 @@
+/*
+ * mb-brdf.h - the representative BRDF of mb: the general microfacet model of
+ * Ashikhmin, Premoze & Shirley (2000) with a tabulated NDF, as used by the
+ * paper's eq. 21 (Dong et al. 2010, sec. 4.1), and the BRDF vector that every
+ * distance "in BRDF space" is measured on.  formats/mbrep.5 is the reference;
+ * the conventions are repeated here next to the code that depends on them.
+ *
+ * Directions are unit 3-vectors in the representative's local frame, the
+ * surface normal n = z = (0,0,1), x the tangent.  o is toward the viewer, i
+ * toward the light, h = (o + i) / |o + i| the half vector (eq. 1).
+ *
+ * The model (per colour channel c):
+ *
+ *   b(o,i) = rho_d[c] + c_s[c] D(h) S(i) S(o) F(i.h) / (pi (i.n) (o.n))
+ *
+ * for i.n > 0 and o.n > 0, and 0 otherwise.
+ *   - rho_d is in BRDF units (1/sr) and is added as is: eq. 19 takes it as the
+ *     minimum of measured reflectance values rho (eq. 18), which are BRDF
+ *     values.  A Lambertian surface of albedo a has rho_d = a / pi.
+ *   - D is normalised so that  integral D(h) (h.n) dw_h = 1  over the upper
+ *     hemisphere (unit projected microfacet area).
+ *   - S(k) = (k.n) / max(A(k), k.n) with A(k) = integral (k.h)+ D(h) dw_h, the
+ *     shadowing term of Ashikhmin et al. 2000 (their "uncorrelated" form: the
+ *     ratio of the macro-surface's projected area toward k to the visible
+ *     microfacets' projected area toward k).  For a heightfield-consistent D,
+ *     A(k) >= k.n and S <= 1 by itself; the max() keeps S <= 1 for fitted
+ *     tables that are not.  S(n) = 1 because A(n) = 1 by the normalisation.
+ *     Since S(i) S(o) / ((i.n)(o.n)) = 1 / (max(A(i), i.n) max(A(o), o.n)),
+ *     the code tabulates A (smooth, finite up to the horizon) and never
+ *     divides by a vanishing cosine.
+ *   - F is the exact unpolarised Fresnel reflectance of a dielectric of
+ *     relative index eta at incidence cosine i.h (= o.h).  eta = 0 means F = 1
+ *     (an idealised "white" specular used by tests and virtual materials;
+ *     records never carry it, see mb_brdf_get).
+ *   - The pi (not 4) of eq. 21 is kept.  With F = 1 the directional albedo of
+ *     the specular term is at most (4/pi) c_s, so c_s = pi/4 is a lossless
+ *     single-scattering microsurface.
+ *
+ * Shirley-Chiu tables.  A table of R x R cells covers the unit square
+ * [0,1]^2 = (u,v), mapped onto the upper hemisphere by the concentric map
+ * (square -> unit disk) followed by the equal-area lift z = 1 - r^2,
+ * (x,y) = disk * sqrt(2 - r^2).  The map is equal-area with constant
+ * Jacobian 2 pi, so every cell covers exactly 2 pi / R^2 sr.  u grows with x,
+ * v with y; (0.5,0.5) is the normal; the square's border is the horizon.
+ * Storage is row-major, row j = v, column i = u: cell (i,j) is element
+ * j*R + i and covers u in [i/R,(i+1)/R], v in [j/R,(j+1)/R].
+ * Known limit: the concentric map has a kink along the square's diagonals,
+ * so in the cells they cut, cell averages and bilinear lookups are only
+ * first-order accurate (about cell width x |grad ln D|: 4% for alpha 0.12 at
+ * R = 400, against 0.3% elsewhere).
+ */
+#ifndef MB_BRDF_H
+#define MB_BRDF_H
+
+#include <stddef.h>
+
+struct mbs_header;
+struct mbs_field;
+
+/* ---- sc.c: the Shirley-Chiu concentric equal-area map ---- */
+
+/* unit square -> unit disk and back (concentric map, continuous, exact) */
+void mb_sc_square_to_disk(double u, double v, double *x, double *y);
+void mb_sc_disk_to_square(double x, double y, double *u, double *v);
+/* unit square -> upper hemisphere (unit vector, z >= 0) */
+void mb_sc_to_dir(double u, double v, double d[3]);
+/* unit vector -> unit square; z < 0 is treated as the horizon (z = 0) */
+void mb_sc_from_dir(const double d[3], double *u, double *v);
+
+/* ---- ndf.c: tabulated normal distribution functions ---- */
+
+#define MB_NDF_RES_DEFAULT 400
+#define MB_NDF_RES_MAX     2048
+#define MB_NDF_MAXLEV      16
+
+/*
+ * A tabulated NDF: level 0 is the R x R table of cell averages of D (what a
+ * record stores); levels 1.. are a box-filtered pyramid, each the 2x2 average
+ * of the one before (a plain average: equal-area cells), halving while the
+ * resolution stays even.  Every level is normalised on its own to unit
+ * projected area, so a coarse level is the same distribution seen through a
+ * wider box.  400 gives 400, 200, 100, 50, 25.
+ */
+struct mb_ndf {
+	int res;                      /* R */
+	int nlev;                     /* levels present, level 0 included */
+	int lres[MB_NDF_MAXLEV];      /* resolution of each level */
+	float *lev[MB_NDF_MAXLEV];    /* lev[0]: the table itself */
+};
+
+/* Analytic NDFs, for virtual materials (mb-synth) and tests. */
+enum mb_ndf_kind {
+	MB_NDF_GGX,       /* anisotropic GGX (Trowbridge-Reitz) */
+	MB_NDF_BECKMANN,  /* anisotropic Beckmann */
+	MB_NDF_SATIN      /* two GGX lobes tilted by +-tilt about the lobe y axis */
+};
+struct mb_ndf_param {
+	enum mb_ndf_kind kind;
+	double ax, ay;   /* roughness (slope-space widths) along the lobe x and y axes */
+	double angle;    /* radians: the lobe x axis is the tangent rotated by angle about n */
+	double tilt;     /* radians, satin only: each lobe's axis is tilted by +-tilt
+	                  * toward the lobe x axis, like warp threads floating over
+	                  * the weft; 0 makes the satin a single GGX lobe */
+};
+/* "ggx:ax[,ay[,angle]]", "beckmann:ax[,ay[,angle]]", "satin:ax,ay,tilt[,angle]",
+ * angles in degrees, ax, ay in [1e-4, 2], tilt in [0, 60].  Returns NULL or a
+ * static message ("bad roughness"). */
+const char *mb_ndf_param_parse(const char *s, struct mb_ndf_param *p);
+/* The analytic D(h), normalised to unit projected area (satin: approximately,
+ * its lobes leak below the horizon; tabulation renormalises). */
+double mb_ndf_analytic(const struct mb_ndf_param *p, const double h[3]);
+
+/* An R x R table of zeros with no pyramid (1 <= R <= MB_NDF_RES_MAX). */
+void mb_ndf_init(struct mb_ndf *t, int res);
+void mb_ndf_free(struct mb_ndf *t);
+/*
+ * Level 0 := cell averages of the analytic NDF, by super x super midpoint
+ * supersampling of each cell (super = 0: chosen from the lobe width so that
+ * samples are at most half a roughness apart, which conserves the shape and
+ * mass of lobes much narrower than a cell), then normalised and the pyramid
+ * built.
+ */
+void mb_ndf_tabulate(struct mb_ndf *t, const struct mb_ndf_param *p, int super);
+/* integral D (h.n) dw of a level, by the cell-mean cosine of each cell */
+double mb_ndf_mass(const struct mb_ndf *t, int level);
+/* Scales level 0 to unit projected area; -1 (table untouched) if its mass
+ * is not positive and finite. */
+int mb_ndf_normalize(struct mb_ndf *t);
+/* (Re)builds levels 1.. from level 0. */
+void mb_ndf_pyramid(struct mb_ndf *t);
+/* Bilinear lookup of a level at (u,v) between cell centres; the half cell
+ * along the square's border (the horizon) repeats the border cells. */
+double mb_ndf_lookup(const struct mb_ndf *t, int level, double u, double v);
+/*
+ * D(h) for a unit h, seen through a box of solid angle `footprint` (sr, in
+ * h-space; 0: a point, level 0): the level whose cells are `footprint` large,
+ * interpolated between the two nearest levels and clamped to the coarsest.
+ * Zero for h.z <= 0.
+ */
+double mb_ndf_eval(const struct mb_ndf *t, const double h[3], double footprint);
+
+/* ---- brdf.c: the representative ---- */
+
+#define MB_AREA_RES 64   /* A(k) is tabulated at (64+1)^2 Shirley-Chiu nodes */
+
+struct mb_brdf {
+	float rho_d[3];      /* diffuse, BRDF units, >= 0 */
+	float c_s[3];        /* specular coefficient of eq. 21, >= 0 */
+	float eta;           /* relative index of refraction, (1,3]; 0: F = 1 */
+	struct mb_ndf ndf;
+	/* derived by mb_brdf_prepare from ndf level 0: */
+	int area_res;        /* K: A(k) at nodes u = i/K, v = j/K, 0 <= i,j <= K */
+	float *area;         /* (K+1)^2 values, row-major like the NDF */
+};
+
+/* A representative with an all-zero NDF of resolution res, rho_d = 0,
+ * c_s = 1, eta = 1.5; fill ndf.lev[0] (or tabulate) then prepare. */
+void mb_brdf_init(struct mb_brdf *b, int ndf_res);
+void mb_brdf_free(struct mb_brdf *b);
+/* After level 0 changed: pyramid and shadowing table.  The NDF must already
+ * be normalised. */
+void mb_brdf_prepare(struct mb_brdf *b);
+/* Convenience: init + tabulate an analytic NDF + prepare. */
+void mb_brdf_analytic(struct mb_brdf *b, int ndf_res, const struct mb_ndf_param *p,
+	const float rho_d[3], const float c_s[3], double eta);
+
+/* A(k) = integral (k.h)+ D dw_h and S(k) = (k.n)/max(A, k.n); 0 for k.z <= 0 */
+double mb_brdf_area(const struct mb_brdf *b, const double k[3]);
+double mb_brdf_shadow(const struct mb_brdf *b, const double k[3]);
+/* unpolarised dielectric Fresnel reflectance, c = cosine of incidence;
+ * eta <= 0 gives 1 */
+double mb_fresnel(double eta, double c);
+
+/*
+ * Frames (paper eq. 13).  A frame is a 3x3 rotation R, row-major
+ * (R[3*row + col]), whose columns are the representative's local x (tangent),
+ * y (bitangent) and z (normal) axes in sample coordinates: world = R local.
+ * The framed representative is b'(o,i) = b(R^T o, R^T i), and is 0 whenever
+ * R^T o or R^T i points into b's lower hemisphere.  A NULL frame is the
+ * identity.
+ *
+ * mb_frame_make(R, n, phi): R = M(n) Rz(phi), where Rz(phi) turns the tangent
+ * by phi about z and M(n) is the smallest rotation taking z to n (about the
+ * axis z x n; for n = -z a half turn about x).  So the frame's normal is n and
+ * its tangent is x turned by phi about z, then tilted with the normal.  The
+ * accessors read n, the tangent and phi back (phi in (-pi, pi]).
+ */
+void mb_frame_make(double R[9], const double n[3], double phi);
+void mb_frame_normal(const double R[9], double n[3]);
+void mb_frame_tangent(const double R[9], double t[3]);
+double mb_frame_phi(const double R[9]);
+/* l = R^T w (R NULL: l = w) */
+void mb_frame_to_local(const double *R, const double w[3], double l[3]);
+
+/*
+ * RGB BRDF value b(o,i) of the (framed) representative.  `footprint` is the
+ * solid angle (sr) of the light directions the value stands for (a light
+ * cell, an environment texel; 0 for a point light): the NDF is read through
+ * a box of footprint / (4 o.h) in h-space (dw_i = 4 (o.h) dw_h), so narrow
+ * lobes are averaged, not aliased.
+ */
+void mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3],
+	const double i[3], double footprint, double rgb[3]);
+/*
+ * The same for one view o and n light directions dirs[3*k..3*k+2] (unit,
+ * sample coordinates), RGB into rgb[3*k..3*k+2].  The work that depends only
+ * on o is done once; this is the inner loop of mb-proj.
+ */
+void mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double o[3],
+	size_t n, const double *dirs, double footprint, float *rgb);
+
+/*
+ * The pieces, for loops that hoist work out (local directions, unit):
+ * mb_brdf_projected(k) = max(A(k), k.n) (0 for k.n <= 0), and
+ * mb_brdf_specular = D(h) F(o.h) / (pi ao ai), the specular factor per unit
+ * c_s, given ao, ai from mb_brdf_projected (0 if either is 0).
+ */
+double mb_brdf_projected(const struct mb_brdf *b, const double k[3]);
+double mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3],
+	double ao, double ai, double footprint);
+
+/* ---- brdf.c: representatives in mb streams (formats/mbrep.5) ---- */
+
+/* The fields of a representative record in one stream's layout. */
+struct mb_brdf_fields {
+	int ndf_res;
+	const struct mbs_field *rho_d, *c_s, *eta, *ndf;
+};
+/* Sets NDF_RES=res and appends the fields rho_d f32[3], c_s f32[3], eta f32,
+ * ndf f32[res*res]. */
+void mb_brdf_add_fields(struct mbs_header *h, int ndf_res);
+/* Finds the fields in a header (after mb_brdf_add_fields or a parsed header);
+ * dies "src: ..." on a missing or malformed NDF_RES or field.  The pointers
+ * are into h->fields: valid until h's field list changes. */
+void mb_brdf_find_fields(struct mb_brdf_fields *f, const struct mbs_header *h,
+	const char *src);
+/*
+ * Fills b (initialised at any resolution, or all zero: it is re-initialised
+ * when the resolution differs) from
+ * a record and prepares it.  Returns NULL, or a static message for the caller
+ * to prefix with file and record: non-finite or negative rho_d/c_s, eta
+ * outside (1,3], an NDF element negative or not finite, an NDF whose
+ * projected area departs from 1 by more than 1% (the table is then rescaled
+ * to exactly 1).
+ */
+const char *mb_brdf_get(struct mb_brdf *b, const struct mb_brdf_fields *f, const void *rec);
+void mb_brdf_put(const struct mb_brdf *b, const struct mb_brdf_fields *f, void *rec);
+
+/* ---- brdfvec.c: the BRDF vector ---- */
+
+#define MB_BRDFVEC_NO 8    /* default: 8 x 8 views */
+#define MB_BRDFVEC_NI 16   /* default: 16 x 16 lights */
+#define MB_BRDFVEC_SUB 2   /* sub-samples per light cell side */
+
+/*
+ * The BRDF vector (formats/mbrep.5, BRDF VECTOR): views o_a at the centres of
+ * an no x no Shirley-Chiu grid, lights i_b at the centres of an ni x ni grid
+ * (sample coordinates, z the geometric normal).  Element
+ *   v[3 (a ni^2 + b) + c] = b_c(o_a, i_b; footprint 2 pi / ni^2) o_a.z i_b.z
+ * i.e. the paper's packing k = k_o N_i + k_i, RGB innermost, each value the
+ * BRDF averaged over the light cell (the mean of its 2 x 2 sub-cell centres,
+ * each read through the NDF pyramid at the light cell's footprint
+ * 2 pi / ni^2) times both cosines.
+ */
+struct mb_brdfvec {
+	int no, ni;
+	size_t size;          /* 3 no^2 ni^2 floats */
+	double *views;        /* 3 no^2 */
+	double *lights;       /* 3 ni^2: light cell centres */
+	double *sublights;    /* 3 ni^2 SUB^2: sub-cell centres, cell-major */
+	double footprint;     /* 2 pi / ni^2 */
+};
+size_t mb_brdfvec_size(int no, int ni);
+void mb_brdfvec_init(struct mb_brdfvec *v, int no, int ni);   /* 1 <= no, ni <= 64 */
+void mb_brdfvec_free(struct mb_brdfvec *v);
+void mb_brdfvec_fill(const struct mb_brdfvec *v, const struct mb_brdf *b,
+	const double *R, float *out);
+/* ||a - b||^2 / ||b||^2 (the paper's Fig. 10 metric); 0 if both are 0,
+ * infinity if only b is */
+double mb_brdfvec_relerr(const float *a, const float *b, size_t n);
+/* ||a - b||^2 */
+double mb_brdfvec_dist2(const float *a, const float *b, size_t n);
+
+#endif

@@ -1,0 +1,221 @@
+/* stream.c - buffered readers and writers of mb streams, and tables.
+ * A reader holds one record; a table holds a whole stream. */
+#include <errno.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mb.h"
+
+#define IOBUF (1 << 20)
+
+static void read_header_or_die(struct mbs_reader *r, int first)
+{
+	char err[512];
+	int rc = mbs_parse_header(r->fp, &r->hdr, err, sizeof err);
+	if (rc == 1) {
+		if (first)
+			mb_die("%s: empty input (no mb stream)", r->name);
+		r->at_end = 1;
+		return;
+	}
+	if (rc < 0) {
+		if (ferror(r->fp))
+			mb_die("%s: read error:", r->name);
+		if (first)
+			mb_die("%s: %s", r->name, err);
+		mb_die("%s: stream %d: %s", r->name, r->nstream + 1, err);
+	}
+	r->nstream++;
+	r->index = 0;
+	r->at_end = 0;
+	free(r->rec);
+	r->rec = mb_malloc(r->hdr.record_size);
+}
+
+struct mbs_reader *mbs_open(const char *path)
+{
+	struct mbs_reader *r = mb_calloc(1, sizeof *r);
+	if (!path || strcmp(path, "-") == 0) {
+		r->fp = stdin;
+		r->name = mb_strdup("stdin");
+	} else {
+		r->fp = fopen(path, "rb");
+		if (!r->fp)
+			mb_die("%s:", path);
+		r->name = mb_strdup(path);
+	}
+	setvbuf(r->fp, NULL, _IOFBF, IOBUF);
+	read_header_or_die(r, 1);
+	return r;
+}
+
+void mbs_die_record(const struct mbs_reader *r, const char *fmt, ...)
+{
+	char msg[512];
+	va_list ap;
+	va_start(ap, fmt);
+	vsnprintf(msg, sizeof msg, fmt, ap);
+	va_end(ap);
+	if (r->hdr.count >= 0)
+		mb_die("%s: record %lld of %lld: %s", r->name, (long long)r->index,
+			(long long)r->hdr.count, msg);
+	mb_die("%s: record %lld: %s", r->name, (long long)r->index, msg);
+}
+
+const void *mbs_read(struct mbs_reader *r)
+{
+	if (r->at_end)
+		return NULL;
+	if (r->hdr.count >= 0 && r->index >= r->hdr.count) {
+		r->at_end = 1;
+		return NULL;
+	}
+	size_t got = fread(r->rec, 1, r->hdr.record_size, r->fp);
+	if (got == r->hdr.record_size) {
+		r->index++;
+		return r->rec;
+	}
+	if (ferror(r->fp))
+		mb_die("%s: read error:", r->name);
+	if (got == 0 && r->hdr.count < 0) {
+		r->at_end = 1;
+		return NULL;
+	}
+	if (got == 0)
+		mb_die("%s: stream ends after %lld of %lld records", r->name,
+			(long long)r->index, (long long)r->hdr.count);
+	if (r->hdr.count >= 0)
+		mb_die("%s: record %lld of %lld truncated", r->name, (long long)r->index + 1,
+			(long long)r->hdr.count);
+	mb_die("%s: record %lld truncated", r->name, (long long)r->index + 1);
+}
+
+int mbs_next_stream(struct mbs_reader *r)
+{
+	while (mbs_read(r))
+		;
+	/* An open-ended stream runs to end of input: nothing can follow it. */
+	if (r->hdr.count < 0)
+		return 0;
+	mbs_header_free(&r->hdr);
+	read_header_or_die(r, 0);
+	return !r->at_end;
+}
+
+void mbs_close(struct mbs_reader *r)
+{
+	if (!r)
+		return;
+	if (r->fp != stdin)
+		fclose(r->fp);
+	mbs_header_free(&r->hdr);
+	free(r->rec);
+	free(r->name);
+	free(r);
+}
+
+struct mbs_table *mbs_load_table(const char *path)
+{
+	struct mbs_reader *r = mbs_open(path);
+	struct mbs_table *t = mb_calloc(1, sizeof *t);
+	size_t rs = r->hdr.record_size, cap = 0;
+	const void *rec;
+	/* Grow with the data actually read, never with the declared COUNT, so a
+	 * lying header cannot make us allocate. */
+	while ((rec = mbs_read(r))) {
+		if (t->n == cap) {
+			cap = cap ? 2 * cap : 64;
+			if (r->hdr.count >= 0 && cap > (size_t)r->hdr.count)
+				cap = (size_t)r->hdr.count;
+			t->data = mb_reallocarray(t->data, cap, rs);
+		}
+		memcpy(t->data + t->n * rs, rec, rs);
+		t->n++;
+	}
+	t->name = r->name;
+	r->name = NULL;
+	t->hdr = r->hdr;
+	mbs_header_init(&r->hdr);
+	if (r->fp != stdin)
+		fclose(r->fp);
+	free(r->rec);
+	free(r);
+	return t;
+}
+
+void mbs_free_table(struct mbs_table *t)
+{
+	if (!t)
+		return;
+	mbs_header_free(&t->hdr);
+	free(t->data);
+	free(t->name);
+	free(t);
+}
+
+struct mbs_writer *mbs_create(const char *path, const struct mbs_header *h)
+{
+	struct mbs_writer *w = mb_calloc(1, sizeof *w);
+	if (!path || strcmp(path, "-") == 0) {
+		w->fp = stdout;
+	} else {
+		w->path = mb_strdup(path);
+		w->tmp = mb_tmpfile_name(path);
+		w->fp = fopen(w->tmp, "wb");
+		if (!w->fp)
+			mb_die("%s:", path);
+		setvbuf(w->fp, NULL, _IOFBF, IOBUF);
+	}
+	if (h->nfields == 0)
+		mb_die("internal error: writing a stream with no fields");
+	mbs_header_copy(&w->hdr, h);
+	if (mbs_write_header(w->fp, &w->hdr))
+		mb_die("%s: write error:", path ? path : "stdout");
+	return w;
+}
+
+void mbs_write(struct mbs_writer *w, const void *rec)
+{
+	if (w->hdr.count >= 0 && w->written >= w->hdr.count)
+		mb_die("internal error: more records than the declared COUNT=%lld", (long long)w->hdr.count);
+	if (fwrite(rec, 1, w->hdr.record_size, w->fp) != w->hdr.record_size)
+		mb_die("%s: write error:", w->path ? w->path : "stdout");
+	w->written++;
+}
+
+static void check_complete(struct mbs_writer *w)
+{
+	if (w->hdr.count >= 0 && w->written != w->hdr.count)
+		mb_die("%s: wrote %lld of %lld records", w->path ? w->path : "stdout",
+			(long long)w->written, (long long)w->hdr.count);
+}
+
+void mbs_end_stream(struct mbs_writer *w)
+{
+	check_complete(w);
+	if (fflush(w->fp))
+		mb_die("%s: write error:", w->path ? w->path : "stdout");
+	mbs_header_free(&w->hdr);
+	free(w->path);
+	free(w->tmp);
+	free(w);
+}
+
+void mbs_finish(struct mbs_writer *w)
+{
+	check_complete(w);
+	if (w->fp == stdout) {
+		mb_close_stdout();
+	} else {
+		if (fflush(w->fp) || ferror(w->fp) || fclose(w->fp))
+			mb_die("%s: write error:", w->path);
+		if (rename(w->tmp, w->path))
+			mb_die("%s: cannot rename into place:", w->path);
+		mb_tmpfile_release(w->tmp);
+	}
+	mbs_header_free(&w->hdr);
+	free(w->path);
+	free(w->tmp);
+	free(w);
+}

@@ -1,0 +1,60 @@
+# tests/lib.sh - helpers sourced by every tests/*.test script.
+#
+# run.sh starts each test in a fresh empty directory (the cwd) with bin/ and
+# tests/tools/ first on PATH and TOP set to the source tree.  A test exits 0
+# when it passes, 77 when it is skipped, anything else when it fails.
+
+set -u
+: "${TOP:?run through tests/run.sh}"
+
+fail() { echo "FAIL: $*" >&2; exit 1; }
+skip() { echo "SKIP: $*" >&2; exit 77; }
+
+# expect_exit CODE CMD ARGS... : runs CMD with stderr in ./err, stdout in ./out;
+# fails unless it exits with CODE.
+expect_exit() {
+	_want=$1; shift
+	"$@" >out 2>err
+	_got=$?
+	[ "$_got" = "$_want" ] || fail "$* exited $_got, expected $_want; stderr: $(head -c 300 err)"
+}
+
+# expect_msg ERE : stderr (./err) is exactly one line and matches ERE.
+expect_msg() {
+	_nl=$(wc -l <err)
+	[ "$_nl" = 1 ] || fail "expected one line on stderr, got $_nl: $(head -c 300 err)"
+	grep -Eq -- "$1" err || fail "stderr '$(cat err)' does not match '$1'"
+}
+
+# expect_fail CODE ERE CMD ARGS... : exit CODE with one stderr line matching ERE
+expect_fail() {
+	_code=$1; _re=$2; shift 2
+	expect_exit "$_code" "$@"
+	expect_msg "$_re"
+}
+
+# near A B TOL : |A - B| <= TOL, for numbers printed by the tools
+near() {
+	awk -v a="$1" -v b="$2" -v t="$3" 'BEGIN { d = a - b; if (d < 0) d = -d; exit !(d <= t) }' ||
+		fail "$1 and $2 differ by more than $3"
+}
+
+# le A B : A <= B
+le() {
+	awk -v a="$1" -v b="$2" 'BEGIN { exit !(a + 0 <= b + 0) }' || fail "$1 > $2"
+}
+
+# figure NAME FILE : the value of the "NAME value" line in FILE
+figure() { awk -v n="$1" '$1 == n { print $2; f = 1 } END { exit !f }' "$2" || fail "no figure $1 in $2"; }
+
+# have PROGRAM : true if PROGRAM is on PATH
+have() { command -v "$1" >/dev/null 2>&1; }
+
+# expect_usage ERE CMD ARGS... : a usage error: exit 2, the reason on the
+# first line of stderr matching ERE, the usage line after it.
+expect_usage() {
+	_re=$1; shift
+	expect_exit 2 "$@"
+	head -1 err | grep -Eq -- "$_re" || fail "first stderr line '$(head -1 err)' does not match '$_re'"
+	sed -n 2p err | grep -q '^usage: ' || fail "no usage line after the reason"
+}
