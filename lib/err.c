@@ -8,6 +8,18 @@
 
 #include "mb.h"
 
+static void remove_tmpfiles(void);
+
+/* Error exits: remove half-written files, then _exit.  Buffered standard
+ * output is deliberately not flushed (a failed tool must not push a partial
+ * record down the pipe), and nothing else at-exit runs: a tool that dies
+ * has nothing left worth doing. */
+static _Noreturn void fail_exit(int status)
+{
+	remove_tmpfiles();
+	_exit(status);
+}
+
 /* Set once by mb_init at the start of main; read-only afterwards. */
 static const char *progname = "mb";
 static const char *usage_line = "";
@@ -55,7 +67,6 @@ const char *mb_cmdline(void) { return cmdline ? cmdline : progname; }
 static void vmessage(const char *prefix, const char *fmt, va_list ap)
 {
 	int saved = errno;
-	fflush(stdout);
 	fprintf(stderr, "%s: %s", progname, prefix);
 	vfprintf(stderr, fmt, ap);
 	size_t n = strlen(fmt);
@@ -70,7 +81,7 @@ void mb_die(const char *fmt, ...)
 	va_start(ap, fmt);
 	vmessage("", fmt, ap);
 	va_end(ap);
-	exit(1);
+	fail_exit(1);
 }
 
 void mb_warn(const char *fmt, ...)
@@ -84,7 +95,7 @@ void mb_warn(const char *fmt, ...)
 void mb_usage(void)
 {
 	fprintf(stderr, "usage: %s\n", usage_line);
-	exit(2);
+	fail_exit(2);
 }
 
 void mb_usage_error(const char *fmt, ...)
