@@ -11,7 +11,7 @@
 #include "mb.h"
 
 static const char usage[] =
-	"mb-cat [-j] [-f field[[a:b]][=name],...] [-r from:to] [-t | -T] [-o image [-b bits]] [-i image] [file ...]";
+	"mb-cat [-j] [-f field[[a:b]][=name],...] [-r from:to] [-k KEY=value] [-t | -T] [-o image [-b bits]] [-i image] [file ...]";
 
 struct options {
 	int join;              /* -j: one output stream */
@@ -21,7 +21,41 @@ struct options {
 	int bits;              /* -b */
 	const char *image_in;  /* -i */
 	int64_t from, to;      /* -r: records from..to-1 of each stream (to < 0: all) */
+	char **keys;           /* -k KEY=value (empty value: remove KEY) */
+	int nkeys;
 };
+
+/* -k: set or remove header keys of every output stream.  The structural keys
+ * follow from the records and cannot be set. */
+static void apply_keys(struct mbs_header *h, const struct options *o)
+{
+	for (int i = 0; i < o->nkeys; i++) {
+		char *eq = strchr(o->keys[i], '=');
+		*eq = 0;
+		if (eq[1])
+			mbs_set(h, o->keys[i], "%s", eq + 1);
+		else
+			mbs_unset(h, o->keys[i]);
+		*eq = '=';
+	}
+}
+
+static void check_key_option(const char *s)
+{
+	const char *eq = strchr(s, '=');
+	size_t n = eq ? (size_t)(eq - s) : 0;
+	static const char *const structural[] = {"WIDTH", "HEIGHT", "COUNT", "FIELD"};
+	if (!eq || n == 0 || n > MBS_MAX_NAME || !(s[0] >= 'A' && s[0] <= 'Z'))
+		mb_usage_error("-k: '%s' is not KEY=value", s);
+	for (size_t i = 1; i < n; i++)
+		if (!((s[i] >= 'A' && s[i] <= 'Z') || (s[i] >= '0' && s[i] <= '9') || s[i] == '_'))
+			mb_usage_error("-k: '%s' is not KEY=value", s);
+	for (size_t i = 0; i < 4; i++)
+		if (strlen(structural[i]) == n && strncmp(s, structural[i], n) == 0)
+			mb_usage_error("-k: %s follows from the records and cannot be set", structural[i]);
+	if (strchr(s, '\n'))
+		mb_usage_error("-k: a value is one line");
+}
 
 /* The records a stream of `count` records (-1: open-ended) keeps under -r. */
 static int64_t range_count(const struct options *o, int64_t count)
@@ -545,6 +579,7 @@ static void cat_streams(int nfiles, char **files, const struct options *o)
 						sel.out.width = sel.out.height = 0;
 					mbs_header_copy(&first, &sel.out);
 				}
+				apply_keys(&sel.out, o);
 				if (o->to_text)
 					text_header(&sel.out);
 				else
@@ -611,7 +646,7 @@ int main(int argc, char **argv)
 	int c;
 	o.to = -1;
 	mb_init(argc, argv, usage);
-	while ((c = getopt(argc, argv, "jf:r:tTo:b:i:")) != -1) {
+	while ((c = getopt(argc, argv, "jf:r:k:tTo:b:i:")) != -1) {
 		switch (c) {
 		case 'j': o.join = 1; break;
 		case 'f': o.select = optarg; break;
@@ -621,6 +656,11 @@ int main(int argc, char **argv)
 		case 'b': o.bits = (int)mb_opt_int(optarg, 8, 32, "-b"); break;
 		case 'i': o.image_in = optarg; break;
 		case 'r': parse_range(optarg, &o); break;
+		case 'k':
+			check_key_option(optarg);
+			o.keys = mb_reallocarray(o.keys, (size_t)o.nkeys + 1, sizeof *o.keys);
+			o.keys[o.nkeys++] = optarg;
+			break;
 		default: mb_usage();
 		}
 	}
@@ -637,6 +677,8 @@ int main(int argc, char **argv)
 		mb_usage_error("-b applies to -o");
 	if ((o.from > 0 || o.to >= 0) && (o.image_out || o.image_in || o.from_text))
 		mb_usage_error("-r selects records of streams; it does not combine with -T, -o or -i");
+	if (o.nkeys && (o.image_out || o.image_in || o.from_text))
+		mb_usage_error("-k sets keys of streams; it does not combine with -T, -o or -i");
 	if (o.join && (o.image_out || o.image_in || o.from_text))
 		mb_usage_error("-j concatenates streams; it does not combine with -T, -o or -i");
 
@@ -648,5 +690,6 @@ int main(int argc, char **argv)
 		image_to_stream(o.image_in, &o);
 	else
 		cat_streams(nfiles, argv + optind, &o);
+	free(o.keys);
 	return 0;
 }

@@ -12,5 +12,10 @@
 #include "mb-image.h"  /* OpenEXR, TIFF and Radiance RGBE images */
 #include "mb-la.h"     /* thin layer over LAPACKE and OpenBLAS */
 #include "mb-brdf.h"   /* microfacet BRDF model with tabulated NDF */
+#include "mb-proj.h"   /* key matrix, its SVD, uniform keys and matching vectors */
+#include "mb-svbrdf.h" /* reconstructed SVBRDFs: representatives and weights */
+#include "mb-bvtable.h" /* BRDF vectors of a table of representatives */
+#include "mb-truth.h"  /* ground-truth SVBRDF records of virtual materials */
+#include "mb-knn.h"    /* neighbour search and local linear weights */
 
 #endif

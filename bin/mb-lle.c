@@ -1,0 +1,358 @@
+/* mb-lle - the weights that combine each texel's neighbouring matching
+ * vectors into its uniform key (paper §3.2 eq. 5-6, §3.3 eq. 11-12). */
+#include <math.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "mb.h"
+#include "mb-knn.h"
+
+static const char usage[] =
+	"mb-lle [-m lle|convex|nearest|global|nnls] [-e eps] [-j threads] match.mbs";
+
+#define BLOCK 4096   /* records weighed at once */
+
+struct options {
+	enum mb_lle_method method;
+	double eps;
+	int threads;
+	const char *match;
+};
+
+static void parse_options(int argc, char **argv, struct options *o)
+{
+	*o = (struct options){ .method = MB_LLE_CONVEX, .eps = 1e-6, .threads = 2 };
+	int c, m;
+	while ((c = getopt(argc, argv, "m:e:j:")) != -1) {
+		switch (c) {
+		case 'm':
+			if ((m = mb_lle_method_parse(optarg)) < 0)
+				mb_usage_error("-m: unknown method '%s' (lle, convex, nearest, global, nnls)", optarg);
+			o->method = (enum mb_lle_method)m;
+			break;
+		case 'e': o->eps = mb_opt_real(optarg, 0, 1, "-e"); break;
+		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
+		default: mb_usage();
+		}
+	}
+	if (argc - optind != 1)
+		mb_usage_error(argc - optind ? "too many arguments" : "no matching vector table");
+	o->match = argv[optind];
+}
+
+static int is_global(enum mb_lle_method m)
+{
+	return m == MB_LLE_GLOBAL || m == MB_LLE_NNLS;
+}
+
+/* The shared, read-only state of a run. */
+struct context {
+	const struct options *o;
+	int dim;
+	size_t m;
+	const float *vectors;        /* M x DIM */
+	const float *const *rows;    /* M pointers into vectors */
+	const double *global_a;      /* DIM x M, global methods only */
+	int k_in, k_out;             /* slots read (nbr) and written */
+};
+
+/* One block of records and its results. */
+struct block {
+	size_t n;
+	float *keys;                 /* n x DIM */
+	int32_t *nbr_in;             /* n x k_in (local methods) */
+	int32_t *nbr;                /* n x k_out */
+	float *dist, *w;             /* n x k_out */
+	int *failed;                 /* n */
+};
+
+struct job {
+	const struct context *ctx;
+	struct block *b;
+	size_t first, end;
+};
+
+static int by_weight(const void *pa, const void *pb, void *arg)
+{
+	const double *w = arg;
+	int a = *(const int *)pa, b = *(const int *)pb;
+	if (w[a] != w[b])
+		return w[a] > w[b] ? -1 : 1;
+	return (a > b) - (a < b);
+}
+
+static double distance(const float *a, const float *b, int dim)
+{
+	double s = 0;
+	for (int i = 0; i < dim; i++) {
+		double d = (double)a[i] - (double)b[i];
+		s += d * d;
+	}
+	return sqrt(s);
+}
+
+static void *worker(void *arg)
+{
+	struct job *job = arg;
+	const struct context *c = job->ctx;
+	struct block *b = job->b;
+	int global = is_global(c->o->method);
+	int ncand = global ? (int)c->m : c->k_in;
+	double *work = mb_mallocarray(mb_lle_work_size(c->o->method, c->dim, ncand) + 1, sizeof *work);
+	double *w = mb_mallocarray((size_t)ncand, sizeof *w);
+	const float **cand = mb_mallocarray((size_t)ncand, sizeof *cand);
+	int *slot = mb_mallocarray((size_t)ncand, sizeof *slot);
+	size_t ko = (size_t)c->k_out;
+	for (size_t i = job->first; i < job->end; i++) {
+		const float *key = b->keys + i * (size_t)c->dim;
+		int32_t *nbr = b->nbr + i * ko;
+		float *dist = b->dist + i * ko, *wo = b->w + i * ko;
+		b->failed[i] = 0;
+		if (global) {
+			if (mb_lle_weights(c->o->method, c->dim, ncand, key, c->rows, c->global_a,
+				c->o->eps, w, work)) {
+				b->failed[i] = 1;
+				continue;
+			}
+			int nz = 0;
+			for (int p = 0; p < ncand; p++)
+				if (w[p] > 0)
+					slot[nz++] = p;
+			qsort_r(slot, (size_t)nz, sizeof *slot, by_weight, w);
+			for (size_t s = 0; s < ko; s++) {
+				int p = s < (size_t)nz ? slot[s] : -1;
+				nbr[s] = p;
+				dist[s] = p >= 0 ? (float)distance(key, c->rows[p], c->dim) : -1;
+				wo[s] = p >= 0 ? (float)w[p] : 0;
+			}
+			continue;
+		}
+		const int32_t *in = b->nbr_in + i * (size_t)c->k_in;
+		int n = 0;
+		for (int s = 0; s < c->k_in; s++)
+			if (in[s] >= 0) {
+				slot[n] = s;
+				cand[n++] = c->rows[in[s]];
+			}
+		for (size_t s = 0; s < ko; s++)
+			wo[s] = 0;
+		if (n == 0) {
+			b->failed[i] = 2;
+			continue;
+		}
+		if (mb_lle_weights(c->o->method, c->dim, n, key, cand, NULL, c->o->eps, w, work)) {
+			b->failed[i] = 1;
+			continue;
+		}
+		for (int p = 0; p < n; p++)
+			wo[slot[p]] = (float)w[p];
+	}
+	free(work);
+	free(w);
+	free(cand);
+	free(slot);
+	return NULL;
+}
+
+/* Weighs records [0, n) of the block on the context's threads: contiguous
+ * ranges, each record independent of the others, so the output does not
+ * depend on the thread count. */
+static void weigh_block(const struct context *c, struct block *b)
+{
+	int nt = c->o->threads;
+	if ((size_t)nt > b->n)
+		nt = (int)b->n;
+	struct job jobs[256];
+	pthread_t tid[256];
+	for (int t = 0; t < nt; t++) {
+		jobs[t] = (struct job){ c, b, b->n * (size_t)t / (size_t)nt, b->n * (size_t)(t + 1) / (size_t)nt };
+		if (t > 0 && pthread_create(&tid[t], NULL, worker, &jobs[t]))
+			mb_die("cannot start a thread:");
+	}
+	worker(&jobs[0]);
+	for (int t = 1; t < nt; t++)
+		pthread_join(tid[t], NULL);
+}
+
+/* Output layout: the input's fields except those we write, then ours. */
+struct layout {
+	struct mbs_header out;
+	int *from;
+	int nbr, dist, w;            /* -1 when not written */
+};
+
+static void drop_field(struct mbs_header *h, const char *name)
+{
+	int i = mbs_find_field(h, name);
+	if (i >= 0)
+		mbs_remove_field(h, i);
+}
+
+static void make_layout(struct layout *l, const struct mbs_header *in, int global, int k)
+{
+	mbs_header_derive(&l->out, in);
+	drop_field(&l->out, "w");
+	l->nbr = l->dist = -1;
+	if (global) {
+		drop_field(&l->out, "nbr");
+		drop_field(&l->out, "nbr_dist");
+		l->nbr = mbs_add_field(&l->out, "nbr", MBS_I32, (size_t)k);
+		l->dist = mbs_add_field(&l->out, "nbr_dist", MBS_F32, (size_t)k);
+	}
+	l->w = mbs_add_field(&l->out, "w", MBS_F32, (size_t)k);
+	l->from = mb_mallocarray(l->out.nfields, sizeof *l->from);
+	for (size_t f = 0; f < l->out.nfields; f++)
+		l->from[f] = (int)f == l->nbr || (int)f == l->dist || (int)f == l->w ? -1 :
+			mbs_find_field(in, l->out.fields[f].name);
+}
+
+static void process_stream(struct mbs_reader *r, const struct mbs_table *match, struct context *c)
+{
+	const struct options *o = c->o;
+	int global = is_global(o->method);
+	const struct mbs_field *uf = mbs_need_field(&r->hdr, "ukey", 0, r->name);
+	if (uf->count != (size_t)c->dim)
+		mb_die("%s: ukey has %zu elements, %s has DIM %d", r->name, uf->count, match->name, c->dim);
+	const struct mbs_field *nf = NULL;
+	if (!global) {
+		nf = mbs_need_field(&r->hdr, "nbr", 0, r->name);
+		c->k_in = c->k_out = (int)nf->count;
+	} else {
+		c->k_in = 0;
+		/* basic solutions: at most DIM non-zero weights, DIM + 1 on the simplex */
+		size_t kmax = (size_t)c->dim + (o->method == MB_LLE_GLOBAL);
+		c->k_out = (int)(c->m < kmax ? c->m : kmax);
+	}
+	struct layout l;
+	make_layout(&l, &r->hdr, global, c->k_out);
+	mbs_nest(&l.out, match->name, &match->hdr);
+	mbs_set(&l.out, "LLE", "%s", mb_lle_method_name(o->method));
+	if (o->method == MB_LLE_LLE)
+		mbs_set(&l.out, "LLE_EPS", "%.9g", o->eps);
+	else
+		mbs_unset(&l.out, "LLE_EPS");
+	if (global)
+		mbs_set(&l.out, "K", "%d", c->k_out);
+	struct mbs_writer *wr = mbs_create("-", &l.out);
+
+	size_t in_rs = r->hdr.record_size, out_rs = l.out.record_size;
+	size_t ki = (size_t)c->k_in, ko = (size_t)c->k_out;
+	struct block b = {0};
+	b.keys = mb_mallocarray(BLOCK, (size_t)c->dim * sizeof *b.keys);
+	b.nbr_in = mb_mallocarray(BLOCK * ki + 1, sizeof *b.nbr_in);
+	b.nbr = mb_mallocarray(BLOCK * ko, sizeof *b.nbr);
+	b.dist = mb_mallocarray(BLOCK * ko, sizeof *b.dist);
+	b.w = mb_mallocarray(BLOCK * ko, sizeof *b.w);
+	b.failed = mb_calloc(BLOCK, sizeof *b.failed);
+	unsigned char *in = mb_mallocarray(BLOCK, in_rs);
+	unsigned char *out = mb_calloc(1, out_rs);
+	int64_t *i64 = mb_mallocarray(ki > ko ? ki : ko, sizeof *i64);
+	int64_t start = 0;
+	for (;;) {
+		size_t n = 0;
+		const void *rec;
+		while (n < BLOCK && (rec = mbs_read(r))) {
+			size_t bad = mbs_nonfinite(uf, rec);
+			if (bad)
+				mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad, bad > 1 ? "s" : "");
+			mbs_get_f32(uf, rec, b.keys + n * (size_t)c->dim);
+			if (nf) {
+				mbs_get_i64(nf, rec, i64);
+				for (size_t s = 0; s < ki; s++) {
+					if (i64[s] < -1 || i64[s] >= (int64_t)c->m)
+						mbs_die_record(r, "nbr %lld is not a record of %s (%zu records)",
+							(long long)i64[s], match->name, c->m);
+					b.nbr_in[n * ki + s] = (int32_t)i64[s];
+				}
+			}
+			memcpy(in + n * in_rs, rec, in_rs);
+			n++;
+		}
+		if (n == 0)
+			break;
+		b.n = n;
+		weigh_block(c, &b);
+		for (size_t i = 0; i < n; i++) {
+			if (b.failed[i])
+				mb_die("%s: record %lld: %s", r->name, (long long)(start + (int64_t)i + 1),
+					b.failed[i] == 2 ? "no neighbour (every nbr is -1)" :
+					"the weights could not be solved for");
+			for (size_t f = 0; f < l.out.nfields; f++)
+				if (l.from[f] >= 0)
+					memcpy(out + l.out.fields[f].offset,
+						in + i * in_rs + r->hdr.fields[l.from[f]].offset, l.out.fields[f].size);
+			if (global) {
+				for (size_t s = 0; s < ko; s++)
+					i64[s] = b.nbr[i * ko + s];
+				mbs_put_i64(&l.out.fields[l.nbr], out, i64);
+				mbs_put_f32(&l.out.fields[l.dist], out, b.dist + i * ko);
+			}
+			mbs_put_f32(&l.out.fields[l.w], out, b.w + i * ko);
+			mbs_write(wr, out);
+		}
+		start += (int64_t)n;
+		if (n < BLOCK)
+			break;
+	}
+	mbs_end_stream(wr);
+	free(b.keys);
+	free(b.nbr_in);
+	free(b.nbr);
+	free(b.dist);
+	free(b.w);
+	free(b.failed);
+	free(in);
+	free(out);
+	free(i64);
+	free(l.from);
+	mbs_header_free(&l.out);
+}
+
+int main(int argc, char **argv)
+{
+	mb_init(argc, argv, usage);
+	struct options o;
+	parse_options(argc, argv, &o);
+	mb_blas_threads(1);
+	struct mbs_table *match = mbs_load_table(o.match);
+	const struct mbs_field *mf = mbs_need_field(&match->hdr, "match", 0, match->name);
+	if (match->n == 0)
+		mb_die("%s: no matching vectors", match->name);
+	struct context c = { .o = &o, .dim = (int)mf->count, .m = match->n };
+	size_t d = mf->count;
+	float *vectors = mb_mallocarray(match->n, d * sizeof *vectors);
+	const float **rows = mb_mallocarray(match->n, sizeof *rows);
+	for (size_t i = 0; i < match->n; i++) {
+		const void *rec = mbs_table_record(match, i);
+		if (mbs_nonfinite(mf, rec))
+			mb_die("%s: record %zu: match has a NaN or infinite element", match->name, i + 1);
+		mbs_get_f32(mf, rec, vectors + i * d);
+		rows[i] = vectors + i * d;
+	}
+	free(match->data);
+	match->data = NULL;
+	c.vectors = vectors;
+	c.rows = rows;
+	double *global_a = NULL;
+	if (is_global(o.method)) {
+		if (match->n > 0x7fffffff)
+			mb_die("%s: too many matching vectors for a global fit", match->name);
+		global_a = mb_lle_global_matrix(c.dim, (int)match->n, rows);
+	}
+	c.global_a = global_a;
+
+	struct mbs_reader *r = mbs_open("-");
+	do
+		process_stream(r, match, &c);
+	while (mbs_next_stream(r));
+	mb_close_stdout();
+	mbs_close(r);
+	free(global_a);
+	free(rows);
+	free(vectors);
+	mbs_free_table(match);
+	return 0;
+}

@@ -1,0 +1,366 @@
+/* mb-proj - project keys (paper eq. 9) or representatives (eq. 7, 10) into
+ * the uniform space of an svd.mbs (sec. 3.3), a block of records at a time
+ * through BLAS. */
+#include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "mb.h"
+#include "mb-proj.h"
+
+static const char usage[] = "mb-proj [-r] [-j threads] svd.mbs [keys.mbs | reps.mbs]";
+
+struct options {
+	int reps;              /* -r: matching vectors of representatives */
+	int threads;           /* -j */
+	const char *svd;
+	const char *input;     /* NULL: stdin */
+};
+
+/*
+ * Work is cut into sub-blocks of a fixed number of records, whatever the
+ * thread count, and each sub-block is one BLAS call of its own shape: the
+ * output is then byte-identical for any -j.
+ */
+enum { KEY_BLOCK = 1024, KEY_SUB = 64, REP_SUB = 16, REP_BLOCK_MAX = 256 };
+#define REP_BLOCK_BYTES (64u << 20)   /* raw representative records held at once */
+
+/* ---- a fork-join pool over the sub-blocks of one block ---- */
+
+struct pool {
+	void (*task)(void *ctx, size_t sub, int worker);
+	void *ctx;
+	size_t nsub;
+	atomic_size_t next;
+};
+struct worker_arg { struct pool *pool; int id; };
+
+static void *worker_main(void *v)
+{
+	struct worker_arg *a = v;
+	size_t s;
+	while ((s = atomic_fetch_add(&a->pool->next, 1)) < a->pool->nsub)
+		a->pool->task(a->pool->ctx, s, a->id);
+	return NULL;
+}
+
+static void run_parallel(int threads, size_t nsub, void (*task)(void *, size_t, int), void *ctx)
+{
+	struct pool pool = {task, ctx, nsub, 0};
+	pthread_t tid[64];
+	struct worker_arg arg[64];
+	int n = threads < (int)nsub ? threads : (int)nsub;
+
+	if (n <= 1) {
+		for (size_t s = 0; s < nsub; s++)
+			task(ctx, s, 0);
+		return;
+	}
+	for (int t = 0; t < n; t++) {
+		arg[t] = (struct worker_arg){&pool, t};
+		if (pthread_create(&tid[t], NULL, worker_main, &arg[t]))
+			mb_die("cannot start a thread:");
+	}
+	for (int t = 0; t < n; t++)
+		pthread_join(tid[t], NULL);
+}
+
+/* "name: record I of N: why", as mbs_die_record words it */
+static _Noreturn void die_rep(const struct mbs_reader *rd, int64_t index, const char *why)
+{
+	if (rd->hdr.count >= 0)
+		mb_die("%s: record %lld of %lld: %s", rd->name, (long long)index + 1,
+			(long long)rd->hdr.count, why);
+	mb_die("%s: record %lld: %s", rd->name, (long long)index + 1, why);
+}
+
+/* VIEW of a stream must be the svd's o* when the stream names one. */
+static void check_view(const struct mbs_header *h, const struct mb_proj *p, const char *src,
+	const char *svdname)
+{
+	double v[3];
+	if (!mbs_get(h, "VIEW"))
+		return;
+	mbs_need_reals(h, "VIEW", v, 3, src);
+	for (int k = 0; k < 3; k++)
+		if (!(fabs(v[k] - p->view[k]) <= 1e-6))
+			mb_die("%s: VIEW=%s is not the view of %s", src, mbs_get(h, "VIEW"), svdname);
+}
+
+/* ---- uniform keys (eq. 9) ---- */
+
+struct key_block {
+	const struct mb_proj *p;
+	size_t m;
+	float *keys, *ukeys;
+	double **work;
+};
+
+static void key_task(void *v, size_t sub, int worker)
+{
+	struct key_block *b = v;
+	size_t first = sub * KEY_SUB, m = b->m - first < KEY_SUB ? b->m - first : KEY_SUB;
+	mb_proj_ukeys(b->p, m, b->keys + first * 3 * (size_t)b->p->n,
+		b->ukeys + first * (size_t)b->p->dim, b->work[worker]);
+}
+
+static void project_keys(const struct options *o, const struct mb_proj *p,
+	const struct mbs_table *svd)
+{
+	struct mbs_reader *rd = mbs_open(o->input);
+	size_t n3 = 3 * (size_t)p->n, dim = (size_t)p->dim;
+	struct key_block b = {p, 0, NULL, NULL, NULL};
+
+	b.keys = mb_mallocarray((size_t)KEY_BLOCK * n3, sizeof(float));
+	b.ukeys = mb_mallocarray((size_t)KEY_BLOCK * dim, sizeof(float));
+	b.work = mb_mallocarray((size_t)o->threads, sizeof *b.work);
+	for (int t = 0; t < o->threads; t++)
+		b.work[t] = mb_mallocarray(mb_proj_ukey_work_size(p, KEY_SUB), sizeof(double));
+	do {
+		const struct mbs_header *in = &rd->hdr;
+		long long n = mbs_need_int(in, "N", 1, 1 << 20, rd->name);
+		if (n != p->n)
+			mb_die("%s: N=%lld keys, but %s is for N=%d", rd->name, n, svd->name, p->n);
+		const struct mbs_field *kf = mbs_need_field(in, "key", n3, rd->name);
+		check_view(in, p, rd->name, svd->name);
+		if (mbs_get(in, "LIGHT_RES") &&
+		    mbs_need_int(in, "LIGHT_RES", 1, MB_LIGHT_RES_MAX, rd->name) != p->light_res)
+			mb_die("%s: LIGHT_RES=%s, but %s is for LIGHT_RES=%d", rd->name,
+				mbs_get(in, "LIGHT_RES"), svd->name, p->light_res);
+		if (mbs_find_field(in, "ukey") >= 0)
+			mb_die("%s: already has a field 'ukey'", rd->name);
+
+		struct mbs_header out;
+		mbs_header_derive(&out, in);
+		mbs_nest(&out, svd->name, &svd->hdr);
+		int ufi = mbs_add_field(&out, "ukey", MBS_F32, dim);
+		const struct mbs_field *uf = &out.fields[ufi];
+		size_t insize = in->record_size, outsize = out.record_size;
+		unsigned char *recs = mb_calloc(KEY_BLOCK, outsize);
+		struct mbs_writer *w = mbs_create("-", &out);
+		const void *rec = (const void *)1;
+		while (rec) {
+			b.m = 0;
+			while (b.m < KEY_BLOCK && (rec = mbs_read(rd))) {
+				if (mbs_nonfinite(kf, rec))
+					mbs_die_record(rd, "key has %zu non-finite elements",
+						mbs_nonfinite(kf, rec));
+				memcpy(recs + b.m * outsize, rec, insize);
+				mbs_get_f32(kf, rec, b.keys + b.m * n3);
+				b.m++;
+			}
+			run_parallel(o->threads, (b.m + KEY_SUB - 1) / KEY_SUB, key_task, &b);
+			for (size_t i = 0; i < b.m; i++) {
+				mbs_put_f32(uf, recs + i * outsize, b.ukeys + i * dim);
+				mbs_write(w, recs + i * outsize);
+			}
+		}
+		mbs_end_stream(w);
+		free(recs);
+		mbs_header_free(&out);
+	} while (mbs_next_stream(rd));
+	for (int t = 0; t < o->threads; t++)
+		free(b.work[t]);
+	free(b.work);
+	free(b.keys);
+	free(b.ukeys);
+	mbs_close(rd);
+	mb_close_stdout();
+}
+
+/* ---- uniform matching vectors (eq. 10) ---- */
+
+struct rep_block {
+	const struct mb_proj *p;
+	const struct mb_brdf_fields *bf;
+	const double *dirs;
+	size_t m, insize;
+	const unsigned char *raw;   /* m input records */
+	float *slices;              /* per sub-block: 3 x REP_SUB x NI */
+	float *match;               /* m x DIM */
+	const char **err;           /* m: NULL or why the record was rejected */
+	struct mb_brdf *brdf;       /* one a worker */
+	float **rgb;                /* one a worker: 3 NI */
+};
+
+static void rep_task(void *v, size_t sub, int worker)
+{
+	struct rep_block *b = v;
+	size_t first = sub * REP_SUB, m = b->m - first < REP_SUB ? b->m - first : REP_SUB;
+	size_t ni = (size_t)b->p->ni;
+	float *sl = b->slices + first * 3 * ni;
+
+	for (size_t i = 0; i < m; i++) {
+		const char *why = mb_brdf_get(&b->brdf[worker], b->bf, b->raw + (first + i) * b->insize);
+		b->err[first + i] = why;
+		if (why) {
+			for (int c = 0; c < 3; c++)
+				memset(sl + (size_t)c * m * ni + i * ni, 0, ni * sizeof(float));
+			continue;
+		}
+		mb_proj_slice(b->p, &b->brdf[worker], NULL, b->dirs, b->rgb[worker], sl + i * ni, m * ni);
+	}
+	mb_proj_match(b->p, m, sl, b->match + first * (size_t)b->p->dim);
+}
+
+/* Every input field except the BRDF itself (and an earlier rep or match). */
+static int passes_through(const char *name)
+{
+	static const char *const dropped[] = {"rho_d", "c_s", "eta", "ndf", "rep", "match"};
+	for (size_t i = 0; i < sizeof dropped / sizeof *dropped; i++)
+		if (strcmp(name, dropped[i]) == 0)
+			return 0;
+	return 1;
+}
+
+static void match_header(struct mbs_header *out, const struct mbs_header *in,
+	const struct mbs_table *svd, const struct mb_proj *p)
+{
+	static const char *const keys[] = {"N", "LIGHT_RES", "VIEW", "RANK_R", "RANK_G", "RANK_B", "DIM"};
+	mbs_header_derive(out, in);
+	mbs_nest(out, svd->name, &svd->hdr);
+	for (size_t i = 0; i < sizeof keys / sizeof *keys; i++)
+		mbs_set(out, keys[i], "%s", mbs_get(&svd->hdr, keys[i]));
+	for (size_t f = out->nfields; f-- > 0;)
+		if (!passes_through(out->fields[f].name))
+			mbs_remove_field(out, (int)f);
+	mbs_add_field(out, "rep", MBS_I32, 1);
+	mbs_add_field(out, "match", MBS_F32, (size_t)p->dim);
+}
+
+static void project_reps(const struct options *o, const struct mb_proj *p,
+	const struct mbs_table *svd)
+{
+	struct mbs_reader *rd = mbs_open(o->input);
+	const struct mbs_header *in = &rd->hdr;
+	struct mb_brdf_fields bf;
+	struct mbs_header out;
+	size_t ni = (size_t)p->ni, dim = (size_t)p->dim;
+
+	/* (a representative is a whole 4D BRDF: a VIEW of its own, if any, is
+	 * not o* and is not checked) */
+	mb_brdf_find_fields(&bf, in, rd->name);
+	match_header(&out, in, svd, p);
+
+	/* which input field feeds each passed-through output field */
+	size_t npass = out.nfields - 2;
+	const struct mbs_field **src = mb_mallocarray(npass + 1, sizeof *src);
+	for (size_t f = 0; f < npass; f++)
+		src[f] = &in->fields[mbs_find_field(in, out.fields[f].name)];
+	const struct mbs_field *repf = &out.fields[npass], *matchf = &out.fields[npass + 1];
+
+	/* the block holds at most REP_BLOCK_BYTES of raw records, in whole sub-blocks */
+	size_t insize = in->record_size, cap = REP_BLOCK_BYTES / insize;
+	cap = cap / REP_SUB * REP_SUB;
+	if (cap < REP_SUB)
+		cap = REP_SUB;
+	if (cap > REP_BLOCK_MAX)
+		cap = REP_BLOCK_MAX;
+
+	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
+	mb_light_cells(p->light_res, dirs);
+	struct rep_block b = {p, &bf, dirs, 0, insize, NULL, NULL, NULL, NULL, NULL, NULL};
+	unsigned char *raw = mb_mallocarray(cap, insize);
+	b.raw = raw;
+	b.slices = mb_mallocarray(cap * 3, ni * sizeof(float));
+	b.match = mb_mallocarray(cap, dim * sizeof(float));
+	b.err = mb_calloc(cap, sizeof *b.err);
+	b.brdf = mb_calloc((size_t)o->threads, sizeof *b.brdf);
+	b.rgb = mb_calloc((size_t)o->threads, sizeof *b.rgb);
+	for (int t = 0; t < o->threads; t++) {
+		mb_brdf_init(&b.brdf[t], bf.ndf_res);
+		b.rgb[t] = mb_mallocarray(3 * ni, sizeof(float));
+	}
+	unsigned char *orec = mb_calloc(1, out.record_size);
+	struct mbs_writer *w = mbs_create("-", &out);
+	int64_t index = 0;
+	const void *rec = (const void *)1;
+	while (rec) {
+		b.m = 0;
+		while (b.m < cap && (rec = mbs_read(rd)))
+			memcpy(raw + b.m++ * insize, rec, insize);
+		run_parallel(o->threads, (b.m + REP_SUB - 1) / REP_SUB, rep_task, &b);
+		for (size_t i = 0; i < b.m; i++, index++) {
+			const unsigned char *r = raw + i * insize;
+			const float *mv = b.match + i * dim;
+			if (index > INT32_MAX)
+				mb_die("%s: more than %d representatives", rd->name, INT32_MAX);
+			if (b.err[i])
+				die_rep(rd, index, b.err[i]);
+			for (size_t q = 0; q < dim; q++)
+				if (!isfinite(mv[q]))
+					die_rep(rd, index, "non-finite matching vector");
+			for (size_t f = 0; f < npass; f++)
+				memcpy(orec + out.fields[f].offset, r + src[f]->offset, src[f]->size);
+			int64_t idx = index;
+			mbs_put_i64(repf, orec, &idx);
+			mbs_put_f32(matchf, orec, mv);
+			mbs_write(w, orec);
+		}
+	}
+	if (mbs_next_stream(rd))
+		mb_die("%s: more than one stream (join them with mb-cat -j)", rd->name);
+	mbs_finish(w);
+
+	for (int t = 0; t < o->threads; t++) {
+		mb_brdf_free(&b.brdf[t]);
+		free(b.rgb[t]);
+	}
+	free(b.brdf);
+	free(b.rgb);
+	free(b.err);
+	free(b.match);
+	free(b.slices);
+	free(raw);
+	free(orec);
+	free(dirs);
+	free(src);
+	mbs_header_free(&out);
+	mbs_close(rd);
+}
+
+int main(int argc, char **argv)
+{
+	struct options o = {.threads = 2};
+	int ch;
+
+	mb_init(argc, argv, usage);
+	while ((ch = getopt(argc, argv, "rj:")) != -1) {
+		switch (ch) {
+		case 'r':
+			o.reps = 1;
+			break;
+		case 'j':
+			o.threads = (int)mb_opt_int(optarg, 1, 64, "-j");
+			break;
+		default:
+			mb_usage();
+		}
+	}
+	if (optind >= argc)
+		mb_usage_error("no svd.mbs");
+	if (argc - optind > 2)
+		mb_usage_error("too many files");
+	o.svd = argv[optind];
+	o.input = optind + 1 < argc ? argv[optind + 1] : NULL;
+	if (strcmp(o.svd, "-") == 0)
+		mb_usage_error("svd.mbs must be a file (stdin carries the %s)", o.reps ? "representatives" : "keys");
+	/* each sub-block is one single-threaded BLAS call (see above) */
+	mb_blas_threads(1);
+
+	struct mbs_table *svd = mbs_load_table(o.svd);
+	struct mb_proj p;
+	mb_proj_load(&p, svd);
+	if (o.reps)
+		project_reps(&o, &p, svd);
+	else
+		project_keys(&o, &p, svd);
+	mb_proj_free(&p);
+	mbs_free_table(svd);
+	return 0;
+}

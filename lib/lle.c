@@ -1,0 +1,180 @@
+/*
+ * lle.c - the weights that combine a texel's neighbouring uniform matching
+ * vectors into its uniform key (§3.2 eq. 5-6, §3.3 eq. 11-12).
+ *
+ * With G the dim x n matrix of candidate vectors and x the key, eq. 6 asks
+ * for G w = x with 1^T w = 1.  Eq. 11-12 are the closed form of
+ * min ||x - G w||^2 subject to 1^T w = 1 when C = G^T G is invertible:
+ * w = C^-1 (G^T x + lambda 1), lambda fixed by the constraint.  The paper
+ * inverts C through its SVD with small singular values dropped and clamps
+ * negative weights afterwards (MB_LLE_LLE).  Clamping after the fact leaves a
+ * point that is neither the constrained optimum nor, in general, close to it;
+ * MB_LLE_CONVEX solves the problem eq. 5 states - a convex combination - as
+ * what it is, a least squares problem on the simplex (mb_nnls).  The two
+ * global methods are the non-local baselines: the same solvers over every
+ * representative at once.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mb-knn.h"
+#include "mb-la.h"
+#include "mb-util.h"
+
+static const char *const method_names[MB_LLE_NMETHODS] = {
+	"lle", "convex", "nearest", "global", "nnls",
+};
+
+int mb_lle_method_parse(const char *name)
+{
+	for (int i = 0; i < MB_LLE_NMETHODS; i++)
+		if (strcmp(name, method_names[i]) == 0)
+			return i;
+	return -1;
+}
+
+const char *mb_lle_method_name(enum mb_lle_method m)
+{
+	return (int)m >= 0 && m < MB_LLE_NMETHODS ? method_names[m] : "?";
+}
+
+size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n)
+{
+	size_t d = (size_t)dim, nn = (size_t)n;
+	switch (m) {
+	case MB_LLE_LLE:
+		/* G^T G, its pseudo-inverse, G^T x, C^-1 G^T x, row sums */
+		return 2 * nn * nn + 3 * nn + mb_pinv_sym_work_size(n);
+	case MB_LLE_CONVEX:
+		return d * nn + d + mb_nnls_work_size(dim, n);
+	case MB_LLE_GLOBAL:
+	case MB_LLE_NNLS:
+		return d + mb_nnls_work_size(dim, n);
+	default:
+		return 1;
+	}
+}
+
+double *mb_lle_global_matrix(int dim, int n, const float *const *cand)
+{
+	double *a = mb_mallocarray((size_t)dim * (size_t)n, sizeof *a);
+	for (int p = 0; p < n; p++)
+		for (int i = 0; i < dim; i++)
+			a[(size_t)i * (size_t)n + (size_t)p] = cand[p][i];
+	return a;
+}
+
+static double dist2(const float *a, const float *b, int dim)
+{
+	double s = 0;
+	for (int i = 0; i < dim; i++) {
+		double d = (double)a[i] - (double)b[i];
+		s += d * d;
+	}
+	return s;
+}
+
+static void nearest(int dim, int n, const float *key, const float *const *cand, double *w)
+{
+	int best = 0;
+	double bd = INFINITY;
+	for (int p = 0; p < n; p++) {
+		double d = dist2(key, cand[p], dim);
+		w[p] = 0;
+		if (d < bd) {  /* the first of equals: the nearer slot from mb-knn */
+			bd = d;
+			best = p;
+		}
+	}
+	w[best] = 1;
+}
+
+/* Eq. 11-12, then negative weights clamped and the rest renormalised. */
+static int lle_weights(int dim, int n, const float *key, const float *const *cand, double eps,
+	double *w, double *work)
+{
+	size_t nn = (size_t)n;
+	double *c = work, *cinv = c + nn * nn, *gx = cinv + nn * nn, *u = gx + nn, *rs = u + nn;
+	double *pw = rs + nn;
+	for (int p = 0; p < n; p++) {
+		double s = 0;
+		for (int i = 0; i < dim; i++)
+			s += (double)cand[p][i] * (double)key[i];
+		gx[p] = s;
+		for (int q = 0; q <= p; q++) {
+			double t = 0;
+			for (int i = 0; i < dim; i++)
+				t += (double)cand[p][i] * (double)cand[q][i];
+			c[p * n + q] = c[q * n + p] = t;
+		}
+	}
+	mb_pinv_sym_work(n, c, cinv, eps, pw);
+	double sum_u = 0, sum_c = 0;
+	for (int p = 0; p < n; p++) {
+		double su = 0, sr = 0;
+		for (int q = 0; q < n; q++) {
+			su += cinv[p * n + q] * gx[q];
+			sr += cinv[p * n + q];
+		}
+		u[p] = su;
+		rs[p] = sr;
+		sum_u += su;
+		sum_c += sr;
+	}
+	if (!isfinite(sum_u) || !isfinite(sum_c))
+		return -1;
+	double lambda = sum_c != 0 ? (1 - sum_u) / sum_c : 0;
+	double total = 0;
+	for (int p = 0; p < n; p++) {
+		w[p] = u[p] + lambda * rs[p];
+		if (!(w[p] > 0))
+			w[p] = 0;
+		total += w[p];
+	}
+	if (!(total > 0)) {
+		nearest(dim, n, key, cand, w);
+		return 0;
+	}
+	for (int p = 0; p < n; p++)
+		w[p] /= total;
+	return 0;
+}
+
+int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
+	const float *const *cand, const double *a, double eps, double *w, double *work)
+{
+	if (n < 1)
+		return -1;
+	size_t d = (size_t)dim, nn = (size_t)n;
+	switch (m) {
+	case MB_LLE_NEAREST:
+		nearest(dim, n, key, cand, w);
+		return 0;
+	case MB_LLE_LLE:
+		return lle_weights(dim, n, key, cand, eps, w, work);
+	case MB_LLE_CONVEX: {
+		double *g = work, *x = g + d * nn;
+		for (int i = 0; i < dim; i++) {
+			x[i] = key[i];
+			for (int p = 0; p < n; p++)
+				g[(size_t)i * nn + (size_t)p] = cand[p][i];
+		}
+		return mb_nnls(dim, n, g, x, w, 1, x + d);
+	}
+	case MB_LLE_GLOBAL:
+	case MB_LLE_NNLS: {
+		double *x = work;
+		for (int i = 0; i < dim; i++)
+			x[i] = key[i];
+		double *own = NULL;
+		if (!a)
+			a = own = mb_lle_global_matrix(dim, n, cand);
+		int rc = mb_nnls(dim, n, a, x, w, m == MB_LLE_GLOBAL, x + d);
+		free(own);
+		return rc;
+	}
+	default:
+		return -1;
+	}
+}

@@ -1,0 +1,92 @@
+/*
+ * mb-knn.h - neighbourhoods and local weights in uniform key space (paper
+ * §3.3): the k nearest uniform matching vectors of a uniform key (knn.c,
+ * behind mb-knn) and the weights that combine them (lle.c, behind mb-lle).
+ */
+#ifndef MB_KNN_H
+#define MB_KNN_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* ---- knn.c ---- */
+
+/* Below this many elements (M x DIM) an exact search is the default: it costs
+ * about as much per query as a kd-tree search with the default checks. */
+#define MB_KNN_EXACT_DEFAULT_ELEMS (1L << 21)
+
+enum mb_knn_search {
+	MB_KNN_EXACT,   /* blocked brute force */
+	MB_KNN_FOREST,  /* our randomised kd-trees, seeded: reproducible */
+	MB_KNN_FLANN    /* FLANN's randomised kd-trees: not reproducible (FLANN
+	                   1.9 shuffles from std::random_device), for comparison */
+};
+
+struct mb_knn_opts {
+	enum mb_knn_search search;
+	int trees;      /* randomised kd-trees */
+	int checks;     /* data vectors examined per query (FLANN's "checks") */
+	int threads;    /* worker threads for searching */
+	uint64_t seed;  /* random seed of the trees */
+};
+
+struct mb_knn;
+
+/* An index over the m x dim row-major vectors `data`, which must outlive it
+ * (it is not copied).  Dies on m = 0 or a FLANN failure. */
+struct mb_knn *mb_knn_build(const float *data, size_t m, int dim,
+	const struct mb_knn_opts *o);
+void mb_knn_free(struct mb_knn *idx);
+
+/* The k nearest data vectors of each of the nq queries (nq x dim): nbr and
+ * dist are nq x k, nearest first, distances Euclidean and recomputed in double
+ * from the data whatever the search, ties broken by the lower index.  Slots
+ * beyond m get nbr -1, dist -1.  The result of a query depends only on the
+ * query and the index, never on nq, the block it came in or the thread count. */
+void mb_knn_search(const struct mb_knn *idx, const float *queries, size_t nq,
+	int k, int32_t *nbr, float *dist);
+
+/* The mean distance of data vectors to their k nearest others (self
+ * excluded), over at most max_samples vectors evenly spaced through the data
+ * (all of them when m <= max_samples).  0 when m = 1. */
+double mb_knn_self_mean(const struct mb_knn *idx, int k, size_t max_samples);
+
+/* Outliers (§3.3): neighbours after the first whose distance exceeds limit
+ * get nbr -1 and dist -1.  The nearest is always kept, so every texel keeps a
+ * representative.  Returns the number removed.  limit <= 0 removes nothing. */
+int mb_knn_remove_outliers(int k, int32_t *nbr, float *dist, double limit);
+
+/* ---- lle.c ---- */
+
+enum mb_lle_method {
+	MB_LLE_LLE,      /* eq. 11-12 with clamping, as in the paper */
+	MB_LLE_CONVEX,   /* min ||key - sum w_p v_p||, w >= 0, sum w = 1 */
+	MB_LLE_NEAREST,  /* w = 1 on the nearest */
+	MB_LLE_GLOBAL,   /* CONVEX over all M vectors */
+	MB_LLE_NNLS,     /* w >= 0 only, over all M vectors */
+	MB_LLE_NMETHODS
+};
+
+/* "lle", "convex", ... -> method, or -1 */
+int mb_lle_method_parse(const char *name);
+const char *mb_lle_method_name(enum mb_lle_method m);
+
+/* Scratch, in doubles, for mb_lle_weights with n candidates of dim elements. */
+size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n);
+
+/*
+ * Weights of the n candidate vectors cand[0..n-1] (dim floats each) that
+ * reconstruct key: w[0..n-1], each >= 0, summing to 1 (NNLS: >= 0 only).
+ * eps: relative cut-off of small singular values for MB_LLE_LLE.  Returns 0,
+ * or -1 if the solver failed (a non-finite input, no convergence).
+ * For MB_LLE_GLOBAL and MB_LLE_NNLS, `a` may give the dim x n row-major
+ * matrix of candidates in double (the same for every key, built once with
+ * mb_lle_global_matrix) and cand is then unused.
+ */
+int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
+	const float *const *cand, const double *a, double eps, double *w,
+	double *work);
+/* The dim x n matrix whose column p is cand[p]. */
+double *mb_lle_global_matrix(int dim, int n, const float *const *cand);
+
+#endif

@@ -1,0 +1,59 @@
+/*
+ * mb-truth.h - the ground-truth SVBRDF of a virtual material (formats/mbtruth.5):
+ * per texel the analytic parameters of the microfacet model of mb-brdf.h,
+ * written by mb-synth as truth.mbs and read by the tools that measure a
+ * reconstruction against it (mb-eval) or render the truth (mb-render).
+ *
+ * A texel's BRDF is defined as the representative that mb_brdf_analytic
+ * tabulates from these parameters at TRUTH_RES (a key of truth.mbs, default
+ * 100): every tool that needs the truth goes through mb_truth_brdf, so keys,
+ * errors and renderings all see the same BRDF.
+ */
+#ifndef MB_TRUTH_H
+#define MB_TRUTH_H
+
+#include "mb-brdf.h"
+
+struct mbs_header;
+struct mbs_field;
+
+#define MB_TRUTH_RES_DEFAULT 100
+
+struct mb_truth {
+	float rho_d[3];            /* diffuse, BRDF units (1/sr), >= 0 */
+	float c_s[3];              /* specular coefficient, >= 0 */
+	float eta;                 /* (1, 3], or 0 for F = 1 */
+	struct mb_ndf_param ndf;   /* the analytic NDF */
+	int material;              /* base material the texel mostly belongs to, >= 0 */
+};
+
+/* The fields of a truth record in one stream's layout. */
+struct mb_truth_fields {
+	const struct mbs_field *rho_d, *c_s, *eta, *ndf, *material;
+};
+
+/* Appends rho_d f32[3], c_s f32[3], eta f32, ndf f32[5], material i32.
+ * ndf holds kind (enum mb_ndf_kind), ax, ay, angle, tilt (radians). */
+void mb_truth_add_fields(struct mbs_header *h);
+/* Finds them; dies "src: no field ..." when one is missing or malformed. */
+void mb_truth_find_fields(struct mb_truth_fields *f, const struct mbs_header *h,
+	const char *src);
+/* Reads a record into t.  Returns NULL, or a static message for the caller
+ * to prefix with file and record (mbs_die_record): a value not finite,
+ * rho_d or c_s negative, eta outside (1, 3] and not 0, an unknown NDF kind,
+ * roughness outside [1e-4, 2], tilt outside [0, pi/3], material < 0. */
+const char *mb_truth_get(struct mb_truth *t, const struct mb_truth_fields *f, const void *rec);
+void mb_truth_put(const struct mb_truth *t, const struct mb_truth_fields *f, void *rec);
+
+/* TRUTH_RES of a truth (or keys) header: MB_TRUTH_RES_DEFAULT when absent,
+ * dies "src: ..." when malformed or outside [1, MB_NDF_RES_MAX]. */
+int mb_truth_res(const struct mbs_header *h, const char *src);
+
+/*
+ * The texel's BRDF: mb_brdf_analytic at ndf_res (tabulate + prepare).  Like
+ * mb_brdf_analytic, b is overwritten without being freed: release it with
+ * mb_brdf_free before the next call.
+ */
+void mb_truth_brdf(const struct mb_truth *t, int ndf_res, struct mb_brdf *b);
+
+#endif

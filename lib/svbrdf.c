@@ -1,0 +1,97 @@
+/*
+ * svbrdf.c - reading a reconstructed SVBRDF: the representative table, a
+ * texel's representative slots and their checks, and the per-texel mix of
+ * per-representative quantities (eq. 5 applied to anything linear in b).
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mb-util.h"
+#include "mbs.h"
+#include "mb-svbrdf.h"
+
+void
+mb_reps_load(struct mb_reps *r, const char *path)
+{
+	r->table = mbs_load_table(path);
+	mb_brdf_find_fields(&r->f, &r->table->hdr, r->table->name);
+	r->n = r->table->n;
+	if (r->n == 0)
+		mb_die("%s: no representatives", r->table->name);
+}
+
+void
+mb_reps_free(struct mb_reps *r)
+{
+	mbs_free_table(r->table);
+	memset(r, 0, sizeof *r);
+}
+
+void
+mb_reps_get(const struct mb_reps *r, size_t i, struct mb_brdf *b)
+{
+	const char *msg;
+
+	if (i >= r->n)
+		mb_die("%s: no representative %zu (the table has %zu)", r->table->name, i, r->n);
+	msg = mb_brdf_get(b, &r->f, mbs_table_record(r->table, i));
+	if (msg)
+		mb_die("%s: record %zu: %s", r->table->name, i + 1, msg);
+}
+
+void
+mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h,
+	const char *src)
+{
+	if (!h->width || !h->height)
+		mb_die("%s: not a spatial stream (no WIDTH and HEIGHT)", src);
+	f->rep = mbs_need_field(h, "rep", 0, src);
+	f->w = mbs_need_field(h, "w", f->rep->count, src);
+	if (f->rep->count > 1024)
+		mb_die("%s: %zu representative slots a texel; at most 1024", src, f->rep->count);
+	f->k = (int)f->rep->count;
+}
+
+const char *
+mb_weights_check(int k, const int *idx, const float *w, size_t n)
+{
+	double sum = 0;
+
+	for (int s = 0; s < k; s++) {
+		if (!isfinite(w[s]))
+			return "weight is not finite";
+		if (idx[s] < -1 || (idx[s] >= 0 && (size_t)idx[s] >= n))
+			return "index points past the table";
+		if (idx[s] == -1 && w[s] != 0)
+			return "non-zero weight on an empty slot (-1)";
+		sum += w[s];
+	}
+	if (!(fabs(sum - 1) <= MB_SVBRDF_WSUM_TOL))
+		return "weights do not sum to 1";
+	return NULL;
+}
+
+const char *
+mb_svbrdf_get(const struct mb_svbrdf_fields *f, const void *rec, size_t n, int *rep, float *w)
+{
+	int64_t idx[1024];
+
+	mbs_get_i64(f->rep, rec, idx);
+	for (int s = 0; s < f->k; s++)
+		rep[s] = idx[s] < -2 ? -2 : idx[s] > (int64_t)1 << 30 ? 1 << 30 : (int)idx[s];
+	mbs_get_f32(f->w, rec, w);
+	return mb_weights_check(f->k, rep, w, n);
+}
+
+void
+mb_svbrdf_mix(int k, const float *const *vec, const float *w, size_t dim, float *out)
+{
+	for (size_t e = 0; e < dim; e++) {
+		double s = 0;
+		for (int q = 0; q < k; q++)
+			if (vec[q])
+				s += (double)w[q] * vec[q][e];
+		out[e] = (float)s;
+	}
+}

@@ -1,0 +1,130 @@
+# Bootstrapping core (paper sec. 3, 5.1): mb-synth's materials reconstructed
+# from BRDF-level keys and measured against their ground truth.
+#
+# Per material: one mb-synth run renders keys for SETS x NMAX lights (a disk
+# light of radius 0.4 pi at positions of a jittered low-discrepancy sequence,
+# plus the Royal Esplanade environment map, as in sec. 5.1).  Light set s is
+# lights [s NMAX, (s+1) NMAX); "N lights of set s" are its first N, so each
+# figure below is the mean over SETS light sets.  Every reconstruction of a
+# material is measured in one mb-eval pass on the same sampled texels.
+#
+# MB_VALIDATE_SIZE (texels a side, default 256), MB_VALIDATE_MATERIALS,
+# MB_VALIDATE_SETS and MB_VALIDATE_SAMPLES scale it down for a quick look.
+set -eu
+size=${MB_VALIDATE_SIZE:-256}
+materials=${MB_VALIDATE_MATERIALS:-default swirl paper satin smooth}
+sets=${MB_VALIDATE_SETS:-3}
+samples=${MB_VALIDATE_SAMPLES:-2048}
+M=300
+NMAX=200
+K=10
+env=$TOP/tests/data/royal_esplanade_1k.hdr
+Ns="20 50 100 200"
+ksweep="1 2 4 8 16 32 64 128 300"
+
+# figure of a "name value" file
+fig() { awk -v n="$1" '$1 == n { print $2 }' "$2"; }
+# mean of numbers on stdin
+mean() { awk '{ s += $1; n++ } END { printf "%.6g\n", s / n }'; }
+
+# reconstruct DIR SET N METHOD K: svd, matching vectors, keys, neighbours,
+# weights, maps for the first N lights of set SET
+reconstruct() {
+	out=$1 set=$2 n=$3 method=$4 k=$5
+	lo=$((set * NMAX))
+	mkdir -p "$out"
+	if [ ! -f "$mat/svd_${set}_$n.mbs" ]; then
+		mb-cat -r $lo:$((lo + n)) -k N=$n "$mat/lights.mbs" >"$mat/lights_${set}_$n.mbs"
+		mb-svd "$mat/lights_${set}_$n.mbs" >"$mat/svd_${set}_$n.mbs" 2>>warnings
+		mb-proj -r "$mat/svd_${set}_$n.mbs" "$mat/reps.mbs" >"$mat/match_${set}_$n.mbs"
+		mb-cat -f "key[$((3 * lo)):$((3 * (lo + n)))]=key" -k N=$n "$mat/keys.mbs" |
+			mb-proj "$mat/svd_${set}_$n.mbs" >"$mat/ukeys_${set}_$n.mbs"
+	fi
+	mb-knn -k "$k" "$mat/match_${set}_$n.mbs" <"$mat/ukeys_${set}_$n.mbs" |
+		mb-lle -m "$method" "$mat/match_${set}_$n.mbs" |
+		mb-maps -o "$out" "$mat/reps.mbs" "$mat/match_${set}_$n.mbs"
+}
+
+for m in $materials; do
+	sfx=; [ "$m" = default ] || sfx=_$m
+	mat=$m
+	mb-synth -m "$m" -W "$size" -H "$size" -M $M -N $((sets * NMAX)) -e "$env" -o "$mat" 2>>warnings
+	list=
+	names=
+	add() { list="$list $1/svbrdf.mbs"; names="$names $2"; }
+	s=0
+	while [ $s -lt $sets ]; do
+		for n in $Ns; do
+			reconstruct "$mat/rec_${s}_$n" $s $n convex $K
+			add "$mat/rec_${s}_$n" "N${n}_s$s"
+		done
+		for method in nearest global lle; do
+			kk=$K; [ $method = nearest ] && kk=1
+			reconstruct "$mat/${method}_$s" $s 50 $method $kk
+			add "$mat/${method}_$s" "${method}_s$s"
+		done
+		s=$((s + 1))
+	done
+	for k in $ksweep; do
+		reconstruct "$mat/k_$k" 0 50 convex $k
+		add "$mat/k_$k" "k$k"
+	done
+	mb-eval -n "$samples" "$mat/truth.mbs" $list "$mat/reps.mbs" >"$mat/eval.txt"
+
+	# collect: eval suffix _i belongs to the i-th name
+	i=1
+	for name in $names; do
+		echo "$name $(fig brdf_rel_l2_$i "$mat/eval.txt")"
+		i=$((i + 1))
+	done >"$mat/errors.txt"
+	for n in $Ns; do
+		echo "brdf_rel_l2_N$n$sfx $(grep "^N${n}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean)"
+	done
+	for method in nearest global lle; do
+		echo "brdf_rel_l2_${method}_N50$sfx $(grep "^${method}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean)"
+	done
+	for k in $ksweep; do
+		echo "brdf_rel_l2_k$k$sfx $(awk -v n="k$k" '$1 == n { print $2 }' "$mat/errors.txt")"
+	done
+
+	# distance preservation and local dimensionality at N = 50
+	s=0
+	while [ $s -lt $sets ]; do
+		mb-tau "$mat/match_${s}_50.mbs" "$mat/reps.mbs" 2>>warnings
+		s=$((s + 1))
+	done >"$mat/tau.txt"
+	echo "tau_g_N50$sfx $(awk '$1 == "tau_g" { print $2 }' "$mat/tau.txt" | mean)"
+	echo "tau_l_N50$sfx $(awk '$1 == "tau_l" { print $2 }' "$mat/tau.txt" | mean)"
+	# why tau falls short (sec. 4.2, Fig. 7): against N and against the size
+	# of the light, on the default material; lights alone are cheap to make
+	if [ "$m" = default ]; then
+		for n in 20 100 200; do
+			mb-tau "$mat/match_0_$n.mbs" "$mat/reps.mbs" 2>/dev/null >"$mat/tau_N$n.txt"
+			echo "tau_g_N$n $(fig tau_g "$mat/tau_N$n.txt")"
+			echo "tau_l_N$n $(fig tau_l "$mat/tau_N$n.txt")"
+		done
+		for r in 0.05 0.1 0.2 0.3 0.4 0.6; do
+			d=$(awk -v r=$r 'BEGIN { printf "%.9g", r * 3.14159265358979 }')
+			mb-synth -m "$m" -W "$size" -H "$size" -M $M -N 50 -d "$d" -e "$env" -w lights -o "$mat/r$r" 2>>warnings
+			mb-svd "$mat/r$r/lights.mbs" >"$mat/r$r/svd.mbs" 2>>warnings
+			mb-proj -r "$mat/r$r/svd.mbs" "$mat/reps.mbs" >"$mat/r$r/match.mbs"
+			mb-tau "$mat/r$r/match.mbs" "$mat/reps.mbs" 2>/dev/null >"$mat/r$r/tau.txt"
+			echo "tau_g_N50_r${r}pi $(fig tau_g "$mat/r$r/tau.txt")"
+			echo "tau_l_N50_r${r}pi $(fig tau_l "$mat/r$r/tau.txt")"
+		done
+	fi
+	mb-dim "$mat/reps.mbs" >"$mat/dim.txt"
+	echo "k_auto$sfx $(fig k_auto "$mat/dim.txt")"
+
+	# a rendering under a view and a light no key used (sec. 5.1, Fig. 8b/c)
+	view=30,120
+	light=disk:35,250,10
+	mb-render -v $view -l $light -W 128 -o "$mat/truth.exr" -t "$mat/truth.mbs"
+	s=0
+	while [ $s -lt $sets ]; do
+		mb-render -v $view -l $light -W 128 -o "$mat/rec_$s.exr" "$mat/reps.mbs" "$mat/rec_${s}_50/svbrdf.mbs"
+		mb-eval -i "$mat/rec_$s.exr" "$mat/truth.exr" | awk '$1 == "render_rel_rmse" { print $2 }'
+		s=$((s + 1))
+	done >"$mat/render.txt"
+	echo "render_rel_rmse_N50$sfx $(mean <"$mat/render.txt")"
+done
