@@ -25,7 +25,7 @@ struct options {
 
 static void parse_options(int argc, char **argv, struct options *o)
 {
-	*o = (struct options){ .k = 10, .search = -1, .trees = 4, .checks = 1024,
+	*o = (struct options){ .k = 10, .search = -1, .trees = 4, .checks = 256,
 		.threads = 2, .outlier = 5 };
 	int c;
 	int nsearch = 0;

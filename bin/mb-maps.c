@@ -173,6 +173,7 @@ static void run(const struct options *o)
 	struct mbs_reader *r = mbs_open("-");
 	output_header(&m, &r->hdr, r->name, o, reps, match);
 	long width = r->hdr.width, height = r->hdr.height;
+	int free_sum = mb_weights_free_sum(&r->hdr);
 	if (r->hdr.count >= 0 && r->hdr.count != (int64_t)width * height)
 		mb_die("%s: COUNT=%lld but WIDTH x HEIGHT = %ld", r->name,
 			(long long)r->hdr.count, width * height);
@@ -218,7 +219,7 @@ static void run(const struct options *o)
 			mbs_get_f32(m.w, rec, w);
 			for (int s = 0; s < k; s++)
 				nbr[s] = nbr64[s] < -2 ? -2 : nbr64[s] > (int64_t)1 << 30 ? 1 << 30 : (int)nbr64[s];
-			const char *msg = mb_weights_check(k, nbr, w, m.nmatch);
+			const char *msg = mb_weights_check(k, nbr, w, m.nmatch, free_sum);
 			if (msg)
 				mbs_die_record(r, "%s (nbr against %s's %zu records)", msg, o->match, m.nmatch);
 			double rho[3] = {0}, cs[3] = {0};

@@ -36,49 +36,140 @@ mb_brdf_free(struct mb_brdf *b)
  * mass and first moment m_b = sum D_c h_c 2pi/R^2; then A(k) = sum (k.m_b)+,
  * exact wherever a block lies on one side of k's horizon (the clamp matters
  * only there), and at most 65^2 x 32^2 products instead of 65^2 x R^2.
+ *
+ * The blocks are grouped 4 x 4 into groups that each know a cone holding
+ * the directions of all their cells with mass (axis: the direction at the
+ * group's centre; cosine: the least axis.h).  A moment is a positive
+ * combination of its cells' directions, so it lies in its group's cone, and
+ * a group whose cone is entirely above k's horizon adds k.M (M the sum of its
+ * moments) and one entirely below adds nothing: only the groups the horizon
+ * cuts are summed block by block.  The result is the same sum, up to the
+ * order of the additions.
  */
+#define GROUP 4
+
+struct group {
+	double axis[3], mindot, sinr;  /* the cone */
+	double m[3];                   /* its blocks' total moment */
+	int first, count;              /* its blocks with mass in the moment list */
+};
+
+/* adds D_c w h_c of cell (i,j) to its block's moment and widens its group's
+ * cone; blk[i] = i / bs, grp[i] = i / (bs GROUP) */
+static inline void
+add_cell(double *mom, struct group *gr, int g, int gg, const int *blk, const int *grp,
+	int i, int j, double dw, const double h[3])
+{
+	double *m = mom + 3 * ((size_t)blk[j] * g + blk[i]);
+	struct group *q = gr + (size_t)grp[j] * gg + grp[i];
+	double c = q->axis[0] * h[0] + q->axis[1] * h[1] + q->axis[2] * h[2];
+
+	m[0] += dw * h[0];
+	m[1] += dw * h[1];
+	m[2] += dw * h[2];
+	if (c < q->mindot)
+		q->mindot = c;
+}
+
 static void
 area_table(struct mb_brdf *b)
 {
 	const struct mb_ndf *t = &b->ndf;
 	int n = t->res, bs = (n + 31) / 32, g = (n + bs - 1) / bs, k = MB_AREA_RES;
+	int gg = (g + GROUP - 1) / GROUP, ngr = gg * gg;
 	double *mom = mb_calloc((size_t)g * g * 3, sizeof(double));
+	double *list = mb_mallocarray((size_t)g * g * 3, sizeof(double));
+	double *row = mb_mallocarray((size_t)3 * n, sizeof(double));
+	int *blk = mb_mallocarray((size_t)2 * n, sizeof(int)), *grp = blk + n;
+	struct group *gr = mb_calloc((size_t)ngr, sizeof *gr);
+	const float *d = t->lev[0];
 	double w = 2 * PI / ((double)n * n);
-	size_t used = 0;
+	int used = 0;
 
-	for (int j = 0; j < n; j++)
-		for (int i = 0; i < n; i++) {
-			double d = t->lev[0][(size_t)j * n + i], h[3];
-			double *m;
-			if (d == 0)
-				continue;
-			mb_sc_to_dir((i + 0.5) / n, (j + 0.5) / n, h);
-			m = mom + 3 * ((size_t)(j / bs) * g + i / bs);
-			m[0] += d * w * h[0];
-			m[1] += d * w * h[1];
-			m[2] += d * w * h[2];
+	for (int i = 0; i < n; i++) {
+		blk[i] = i / bs;
+		grp[i] = i / (bs * GROUP);
+	}
+	for (int q = 0; q < ngr; q++) {
+		/* the group's centre in the square; blocks past the table's edge
+		 * hold no cells */
+		double span = (double)GROUP * bs / n;
+		mb_sc_to_dir(fmin(1, ((q % gg) + 0.5) * span), fmin(1, ((q / gg) + 0.5) * span),
+			gr[q].axis);
+		gr[q].mindot = 2;
+	}
+	/* moments from the cell centres, in the wedge-row order of
+	 * mb_sc_wedge_row: rows for the top and bottom wedges, the transposed
+	 * rows for the side wedges */
+	for (int pass = 0; pass < 2; pass++)
+		for (int j = 0; j < n; j++) {
+			int i0, i1;
+			mb_sc_wedge_row(n, j, &i0, &i1, row);
+			for (int i = i0; i < i1; i++) {
+				const double *p = row + 3 * (i - i0);
+				if (pass == 0) {
+					double dv = d[(size_t)j * n + i];
+					if (dv != 0)
+						add_cell(mom, gr, g, gg, blk, grp, i, j, dv * w, p);
+				} else if (i != i0 && i != i1 - 1) {
+					double dv = d[(size_t)i * n + j], h[3] = { p[1], p[0], p[2] };
+					if (dv != 0)
+						add_cell(mom, gr, g, gg, blk, grp, j, i, dv * w, h);
+				}
+			}
 		}
-	/* keep only the blocks with mass: narrow lobes touch a handful */
-	for (size_t q = 0; q < (size_t)g * g; q++)
-		if (mom[3 * q] != 0 || mom[3 * q + 1] != 0 || mom[3 * q + 2] != 0) {
-			memmove(mom + 3 * used, mom + 3 * q, 3 * sizeof(double));
-			used++;
-		}
+	/* keep only the blocks with mass (narrow lobes touch a handful), listed
+	 * group by group */
+	for (int q = 0; q < ngr; q++) {
+		int gi = q % gg, gj = q / gg;
+		gr[q].first = used;
+		for (int bj = gj * GROUP; bj < g && bj < (gj + 1) * GROUP; bj++)
+			for (int bi = gi * GROUP; bi < g && bi < (gi + 1) * GROUP; bi++) {
+				const double *m = mom + 3 * ((size_t)bj * g + bi);
+				if (m[0] == 0 && m[1] == 0 && m[2] == 0)
+					continue;
+				memcpy(list + 3 * used, m, 3 * sizeof(double));
+				for (int c = 0; c < 3; c++)
+					gr[q].m[c] += m[c];
+				used++;
+			}
+		gr[q].count = used - gr[q].first;
+		/* a cone of half-angle r with cos r = mindot: k.h > 0 for all of
+		 * it iff k.axis > sin r (r < pi/2); a small margin for rounding */
+		gr[q].sinr = gr[q].mindot > 0 ? sqrt(1 - fmin(1, gr[q].mindot * gr[q].mindot)) + 1e-9
+			: 2;
+	}
 	free(b->area);
 	b->area_res = k;
 	b->area = mb_mallocarray((size_t)(k + 1) * (k + 1), sizeof(float));
 	for (int j = 0; j <= k; j++)
 		for (int i = 0; i <= k; i++) {
-			double dir[3], a = 0;
+			double dir[3], a = 0, a2 = 0;
 			mb_sc_to_dir((double)i / k, (double)j / k, dir);
-			for (size_t q = 0; q < used; q++) {
-				double p = dir[0] * mom[3 * q] + dir[1] * mom[3 * q + 1] +
-					dir[2] * mom[3 * q + 2];
-				if (p > 0)
-					a += p;
+			for (int q = 0; q < ngr; q++) {
+				const struct group *p = gr + q;
+				double c;
+				if (p->count == 0)
+					continue;
+				c = dir[0] * p->axis[0] + dir[1] * p->axis[1] + dir[2] * p->axis[2];
+				if (c >= p->sinr) {
+					a += dir[0] * p->m[0] + dir[1] * p->m[1] + dir[2] * p->m[2];
+				} else if (c > -p->sinr) {
+					const double *m = list + 3 * p->first;
+					/* 2 max(x, 0) = x + |x|, exactly and without a
+					 * branch the horizon makes unpredictable */
+					for (int e = 0; e < p->count; e++, m += 3) {
+						double x = dir[0] * m[0] + dir[1] * m[1] + dir[2] * m[2];
+						a2 += x + fabs(x);
+					}
+				}
 			}
-			b->area[(size_t)j * (k + 1) + i] = (float)a;
+			b->area[(size_t)j * (k + 1) + i] = (float)(a + 0.5 * a2);
 		}
+	free(gr);
+	free(blk);
+	free(row);
+	free(list);
 	free(mom);
 }
 
@@ -143,7 +234,7 @@ mb_brdf_shadow(const struct mb_brdf *b, const double k[3])
 double
 mb_fresnel(double eta, double c)
 {
-	double g2, g, a, q;
+	double g2, g, a, q, den;
 
 	if (eta <= 0)
 		return 1;
@@ -152,9 +243,12 @@ mb_fresnel(double eta, double c)
 	if (g2 <= 0)
 		return 1;           /* total internal reflection (eta < 1 only) */
 	g = sqrt(g2);
-	a = (g - c) / (g + c);
-	q = (c * (g + c) - 1) / (c * (g - c) + 1);
-	return 0.5 * a * a * (1 + q * q);
+	/* 0.5 a^2 (1 + q^2) with a = (g - c)/(g + c), q = num/den, in one
+	 * division */
+	a = (g - c) * (g - c);
+	q = c * (g + c) - 1;
+	den = c * (g - c) + 1;
+	return 0.5 * a * (den * den + q * q) / ((g + c) * (g + c) * den * den);
 }
 
 /* ---- frames ---- */

@@ -49,9 +49,30 @@ grid_centres(int n, int sub)
 	return d;
 }
 
+/*
+ * The pairs' geometry does not depend on the representative: for every view
+ * a and light sub-cell q, the half vector h (sample coordinates; a frame
+ * turns it with o and i, R^T h = normalize(R^T o + R^T i)), o.h (which a
+ * frame keeps), and the part of the pyramid level the footprint sets,
+ * 0.5 log2(footprint / (8 pi o.h)), to which a table adds log2 R (level l
+ * has cells of 2 pi 4^l / R^2 sr).  mb_brdfvec_init works them out once
+ * into v->plan: PAIR doubles a pair, view-major, light cell, then sub-cell.
+ */
+#define PAIR 5
+
+static double *
+pair_plan(const struct mb_brdfvec *v)
+{
+	return v->plan;
+}
+
 void
 mb_brdfvec_init(struct mb_brdfvec *v, int no, int ni)
 {
+	const int ns = MB_BRDFVEC_SUB * MB_BRDFVEC_SUB;
+	size_t nv, nsl;
+	double *sub, *plan;
+
 	if (no < 1 || no > 64 || ni < 1 || ni > 64)
 		mb_die("BRDF vector resolution %dx%d outside [1, 64]", no, ni);
 	v->no = no;
@@ -59,8 +80,32 @@ mb_brdfvec_init(struct mb_brdfvec *v, int no, int ni)
 	v->size = mb_brdfvec_size(no, ni);
 	v->views = grid_centres(no, 1);
 	v->lights = grid_centres(ni, 1);
-	v->sublights = grid_centres(ni, MB_BRDFVEC_SUB);
 	v->footprint = 2 * PI / ((double)ni * ni);
+	nv = (size_t)no * no;
+	nsl = (size_t)ni * ni * ns;
+	sub = grid_centres(ni, MB_BRDFVEC_SUB);
+	v->sublights = sub;
+	v->plan = mb_mallocarray(nv * nsl, PAIR * sizeof(double));
+	plan = pair_plan(v);
+	for (size_t a = 0; a < nv; a++) {
+		const double *o = v->views + 3 * a;
+		for (size_t q = 0; q < nsl; q++) {
+			const double *i = v->sublights + 3 * q;
+			double *p = plan + PAIR * (a * nsl + q);
+			double h[3] = { o[0] + i[0], o[1] + i[1], o[2] + i[2] };
+			double len = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]), oh = 0;
+			if (len >= 1e-12) {
+				for (int c = 0; c < 3; c++)
+					h[c] /= len;
+				oh = o[0] * h[0] + o[1] * h[1] + o[2] * h[2];
+			}
+			p[0] = h[0];
+			p[1] = h[1];
+			p[2] = h[2];
+			p[3] = oh > 0 ? oh : 0;     /* 0: no specular term */
+			p[4] = oh > 0 ? 0.5 * log2(v->footprint / (8 * PI * oh)) : 0;
+		}
+	}
 }
 
 void
@@ -69,52 +114,72 @@ mb_brdfvec_free(struct mb_brdfvec *v)
 	free(v->views);
 	free(v->lights);
 	free(v->sublights);
+	free(v->plan);
 	memset(v, 0, sizeof *v);
 }
 
+/*
+ * The specular factor of each pair is mb_brdf_specular's, D(h) F(o.h) /
+ * (pi ao ai) with D read at the footprint's level, from the plan: a rotation
+ * of h, an NDF lookup and a Fresnel term per pair.
+ */
 void
 mb_brdfvec_fill(const struct mb_brdfvec *v, const struct mb_brdf *b, const double *R,
 	float *out)
 {
 	const int ns = MB_BRDFVEC_SUB * MB_BRDFVEC_SUB;
 	size_t nl = (size_t)v->ni * v->ni, nv = (size_t)v->no * v->no, nsl = nl * ns;
-	/* the light side does not depend on the view: local directions and
-	 * their projected areas once per representative */
-	double *li = mb_mallocarray(nsl * 4, sizeof(double));
+	const double *plan = pair_plan(v);
+	double lres = log2(b->ndf.res), rho[3], cs[3];
+	/* the light side does not depend on the view: local directions' heights
+	 * and 1 / (pi ai) once per representative (0 below the framed horizon) */
+	double *inv_ai = mb_mallocarray(nsl, sizeof(double));
 
+	for (int c = 0; c < 3; c++) {
+		rho[c] = b->rho_d[c];
+		cs[c] = b->c_s[c];
+	}
 	for (size_t k = 0; k < nsl; k++) {
-		mb_frame_to_local(R, v->sublights + 3 * k, li + 4 * k);
-		li[4 * k + 3] = mb_brdf_projected(b, li + 4 * k);
+		double l[3], ai;
+		mb_frame_to_local(R, v->sublights + 3 * k, l);
+		ai = l[2] > 0 ? mb_brdf_projected(b, l) : 0;
+		inv_ai[k] = ai > 0 ? 1 / (PI * ai) : 0;
 	}
 	for (size_t a = 0; a < nv; a++) {
-		const double *o = v->views + 3 * a;
+		const double *o = v->views + 3 * a, *pa = plan + PAIR * a * nsl;
 		float *dst = out + 3 * a * nl;
 		double lo[3], ao;
 
 		mb_frame_to_local(R, o, lo);
-		ao = mb_brdf_projected(b, lo);
+		ao = lo[2] > 0 ? mb_brdf_projected(b, lo) : 0;
 		for (size_t k = 0; k < nl; k++) {
 			double s = 0, w = o[2] * v->lights[3 * k + 2];
-			int below = 0;
+			int above = 0;
 
 			if (ao > 0)
 				for (int q = 0; q < ns; q++) {
-					const double *l = li + 4 * (k * ns + q);
-					if (l[3] > 0)
-						s += mb_brdf_specular(b, lo, l, ao, l[3], v->footprint);
-					else
-						below++;
+					size_t sq = k * ns + q;
+					const double *p = pa + PAIR * sq;
+					double hl[3], d;
+					if (inv_ai[sq] == 0)
+						continue;
+					above++;
+					if (p[3] == 0)
+						continue;
+					mb_frame_to_local(R, p, hl);
+					d = mb_ndf_eval_level(&b->ndf, hl, lres + p[4]);
+					if (d != 0)
+						s += d * mb_fresnel(b->eta, p[3]) * inv_ai[sq];
 				}
-			else
-				below = ns;
+			if (ao > 0)
+				s /= ao;
 			/* the diffuse term over the part of the cell above the
 			 * (framed) horizon */
 			for (int c = 0; c < 3; c++)
-				dst[3 * k + c] = (float)(w * (b->rho_d[c] * (ns - below) +
-					b->c_s[c] * s) / ns);
+				dst[3 * k + c] = (float)(w * (rho[c] * above + cs[c] * s) / ns);
 		}
 	}
-	free(li);
+	free(inv_ai);
 }
 
 double

@@ -66,6 +66,15 @@ void mb_sc_disk_to_square(double x, double y, double *u, double *v);
 void mb_sc_to_dir(double u, double v, double d[3]);
 /* unit vector -> unit square; z < 0 is treated as the horizon (z = 0) */
 void mb_sc_from_dir(const double d[3], double *u, double *v);
+/*
+ * Directions of the cell centres ((i + 0.5)/n, (j + 0.5)/n) of row j of an
+ * n x n table that lie in the map's top or bottom wedge, |2i+1-n| <= |2j+1-n|:
+ * i = *i0 .. *i1 - 1 into d[3 (i - *i0) ..] (room for n).  As mb_sc_to_dir to
+ * rounding, without trigonometry per cell.  The map commutes with the swap
+ * u <-> v, x <-> y, so the other cells are row-wedge cells of the transposed
+ * table: cell (i,j) with |2i+1-n| > |2j+1-n| is (y,x,z) of (j,i)'s (x,y,z).
+ */
+void mb_sc_wedge_row(int n, int j, int *i0, int *i1, double *d);
 
 /* ---- ndf.c: tabulated normal distribution functions ---- */
 
@@ -138,6 +147,10 @@ double mb_ndf_lookup(const struct mb_ndf *t, int level, double u, double v);
  * Zero for h.z <= 0.
  */
 double mb_ndf_eval(const struct mb_ndf *t, const double h[3], double footprint);
+/* The same at a given (fractional) pyramid level: mb_ndf_eval is
+ * mb_ndf_eval_level(t, h, log2(R sqrt(footprint / 2 pi))) for footprint > 0;
+ * levels <= 0 read level 0, levels past the coarsest read the coarsest. */
+double mb_ndf_eval_level(const struct mb_ndf *t, const double h[3], double lev);
 
 /* ---- brdf.c: the representative ---- */
 
@@ -269,6 +282,7 @@ struct mb_brdfvec {
 	double *lights;       /* 3 ni^2: light cell centres */
 	double *sublights;    /* 3 ni^2 SUB^2: sub-cell centres, cell-major */
 	double footprint;     /* 2 pi / ni^2 */
+	double *plan;         /* per (view, sub-cell) pair: h, o.h, level offset (brdfvec.c) */
 };
 size_t mb_brdfvec_size(int no, int ni);
 void mb_brdfvec_init(struct mb_brdfvec *v, int no, int ni);   /* 1 <= no, ni <= 64 */

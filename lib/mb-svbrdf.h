@@ -41,7 +41,12 @@ void mb_reps_get(const struct mb_reps *r, size_t i, struct mb_brdf *b);
 struct mb_svbrdf_fields {
 	int k;
 	const struct mbs_field *rep, *w;
+	int free_sum;   /* LLE=nnls: an unconstrained non-negative fit, weights
+	                 * need not sum to 1 (but must be >= 0) */
 };
+/* 1 when the header's LLE key names a method whose weights need not sum to
+ * 1 (nnls, the Lawrence et al. style global fit). */
+int mb_weights_free_sum(const struct mbs_header *h);
 /* Dies "src: ..." when rep or w is missing, their sizes differ, or the
  * stream is not spatial. */
 void mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h,
@@ -49,13 +54,13 @@ void mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *
 /*
  * Reads a texel's slots and checks them against a table of n entries:
  * index in [-1, n), -1 with weight 0, weights finite, summing to 1 within
- * MB_SVBRDF_WSUM_TOL.  Returns NULL or a static message for the caller to
+ * MB_SVBRDF_WSUM_TOL (with free_sum: non-negative instead).  Returns NULL or a static message for the caller to
  * prefix with file and record.
  */
 const char *mb_svbrdf_get(const struct mb_svbrdf_fields *f, const void *rec, size_t n,
 	int *rep, float *w);
 /* The same checks on slots already read (mb-maps checks nbr/w with it). */
-const char *mb_weights_check(int k, const int *idx, const float *w, size_t n);
+const char *mb_weights_check(int k, const int *idx, const float *w, size_t n, int free_sum);
 
 /*
  * out[0..dim) = sum_s w[s] vec[s][0..dim) over the slots whose vec is not

@@ -51,10 +51,18 @@ mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h,
 	if (f->rep->count > 1024)
 		mb_die("%s: %zu representative slots a texel; at most 1024", src, f->rep->count);
 	f->k = (int)f->rep->count;
+	f->free_sum = mb_weights_free_sum(h);
+}
+
+int
+mb_weights_free_sum(const struct mbs_header *h)
+{
+	const char *m = mbs_get(h, "LLE");
+	return m && strcmp(m, "nnls") == 0;
 }
 
 const char *
-mb_weights_check(int k, const int *idx, const float *w, size_t n)
+mb_weights_check(int k, const int *idx, const float *w, size_t n, int free_sum)
 {
 	double sum = 0;
 
@@ -65,9 +73,11 @@ mb_weights_check(int k, const int *idx, const float *w, size_t n)
 			return "index points past the table";
 		if (idx[s] == -1 && w[s] != 0)
 			return "non-zero weight on an empty slot (-1)";
+		if (free_sum && w[s] < 0)
+			return "negative weight";
 		sum += w[s];
 	}
-	if (!(fabs(sum - 1) <= MB_SVBRDF_WSUM_TOL))
+	if (!free_sum && !(fabs(sum - 1) <= MB_SVBRDF_WSUM_TOL))
 		return "weights do not sum to 1";
 	return NULL;
 }
@@ -81,7 +91,7 @@ mb_svbrdf_get(const struct mb_svbrdf_fields *f, const void *rec, size_t n, int *
 	for (int s = 0; s < f->k; s++)
 		rep[s] = idx[s] < -2 ? -2 : idx[s] > (int64_t)1 << 30 ? 1 << 30 : (int)idx[s];
 	mbs_get_f32(f->w, rec, w);
-	return mb_weights_check(f->k, rep, w, n);
+	return mb_weights_check(f->k, rep, w, n, f->free_sum);
 }
 
 void

@@ -537,6 +537,43 @@ cmd_vec(void)
 	printf("vec_self %.3g\n", mb_brdfvec_relerr(va, va, v.size));
 	printf("vec_identity_frame %.3g\n", mb_brdfvec_relerr(vc, va, v.size));
 	printf("vec_rough_0.1_0.2 %.4g\n", mb_brdfvec_relerr(va, vb, v.size));
+	/* the fill (from per-pair geometry worked out at init) against the
+	 * definition evaluated directly, under a frame tilted 60 degrees so
+	 * that views and lights fall below its horizon too */
+	{
+		double nt[3], worst = 0;
+		int bad = 0;
+		sph(PI / 3, 0.7, nt);
+		mb_frame_make(R, nt, 0.4);
+		mb_brdfvec_fill(&v, &a, R, vc);
+		for (size_t q = 0; q < v.size; q++)
+			if (!isfinite(vc[q]))
+				bad++;
+		int ns = MB_BRDFVEC_SUB * MB_BRDFVEC_SUB;
+		size_t nl = (size_t)v.ni * v.ni;
+		for (int q = 0; q < v.no * v.no; q++)
+			for (size_t k = 0; k < nl; k++) {
+				double lo[3], ref[3] = { 0, 0, 0 };
+				mb_frame_to_local(R, v.views + 3 * q, lo);
+				for (int e = 0; e < ns; e++) {
+					double li[3], rgb[3];
+					mb_frame_to_local(R, v.sublights + 3 * (k * ns + e), li);
+					if (lo[2] <= 0 || li[2] <= 0)
+						continue;
+					mb_brdf_eval(&a, R, v.views + 3 * q, v.sublights + 3 * (k * ns + e),
+						v.footprint, rgb);
+					for (int c = 0; c < 3; c++)
+						ref[c] += rgb[c] / ns;
+				}
+				for (int c = 0; c < 3; c++) {
+					double want = ref[c] * v.views[3 * q + 2] * v.lights[3 * k + 2];
+					double got = vc[3 * (q * nl + k) + c];
+					worst = fmax(worst, fabs(got - want) / fmax(fabs(want), 1e-6));
+				}
+			}
+		printf("vec_frame_nonfinite %d\n", bad);
+		printf("vec_fill_vs_eval_relerr %.3g\n", worst);
+	}
 	mb_brdf_free(&a);
 	mb_brdf_free(&b);
 
@@ -579,47 +616,87 @@ cmd_vec(void)
 	mb_brdfvec_free(&v);
 }
 
+/* the fastest of reps runs of a representative's build (tabulate and
+ * prepare, as mb_brdf_analytic does), in ms; the minimum, because the
+ * machine may be shared */
+static double
+time_analytic(int res, const struct mb_ndf_param *p, int reps, double *prep_ms)
+{
+	static const float rd[3] = { 0.1f, 0.1f, 0.1f }, one[3] = { 1, 1, 1 };
+	double best = 1e30, bestp = 1e30;
+
+	for (int r = 0; r < reps; r++) {
+		struct mb_brdf b;
+		double t0 = now();
+		mb_brdf_analytic(&b, res, p, rd, one, 1.5);
+		best = fmin(best, now() - t0);
+		t0 = now();
+		mb_brdf_prepare(&b);
+		bestp = fmin(bestp, now() - t0);
+		mb_brdf_free(&b);
+	}
+	if (prep_ms)
+		*prep_ms = bestp * 1e3;
+	return best * 1e3;
+}
+
 static void
 cmd_speed(void)
 {
 	static const float rd[3] = { 0.1f, 0.1f, 0.1f }, one[3] = { 1, 1, 1 };
 	struct mb_ndf_param p = { MB_NDF_GGX, 0.1, 0.3, 0.2, 0 };
+	struct mb_ndf_param rough = { MB_NDF_GGX, 0.3, 0.3, 0, 0 };
+	struct mb_ndf_param sharp = { MB_NDF_GGX, 0.01, 0.01, 0, 0 };
+	struct mb_ndf_param mirror = { MB_NDF_GGX, 0.002, 0.002, 0, 0 };
+	struct mb_ndf_param satin = { MB_NDF_SATIN, 0.05, 0.2, 0.3, 0.3 };
 	struct mb_brdf b;
 	struct mb_brdfvec v;
 	struct mb_rng rng;
 	size_t n = 100000;
 	double *dirs = mb_mallocarray(3 * n, sizeof(double));
 	float *out = mb_mallocarray(3 * n, sizeof(float));
-	double o[3], R[9], nn[3], t0, t1;
+	double o[3], R[9], nn[3], t0, best, prep;
 	int reps = 20;
 
-	double tt = now();
+	/* tabulate + prepare (mb_brdf_analytic), and prepare alone */
+	printf("speed_analytic_r100_ggx0.3_ms %.3g\n", time_analytic(100, &rough, 20, &prep));
+	printf("speed_prepare_r100_ggx0.3_ms %.3g\n", prep);
+	printf("speed_analytic_r100_ggx0.1x0.3_ms %.3g\n", time_analytic(100, &p, 20, NULL));
+	printf("speed_analytic_r100_satin_ms %.3g\n", time_analytic(100, &satin, 20, NULL));
+	printf("speed_analytic_r100_ggx0.01_ms %.3g\n", time_analytic(100, &sharp, 20, NULL));
+	printf("speed_analytic_r100_ggx0.002_ms %.3g\n", time_analytic(100, &mirror, 20, NULL));
+	printf("speed_analytic_r400_ggx0.3_ms %.3g\n", time_analytic(400, &rough, 5, &prep));
+	printf("speed_prepare_r400_ggx0.3_ms %.3g\n", prep);
+	printf("speed_analytic_r400_ggx0.1x0.3_ms %.3g\n", time_analytic(400, &p, 5, NULL));
+	printf("speed_analytic_r400_satin_ms %.3g\n", time_analytic(400, &satin, 5, NULL));
+	printf("speed_analytic_r400_ggx0.01_ms %.3g\n", time_analytic(400, &sharp, 5, &prep));
+	printf("speed_prepare_r400_ggx0.01_ms %.3g\n", prep);
+	printf("speed_analytic_r400_ggx0.002_ms %.3g\n", time_analytic(400, &mirror, 5, NULL));
+
 	mb_brdf_analytic(&b, MB_NDF_RES_DEFAULT, &p, rd, one, 1.5);
-	printf("speed_tabulate_ms %.3g\n", (now() - tt) * 1e3);
 	mb_rng_seed(&rng, 3);
 	for (size_t k = 0; k < n; k++)
 		sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), dirs + 3 * k);
 	sph(PI / 4, 0, o);
 	sph(0.3, 1, nn);
 	mb_frame_make(R, nn, 0.5);
-	t0 = now();
-	for (int r = 0; r < reps; r++)
+	best = 1e30;
+	for (int r = 0; r < 5; r++) {
+		t0 = now();
 		mb_brdf_eval_lights(&b, R, o, n, dirs, 0.001, out);
-	t1 = now();
-	printf("speed_eval_lights_per_s %.3g\n", n * reps / (t1 - t0));
+		best = fmin(best, now() - t0);
+	}
+	printf("speed_eval_lights_per_s %.3g\n", n / best);
 
 	mb_brdfvec_init(&v, MB_BRDFVEC_NO, MB_BRDFVEC_NI);
 	float *vec = mb_mallocarray(v.size, sizeof(float));
-	t0 = now();
-	for (int r = 0; r < reps; r++)
+	best = 1e30;
+	for (int r = 0; r < reps; r++) {
+		t0 = now();
 		mb_brdfvec_fill(&v, &b, r % 2 ? R : NULL, vec);
-	t1 = now();
-	printf("speed_brdfvec_ms %.3g\n", (t1 - t0) / reps * 1e3);
-	t0 = now();
-	for (int r = 0; r < 10; r++)
-		mb_brdf_prepare(&b);
-	t1 = now();
-	printf("speed_prepare_ms %.3g\n", (t1 - t0) / 10 * 1e3);
+		best = fmin(best, now() - t0);
+	}
+	printf("speed_brdfvec_ms %.3g\n", best * 1e3);
 	free(vec);
 	free(dirs);
 	free(out);

@@ -58,7 +58,7 @@ for m in $materials; do
 			reconstruct "$mat/rec_${s}_$n" $s $n convex $K
 			add "$mat/rec_${s}_$n" "N${n}_s$s"
 		done
-		for method in nearest global lle; do
+		for method in nearest global nnls lle; do
 			kk=$K; [ $method = nearest ] && kk=1
 			reconstruct "$mat/${method}_$s" $s 50 $method $kk
 			add "$mat/${method}_$s" "${method}_s$s"
@@ -80,9 +80,16 @@ for m in $materials; do
 	for n in $Ns; do
 		echo "brdf_rel_l2_N$n$sfx $(grep "^N${n}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean)"
 	done
-	for method in nearest global lle; do
-		echo "brdf_rel_l2_${method}_N50$sfx $(grep "^${method}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean)"
+	for method in nearest global nnls lle; do
+		grep "^${method}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean >"$mat/$method.mean"
 	done
+	# the global baseline at its strongest: with the sum-to-one constraint
+	# or without it (Lawrence et al.'s plain non-negative fit), whichever wins
+	echo "brdf_rel_l2_nearest_N50$sfx $(cat "$mat/nearest.mean")"
+	echo "brdf_rel_l2_global_N50$sfx $(sort -g "$mat/global.mean" "$mat/nnls.mean" | head -1)"
+	echo "brdf_rel_l2_global_sum1_N50$sfx $(cat "$mat/global.mean")"
+	echo "brdf_rel_l2_global_nnls_N50$sfx $(cat "$mat/nnls.mean")"
+	echo "brdf_rel_l2_lle_eq11_N50$sfx $(cat "$mat/lle.mean")"
 	for k in $ksweep; do
 		echo "brdf_rel_l2_k$k$sfx $(awk -v n="k$k" '$1 == n { print $2 }' "$mat/errors.txt")"
 	done
