@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "mb.h"
+#include "mb-synth.h"
 #include "mb-truth.h"
 
 #define PI 3.14159265358979323846
@@ -1034,6 +1035,14 @@ parse_options(int argc, char **argv, struct options *o)
 		mb_usage_error("-o -: select exactly one output with -w");
 }
 
+/*
+ * The virtual devices, each a mode implemented in lib/synth-MODE.c.  To add
+ * one: declare its function in lib/mb-synth.h and list it here.
+ */
+static const struct mb_synth_mode modes[] = {
+	{ "", NULL, "" },   /* (placeholder: the table is never empty) */
+};
+
 int
 main(int argc, char **argv)
 {
@@ -1042,6 +1051,10 @@ main(int argc, char **argv)
 	struct lights L;
 	uint64_t seed;
 
+	/* a virtual device: "mb-synth MODE ..." (lib/mb-synth.h) */
+	for (size_t m = 0; argc > 1 && m < sizeof modes / sizeof *modes; m++)
+		if (modes[m].fn && strcmp(argv[1], modes[m].name) == 0)
+			return modes[m].fn(argc - 1, argv + 1);
 	mb_init(argc, argv, usage);
 	parse_options(argc, argv, &o);
 	if (strcmp(o.material, "list") == 0) {

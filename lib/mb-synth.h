@@ -1,0 +1,25 @@
+/*
+ * mb-synth.h - the virtual devices of mb-synth.
+ *
+ * mb-synth makes a virtual material (truth, representatives, lights, keys);
+ * its devices are modes named by its first argument, each implemented in its
+ * own lib/synth-MODE.c and listed in bin/mb-synth.c's table of modes:
+ *
+ *	mb-synth probe ...    what the condenser probe's camera sees (sec. 4.1)
+ *	mb-synth photos ...   the key photographs of phase 2 (sec. 4.2)
+ *
+ * A mode's function takes the arguments after the mode word (argv[0] is the
+ * mode word itself, so getopt works as usual) and returns the exit status.
+ */
+#ifndef MB_SYNTH_H
+#define MB_SYNTH_H
+
+typedef int mb_synth_mode_fn(int argc, char **argv);
+
+struct mb_synth_mode {
+	const char *name;
+	mb_synth_mode_fn *fn;
+	const char *what;
+};
+
+#endif
