@@ -13,7 +13,7 @@
 # outputs, the man-page linter).  `make deps` installs what is missing when run
 # as root, and otherwise says exactly what to install.
 DEBS_BUILD := gcc make pkg-config libopenexr-dev libtiff-dev libflann-dev liblapacke-dev libopenblas-dev
-DEBS_TEST  := mandoc openimageio-tools
+DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux
 DEBS       := $(DEBS_BUILD) $(DEBS_TEST)
 
 PREFIX  ?= /usr/local

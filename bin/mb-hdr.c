@@ -1,0 +1,454 @@
+/*
+ * mb-hdr - exposure brackets to radiance (Debevec & Malik 1997): the probe's
+ * frame stream merged per point and LED, or TIFF brackets of a photo camera;
+ * -c recovers the camera response instead (paper sec. 4.1, 4.2).
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "mb.h"
+#include "mb-hdr.h"
+
+static const char usage[] =
+	"mb-hdr [-r response] [-l low] [-s high] [-c response_out [-L lambda]] "
+	"[-e times | -E list] [-o out.exr] [frames.mbs | image.tif ...]";
+
+#define MAX_BRACKET 32
+#define MAX_SAMPLES 600
+
+struct options {
+	const char *response, *calibrate, *times, *list, *out;
+	double low, high, lambda;
+};
+
+/* Samples for the response recovery: nexp values per candidate pixel. */
+struct samples {
+	int nexp;
+	size_t n, cap;
+	uint16_t *z;
+	double *t;
+};
+
+static void
+add_samples(struct samples *s, int nexp, const uint16_t *const *frames, const double *t,
+	size_t npix, size_t stride)
+{
+	if (s->nexp == 0)
+		s->nexp = nexp;
+	if (nexp != s->nexp)
+		mb_die("calibration: brackets of %d and %d exposures cannot be mixed", s->nexp, nexp);
+	for (size_t p = stride / 2; p < npix; p += stride) {
+		if (s->n == s->cap) {
+			s->cap = s->cap ? 2 * s->cap : 4096;
+			s->z = mb_reallocarray(s->z, s->cap, nexp * sizeof *s->z);
+			s->t = mb_reallocarray(s->t, s->cap, nexp * sizeof *s->t);
+		}
+		for (int j = 0; j < nexp; j++) {
+			s->z[s->n * nexp + j] = frames[j][p];
+			s->t[s->n * nexp + j] = t[j];
+		}
+		s->n++;
+	}
+}
+
+struct ranked { double key; size_t i; };
+
+static int
+cmp_ranked(const void *a, const void *b)
+{
+	const struct ranked *x = a, *y = b;
+	if (x->key != y->key)
+		return x->key < y->key ? -1 : 1;
+	return x->i < y->i ? -1 : x->i > y->i;
+}
+
+/* Picks up to MAX_SAMPLES candidates evenly spread in rank of their mean
+ * value (so every part of the curve is seen), skips those saturated or black
+ * in every exposure, and solves. */
+static void
+calibrate(const struct options *o, struct samples *s, int bits)
+{
+	if (s->n == 0)
+		mb_die("calibration: no pixels");
+	double top = (double)((1L << bits) - 1);
+	struct ranked *rk = mb_mallocarray(s->n, sizeof *rk);
+	size_t m = 0;
+	for (size_t i = 0; i < s->n; i++) {
+		double sum = 0;
+		int useful = 0;
+		for (int j = 0; j < s->nexp; j++) {
+			uint16_t z = s->z[i * s->nexp + j];
+			sum += z;
+			useful |= z > 0 && z < top;
+		}
+		if (useful)
+			rk[m++] = (struct ranked){ sum, i };
+	}
+	qsort(rk, m, sizeof *rk, cmp_ranked);
+	size_t ns = m < MAX_SAMPLES ? m : MAX_SAMPLES;
+	uint16_t *z = mb_mallocarray(ns * s->nexp, sizeof *z);
+	double *t = mb_mallocarray(ns * s->nexp, sizeof *t);
+	for (size_t k = 0; k < ns; k++) {
+		size_t i = rk[(size_t)((k + 0.5) * m / ns)].i;
+		memcpy(&z[k * s->nexp], &s->z[i * s->nexp], s->nexp * sizeof *z);
+		memcpy(&t[k * s->nexp], &s->t[i * s->nexp], s->nexp * sizeof *t);
+	}
+	struct mb_response r;
+	if (mb_response_recover(&r, bits, ns, s->nexp, z, t, o->lambda))
+		mb_die("calibration: the system is singular (%zu samples of %d exposures)", ns, s->nexp);
+	mb_response_save(o->calibrate, &r);
+	free(rk);
+	free(z);
+	free(t);
+}
+
+static void
+load_response(const struct options *o, int bits, struct mb_response *r)
+{
+	if (!o->response) {
+		mb_response_linear(r, bits);
+		return;
+	}
+	mb_response_load(o->response, r);
+	if (r->bits != bits)
+		mb_die("%s: response for %d-bit samples, input has %d", o->response, r->bits, bits);
+}
+
+/* ---- the probe's frame stream ---- */
+
+struct group {
+	int n, point, led;
+	uint16_t *pix[MAX_BRACKET];
+	double t[MAX_BRACKET];
+	unsigned char *first;   /* the first record (for the fields passed on) */
+};
+
+static void
+frames_mode(const struct options *o, const char *path)
+{
+	struct mbs_reader *rd = mbs_open(path);
+	struct mb_frames f;
+	mb_frames_find(&f, &rd->hdr, rd->name);
+	struct mb_response resp;
+	load_response(o, f.bits, &resp);
+	struct mb_merger mg;
+	mb_merger_init(&mg, &resp, o->low, o->high);
+
+	struct mbs_header oh;
+	struct mbs_writer *w = NULL;
+	int *pass_in = NULL, *pass_out = NULL, npass = 0;
+	const struct mbs_field *orad = NULL, *oflags = NULL;
+	if (!o->calibrate) {
+		mbs_header_derive(&oh, &rd->hdr);
+		for (const char *k = "exposure"; k; k = !strcmp(k, "exposure") ? "sequence" :
+		     !strcmp(k, "sequence") ? "pixels" : NULL)
+			mbs_remove_field(&oh, mbs_find_field(&oh, k));
+		mbs_set(&oh, "RESPONSE", "%s", o->response ? o->response : "linear");
+		oh.count = -1;   /* groups, not frames: known only at the end */
+		mbs_set(&oh, "HDR_LOW", "%g", o->low);
+		mbs_set(&oh, "HDR_HIGH", "%g", o->high);
+		mbs_add_field(&oh, "radiance", MBS_F32, f.npix);
+		mbs_add_field(&oh, "flags", MBS_U8, f.npix);
+		orad = &oh.fields[mbs_find_field(&oh, "radiance")];
+		oflags = &oh.fields[mbs_find_field(&oh, "flags")];
+		pass_in = mb_mallocarray(oh.nfields, sizeof *pass_in);
+		pass_out = mb_mallocarray(oh.nfields, sizeof *pass_out);
+		for (size_t k = 0; k < oh.nfields; k++) {
+			int in = mbs_find_field(&rd->hdr, oh.fields[k].name);
+			if (in >= 0) {
+				pass_in[npass] = in;
+				pass_out[npass++] = (int)k;
+			}
+		}
+		w = mbs_create(NULL, &oh);
+	}
+
+	struct group g = { 0 };
+	for (int j = 0; j < MAX_BRACKET; j++)
+		g.pix[j] = mb_mallocarray(f.npix, sizeof(uint16_t));
+	g.first = mb_malloc(rd->hdr.record_size);
+	unsigned char *orec = w ? mb_calloc(1, oh.record_size) : NULL;
+	float *rad = mb_mallocarray(f.npix, sizeof *rad);
+	uint8_t *flags = mb_malloc(f.npix);
+	struct samples smp = { 0 };
+	long long groups = 0;
+	double *tmp = mb_mallocarray(f.npix, sizeof *tmp);
+
+	for (;;) {
+		const unsigned char *rec = mbs_read(rd);
+		int64_t pt = 0, led = 0;
+		if (rec) {
+			mbs_get_i64(f.point, rec, &pt);
+			mbs_get_i64(f.led, rec, &led);
+		}
+		if (g.n && (!rec || pt != g.point || led != g.led)) {
+			const uint16_t *const *fr = (const uint16_t *const *)g.pix;
+			if (o->calibrate) {
+				add_samples(&smp, g.n, fr, g.t, f.npix, 61);
+			} else {
+				mb_merge(&mg, g.n, fr, g.t, f.npix, rad, flags);
+				memset(orec, 0, oh.record_size);
+				for (int k = 0; k < npass; k++)
+					memcpy(orec + oh.fields[pass_out[k]].offset,
+						g.first + rd->hdr.fields[pass_in[k]].offset,
+						oh.fields[pass_out[k]].size);
+				mbs_put_f32(orad, orec, rad);
+				memcpy(orec + oflags->offset, flags, f.npix);
+				mbs_write(w, orec);
+			}
+			groups++;
+			g.n = 0;
+		}
+		if (!rec)
+			break;
+		if (g.n == MAX_BRACKET)
+			mbs_die_record(rd, "more than %d exposures for point %lld LED %lld", MAX_BRACKET,
+				(long long)pt, (long long)led);
+		double t;
+		mbs_get_f64(f.exposure, rec, &t);
+		if (!(t > 0) || !isfinite(t))
+			mbs_die_record(rd, "exposure %g is not positive", t);
+		if (g.n == 0) {
+			g.point = (int)pt;
+			g.led = (int)led;
+			memcpy(g.first, rec, rd->hdr.record_size);
+		}
+		g.t[g.n] = t;
+		mbs_get_f64(f.pixels, rec, tmp);
+		double zmax = (double)((1L << f.bits) - 1);
+		for (size_t p = 0; p < f.npix; p++) {
+			if (tmp[p] > zmax)
+				mbs_die_record(rd, "pixel value %g above %d bits", tmp[p], f.bits);
+			g.pix[g.n][p] = (uint16_t)tmp[p];
+		}
+		g.n++;
+	}
+	if (o->calibrate)
+		calibrate(o, &smp, f.bits);
+	else
+		mbs_finish(w);
+	mbs_close(rd);
+	if (w)
+		mbs_header_free(&oh);
+	for (int j = 0; j < MAX_BRACKET; j++)
+		free(g.pix[j]);
+	free(g.first);
+	free(orec);
+	free(rad);
+	free(flags);
+	free(tmp);
+	free(pass_in);
+	free(pass_out);
+	free(smp.z);
+	free(smp.t);
+	mb_merger_free(&mg);
+}
+
+/* ---- TIFF brackets ---- */
+
+/* "0.004", "1/250" */
+static int
+parse_time(const char *s, double *t)
+{
+	const char *slash = strchr(s, '/');
+	double num, den = 1;
+	if (slash) {
+		char buf[64];
+		size_t n = (size_t)(slash - s);
+		if (n >= sizeof buf)
+			return -1;
+		memcpy(buf, s, n);
+		buf[n] = 0;
+		if (mb_str_real(buf, 1e-12, 1e6, &num) || mb_str_real(slash + 1, 1e-12, 1e12, &den))
+			return -1;
+	} else if (mb_str_real(s, 1e-12, 1e6, &num)) {
+		return -1;
+	}
+	*t = num / den;
+	return *t > 0 && isfinite(*t) ? 0 : -1;
+}
+
+static int
+read_list(const char *path, char ***names, double *t)
+{
+	FILE *fp = fopen(path, "r");
+	if (!fp)
+		mb_die("%s:", path);
+	char line[4096];
+	int n = 0, lineno = 0;
+	*names = NULL;
+	while (fgets(line, sizeof line, fp)) {
+		lineno++;
+		line[strcspn(line, "\r\n")] = 0;
+		if (!line[0] || line[0] == '#')
+			continue;
+		char *sp = strrchr(line, ' ');
+		if (!sp)
+			mb_die("%s: line %d: expected 'file time'", path, lineno);
+		*sp = 0;
+		if (n == MAX_BRACKET)
+			mb_die("%s: more than %d images", path, MAX_BRACKET);
+		if (parse_time(sp + 1, &t[n]))
+			mb_die("%s: line %d: bad exposure time '%s'", path, lineno, sp + 1);
+		*names = mb_reallocarray(*names, n + 1, sizeof **names);
+		(*names)[n++] = mb_strdup(line);
+	}
+	if (ferror(fp))
+		mb_die("%s: read error:", path);
+	fclose(fp);
+	if (n == 0)
+		mb_die("%s: no images", path);
+	return n;
+}
+
+static void
+tiff_mode(const struct options *o, int n, char **names)
+{
+	double t[MAX_BRACKET];
+	char **list = NULL;
+	if (o->list) {
+		n = read_list(o->list, &list, t);
+		names = list;
+	} else if (o->times) {
+		char *copy = mb_strdup(o->times), *save = NULL;
+		int k = 0;
+		for (char *tok = strtok_r(copy, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+			if (k == MAX_BRACKET || parse_time(tok, &t[k]))
+				mb_usage_error("-e: bad exposure time '%s'", tok);
+			k++;
+		}
+		free(copy);
+		if (k != n)
+			mb_usage_error("-e: %d times for %d images", k, n);
+	}
+	if (n > MAX_BRACKET)
+		mb_usage_error("more than %d images", MAX_BRACKET);
+	struct mb_image img[MAX_BRACKET];
+	uint16_t *codes[MAX_BRACKET];
+	size_t nval = 0;
+	for (int j = 0; j < n; j++) {
+		mb_image_load(names[j], &img[j]);
+		if (img[j].bits != 8 && img[j].bits != 16)
+			mb_die("%s: a bracket needs 8- or 16-bit integer samples, not %d-bit", names[j], img[j].bits);
+		if (j && (img[j].width != img[0].width || img[j].height != img[0].height ||
+			  img[j].channels != img[0].channels || img[j].bits != img[0].bits))
+			mb_die("%s: size, channels or depth differ from %s", names[j], names[0]);
+		if (!o->list && !o->times) {
+			if (!(img[j].exposure_time > 0))
+				mb_die("%s: no EXIF ExposureTime (give -e or -E)", names[j]);
+			t[j] = img[j].exposure_time;
+		}
+		nval = (size_t)img[j].width * img[j].height * img[j].channels;
+		double top = (double)((1L << img[j].bits) - 1);
+		codes[j] = mb_mallocarray(nval, sizeof **codes);
+		for (size_t p = 0; p < nval; p++)
+			codes[j][p] = (uint16_t)lrint(fmin(fmax(img[j].pixels[p], 0), 1) * top);
+	}
+	int bits = img[0].bits;
+	if (o->calibrate) {
+		struct samples smp = { 0 };
+		/* about 20000 candidates; a stride prime to the channel count
+		 * visits every channel */
+		size_t stride = nval / 20000 > 1 ? nval / 20000 : 1;
+		if (stride > 1 && stride % (size_t)img[0].channels == 0)
+			stride++;
+		add_samples(&smp, n, (const uint16_t *const *)codes, t, nval, stride);
+		calibrate(o, &smp, bits);
+		free(smp.z);
+		free(smp.t);
+	} else {
+		struct mb_response resp;
+		load_response(o, bits, &resp);
+		struct mb_merger mg;
+		mb_merger_init(&mg, &resp, o->low, o->high);
+		struct mb_image out;
+		mb_image_alloc(&out, img[0].width, img[0].height, img[0].channels,
+			(const char *const *)img[0].names);
+		uint8_t *flags = mb_malloc(nval);
+		mb_merge(&mg, n, (const uint16_t *const *)codes, t, nval, out.pixels, flags);
+		if (o->out) {
+			mb_image_save(o->out, &out, NULL);
+		} else {
+			struct mbs_header h;
+			mbs_header_init(&h);
+			mbs_history(&h, mb_cmdline());
+			h.width = out.width;
+			h.height = out.height;
+			h.count = (int64_t)out.width * out.height;
+			mbs_set(&h, "RESPONSE", "%s", o->response ? o->response : "linear");
+			mbs_add_field(&h, "radiance", MBS_F32, (size_t)out.channels);
+			mbs_add_field(&h, "flags", MBS_U8, (size_t)out.channels);
+			struct mbs_writer *w = mbs_create(NULL, &h);
+			unsigned char *rec = mb_malloc(h.record_size);
+			size_t c = (size_t)out.channels;
+			for (size_t p = 0; p < (size_t)out.width * out.height; p++) {
+				mbs_put_f32(&h.fields[0], rec, &out.pixels[p * c]);
+				memcpy(rec + h.fields[1].offset, &flags[p * c], c);
+				mbs_write(w, rec);
+			}
+			mbs_finish(w);
+			free(rec);
+			mbs_header_free(&h);
+		}
+		free(flags);
+		mb_image_free(&out);
+		mb_merger_free(&mg);
+	}
+	for (int j = 0; j < n; j++) {
+		free(codes[j]);
+		mb_image_free(&img[j]);
+	}
+	if (list) {
+		for (int j = 0; j < n; j++)
+			free(list[j]);
+		free(list);
+	}
+}
+
+int
+main(int argc, char **argv)
+{
+	struct options o = { .low = 0.005, .high = 0.98, .lambda = 20 };
+	int c;
+	mb_init(argc, argv, usage);
+	while ((c = getopt(argc, argv, "r:l:s:c:L:e:E:o:")) != -1) {
+		switch (c) {
+		case 'r': o.response = optarg; break;
+		case 'l': o.low = mb_opt_real(optarg, 0, 0.5, "-l"); break;
+		case 's': o.high = mb_opt_real(optarg, 0.5, 1, "-s"); break;
+		case 'c': o.calibrate = optarg; break;
+		case 'L': o.lambda = mb_opt_real(optarg, 0, 1e6, "-L"); break;
+		case 'e': o.times = optarg; break;
+		case 'E': o.list = optarg; break;
+		case 'o': o.out = optarg; break;
+		default: mb_usage();
+		}
+	}
+	int nfiles = argc - optind;
+	if (o.calibrate && o.response)
+		mb_usage_error("-c and -r conflict");
+	if (o.times && o.list)
+		mb_usage_error("-e and -E conflict");
+	int tiff = o.list || o.times || nfiles > 1 ||
+		(nfiles == 1 && strcmp(argv[optind], "-") &&
+		 mb_image_format_of(argv[optind]) == MB_IMG_TIFF);
+	if (tiff) {
+		if (o.list && nfiles)
+			mb_usage_error("-E names the images; no file arguments");
+		if (!o.list && nfiles == 0)
+			mb_usage_error("no images");
+		if (o.out && o.calibrate)
+			mb_usage_error("-c writes a response, not an image (-o)");
+		tiff_mode(&o, nfiles, argv + optind);
+	} else {
+		if (o.out)
+			mb_usage_error("-o is for TIFF brackets; frame streams go to stdout");
+		frames_mode(&o, nfiles ? argv[optind] : "-");
+	}
+	if (o.calibrate || o.out)
+		mb_close_stdout();   /* else mbs_finish closed it */
+	return 0;
+}
