@@ -35,6 +35,7 @@ struct texel {
 	struct mb_truth truth;
 	int *rep[MAX_RECON];
 	float *w[MAX_RECON];
+	double *frame[MAX_RECON];   /* 9 per slot, for framed reconstructions */
 	double err[MAX_RECON];
 };
 
@@ -44,6 +45,8 @@ struct eval {
 	struct mb_brdfvec vec;
 	int nrecon, k[MAX_RECON], truth_res;
 	float **rep_vec;          /* BRDF vector of each representative, when needed */
+	int framed[MAX_RECON];    /* slots carry frames (enlarged references) */
+	struct mb_brdf *base;     /* every representative prepared, when any is framed */
 	/* the work of one parallel step */
 	struct texel *block;
 	size_t nblock;
@@ -78,14 +81,24 @@ static void *worker(void *arg)
 	for (int r = 0; r < e->nrecon; r++)
 		kmax = e->k[r] > kmax ? e->k[r] : kmax;
 	const float **vecs = mb_mallocarray((size_t)kmax + 1, sizeof(float *));
+	/* framed slots: each (representative, frame) pair is its own vector */
+	float *slotvec = e->base ? mb_mallocarray(((size_t)kmax + 1) * e->vec.size, sizeof(float)) : NULL;
 	for (size_t q = (size_t)j->t; q < e->nblock; q += (size_t)j->nt) {
 		struct texel *x = &e->block[q];
 		mb_truth_brdf(&x->truth, e->truth_res, &b);
-		mb_brdfvec_fill(&e->vec, &b, NULL, truth);
+		mb_brdfvec_fill(&e->vec, &b, mb_truth_frame(&x->truth), truth);
 		mb_brdf_free(&b);
 		for (int r = 0; r < e->nrecon; r++) {
-			for (int s = 0; s < e->k[r]; s++)
-				vecs[s] = x->rep[r][s] >= 0 ? e->rep_vec[x->rep[r][s]] : NULL;
+			for (int s = 0; s < e->k[r]; s++) {
+				int rp = x->rep[r][s];
+				if (rp < 0 || !e->framed[r] || x->w[r][s] == 0) {
+					vecs[s] = rp >= 0 && !e->framed[r] ? e->rep_vec[rp] : NULL;
+					continue;
+				}
+				float *v = slotvec + (size_t)s * e->vec.size;
+				mb_brdfvec_fill(&e->vec, &e->base[rp], x->frame[r] + 9 * s, v);
+				vecs[s] = v;
+			}
 			mb_svbrdf_mix(e->k[r], vecs, x->w[r], e->vec.size, recon);
 			x->err[r] = mb_brdfvec_relerr(recon, truth, e->vec.size);
 		}
@@ -93,6 +106,7 @@ static void *worker(void *arg)
 	free(truth);
 	free(recon);
 	free(vecs);
+	free(slotvec);
 	return NULL;
 }
 
@@ -121,7 +135,7 @@ static void run_block(struct eval *e)
 	e->ntodo = 0;
 	for (size_t q = 0; q < e->nblock; q++)
 		for (int c = 0; c < e->nrecon; c++)
-			for (int s = 0; s < e->k[c]; s++) {
+			for (int s = 0; s < e->k[c] && !e->framed[c]; s++) {
 				int r = e->block[q].rep[c][s];
 				if (r >= 0 && !e->rep_vec[r]) {
 					e->rep_vec[r] = mb_mallocarray(e->vec.size, sizeof(float));
@@ -187,6 +201,56 @@ static void print_stats(const double *err, const int *mat, int64_t n, const char
 		printf("brdf_rel_l2_mat%d%s %.9g\n", mats[m].id, suffix, mats[m].sum / (double)mats[m].n);
 	free(sorted);
 	free(mats);
+}
+
+/* median and p95 (nearest rank) of n angles, sorted in place */
+static void print_angles(const char *name, double *a, size_t n, const char *suffix)
+{
+	if (!n) {
+		printf("%s_median%s nan\n%s_p95%s nan\n", name, suffix, name, suffix);
+		return;
+	}
+	qsort(a, n, sizeof *a, cmp_double);
+	double median = n % 2 ? a[n / 2] : (a[n / 2 - 1] + a[n / 2]) / 2;
+	size_t rank = (size_t)ceil(0.95 * (double)n);
+	printf("%s_median%s %.9g\n", name, suffix, median);
+	printf("%s_p95%s %.9g\n", name, suffix, a[rank ? rank - 1 : 0]);
+}
+
+/*
+ * Angles (degrees) between a reconstruction's normal and tangent maps and
+ * the truth's.  Tangents are lines: an anisotropic lobe is the same under a
+ * half turn, so the angle is that between the two tangents projected onto
+ * the truth's tangent plane, taken modulo 180 degrees (0..90).  Only texels
+ * whose truth lobe is anisotropic (ax and ay differ by more than 10%) count
+ * for tangents.
+ */
+static void texel_angles(const struct mb_truth *t, const float *n, const float *tg,
+	double *nerr, double *terr)
+{
+	double tn[3] = { t->normal[0], t->normal[1], t->normal[2] }, tt[3], d = 0, len = 0;
+	for (int e = 0; e < 3; e++) {
+		d += tn[e] * n[e];
+		len += (double)n[e] * n[e];
+	}
+	d = len > 0 ? d / sqrt(len) : -1;
+	*nerr = acos(fmax(-1, fmin(1, d))) * 180 / 3.14159265358979323846;
+	*terr = NAN;
+	double ax = t->ndf.ax, ay = t->ndf.ay;
+	if (fabs(ax - ay) <= 0.1 * fmax(ax, ay))
+		return;
+	mb_truth_tangent(t, tt);
+	double p[3], pn = 0, pl = 0, pd = 0;
+	for (int e = 0; e < 3; e++)
+		pn += tg[e] * tn[e];
+	for (int e = 0; e < 3; e++) {
+		p[e] = tg[e] - pn * tn[e];
+		pl += p[e] * p[e];
+		pd += p[e] * tt[e];
+	}
+	if (!(pl > 0))
+		return;
+	*terr = acos(fmin(1, fabs(pd) / sqrt(pl))) * 180 / 3.14159265358979323846;
 }
 
 static void write_errmap(const char *path, const double *err, long W, long H)
@@ -257,6 +321,14 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 		for (int r = 0; r < nrecon; r++) {
 			e.block[q].rep[r] = mb_mallocarray((size_t)e.k[r] + 1, sizeof(int));
 			e.block[q].w[r] = mb_mallocarray((size_t)e.k[r] + 1, sizeof(float));
+			e.block[q].frame[r] = mb_mallocarray(9 * (size_t)e.k[r] + 9, sizeof(double));
+		}
+	for (int r = 0; r < nrecon; r++)
+		if ((e.framed[r] = sf[r].frame != NULL) && !e.base) {
+			/* framed slots are filled per texel from the prepared bases */
+			e.base = mb_calloc(e.reps.n, sizeof *e.base);
+			for (size_t i = 0; i < e.reps.n; i++)
+				mb_reps_get(&e.reps, i, &e.base[i]);
 		}
 
 	/* which texels: selection sampling (Knuth's algorithm S), one uniform
@@ -268,6 +340,16 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 	int *mat = mb_mallocarray((size_t)n, sizeof(int));
 	int64_t taken = 0;
 	size_t base = 0;   /* sample index of block[0] */
+	/* normal and tangent maps against the truth's, over every texel */
+	int geom = 0;
+	double *nerr[MAX_RECON] = {0}, *terr[MAX_RECON] = {0};
+	size_t nn[MAX_RECON] = {0}, nt[MAX_RECON] = {0};
+	for (int r = 0; r < nrecon; r++)
+		if (sf[r].normal && sf[r].tangent) {
+			geom = 1;
+			nerr[r] = mb_mallocarray((size_t)T, sizeof(double));
+			terr[r] = mb_mallocarray((size_t)T, sizeof(double));
+		}
 	for (int64_t t = 0; t < T; t++) {
 		const void *trec = mbs_read(tr), *srec[MAX_RECON];
 		if (!trec)
@@ -276,6 +358,24 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 			if (!(srec[r] = mbs_read(sr[r])))
 				mb_die("%s: stream ends after %lld of %lld texels", sr[r]->name,
 					(long long)t, (long long)T);
+		if (geom) {
+			struct mb_truth gt;
+			const char *msg = mb_truth_get(&gt, &tf, trec);
+			if (msg)
+				mbs_die_record(tr, "%s", msg);
+			for (int r = 0; r < nrecon; r++) {
+				float gn[3], gtan[3];
+				double a, b;
+				if (!nerr[r])
+					continue;
+				mbs_get_f32(sf[r].normal, srec[r], gn);
+				mbs_get_f32(sf[r].tangent, srec[r], gtan);
+				texel_angles(&gt, gn, gtan, &a, &b);
+				nerr[r][nn[r]++] = a;
+				if (!isnan(b))
+					terr[r][nt[r]++] = b;
+			}
+		}
 		if (!((double)(T - t) * mb_rng_uniform(&rng) < (double)(n - taken)))
 			continue;
 		struct texel *x = &e.block[e.nblock];
@@ -284,6 +384,8 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 			mbs_die_record(tr, "%s", msg);
 		for (int r = 0; r < nrecon; r++) {
 			msg = mb_svbrdf_get(&sf[r], srec[r], e.reps.n, x->rep[r], x->w[r]);
+			if (!msg && e.framed[r])
+				msg = mb_svbrdf_frames(&sf[r], srec[r], x->frame[r]);
 			if (msg)
 				mbs_die_record(sr[r], "%s", msg);
 		}
@@ -309,6 +411,13 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 		if (nrecon > 1)
 			snprintf(suffix, sizeof suffix, "_%d", r + 1);
 		print_stats(err + (size_t)r * n, mat, n, suffix, tr->name);
+		if (nerr[r]) {
+			print_angles("normal_err_deg", nerr[r], nn[r], suffix);
+			print_angles("tangent_err_deg", terr[r], nt[r], suffix);
+			printf("tangent_samples%s %zu\n", suffix, nt[r]);
+		}
+		free(nerr[r]);
+		free(terr[r]);
 	}
 	if (o->errmap)
 		write_errmap(o->errmap, err, W, H);
@@ -319,7 +428,13 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 		for (int r = 0; r < nrecon; r++) {
 			free(e.block[q].rep[r]);
 			free(e.block[q].w[r]);
+			free(e.block[q].frame[r]);
 		}
+	if (e.base) {
+		for (size_t i = 0; i < e.reps.n; i++)
+			mb_brdf_free(&e.base[i]);
+		free(e.base);
+	}
 	free(e.block); free(e.todo);
 	for (size_t i = 0; i < e.reps.n; i++)
 		free(e.rep_vec[i]);

@@ -26,12 +26,13 @@ struct options {
 struct maps {
 	size_t nreps, nmatch;
 	int *match_rep;           /* match record -> representative index */
+	float *match_frame;       /* 9 per match record (references), NULL: none */
 	float *rep_rho, *rep_cs;  /* 3 per representative */
 	int k;
 	const struct mbs_field *nbr, *w;
 	/* output */
 	struct mbs_header out;
-	const struct mbs_field *o_rep, *o_rho, *o_cs;
+	const struct mbs_field *o_rep, *o_rho, *o_cs, *o_frame, *o_normal, *o_tangent;
 	int *pass_in, *pass_out;  /* field indices copied as they are */
 	int npass;
 };
@@ -67,8 +68,24 @@ static void make_dir(const char *dir)
 	free(p);
 }
 
+/* A frame as stored (f32, row-major): a rotation within f32 rounding. */
+static int bad_frame(const float *R)
+{
+	for (int a = 0; a < 3; a++)
+		for (int b = 0; b < 3; b++) {
+			double d = 0;
+			for (int r = 0; r < 3; r++)
+				d += (double)R[3 * r + a] * R[3 * r + b];
+			if (!(fabs(d - (a == b)) <= 1e-4))
+				return 1;
+		}
+	return 0;
+}
+
+/* Only rep (and frame) of each matching vector is needed: the table is read
+ * as a stream and the vectors dropped, so 864k references cost 40 bytes each. */
 static void load_tables(struct maps *m, const struct mbs_table *reps,
-	const struct mbs_table *match)
+	struct mbs_table *match)
 {
 	struct mb_brdf_fields bf;
 	mb_brdf_find_fields(&bf, &reps->hdr, reps->name);
@@ -85,19 +102,41 @@ static void load_tables(struct maps *m, const struct mbs_table *reps,
 			if (!isfinite(m->rep_rho[3 * i + c]) || !isfinite(m->rep_cs[3 * i + c]))
 				mb_die("%s: record %zu: rho_d or c_s not finite", reps->name, i + 1);
 	}
-	const struct mbs_field *rf = mbs_need_field(&match->hdr, "rep", 1, match->name);
-	m->nmatch = match->n;
-	if (!m->nmatch)
-		mb_die("%s: no matching vectors", match->name);
-	m->match_rep = mb_mallocarray(m->nmatch, sizeof(int));
-	for (size_t i = 0; i < m->nmatch; i++) {
+	struct mbs_reader *rd = mbs_open(match->name);
+	const struct mbs_field *rf = mbs_need_field(&rd->hdr, "rep", 1, rd->name);
+	const struct mbs_field *ff = mbs_find_field(&rd->hdr, "frame") >= 0 ?
+		mbs_need_field(&rd->hdr, "frame", 9, rd->name) : NULL;
+	size_t cap = rd->hdr.count > 0 ? (size_t)rd->hdr.count : 1024;
+	const void *rec;
+	m->match_rep = mb_mallocarray(cap, sizeof(int));
+	m->match_frame = ff ? mb_mallocarray(cap, 9 * sizeof(float)) : NULL;
+	m->nmatch = 0;
+	while ((rec = mbs_read(rd))) {
 		int64_t r;
-		mbs_get_i64(rf, mbs_table_record(match, i), &r);
+		size_t i = m->nmatch++;
+		if (i == cap) {
+			cap *= 2;
+			m->match_rep = mb_reallocarray(m->match_rep, cap, sizeof(int));
+			if (ff)
+				m->match_frame = mb_reallocarray(m->match_frame, cap, 9 * sizeof(float));
+		}
+		mbs_get_i64(rf, rec, &r);
 		if (r < 0 || (uint64_t)r >= m->nreps)
-			mb_die("%s: record %zu: rep %lld is not a record of %s (%zu)", match->name,
+			mb_die("%s: record %zu: rep %lld is not a record of %s (%zu)", rd->name,
 				i + 1, (long long)r, reps->name, m->nreps);
 		m->match_rep[i] = (int)r;
+		if (ff) {
+			mbs_get_f32(ff, rec, m->match_frame + 9 * i);
+			if (mbs_nonfinite(ff, rec) || bad_frame(m->match_frame + 9 * i))
+				mbs_die_record(rd, "frame is not a rotation");
+		}
 	}
+	if (!m->nmatch)
+		mb_die("%s: no matching vectors", rd->name);
+	/* the header is all the rest needs (it is nested in the output) */
+	mbs_header_free(&match->hdr);
+	mbs_header_copy(&match->hdr, &rd->hdr);
+	mbs_close(rd);
 }
 
 /* The svbrdf.mbs layout: the input's fields minus the key vectors (and any
@@ -105,7 +144,8 @@ static void load_tables(struct maps *m, const struct mbs_table *reps,
 static void output_header(struct maps *m, const struct mbs_header *in, const char *src,
 	const struct options *o, const struct mbs_table *reps, const struct mbs_table *match)
 {
-	static const char *const dropped[] = { "key", "ukey", "rep", "rho_d", "c_s" };
+	static const char *const dropped[] = { "key", "ukey", "rep", "rho_d", "c_s", "frame",
+		"normal", "tangent" };
 	if (!in->width || !in->height)
 		mb_die("%s: not a spatial stream (no WIDTH and HEIGHT)", src);
 	m->nbr = mbs_need_field(in, "nbr", 0, src);
@@ -132,11 +172,75 @@ static void output_header(struct maps *m, const struct mbs_header *in, const cha
 	m->o_rep = &m->out.fields[fr];
 	m->o_rho = &m->out.fields[fd];
 	m->o_cs = &m->out.fields[fc];
+	if (m->match_frame) {
+		int ff = mbs_add_field(&m->out, "frame", MBS_F32, 9 * (size_t)m->k);
+		int fn = mbs_add_field(&m->out, "normal", MBS_F32, 3);
+		int ft = mbs_add_field(&m->out, "tangent", MBS_F32, 3);
+		m->o_frame = &m->out.fields[ff];
+		m->o_normal = &m->out.fields[fn];
+		m->o_tangent = &m->out.fields[ft];
+	}
 	mbs_nest(&m->out, o->reps, &reps->hdr);
 	mbs_nest(&m->out, o->match, &match->hdr);
 	mbs_set(&m->out, "REPS", "reps.mbs");
 	mbs_set(&m->out, "NREPS", "%zu", m->nreps);
 	(void)match;
+}
+
+/*
+ * The texel's normal and tangent (paper sec. 5.2, Fig. 12): the weights
+ * applied to the slots' frame normals and tangents.  n = sum w_s n_s,
+ * normalised.  Tangents first take the sign that agrees with the tangent of
+ * the heaviest slot (an anisotropic lobe symmetric under a half turn gives
+ * references at phi and phi + 180 degrees that are the same BRDF: summing
+ * them as they are would cancel), then t = sum w_s t_s is made
+ * perpendicular to n and normalised.  Degenerate sums fall back to the
+ * heaviest slot's vectors.
+ */
+static void texel_frame(int k, const int *slot, const float *w, const float *frames,
+	float nout[3], float tout[3])
+{
+	double n[3] = {0}, t[3] = {0}, ref[3] = {1, 0, 0}, refn[3] = {0, 0, 1}, best = -HUGE_VAL;
+	for (int s = 0; s < k; s++)
+		if (slot[s] >= 0 && w[s] > best) {
+			const float *R = frames + 9 * (size_t)slot[s];
+			best = w[s];
+			for (int e = 0; e < 3; e++) {
+				ref[e] = R[3 * e];
+				refn[e] = R[3 * e + 2];
+			}
+		}
+	for (int s = 0; s < k; s++) {
+		if (slot[s] < 0)
+			continue;
+		const float *R = frames + 9 * (size_t)slot[s];
+		double dot = R[0] * ref[0] + R[3] * ref[1] + R[6] * ref[2], sg = dot < 0 ? -1 : 1;
+		for (int e = 0; e < 3; e++) {
+			n[e] += (double)w[s] * R[3 * e + 2];
+			t[e] += sg * w[s] * R[3 * e];
+		}
+	}
+	double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+	if (!(len > 1e-6))
+		memcpy(n, refn, sizeof n), len = 1;
+	for (int e = 0; e < 3; e++)
+		n[e] /= len;
+	double tn = t[0] * n[0] + t[1] * n[1] + t[2] * n[2];
+	for (int e = 0; e < 3; e++)
+		t[e] -= tn * n[e];
+	len = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+	if (!(len > 1e-6)) {
+		tn = ref[0] * n[0] + ref[1] * n[1] + ref[2] * n[2];
+		for (int e = 0; e < 3; e++)
+			t[e] = ref[e] - tn * n[e];
+		len = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+		if (!(len > 1e-6))   /* the tangent was the normal: any perpendicular */
+			t[0] = n[2], t[1] = 0, t[2] = -n[0], len = sqrt(n[0] * n[0] + n[2] * n[2]);
+	}
+	for (int e = 0; e < 3; e++) {
+		nout[e] = (float)n[e];
+		tout[e] = (float)(t[e] / len);
+	}
 }
 
 /* The copy of the table: its own header, our command line as history. */
@@ -168,7 +272,10 @@ static void run(const struct options *o)
 {
 	struct maps m = {0};
 	struct mbs_table *reps = mbs_load_table(o->reps);
-	struct mbs_table *match = mbs_load_table(o->match);
+	/* match.mbs: its header and rep/frame fields only (load_tables) */
+	struct mbs_table *match = mb_calloc(1, sizeof *match);
+	match->name = mb_strdup(o->match);
+	mbs_header_init(&match->hdr);
 	load_tables(&m, reps, match);
 	struct mbs_reader *r = mbs_open("-");
 	output_header(&m, &r->hdr, r->name, o, reps, match);
@@ -202,6 +309,15 @@ static void run(const struct options *o)
 	float *wrow = mb_mallocarray((size_t)width * (2 * mk + 1), sizeof(float));
 	float *drow = mb_mallocarray((size_t)width * 3, sizeof(float));
 	float *srow = mb_mallocarray((size_t)width * 3, sizeof(float));
+	struct mb_image_writer *nmap = NULL, *tmap = NULL;
+	float *nrow = NULL, *trow = NULL, *fslots = NULL;
+	if (m.match_frame) {
+		nmap = open_map(o->dir, "normal.exr", (int)width, (int)height, 3, rgb);
+		tmap = open_map(o->dir, "tangent.exr", (int)width, (int)height, 3, rgb);
+		nrow = mb_mallocarray((size_t)width * 3, sizeof(float));
+		trow = mb_mallocarray((size_t)width * 3, sizeof(float));
+		fslots = mb_mallocarray(9 * (size_t)k + 1, sizeof(float));
+	}
 
 	struct mbs_writer *out = mbs_create(svbrdf_path, &m.out);
 	unsigned char *orec = mb_calloc(1, m.out.record_size);
@@ -248,6 +364,16 @@ static void run(const struct options *o)
 				const struct mbs_field *fi = &r->hdr.fields[m.pass_in[i]];
 				memcpy(orec + m.out.fields[m.pass_out[i]].offset, rec + fi->offset, fi->size);
 			}
+			if (m.match_frame) {
+				static const float id[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+				for (int s = 0; s < k; s++)
+					memcpy(fslots + 9 * s, nbr[s] >= 0 ? m.match_frame + 9 * (size_t)nbr[s] : id,
+						sizeof id);
+				texel_frame(k, nbr, w, m.match_frame, nrow + 3 * x, trow + 3 * x);
+				mbs_put_f32(m.o_frame, orec, fslots);
+				mbs_put_f32(m.o_normal, orec, nrow + 3 * x);
+				mbs_put_f32(m.o_tangent, orec, trow + 3 * x);
+			}
 			mbs_put_i64(m.o_rep, orec, rep64);
 			mbs_put_f32(m.o_rho, orec, rhof);
 			mbs_put_f32(m.o_cs, orec, csf);
@@ -257,6 +383,10 @@ static void run(const struct options *o)
 			mb_image_writer_rows(wmap, wrow, 1);
 		mb_image_writer_rows(dmap, drow, 1);
 		mb_image_writer_rows(smap, srow, 1);
+		if (nmap) {
+			mb_image_writer_rows(nmap, nrow, 1);
+			mb_image_writer_rows(tmap, trow, 1);
+		}
 	}
 	if (mbs_read(r))
 		mb_die("%s: more records than WIDTH x HEIGHT = %ld", r->name, width * height);
@@ -267,6 +397,11 @@ static void run(const struct options *o)
 		mb_image_writer_close(wmap);
 	mb_image_writer_close(dmap);
 	mb_image_writer_close(smap);
+	if (nmap) {
+		mb_image_writer_close(nmap);
+		mb_image_writer_close(tmap);
+	}
+	free(nrow); free(trow); free(fslots); free(m.match_frame);
 
 	for (int s = 0; s < 2 * mk; s++)
 		free(wnames[s]);

@@ -13,13 +13,14 @@
 #include "mb.h"
 #include "mb-proj.h"
 
-static const char usage[] = "mb-proj [-r] [-j threads] svd.mbs [keys.mbs | reps.mbs]";
+static const char usage[] = "mb-proj [-r] [-j threads] svd.mbs [keys.mbs | reps.mbs [refs.mbs]]";
 
 struct options {
 	int reps;              /* -r: matching vectors of representatives */
 	int threads;           /* -j */
 	const char *svd;
 	const char *input;     /* NULL: stdin */
+	const char *refs;      /* -r with a third file: enlarged references ("-": stdin) */
 };
 
 /*
@@ -324,6 +325,179 @@ static void project_reps(const struct options *o, const struct mb_proj *p,
 	mbs_close(rd);
 }
 
+/* ---- matching vectors of enlarged references (sec. 3.4, eq. 13) ---- */
+
+/*
+ * A reference (formats/mbref.5) is a base representative and a frame.  Every
+ * base of reps.mbs is prepared once, up front; references are then read in
+ * blocks of REF_BLOCK, ordered by base within the block (so that one base's
+ * tables stay in cache), cut into sub-blocks of REF_SUB that are one sgemm
+ * each, and written back in input order.  A sub-block's composition depends
+ * only on the input, so the output is the same for any -j.
+ */
+enum { REF_BLOCK = 8192, REF_SUB = 128 };
+
+struct ref_block {
+	const struct mb_proj *p;
+	const struct mb_brdf *base;  /* prepared bases */
+	const double *dirs;
+	size_t m;
+	const size_t *order;         /* m: input positions, grouped by base */
+	const int32_t *rep;          /* m, input order */
+	const double *frame;         /* 9 m, input order */
+	float **slices;              /* one a worker: 3 x REF_SUB x NI */
+	float **match;               /* one a worker: REF_SUB x DIM */
+	float **rgb;                 /* one a worker: 3 NI */
+	float *out;                  /* m x DIM, input order */
+};
+
+static void ref_task(void *v, size_t sub, int worker)
+{
+	struct ref_block *b = v;
+	size_t first = sub * REF_SUB, m = b->m - first < REF_SUB ? b->m - first : REF_SUB;
+	size_t ni = (size_t)b->p->ni, dim = (size_t)b->p->dim;
+	float *sl = b->slices[worker], *mv = b->match[worker];
+
+	for (size_t i = 0; i < m; i++) {
+		size_t q = b->order[first + i];
+		mb_proj_slice(b->p, &b->base[b->rep[q]], b->frame + 9 * q, b->dirs, b->rgb[worker],
+			sl + i * ni, m * ni);
+	}
+	mb_proj_match(b->p, m, sl, mv);
+	for (size_t i = 0; i < m; i++)
+		memcpy(b->out + b->order[first + i] * dim, mv + i * dim, dim * sizeof(float));
+}
+
+struct prep_ctx { const struct mb_reps *reps; struct mb_brdf *base; };
+
+static void prep_task(void *v, size_t i, int worker)
+{
+	struct prep_ctx *c = v;
+	(void)worker;
+	mb_reps_get(c->reps, i, &c->base[i]);
+}
+
+static const struct ref_block *sort_block;
+static int by_base(const void *a, const void *b)
+{
+	size_t x = *(const size_t *)a, y = *(const size_t *)b;
+	int32_t rx = sort_block->rep[x], ry = sort_block->rep[y];
+	return rx != ry ? (rx < ry ? -1 : 1) : (x < y ? -1 : x > y);
+}
+
+static void project_refs(const struct options *o, const struct mb_proj *p,
+	const struct mbs_table *svd)
+{
+	struct mb_reps reps;
+	mb_reps_load(&reps, o->input);
+	struct mbs_reader *rd = mbs_open(strcmp(o->refs, "-") == 0 ? NULL : o->refs);
+	const struct mbs_header *in = &rd->hdr;
+	const struct mbs_field *repf = mbs_need_field(in, "rep", 1, rd->name);
+	const struct mbs_field *framef = mbs_need_field(in, "frame", 9, rd->name);
+	size_t ni = (size_t)p->ni, dim = (size_t)p->dim;
+	const char *nr = mbs_get(in, "NREPS");
+	long long nreps;
+	if (nr && (mb_str_int(nr, 0, (long long)1 << 40, &nreps) || (size_t)nreps != reps.n))
+		mb_die("%s: NREPS=%s but %s has %zu representatives", rd->name, nr,
+			reps.table->name, reps.n);
+
+	/* every base once */
+	struct mb_brdf *base = mb_calloc(reps.n, sizeof *base);
+	struct prep_ctx pc = {&reps, base};
+	run_parallel(o->threads, reps.n, prep_task, &pc);
+
+	struct mbs_header out;
+	static const char *const keys[] = {"N", "LIGHT_RES", "VIEW", "RANK_R", "RANK_G", "RANK_B", "DIM"};
+	mbs_header_derive(&out, in);
+	mbs_nest(&out, reps.table->name, &reps.table->hdr);
+	mbs_nest(&out, svd->name, &svd->hdr);
+	for (size_t i = 0; i < sizeof keys / sizeof *keys; i++)
+		mbs_set(&out, keys[i], "%s", mbs_get(&svd->hdr, keys[i]));
+	mbs_set(&out, "NREPS", "%zu", reps.n);
+	int mi = mbs_find_field(&out, "match");
+	if (mi >= 0)
+		mbs_remove_field(&out, mi);
+	int mfi = mbs_add_field(&out, "match", MBS_F32, dim);
+	const struct mbs_field *matchf = &out.fields[mfi];
+	size_t npass = out.nfields - 1;
+	const struct mbs_field **src = mb_mallocarray(npass + 1, sizeof *src);
+	for (size_t f = 0; f < npass; f++)
+		src[f] = &in->fields[mbs_find_field(in, out.fields[f].name)];
+
+	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
+	mb_light_cells(p->light_res, dirs);
+	size_t insize = in->record_size;
+	unsigned char *raw = mb_mallocarray(REF_BLOCK, insize);
+	int32_t *rep = mb_mallocarray(REF_BLOCK, sizeof *rep);
+	double *frame = mb_mallocarray(REF_BLOCK, 9 * sizeof *frame);
+	size_t *order = mb_mallocarray(REF_BLOCK, sizeof *order);
+	float *mout = mb_mallocarray(REF_BLOCK, dim * sizeof(float));
+	struct ref_block b = {p, base, dirs, 0, order, rep, frame, NULL, NULL, NULL, mout};
+	b.slices = mb_calloc((size_t)o->threads, sizeof *b.slices);
+	b.match = mb_calloc((size_t)o->threads, sizeof *b.match);
+	b.rgb = mb_calloc((size_t)o->threads, sizeof *b.rgb);
+	for (int t = 0; t < o->threads; t++) {
+		b.slices[t] = mb_mallocarray((size_t)REF_SUB * 3, ni * sizeof(float));
+		b.match[t] = mb_mallocarray(REF_SUB, dim * sizeof(float));
+		b.rgb[t] = mb_mallocarray(3 * ni, sizeof(float));
+	}
+	unsigned char *orec = mb_calloc(1, out.record_size);
+	struct mbs_writer *w = mbs_create("-", &out);
+	const void *rec = (const void *)1;
+	while (rec) {
+		b.m = 0;
+		while (b.m < REF_BLOCK && (rec = mbs_read(rd))) {
+			int64_t r;
+			float fr[9];
+			mbs_get_i64(repf, rec, &r);
+			if (r < 0 || (uint64_t)r >= reps.n)
+				mbs_die_record(rd, "rep %lld is not a record of %s (%zu)", (long long)r,
+					reps.table->name, reps.n);
+			mbs_get_f32(framef, rec, fr);
+			for (int e = 0; e < 9; e++)
+				frame[9 * b.m + e] = fr[e];
+			const char *why = mb_frame_check(frame + 9 * b.m);
+			if (why)
+				mbs_die_record(rd, "%s", why);
+			rep[b.m] = (int32_t)r;
+			order[b.m] = b.m;
+			memcpy(raw + b.m++ * insize, rec, insize);
+		}
+		sort_block = &b;
+		qsort(order, b.m, sizeof *order, by_base);
+		run_parallel(o->threads, (b.m + REF_SUB - 1) / REF_SUB, ref_task, &b);
+		for (size_t i = 0; i < b.m; i++) {
+			const unsigned char *r = raw + i * insize;
+			const float *mv = mout + i * dim;
+			for (size_t q = 0; q < dim; q++)
+				if (!isfinite(mv[q]))
+					die_rep(rd, rd->index - (int64_t)b.m + (int64_t)i, "non-finite matching vector");
+			for (size_t f = 0; f < npass; f++)
+				memcpy(orec + out.fields[f].offset, r + src[f]->offset, src[f]->size);
+			mbs_put_f32(matchf, orec, mv);
+			mbs_write(w, orec);
+		}
+	}
+	if (mbs_next_stream(rd))
+		mb_die("%s: more than one stream (join them with mb-cat -j)", rd->name);
+	mbs_finish(w);
+
+	for (int t = 0; t < o->threads; t++) {
+		free(b.slices[t]);
+		free(b.match[t]);
+		free(b.rgb[t]);
+	}
+	free(b.slices); free(b.match); free(b.rgb);
+	for (size_t i = 0; i < reps.n; i++)
+		mb_brdf_free(&base[i]);
+	free(base);
+	free(orec); free(mout); free(order); free(frame); free(rep); free(raw);
+	free(dirs); free(src);
+	mbs_header_free(&out);
+	mbs_close(rd);
+	mb_reps_free(&reps);
+}
+
 int main(int argc, char **argv)
 {
 	struct options o = {.threads = 2};
@@ -344,10 +518,13 @@ int main(int argc, char **argv)
 	}
 	if (optind >= argc)
 		mb_usage_error("no svd.mbs");
-	if (argc - optind > 2)
+	if (argc - optind > 3 || (!o.reps && argc - optind > 2))
 		mb_usage_error("too many files");
 	o.svd = argv[optind];
 	o.input = optind + 1 < argc ? argv[optind + 1] : NULL;
+	o.refs = optind + 2 < argc ? argv[optind + 2] : NULL;
+	if (o.refs && strcmp(o.input, "-") == 0)
+		mb_usage_error("reps.mbs must be a file when references are given");
 	if (strcmp(o.svd, "-") == 0)
 		mb_usage_error("svd.mbs must be a file (stdin carries the %s)", o.reps ? "representatives" : "keys");
 	/* each sub-block is one single-threaded BLAS call (see above) */
@@ -356,7 +533,9 @@ int main(int argc, char **argv)
 	struct mbs_table *svd = mbs_load_table(o.svd);
 	struct mb_proj p;
 	mb_proj_load(&p, svd);
-	if (o.reps)
+	if (o.refs)
+		project_refs(&o, &p, svd);
+	else if (o.reps)
 		project_reps(&o, &p, svd);
 	else
 		project_keys(&o, &p, svd);

@@ -206,11 +206,11 @@ static void make_light(struct light_set *L, const struct options *o)
 }
 
 /* Radiance of one BRDF toward o; scratch holds 3 n floats. */
-static void shade(const struct light_set *L, const struct mb_brdf *b, const double o[3],
-	float *scratch, float rgb[3])
+static void shade(const struct light_set *L, const struct mb_brdf *b, const double *R,
+	const double o[3], float *scratch, float rgb[3])
 {
 	double s[3] = {0, 0, 0};
-	mb_brdf_eval_lights(b, NULL, o, L->n, L->dirs, L->footprint, scratch);
+	mb_brdf_eval_lights(b, R, o, L->n, L->dirs, L->footprint, scratch);
 	for (size_t k = 0; k < L->n; k++)
 		for (int c = 0; c < 3; c++)
 			s[c] += (double)scratch[3 * k + c] * L->wgt[3 * k + c];
@@ -235,6 +235,10 @@ struct source {
 	struct mb_truth_fields tf;
 	int truth_res;
 	struct mb_truth *row_truth;
+	/* framed slots (enlarged references): each texel shades its own
+	 * (representative, frame) pairs, from bases prepared once */
+	struct mb_brdf *base;
+	int *row_rep; float *row_w; double *row_frame;   /* width x k */
 };
 
 struct truth_job {
@@ -251,8 +255,34 @@ static void *truth_worker(void *arg)
 	for (long x = j->first; x < s->width; x += j->step) {
 		struct mb_brdf b;
 		mb_truth_brdf(&s->row_truth[x], s->truth_res, &b);
-		shade(s->L, &b, s->o, scratch, j->row + 3 * x);
+		shade(s->L, &b, mb_truth_frame(&s->row_truth[x]), s->o, scratch, j->row + 3 * x);
 		mb_brdf_free(&b);
+	}
+	free(scratch);
+	return NULL;
+}
+
+/* b_x = sum_s w[s] b_rep[s] seen through frame s: shaded slot by slot and
+ * mixed in slot order (in double), like mb_svbrdf_mix */
+static void *framed_worker(void *arg)
+{
+	struct truth_job *j = arg;
+	const struct source *s = j->s;
+	int k = s->sf.k;
+	float *scratch = mb_mallocarray(3 * s->L->n + 3, sizeof(float));
+	for (long x = j->first; x < s->width; x += j->step) {
+		double acc[3] = {0, 0, 0};
+		for (int q = 0; q < k; q++) {
+			size_t slot = (size_t)x * k + q;
+			float rgb[3];
+			if (s->row_rep[slot] < 0 || s->row_w[slot] == 0)
+				continue;
+			shade(s->L, &s->base[s->row_rep[slot]], s->row_frame + 9 * slot, s->o, scratch, rgb);
+			for (int c = 0; c < 3; c++)
+				acc[c] += (double)s->row_w[slot] * rgb[c];
+		}
+		for (int c = 0; c < 3; c++)
+			j->row[3 * x + c] = (float)acc[c];
 	}
 	free(scratch);
 	return NULL;
@@ -266,7 +296,14 @@ static void render_row(struct source *s, float *row)
 		if (!rec)
 			mb_die("%s: stream ends after %lld of %ld texels", s->r->name,
 				(long long)s->r->index, s->width * s->height);
-		if (s->rep_rgb) {
+		if (s->base) {
+			size_t k = (size_t)s->sf.k;
+			msg = mb_svbrdf_get(&s->sf, rec, s->nreps, s->row_rep + x * k, s->row_w + x * k);
+			if (!msg)
+				msg = mb_svbrdf_frames(&s->sf, rec, s->row_frame + 9 * x * k);
+			if (msg)
+				mbs_die_record(s->r, "%s", msg);
+		} else if (s->rep_rgb) {
 			msg = mb_svbrdf_get(&s->sf, rec, s->nreps, s->rep, s->w);
 			if (msg)
 				mbs_die_record(s->r, "%s", msg);
@@ -279,7 +316,7 @@ static void render_row(struct source *s, float *row)
 				mbs_die_record(s->r, "%s", msg);
 		}
 	}
-	if (s->rep_rgb)
+	if (s->rep_rgb && !s->base)
 		return;
 	/* the truth: tabulating a texel's BRDF is the cost.  Thread t takes
 	 * texels t, t + nt, ... (neighbours often share a material and its
@@ -292,10 +329,11 @@ static void render_row(struct source *s, float *row)
 		jobs[t].first = t;
 		jobs[t].step = nt;
 		jobs[t].row = row;
-		if (t && pthread_create(&tid[t], NULL, truth_worker, &jobs[t]) != 0)
+		if (t && pthread_create(&tid[t], NULL, s->base ? framed_worker : truth_worker,
+				&jobs[t]) != 0)
 			mb_die("cannot start a thread");
 	}
-	truth_worker(&jobs[0]);
+	(s->base ? framed_worker : truth_worker)(&jobs[0]);
 	for (int t = 1; t < nt; t++)
 		pthread_join(tid[t], NULL);
 	free(tid);
@@ -331,6 +369,15 @@ static void open_source(struct source *s, const struct options *o, struct mb_rep
 		mb_die("%s: NREPS=%s but %s has %zu representatives", s->r->name, nr,
 			reps->table->name, reps->n);
 	s->nreps = reps->n;
+	if (s->sf.frame) {
+		size_t k = (size_t)s->sf.k, wk = (size_t)s->width * k + 1;
+		s->base = mb_calloc(reps->n, sizeof *s->base);
+		for (size_t i = 0; i < reps->n; i++)
+			mb_reps_get(reps, i, &s->base[i]);
+		s->row_rep = mb_mallocarray(wk, sizeof(int));
+		s->row_w = mb_mallocarray(wk, sizeof(float));
+		s->row_frame = mb_mallocarray(wk, 9 * sizeof(double));
+	}
 	/* linearity: each representative is shaded once, texels mix the results */
 	s->rep_rgb = mb_mallocarray(3 * reps->n, sizeof(float));
 	float *scratch = mb_mallocarray(3 * s->L->n + 3, sizeof(float));
@@ -338,7 +385,7 @@ static void open_source(struct source *s, const struct options *o, struct mb_rep
 	mb_brdf_init(&b, reps->f.ndf_res);
 	for (size_t i = 0; i < reps->n; i++) {
 		mb_reps_get(reps, i, &b);
-		shade(s->L, &b, s->o, scratch, s->rep_rgb + 3 * i);
+		shade(s->L, &b, NULL, s->o, scratch, s->rep_rgb + 3 * i);
 	}
 	mb_brdf_free(&b);
 	free(scratch);
@@ -416,6 +463,12 @@ static void render(const struct options *o)
 	mb_image_writer_close(w);
 	free(trow); free(acc); free(orow);
 	free(s.rep_rgb); free(s.rep); free(s.w); free(s.vec); free(s.row_truth);
+	if (s.base) {
+		for (size_t i = 0; i < s.nreps; i++)
+			mb_brdf_free(&s.base[i]);
+		free(s.base);
+	}
+	free(s.row_rep); free(s.row_w); free(s.row_frame);
 	free(L.dirs); free(L.wgt);
 	mbs_close(s.r);
 	if (reps.table)

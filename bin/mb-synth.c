@@ -300,6 +300,57 @@ mat_lambert(uint64_t seed, double x, double y, struct mb_truth *t)
 	t->material = 0;
 }
 
+/*
+ * Materials with a spatially varying frame (paper sec. 3.4, 5.2, Fig. 12):
+ * their analytic BRDF is given in the texel's local frame and the frame
+ * varies, so a few representatives cover them only once enlarged
+ * (mb-enlarge).  Their representatives are written in the local frame (see
+ * write_reps): lobe angle 0, normal +z.
+ */
+
+/* a brushed pan (Fig. 1a): anisotropic metal, the grain swirling about the
+ * centre; the tangent is the only thing that varies fast */
+static void
+mat_brushed(uint64_t seed, double x, double y, struct mb_truth *t)
+{
+	double n = fbm(seed + 71, 3 * x, 3 * y, 3), m = fbm(seed + 72, 2 * x, 2 * y, 2);
+	set_ggx(&t->ndf, lerp(0.03, 0.05, n), lerp(0.22, 0.32, m), swirl_angle(x, y, 0.5, 0.5, 4.0));
+	set_rgb(t->rho_d, 0.02, 0.02, 0.018);
+	set_rgb(t->c_s, lerp(0.75, 0.85, m), lerp(0.72, 0.8, m), lerp(0.65, 0.75, n));
+	t->eta = 1.7f;
+	t->material = 0;
+}
+
+/* the height field of `bumpy`, in units of the longer side */
+static double
+bump_height(uint64_t seed, double x, double y)
+{
+	return 0.04 * value_noise(seed + 81, 7 * x, 7 * y) +
+		0.014 * value_noise(seed + 82, 17 * x, 17 * y);
+}
+
+/* wrinkled glossy paper (Fig. 12b): two isotropic glossy finishes over a
+ * bumpy height field whose normals tilt up to about 40 degrees */
+static void
+mat_bumpy(uint64_t seed, double x, double y, struct mb_truth *t)
+{
+	const double e = 1e-4;
+	double hx = (bump_height(seed, x + e, y) - bump_height(seed, x - e, y)) / (2 * e);
+	double hy = (bump_height(seed, x, y + e) - bump_height(seed, x, y - e)) / (2 * e);
+	double nrm[3] = { -hx, -hy, 1 }, a = fbm(seed + 83, 2 * x, 2 * y, 3);
+	int ink = fbm(seed + 84, 3 * x, 3 * y, 3) > 0.6;
+
+	set_ggx(&t->ndf, ink ? 0.06 : lerp(0.1, 0.16, a), ink ? 0.06 : lerp(0.1, 0.16, a), 0);
+	if (ink)
+		set_rgb(t->rho_d, 0.05 / PI, 0.08 / PI, 0.4 / PI);
+	else
+		set_rgb(t->rho_d, lerp(0.6, 0.8, a) / PI, lerp(0.6, 0.78, a) / PI, 0.7 / PI);
+	set_rgb(t->c_s, ink ? 0.5 : 0.3, ink ? 0.5 : 0.3, ink ? 0.5 : 0.3);
+	t->eta = 1.5f;
+	t->material = ink;
+	mb_truth_set_normal(t, nrm);
+}
+
 static const struct material {
 	const char *name;
 	material_fn *fn;
@@ -312,8 +363,17 @@ static const struct material {
 	{ "satin", mat_satin, "two-lobe satin NDF woven in two orientations" },
 	{ "smooth", mat_smooth, "isotropic, roughness and albedo varying continuously" },
 	{ "lambert", mat_lambert, "pure diffuse, albedo varying continuously (for tests)" },
+	{ "brushed", mat_brushed, "brushed pan: anisotropic metal, tangent swirling (enlarge -t)" },
+	{ "bumpy", mat_bumpy, "wrinkled glossy paper: normals of a height field (enlarge -n)" },
 };
 #define NMATERIALS (sizeof materials / sizeof materials[0])
+
+/* representatives of these are written in the texel's local frame */
+static int
+local_reps(const struct material *m)
+{
+	return m->fn == mat_brushed || m->fn == mat_bumpy;
+}
 
 static const struct material *
 find_material(const char *name)
@@ -682,7 +742,8 @@ keys_block(void *arg, int block, void *scr)
 	for (size_t t = 0; t < nt; t++) {
 		struct mb_brdf b;
 		mb_truth_brdf(&k->s->texel[k->first + t0 + t], k->truth_res, &b);
-		mb_brdf_eval_lights(&b, NULL, L->view, cells, L->dirs, footprint, s->rgb);
+		mb_brdf_eval_lights(&b, mb_truth_frame(&k->s->texel[k->first + t0 + t]), L->view,
+			cells, L->dirs, footprint, s->rgb);
 		mb_brdf_free(&b);
 		for (int c = 0; c < 3; c++) {
 			float *dst = s->slice + ((size_t)c * KEY_BLOCK + t) * cells;
@@ -725,6 +786,7 @@ struct reps_ctx {
 	const struct mb_brdf_fields *f;
 	size_t record_size;
 	unsigned char *out;     /* M records */
+	int local;              /* local_reps(): lobe angle removed */
 };
 
 static void
@@ -732,7 +794,10 @@ reps_block(void *arg, int block, void *scratch)
 {
 	struct reps_ctx *r = arg;
 	struct mb_brdf b;
-	mb_truth_brdf(&r->s->texel[r->texel[block]], r->ndf_res, &b);
+	struct mb_truth t = r->s->texel[r->texel[block]];
+	if (r->local)   /* as a probe on the texel sees it, in its own frame */
+		t.ndf.angle = 0;
+	mb_truth_brdf(&t, r->ndf_res, &b);
 	mb_brdf_put(&b, r->f, r->out + (size_t)block * r->record_size);
 	mb_brdf_free(&b);
 }
@@ -835,7 +900,8 @@ write_reps(const struct options *o, const struct sample *s, uint64_t seed)
 	h.count = (int64_t)m;
 	mb_brdf_add_fields(&h, o->ndf_res);
 	mb_brdf_find_fields(&f, &h, path);
-	ctx = (struct reps_ctx){ s, perm, o->ndf_res, &f, h.record_size, NULL };
+	ctx = (struct reps_ctx){ s, perm, o->ndf_res, &f, h.record_size, NULL,
+		local_reps(find_material(o->material)) };
 	ctx.out = mb_calloc(m ? m : 1, h.record_size);
 	job = (struct job){ .nblocks = (int)m, .run = reps_block, .ctx = &ctx };
 	run_blocks(&job, o->threads);
@@ -1041,6 +1107,7 @@ parse_options(int argc, char **argv, struct options *o)
  */
 static const struct mb_synth_mode modes[] = {
 	{ "", NULL, "" },   /* (placeholder: the table is never empty) */
+	{ "photos", mb_synth_photos, "the key photographs of phase 2 (sec. 4.2)" },
 };
 
 int

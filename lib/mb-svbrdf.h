@@ -5,6 +5,11 @@
  *
  *   b_x = sum_s w[s] b_{rep[s]}        (paper eq. 5)
  *
+ * or, for a reconstruction against enlarged references (sec. 3.4), with
+ * the frame R_s of each slot (eq. 13; field frame f32[9k]):
+ *
+ *   b_x(o, i) = sum_s w[s] b_{rep[s]}(R_s^T o, R_s^T i)
+ *
  * so anything linear in the BRDF (a rendering, a BRDF vector) is computed
  * once per representative and mixed per texel with mb_svbrdf_mix.
  */
@@ -43,6 +48,8 @@ struct mb_svbrdf_fields {
 	const struct mbs_field *rep, *w;
 	int free_sum;   /* LLE=nnls: an unconstrained non-negative fit, weights
 	                 * need not sum to 1 (but must be >= 0) */
+	const struct mbs_field *frame;   /* f32[9k], or NULL: every slot unframed */
+	const struct mbs_field *normal, *tangent;  /* f32[3] each, or NULL */
 };
 /* 1 when the header's LLE key names a method whose weights need not sum to
  * 1 (nnls, the Lawrence et al. style global fit). */
@@ -59,6 +66,13 @@ void mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *
  */
 const char *mb_svbrdf_get(const struct mb_svbrdf_fields *f, const void *rec, size_t n,
 	int *rep, float *w);
+/* The frames of a texel's slots (9 doubles each, row-major, world = R
+ * local), as stored; identity for every slot when the stream has none.
+ * Returns NULL or a static message: a frame not finite or not a rotation
+ * within f32 rounding (|R^T R - I| <= 1e-4, det > 0). */
+const char *mb_svbrdf_frames(const struct mb_svbrdf_fields *f, const void *rec, double *frames);
+/* The same check on one frame. */
+const char *mb_frame_check(const double R[9]);
 /* The same checks on slots already read (mb-maps checks nbr/w with it). */
 const char *mb_weights_check(int k, const int *idx, const float *w, size_t n, int free_sum);
 

@@ -22,4 +22,7 @@ struct mb_synth_mode {
 	const char *what;
 };
 
+/* lib/synth-photos.c: the key photographs of phase 2 (man/mb-synth.1, PHOTOS) */
+mb_synth_mode_fn mb_synth_photos;
+
 #endif

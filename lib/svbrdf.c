@@ -52,6 +52,49 @@ mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h,
 		mb_die("%s: %zu representative slots a texel; at most 1024", src, f->rep->count);
 	f->k = (int)f->rep->count;
 	f->free_sum = mb_weights_free_sum(h);
+	f->frame = mbs_find_field(h, "frame") >= 0 ?
+		mbs_need_field(h, "frame", 9 * (size_t)f->k, src) : NULL;
+	f->normal = mbs_find_field(h, "normal") >= 0 ? mbs_need_field(h, "normal", 3, src) : NULL;
+	f->tangent = mbs_find_field(h, "tangent") >= 0 ? mbs_need_field(h, "tangent", 3, src) : NULL;
+}
+
+const char *
+mb_frame_check(const double R[9])
+{
+	for (int e = 0; e < 9; e++)
+		if (!isfinite(R[e]))
+			return "frame is not finite";
+	for (int a = 0; a < 3; a++)
+		for (int b = 0; b < 3; b++) {
+			double d = 0;
+			for (int r = 0; r < 3; r++)
+				d += R[3 * r + a] * R[3 * r + b];
+			if (!(fabs(d - (a == b)) <= 1e-4))
+				return "frame is not a rotation (R^T R != I)";
+		}
+	double det = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
+		R[2] * (R[3] * R[7] - R[4] * R[6]);
+	if (!(det > 0))
+		return "frame is a reflection (det R < 0)";
+	return NULL;
+}
+
+const char *
+mb_svbrdf_frames(const struct mb_svbrdf_fields *f, const void *rec, double *frames)
+{
+	static const double id[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+	const char *msg;
+
+	if (!f->frame) {
+		for (int s = 0; s < f->k; s++)
+			memcpy(frames + 9 * s, id, sizeof id);
+		return NULL;
+	}
+	mbs_get_f64(f->frame, rec, frames);
+	for (int s = 0; s < f->k; s++)
+		if ((msg = mb_frame_check(frames + 9 * s)))
+			return msg;
+	return NULL;
 }
 
 int

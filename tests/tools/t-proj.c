@@ -17,6 +17,8 @@
  *   t-proj poke FIELD RECORD ELEMENT VALUE < in > out
  *                                    one element changed (records from 0)
  *   t-proj bench-sgemm M NI DIM      sgemm_s: a bare mb_sgemm of that shape
+ *   t-proj ukeys W H match.mbs SEED  synthetic spatial uniform keys near
+ *                                    the matching vectors (bench)
  *   t-proj bench-slice svd.mbs reps.mbs
  *                                    get_ms_per_rep, slice_ms_per_rep
  *
@@ -407,12 +409,61 @@ static void cmd_bench_slice(int argc, char **argv)
 	mbs_free_table(reps);
 }
 
+/*
+ * t-proj ukeys W H match.mbs SEED: a W x H spatial stream of synthetic
+ * uniform keys for timing the enlarged pipeline (tests/bench/paper_scale.sh):
+ * texel (x, y) mixes two matching vectors whose record numbers vary smoothly
+ * over the map (neighbouring texels pick neighbouring references, as real
+ * samples do), weights 0.7 / 0.3, plus 1% Gaussian noise.
+ */
+static void cmd_ukeys(int argc, char **argv)
+{
+	if (argc != 5)
+		mb_usage();
+	long W = atol(argv[1]), H = atol(argv[2]);
+	struct mbs_table *t = mbs_load_table(argv[3]);
+	const struct mbs_field *mf = mbs_need_field(&t->hdr, "match", 0, t->name);
+	size_t dim = mf->count, n = t->n;
+	struct mb_rng rng;
+	mb_rng_seed(&rng, (uint64_t)atol(argv[4]));
+	struct mbs_header h;
+	mbs_header_init(&h);
+	mbs_history(&h, mb_cmdline());
+	mbs_set(&h, "DIM", "%zu", dim);
+	h.width = W;
+	h.height = H;
+	h.count = (int64_t)W * H;
+	int fi = mbs_add_field(&h, "ukey", MBS_F32, dim);
+	const struct mbs_field *uf = &h.fields[fi];
+	float *a = mb_mallocarray(dim, sizeof(float)), *b = mb_mallocarray(dim, sizeof(float));
+	float *k = mb_mallocarray(dim, sizeof(float));
+	unsigned char *rec = mb_calloc(1, h.record_size);
+	struct mbs_writer *w = mbs_create("-", &h);
+	for (long y = 0; y < H; y++)
+		for (long x = 0; x < W; x++) {
+			double u = (double)x / W, v = (double)y / H;
+			double f = 0.5 + 0.25 * sin(6.1 * u + 2.3 * v) + 0.25 * sin(3.7 * v - 1.1 * u);
+			size_t i = (size_t)(f * (double)(n - 1)), j = (i + 1 + (size_t)(7 * v * u * 10)) % n;
+			mbs_get_f32(mf, mbs_table_record(t, i), a);
+			mbs_get_f32(mf, mbs_table_record(t, j), b);
+			for (size_t e = 0; e < dim; e++)
+				k[e] = (float)(0.7 * a[e] + 0.3 * b[e] + 0.01 * fabs(a[e]) * mb_rng_normal(&rng));
+			mbs_put_f32(uf, rec, k);
+			mbs_write(w, rec);
+		}
+	mbs_finish(w);
+	free(a); free(b); free(k); free(rec);
+	mbs_header_free(&h);
+	mbs_free_table(t);
+}
+
 int main(int argc, char **argv)
 {
 	static const struct { const char *name; void (*fn)(int, char **); } cmds[] = {
 		{"lights", cmd_lights}, {"reps", cmd_reps}, {"keys", cmd_keys},
 		{"check-svd", cmd_check_svd}, {"compare", cmd_compare}, {"poke", cmd_poke},
 		{"bench-sgemm", cmd_bench_sgemm}, {"bench-slice", cmd_bench_slice},
+		{"ukeys", cmd_ukeys},
 	};
 	mb_init(argc, argv, usage);
 	if (argc < 2)

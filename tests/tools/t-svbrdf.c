@@ -43,7 +43,7 @@ int main(int argc, char **argv)
 			{ (float)v[0], (float)v[1], (float)v[2] },
 			{ (float)v[3], (float)v[4], (float)v[5] },
 			(float)v[6],
-			{ (enum mb_ndf_kind)(int)v[7], v[8], v[9], v[10], v[11] }, 0 };
+			{ (enum mb_ndf_kind)(int)v[7], v[8], v[9], v[10], v[11] }, 0, {0, 0, 1}, {0}, 0 };
 		struct mb_brdf b;
 		mb_truth_brdf(&t, res, &b);
 		mb_brdf_put(&b, &f, rec);

@@ -1,0 +1,318 @@
+/*
+ * mb-keys - the key stream from the key photographs (paper sec. 4.2): the
+ * sample region of each HDR photo rectified to the W x H texel grid through
+ * the homography of a camera calibration, each texel the area-weighted mean
+ * of the pixels its footprint covers; one record per texel with its N RGB
+ * responses (formats/mbkeys.5).
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "mb.h"
+#include "mb-camera.h"
+
+static const char usage[] =
+	"mb-keys -C camera [-W width] [-H height] [-L lights.mbs | -l light_res] "
+	"[-o keys.mbs] photo.exr ... | -E list";
+
+/* ---- area of a pixel square inside a convex quadrilateral ---- */
+
+/* clips polygon p (n points) to the half plane left of a->b (s = +1) or
+ * right of it (s = -1); returns the new count */
+static int
+clip(const double *p, int n, const double *a, const double *b, double s, double *q)
+{
+	int m = 0;
+	for (int k = 0; k < n; k++) {
+		const double *c = p + 2 * k, *d = p + 2 * ((k + 1) % n);
+		double sc = s * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]));
+		double sd = s * ((b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]));
+		if (sc >= 0) {
+			q[2 * m] = c[0];
+			q[2 * m + 1] = c[1];
+			m++;
+		}
+		if ((sc >= 0) != (sd >= 0)) {
+			double t = sc / (sc - sd);
+			q[2 * m] = c[0] + t * (d[0] - c[0]);
+			q[2 * m + 1] = c[1] + t * (d[1] - c[1]);
+			m++;
+		}
+	}
+	return m;
+}
+
+static double
+poly_area(const double *p, int n)
+{
+	double a = 0;
+	for (int k = 0; k < n; k++) {
+		const double *c = p + 2 * k, *d = p + 2 * ((k + 1) % n);
+		a += c[0] * d[1] - d[0] * c[1];
+	}
+	return fabs(a) / 2;
+}
+
+static double
+overlap(const double quad[8], double s, int x, int y)
+{
+	double a[32], b[32];
+	double sq[8] = { x, y, x + 1, y, x + 1, y + 1, x, y + 1 };
+	int n = 4;
+	memcpy(a, sq, sizeof sq);
+	for (int e = 0; e < 4 && n > 0; e++) {
+		n = clip(a, n, quad + 2 * e, quad + 2 * ((e + 1) % 4), s, b);
+		memcpy(a, b, (size_t)n * 2 * sizeof *a);
+	}
+	return n >= 3 ? poly_area(a, n) : 0;
+}
+
+/* ---- the resampling plan: per texel, pixels and weights summing to 1 ---- */
+
+struct plan {
+	size_t ntex, n, cap;
+	size_t *first;      /* ntex + 1 */
+	uint32_t *pix;
+	float *w;
+};
+
+static void
+make_plan(struct plan *p, const struct mb_camera *cam, int W, int H, const char *src)
+{
+	memset(p, 0, sizeof *p);
+	p->ntex = (size_t)W * H;
+	p->first = mb_mallocarray(p->ntex + 1, sizeof *p->first);
+	for (int k = 0; k < 4; k++) {
+		double px[2];
+		mb_camera_uv_to_px(cam, k == 1 || k == 2, k >= 2, px);
+		if (!isfinite(px[0]) || !isfinite(px[1]) || px[0] < 0 || px[1] < 0 ||
+		    px[0] > cam->width || px[1] > cam->height)
+			mb_die("%s: corner %d of the sample is outside the image", src, k);
+	}
+	for (int j = 0; j < H; j++)
+		for (int i = 0; i < W; i++) {
+			double q[8], lo[2] = { HUGE_VAL, HUGE_VAL }, hi[2] = { -HUGE_VAL, -HUGE_VAL }, sum = 0;
+			size_t t = (size_t)j * W + i, start = p->n;
+			for (int k = 0; k < 4; k++) {
+				double u = (double)(i + (k == 1 || k == 2)) / W, v = (double)(j + (k >= 2)) / H;
+				mb_camera_uv_to_px(cam, u, v, q + 2 * k);
+				for (int a = 0; a < 2; a++) {
+					lo[a] = fmin(lo[a], q[2 * k + a]);
+					hi[a] = fmax(hi[a], q[2 * k + a]);
+				}
+			}
+			double s = (q[2] - q[0]) * (q[5] - q[1]) - (q[3] - q[1]) * (q[4] - q[0]) > 0 ? 1 : -1;
+			int x0 = (int)floor(lo[0]), x1 = (int)floor(hi[0]), y0 = (int)floor(lo[1]), y1 = (int)floor(hi[1]);
+			if (x0 < 0) x0 = 0;
+			if (y0 < 0) y0 = 0;
+			if (x1 > cam->width - 1) x1 = cam->width - 1;
+			if (y1 > cam->height - 1) y1 = cam->height - 1;
+			p->first[t] = start;
+			for (int y = y0; y <= y1; y++)
+				for (int x = x0; x <= x1; x++) {
+					double a = overlap(q, s, x, y);
+					if (a <= 0)
+						continue;
+					if (p->n == p->cap) {
+						p->cap = p->cap ? 2 * p->cap : 4096;
+						p->pix = mb_reallocarray(p->pix, p->cap, sizeof *p->pix);
+						p->w = mb_reallocarray(p->w, p->cap, sizeof *p->w);
+					}
+					p->pix[p->n] = (uint32_t)((size_t)y * cam->width + x);
+					p->w[p->n] = (float)a;
+					p->n++;
+					sum += a;
+				}
+			if (!(sum > 0))
+				mb_die("%s: texel %d,%d covers no pixel", src, i, j);
+			for (size_t k = start; k < p->n; k++)
+				p->w[k] = (float)(p->w[k] / sum);
+		}
+	p->first[p->ntex] = p->n;
+}
+
+/* index of the named channel, or -1 */
+static int
+channel(const struct mb_image *img, const char *name)
+{
+	for (int c = 0; c < img->channels; c++)
+		if (img->names && img->names[c] && strcmp(img->names[c], name) == 0)
+			return c;
+	return -1;
+}
+
+static char **
+read_list(const char *path, int *n)
+{
+	FILE *fp = strcmp(path, "-") == 0 ? stdin : fopen(path, "r");
+	char line[4096], **v = NULL;
+	int cap = 0;
+	*n = 0;
+	if (!fp)
+		mb_die("%s:", path);
+	while (fgets(line, sizeof line, fp)) {
+		char *s = line, *e;
+		while (*s == ' ' || *s == '\t')
+			s++;
+		e = s + strlen(s);
+		while (e > s && (e[-1] == '\n' || e[-1] == ' ' || e[-1] == '\t' || e[-1] == '\r'))
+			*--e = '\0';
+		if (*s == '\0' || *s == '#')
+			continue;
+		if (*n == cap) {
+			cap = cap ? 2 * cap : 64;
+			v = mb_reallocarray(v, (size_t)cap, sizeof *v);
+		}
+		v[(*n)++] = mb_strdup(s);
+	}
+	if (ferror(fp))
+		mb_die("%s: read error:", path);
+	if (fp != stdin)
+		fclose(fp);
+	if (*n == 0)
+		mb_die("%s: no photos listed", path);
+	return v;
+}
+
+int
+main(int argc, char **argv)
+{
+	const char *campath = NULL, *lights = NULL, *out = NULL, *list = NULL;
+	int W = 0, H = 0, light_res = 0, c, n;
+	char **photos;
+	struct mb_camera cam;
+	struct plan plan;
+	struct mbs_header h, lh;
+
+	mb_init(argc, argv, usage);
+	while ((c = getopt(argc, argv, "C:W:H:L:l:o:E:")) != -1) {
+		switch (c) {
+		case 'C': campath = optarg; break;
+		case 'W': W = (int)mb_opt_int(optarg, 1, MBS_MAX_DIM, "-W"); break;
+		case 'H': H = (int)mb_opt_int(optarg, 1, MBS_MAX_DIM, "-H"); break;
+		case 'L': lights = optarg; break;
+		case 'l': light_res = (int)mb_opt_int(optarg, 1, MB_LIGHT_RES_MAX, "-l"); break;
+		case 'o': out = optarg; break;
+		case 'E': list = optarg; break;
+		default: mb_usage();
+		}
+	}
+	if (!campath)
+		mb_usage_error("no camera calibration (-C)");
+	if (lights && light_res)
+		mb_usage_error("-L and -l conflict");
+	if (list && optind != argc)
+		mb_usage_error("-E names the photos; no file arguments");
+	if (list) {
+		photos = read_list(list, &n);
+	} else {
+		n = argc - optind;
+		photos = argv + optind;
+		if (n == 0)
+			mb_usage_error("no photos");
+	}
+	mb_camera_load(campath, &cam);
+	if (!W && !H)
+		W = H = 64;
+	else if (!W)
+		W = (int)fmax(1, floor(H * cam.sample[0] / cam.sample[1] + 0.5));
+	else if (!H)
+		H = (int)fmax(1, floor(W * cam.sample[1] / cam.sample[0] + 0.5));
+	mbs_header_init(&lh);
+	if (lights) {
+		struct mbs_reader *rd = mbs_open(lights);
+		mbs_header_copy(&lh, &rd->hdr);
+		mbs_close(rd);
+		long long ln = mbs_need_int(&lh, "N", 1, 1 << 20, lights);
+		if (ln != n)
+			mb_die("%s: N=%lld lights, but %d photos", lights, ln, n);
+		light_res = (int)mbs_need_int(&lh, "LIGHT_RES", 1, MB_LIGHT_RES_MAX, lights);
+		if (mbs_get(&lh, "VIEW")) {
+			double v[3];
+			mbs_need_reals(&lh, "VIEW", v, 3, lights);
+			for (int k = 0; k < 3; k++)
+				if (!(fabs(v[k] - cam.view[k]) <= 1e-6))
+					mb_die("%s: VIEW=%s is not the view of %s", lights, mbs_get(&lh, "VIEW"), campath);
+		}
+	}
+	make_plan(&plan, &cam, W, H, campath);
+
+	size_t ntex = (size_t)W * H, n3 = 3 * (size_t)n;
+	float *keys = mb_mallocarray(ntex * n3, sizeof *keys);
+	for (int j = 0; j < n; j++) {
+		struct mb_image img;
+		int ch[3];
+		mb_image_load(photos[j], &img);
+		if (img.width != cam.width || img.height != cam.height)
+			mb_die("%s: %dx%d, but the camera's images are %dx%d", photos[j], img.width,
+				img.height, cam.width, cam.height);
+		ch[0] = channel(&img, "R");
+		ch[1] = channel(&img, "G");
+		ch[2] = channel(&img, "B");
+		if (ch[0] < 0 || ch[1] < 0 || ch[2] < 0) {
+			if (img.channels == 1 || img.channels == 2)
+				ch[0] = ch[1] = ch[2] = 0;
+			else if (img.channels >= 3)
+				ch[0] = 0, ch[1] = 1, ch[2] = 2;
+		}
+		for (size_t t = 0; t < ntex; t++) {
+			double acc[3] = { 0, 0, 0 };
+			for (size_t k = plan.first[t]; k < plan.first[t + 1]; k++) {
+				const float *px = img.pixels + (size_t)plan.pix[k] * img.channels;
+				for (int q = 0; q < 3; q++)
+					acc[q] += plan.w[k] * px[ch[q]];
+			}
+			for (int q = 0; q < 3; q++) {
+				if (!isfinite(acc[q]))
+					mb_die("%s: texel %zu,%zu: not a finite radiance", photos[j],
+						t % (size_t)W, t / (size_t)W);
+				keys[t * n3 + 3 * (size_t)j + q] = (float)acc[q];
+			}
+		}
+		mb_image_free(&img);
+	}
+
+	mbs_header_init(&h);
+	mbs_history(&h, mb_cmdline());
+	if (lights) {
+		static const char *const copy[] = { "MATERIAL", "SEED", "TRUTH_RES", "DISK_RADIUS",
+			"DISK_EDGE", "DISK_RADIANCE", "ENVMAP", "ENV_SCALE" };
+		for (size_t k = 0; k < sizeof copy / sizeof *copy; k++)
+			if (mbs_get(&lh, copy[k]))
+				mbs_set(&h, copy[k], "%s", mbs_get(&lh, copy[k]));
+		mbs_nest(&h, lights, &lh);
+	}
+	mbs_set(&h, "N", "%d", n);
+	mbs_set(&h, "VIEW", "%.9g,%.9g,%.9g", cam.view[0], cam.view[1], cam.view[2]);
+	if (light_res)
+		mbs_set(&h, "LIGHT_RES", "%d", light_res);
+	mbs_set(&h, "CAMERA", "%s", campath);
+	h.width = W;
+	h.height = H;
+	h.count = (int64_t)ntex;
+	mbs_add_field(&h, "key", MBS_F32, n3);
+	const struct mbs_field *fk = mbs_need_field(&h, "key", n3, "keys");
+	unsigned char *rec = mb_calloc(1, h.record_size);
+	struct mbs_writer *w = mbs_create(out, &h);
+	for (size_t t = 0; t < ntex; t++) {
+		mbs_put_f32(fk, rec, keys + t * n3);
+		mbs_write(w, rec);
+	}
+	mbs_finish(w);
+	free(rec);
+	free(keys);
+	free(plan.first);
+	free(plan.pix);
+	free(plan.w);
+	mbs_header_free(&h);
+	mbs_header_free(&lh);
+	if (list) {
+		for (int j = 0; j < n; j++)
+			free(photos[j]);
+		free(photos);
+	}
+	return 0;
+}

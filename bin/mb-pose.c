@@ -1,0 +1,127 @@
+/*
+ * mb-pose - the camera's pose relative to the sample from the image
+ * positions of its four corner marks and the camera's intrinsics, through
+ * the plane homography (paper sec. 4.2); prints o* at the sample centre and
+ * writes the camera calibration file (formats/mbcamera.5).
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "mb.h"
+#include "mb-camera.h"
+
+#define PI 3.14159265358979323846
+
+static const char usage[] =
+	"mb-pose [-f focal_mm] [-x sensor_mm] [-F focal_px] [-i width,height | -I image] "
+	"[-p cx,cy] [-s width,height] [-K camera] [-b cx,cy,r] -c x0,y0,x1,y1,x2,y2,x3,y3 "
+	"[-o camera]";
+
+int
+main(int argc, char **argv)
+{
+	struct mb_camera cam;
+	const char *out = NULL, *image = NULL, *known = NULL;
+	double focal = 0, sensor = 22.5, fpx = 0, size[2] = { 0, 0 }, dims[2] = { 0, 0 };
+	double pp[2], corners[8], ball[3];
+	int have_pp = 0, have_corners = 0, have_ball = 0, c;
+	const char *err;
+
+	mb_init(argc, argv, usage);
+	while ((c = getopt(argc, argv, "f:x:F:i:I:p:s:K:b:c:o:")) != -1) {
+		switch (c) {
+		case 'f': focal = mb_opt_real(optarg, 0.1, 1e5, "-f"); break;
+		case 'x': sensor = mb_opt_real(optarg, 0.1, 1e4, "-x"); break;
+		case 'F': fpx = mb_opt_real(optarg, 1, 1e7, "-F"); break;
+		case 'i':
+			if (mb_opt_reals(optarg, dims, 2, 1, MB_IMAGE_MAX_DIM, "-i") != 2 ||
+			    dims[0] != floor(dims[0]) || dims[1] != floor(dims[1]))
+				mb_usage_error("-i: expected width,height in pixels");
+			break;
+		case 'I': image = optarg; break;
+		case 'p':
+			if (mb_opt_reals(optarg, pp, 2, -1e7, 1e7, "-p") != 2)
+				mb_usage_error("-p: expected cx,cy");
+			have_pp = 1;
+			break;
+		case 's':
+			if (mb_opt_reals(optarg, size, 2, 1e-6, 1e6, "-s") != 2)
+				mb_usage_error("-s: expected width,height in metres");
+			break;
+		case 'K': known = optarg; break;
+		case 'b':
+			if (mb_opt_reals(optarg, ball, 3, -1e7, 1e7, "-b") != 3 || !(ball[2] > 0))
+				mb_usage_error("-b: expected cx,cy,r with r > 0");
+			have_ball = 1;
+			break;
+		case 'c':
+			if (mb_opt_reals(optarg, corners, 8, -1e9, 1e9, "-c") != 8)
+				mb_usage_error("-c: expected 8 numbers, the four corners x,y in order");
+			have_corners = 1;
+			break;
+		case 'o': out = optarg; break;
+		default: mb_usage();
+		}
+	}
+	if (optind != argc)
+		mb_usage_error("unexpected argument '%s'", argv[optind]);
+	if (!have_corners)
+		mb_usage_error("no corners (-c)");
+
+	memset(&cam, 0, sizeof cam);
+	if (known) {
+		/* intrinsics and sample size of an earlier calibration */
+		mb_camera_load(known, &cam);
+		if (size[0] > 0) {
+			cam.sample[0] = size[0];
+			cam.sample[1] = size[1];
+		}
+		if (!have_ball && cam.has_ball) {
+			memcpy(ball, cam.ball, sizeof ball);
+			have_ball = 1;
+		}
+		cam.has_ball = cam.has_corners = 0;
+	} else {
+		if (image) {
+			struct mb_image img;
+			mb_image_load(image, &img);
+			dims[0] = img.width;
+			dims[1] = img.height;
+			mb_image_free(&img);
+		}
+		if (!(dims[0] > 0))
+			mb_usage_error("no image size (-i or -I)");
+		if (!(focal > 0) && !(fpx > 0))
+			mb_usage_error("no focal length (-f or -F)");
+		mb_camera_intrinsics(&cam, (int)dims[0], (int)dims[1], focal > 0 ? focal : 1,
+			focal > 0 ? sensor : 1);
+		if (fpx > 0)
+			cam.fx = cam.fy = fpx;
+		cam.sample[0] = size[0] > 0 ? size[0] : 1;
+		cam.sample[1] = size[1] > 0 ? size[1] : 1;
+	}
+	if (have_pp) {
+		cam.cx = pp[0];
+		cam.cy = pp[1];
+	}
+	if ((err = mb_camera_pose(&cam, corners)))
+		mb_die("-c: %s", err);
+	if (have_ball) {
+		if (ball[0] + ball[2] < 0 || ball[1] + ball[2] < 0 || ball[0] - ball[2] > cam.width ||
+		    ball[1] - ball[2] > cam.height)
+			mb_die("-b: the ball is not in the image");
+		memcpy(cam.ball, ball, sizeof ball);
+		cam.has_ball = 1;
+	}
+	if (out)
+		mb_camera_save(out, &cam, mb_cmdline());
+	printf("o_star %.9g,%.9g,%.9g\n", cam.view[0], cam.view[1], cam.view[2]);
+	printf("view_deg %.6f\n", acos(fmax(-1, fmin(1, cam.view[2]))) * 180 / PI);
+	printf("azimuth_deg %.6f\n", atan2(cam.view[1], cam.view[0]) * 180 / PI);
+	printf("distance %.9g\n", cam.distance);
+	mb_close_stdout();
+	return 0;
+}
