@@ -11,7 +11,7 @@
 #include "mb-knn.h"
 
 static const char usage[] =
-	"mb-lle [-m lle|convex|nearest|global|nnls] [-e eps] [-j threads] match.mbs";
+	"mb-lle [-m lle|convex|nonneg|nearest|global|nnls] [-e eps] [-j threads] match.mbs";
 
 #define BLOCK 4096   /* records weighed at once */
 
@@ -24,13 +24,13 @@ struct options {
 
 static void parse_options(int argc, char **argv, struct options *o)
 {
-	*o = (struct options){ .method = MB_LLE_CONVEX, .eps = 1e-6, .threads = 2 };
+	*o = (struct options){ .method = MB_LLE_NONNEG, .eps = 1e-6, .threads = 2 };
 	int c, m;
 	while ((c = getopt(argc, argv, "m:e:j:")) != -1) {
 		switch (c) {
 		case 'm':
 			if ((m = mb_lle_method_parse(optarg)) < 0)
-				mb_usage_error("-m: unknown method '%s' (lle, convex, nearest, global, nnls)", optarg);
+				mb_usage_error("-m: unknown method '%s' (lle, convex, nonneg, nearest, global, nnls)", optarg);
 			o->method = (enum mb_lle_method)m;
 			break;
 		case 'e': o->eps = mb_opt_real(optarg, 0, 1, "-e"); break;

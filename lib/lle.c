@@ -23,7 +23,7 @@
 #include "mb-util.h"
 
 static const char *const method_names[MB_LLE_NMETHODS] = {
-	"lle", "convex", "nearest", "global", "nnls",
+	"lle", "convex", "nearest", "global", "nnls", "nonneg",
 };
 
 int mb_lle_method_parse(const char *name)
@@ -47,6 +47,7 @@ size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n)
 		/* G^T G, its pseudo-inverse, G^T x, C^-1 G^T x, row sums */
 		return 2 * nn * nn + 3 * nn + mb_pinv_sym_work_size(n);
 	case MB_LLE_CONVEX:
+	case MB_LLE_NONNEG:
 		return d * nn + d + mb_nnls_work_size(dim, n);
 	case MB_LLE_GLOBAL:
 	case MB_LLE_NNLS:
@@ -153,14 +154,15 @@ int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
 		return 0;
 	case MB_LLE_LLE:
 		return lle_weights(dim, n, key, cand, eps, w, work);
-	case MB_LLE_CONVEX: {
+	case MB_LLE_CONVEX:
+	case MB_LLE_NONNEG: {
 		double *g = work, *x = g + d * nn;
 		for (int i = 0; i < dim; i++) {
 			x[i] = key[i];
 			for (int p = 0; p < n; p++)
 				g[(size_t)i * nn + (size_t)p] = cand[p][i];
 		}
-		return mb_nnls(dim, n, g, x, w, 1, x + d);
+		return mb_nnls(dim, n, g, x, w, m == MB_LLE_CONVEX, x + d);
 	}
 	case MB_LLE_GLOBAL:
 	case MB_LLE_NNLS: {

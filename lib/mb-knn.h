@@ -64,6 +64,7 @@ enum mb_lle_method {
 	MB_LLE_NEAREST,  /* w = 1 on the nearest */
 	MB_LLE_GLOBAL,   /* CONVEX over all M vectors */
 	MB_LLE_NNLS,     /* w >= 0 only, over all M vectors */
+	MB_LLE_NONNEG,   /* w >= 0 only, over the k neighbours */
 	MB_LLE_NMETHODS
 };
 

@@ -2,7 +2,7 @@
 #
 # A material is a folder with its captures and a Makefile of a few lines:
 #
-#	K = 10
+#	K = 64
 #	include /usr/local/share/mb/mb.mk
 #
 # `make` turns the captures into an SVBRDF, `make report` adds the figures
@@ -19,8 +19,9 @@
 # or, for a virtual material, MB_SYNTH = the mb-synth options that make them.
 #
 # Variables a material may set:
-#	K       neighbours per texel, or "auto" for mb-dim's choice (default 10)
-#	LLE     weights: convex (default), lle (eq. 11-12), nearest, global, nnls
+#	K       neighbours per texel, or "auto" for mb-dim's choice (default 64)
+#	LLE     weights: nonneg (default), convex, lle (eq. 11-12), nearest,
+#	        global, nnls; see mb-lle(1) for why nonneg over 64 neighbours
 #	KNN     further mb-knn options (e.g. -c 512)
 #	VIEW    a novel view for the report's rendering, theta,phi (default 30,120)
 #	LIGHT   its light, as mb-render -l (default disk:35,250,10)
@@ -28,8 +29,8 @@
 #	MB_TOOLS directory of the mb tools (default: found on PATH)
 
 CAPTURES ?= captures
-K        ?= 10
-LLE      ?= convex
+K        ?= 64
+LLE      ?= nonneg
 KNN      ?=
 VIEW     ?= 30,120
 LIGHT    ?= disk:35,250,10

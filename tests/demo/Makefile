@@ -4,5 +4,4 @@
 # 200 representatives.  `make demo` at the top of the source tree runs it.
 MB_DATA  ?= ../../data
 MB_SYNTH  = -m default -W 128 -H 128 -M 200 -N 50 -e $(MB_DATA)/royal_esplanade_1k.hdr
-K         = 10
 include $(MB_MK)

@@ -17,7 +17,10 @@ sets=${MB_VALIDATE_SETS:-3}
 samples=${MB_VALIDATE_SAMPLES:-2048}
 M=300
 NMAX=200
-K=10
+# mb's default reconstruction (mb-lle(1)): non-negative weights over the 64
+# nearest matching vectors
+METHOD=nonneg
+K=64
 env=$TOP/tests/data/royal_esplanade_1k.hdr
 Ns="20 50 100 200"
 ksweep="1 2 4 8 16 32 64 128 300"
@@ -55,18 +58,18 @@ for m in $materials; do
 	s=0
 	while [ $s -lt $sets ]; do
 		for n in $Ns; do
-			reconstruct "$mat/rec_${s}_$n" $s $n convex $K
+			reconstruct "$mat/rec_${s}_$n" $s $n $METHOD $K
 			add "$mat/rec_${s}_$n" "N${n}_s$s"
 		done
-		for method in nearest global nnls lle; do
-			kk=$K; [ $method = nearest ] && kk=1
+		for method in nearest global nnls lle convex; do
+			kk=10; [ $method = nearest ] && kk=1
 			reconstruct "$mat/${method}_$s" $s 50 $method $kk
 			add "$mat/${method}_$s" "${method}_s$s"
 		done
 		s=$((s + 1))
 	done
 	for k in $ksweep; do
-		reconstruct "$mat/k_$k" 0 50 convex $k
+		reconstruct "$mat/k_$k" 0 50 $METHOD $k
 		add "$mat/k_$k" "k$k"
 	done
 	mb-eval -n "$samples" "$mat/truth.mbs" $list "$mat/reps.mbs" >"$mat/eval.txt"
@@ -80,7 +83,7 @@ for m in $materials; do
 	for n in $Ns; do
 		echo "brdf_rel_l2_N$n$sfx $(grep "^N${n}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean)"
 	done
-	for method in nearest global nnls lle; do
+	for method in nearest global nnls lle convex; do
 		grep "^${method}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean >"$mat/$method.mean"
 	done
 	# the global baseline at its strongest: with the sum-to-one constraint
@@ -90,6 +93,7 @@ for m in $materials; do
 	echo "brdf_rel_l2_global_sum1_N50$sfx $(cat "$mat/global.mean")"
 	echo "brdf_rel_l2_global_nnls_N50$sfx $(cat "$mat/nnls.mean")"
 	echo "brdf_rel_l2_lle_eq11_N50$sfx $(cat "$mat/lle.mean")"
+	echo "brdf_rel_l2_convex_k10_N50$sfx $(cat "$mat/convex.mean")"
 	for k in $ksweep; do
 		echo "brdf_rel_l2_k$k$sfx $(awk -v n="k$k" '$1 == n { print $2 }' "$mat/errors.txt")"
 	done
