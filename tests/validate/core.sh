@@ -8,12 +8,17 @@
 # figure below is the mean over SETS light sets.  Every reconstruction of a
 # material is measured in one mb-eval pass on the same sampled texels.
 #
-# MB_VALIDATE_SIZE (texels a side, default 256), MB_VALIDATE_MATERIALS,
-# MB_VALIDATE_SETS and MB_VALIDATE_SAMPLES scale it down for a quick look.
+# The default material runs at 256x256 with 3 light sets (about 15 minutes
+# on this 2-core machine), the others at 128x128 with 2 sets.
+# MB_VALIDATE_SIZE, MB_VALIDATE_OTHER_SIZE (texels a side), MB_VALIDATE_SETS,
+# MB_VALIDATE_OTHER_SETS, MB_VALIDATE_MATERIALS and MB_VALIDATE_SAMPLES
+# change that.
 set -eu
-size=${MB_VALIDATE_SIZE:-256}
+main_size=${MB_VALIDATE_SIZE:-256}
+other_size=${MB_VALIDATE_OTHER_SIZE:-128}
 materials=${MB_VALIDATE_MATERIALS:-default swirl paper satin smooth}
-sets=${MB_VALIDATE_SETS:-3}
+main_sets=${MB_VALIDATE_SETS:-3}
+other_sets=${MB_VALIDATE_OTHER_SETS:-2}
 samples=${MB_VALIDATE_SAMPLES:-2048}
 M=300
 NMAX=200
@@ -50,6 +55,7 @@ reconstruct() {
 
 for m in $materials; do
 	sfx=; [ "$m" = default ] || sfx=_$m
+	if [ "$m" = default ]; then size=$main_size sets=$main_sets; else size=$other_size sets=$other_sets; fi
 	mat=$m
 	mb-synth -m "$m" -W "$size" -H "$size" -M $M -N $((sets * NMAX)) -e "$env" -o "$mat" 2>>warnings
 	list=
