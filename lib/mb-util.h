@@ -50,6 +50,12 @@ double mb_opt_real(const char *s, double min, double max, const char *what);
 /* a comma-separated list of reals ("0.1,0.2"), at most max_n; returns n */
 int mb_opt_reals(const char *s, double *out, int max_n, double min, double max, const char *what);
 
+/* list.c: the lines of a list file ("-": stdin), blank lines and lines
+ * starting with '#' skipped, surrounding blanks trimmed; dies naming the file
+ * when it cannot be read or lists nothing ("path: no photos listed" with
+ * what = "photos").  A malloc'd array of *n malloc'd strings. */
+char **mb_read_list(const char *path, int *n, const char *what);
+
 /* rng.c: deterministic random numbers (xoshiro256**, seeded by splitmix64). */
 struct mb_rng { uint64_t s[4]; };
 void mb_rng_seed(struct mb_rng *r, uint64_t seed);
