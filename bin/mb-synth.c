@@ -1108,6 +1108,7 @@ parse_options(int argc, char **argv, struct options *o)
 static const struct mb_synth_mode modes[] = {
 	{ "", NULL, "" },   /* (placeholder: the table is never empty) */
 	{ "photos", mb_synth_photos, "the key photographs of phase 2 (sec. 4.2)" },
+	{ "probe", mb_synth_probe, "the condenser probe's frames at truth texels (sec. 4.1)" },
 };
 
 int
@@ -1120,8 +1121,13 @@ main(int argc, char **argv)
 
 	/* a virtual device: "mb-synth MODE ..." (lib/mb-synth.h) */
 	for (size_t m = 0; argc > 1 && m < sizeof modes / sizeof *modes; m++)
-		if (modes[m].fn && strcmp(argv[1], modes[m].name) == 0)
+		if (modes[m].fn && strcmp(argv[1], modes[m].name) == 0) {
+			/* the mode's messages and history say "mb-synth MODE" */
+			static char name[64];
+			snprintf(name, sizeof name, "mb-synth %s", modes[m].name);
+			argv[1] = name;
 			return modes[m].fn(argc - 1, argv + 1);
+		}
 	mb_init(argc, argv, usage);
 	parse_options(argc, argv, &o);
 	if (strcmp(o.material, "list") == 0) {

@@ -24,5 +24,7 @@ struct mb_synth_mode {
 
 /* lib/synth-photos.c: the key photographs of phase 2 (man/mb-synth.1, PHOTOS) */
 mb_synth_mode_fn mb_synth_photos;
+/* lib/synth-probe.c: the condenser probe's frames at truth texels (man/mb-synth.1, PROBE) */
+mb_synth_mode_fn mb_synth_probe;
 
 #endif
