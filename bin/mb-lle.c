@@ -24,7 +24,7 @@ struct options {
 
 static void parse_options(int argc, char **argv, struct options *o)
 {
-	*o = (struct options){ .method = MB_LLE_NONNEG, .eps = 1e-6, .threads = 2 };
+	*o = (struct options){ .method = MB_LLE_CONVEX, .eps = 1e-6, .threads = 2 };
 	int c, m;
 	while ((c = getopt(argc, argv, "m:e:j:")) != -1) {
 		switch (c) {

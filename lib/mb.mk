@@ -20,8 +20,8 @@
 #
 # Variables a material may set:
 #	K       neighbours per texel, or "auto" for mb-dim's choice (default 64)
-#	LLE     weights: nonneg (default), convex, lle (eq. 11-12), nearest,
-#	        global, nnls; see mb-lle(1) for why nonneg over 64 neighbours
+#	LLE     weights: convex (default), nonneg, lle (eq. 11-12), nearest,
+#	        global, nnls; see mb-lle(1) for why convex over 64 neighbours
 #	KNN     further mb-knn options (e.g. -c 512)
 #	VIEW    a novel view for the report's rendering, theta,phi (default 30,120)
 #	LIGHT   its light, as mb-render -l (default disk:35,250,10)
@@ -30,7 +30,7 @@
 
 CAPTURES ?= captures
 K        ?= 64
-LLE      ?= nonneg
+LLE      ?= convex
 KNN      ?=
 VIEW     ?= 30,120
 LIGHT    ?= disk:35,250,10

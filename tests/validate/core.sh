@@ -22,9 +22,9 @@ other_sets=${MB_VALIDATE_OTHER_SETS:-2}
 samples=${MB_VALIDATE_SAMPLES:-2048}
 M=300
 NMAX=200
-# mb's default reconstruction (mb-lle(1)): non-negative weights over the 64
-# nearest matching vectors
-METHOD=nonneg
+# mb's default reconstruction (mb-lle(1)): convex weights (eq. 5 solved
+# exactly) over the 64 nearest matching vectors
+METHOD=convex
 K=64
 env=$TOP/tests/data/royal_esplanade_1k.hdr
 Ns="20 50 100 200"
@@ -67,8 +67,8 @@ for m in $materials; do
 			reconstruct "$mat/rec_${s}_$n" $s $n $METHOD $K
 			add "$mat/rec_${s}_$n" "N${n}_s$s"
 		done
-		for method in nearest global nnls lle convex; do
-			kk=10; [ $method = nearest ] && kk=1
+		for method in nearest global nnls lle convex nonneg; do
+			kk=64; [ $method = nearest ] && kk=1; [ $method = convex ] && kk=10
 			reconstruct "$mat/${method}_$s" $s 50 $method $kk
 			add "$mat/${method}_$s" "${method}_s$s"
 		done
@@ -89,7 +89,7 @@ for m in $materials; do
 	for n in $Ns; do
 		echo "brdf_rel_l2_N$n$sfx $(grep "^N${n}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean)"
 	done
-	for method in nearest global nnls lle convex; do
+	for method in nearest global nnls lle convex nonneg; do
 		grep "^${method}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean >"$mat/$method.mean"
 	done
 	# the global baseline at its strongest: with the sum-to-one constraint
@@ -100,6 +100,7 @@ for m in $materials; do
 	echo "brdf_rel_l2_global_nnls_N50$sfx $(cat "$mat/nnls.mean")"
 	echo "brdf_rel_l2_lle_eq11_N50$sfx $(cat "$mat/lle.mean")"
 	echo "brdf_rel_l2_convex_k10_N50$sfx $(cat "$mat/convex.mean")"
+	echo "brdf_rel_l2_nonneg_k64_N50$sfx $(cat "$mat/nonneg.mean")"
 	for k in $ksweep; do
 		echo "brdf_rel_l2_k$k$sfx $(awk -v n="k$k" '$1 == n { print $2 }' "$mat/errors.txt")"
 	done
