@@ -629,59 +629,6 @@ make_lights(struct lights *L, const struct options *o, uint64_t seed)
 	free(sub);
 }
 
-/* ---- parallel loops with results independent of the thread count ---- */
-
-struct job {
-	int nblocks;
-	void (*run)(void *ctx, int block, void *scratch);
-	void *(*scratch_new)(void *ctx);
-	void (*scratch_free)(void *scratch);
-	void *ctx;
-	int next;
-	pthread_mutex_t lock;
-};
-
-static void *
-worker(void *arg)
-{
-	struct job *j = arg;
-	void *scratch = j->scratch_new ? j->scratch_new(j->ctx) : NULL;
-	for (;;) {
-		int b;
-		pthread_mutex_lock(&j->lock);
-		b = j->next++;
-		pthread_mutex_unlock(&j->lock);
-		if (b >= j->nblocks)
-			break;
-		j->run(j->ctx, b, scratch);
-	}
-	if (j->scratch_free)
-		j->scratch_free(scratch);
-	return NULL;
-}
-
-/* Runs blocks 0..nblocks-1 on `threads` threads; each block writes only its
- * own part of the output, so the order of execution does not matter. */
-static void
-run_blocks(struct job *j, int threads)
-{
-	pthread_t tid[64];
-	int n = threads < 64 ? threads : 64;
-
-	j->next = 0;
-	pthread_mutex_init(&j->lock, NULL);
-	if (n <= 1) {
-		worker(j);
-	} else {
-		for (int t = 0; t < n; t++)
-			if (pthread_create(&tid[t], NULL, worker, j) != 0)
-				mb_die("cannot start a thread");
-		for (int t = 0; t < n; t++)
-			pthread_join(tid[t], NULL);
-	}
-	pthread_mutex_destroy(&j->lock);
-}
-
 /* ---- keys ---- */
 
 #define KEY_BLOCK 64     /* texels per block: the batch of one sgemm */
@@ -877,7 +824,7 @@ write_reps(const struct options *o, const struct sample *s, uint64_t seed)
 	struct mb_brdf_fields f;
 	struct mbs_writer *w;
 	struct reps_ctx ctx;
-	struct job job;
+	struct mb_blocks job;
 	struct mb_rng rng;
 	size_t ntex = (size_t)s->width * s->height, *perm, m = (size_t)o->reps;
 	char *path = out_path(o, OUT_REPS);
@@ -903,8 +850,8 @@ write_reps(const struct options *o, const struct sample *s, uint64_t seed)
 	ctx = (struct reps_ctx){ s, perm, o->ndf_res, &f, h.record_size, NULL,
 		local_reps(find_material(o->material)) };
 	ctx.out = mb_calloc(m ? m : 1, h.record_size);
-	job = (struct job){ .nblocks = (int)m, .run = reps_block, .ctx = &ctx };
-	run_blocks(&job, o->threads);
+	job = (struct mb_blocks){ .nblocks = (int)m, .run = reps_block, .ctx = &ctx };
+	mb_run_blocks(&job, o->threads);
 	w = mbs_create(path, &h);
 	for (size_t k = 0; k < m; k++)
 		mbs_write(w, ctx.out + k * h.record_size);
@@ -955,7 +902,7 @@ write_keys(const struct options *o, const struct sample *s, const struct lights 
 	struct mbs_writer *w;
 	const struct mbs_field *fk;
 	struct keys_ctx ctx;
-	struct job job;
+	struct mb_blocks job;
 	char *path = out_path(o, OUT_KEYS);
 	unsigned char *rec;
 	size_t ntex = (size_t)s->width * s->height, batch = (size_t)KEY_BLOCK * KEY_BATCH;
@@ -993,10 +940,10 @@ write_keys(const struct options *o, const struct sample *s, const struct lights 
 	for (size_t first = 0; first < ntex; first += batch) {
 		ctx.first = first;
 		ctx.count = ntex - first < batch ? ntex - first : batch;
-		job = (struct job){ .nblocks = (int)((ctx.count + KEY_BLOCK - 1) / KEY_BLOCK),
+		job = (struct mb_blocks){ .nblocks = (int)((ctx.count + KEY_BLOCK - 1) / KEY_BLOCK),
 			.run = keys_block, .scratch_new = keys_scratch_new,
 			.scratch_free = keys_scratch_free, .ctx = &ctx };
-		run_blocks(&job, o->threads);
+		mb_run_blocks(&job, o->threads);
 		for (size_t t = 0; t < ctx.count; t++) {
 			const float *key = ctx.out + t * 3 * n;
 			for (int q = 0; q < 3 * n; q++)

@@ -50,6 +50,20 @@ double mb_opt_real(const char *s, double min, double max, const char *what);
 /* a comma-separated list of reals ("0.1,0.2"), at most max_n; returns n */
 int mb_opt_reals(const char *s, double *out, int max_n, double min, double max, const char *what);
 
+/* parallel.c: runs run(ctx, block, scratch) for blocks 0..nblocks-1 on up to
+ * `threads` threads (64 at most); each thread makes its scratch with
+ * scratch_new(ctx) and frees it with scratch_free (either may be NULL).  A
+ * block must write only its own part of the output, so that the result does
+ * not depend on the thread count. */
+struct mb_blocks {
+	int nblocks;
+	void (*run)(void *ctx, int block, void *scratch);
+	void *(*scratch_new)(void *ctx);
+	void (*scratch_free)(void *scratch);
+	void *ctx;
+};
+void mb_run_blocks(const struct mb_blocks *b, int threads);
+
 /* list.c: the lines of a list file ("-": stdin), blank lines and lines
  * starting with '#' skipped, surrounding blanks trimmed; dies naming the file
  * when it cannot be read or lists nothing ("path: no photos listed" with

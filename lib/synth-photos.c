@@ -364,48 +364,6 @@ setup_env(struct scene *s, const struct popts *o)
 	s->floor_rad = 0.05 * o->env_scale;
 }
 
-/* ---- parallel blocks, results independent of the thread count ---- */
-
-struct job {
-	int nblocks, next;
-	void (*run)(void *ctx, int block);
-	void *ctx;
-	pthread_mutex_t lock;
-};
-
-static void *
-worker(void *arg)
-{
-	struct job *j = arg;
-	for (;;) {
-		pthread_mutex_lock(&j->lock);
-		int b = j->next++;
-		pthread_mutex_unlock(&j->lock);
-		if (b >= j->nblocks)
-			return NULL;
-		j->run(j->ctx, b);
-	}
-}
-
-static void
-run_blocks(struct job *j, int threads)
-{
-	pthread_t tid[64];
-	int n = threads < 64 ? threads : 64;
-	j->next = 0;
-	pthread_mutex_init(&j->lock, NULL);
-	if (n <= 1) {
-		worker(j);
-	} else {
-		for (int t = 0; t < n; t++)
-			if (pthread_create(&tid[t], NULL, worker, j) != 0)
-				mb_die("cannot start a thread");
-		for (int t = 0; t < n; t++)
-			pthread_join(tid[t], NULL);
-	}
-	pthread_mutex_destroy(&j->lock);
-}
-
 /* ---- keys: each texel's BRDF slice once, then a product with the lights ---- */
 
 #define KB 32   /* texels per block */
@@ -416,7 +374,7 @@ struct keys_ctx {
 };
 
 static void
-keys_block(void *arg, int block)
+keys_block(void *arg, int block, void *scratch)
 {
 	struct keys_ctx *k = arg;
 	struct scene *s = k->s;
@@ -471,7 +429,7 @@ make_keys(struct scene *s, int threads)
 	double fp = mb_light_footprint(s->res);
 	float *lm = mb_mallocarray(3 * (size_t)n * cells, sizeof *lm);
 	struct keys_ctx ctx = { s, lm };
-	struct job job = { .nblocks = (int)((nt + KB - 1) / KB), .run = keys_block, .ctx = &ctx };
+	struct mb_blocks job = { .nblocks = (int)((nt + KB - 1) / KB), .run = keys_block, .ctx = &ctx };
 
 	for (int c = 0; c < 3; c++)
 		for (int j = 0; j < n; j++)
@@ -480,7 +438,7 @@ make_keys(struct scene *s, int threads)
 					s->radiance[3 * cells * j + 3 * q + c] * fp);
 	s->key_star = mb_mallocarray(nt * 3 * n, sizeof(float));
 	s->key_view = mb_mallocarray(nt * 3 * n, sizeof(float));
-	run_blocks(&job, threads);
+	mb_run_blocks(&job, threads);
 	for (size_t k = 0; k < nt * 3 * n; k++)
 		if (!isfinite(s->key_star[k]) || !isfinite(s->key_view[k]))
 			mb_die("texel %zu: key not finite", k / (3 * n));
@@ -556,7 +514,7 @@ trace(const struct scene *s, int j, const double C[3], const double d[3], double
 }
 
 static void
-photo_block(void *arg, int block)
+photo_block(void *arg, int block, void *scratch)
 {
 	struct photo_ctx *p = arg;
 	const struct scene *s = p->s;
@@ -615,7 +573,7 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 	size_t npix = (size_t)c->width * c->height;
 	float *hdr = mb_mallocarray(3 * npix, sizeof *hdr), *ldr = mb_mallocarray(3 * npix, sizeof *ldr);
 	struct photo_ctx ctx = { s, 0, o->super, hdr };
-	struct job job = { .nblocks = (c->height + ROWS - 1) / ROWS, .run = photo_block, .ctx = &ctx };
+	struct mb_blocks job = { .nblocks = (c->height + ROWS - 1) / ROWS, .run = photo_block, .ctx = &ctx };
 	double lmax = s->disk_rad + s->floor_rad, top = (double)((1 << o->bits) - 1);
 	char name[64], *list = path_in(o->dir, "photos.txt"), *ltmp = mb_tmpfile_name(list);
 	FILE *lf = fopen(ltmp, "w");
@@ -634,7 +592,7 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 	*t0_out = t0;
 	for (int j = 0; j < s->n; j++) {
 		ctx.j = j;
-		run_blocks(&job, o->threads);
+		mb_run_blocks(&job, o->threads);
 		if (o->hdr) {
 			snprintf(name, sizeof name, "photo-%03d.exr", j);
 			char *p = path_in(o->dir, name);
