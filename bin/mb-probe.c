@@ -126,28 +126,6 @@ find_channels(const struct mb_image *img, int ch[3])
 	return 0;
 }
 
-/* equirectangular lookup, +z up, azimuth from +x, top row the zenith */
-static void
-env_lookup(const struct mb_image *img, const int ch[3], const double d[3], double rgb[3])
-{
-	double phi = atan2(d[1], d[0]), th = acos(fmax(-1, fmin(1, d[2])));
-	int w = img->width, h = img->height, nc = img->channels;
-	if (phi < 0)
-		phi += 2 * PI;
-	double x = phi / (2 * PI) * w - 0.5, y = th / PI * h - 0.5;
-	double fx = x - floor(x), fy = y - floor(y);
-	int x0 = (int)floor(x), y0 = (int)floor(y), x1 = x0 + 1, y1 = y0 + 1;
-	x0 = ((x0 % w) + w) % w;
-	x1 = ((x1 % w) + w) % w;
-	y0 = y0 < 0 ? 0 : y0 > h - 1 ? h - 1 : y0;
-	y1 = y1 < 0 ? 0 : y1 > h - 1 ? h - 1 : y1;
-	for (int c = 0; c < 3; c++) {
-		const float *p = img->pixels;
-		double v00 = p[((size_t)y0 * w + x0) * nc + ch[c]], v10 = p[((size_t)y0 * w + x1) * nc + ch[c]];
-		double v01 = p[((size_t)y1 * w + x0) * nc + ch[c]], v11 = p[((size_t)y1 * w + x1) * nc + ch[c]];
-		rgb[c] = (1 - fy) * ((1 - fx) * v00 + fx * v10) + fy * ((1 - fx) * v01 + fx * v11);
-	}
-}
 
 
 int
@@ -279,7 +257,7 @@ main(int argc, char **argv)
 			for (size_t q = k * ns; q < (k + 1) * ns; q++) {
 				double rgb[3];
 				if (envmap) {
-					env_lookup(&img, ch, sub + 3 * q, rgb);
+					mb_image_equirect(&img, ch, sub + 3 * q, rgb);
 					for (int c2 = 0; c2 < 3; c2++)
 						rgb[c2] *= scale;
 				} else {

@@ -451,36 +451,6 @@ cell_subdirs(int res, int s, int i, int j, double *d)
 				d + 3 * (b * s + a));
 }
 
-/* bilinear lookup of an equirectangular map, +z up, azimuth from +x */
-static void
-env_lookup(const struct mb_image *img, const double d[3], double rgb[3])
-{
-	double phi = atan2(d[1], d[0]), th = acos(fmax(-1, fmin(1, d[2])));
-	double x, y, fx, fy;
-	int x0, y0, x1, y1, w = img->width, h = img->height, nc = img->channels;
-
-	if (phi < 0)
-		phi += 2 * PI;
-	x = phi / (2 * PI) * w - 0.5;
-	y = th / PI * h - 0.5;
-	fx = x - floor(x);
-	fy = y - floor(y);
-	x0 = (int)floor(x);
-	y0 = (int)floor(y);
-	x1 = x0 + 1;
-	y1 = y0 + 1;
-	x0 = ((x0 % w) + w) % w;
-	x1 = ((x1 % w) + w) % w;
-	y0 = y0 < 0 ? 0 : y0 > h - 1 ? h - 1 : y0;
-	y1 = y1 < 0 ? 0 : y1 > h - 1 ? h - 1 : y1;
-	for (int c = 0; c < 3; c++) {
-		int ch = nc >= 3 ? c : 0;
-		const float *p = img->pixels;
-		double v00 = p[((size_t)y0 * w + x0) * nc + ch], v10 = p[((size_t)y0 * w + x1) * nc + ch];
-		double v01 = p[((size_t)y1 * w + x0) * nc + ch], v11 = p[((size_t)y1 * w + x1) * nc + ch];
-		rgb[c] = (1 - fy) * ((1 - fx) * v00 + fx * v10) + fy * ((1 - fx) * v01 + fx * v11);
-	}
-}
 
 /* the environment averaged over each light cell, scaled to a mean luminance
  * of env_scale over the hemisphere */
@@ -503,7 +473,7 @@ env_cells(const char *path, int res, double scale, double *mean_out)
 			cell_subdirs(res, s, i, j, sub);
 			for (int q = 0; q < s * s; q++) {
 				double rgb[3];
-				env_lookup(&img, sub + 3 * q, rgb);
+				mb_image_equirect(&img, NULL, sub + 3 * q, rgb);
 				for (int c = 0; c < 3; c++)
 					e[c] += rgb[c];
 			}

@@ -1,5 +1,6 @@
 /* image.c - image formats by magic or name, allocation, and the row writer
  * that hides the three back ends (exr.c, tiff.c, rgbe.c) behind one interface. */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -224,4 +225,27 @@ void mb_image_save(const char *path, const struct mb_image *img, const struct mb
 		img->height, img->channels, (const char *const *)img->names, opts);
 	mb_image_writer_rows(w, img->pixels, img->height);
 	mb_image_writer_close(w);
+}
+
+void mb_image_equirect(const struct mb_image *img, const int *ch, const double d[3], double rgb[3])
+{
+	const double pi = 3.14159265358979323846;
+	double phi = atan2(d[1], d[0]), th = acos(fmax(-1, fmin(1, d[2])));
+	int w = img->width, h = img->height, nc = img->channels;
+	if (phi < 0)
+		phi += 2 * pi;
+	double x = phi / (2 * pi) * w - 0.5, y = th / pi * h - 0.5;
+	double fx = x - floor(x), fy = y - floor(y);
+	int x0 = (int)floor(x), y0 = (int)floor(y), x1 = x0 + 1, y1 = y0 + 1;
+	x0 = ((x0 % w) + w) % w;
+	x1 = ((x1 % w) + w) % w;
+	y0 = y0 < 0 ? 0 : y0 > h - 1 ? h - 1 : y0;
+	y1 = y1 < 0 ? 0 : y1 > h - 1 ? h - 1 : y1;
+	for (int c = 0; c < 3; c++) {
+		int k = ch ? ch[c] : nc >= 3 ? c : 0;
+		const float *p = img->pixels;
+		double v00 = p[((size_t)y0 * w + x0) * nc + k], v10 = p[((size_t)y0 * w + x1) * nc + k];
+		double v01 = p[((size_t)y1 * w + x0) * nc + k], v11 = p[((size_t)y1 * w + x1) * nc + k];
+		rgb[c] = (1 - fy) * ((1 - fx) * v00 + fx * v10) + fy * ((1 - fx) * v01 + fx * v11);
+	}
 }

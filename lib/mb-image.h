@@ -60,6 +60,12 @@ void mb_image_free(struct mb_image *img);
 void mb_image_alloc(struct mb_image *img, int width, int height, int channels,
 	const char *const *names);
 
+/* Bilinear lookup of an equirectangular (latitude-longitude) map in the
+ * direction d: +z up (the top row is the zenith), azimuth from +x, wrapping
+ * in azimuth and clamped at the poles.  ch names the map's channels for R, G,
+ * B; NULL takes channels 0, 1, 2 (or 0 for all three in a one-channel map). */
+void mb_image_equirect(const struct mb_image *img, const int *ch, const double d[3], double rgb[3]);
+
 /* Row-ordered writer (fmt MB_IMG_UNKNOWN: by the path's extension).  Rows go
  * to path.tmpPID beside the target, one chunk of rows buffered at most; EXR
  * writes channels sorted by name as the format requires, the rows given keep

@@ -100,28 +100,6 @@ struct scene {
 	float *key_star, *key_view; /* texels x 3n */
 };
 
-static void
-env_lookup(const struct mb_image *img, const double d[3], double rgb[3])
-{
-	double phi = atan2(d[1], d[0]), th = acos(fmax(-1, fmin(1, d[2])));
-	int w = img->width, h = img->height, nc = img->channels;
-	if (phi < 0)
-		phi += 2 * PI;
-	double x = phi / (2 * PI) * w - 0.5, y = th / PI * h - 0.5;
-	double fx = x - floor(x), fy = y - floor(y);
-	int x0 = (int)floor(x), y0 = (int)floor(y), x1 = x0 + 1, y1 = y0 + 1;
-	x0 = ((x0 % w) + w) % w;
-	x1 = ((x1 % w) + w) % w;
-	y0 = y0 < 0 ? 0 : y0 > h - 1 ? h - 1 : y0;
-	y1 = y1 < 0 ? 0 : y1 > h - 1 ? h - 1 : y1;
-	for (int c = 0; c < 3; c++) {
-		int ch = nc >= 3 ? c : 0;
-		const float *p = img->pixels;
-		double v00 = p[((size_t)y0 * w + x0) * nc + ch], v10 = p[((size_t)y0 * w + x1) * nc + ch];
-		double v01 = p[((size_t)y1 * w + x0) * nc + ch], v11 = p[((size_t)y1 * w + x1) * nc + ch];
-		rgb[c] = (1 - fy) * ((1 - fx) * v00 + fx * v10) + fy * ((1 - fx) * v01 + fx * v11);
-	}
-}
 
 static double
 disk_weight(double angle, double radius, double edge)
@@ -143,7 +121,7 @@ radiance_at(const struct scene *s, int j, const double d[3], double rgb[3])
 		return;
 	}
 	if (s->have_env) {
-		env_lookup(&s->env, d, rgb);
+		mb_image_equirect(&s->env, NULL, d, rgb);
 		for (int c = 0; c < 3; c++)
 			rgb[c] *= s->env_factor;
 	} else {
@@ -352,7 +330,7 @@ setup_env(struct scene *s, const struct popts *o)
 				for (int a = 0; a < sup; a++) {
 					double d[3], rgb[3];
 					mb_sc_to_dir((i + (a + 0.5) / sup) / r, (j + (b + 0.5) / sup) / r, d);
-					env_lookup(&s->env, d, rgb);
+					mb_image_equirect(&s->env, NULL, d, rgb);
 					lum += 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2];
 				}
 	lum /= (double)r * r * sup * sup;
