@@ -8,8 +8,8 @@
 # figure below is the mean over SETS light sets.  Every reconstruction of a
 # material is measured in one mb-eval pass on the same sampled texels.
 #
-# The default material runs at 256x256 with 3 light sets (about 15 minutes
-# on this 2-core machine), the others at 128x128 with 2 sets.
+# The default material runs at 256x256 with 3 light sets (19 minutes once on
+# this 2-core machine, under load), the others at 128x128 with 2 sets.
 # MB_VALIDATE_SIZE, MB_VALIDATE_OTHER_SIZE (texels a side), MB_VALIDATE_SETS,
 # MB_VALIDATE_OTHER_SETS, MB_VALIDATE_MATERIALS and MB_VALIDATE_SAMPLES
 # change that.
