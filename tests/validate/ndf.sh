@@ -1,0 +1,69 @@
+# Phase 1 reconstruction (paper sec. 4.1, eq. 19-21): mb-ndf fits the
+# microfacet model with a tabulated NDF to the six slices of each point of a
+# validation set rendered by mb-synth's condenser simulation with the
+# sensor's noise on (12 bits, shot and read noise, two exposures merged by
+# mb-hdr), through mb-hdr | mb-refl | mb-ndf.  The set: isotropic GGX and
+# Beckmann from rough (0.5) to near-mirror (0.01), anisotropic lobes at
+# several orientations, two two-lobe satins; index of refraction 1.45-1.6.
+# The hole's discard test is off (-t 1e9): this measures the fit.
+#
+# Figures (relative squared L2 over the BRDF vector, formats/mbrep.5):
+#   ndf_brdf_rel_l2_median, _max     over the directions the device covers:
+#                                    half vector in a covered NDF cell and
+#                                    angle(o, h) within what was measured
+#   ndf_brdf_rel_l2_median_full, _max_full   over the whole hemisphere
+#   ndf_brdf_rel_l2_NAME             per material, covered directions
+#   ndf_ior_err                      median |eta fitted - eta true|
+#   ndf_ior_determined               fraction of points whose eta the data
+#                                    determined (the rest keep 1.33)
+#   ndf_points_left_out              points whose fit failed
+set -eu
+cat >truth.txt <<'TRUTH'
+#?MBS-TEXT 1
+MATERIAL=ndf-validation
+TRUTH_RES=400
+WIDTH=14
+HEIGHT=1
+COUNT=14
+FIELD=rho_d f32[3]
+FIELD=c_s f32[3]
+FIELD=eta f32[1]
+FIELD=ndf f32[5]
+FIELD=material i32[1]
+FIELD=normal f32[3]
+
+0.05 0.05 0.05 0.5 0.5 0.5 1.5 0 0.5 0.5 0 0 0 0 0 1
+0.08 0.08 0.08 0.5 0.5 0.5 1.5 0 0.2 0.2 0 0 1 0 0 1
+0.03 0.03 0.03 0.6 0.6 0.6 1.6 0 0.08 0.08 0 0 2 0 0 1
+0.1 0.1 0.1 0.4 0.4 0.4 1.5 0 0.03 0.03 0 0 3 0 0 1
+0.02 0.02 0.02 0.7 0.7 0.7 1.5 0 0.01 0.01 0 0 4 0 0 1
+0.06 0.06 0.06 0.5 0.5 0.5 1.5 1 0.4 0.4 0 0 5 0 0 1
+0.04 0.04 0.04 0.5 0.5 0.5 1.45 1 0.15 0.15 0 0 6 0 0 1
+0.05 0.05 0.05 0.6 0.6 0.6 1.6 1 0.05 0.05 0 0 7 0 0 1
+0.03 0.03 0.03 0.6 0.6 0.6 1.5 0 0.3 0.06 0 0 8 0 0 1
+0.03 0.03 0.03 0.6 0.6 0.6 1.5 0 0.3 0.06 0.5236 0 9 0 0 1
+0.05 0.05 0.05 0.5 0.5 0.5 1.55 0 0.05 0.25 1.309 0 10 0 0 1
+0.04 0.04 0.04 0.5 0.5 0.5 1.5 1 0.08 0.3 2.0944 0 11 0 0 1
+0.06 0.06 0.06 0.4 0.4 0.4 1.5 2 0.15 0.3 0 0.349 12 0 0 1
+0.05 0.05 0.05 0.4 0.4 0.4 1.5 2 0.1 0.25 0.7854 0.5236 13 0 0 1
+TRUTH
+names="ggx0.5 ggx0.2 ggx0.08 ggx0.03 ggx0.01 beckmann0.4 beckmann0.15 beckmann0.05 aniso0 aniso30 aniso75 beckmann_aniso120 satin0 satin45"
+mb-cat -T truth.txt >truth.mbs
+pts=
+for i in 0 1 2 3 4 5 6 7 8 9 10 11 12 13; do pts="$pts -p $i,0"; done
+mb-synth probe -t truth.mbs $pts -c device.cal -o scene.mbs
+mb-hdr scene.mbs | mb-refl -t 1e9 -c device.cal >slices.mbs
+mb-ndf -v slices.mbs >reps.mbs 2>ndf.log
+t-ndf err truth.mbs reps.mbs >err.txt
+awk '{ print $2 }' err.txt | sort -g >cov.txt
+awk '{ print $3 }' err.txt | sort -g >full.txt
+med() { awk '{ v[NR] = $1 } END { if (NR % 2) print v[(NR + 1) / 2]; else print (v[NR / 2] + v[NR / 2 + 1]) / 2 }' "$1"; }
+echo "ndf_brdf_rel_l2_median $(med cov.txt)"
+echo "ndf_brdf_rel_l2_max $(tail -1 cov.txt)"
+echo "ndf_brdf_rel_l2_median_full $(med full.txt)"
+echo "ndf_brdf_rel_l2_max_full $(tail -1 full.txt)"
+awk -v names="$names" 'BEGIN { split(names, n, " ") } { print "ndf_brdf_rel_l2_" n[$1 + 1], $2 }' err.txt
+awk '{ d = $4 - $5; print (d < 0 ? -d : d) }' err.txt | sort -g >ior.txt
+echo "ndf_ior_err $(med ior.txt)"
+awk '{ n++; if ($4 != 1.33) k++ } END { printf "ndf_ior_determined %.3g\n", k / n }' err.txt
+echo "ndf_points_left_out $(grep -c 'left out:' ndf.log || true)"
