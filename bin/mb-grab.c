@@ -22,7 +22,7 @@
 
 static const char usage[] =
 	"mb-grab [-d device] (-l leddev | --led-cmd cmd) [-e ms,ms...] [-L leds] [-n points] "
-	"[-f GREY|Y16|YUYV|SBGGR8] [-g gain] [-s settle_ms] [-w timeout_s] [-a ack_s] "
+	"[-f GREY|Y16|YUYV|SBGGR8|SBGGR16] [-g gain] [-s settle_ms] [-w timeout_s] [-a ack_s] "
 	"[-t | -T fifo | -U] [-q | -S] [-v]";
 
 #define MAX_EXP 8
@@ -117,7 +117,8 @@ convert(struct grab *g, const struct mb_cam_frame *fr, unsigned char *rec)
 		for (int i = 0; i < c->width; i++) {
 			unsigned v;
 			switch (c->fourcc) {
-			case V4L2_PIX_FMT_Y16: v = row[2 * i] | (unsigned)row[2 * i + 1] << 8; break;
+			case V4L2_PIX_FMT_Y16:
+			case V4L2_PIX_FMT_SBGGR16: v = row[2 * i] | (unsigned)row[2 * i + 1] << 8; break;
 			case V4L2_PIX_FMT_YUYV: v = row[2 * i]; break;
 			default: v = row[i]; break;
 			}
@@ -326,7 +327,7 @@ setup(struct grab *g)
 	if (g->nleds > MB_DEVICE_MAX_LEDS_GRAB)
 		mb_die("at most %d LEDs", MB_DEVICE_MAX_LEDS_GRAB);
 	mb_cam_open(&g->cam, o->device, fourcc, 0, 0);
-	g->bits = fourcc == V4L2_PIX_FMT_Y16 ? 16 : 8;
+	g->bits = fourcc == V4L2_PIX_FMT_Y16 || fourcc == V4L2_PIX_FMT_SBGGR16 ? 16 : 8;
 	if (o->gain >= 0)
 		mb_cam_set_gain(&g->cam, o->gain);
 	for (int e = 0; e < o->nexp; e++) {
@@ -345,7 +346,7 @@ setup(struct grab *g)
 	mbs_set(&g->hdr, "DEVICE", "%s", o->device);
 	mbs_set(&g->hdr, "CARD", "%s", g->cam.card[0] ? g->cam.card : "unknown");
 	mbs_set(&g->hdr, "PIXEL_FORMAT", "%s", o->format);
-	if (fourcc == V4L2_PIX_FMT_SBGGR8)
+	if (fourcc == V4L2_PIX_FMT_SBGGR8 || fourcc == V4L2_PIX_FMT_SBGGR16)
 		mbs_set(&g->hdr, "BAYER", "BGGR");
 	mbs_set(&g->hdr, "LEDS", "%d", g->nleds);
 	char buf[256] = "";
@@ -428,7 +429,7 @@ main(int argc, char **argv)
 	if (!o.leddev == !o.ledcmd)
 		mb_usage_error("give one of -l leddev and --led-cmd cmd");
 	if (!mb_cam_fourcc(o.format))
-		mb_usage_error("-f: unknown pixel format '%s' (GREY, Y16, YUYV, SBGGR8)", o.format);
+		mb_usage_error("-f: unknown pixel format '%s' (GREY, Y16, YUYV, SBGGR8, SBGGR16)", o.format);
 	int ntrig = 0;
 	for (int k = 1; k < argc; k++)
 		ntrig += !strcmp(argv[k], "-t") || !strcmp(argv[k], "-T") || !strcmp(argv[k], "-U");

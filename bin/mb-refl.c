@@ -4,6 +4,20 @@
  * condenser disc, the top LED's hole filled by harmonic interpolation, and a
  * point discarded when the pixels around its hole vary too much (paper
  * sec. 4.1).
+ *
+ * A colour camera's frames (BAYER=BGGR) are a raw mosaic: each sample is
+ * first divided by (n.i_l) L_l colour_c of its own channel, which makes a
+ * white-balanced mosaic of reflectance, then demosaiced within the usable
+ * pixels (in the disc, out of the hole).  Two methods: bilinear (the
+ * default) and edge-aware (-d edge: Hamilton-Adams green, colour-difference
+ * red and blue; dividing first matters there, as the differences R - G and
+ * B - G of a coloured diffuse term under a neutral lobe are then constant).
+ * Noiseless, edge-aware halves the demosaicing error (relative L2 0.09%
+ * to 0.05% on broad lobes, 0.83% to 0.46% with a sharp one); with the
+ * sensor's shot and read noise the bilinear mean of 2-4 samples is the more
+ * accurate (1.6% against 1.9%, 3.0% against 3.7%), since the Laplacian term
+ * adds the noise of three more samples, and at the peaks the two tie.  So
+ * bilinear is the default.
  */
 #include <math.h>
 #include <stdio.h>
@@ -14,14 +28,16 @@
 #include "mb.h"
 #include "mb-condenser.h"
 
-static const char usage[] = "mb-refl -c device.cal [-t ratio] [-v] [hdr.mbs]";
+static const char usage[] = "mb-refl -c device.cal [-t ratio] [-d edge|bilinear] [-v] [hdr.mbs]";
 
 enum { V_OUTSIDE = 0, V_MEASURED = 1, V_FILLED = 2, V_UNRELIABLE = 3 };
+
+enum { D_EDGE, D_BILINEAR };
 
 struct options {
 	const char *device;
 	double ratio;
-	int verbose;
+	int verbose, demosaic;
 };
 
 struct slice {
@@ -42,14 +58,169 @@ struct refl {
 	size_t npix;
 	float *rad, *rho;
 	uint8_t *fl, *valid;
+	/* colour (BAYER=BGGR): the frame's usable samples (in the disc, not in
+	 * the hole), the white-balanced mosaic, the demosaiced frame (RGB
+	 * innermost), which pixels used a flagged sample, which lack a channel
+	 * (too far from any usable sample of it: filled like the hole), one
+	 * channel of the crop for the fill */
+	int colour;
+	uint8_t *good, *tainted, *lacking;
+	float *mosaic, *rgb, *plane;
+	double luma[3];
 	int *hole;          /* crop indices of the hole pixels */
 	size_t nhole;
 	unsigned char *orec;
 	long long points, discarded;
 };
 
+/* ---- colour: the BGGR mosaic ---- */
+
+static int
+usable(const struct refl *r, int i, int j)
+{
+	const struct mb_device *d = &r->dev;
+	return i >= 0 && j >= 0 && i < d->width && j < d->height && r->good[(size_t)j * d->width + i];
+}
+
+/* Green where the filter is red or blue.  Edge-aware (Hamilton-Adams): of
+ * the horizontal and the vertical pair of green neighbours, the one along
+ * which the mosaic varies less (green difference plus the Laplacian of the
+ * pixel's own channel), corrected by a quarter of that Laplacian; where
+ * the 5-pixel cross is not all usable, and with -d bilinear, the mean of
+ * the usable green neighbours. */
+static void
+green_at(struct refl *r, int i, int j)
+{
+	int W = r->dev.width;
+	size_t p = (size_t)j * W + i;
+	const float *m = r->mosaic;
+	const uint8_t *fl = r->fl;
+	if (r->o->demosaic == D_EDGE && usable(r, i - 2, j) && usable(r, i - 1, j) &&
+	    usable(r, i + 1, j) && usable(r, i + 2, j) && usable(r, i, j - 2) &&
+	    usable(r, i, j - 1) && usable(r, i, j + 1) && usable(r, i, j + 2)) {
+		double x = m[p];
+		double lh = 2 * x - m[p - 2] - m[p + 2], lv = 2 * x - m[p - 2 * W] - m[p + 2 * W];
+		double dh = fabs(m[p - 1] - m[p + 1]) + fabs(lh);
+		double dv = fabs(m[p - W] - m[p + W]) + fabs(lv);
+		double gh = (m[p - 1] + m[p + 1]) / 2 + lh / 4;
+		double gv = (m[p - W] + m[p + W]) / 2 + lv / 4;
+		double g = dh < dv ? gh : dv < dh ? gv : (gh + gv) / 2;
+		r->rgb[3 * p + 1] = (float)(g > 0 ? g : 0);
+		r->tainted[p] |= fl[p - 2] | fl[p - 1] | fl[p + 1] | fl[p + 2] |
+			fl[p - 2 * W] | fl[p - W] | fl[p + W] | fl[p + 2 * W];
+		return;
+	}
+	const int di[4] = { -1, 1, 0, 0 }, dj[4] = { 0, 0, -1, 1 };
+	double sum = 0;
+	int n = 0;
+	for (int k = 0; k < 4; k++)
+		if (usable(r, i + di[k], j + dj[k])) {
+			size_t q = (size_t)(j + dj[k]) * W + i + di[k];
+			sum += m[q];
+			r->tainted[p] |= fl[q];
+			n++;
+		}
+	if (n)
+		r->rgb[3 * p + 1] = (float)(sum / n);
+	else
+		r->lacking[p] = 1;
+}
+
+/* Red or blue (channel c) where the filter is another: from the usable
+ * samples of c in the 3x3 window (two or four of them), else in the 5x5;
+ * edge-aware, the pixel's green plus their mean colour difference c - G
+ * (constant for a coloured diffuse term under a neutral lobe), bilinear,
+ * their mean. */
+static void
+chroma_at(struct refl *r, int i, int j, int c)
+{
+	int W = r->dev.width, edge = r->o->demosaic == D_EDGE;
+	size_t p = (size_t)j * W + i;
+	for (int w = 1; w <= 2; w++) {
+		double sum = 0;
+		int n = 0;
+		uint8_t t = 0;
+		for (int dj = -w; dj <= w; dj++)
+			for (int di = -w; di <= w; di++) {
+				int qi = i + di, qj = j + dj;
+				if (!usable(r, qi, qj) || mb_bayer_bggr(qi, qj) != c)
+					continue;
+				size_t q = (size_t)qj * W + qi;
+				if (edge && r->lacking[q])
+					continue;
+				sum += edge ? r->mosaic[q] - r->rgb[3 * q + 1] : r->mosaic[q];
+				t |= r->fl[q] | (edge ? r->tainted[q] : 0);
+				n++;
+			}
+		if (n) {
+			double v = (edge ? r->rgb[3 * p + 1] : 0) + sum / n;
+			r->rgb[3 * p + c] = (float)(v > 0 ? v : 0);
+			r->tainted[p] |= t;
+			return;
+		}
+	}
+	r->lacking[p] = 1;
+}
+
+/* r->rad (and r->fl) of LED led into r->rgb: every channel at every usable
+ * pixel, or the pixel marked lacking.  Which pixels lack a channel depends
+ * on the mask alone. */
+static void
+demosaic(struct refl *r, int led)
+{
+	const struct mb_device *d = &r->dev;
+	const struct mb_led *e = &d->led[led];
+	int W = d->width, H = d->height;
+	double denom[3];
+	for (int c = 0; c < 3; c++)
+		denom[c] = e->dir[2] * e->intensity * e->colour[c];
+	for (int j = 0; j < H; j++)
+		for (int i = 0; i < W; i++) {
+			size_t p = (size_t)j * W + i;
+			int c = mb_bayer_bggr(i, j);
+			r->mosaic[p] = r->good[p] ? (float)(r->rad[p] / denom[c]) : 0;
+			r->rgb[3 * p] = r->rgb[3 * p + 1] = r->rgb[3 * p + 2] = 0;
+			r->rgb[3 * p + c] = r->mosaic[p];
+			r->tainted[p] = r->fl[p];
+			r->lacking[p] = 0;
+		}
+	for (int j = 0; j < H; j++)
+		for (int i = 0; i < W; i++)
+			if (r->good[(size_t)j * W + i] && mb_bayer_bggr(i, j) != 1)
+				green_at(r, i, j);
+	for (int j = 0; j < H; j++)
+		for (int i = 0; i < W; i++) {
+			size_t p = (size_t)j * W + i;
+			if (!r->good[p] || r->lacking[p])
+				continue;
+			int own = mb_bayer_bggr(i, j);
+			for (int c = 0; c <= 2; c += 2)
+				if (c != own)
+					chroma_at(r, i, j, c);
+		}
+}
+
+/* one slice's radiance and flags, demosaiced when a mosaic */
+static void
+prepare(struct refl *r, const unsigned char *in, int led)
+{
+	mbs_get_f32(r->radiance, in, r->rad);
+	if (r->flags) {
+		double *tmp = mb_mallocarray(r->npix, sizeof *tmp);
+		mbs_get_f64(r->flags, in, tmp);
+		for (size_t p = 0; p < r->npix; p++)
+			r->fl[p] = (uint8_t)tmp[p];
+		free(tmp);
+	}
+	if (r->colour)
+		demosaic(r, led);
+}
+
 /* max/min of the radiance on the ring around the hole (within the disc):
- * the paper's test for high-frequency content under the hole */
+ * the paper's test for high-frequency content under the hole.  Colour: of
+ * the luminance of the demosaiced reflectance, which a highlight raises as
+ * much as it raises mono radiance, where a single dim channel (the blue of a
+ * red paint) would be all noise. */
 static double
 ring_ratio(const struct refl *r, const float *rad)
 {
@@ -65,7 +236,14 @@ ring_ratio(const struct refl *r, const float *rad)
 			double dist = hypot(i + 0.5 - d->hole_x, j + 0.5 - d->hole_y);
 			if (dist <= r0 || dist > r1 || mb_device_view(d, i + 0.5, j + 0.5, o))
 				continue;
-			double v = rad[(size_t)j * d->width + i];
+			size_t p = (size_t)j * d->width + i;
+			double v = rad[p];
+			if (r->colour) {
+				if (r->lacking[p])
+					continue;
+				v = r->luma[0] * r->rgb[3 * p] + r->luma[1] * r->rgb[3 * p + 1] +
+					r->luma[2] * r->rgb[3 * p + 2];
+			}
 			if (v < lo) lo = v;
 			if (v > hi) hi = v;
 		}
@@ -125,15 +303,48 @@ fill_hole(const struct refl *r, float *rho)
 	}
 }
 
+/* the demosaiced crop, RGB innermost; hole and lacking pixels filled per
+ * channel */
+static void
+colour_slice(struct refl *r)
+{
+	const struct mb_device *d = &r->dev;
+	int S = r->S;
+	size_t S2 = (size_t)S * S;
+	for (int j = 0; j < S; j++)
+		for (int i = 0; i < S; i++) {
+			int fx = r->x0 + i, fy = r->y0 + j;
+			size_t fp = (size_t)fy * d->width + fx, cp = (size_t)j * S + i;
+			double o[3];
+			for (int c = 0; c < 3; c++)
+				r->rho[3 * cp + c] = 0;
+			if (mb_device_view(d, fx + 0.5, fy + 0.5, o)) {
+				r->valid[cp] = V_OUTSIDE;
+			} else if (!r->good[fp] || r->lacking[fp]) {
+				r->valid[cp] = V_FILLED;
+			} else {
+				for (int c = 0; c < 3; c++)
+					r->rho[3 * cp + c] = r->rgb[3 * fp + c];
+				r->valid[cp] = r->tainted[fp] ? V_UNRELIABLE : V_MEASURED;
+			}
+		}
+	for (int c = 0; c < 3; c++) {
+		for (size_t p = 0; p < S2; p++)
+			r->plane[p] = r->rho[3 * p + c];
+		fill_hole(r, r->plane);
+		for (size_t k = 0; k < r->nhole; k++)
+			r->rho[3 * (size_t)r->hole[k] + c] = r->plane[r->hole[k]];
+	}
+}
+
 static void
 write_slice(struct refl *r, const unsigned char *in, int led)
 {
 	const struct mb_device *d = &r->dev;
 	const struct mb_led *e = &d->led[led];
 	int S = r->S;
-	mbs_get_f32(r->radiance, in, r->rad);
 	double denom = e->dir[2] * e->intensity;
-	for (int j = 0; j < S; j++)
+	for (int j = 0; j < S && !r->colour; j++)
 		for (int i = 0; i < S; i++) {
 			int fx = r->x0 + i, fy = r->y0 + j;
 			size_t fp = (size_t)fy * d->width + fx, cp = (size_t)j * S + i;
@@ -149,7 +360,10 @@ write_slice(struct refl *r, const unsigned char *in, int led)
 				r->valid[cp] = r->fl && r->fl[fp] ? V_UNRELIABLE : V_MEASURED;
 			}
 		}
-	fill_hole(r, r->rho);
+	if (r->colour)
+		colour_slice(r);
+	else
+		fill_hole(r, r->rho);
 	memset(r->orec, 0, r->oh.record_size);
 	for (int k = 0; k < r->npass; k++)
 		memcpy(r->orec + r->oh.fields[r->pass_out[k]].offset,
@@ -168,7 +382,7 @@ finish_point(struct refl *r, struct slice *sl, int n, long long point)
 		return;
 	r->points++;
 	for (int k = 0; k < n; k++) {
-		mbs_get_f32(r->radiance, sl[k].in, r->rad);
+		prepare(r, sl[k].in, sl[k].led);
 		double q = ring_ratio(r, r->rad);
 		if (q > r->o->ratio) {
 			r->discarded++;
@@ -179,13 +393,7 @@ finish_point(struct refl *r, struct slice *sl, int n, long long point)
 		}
 	}
 	for (int k = 0; k < n; k++) {
-		if (r->flags) {
-			double *tmp = mb_mallocarray(r->npix, sizeof *tmp);
-			mbs_get_f64(r->flags, sl[k].in, tmp);
-			for (size_t p = 0; p < r->npix; p++)
-				r->fl[p] = (uint8_t)tmp[p];
-			free(tmp);
-		}
+		prepare(r, sl[k].in, sl[k].led);
 		write_slice(r, sl[k].in, sl[k].led);
 	}
 	if (fflush(stdout))
@@ -210,6 +418,21 @@ setup(struct refl *r, const char *path)
 	r->flags = mbs_find_field(h, "flags") >= 0 ? mbs_need_field(h, "flags", r->npix, r->rd->name) : NULL;
 	r->S = r->dev.crop;
 	mb_device_crop_origin(&r->dev, &r->x0, &r->y0);
+	const char *bayer = mbs_get(h, "BAYER");
+	if (bayer) {
+		if (strcmp(bayer, "BGGR"))
+			mb_die("%s: BAYER=%s: only BGGR mosaics are known", r->rd->name, bayer);
+		r->colour = 1;
+		for (int l = 0; l < r->dev.nleds; l++)
+			for (int c = 0; c < 3; c++)
+				if (!(r->dev.led[l].colour[c] > 0))
+					mb_die("%s: LED %d has no %s: a mosaic's %s reflectance is unknown under it",
+						r->o->device, l, c == 0 ? "red" : c == 1 ? "green" : "blue",
+						c == 0 ? "red" : c == 1 ? "green" : "blue");
+		/* Rec. 709 luminance, for the discard test */
+		r->luma[0] = 0.2126, r->luma[1] = 0.7152, r->luma[2] = 0.0722;
+	}
+	int nch = r->colour ? 3 : 1;
 
 	mbs_header_derive(&r->oh, h);
 	r->oh.count = -1;
@@ -220,9 +443,15 @@ setup(struct refl *r, const char *path)
 	mbs_set(&r->oh, "DEVICE_FILE", "%s", r->o->device);
 	mbs_set(&r->oh, "CROP_ORIGIN", "%d,%d", r->x0, r->y0);
 	mbs_set(&r->oh, "DISCARD_RATIO", "%g", r->o->ratio);
+	if (r->colour) {
+		/* the slices are no longer a mosaic */
+		mbs_unset(&r->oh, "BAYER");
+		mbs_set(&r->oh, "CHANNELS", "3");
+		mbs_set(&r->oh, "DEMOSAIC", "%s", r->o->demosaic == D_EDGE ? "edge" : "bilinear");
+	}
 	size_t S2 = (size_t)r->S * r->S;
 	mbs_add_field(&r->oh, "light", MBS_F32, 3);
-	mbs_add_field(&r->oh, "rho", MBS_F32, S2);
+	mbs_add_field(&r->oh, "rho", MBS_F32, nch * S2);
 	mbs_add_field(&r->oh, "valid", MBS_U8, S2);
 	r->olight = &r->oh.fields[mbs_find_field(&r->oh, "light")];
 	r->orho = &r->oh.fields[mbs_find_field(&r->oh, "rho")];
@@ -238,14 +467,34 @@ setup(struct refl *r, const char *path)
 	}
 	r->rad = mb_mallocarray(r->npix, sizeof *r->rad);
 	r->fl = mb_calloc(r->npix, 1);
-	r->rho = mb_mallocarray(S2, sizeof *r->rho);
+	r->rho = mb_mallocarray(nch * S2, sizeof *r->rho);
 	r->valid = mb_malloc(S2);
 	r->hole = mb_mallocarray(S2, sizeof *r->hole);
+	if (r->colour) {
+		int W = r->dev.width;
+		r->good = mb_calloc(r->npix, 1);
+		r->tainted = mb_calloc(r->npix, 1);
+		r->lacking = mb_calloc(r->npix, 1);
+		r->mosaic = mb_mallocarray(r->npix, sizeof *r->mosaic);
+		r->rgb = mb_mallocarray(3 * r->npix, sizeof *r->rgb);
+		r->plane = mb_mallocarray(S2, sizeof *r->plane);
+		for (int j = 0; j < r->dev.height; j++)
+			for (int i = 0; i < W; i++) {
+				double o[3];
+				r->good[(size_t)j * W + i] = !mb_device_view(&r->dev, i + 0.5, j + 0.5, o) &&
+					!mb_device_in_hole(&r->dev, i, j);
+			}
+		/* a dry run on a dark frame finds the pixels that lack a channel:
+		 * they join the hole */
+		memset(r->rad, 0, r->npix * sizeof *r->rad);
+		demosaic(r, 0);
+	}
 	for (int j = 0; j < r->S; j++)
 		for (int i = 0; i < r->S; i++) {
 			double o[3];
-			if (!mb_device_view(&r->dev, r->x0 + i + 0.5, r->y0 + j + 0.5, o) &&
-			    mb_device_in_hole(&r->dev, r->x0 + i, r->y0 + j))
+			int fx = r->x0 + i, fy = r->y0 + j;
+			if (!mb_device_view(&r->dev, fx + 0.5, fy + 0.5, o) && (mb_device_in_hole(&r->dev, fx, fy) ||
+			    (r->colour && r->lacking[(size_t)fy * r->dev.width + fx])))
 				r->hole[r->nhole++] = j * r->S + i;
 		}
 	r->orec = mb_calloc(1, r->oh.record_size);
@@ -255,13 +504,21 @@ setup(struct refl *r, const char *path)
 int
 main(int argc, char **argv)
 {
-	struct options o = { .ratio = 2 };
+	struct options o = { .ratio = 2, .demosaic = D_BILINEAR };
 	int c;
 	mb_init(argc, argv, usage);
-	while ((c = getopt(argc, argv, "c:t:v")) != -1) {
+	while ((c = getopt(argc, argv, "c:t:d:v")) != -1) {
 		switch (c) {
 		case 'c': o.device = optarg; break;
 		case 't': o.ratio = mb_opt_real(optarg, 1, 1e9, "-t"); break;
+		case 'd':
+			if (!strcmp(optarg, "edge"))
+				o.demosaic = D_EDGE;
+			else if (!strcmp(optarg, "bilinear"))
+				o.demosaic = D_BILINEAR;
+			else
+				mb_usage_error("-d: unknown demosaicing '%s' (edge, bilinear)", optarg);
+			break;
 		case 'v': o.verbose = 1; break;
 		default: mb_usage();
 		}
@@ -315,5 +572,11 @@ main(int argc, char **argv)
 	free(r.valid);
 	free(r.hole);
 	free(r.orec);
+	free(r.good);
+	free(r.tainted);
+	free(r.lacking);
+	free(r.mosaic);
+	free(r.rgb);
+	free(r.plane);
 	return 0;
 }

@@ -346,6 +346,20 @@ mb_device_mono(const struct mb_device *d, int l, const double rgb[3])
 	return (c[0] * rgb[0] + c[1] * rgb[1] + c[2] * rgb[2]) / (c[0] + c[1] + c[2]);
 }
 
+int
+mb_bayer_bggr(int i, int j)
+{
+	if (j & 1)
+		return i & 1 ? 0 : 1;
+	return i & 1 ? 1 : 2;
+}
+
+double
+mb_device_filtered(const struct mb_device *d, int l, const double rgb[3], int channel)
+{
+	return d->led[l].colour[channel] * rgb[channel];
+}
+
 /* ---- rendering ---- */
 
 void

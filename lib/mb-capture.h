@@ -39,7 +39,7 @@ struct mb_cam_frame {
 	                                * on CLOCK_MONOTONIC; 0: estimated */
 };
 
-/* "GREY", "Y16", "YUYV", "SBGGR8" <-> fourcc; 0 for an unknown name */
+/* "GREY", "Y16", "YUYV", "SBGGR8", "SBGGR16" <-> fourcc; 0 for an unknown name */
 uint32_t mb_cam_fourcc(const char *name);
 /* Opens, checks capture + streaming, sets the format (the device's size
  * when width is 0), reads the frame period and the exposure range. */

@@ -81,6 +81,19 @@ void mb_device_crop_origin(const struct mb_device *d, int *x0, int *y0);
  * recovers from a monochrome camera. */
 double mb_device_mono(const struct mb_device *d, int l, const double rgb[3]);
 
+/* The colour sensor: a raw Bayer mosaic in BGGR order, as the paper's
+ * Firefly MV colour model delivers it.  Row 0 reads B G B G ..., row 1
+ * G R G R ...; frame pixel (i, j) sees the channel mb_bayer_bggr(i, j)
+ * (0 red, 1 green, 2 blue) only.  The phase is that of the whole frame,
+ * whatever the crop. */
+int mb_bayer_bggr(int i, int j);
+/* What a pixel behind the filter of `channel` sees of an RGB BRDF value
+ * under LED l: colour_channel rho_channel.  The colour checker calibrates
+ * each LED through the camera, so colour[] holds the LED's spectrum and
+ * the filters' response together, and eq. 18 per channel divides by
+ * (n.i_l) L_l colour_c. */
+double mb_device_filtered(const struct mb_device *d, int l, const double rgb[3], int channel);
+
 /*
  * Rendering.  mb_condenser_radiance writes the radiance G_l(u) of eq. 18,
  * G = L_l (n.i_l) rho(o(u), i_l) (rho through mb_device_mono), for every

@@ -9,7 +9,14 @@
  * one record of a frame stream (formats/mbframe.5): the scene that the V4L2
  * emulator (tests/preload/v4l2emu.c) serves.  Beside it: the matching device
  * calibration file (formats/mbdevice.5) and, on request, the truth of each
- * point and LED (noiseless radiance and mono reflectance over the crop).
+ * point and LED (noiseless radiance and reflectance over the crop).
+ *
+ * The camera is a colour one by default, as the paper's is: a raw BGGR
+ * mosaic (BAYER=BGGR), each pixel seeing L_l colour_c (n.i_l) rho_c of its
+ * filter's channel c, and the truth's reflectance is RGB (CHANNELS=3).  -m
+ * makes it monochrome (the colour-weighted mean of mb_device_mono): the
+ * representatives of phase 1 must be coloured or the SVBRDF comes out grey,
+ * so mono is the exception.
  *
  * A texel's BRDF is evaluated in its own shading frame (mb_truth_frame), the
  * probe's axis being the sample normal: a tilted texel shows its tilt.
@@ -28,14 +35,14 @@
 
 static const char usage[] =
 	"mb-synth probe -t truth.mbs [-n points] [-s seed] [-p x,y ...] [-e times] "
-	"[-b bits] [-z] [-d device_in.cal] [-R truth_out.mbs] -c device.cal -o scene.mbs";
+	"[-b bits] [-z] [-m] [-d device_in.cal] [-R truth_out.mbs] -c device.cal -o scene.mbs";
 
 #define MAX_POINTS 100000
 #define MAX_EXP 16
 
 struct probe_opts {
 	const char *truth, *scene, *device, *device_in, *truth_out;
-	int npoints, bits, noiseless, nexp, nlisted;
+	int npoints, bits, noiseless, nexp, nlisted, mono;
 	uint64_t seed;
 	double exposures[MAX_EXP];
 	int *listed;                  /* 2 nlisted texel coordinates */
@@ -51,10 +58,11 @@ mix(uint64_t z)
 }
 
 /* G = L_l (n.i_l) rho(o(u), i_l) per pixel, the texel's frame applied (the
- * radiance of mb_condenser_radiance, which assumes a flat BRDF) */
+ * radiance of mb_condenser_radiance, which assumes a flat BRDF); colour: the
+ * channel of the pixel's filter */
 static void
 radiance(const struct mb_device *d, const struct mb_brdf *b, const double *frame,
-	int led, float *out)
+	int led, int colour, float *out)
 {
 	const struct mb_led *e = &d->led[led];
 	double scale = e->intensity * e->dir[2];
@@ -67,26 +75,31 @@ radiance(const struct mb_device *d, const struct mb_brdf *b, const double *frame
 				continue;
 			}
 			mb_brdf_eval(b, frame, o, e->dir, 0, rgb);
-			*v = (float)(scale * mb_device_mono(d, led, rgb));
+			*v = (float)(scale * (colour ? mb_device_filtered(d, led, rgb, mb_bayer_bggr(i, j)) :
+				mb_device_mono(d, led, rgb)));
 		}
 }
 
-/* the true mono reflectance over the crop (0 outside the disc) */
+/* the true reflectance over the crop (0 outside the disc): mono, or RGB
+ * with the channels innermost */
 static void
 reflectance(const struct mb_device *d, const struct mb_brdf *b, const double *frame,
-	int led, float *out)
+	int led, int colour, float *out)
 {
 	int S = d->crop, x0, y0;
 	mb_device_crop_origin(d, &x0, &y0);
 	for (int j = 0; j < S; j++)
 		for (int i = 0; i < S; i++) {
-			double o[3], rgb[3];
-			float *v = &out[(size_t)j * S + i];
-			*v = 0;
-			if (mb_device_view(d, x0 + i + 0.5, y0 + j + 0.5, o) == 0) {
+			double o[3], rgb[3] = { 0, 0, 0 };
+			size_t p = (size_t)j * S + i;
+			int in = mb_device_view(d, x0 + i + 0.5, y0 + j + 0.5, o) == 0;
+			if (in)
 				mb_brdf_eval(b, frame, o, d->led[led].dir, 0, rgb);
-				*v = (float)mb_device_mono(d, led, rgb);
-			}
+			if (colour)
+				for (int c = 0; c < 3; c++)
+					out[3 * p + c] = (float)rgb[c];
+			else
+				out[p] = in ? (float)mb_device_mono(d, led, rgb) : 0;
 		}
 }
 
@@ -115,7 +128,7 @@ mb_synth_probe(int argc, char **argv)
 	int c;
 
 	mb_init(argc, argv, usage);
-	while ((c = getopt(argc, argv, "t:n:s:p:e:b:zd:R:c:o:")) != -1) {
+	while ((c = getopt(argc, argv, "t:n:s:p:e:b:zmd:R:c:o:")) != -1) {
 		switch (c) {
 		case 't': o.truth = optarg; break;
 		case 'n': o.npoints = (int)mb_opt_int(optarg, 1, MAX_POINTS, "-n"); break;
@@ -124,6 +137,7 @@ mb_synth_probe(int argc, char **argv)
 		case 'e': o.nexp = mb_opt_reals(optarg, o.exposures, MAX_EXP, 1e-6, 1, "-e"); break;
 		case 'b': o.bits = (int)mb_opt_int(optarg, 8, 12, "-b"); break;
 		case 'z': o.noiseless = 1; break;
+		case 'm': o.mono = 1; break;
 		case 'd': o.device_in = optarg; break;
 		case 'R': o.truth_out = optarg; break;
 		case 'c': o.device = optarg; break;
@@ -198,6 +212,7 @@ mb_synth_probe(int argc, char **argv)
 	if (o.noiseless)
 		sens.full_well = 0, sens.read_noise = 0;
 	size_t npix = (size_t)d.width * d.height, S2 = (size_t)d.crop * d.crop;
+	int colour = !o.mono, nch = colour ? 3 : 1;
 
 	/* the scene: a frame stream, one record per point, LED and exposure */
 	struct mbs_header h;
@@ -205,6 +220,8 @@ mb_synth_probe(int argc, char **argv)
 	mbs_history(&h, mb_cmdline());
 	mb_frames_header(&h, d.width, d.height, o.bits);
 	mbs_set(&h, "PIXEL_FORMAT", "scene");
+	if (colour)
+		mbs_set(&h, "BAYER", "BGGR");
 	mbs_set(&h, "LEDS", "%d", d.nleds);
 	char buf[MAX_EXP * 24] = "";
 	for (int e = 0; e < o.nexp; e++)
@@ -228,19 +245,21 @@ mb_synth_probe(int argc, char **argv)
 		mbs_set(&rh, "FRAME_WIDTH", "%d", d.width);
 		mbs_set(&rh, "FRAME_HEIGHT", "%d", d.height);
 		mb_device_to_header(&d, &rh);
+		if (colour)
+			mbs_set(&rh, "CHANNELS", "3");
 		rh.count = (int64_t)np * d.nleds;
 		rp = mbs_add_field(&rh, "point", MBS_I32, 1);
 		rl = mbs_add_field(&rh, "led", MBS_I32, 1);
 		rt = mbs_add_field(&rh, "texel", MBS_I32, 2);
 		rr = mbs_add_field(&rh, "radiance", MBS_F32, npix);
-		rz = mbs_add_field(&rh, "rho", MBS_F32, S2);
+		rz = mbs_add_field(&rh, "rho", MBS_F32, nch * S2);
 		rw = mbs_create(o.truth_out, &rh);
 	}
 
 	unsigned char *rec = mb_calloc(1, h.record_size);
 	unsigned char *rrec = o.truth_out ? mb_calloc(1, rh.record_size) : NULL;
 	float *rad = mb_mallocarray(npix, sizeof *rad);
-	float *rho = mb_mallocarray(S2, sizeof *rho);
+	float *rho = mb_mallocarray(nch * S2, sizeof *rho);
 	uint16_t *pix = mb_mallocarray(npix, sizeof *pix);
 	int64_t seq = 0;
 	for (int p = 0; p < np; p++) {
@@ -249,7 +268,7 @@ mb_synth_probe(int argc, char **argv)
 		mb_truth_brdf(t, res, &b);
 		const double *frame = mb_truth_frame(t);
 		for (int l = 0; l < d.nleds; l++) {
-			radiance(&d, &b, frame, l, rad);
+			radiance(&d, &b, frame, l, colour, rad);
 			if (rw) {
 				int64_t v = p, tx[2] = { pt[2 * p], pt[2 * p + 1] };
 				mbs_put_i64(&rh.fields[rp], rrec, &v);
@@ -257,7 +276,7 @@ mb_synth_probe(int argc, char **argv)
 				mbs_put_i64(&rh.fields[rl], rrec, &v);
 				mbs_put_i64(&rh.fields[rt], rrec, tx);
 				mbs_put_f32(&rh.fields[rr], rrec, rad);
-				reflectance(&d, &b, frame, l, rho);
+				reflectance(&d, &b, frame, l, colour, rho);
 				mbs_put_f32(&rh.fields[rz], rrec, rho);
 				mbs_write(rw, rrec);
 			}

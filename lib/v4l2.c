@@ -41,6 +41,7 @@ mb_cam_fourcc(const char *name)
 	if (!strcmp(name, "Y16")) return V4L2_PIX_FMT_Y16;
 	if (!strcmp(name, "YUYV")) return V4L2_PIX_FMT_YUYV;
 	if (!strcmp(name, "SBGGR8")) return V4L2_PIX_FMT_SBGGR8;
+	if (!strcmp(name, "SBGGR16")) return V4L2_PIX_FMT_SBGGR16;
 	return 0;
 }
 
@@ -87,7 +88,8 @@ mb_cam_open(struct mb_cam *c, const char *path, uint32_t fourcc, int width, int 
 	c->height = (int)f.fmt.pix.height;
 	c->bytesperline = (int)f.fmt.pix.bytesperline;
 	c->sizeimage = f.fmt.pix.sizeimage;
-	int bpp = fourcc == V4L2_PIX_FMT_Y16 || fourcc == V4L2_PIX_FMT_YUYV ? 2 : 1;
+	int bpp = fourcc == V4L2_PIX_FMT_Y16 || fourcc == V4L2_PIX_FMT_YUYV ||
+		fourcc == V4L2_PIX_FMT_SBGGR16 ? 2 : 1;
 	if (c->bytesperline < c->width * bpp || c->sizeimage < (size_t)c->bytesperline * c->height)
 		mb_die("%s: inconsistent format (bytesperline %d, sizeimage %zu)", path, c->bytesperline,
 			c->sizeimage);

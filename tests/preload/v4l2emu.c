@@ -6,7 +6,10 @@
  * ioctl, mmap/munmap, close, poll/ppoll/select/pselect.  Self-contained
  * (libc, -ldl -lm -pthread): it is loaded into programs without libmb.
  *
- * The camera: 320x240 (the scene's size), GREY, Y16, YUYV and SBGGR8,
+ * The camera: 320x240 (the scene's size), GREY, Y16, YUYV, SBGGR8 and
+ * SBGGR16 (16-bit raw Bayer); a scene with BAYER=BGGR is a colour camera's
+ * mosaic and is offered as SBGGR8 and SBGGR16 only, as a raw colour camera
+ * would, so that no client takes the mosaic for grey samples;
  * controls GAIN (x value/16), EXPOSURE_AUTO (manual or aperture priority)
  * and EXPOSURE_ABSOLUTE (100 us units, at most one frame period), mmap
  * streaming paced at MB_V4L2EMU_FPS (135) frames per second.  Frame n starts
@@ -83,9 +86,12 @@ struct buffer {
 	struct v4l2_buffer info;
 };
 
-static const uint32_t formats[] = { V4L2_PIX_FMT_GREY, V4L2_PIX_FMT_Y16, V4L2_PIX_FMT_YUYV, V4L2_PIX_FMT_SBGGR8 };
-static const char *const format_names[] = { "8-bit Greyscale", "16-bit Greyscale", "YUYV 4:2:2", "8-bit Bayer BGBG/GRGR" };
-#define NFORMATS 4
+static const uint32_t formats[] = { V4L2_PIX_FMT_GREY, V4L2_PIX_FMT_Y16, V4L2_PIX_FMT_YUYV,
+	V4L2_PIX_FMT_SBGGR8, V4L2_PIX_FMT_SBGGR16 };
+static const char *const format_names[] = { "8-bit Greyscale", "16-bit Greyscale", "YUYV 4:2:2",
+	"8-bit Bayer BGBG/GRGR", "16-bit Bayer BGBG/GRGR" };
+#define FIRST_BAYER 3   /* formats[FIRST_BAYER..] are the raw mosaics */
+#define NFORMATS 5
 
 static struct {
 	int init_ok;
@@ -106,7 +112,7 @@ static struct {
 	int gone, eio;
 	const char *ledstate;
 	/* the scene */
-	int scene_ok, s_points, s_leds, s_bits;
+	int scene_ok, s_points, s_leds, s_bits, s_bayer;
 	unsigned char *s_data;
 	size_t s_size;
 	const unsigned char **s_frame;  /* [point][led][k] */
@@ -182,6 +188,7 @@ load_scene(const char *path)
 		if (!strncmp(buf, "FRAME_WIDTH=", 12)) E.width = atoi(buf + 12);
 		else if (!strncmp(buf, "FRAME_HEIGHT=", 13)) E.height = atoi(buf + 13);
 		else if (!strncmp(buf, "BITS=", 5)) E.s_bits = atoi(buf + 5);
+		else if (!strcmp(buf, "BAYER=BGGR")) E.s_bayer = 1;
 		else if (!strncmp(buf, "COUNT=", 6)) count = atoll(buf + 6);
 		else if (!strncmp(buf, "FIELD=", 6)) {
 			char name[64], type[16];
@@ -293,7 +300,7 @@ configure(void)
 		E.exp_max = 1;
 	const char *lat = getenv("MB_V4L2EMU_LATENCY_MS");
 	E.latency = lat && *lat ? atof(lat) * 1e-3 : 1e-3;
-	E.format = 0;
+	E.format = E.s_bayer ? FIRST_BAYER : 0;
 	E.exposure = E.exp_max / 2;
 	E.exposure_auto = V4L2_EXPOSURE_MANUAL;
 	E.gain = 16;
@@ -389,7 +396,8 @@ changes_in(const struct history *h, double a, double b)
 static size_t
 bytesperline(void)
 {
-	return (size_t)E.width * (formats[E.format] == V4L2_PIX_FMT_Y16 || formats[E.format] == V4L2_PIX_FMT_YUYV ? 2 : 1);
+	uint32_t f = formats[E.format];
+	return (size_t)E.width * (f == V4L2_PIX_FMT_Y16 || f == V4L2_PIX_FMT_YUYV || f == V4L2_PIX_FMT_SBGGR16 ? 2 : 1);
 }
 
 static size_t
@@ -474,7 +482,7 @@ fill(struct buffer *b, long long n)
 		for (int i = 0; i < E.width; i++) {
 			size_t p = (size_t)j * E.width + i;
 			uint16_t v = a[p];
-			if (f == V4L2_PIX_FMT_Y16) {
+			if (f == V4L2_PIX_FMT_Y16 || f == V4L2_PIX_FMT_SBGGR16) {
 				m[2 * p] = (unsigned char)(v & 0xff);
 				m[2 * p + 1] = (unsigned char)(v >> 8);
 			} else if (f == V4L2_PIX_FMT_YUYV) {
@@ -612,6 +620,14 @@ set_ctrl(uint32_t id, int v, int apply)
 
 /* ---- ioctl ---- */
 
+/* the formats offered are formats[first_format()..]: a mosaic scene is
+ * offered as a mosaic only */
+static int
+first_format(void)
+{
+	return E.s_bayer ? FIRST_BAYER : 0;
+}
+
 static void
 fill_fmt(struct v4l2_format *f)
 {
@@ -645,20 +661,20 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 	}
 	case VIDIOC_ENUM_FMT: {
 		struct v4l2_fmtdesc *d = arg;
-		if (d->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || d->index >= NFORMATS)
+		if (d->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || d->index >= (uint32_t)(NFORMATS - first_format()))
 			return EINVAL;
 		uint32_t idx = d->index, type = d->type;
 		memset(d, 0, sizeof *d);
 		d->index = idx;
 		d->type = type;
-		d->pixelformat = formats[idx];
-		snprintf((char *)d->description, sizeof d->description, "%s", format_names[idx]);
+		d->pixelformat = formats[first_format() + idx];
+		snprintf((char *)d->description, sizeof d->description, "%s", format_names[first_format() + idx]);
 		return 0;
 	}
 	case VIDIOC_ENUM_FRAMESIZES: {
 		struct v4l2_frmsizeenum *s = arg;
 		int ok = 0;
-		for (int k = 0; k < NFORMATS; k++)
+		for (int k = first_format(); k < NFORMATS; k++)
 			ok |= s->pixel_format == formats[k];
 		if (!ok || s->index > 0)
 			return EINVAL;
@@ -691,7 +707,7 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 		if (req == VIDIOC_S_FMT && E.nbuf)
 			return EBUSY;
 		int k, want = E.format;
-		for (k = 0; k < NFORMATS; k++)
+		for (k = first_format(); k < NFORMATS; k++)
 			if (f->fmt.pix.pixelformat == formats[k])
 				want = k;
 		int keep = E.format;

@@ -7,7 +7,8 @@
  *   t-condenser scene [-p points] [-e times] [-s seed] [-b bits] [-x sharp]
  *                     [-n] -o scene.mbs -c device.cal -t truth.mbs
  *   t-condenser hdr-err truth.mbs hdr.mbs     prints hdr_rel_err
- *   t-condenser refl-err truth.mbs slices.mbs prints refl_rel_err
+ *   t-condenser refl-err truth.mbs slices.mbs prints refl_rel_err, refl_rel_l2
+ *                     (and per channel for CHANNELS=3 slices against an RGB truth)
  *
  * The scene is a frame stream (formats/mbframe.5) holding, for every point,
  * LED and exposure, the frame the probe sees; truth.mbs holds per point and
@@ -300,10 +301,13 @@ cmd_err(const char *truth, const char *test, int refl)
 	const struct mbs_field *p = mbs_need_field(&r->hdr, "point", 1, r->name);
 	const struct mbs_field *l = mbs_need_field(&r->hdr, "led", 1, r->name);
 	const struct mbs_field *v = mbs_need_field(&r->hdr, refl ? "rho" : "radiance", tv->count, r->name);
-	const struct mbs_field *fl = mbs_need_field(&r->hdr, refl ? "valid" : "flags", tv->count, r->name);
+	/* CHANNELS=3 slices: rho RGB innermost, one valid per pixel */
+	int nch = refl && mbs_get(&r->hdr, "CHANNELS") ? (int)mbs_need_int(&r->hdr, "CHANNELS", 1, 3, r->name) : 1;
+	const struct mbs_field *fl = mbs_need_field(&r->hdr, refl ? "valid" : "flags", tv->count / nch, r->name);
 	size_t n = tv->count;
 	float *a = mb_mallocarray(n, sizeof *a), *b = mb_mallocarray(n, sizeof *b);
-	double *g = mb_mallocarray(n, sizeof *g);
+	double *g = mb_mallocarray(n / nch, sizeof *g);
+	double se[3] = { 0, 0, 0 }, st[3] = { 0, 0, 0 }, pe = 0, pt = 0;
 	/* the emulator serves scene point p mod (points in the scene) */
 	int64_t npts = 1;
 	for (size_t k = 0; k < t->n; k++) {
@@ -335,16 +339,28 @@ cmd_err(const char *truth, const char *test, int refl)
 		mbs_get_f32(v, rec, a);
 		mbs_get_f32(tv, trec, b);
 		mbs_get_f64(fl, rec, g);
+		/* the highlight: elements above half the record's largest true value */
+		double top = 0;
+		for (size_t k = 0; k < n; k++)
+			if (b[k] > top)
+				top = b[k];
 		for (size_t k = 0; k < n; k++) {
 			/* hdr: flags 0 (neither saturated nor in the noise floor);
 			 * refl: valid 1 (measured, not filled, not unreliable) */
-			if (refl && g[k] == 2 && b[k] > 0) {
+			double gk = g[k / nch];
+			if (refl && gk == 2 && b[k] > 0) {
 				fsum += fabs(a[k] - b[k]) / b[k];
 				fcnt++;
 			}
-			if ((refl ? g[k] != 1 : g[k] != 0) || !(b[k] > 0))
+			if ((refl ? gk != 1 : gk != 0) || !(b[k] > 0))
 				continue;
 			sum += fabs(a[k] - b[k]) / b[k];
+			se[k % nch] += (double)(a[k] - b[k]) * (a[k] - b[k]);
+			st[k % nch] += (double)b[k] * b[k];
+			if (b[k] > top / 2) {
+				pe += (double)(a[k] - b[k]) * (a[k] - b[k]);
+				pt += (double)b[k] * b[k];
+			}
 			cnt++;
 		}
 		recs++;
@@ -356,6 +372,16 @@ cmd_err(const char *truth, const char *test, int refl)
 	printf("%s_records %zu\n", refl ? "refl" : "hdr", recs);
 	if (refl && fcnt)
 		printf("refl_fill_rel_err %.5f\n", fsum / fcnt);
+	if (refl) {
+		/* relative L2 over the measured pixels, all channels, then each */
+		double e = 0, t2 = 0;
+		for (int c = 0; c < nch; c++)
+			e += se[c], t2 += st[c];
+		printf("refl_rel_l2 %.5f\n", t2 > 0 ? sqrt(e / t2) : 0);
+		printf("refl_peak_rel_l2 %.5f\n", pt > 0 ? sqrt(pe / pt) : 0);
+		for (int c = 0; c < nch && nch == 3; c++)
+			printf("refl_rel_l2_%c %.5f\n", "rgb"[c], st[c] > 0 ? sqrt(se[c] / st[c]) : 0);
+	}
 	mbs_close(r);
 	mbs_free_table(t);
 	free(a);
