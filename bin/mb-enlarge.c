@@ -130,13 +130,17 @@ int main(int argc, char **argv)
 	}
 	unsigned char *rec = mb_calloc(1, out.record_size);
 	struct mbs_writer *w = mbs_create("-", &out);
-	for (int64_t b = 0; b < m; b++)
+	struct mb_progress *pr = mb_progress_new("references", out.count);
+	for (int64_t b = 0; b < m; b++) {
 		for (size_t f = 0; f < per; f++) {
 			int64_t r = b;
 			mbs_put_i64(repf, rec, &r);
 			mbs_put_f32(framef, rec, frames + 9 * f);
 			mbs_write(w, rec);
 		}
+		mb_progress_step(pr, (int64_t)per);
+	}
+	mb_progress_end(pr);
 	mbs_finish(w);
 	free(rec);
 	free(frames);

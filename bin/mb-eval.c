@@ -350,6 +350,7 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 			nerr[r] = mb_mallocarray((size_t)T, sizeof(double));
 			terr[r] = mb_mallocarray((size_t)T, sizeof(double));
 		}
+	struct mb_progress *pr = mb_progress_new("texels", n);
 	for (int64_t t = 0; t < T; t++) {
 		const void *trec = mbs_read(tr), *srec[MAX_RECON];
 		if (!trec)
@@ -396,9 +397,11 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 				for (int r = 0; r < nrecon; r++)
 					err[(size_t)r * n + base + q] = e.block[q].err[r];
 			base += e.nblock;
+			mb_progress_step(pr, (int64_t)e.nblock);
 			e.nblock = 0;
 		}
 	}
+	mb_progress_end(pr);
 	if (mbs_read(tr))
 		mb_die("%s: more records than WIDTH x HEIGHT = %lld", tr->name, (long long)T);
 	for (int r = 0; r < nrecon; r++)

@@ -325,6 +325,7 @@ static void run(const struct options *o)
 	int *nbr = mb_mallocarray((size_t)k + 1, sizeof(int));
 	int64_t *rep64 = mb_mallocarray((size_t)k + 1, sizeof(int64_t));
 	float *w = mb_mallocarray((size_t)k + 1, sizeof(float));
+	struct mb_progress *pr = mb_progress_new("texels", (int64_t)width * height);
 	for (long y = 0; y < height; y++) {
 		for (long x = 0; x < width; x++) {
 			const unsigned char *rec = mbs_read(r);
@@ -387,7 +388,9 @@ static void run(const struct options *o)
 			mb_image_writer_rows(nmap, nrow, 1);
 			mb_image_writer_rows(tmap, trow, 1);
 		}
+		mb_progress_step(pr, width);
 	}
+	mb_progress_end(pr);
 	if (mbs_read(r))
 		mb_die("%s: more records than WIDTH x HEIGHT = %ld", r->name, width * height);
 	/* the table last: a failed run leaves no complete-looking directory */

@@ -144,6 +144,7 @@ static void project_keys(const struct options *o, const struct mb_proj *p,
 		size_t insize = in->record_size, outsize = out.record_size;
 		unsigned char *recs = mb_calloc(KEY_BLOCK, outsize);
 		struct mbs_writer *w = mbs_create("-", &out);
+		struct mb_progress *pr = mb_progress_new("texels", in->count);
 		const void *rec = (const void *)1;
 		while (rec) {
 			b.m = 0;
@@ -160,7 +161,9 @@ static void project_keys(const struct options *o, const struct mb_proj *p,
 				mbs_put_f32(uf, recs + i * outsize, b.ukeys + i * dim);
 				mbs_write(w, recs + i * outsize);
 			}
+			mb_progress_step(pr, (int64_t)b.m);
 		}
+		mb_progress_end(pr);
 		mbs_end_stream(w);
 		free(recs);
 		mbs_header_free(&out);
@@ -279,6 +282,7 @@ static void project_reps(const struct options *o, const struct mb_proj *p,
 	}
 	unsigned char *orec = mb_calloc(1, out.record_size);
 	struct mbs_writer *w = mbs_create("-", &out);
+	struct mb_progress *pr = mb_progress_new("representatives", rd->hdr.count);
 	int64_t index = 0;
 	const void *rec = (const void *)1;
 	while (rec) {
@@ -303,7 +307,9 @@ static void project_reps(const struct options *o, const struct mb_proj *p,
 			mbs_put_f32(matchf, orec, mv);
 			mbs_write(w, orec);
 		}
+		mb_progress_step(pr, (int64_t)b.m);
 	}
+	mb_progress_end(pr);
 	if (mbs_next_stream(rd))
 		mb_die("%s: more than one stream (join them with mb-cat -j)", rd->name);
 	mbs_finish(w);
@@ -443,6 +449,7 @@ static void project_refs(const struct options *o, const struct mb_proj *p,
 	}
 	unsigned char *orec = mb_calloc(1, out.record_size);
 	struct mbs_writer *w = mbs_create("-", &out);
+	struct mb_progress *pr = mb_progress_new("references", rd->hdr.count);
 	const void *rec = (const void *)1;
 	while (rec) {
 		b.m = 0;
@@ -477,7 +484,9 @@ static void project_refs(const struct options *o, const struct mb_proj *p,
 			mbs_put_f32(matchf, orec, mv);
 			mbs_write(w, orec);
 		}
+		mb_progress_step(pr, (int64_t)b.m);
 	}
+	mb_progress_end(pr);
 	if (mbs_next_stream(rd))
 		mb_die("%s: more than one stream (join them with mb-cat -j)", rd->name);
 	mbs_finish(w);

@@ -430,6 +430,7 @@ static void render(const struct options *o)
 	double *acc = mb_mallocarray((size_t)W * 3, sizeof(double));
 	float *orow = mb_mallocarray((size_t)ow * 3, sizeof(float));
 	long have = -1;   /* the texel row in trow */
+	struct mb_progress *pr = mb_progress_new("texels", (int64_t)W * H);
 	for (long Y = 0; Y < oh; Y++) {
 		long y0, y1;
 		span(Y, oh, H, &y0, &y1);
@@ -438,6 +439,7 @@ static void render(const struct options *o)
 			while (have < y) {
 				render_row(&s, trow);
 				have++;
+				mb_progress_step(pr, W);
 			}
 			for (long k = 0; k < 3 * W; k++)
 				acc[k] += trow[k];
@@ -458,6 +460,7 @@ static void render(const struct options *o)
 		render_row(&s, trow);   /* read (and check) the rest */
 		have++;
 	}
+	mb_progress_end(pr);
 	if (mbs_read(s.r))
 		mb_die("%s: more records than WIDTH x HEIGHT = %ld", s.r->name, W * H);
 	mb_image_writer_close(w);

@@ -7,7 +7,8 @@
 #ifndef MB_H
 #define MB_H
 
-#include "mb-util.h"   /* errors, checked numbers, memory, RNG, progress */
+#include "mb-util.h"   /* errors, checked numbers, memory, RNG */
+#include "mb-progress.h" /* a progress line on a terminal */
 #include "mbs.h"       /* the mb stream format: headers, readers, writers */
 #include "mb-image.h"  /* OpenEXR, TIFF and Radiance RGBE images */
 #include "mb-la.h"     /* thin layer over LAPACKE and OpenBLAS */

@@ -9,100 +9,269 @@
 # and pictures.  Every stage is a file, written under a temporary name and
 # renamed when complete, so an interrupted build leaves nothing that looks
 # finished and the next `make` resumes where it stopped.  Every stream keeps
-# its header: `mb-info FILE` tells how it was made.
+# its header: `mb-info FILE` tells how it was made.  Outputs are byte-
+# identical for any -j and from one clean build to the next.
 #
-# Captures (in $(CAPTURES)/, default captures/):
-#	reps.mbs     representatives (mbrep(5)), from the probe or mb-synth
-#	lights.mbs   the key lighting (mblight(5))
-#	keys.mbs     the key vectors of every texel (mbkeys(5))
-#	truth.mbs    optional ground truth (virtual materials): adds errors
-# or, for a virtual material, MB_SYNTH = the mb-synth options that make them.
+# Captures (in $(CAPTURES)/, default captures/), each source used when its
+# files exist, the first that applies:
+#   representatives
+#	frames.mbs   probe frames (mbframe(5), from mb-grab or mb-synth probe)
+#	             with device.cal (mbdevice(5)): mb-hdr | mb-refl -> slices,
+#	             mb-ndf -> reps.mbs here
+#	reps.mbs     representatives (mbrep(5)) made elsewhere
+#   keys and lights
+#	photos.txt   the key photos: one line per photo, its exposure bracket
+#	             (TIFF files relative to $(CAPTURES)), with response.txt
+#	             (mb-hdr -r; linear without it) and the camera: POSE (the
+#	             mb-pose options: intrinsics, -b ball, -c corners) or a
+#	             calibration camera.txt (mbcamera(5)).  mb-hdr, mb-pose,
+#	             mb-probe, mb-keys -> hdr/, camera.txt, lights.mbs, keys.mbs
+#	lights.mbs, keys.mbs   the key lighting and key vectors made elsewhere
+#   truth.mbs        optional ground truth (virtual materials): adds errors
+# or, for a virtual material, MB_SYNTH = the mb-synth options that make
+# truth, reps, lights and keys at once.
 #
-# Variables a material may set:
-#	K       neighbours per texel, or "auto" for mb-dim's choice (default 64)
-#	LLE     weights: convex (default), nonneg, lle (eq. 11-12), nearest,
-#	        global, nnls; see mb-lle(1) for why convex over 64 neighbours
-#	KNN     further mb-knn options (e.g. -c 512)
-#	VIEW    a novel view for the report's rendering, theta,phi (default 30,120)
-#	LIGHT   its light, as mb-render -l (default disk:35,250,10)
-#	PREVIEW width of the report's pictures (default 256)
+# Variables a material may set (a change rebuilds what depends on it):
+#	K        neighbours per texel, or "auto" for mb-dim's choice (default 64)
+#	N        use the first N key photos only (default all)
+#	ENLARGE  mb-enlarge options (e.g. -t 360 -n 0 for a brushed sample, sec.
+#	         3.4); empty: not enlarged.  CULL: mb-cull options.
+#	RESOLUTION  texels of the keys from photos, width[,height] (default 256)
+#	POSE     see photos.txt above
+#	NDF      mb-ndf options
+#	LLE      weights: convex (default), nonneg, lle (eq. 11-12), nearest,
+#	         global, nnls; see mb-lle(1) for why convex over 64 neighbours
+#	KNN      further mb-knn options (e.g. -c 512)
+#	VIEW     a novel view for the report's rendering, theta,phi (default 30,120)
+#	LIGHT    its light, as mb-render -l (default disk:35,250,10)
+#	PREVIEW  width of the report's pictures (default 256)
+#	TAU_N    key counts of the tau-against-N table (default: N/4 N/2 3N/4 N)
 #	MB_TOOLS directory of the mb tools (default: found on PATH)
+#
+# Targets: all (the SVBRDF), report (figures, advice and pictures), pictures,
+# clean-mb (everything made, the captures kept).
 
-CAPTURES ?= captures
-K        ?= 64
-LLE      ?= convex
-KNN      ?=
-VIEW     ?= 30,120
-LIGHT    ?= disk:35,250,10
-PREVIEW  ?= 256
-MB_SYNTH ?=
-MB_TOOLS ?=
+CAPTURES   ?= captures
+K          ?= 64
+N          ?=
+ENLARGE    ?=
+CULL       ?=
+RESOLUTION ?= 256
+POSE       ?=
+NDF        ?=
+LLE        ?= convex
+KNN        ?=
+VIEW       ?= 30,120
+LIGHT      ?= disk:35,250,10
+PREVIEW    ?= 256
+TAU_N      ?=
+MB_SYNTH   ?=
+MB_TOOLS   ?=
 
-mb_ := $(if $(MB_TOOLS),$(MB_TOOLS)/,)
+mb_ := $(if $(MB_TOOLS),$(abspath $(MB_TOOLS))/,)
 C := $(CAPTURES)
-HAVE_TRUTH := $(if $(or $(MB_SYNTH),$(wildcard $(C)/truth.mbs)),yes,)
 
 .DELETE_ON_ERROR:
-.PHONY: all report clean-mb
+.PHONY: all report pictures clean-mb
 
 all: svbrdf/svbrdf.mbs
+
+# Options as prerequisites: .mb/NAME holds a variable's value and is
+# rewritten (so made newer) only when the value changes.  It is done while
+# the makefile is read, not by a rule, so an up-to-date material stays
+# quiet under make -q and make -n.  Those two write nothing: a changed value
+# makes its stamp depend on a phony target instead, so that they still show
+# (or report) what the change would rebuild.
+mb_dry := $(findstring n,$(firstword -$(MAKEFLAGS)))$(findstring q,$(firstword -$(MAKEFLAGS)))
+mb_opt = $(shell v='$(subst ','\'',$(strip $(2)))'; \
+	if [ -f .mb/$(1) ] && [ "$$(cat .mb/$(1))" = "$$v" ]; then :; \
+	elif [ -n '$(mb_dry)' ]; then echo $(1); \
+	else mkdir -p .mb && printf '%s\n' "$$v" >.mb/$(1); fi)
+ifeq ($(filter clean-mb,$(MAKECMDGOALS)),)
+mb_changed := $(call mb_opt,K,$(K)) $(call mb_opt,N,$(N)) $(call mb_opt,ENLARGE,$(ENLARGE) / $(CULL)) \
+	$(call mb_opt,RESOLUTION,$(RESOLUTION)) $(call mb_opt,POSE,$(POSE)) $(call mb_opt,NDF,$(NDF)) \
+	$(call mb_opt,LLE,$(LLE)) $(call mb_opt,KNN,$(KNN)) $(call mb_opt,TAU_N,$(TAU_N)) \
+	$(call mb_opt,RENDER,$(VIEW) $(LIGHT) $(PREVIEW))
+$(foreach s,$(strip $(mb_changed)),$(eval .mb/$(s): mb-option-changed))
+endif
+.PHONY: mb-option-changed
+mb-option-changed:
+.mb/%: ;
+
+# ---- the captures ----
 
 # A virtual material: mb-synth writes all four captures at once.
 ifneq ($(MB_SYNTH),)
 $(C)/truth.mbs $(C)/reps.mbs $(C)/lights.mbs $(C)/keys.mbs &:
 	$(mb_)mb-synth $(MB_SYNTH) -o $(C)
 endif
+HAVE_TRUTH := $(if $(or $(MB_SYNTH),$(wildcard $(C)/truth.mbs)),yes,)
+
+# Representatives from the probe (sec. 4.1): frames merged to HDR per point
+# and LED, reflectance slices (eq. 18, the hole filled), then the microfacet
+# fit with a tabulated NDF (eq. 19-21).
+ifneq ($(and $(wildcard $(C)/frames.mbs),$(if $(MB_SYNTH),,yes)),)
+REPS := reps.mbs
+probe-hdr.mbs: $(C)/frames.mbs
+	$(mb_)mb-hdr $(C)/frames.mbs >$@.tmp && mv $@.tmp $@
+slices.mbs: probe-hdr.mbs $(C)/device.cal
+	$(mb_)mb-refl -c $(C)/device.cal probe-hdr.mbs >$@.tmp && mv $@.tmp $@
+reps.mbs: slices.mbs .mb/NDF
+	$(mb_)mb-ndf $(NDF) slices.mbs >$@.tmp && mv $@.tmp $@
+else
+REPS := $(C)/reps.mbs
+endif
+
+# Keys and lights from the key photos (sec. 4.2): each bracket to an HDR
+# photo, the camera's pose from the clicked corners, the lights from the
+# mirror ball, the keys from the rectified photos.  photos.mk names one
+# target per photo, so that a changed bracket rebuilds only its own photo
+# before the lights and keys.
+ifneq ($(and $(wildcard $(C)/photos.txt),$(if $(MB_SYNTH),,yes)),)
+LIGHTS_SRC := lights.mbs
+KEYS_SRC := keys.mbs
+RESPONSE := $(wildcard $(C)/response.txt)
+photos.mk: $(C)/photos.txt
+	awk -v c='$(C)' -v r='$(if $(RESPONSE),-r $(abspath $(RESPONSE)))' \
+	  'NF { n = sprintf("hdr/photo-%03d.exr", j++); all = all " " n; deps = ""; \
+	        for (i = 1; i <= NF; i++) deps = deps " " c "/" $$i; \
+	        print n ":" deps " $(RESPONSE)"; \
+	        print "\t@mkdir -p hdr"; \
+	        print "\tcd " c " && $$(mb_)mb-hdr " r " -o $$(CURDIR)/" n " " $$0 } \
+	   END { print "HDR_PHOTOS :=" all }' $(C)/photos.txt >$@.tmp && mv $@.tmp $@
+include photos.mk
+
+hdr.list: photos.mk
+	printf '%s\n' $(HDR_PHOTOS) >$@.tmp && mv $@.tmp $@
+
+ifneq ($(strip $(POSE)),)
+camera.txt: .mb/POSE
+	$(mb_)mb-pose $(POSE) -o $@ >pose.txt
+CAMERA := camera.txt
+else
+CAMERA := $(C)/camera.txt
+endif
+
+lights.mbs: $(CAMERA) hdr.list $(HDR_PHOTOS)
+	$(mb_)mb-probe -C $(CAMERA) -E hdr.list -o $@
+
+keys.mbs: $(CAMERA) hdr.list $(HDR_PHOTOS) lights.mbs .mb/RESOLUTION
+	$(mb_)mb-keys -C $(CAMERA) -W $(word 1,$(subst $(comma), ,$(RESOLUTION))) \
+	  -H $(lastword $(subst $(comma), ,$(RESOLUTION))) -L lights.mbs -E hdr.list -o $@
+else
+LIGHTS_SRC := $(C)/lights.mbs
+KEYS_SRC := $(C)/keys.mbs
+endif
+comma := ,
+
+# The first N keys only: the first N lights, and the first 3N key values
+# (RGB per light) of every texel.
+ifneq ($(strip $(N)),)
+LIGHTS := lights-$(N).mbs
+KEYS := keys-$(N).mbs
+$(LIGHTS): $(LIGHTS_SRC)
+	$(mb_)mb-cat -r 0:$(N) -k N=$(N) $(LIGHTS_SRC) >$@.tmp && mv $@.tmp $@
+$(KEYS): $(KEYS_SRC)
+	$(mb_)mb-cat -f 'key[0:$(shell echo $$((3 * $(N))))]=key' -k N=$(N) $(KEYS_SRC) >$@.tmp && mv $@.tmp $@
+else
+LIGHTS := $(LIGHTS_SRC)
+KEYS := $(KEYS_SRC)
+endif
+
+# ---- bootstrapping (sec. 3) ----
 
 # R of the key lighting and its SVD (eq. 4, 8)
-svd.mbs: $(C)/lights.mbs
-	$(mb_)mb-svd $(C)/lights.mbs >$@.tmp && mv $@.tmp $@
+svd.mbs: $(LIGHTS)
+	$(mb_)mb-svd $(LIGHTS) >$@.tmp && mv $@.tmp $@
 
-# uniform matching vectors of the representatives (eq. 10)
-match.mbs: svd.mbs $(C)/reps.mbs
-	$(mb_)mb-proj -r svd.mbs $(C)/reps.mbs >$@.tmp && mv $@.tmp $@
+# uniform matching vectors of the representatives (eq. 10); enlarged, of
+# their references (sec. 3.4), culled in the same pipe: the references of a
+# large enlargement are never worth keeping unculled on disk
+ifneq ($(strip $(ENLARGE)),)
+refs.mbs: $(REPS) .mb/ENLARGE
+	$(mb_)mb-enlarge $(ENLARGE) $(REPS) >$@.tmp && mv $@.tmp $@
+match.mbs: svd.mbs $(REPS) refs.mbs
+	$(mb_)mb-proj -r svd.mbs $(REPS) refs.mbs | $(mb_)mb-cull $(CULL) >$@.tmp && mv $@.tmp $@
+else
+match.mbs: svd.mbs $(REPS)
+	$(mb_)mb-proj -r svd.mbs $(REPS) >$@.tmp && mv $@.tmp $@
+endif
 
 # uniform keys (eq. 9)
-ukeys.mbs: svd.mbs $(C)/keys.mbs
-	$(mb_)mb-proj svd.mbs $(C)/keys.mbs >$@.tmp && mv $@.tmp $@
+ukeys.mbs: svd.mbs $(KEYS)
+	$(mb_)mb-proj svd.mbs $(KEYS) >$@.tmp && mv $@.tmp $@
 
 # local dimensionality and the k it suggests (sec. 3.3)
-dim.txt: $(C)/reps.mbs
-	$(mb_)mb-dim $(C)/reps.mbs >$@.tmp && mv $@.tmp $@
+dim.txt: $(REPS)
+	$(mb_)mb-dim $(REPS) >$@.tmp && mv $@.tmp $@
 
-k.txt: $(if $(filter auto,$(K)),dim.txt)
+k.txt: .mb/K $(if $(filter auto,$(K)),dim.txt)
 	$(if $(filter auto,$(K)),awk '$$1 == "k_auto" { print $$2 }' dim.txt,echo $(K)) >$@.tmp && mv $@.tmp $@
 
 # neighbours in the uniform key space, then weights (eq. 11-12 or convex)
-nbrs.mbs: match.mbs ukeys.mbs k.txt
+nbrs.mbs: match.mbs ukeys.mbs k.txt .mb/KNN
 	$(mb_)mb-knn -k $$(cat k.txt) $(KNN) match.mbs <ukeys.mbs >$@.tmp && mv $@.tmp $@
 
-weights.mbs: match.mbs nbrs.mbs
+weights.mbs: match.mbs nbrs.mbs .mb/LLE
 	$(mb_)mb-lle -m $(LLE) match.mbs <nbrs.mbs >$@.tmp && mv $@.tmp $@
 
-# the SVBRDF: streams and EXRs (mbsvbrdf(5))
-svbrdf/svbrdf.mbs: weights.mbs match.mbs $(C)/reps.mbs
-	$(mb_)mb-maps -o svbrdf $(C)/reps.mbs match.mbs <weights.mbs
+# the SVBRDF: streams and EXRs (mbsvbrdf(5)); with ENLARGE also the normal
+# and tangent maps
+svbrdf/svbrdf.mbs: weights.mbs match.mbs $(REPS)
+	$(mb_)mb-maps -o svbrdf $(REPS) match.mbs <weights.mbs
 
 # ---- the report ----
 
-# distance preservation of the key lighting (sec. 3.5, 4.2)
-tau.txt: match.mbs $(C)/reps.mbs
-	$(mb_)mb-tau match.mbs $(C)/reps.mbs >$@.tmp 2>tau-advice.txt && mv $@.tmp $@
+# distance preservation of the key lighting (sec. 3.5, 4.2); its advice
+# ("take more key photos", "use a larger light") goes to tau-advice.txt
+tau.txt: match.mbs $(REPS)
+	$(mb_)mb-tau match.mbs $(REPS) >$@.tmp 2>tau-advice.txt && mv $@.tmp $@
+
+# tau for the first n keys, for a few n: how many photos are enough.  On
+# the representatives as captured (not enlarged): the question is about the
+# lighting, and this keeps it cheap.
+tau-N.txt: $(LIGHTS) $(REPS) .mb/TAU_N
+	@n=$$($(mb_)mb-info $(LIGHTS) | awk '$$1 == "records" { print $$2 }'); \
+	list='$(TAU_N)'; [ -n "$$list" ] || list="$$(( (n + 3) / 4 )) $$(( (n + 1) / 2 )) $$(( (3 * n + 3) / 4 )) $$n"; \
+	echo "# N tau_g tau_l" >$@.tmp; \
+	for m in $$list; do \
+	  [ "$$m" -le "$$n" ] || continue; \
+	  $(mb_)mb-cat -r 0:$$m -k N=$$m $(LIGHTS) >tau-N.lights && \
+	  $(mb_)mb-svd tau-N.lights >tau-N.svd 2>/dev/null && \
+	  $(mb_)mb-proj -r tau-N.svd $(REPS) >tau-N.match && \
+	  $(mb_)mb-tau tau-N.match $(REPS) 2>/dev/null | \
+	    awk -v m=$$m '$$1 == "tau_g" { g = $$2 } $$1 == "tau_l" { l = $$2 } END { print m, g, l }' >>$@.tmp || exit 1; \
+	done; rm -f tau-N.lights tau-N.svd tau-N.match; mv $@.tmp $@
+
+# the plot, when gnuplot is installed (otherwise tau-N.txt is the table)
+HAVE_GNUPLOT := $(shell command -v gnuplot 2>/dev/null)
+ifneq ($(HAVE_GNUPLOT),)
+report/tau-N.png: tau-N.txt
+	@mkdir -p report
+	gnuplot -e "set terminal pngcairo size 480,320; set output '$@.tmp'; \
+	  set xlabel 'key photos N'; set ylabel 'tau'; set yrange [0:1]; set key bottom right; \
+	  set arrow from graph 0, first 0.9 to graph 1, first 0.9 nohead dt 2; \
+	  set arrow from graph 0, first 0.85 to graph 1, first 0.85 nohead dt 3; \
+	  plot 'tau-N.txt' using 1:2 with linespoints title 'tau_g (want > 0.9)', \
+	       '' using 1:3 with linespoints title 'tau_l (want > 0.85)'" && mv $@.tmp $@
+TAU_PLOT := report/tau-N.png
+endif
 
 # the reconstruction under a view and light that no key used
-render/reconstruction.exr: svbrdf/svbrdf.mbs
-	mkdir -p render
+render/reconstruction.exr: svbrdf/svbrdf.mbs .mb/RENDER
+	@mkdir -p render
 	$(mb_)mb-render -v $(VIEW) -l $(LIGHT) -W $(PREVIEW) -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
 
-REPORT_PARTS := tau.txt dim.txt render/reconstruction.exr
+REPORT_PARTS := tau.txt tau-N.txt dim.txt render/reconstruction.exr
 
 ifneq ($(HAVE_TRUTH),)
-render/truth.exr: $(C)/truth.mbs
-	mkdir -p render
+render/truth.exr: $(C)/truth.mbs .mb/RENDER
+	@mkdir -p render
 	$(mb_)mb-render -v $(VIEW) -l $(LIGHT) -W $(PREVIEW) -o $@ -t $(C)/truth.mbs
 
 eval.txt: $(C)/truth.mbs svbrdf/svbrdf.mbs
 	$(mb_)mb-eval -m error.exr $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >$@.tmp && mv $@.tmp $@
+error.exr: eval.txt
 
 render.txt: render/reconstruction.exr render/truth.exr
 	$(mb_)mb-eval -i render/reconstruction.exr render/truth.exr >$@.tmp && mv $@.tmp $@
@@ -110,17 +279,61 @@ render.txt: render/reconstruction.exr render/truth.exr
 REPORT_PARTS += eval.txt render.txt
 endif
 
+# Pictures (mb-preview(1)): 8-bit sRGB TIFFs, each exposed so that the 99th
+# percentile of its luminance is white, the rendering and its truth at one
+# exposure; NDFs log-scaled over 4 decades per table.
+PICTURES := report/render.tif report/key-0.tif report/diffuse.tif report/specular.tif report/ndf.tif
+
+report/render.tif: render/reconstruction.exr $(if $(HAVE_TRUTH),render/truth.exr)
+	@mkdir -p report
+	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ $^
+
+# the input: the first key photo, rectified to texels (its keys)
+report/key-0.exr: $(KEYS)
+	@mkdir -p report
+	$(mb_)mb-cat -f 'key[0:3]=rgb' -o $@ $(KEYS)
+report/key-0.tif: report/key-0.exr
+	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ $<
+
+report/diffuse.tif report/specular.tif: report/%.tif: svbrdf/svbrdf.mbs
+	@mkdir -p report
+	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ svbrdf/$*.exr
+
+report/ndf.tif: $(REPS)
+	@mkdir -p report
+	$(mb_)mb-preview -t log -w 64 -f ndf -n 16 -o $@ $(REPS)
+
+ifneq ($(strip $(ENLARGE)),)
+report/normal-tangent.tif: svbrdf/svbrdf.mbs
+	@mkdir -p report
+	$(mb_)mb-preview -t signed -w $(PREVIEW) -o $@ svbrdf/normal.exr svbrdf/tangent.exr
+PICTURES += report/normal-tangent.tif
+endif
+ifneq ($(HAVE_TRUTH),)
+report/error.tif: eval.txt
+	@mkdir -p report
+	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ error.exr
+PICTURES += report/error.tif
+endif
+PICTURES += $(TAU_PLOT)
+
+pictures: $(PICTURES)
+
 report.txt: $(REPORT_PARTS) k.txt
 	{ awk '$$1 == "tau_g" || $$1 == "tau_l"' tau.txt; awk '$$1 == "dim_mean" || $$1 == "k_auto"' dim.txt; \
 	  echo "k $$(cat k.txt)"; \
-	  if [ -f eval.txt ]; then awk '$$1 ~ /^brdf_rel_l2(_median|_p95)?$$/' eval.txt; fi; \
-	  if [ -f render.txt ]; then awk '$$1 == "render_rel_rmse"' render.txt; fi; } >$@.tmp && mv $@.tmp $@
+	  if [ -f eval.txt ]; then awk '$$1 ~ /^brdf_rel_l2(_median|_p95)?$$/ || $$1 ~ /^(normal|tangent)_err_deg/' eval.txt; fi; \
+	  if [ -f render.txt ]; then awk '$$1 == "render_rel_rmse"' render.txt; fi; \
+	  awk '!/^#/ { printf "tau_N_%s %s %s\n", $$1, $$2, $$3 }' tau-N.txt; } >$@.tmp && mv $@.tmp $@
 
-report: report.txt
+report: report.txt pictures
 	@cat report.txt
 	@if [ -s tau-advice.txt ]; then cat tau-advice.txt; fi
-	@echo "pictures: $(CURDIR)/render/ and $(CURDIR)/svbrdf/*.exr$(if $(HAVE_TRUTH), and $(CURDIR)/error.exr)"
+	@echo "pictures: $(CURDIR)/report/ (TIFF previews$(if $(TAU_PLOT),$(comma) tau-N.png)); EXRs: $(CURDIR)/svbrdf/*.exr $(CURDIR)/render/*.exr$(if $(HAVE_TRUTH), $(CURDIR)/error.exr)"
 
 clean-mb:
-	rm -rf svd.mbs match.mbs ukeys.mbs nbrs.mbs weights.mbs k.txt dim.txt tau.txt tau-advice.txt \
-		svbrdf render eval.txt render.txt report.txt error.exr *.tmp
+	rm -rf .mb svd.mbs match.mbs refs.mbs ukeys.mbs nbrs.mbs weights.mbs k.txt dim.txt tau.txt tau-advice.txt \
+		tau-N.txt tau-N.lights tau-N.svd tau-N.match lights-*.mbs keys-*.mbs \
+		svbrdf render report eval.txt render.txt report.txt error.exr *.tmp \
+		$(if $(filter lights.mbs,$(LIGHTS_SRC)),photos.mk hdr.list hdr camera.txt pose.txt lights.mbs keys.mbs) \
+		$(if $(filter reps.mbs,$(REPS)),probe-hdr.mbs slices.mbs reps.mbs)

@@ -1,6 +1,8 @@
 #!/bin/sh
 # tests/demo.sh - behind `make demo`: the demo material (tests/demo/Makefile)
-# built in tests/out/demo/ with the tools of this tree, then its report.
+# built in tests/out/demo/ with the tools of this tree, then its report, and
+# every EXR it made checked with an independent reader (oiiotool) when one is
+# installed.
 set -e
 TOP=$(cd "$(dirname "$0")/.." && pwd)
 dir=$TOP/tests/out/demo
@@ -9,4 +11,12 @@ cp "$TOP/tests/demo/Makefile" "$dir/Makefile"
 export OPENBLAS_NUM_THREADS=1
 start=$(date +%s)
 make -C "$dir" --no-print-directory MB_MK="$TOP/lib/mb.mk" MB_TOOLS="$TOP/bin" MB_DATA="$TOP/tests/data" all report
+if command -v oiiotool >/dev/null 2>&1; then
+	n=0
+	for f in $(cd "$dir" && find . -name '*.exr' | LC_ALL=C sort); do
+		oiiotool --info "$dir/$f" >/dev/null 2>&1 || { echo "demo: oiiotool cannot open $f" >&2; exit 1; }
+		n=$((n + 1))
+	done
+	echo "exr_opened_by_oiiotool $n"
+fi
 echo "demo: $(( $(date +%s) - start )) s; the material is $dir (make -C $dir report)"
