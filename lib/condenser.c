@@ -360,6 +360,20 @@ mb_device_filtered(const struct mb_device *d, int l, const double rgb[3], int ch
 	return d->led[l].colour[channel] * rgb[channel];
 }
 
+double
+mb_device_pixel_solid_angle(const struct mb_device *d, double x, double y)
+{
+	double a[3], b[3], c[3], e[3];
+	/* the views through the midpoints of the pixel's four sides */
+	if (mb_device_view(d, x - 0.5, y, a) || mb_device_view(d, x + 0.5, y, b) ||
+	    mb_device_view(d, x, y - 0.5, c) || mb_device_view(d, x, y + 0.5, e))
+		return 0;
+	double u[3] = { b[0] - a[0], b[1] - a[1], b[2] - a[2] };
+	double v[3] = { e[0] - c[0], e[1] - c[1], e[2] - c[2] };
+	double w[3] = { u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0] };
+	return sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+}
+
 /* ---- rendering ---- */
 
 void
@@ -375,7 +389,7 @@ mb_condenser_radiance(const struct mb_device *d, const struct mb_brdf *b, int le
 				*out = 0;
 				continue;
 			}
-			mb_brdf_eval(b, NULL, o, e->dir, 0, rgb);
+			mb_brdf_eval(b, NULL, o, e->dir, mb_device_pixel_solid_angle(d, i + 0.5, j + 0.5), rgb);
 			*out = (float)(scale * mb_device_mono(d, led, rgb));
 		}
 	}

@@ -73,6 +73,11 @@ int mb_device_view(const struct mb_device *d, double x, double y, double o[3]);
 int mb_device_pixel(const struct mb_device *d, const double o[3], double *x, double *y);
 /* 1 if the centre of pixel (i, j) is occluded by the hole */
 int mb_device_in_hole(const struct mb_device *d, int i, int j);
+/* The solid angle of view directions that the pixel centred at (x, y) sees
+ * (sr; 0 outside the disc): what a renderer of the camera passes to
+ * mb_brdf_eval as footprint, so that a lobe narrower than a pixel is
+ * integrated over it rather than hit or missed at its centre. */
+double mb_device_pixel_solid_angle(const struct mb_device *d, double x, double y);
 /* Top-left pixel of the crop (the disc's bounding square). */
 void mb_device_crop_origin(const struct mb_device *d, int *x0, int *y0);
 

@@ -74,7 +74,7 @@ radiance(const struct mb_device *d, const struct mb_brdf *b, const double *frame
 				*v = 0;
 				continue;
 			}
-			mb_brdf_eval(b, frame, o, e->dir, 0, rgb);
+			mb_brdf_eval(b, frame, o, e->dir, mb_device_pixel_solid_angle(d, i + 0.5, j + 0.5), rgb);
 			*v = (float)(scale * (colour ? mb_device_filtered(d, led, rgb, mb_bayer_bggr(i, j)) :
 				mb_device_mono(d, led, rgb)));
 		}
@@ -94,7 +94,8 @@ reflectance(const struct mb_device *d, const struct mb_brdf *b, const double *fr
 			size_t p = (size_t)j * S + i;
 			int in = mb_device_view(d, x0 + i + 0.5, y0 + j + 0.5, o) == 0;
 			if (in)
-				mb_brdf_eval(b, frame, o, d->led[led].dir, 0, rgb);
+				mb_brdf_eval(b, frame, o, d->led[led].dir,
+					mb_device_pixel_solid_angle(d, x0 + i + 0.5, y0 + j + 0.5), rgb);
 			if (colour)
 				for (int c = 0; c < 3; c++)
 					out[3 * p + c] = (float)rgb[c];

@@ -242,7 +242,8 @@ cmd_scene(const struct scene_opts *o)
 					float *out = &rho[(size_t)j * S + i];
 					*out = 0;
 					if (mb_device_view(&d, x0 + i + 0.5, y0 + j + 0.5, v) == 0) {
-						mb_brdf_eval(&b, NULL, v, d.led[l].dir, 0, rgb);
+						mb_brdf_eval(&b, NULL, v, d.led[l].dir,
+							mb_device_pixel_solid_angle(&d, x0 + i + 0.5, y0 + j + 0.5), rgb);
 						*out = (float)mb_device_mono(&d, l, rgb);
 					}
 				}
