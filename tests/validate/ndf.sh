@@ -4,7 +4,9 @@
 # sensor's noise on (12 bits, shot and read noise, two exposures merged by
 # mb-hdr), through mb-hdr | mb-refl | mb-ndf.  The set: isotropic GGX and
 # Beckmann from rough (0.5) to near-mirror (0.01), anisotropic lobes at
-# several orientations, two two-lobe satins; index of refraction 1.45-1.6.
+# several orientations, two two-lobe satins, coloured diffuse terms and
+# some coloured (metal-like) specular ones; index of refraction 1.45-1.6.
+# The probe's camera is a colour (BGGR mosaic) one, as mb-synth's default.
 # The hole's discard test is off (-t 1e9): this measures the fit.
 #
 # Figures (relative squared L2 over the BRDF vector, formats/mbrep.5):
@@ -32,20 +34,20 @@ FIELD=ndf f32[5]
 FIELD=material i32[1]
 FIELD=normal f32[3]
 
-0.05 0.05 0.05 0.5 0.5 0.5 1.5 0 0.5 0.5 0 0 0 0 0 1
-0.08 0.08 0.08 0.5 0.5 0.5 1.5 0 0.2 0.2 0 0 1 0 0 1
-0.03 0.03 0.03 0.6 0.6 0.6 1.6 0 0.08 0.08 0 0 2 0 0 1
-0.1 0.1 0.1 0.4 0.4 0.4 1.5 0 0.03 0.03 0 0 3 0 0 1
+0.12 0.05 0.03 0.5 0.5 0.5 1.5 0 0.5 0.5 0 0 0 0 0 1
+0.03 0.08 0.12 0.5 0.5 0.5 1.5 0 0.2 0.2 0 0 1 0 0 1
+0.03 0.03 0.03 0.6 0.45 0.3 1.6 0 0.08 0.08 0 0 2 0 0 1
+0.1 0.1 0.02 0.4 0.4 0.4 1.5 0 0.03 0.03 0 0 3 0 0 1
 0.02 0.02 0.02 0.7 0.7 0.7 1.5 0 0.01 0.01 0 0 4 0 0 1
-0.06 0.06 0.06 0.5 0.5 0.5 1.5 1 0.4 0.4 0 0 5 0 0 1
-0.04 0.04 0.04 0.5 0.5 0.5 1.45 1 0.15 0.15 0 0 6 0 0 1
+0.06 0.12 0.06 0.5 0.5 0.5 1.5 1 0.4 0.4 0 0 5 0 0 1
+0.04 0.02 0.1 0.5 0.5 0.5 1.45 1 0.15 0.15 0 0 6 0 0 1
 0.05 0.05 0.05 0.6 0.6 0.6 1.6 1 0.05 0.05 0 0 7 0 0 1
-0.03 0.03 0.03 0.6 0.6 0.6 1.5 0 0.3 0.06 0 0 8 0 0 1
-0.03 0.03 0.03 0.6 0.6 0.6 1.5 0 0.3 0.06 0.5236 0 9 0 0 1
-0.05 0.05 0.05 0.5 0.5 0.5 1.55 0 0.05 0.25 1.309 0 10 0 0 1
+0.01 0.01 0.01 0.7 0.6 0.5 1.5 0 0.3 0.06 0 0 8 0 0 1
+0.01 0.01 0.01 0.5 0.6 0.7 1.5 0 0.3 0.06 0.5236 0 9 0 0 1
+0.08 0.03 0.03 0.5 0.5 0.5 1.55 0 0.05 0.25 1.309 0 10 0 0 1
 0.04 0.04 0.04 0.5 0.5 0.5 1.5 1 0.08 0.3 2.0944 0 11 0 0 1
-0.06 0.06 0.06 0.4 0.4 0.4 1.5 2 0.15 0.3 0 0.349 12 0 0 1
-0.05 0.05 0.05 0.4 0.4 0.4 1.5 2 0.1 0.25 0.7854 0.5236 13 0 0 1
+0.15 0.02 0.04 0.4 0.4 0.4 1.5 2 0.15 0.3 0 0.349 12 0 0 1
+0.02 0.06 0.1 0.4 0.4 0.4 1.5 2 0.1 0.25 0.7854 0.5236 13 0 0 1
 TRUTH
 names="ggx0.5 ggx0.2 ggx0.08 ggx0.03 ggx0.01 beckmann0.4 beckmann0.15 beckmann0.05 aniso0 aniso30 aniso75 beckmann_aniso120 satin0 satin45"
 mb-cat -T truth.txt >truth.mbs
