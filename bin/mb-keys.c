@@ -16,7 +16,7 @@
 
 static const char usage[] =
 	"mb-keys -C camera [-W width] [-H height] [-L lights.mbs | -l light_res] "
-	"[-o keys.mbs] photo.exr ... | -E list";
+	"[-m box | solve] [-o keys.mbs] photo.exr ... | -E list";
 
 /* ---- area of a pixel square inside a convex quadrilateral ---- */
 
@@ -76,7 +76,8 @@ struct plan {
 	size_t ntex, n, cap;
 	size_t *first;      /* ntex + 1 */
 	uint32_t *pix;
-	float *w;
+	float *w;           /* the pixel's share of the texel's area mean */
+	float *area;        /* the area of the pixel inside the texel, pixels */
 };
 
 static void
@@ -120,7 +121,9 @@ make_plan(struct plan *p, const struct mb_camera *cam, int W, int H, const char 
 						p->cap = p->cap ? 2 * p->cap : 4096;
 						p->pix = mb_reallocarray(p->pix, p->cap, sizeof *p->pix);
 						p->w = mb_reallocarray(p->w, p->cap, sizeof *p->w);
+						p->area = mb_reallocarray(p->area, p->cap, sizeof *p->area);
 					}
+					p->area[p->n] = (float)a;
 					p->pix[p->n] = (uint32_t)((size_t)y * cam->width + x);
 					p->w[p->n] = (float)a;
 					p->n++;
@@ -132,6 +135,133 @@ make_plan(struct plan *p, const struct mb_camera *cam, int W, int H, const char 
 				p->w[k] = (float)(p->w[k] / sum);
 		}
 	p->first[p->ntex] = p->n;
+}
+
+/* ---- -m solve: the texels whose radiance, integrated over each pixel, gives
+ * the photo ----
+ *
+ * A pixel integrates the radiance over its square, so one that straddles
+ * a texel edge holds a blend of two texels; the area mean of the box filter
+ * then mixes every texel with a ring of its neighbours.  With the pixels as
+ * rows and the texels as columns of A (A_kt the area of pixel k inside texel
+ * t), the photo is p = A x: -m solve finds the least-squares x by conjugate
+ * gradients on the normal equations, Jacobi-preconditioned, started from the
+ * box filter's estimate.  Only pixels wholly on the sample take part (the
+ * others also see the table); a texel that has none keeps its box value.
+ */
+struct unmix {
+	size_t npix;             /* pixels the texels touch */
+	uint32_t *cpix;          /* per plan entry: its pixel, compact */
+	uint32_t *pixel;         /* npix: compact -> image pixel */
+	unsigned char *inside;   /* npix: wholly on the sample */
+	double *diag;            /* ntex: column norms^2 of A over those pixels */
+	double *work;            /* npix + 5 ntex */
+};
+
+enum { UNMIX_MAXIT = 200 };
+#define UNMIX_TOL 1e-7   /* relative residual of the normal equations */
+
+static void
+make_unmix(struct unmix *u, const struct plan *p, const struct mb_camera *cam)
+{
+	size_t npx = (size_t)cam->width * cam->height;
+	uint32_t *map = mb_mallocarray(npx, sizeof *map);
+	double *cover;
+
+	for (size_t k = 0; k < npx; k++)
+		map[k] = UINT32_MAX;
+	memset(u, 0, sizeof *u);
+	u->cpix = mb_mallocarray(p->n ? p->n : 1, sizeof *u->cpix);
+	u->pixel = mb_mallocarray(p->n ? p->n : 1, sizeof *u->pixel);
+	for (size_t e = 0; e < p->n; e++) {
+		if (map[p->pix[e]] == UINT32_MAX) {
+			map[p->pix[e]] = (uint32_t)u->npix;
+			u->pixel[u->npix++] = p->pix[e];
+		}
+		u->cpix[e] = map[p->pix[e]];
+	}
+	free(map);
+	cover = mb_calloc(u->npix, sizeof *cover);
+	for (size_t e = 0; e < p->n; e++)
+		cover[u->cpix[e]] += p->area[e];
+	u->inside = mb_mallocarray(u->npix, 1);
+	for (size_t k = 0; k < u->npix; k++)
+		u->inside[k] = cover[k] > 1 - 1e-4;
+	free(cover);
+	u->diag = mb_calloc(p->ntex, sizeof *u->diag);
+	for (size_t t = 0; t < p->ntex; t++)
+		for (size_t e = p->first[t]; e < p->first[t + 1]; e++)
+			if (u->inside[u->cpix[e]])
+				u->diag[t] += (double)p->area[e] * p->area[e];
+	u->work = mb_mallocarray(u->npix + 5 * p->ntex, sizeof *u->work);
+}
+
+static void
+free_unmix(struct unmix *u)
+{
+	free(u->cpix);
+	free(u->pixel);
+	free(u->inside);
+	free(u->diag);
+	free(u->work);
+}
+
+/* out = A^T mask (y - A x), or A^T mask A x when y is NULL */
+static void
+normal_apply(const struct plan *p, const struct unmix *u, const double *x, const double *y,
+	double *ax, double *out)
+{
+	for (size_t k = 0; k < u->npix; k++)
+		ax[k] = 0;
+	for (size_t t = 0; t < p->ntex; t++)
+		for (size_t e = p->first[t]; e < p->first[t + 1]; e++)
+			ax[u->cpix[e]] += p->area[e] * x[t];
+	for (size_t k = 0; k < u->npix; k++)
+		ax[k] = !u->inside[k] ? 0 : y ? y[k] - ax[k] : ax[k];
+	for (size_t t = 0; t < p->ntex; t++) {
+		double s = 0;
+		for (size_t e = p->first[t]; e < p->first[t + 1]; e++)
+			s += p->area[e] * ax[u->cpix[e]];
+		out[t] = s;
+	}
+}
+
+/* x: the box estimate in, the least-squares texels out; y: the pixels */
+static void
+unmix_solve(const struct plan *p, const struct unmix *u, const double *y, double *x)
+{
+	size_t nt = p->ntex;
+	double *ax = u->work, *r = ax + u->npix, *z = r + nt, *d = z + nt, *q = d + nt;
+	double rz = 0, r0 = 0;
+
+	normal_apply(p, u, x, y, ax, r);
+	for (size_t t = 0; t < nt; t++) {
+		z[t] = u->diag[t] > 0 ? r[t] / u->diag[t] : 0;
+		d[t] = z[t];
+		rz += r[t] * z[t];
+		r0 += r[t] * r[t];
+	}
+	for (int it = 0; it < UNMIX_MAXIT && rz > 0; it++) {
+		double dq = 0, rr = 0, rz2 = 0;
+		normal_apply(p, u, d, NULL, ax, q);
+		for (size_t t = 0; t < nt; t++)
+			dq += d[t] * q[t];
+		if (!(dq > 0))
+			break;
+		double alpha = rz / dq;
+		for (size_t t = 0; t < nt; t++) {
+			x[t] += alpha * d[t];
+			r[t] -= alpha * q[t];
+			z[t] = u->diag[t] > 0 ? r[t] / u->diag[t] : 0;
+			rr += r[t] * r[t];
+			rz2 += r[t] * z[t];
+		}
+		if (rr <= UNMIX_TOL * UNMIX_TOL * r0)
+			break;
+		for (size_t t = 0; t < nt; t++)
+			d[t] = z[t] + rz2 / rz * d[t];
+		rz = rz2;
+	}
 }
 
 /* index of the named channel, or -1 */
@@ -149,20 +279,28 @@ int
 main(int argc, char **argv)
 {
 	const char *campath = NULL, *lights = NULL, *out = NULL, *list = NULL;
-	int W = 0, H = 0, light_res = 0, c, n;
+	int W = 0, H = 0, light_res = 0, c, n, solve = 0;
 	char **photos;
 	struct mb_camera cam;
 	struct plan plan;
 	struct mbs_header h, lh;
 
 	mb_init(argc, argv, usage);
-	while ((c = getopt(argc, argv, "C:W:H:L:l:o:E:")) != -1) {
+	while ((c = getopt(argc, argv, "C:W:H:L:l:m:o:E:")) != -1) {
 		switch (c) {
 		case 'C': campath = optarg; break;
 		case 'W': W = (int)mb_opt_int(optarg, 1, MBS_MAX_DIM, "-W"); break;
 		case 'H': H = (int)mb_opt_int(optarg, 1, MBS_MAX_DIM, "-H"); break;
 		case 'L': lights = optarg; break;
 		case 'l': light_res = (int)mb_opt_int(optarg, 1, MB_LIGHT_RES_MAX, "-l"); break;
+		case 'm':
+			if (strcmp(optarg, "box") == 0)
+				solve = 0;
+			else if (strcmp(optarg, "solve") == 0)
+				solve = 1;
+			else
+				mb_usage_error("-m: '%s' is neither box nor solve", optarg);
+			break;
 		case 'o': out = optarg; break;
 		case 'E': list = optarg; break;
 		default: mb_usage();
@@ -210,6 +348,12 @@ main(int argc, char **argv)
 
 	size_t ntex = (size_t)W * H, n3 = 3 * (size_t)n;
 	float *keys = mb_mallocarray(ntex * n3, sizeof *keys);
+	double *texel = mb_mallocarray(ntex, sizeof *texel), *pixel = NULL;
+	struct unmix um;
+	if (solve) {
+		make_unmix(&um, &plan, &cam);
+		pixel = mb_mallocarray(um.npix ? um.npix : 1, sizeof *pixel);
+	}
 	for (int j = 0; j < n; j++) {
 		struct mb_image img;
 		int ch[3];
@@ -226,19 +370,23 @@ main(int argc, char **argv)
 			else if (img.channels >= 3)
 				ch[0] = 0, ch[1] = 1, ch[2] = 2;
 		}
-		for (size_t t = 0; t < ntex; t++) {
-			double acc[3] = { 0, 0, 0 };
-			for (size_t k = plan.first[t]; k < plan.first[t + 1]; k++) {
-				const float *px = img.pixels + (size_t)plan.pix[k] * img.channels;
-				for (int q = 0; q < 3; q++)
-					acc[q] += plan.w[k] * px[ch[q]];
-			}
-			for (int q = 0; q < 3; q++) {
-				if (!isfinite(acc[q]))
+		for (int q = 0; q < 3; q++) {
+			for (size_t t = 0; t < ntex; t++) {
+				double acc = 0;
+				for (size_t k = plan.first[t]; k < plan.first[t + 1]; k++)
+					acc += plan.w[k] * img.pixels[(size_t)plan.pix[k] * img.channels + ch[q]];
+				if (!isfinite(acc))
 					mb_die("%s: texel %zu,%zu: not a finite radiance", photos[j],
 						t % (size_t)W, t / (size_t)W);
-				keys[t * n3 + 3 * (size_t)j + q] = (float)acc[q];
+				texel[t] = acc;
 			}
+			if (solve) {
+				for (size_t k = 0; k < um.npix; k++)
+					pixel[k] = img.pixels[(size_t)um.pixel[k] * img.channels + ch[q]];
+				unmix_solve(&plan, &um, pixel, texel);
+			}
+			for (size_t t = 0; t < ntex; t++)
+				keys[t * n3 + 3 * (size_t)j + q] = (float)texel[t];
 		}
 		mb_image_free(&img);
 	}
@@ -258,6 +406,7 @@ main(int argc, char **argv)
 	if (light_res)
 		mbs_set(&h, "LIGHT_RES", "%d", light_res);
 	mbs_set(&h, "CAMERA", "%s", campath);
+	mbs_set(&h, "RECTIFY", "%s", solve ? "solve" : "box");
 	h.width = W;
 	h.height = H;
 	h.count = (int64_t)ntex;
@@ -275,6 +424,11 @@ main(int argc, char **argv)
 	free(plan.first);
 	free(plan.pix);
 	free(plan.w);
+	free(plan.area);
+	free(texel);
+	free(pixel);
+	if (solve)
+		free_unmix(&um);
 	mbs_header_free(&h);
 	mbs_header_free(&lh);
 	if (list) {

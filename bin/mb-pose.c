@@ -20,6 +20,26 @@ static const char usage[] =
 	"[-p cx,cy] [-s width,height] [-K camera] [-b cx,cy,r] -c x0,y0,x1,y1,x2,y2,x3,y3 "
 	"[-o camera]";
 
+/* the largest angle between o* and a corner's own view of the camera: how
+ * far the constant-o* assumption of the paper is off on this sample */
+static double
+view_spread(const struct mb_camera *c)
+{
+	double worst = 0;
+	for (int k = 0; k < 4; k++) {
+		double x[3] = { ((k & 1) - 0.5) * c->sample[0], ((k >> 1) - 0.5) * c->sample[1], 0 };
+		double o[3], n = 0, d = 0;
+		for (int a = 0; a < 3; a++) {
+			o[a] = c->centre[a] - x[a];
+			n += o[a] * o[a];
+		}
+		for (int a = 0; a < 3; a++)
+			d += o[a] / sqrt(n) * c->view[a];
+		worst = fmax(worst, acos(fmax(-1, fmin(1, d))));
+	}
+	return worst;
+}
+
 int
 main(int argc, char **argv)
 {
@@ -122,6 +142,7 @@ main(int argc, char **argv)
 	printf("view_deg %.6f\n", acos(fmax(-1, fmin(1, cam.view[2]))) * 180 / PI);
 	printf("azimuth_deg %.6f\n", atan2(cam.view[1], cam.view[0]) * 180 / PI);
 	printf("distance %.9g\n", cam.distance);
+	printf("view_spread_deg %.6f\n", view_spread(&cam) * 180 / PI);
 	mb_close_stdout();
 	return 0;
 }

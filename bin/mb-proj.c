@@ -11,13 +11,23 @@
 #include <unistd.h>
 
 #include "mb.h"
+#include "mb-camera.h"
+#include "mb-la.h"
 #include "mb-proj.h"
 
-static const char usage[] = "mb-proj [-r] [-j threads] svd.mbs [keys.mbs | reps.mbs [refs.mbs]]";
+static const char usage[] =
+	"mb-proj [-r [-v x,y,z] | -C camera [-t tiles]] [-j threads] svd.mbs "
+	"[keys.mbs | reps.mbs [refs.mbs]]";
 
 struct options {
 	int reps;              /* -r: matching vectors of representatives */
 	int threads;           /* -j */
+	int has_view;          /* -v: project the representatives at this view, not o* */
+	double view[3];
+	const char *view_arg;
+	const char *camera;    /* -C: carry each texel's key from its own view to o* */
+	int tiles;             /* -t: the transport's grid of views, tiles x tiles */
+	const char *reps_file; /* with -C */
 	const char *svd;
 	const char *input;     /* NULL: stdin */
 	const char *refs;      /* -r with a third file: enlarged references ("-": stdin) */
@@ -93,6 +103,242 @@ static void check_view(const struct mbs_header *h, const struct mb_proj *p, cons
 			mb_die("%s: VIEW=%s is not the view of %s", src, mbs_get(h, "VIEW"), svdname);
 }
 
+/* ---- view transport: keys seen from each texel's own view, carried to o* ----
+ *
+ * The paper takes one view o* for every texel (sec. 4.2); a camera at a
+ * finite distance sees texel x along its own o(x), a few degrees off o*
+ * across a sample, which moves a sharp highlight within the key.  The key
+ * of x is r = R b_x(o(x), .); the matching vectors are V b_p(o*, .).  With
+ * -C, mb-proj projects a sample of the representatives at a grid of views
+ * over the sample (the centres of tiles x tiles tiles) as well as at o*,
+ * and fits, per grid view and channel, the linear map A that takes the
+ * uniform matching vectors at that view to those at o* (ridge-regularised
+ * least squares over the representatives, toward the identity).  A texel's uniform key
+ * (eq. 9) is then multiplied by the map of its own position, interpolated
+ * bilinearly between the grid views (extrapolated linearly at the borders):
+ * keys and matching vectors meet at o*, and one matching table serves the
+ * whole sample.  The map is linear because a texel's BRDF is a combination
+ * of representatives (eq. 5) and so is its key.
+ */
+enum { FIT_MAX = 1024 };      /* representatives the maps are fitted on */
+#define FIT_EPS 1e-9          /* relative cut-off of the fit's pseudo-inverse */
+/* the ridge, relative to the mean variance of the representatives' vectors:
+ * on mb-synth's photo session 1e-6 let the photos' noise through the weakly
+ * spanned directions (BRDF error 1.30 x that of BRDF-level keys), 1e-3 gave
+ * 1.13 x, 1e-2 1.14 x */
+#define FIT_RIDGE 1e-3
+
+struct transport {
+	int tiles, width, height;
+	double centre[3], sample[2];
+	double *map;          /* tiles^2 blocks, each the channels' rank x rank maps */
+	size_t block;         /* doubles per grid view: sum of rank^2 */
+	double fit_err;       /* worst relative residual of the fits */
+	double spread_deg;    /* largest angle of a texel's view from o* */
+};
+
+struct view_job {
+	const struct mb_proj *p;      /* one per view, differing in view only */
+	int nviews;
+	const struct mb_reps *reps;
+	const size_t *pick;           /* nfit representative indices */
+	size_t nfit;
+	const double *dirs;
+	struct mb_brdf **brdf;        /* one REP_SUB set a worker */
+	float **slices, **rgb;        /* one a worker */
+	float *match;                 /* nviews x nfit x DIM */
+};
+
+static void view_task(void *v, size_t sub, int worker)
+{
+	struct view_job *b = v;
+	size_t first = sub * REP_SUB, m = b->nfit - first < REP_SUB ? b->nfit - first : REP_SUB;
+	size_t ni = (size_t)b->p[0].ni, dim = (size_t)b->p[0].dim;
+	for (size_t i = 0; i < m; i++)
+		mb_reps_get(b->reps, b->pick[first + i], &b->brdf[worker][i]);
+	for (int w = 0; w < b->nviews; w++) {
+		for (size_t i = 0; i < m; i++)
+			mb_proj_slice(&b->p[w], &b->brdf[worker][i], NULL, b->dirs, b->rgb[worker],
+				b->slices[worker] + i * ni, m * ni);
+		mb_proj_match(&b->p[w], m, b->slices[worker],
+			b->match + ((size_t)w * b->nfit + first) * dim);
+	}
+}
+
+/* the unit view of sample position (u, v) in [0,1]^2 */
+static void texel_view(const struct transport *t, double u, double v, double o[3])
+{
+	double x[3] = {(u - 0.5) * t->sample[0], (v - 0.5) * t->sample[1], 0}, n = 0;
+	for (int k = 0; k < 3; k++) {
+		o[k] = t->centre[k] - x[k];
+		n += o[k] * o[k];
+	}
+	for (int k = 0; k < 3; k++)
+		o[k] /= sqrt(n);
+}
+
+static void make_transport(struct transport *t, const struct options *o, const struct mb_proj *p,
+	const char *repsname, int width, int height)
+{
+	struct mb_camera cam;
+	struct mb_reps reps;
+	int g = o->tiles, nviews = g * g + 1;
+	size_t ni = (size_t)p->ni, dim = (size_t)p->dim;
+
+	mb_camera_load(o->camera, &cam);
+	for (int k = 0; k < 3; k++)
+		if (!(fabs(cam.view[k] - p->view[k]) <= 1e-6))
+			mb_die("%s: its view %.9g,%.9g,%.9g is not o* of the svd", o->camera,
+				cam.view[0], cam.view[1], cam.view[2]);
+	memset(t, 0, sizeof *t);
+	t->tiles = g;
+	t->width = width;
+	t->height = height;
+	memcpy(t->centre, cam.centre, sizeof t->centre);
+	memcpy(t->sample, cam.sample, sizeof t->sample);
+	for (int c = 0; c < 3; c++)
+		t->block += (size_t)p->rank[c] * p->rank[c];
+
+	mb_reps_load(&reps, repsname);
+	size_t nfit = reps.n < FIT_MAX ? reps.n : FIT_MAX;
+	size_t *pick = mb_mallocarray(nfit, sizeof *pick);
+	for (size_t i = 0; i < nfit; i++)   /* evenly spaced through the table */
+		pick[i] = i * reps.n / nfit;
+
+	/* view 0 is o*, view 1 + a + g b the centre of tile (a, b) */
+	struct mb_proj *pv = mb_mallocarray((size_t)nviews, sizeof *pv);
+	for (int w = 0; w < nviews; w++) {
+		pv[w] = *p;
+		if (w > 0)
+			texel_view(t, ((w - 1) % g + 0.5) / g, ((w - 1) / g + 0.5) / g, pv[w].view);
+	}
+	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
+	mb_light_cells(p->light_res, dirs);
+	struct view_job b = {pv, nviews, &reps, pick, nfit, dirs, NULL, NULL, NULL, NULL};
+	b.brdf = mb_calloc((size_t)o->threads, sizeof *b.brdf);
+	b.slices = mb_calloc((size_t)o->threads, sizeof *b.slices);
+	b.rgb = mb_calloc((size_t)o->threads, sizeof *b.rgb);
+	for (int w = 0; w < o->threads; w++) {
+		b.brdf[w] = mb_calloc(REP_SUB, sizeof **b.brdf);
+		for (int i = 0; i < REP_SUB; i++)
+			mb_brdf_init(&b.brdf[w][i], reps.f.ndf_res);
+		b.slices[w] = mb_mallocarray((size_t)REP_SUB * 3, ni * sizeof(float));
+		b.rgb[w] = mb_mallocarray(3 * ni, sizeof(float));
+	}
+	b.match = mb_mallocarray((size_t)nviews * nfit, dim * sizeof(float));
+	run_parallel(o->threads, (nfit + REP_SUB - 1) / REP_SUB, view_task, &b);
+
+	/* the maps: per grid view and channel A = (Y X^T) (X X^T)^+ */
+	t->map = mb_calloc((size_t)g * g, t->block * sizeof *t->map);
+	int rmax = 0;
+	for (int c = 0; c < 3; c++)
+		rmax = p->rank[c] > rmax ? p->rank[c] : rmax;
+	size_t rm = (size_t)rmax;
+	double *x = mb_mallocarray(nfit * rm, sizeof *x), *y = mb_mallocarray(nfit * rm, sizeof *y);
+	double *xx = mb_mallocarray(rm * rm, sizeof *xx), *yx = mb_mallocarray(rm * rm, sizeof *yx);
+	double *inv = mb_mallocarray(rm * rm, sizeof *inv), *ax = mb_mallocarray(nfit * rm, sizeof *ax);
+	for (int w = 1; w < nviews; w++) {
+		double *a = t->map + (size_t)(w - 1) * t->block;
+		for (int c = 0; c < 3; c++) {
+			int r = p->rank[c];
+			double res = 0, tot = 0;
+			if (r == 0)
+				continue;
+			for (size_t i = 0; i < nfit; i++)
+				for (int e = 0; e < r; e++) {
+					x[i * r + e] = b.match[((size_t)w * nfit + i) * dim + p->off[c] + e];
+					y[i * r + e] = b.match[i * dim + p->off[c] + e];
+				}
+			/* A = I + D, D = (Y - X) X^T (X X^T + lambda I)^-1: a ridge
+			 * toward no change, so that directions the representatives
+			 * hardly span are left alone rather than amplified */
+			for (size_t k = 0; k < nfit * (size_t)r; k++)
+				ax[k] = y[k] - x[k];
+			mb_dgemm(1, 0, r, r, (int)nfit, 1, x, r, x, r, 0, xx, r);
+			mb_dgemm(1, 0, r, r, (int)nfit, 1, ax, r, x, r, 0, yx, r);
+			double tr = 0;
+			for (int e = 0; e < r; e++)
+				tr += xx[e * r + e];
+			for (int e = 0; e < r; e++)
+				xx[e * r + e] += FIT_RIDGE * tr / r;
+			if (mb_pinv_sym(r, xx, inv, FIT_EPS) <= 0)
+				mb_die("%s: the view transport's fit failed", repsname);
+			mb_dgemm(0, 0, r, r, r, 1, yx, r, inv, r, 0, a, r);
+			for (int e = 0; e < r; e++)
+				a[e * r + e] += 1;
+			/* residual of the fit: rows of X A^T against Y */
+			mb_dgemm(0, 1, (int)nfit, r, r, 1, x, r, a, r, 0, ax, r);
+			for (size_t k = 0; k < nfit * (size_t)r; k++) {
+				res += (ax[k] - y[k]) * (ax[k] - y[k]);
+				tot += y[k] * y[k];
+			}
+			if (tot > 0 && sqrt(res / tot) > t->fit_err)
+				t->fit_err = sqrt(res / tot);
+			a += (size_t)r * r;
+		}
+	}
+	for (int k = 0; k < 4; k++) {
+		double ov[3];
+		texel_view(t, k & 1, k >> 1, ov);
+		double d = ov[0] * p->view[0] + ov[1] * p->view[1] + ov[2] * p->view[2];
+		double ang = acos(fmax(-1, fmin(1, d))) * 180 / 3.14159265358979323846;
+		if (ang > t->spread_deg)
+			t->spread_deg = ang;
+	}
+	free(x); free(y); free(xx); free(yx); free(inv); free(ax);
+	for (int w = 0; w < o->threads; w++) {
+		for (int i = 0; i < REP_SUB; i++)
+			mb_brdf_free(&b.brdf[w][i]);
+		free(b.brdf[w]);
+		free(b.slices[w]);
+		free(b.rgb[w]);
+	}
+	free(b.brdf); free(b.slices); free(b.rgb); free(b.match);
+	free(dirs); free(pv); free(pick);
+	mb_reps_free(&reps);
+}
+
+/* ukey (DIM, at the texel's view) := the bilinear blend of the grid's maps
+ * at texel index t, applied to it; work: 2 DIM + block doubles */
+static void transport_apply(const struct transport *t, const struct mb_proj *p, size_t texel,
+	float *ukey, double *work)
+{
+	int g = t->tiles;
+	double u = ((double)(texel % (size_t)t->width) + 0.5) / t->width * g - 0.5;
+	double v = ((double)(texel / (size_t)t->width) + 0.5) / t->height * g - 0.5;
+	int a0 = g > 1 ? (int)fmin(fmax(floor(u), 0), g - 2) : 0;
+	int b0 = g > 1 ? (int)fmin(fmax(floor(v), 0), g - 2) : 0;
+	double fu = g > 1 ? u - a0 : 0, fv = g > 1 ? v - b0 : 0;
+	double *m = work;
+	const double *corner[4];
+	double wt[4] = {(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv};
+	int nc = g > 1 ? 4 : 1;
+	for (int k = 0; k < nc; k++)
+		corner[k] = t->map + (size_t)((b0 + (k >> 1)) * g + a0 + (k & 1)) * t->block;
+	if (nc == 1)
+		wt[0] = 1;
+	for (size_t e = 0; e < t->block; e++) {
+		double s = 0;
+		for (int k = 0; k < nc; k++)
+			s += wt[k] * corner[k][e];
+		m[e] = s;
+	}
+	double *in = m + t->block;
+	for (int e = 0; e < p->dim; e++)
+		in[e] = ukey[e];
+	const double *a = m;
+	for (int c = 0; c < 3; c++) {
+		int r = p->rank[c];
+		for (int i = 0; i < r; i++) {
+			double s = 0;
+			for (int j = 0; j < r; j++)
+				s += a[(size_t)i * r + j] * in[p->off[c] + j];
+			ukey[p->off[c] + i] = (float)s;
+		}
+		a += (size_t)r * r;
+	}
+}
+
 /* ---- uniform keys (eq. 9) ---- */
 
 struct key_block {
@@ -100,6 +346,9 @@ struct key_block {
 	size_t m;
 	float *keys, *ukeys;
 	double **work;
+	const struct transport *tr;   /* NULL: keys at o* */
+	size_t base;                  /* texel index of the block's first record */
+	double **twork;
 };
 
 static void key_task(void *v, size_t sub, int worker)
@@ -108,6 +357,10 @@ static void key_task(void *v, size_t sub, int worker)
 	size_t first = sub * KEY_SUB, m = b->m - first < KEY_SUB ? b->m - first : KEY_SUB;
 	mb_proj_ukeys(b->p, m, b->keys + first * 3 * (size_t)b->p->n,
 		b->ukeys + first * (size_t)b->p->dim, b->work[worker]);
+	if (b->tr)
+		for (size_t i = 0; i < m; i++)
+			transport_apply(b->tr, b->p, b->base + first + i,
+				b->ukeys + (first + i) * (size_t)b->p->dim, b->twork[worker]);
 }
 
 static void project_keys(const struct options *o, const struct mb_proj *p,
@@ -115,7 +368,9 @@ static void project_keys(const struct options *o, const struct mb_proj *p,
 {
 	struct mbs_reader *rd = mbs_open(o->input);
 	size_t n3 = 3 * (size_t)p->n, dim = (size_t)p->dim;
-	struct key_block b = {p, 0, NULL, NULL, NULL};
+	struct key_block b = {p, 0, NULL, NULL, NULL, NULL, 0, NULL};
+	struct transport tr;
+	int have_tr = 0;
 
 	b.keys = mb_mallocarray((size_t)KEY_BLOCK * n3, sizeof(float));
 	b.ukeys = mb_mallocarray((size_t)KEY_BLOCK * dim, sizeof(float));
@@ -135,10 +390,30 @@ static void project_keys(const struct options *o, const struct mb_proj *p,
 				mbs_get(in, "LIGHT_RES"), svd->name, p->light_res);
 		if (mbs_find_field(in, "ukey") >= 0)
 			mb_die("%s: already has a field 'ukey'", rd->name);
+		if (o->camera) {
+			if (in->width <= 0 || in->height <= 0)
+				mb_die("%s: not a spatial stream (-C needs each texel's position)", rd->name);
+			if (!have_tr) {
+				make_transport(&tr, o, p, o->reps_file, (int)in->width, (int)in->height);
+				have_tr = 1;
+				b.tr = &tr;
+				b.twork = mb_mallocarray((size_t)o->threads, sizeof *b.twork);
+				for (int t = 0; t < o->threads; t++)
+					b.twork[t] = mb_mallocarray(tr.block + 2 * dim, sizeof(double));
+			} else if (in->width != tr.width || in->height != tr.height)
+				mb_die("%s: streams of different sizes (-C)", rd->name);
+		}
+		b.base = 0;
 
 		struct mbs_header out;
 		mbs_header_derive(&out, in);
 		mbs_nest(&out, svd->name, &svd->hdr);
+		if (have_tr) {
+			mbs_set(&out, "VIEW_TRANSPORT", "%s", o->camera);
+			mbs_set(&out, "VIEW_TILES", "%d", tr.tiles);
+			mbs_set(&out, "VIEW_SPREAD_DEG", "%.4f", tr.spread_deg);
+			mbs_set(&out, "VIEW_FIT_ERR", "%.6g", tr.fit_err);
+		}
 		int ufi = mbs_add_field(&out, "ukey", MBS_F32, dim);
 		const struct mbs_field *uf = &out.fields[ufi];
 		size_t insize = in->record_size, outsize = out.record_size;
@@ -160,6 +435,9 @@ static void project_keys(const struct options *o, const struct mb_proj *p,
 				mbs_put_f32(uf, recs + i * outsize, b.ukeys + i * dim);
 				mbs_write(w, recs + i * outsize);
 			}
+			b.base += b.m;
+			if (have_tr && b.base > (size_t)tr.width * tr.height)
+				mb_die("%s: more records than WIDTH x HEIGHT", rd->name);
 		}
 		mbs_end_stream(w);
 		free(recs);
@@ -168,6 +446,12 @@ static void project_keys(const struct options *o, const struct mb_proj *p,
 	for (int t = 0; t < o->threads; t++)
 		free(b.work[t]);
 	free(b.work);
+	if (have_tr) {
+		for (int t = 0; t < o->threads; t++)
+			free(b.twork[t]);
+		free(b.twork);
+		free(tr.map);
+	}
 	free(b.keys);
 	free(b.ukeys);
 	mbs_close(rd);
@@ -175,6 +459,22 @@ static void project_keys(const struct options *o, const struct mb_proj *p,
 }
 
 /* ---- uniform matching vectors (eq. 10) ---- */
+
+/*
+ * VIEW of a matching table is the view its slices were taken at: o* of the
+ * svd, or that of -v, when it differs from o* (VIEW_STAR then keeps o*).
+ */
+static void set_view(struct mbs_header *out, const struct mb_proj *p)
+{
+	double v[3];
+	mbs_need_reals(out, "VIEW", v, 3, "svd.mbs");
+	/* (the svd's VIEW is normalised on loading: not an exact comparison) */
+	if (fabs(v[0] - p->view[0]) < 1e-7 && fabs(v[1] - p->view[1]) < 1e-7 &&
+	    fabs(v[2] - p->view[2]) < 1e-7)
+		return;
+	mbs_set(out, "VIEW_STAR", "%s", mbs_get(out, "VIEW"));
+	mbs_set(out, "VIEW", "%.9g,%.9g,%.9g", p->view[0], p->view[1], p->view[2]);
+}
 
 struct rep_block {
 	const struct mb_proj *p;
@@ -227,6 +527,7 @@ static void match_header(struct mbs_header *out, const struct mbs_header *in,
 	mbs_nest(out, svd->name, &svd->hdr);
 	for (size_t i = 0; i < sizeof keys / sizeof *keys; i++)
 		mbs_set(out, keys[i], "%s", mbs_get(&svd->hdr, keys[i]));
+	set_view(out, p);
 	for (size_t f = out->nfields; f-- > 0;)
 		if (!passes_through(out->fields[f].name))
 			mbs_remove_field(out, (int)f);
@@ -413,6 +714,7 @@ static void project_refs(const struct options *o, const struct mb_proj *p,
 	mbs_nest(&out, svd->name, &svd->hdr);
 	for (size_t i = 0; i < sizeof keys / sizeof *keys; i++)
 		mbs_set(&out, keys[i], "%s", mbs_get(&svd->hdr, keys[i]));
+	set_view(&out, p);
 	mbs_set(&out, "NREPS", "%zu", reps.n);
 	int mi = mbs_find_field(&out, "match");
 	if (mi >= 0)
@@ -500,14 +802,27 @@ static void project_refs(const struct options *o, const struct mb_proj *p,
 
 int main(int argc, char **argv)
 {
-	struct options o = {.threads = 2};
-	int ch;
+	struct options o = {.threads = 2, .tiles = 8};
+	int ch, tiles_given = 0;
 
 	mb_init(argc, argv, usage);
-	while ((ch = getopt(argc, argv, "rj:")) != -1) {
+	while ((ch = getopt(argc, argv, "rv:C:t:j:")) != -1) {
 		switch (ch) {
 		case 'r':
 			o.reps = 1;
+			break;
+		case 'v':
+			if (mb_opt_reals(optarg, o.view, 3, -1, 1, "-v") != 3)
+				mb_usage_error("-v: expected a direction x,y,z");
+			o.has_view = 1;
+			o.view_arg = optarg;
+			break;
+		case 'C':
+			o.camera = optarg;
+			break;
+		case 't':
+			o.tiles = (int)mb_opt_int(optarg, 1, 64, "-t");
+			tiles_given = 1;
 			break;
 		case 'j':
 			o.threads = (int)mb_opt_int(optarg, 1, 64, "-j");
@@ -525,6 +840,21 @@ int main(int argc, char **argv)
 	o.refs = optind + 2 < argc ? argv[optind + 2] : NULL;
 	if (o.refs && strcmp(o.input, "-") == 0)
 		mb_usage_error("reps.mbs must be a file when references are given");
+	if (o.has_view && !o.reps)
+		mb_usage_error("-v needs -r (keys are measured, not projected, at a view)");
+	if (tiles_given && !o.camera)
+		mb_usage_error("-t needs -C");
+	if (o.camera && o.reps)
+		mb_usage_error("-C and -r conflict (-C carries keys to o*)");
+	if (o.camera) {
+		/* mb-proj -C camera svd.mbs reps.mbs < keys.mbs */
+		if (!o.input)
+			mb_usage_error("-C needs reps.mbs after svd.mbs (the keys come on stdin)");
+		if (strcmp(o.input, "-") == 0)
+			mb_usage_error("reps.mbs must be a file with -C");
+		o.reps_file = o.input;
+		o.input = NULL;
+	}
 	if (strcmp(o.svd, "-") == 0)
 		mb_usage_error("svd.mbs must be a file (stdin carries the %s)", o.reps ? "representatives" : "keys");
 	/* each sub-block is one single-threaded BLAS call (see above) */
@@ -533,6 +863,13 @@ int main(int argc, char **argv)
 	struct mbs_table *svd = mbs_load_table(o.svd);
 	struct mb_proj p;
 	mb_proj_load(&p, svd);
+	if (o.has_view) {
+		double n = sqrt(o.view[0] * o.view[0] + o.view[1] * o.view[1] + o.view[2] * o.view[2]);
+		if (!(n > 0.5 && n < 1.5) || !(o.view[2] > 0))
+			mb_usage_error("-v: %s is not a direction above the horizon", o.view_arg);
+		for (int k = 0; k < 3; k++)
+			p.view[k] = o.view[k] / n;
+	}
 	if (o.refs)
 		project_refs(&o, &p, svd);
 	else if (o.reps)

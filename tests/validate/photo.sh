@@ -13,17 +13,28 @@
 #                             mean of 10 draws; _pxS for sigma S px
 #   light_rel_err             ||L_probe - L_true|| / ||L_true|| over all
 #                             photos and the cells the ball sees
-#   key_rel_err               rectified photo keys against the BRDF-level
-#                             keys at o* (what the core assumes)
+#   key_rel_err               rectified photo keys (mb-keys -m solve) against
+#                             the BRDF-level keys at o* (what the core assumes)
+#   key_rel_err_box           the same for the area mean (-m box)
 #   key_rel_err_view          BRDF-level keys at each texel's own view
 #                             against those at o*: the cost of a constant o*
 #   key_rel_err_rectify       rectified photo keys against the keys at each
 #                             texel's own view: the cost of the photos
-#   brdf_rel_l2_photo         the core's error from the photo path
-#   brdf_rel_l2_direct        ... from the BRDF-level keys and lights
+#                             (_box for -m box)
+#   brdf_rel_l2_direct        the core's error from the BRDF-level keys and
+#                             lights (keys at the constant o*)
+#   brdf_rel_l2_photo         ... from the photo path: keys by mb-keys -m
+#                             solve, carried to o* by mb-proj -C (the
+#                             texels' own views, from the calibration)
 #   brdf_rel_l2_photo_over_direct
-#   brdf_rel_l2_view_only     true lights, keys at each texel's own view: the
-#                             cost of the constant-o* assumption alone
+#   brdf_rel_l2_photo_paper   the paper's path: -m box, constant o*
+#   brdf_rel_l2_photo_solve   -m solve, constant o*
+#   brdf_rel_l2_photo_transport  -m box, mb-proj -C
+#   brdf_rel_l2_view_only     true lights, keys at each texel's own view,
+#                             constant o*: the cost of that assumption alone
+#   brdf_rel_l2_view_transport  the same keys through mb-proj -C: what the
+#                             view transport leaves of it
+#   (each with _over_direct)
 #
 # MB_VALIDATE_PHOTO_N (default 40) and MB_VALIDATE_PHOTO_SIZE (64) scale it.
 set -eu
@@ -58,13 +69,19 @@ jitter() {
 			v[i] += s * sqrt(-2 * log(u)) * cos(6.28318530717959 * w);
 			printf "%s%.4f", (i > 1 ? "," : ""), v[i] } }'
 }
-# the core: svd, matching vectors, uniform keys, neighbours, weights, maps
+# the core: svd, matching vectors, uniform keys, neighbours, weights, maps;
+# core LIGHTS KEYS OUT [CAMERA]: with CAMERA each texel's key is carried
+# from its own view to o* (mb-proj -C)
 core() {
 	lights=$1 keys=$2 out=$3
 	mb-svd "$lights" >"$out.svd.mbs" 2>>warnings
 	mb-proj -r "$out.svd.mbs" mat/reps.mbs >"$out.match.mbs"
-	mb-proj "$out.svd.mbs" <"$keys" |
-		mb-knn -k $K "$out.match.mbs" |
+	if [ $# -gt 3 ]; then
+		mb-proj -C "$4" "$out.svd.mbs" mat/reps.mbs <"$keys" >"$out.ukeys.mbs"
+	else
+		mb-proj "$out.svd.mbs" <"$keys" >"$out.ukeys.mbs"
+	fi
+	mb-knn -k $K "$out.match.mbs" <"$out.ukeys.mbs" |
 		mb-lle -m convex "$out.match.mbs" |
 		mb-maps -o "$out" mat/reps.mbs "$out.match.mbs"
 }
@@ -102,29 +119,38 @@ mb-pose $intr -b "$ball" -c "$(jitter "$corners" 0.5 1)" -o camera.txt >/dev/nul
 
 # lights from the ball, keys from the rectified photos
 mb-probe -C camera.txt -E hdr.list -o lights.mbs 2>>warnings
-mb-keys -C camera.txt -W "$size" -H "$size" -L lights.mbs -E hdr.list -o keys.mbs
+mb-keys -m solve -C camera.txt -W "$size" -H "$size" -L lights.mbs -E hdr.list -o keys.mbs
+mb-keys -m box -C camera.txt -W "$size" -H "$size" -L lights.mbs -E hdr.list -o keys-box.mbs
 echo "light_unseen_cells $(mb-info -k UNSEEN lights.mbs)"
 echo "light_rel_err $(relerr lights.mbs ph/lights.mbs radiance)"
 echo "key_rel_err $(relerr keys.mbs ph/keys.mbs key)"
+echo "key_rel_err_box $(relerr keys-box.mbs ph/keys.mbs key)"
 echo "key_rel_err_view $(relerr ph/keys-view.mbs ph/keys.mbs key)"
 echo "key_rel_err_rectify $(relerr keys.mbs ph/keys-view.mbs key)"
+echo "key_rel_err_rectify_box $(relerr keys-box.mbs ph/keys-view.mbs key)"
 # the same from the HDR photos themselves: what the 8-bit brackets cost
 mb-probe -C camera.txt -E exr.list -o lights-exr.mbs 2>>warnings
-mb-keys -C camera.txt -W "$size" -H "$size" -E exr.list -o keys-exr.mbs
+mb-keys -m solve -C camera.txt -W "$size" -H "$size" -E exr.list -o keys-exr.mbs
 echo "light_rel_err_exr $(relerr lights-exr.mbs ph/lights.mbs radiance)"
 echo "key_rel_err_exr $(relerr keys-exr.mbs ph/keys.mbs key)"
 
 core ph/lights.mbs ph/keys.mbs direct
-core lights.mbs keys.mbs photo
-# the true lights with the keys at each texel's own view: what the constant
-# o* alone costs, without any photo
+core lights.mbs keys.mbs photo camera.txt
+core lights.mbs keys-box.mbs paper
+core lights.mbs keys.mbs solve
+core lights.mbs keys-box.mbs transport camera.txt
 core ph/lights.mbs ph/keys-view.mbs view
-mb-eval -n "$samples" mat/truth.mbs direct/svbrdf.mbs photo/svbrdf.mbs view/svbrdf.mbs mat/reps.mbs >eval.txt
+core ph/lights.mbs ph/keys-view.mbs viewtr ph/camera.txt
+mb-eval -n "$samples" mat/truth.mbs direct/svbrdf.mbs photo/svbrdf.mbs paper/svbrdf.mbs \
+	solve/svbrdf.mbs transport/svbrdf.mbs view/svbrdf.mbs viewtr/svbrdf.mbs mat/reps.mbs >eval.txt
 d=$(fig brdf_rel_l2_1 eval.txt)
-p=$(fig brdf_rel_l2_2 eval.txt)
-v=$(fig brdf_rel_l2_3 eval.txt)
-echo "brdf_rel_l2_view_only $v"
-echo "brdf_rel_l2_view_only_over_direct $(awk -v p="$v" -v d="$d" 'BEGIN { printf "%.4f\n", p / d }')"
 echo "brdf_rel_l2_direct $d"
-echo "brdf_rel_l2_photo $p"
-echo "brdf_rel_l2_photo_over_direct $(awk -v p="$p" -v d="$d" 'BEGIN { printf "%.4f\n", p / d }')"
+k=2
+for name in photo photo_paper photo_solve photo_transport view_only view_transport; do
+	e=$(fig brdf_rel_l2_$k eval.txt)
+	echo "brdf_rel_l2_$name $e"
+	echo "brdf_rel_l2_${name}_over_direct $(awk -v p="$e" -v d="$d" 'BEGIN { printf "%.4f\n", p / d }')"
+	k=$((k + 1))
+done
+echo "view_spread_deg $(mb-info -k VIEW_SPREAD_DEG photo.ukeys.mbs)"
+echo "view_fit_err $(mb-info -k VIEW_FIT_ERR photo.ukeys.mbs)"
