@@ -16,7 +16,7 @@
 #include "mb-ndffit.h"
 
 static const char usage[] =
-	"mb-ndf [-v] [-r res] [-i rounds] [-e eta] [-b box] [-t residual] [slices.mbs]";
+	"mb-ndf [-v] [-r res] [-i rounds] [-e eta | -E eta] [-b box] [-t residual] [slices.mbs]";
 
 struct ndf {
 	struct mb_ndffit_opts fo;
@@ -70,9 +70,13 @@ setup(struct ndf *n, const char *path)
 	}
 	mbs_unset(&n->oh, "CHANNELS");
 	mbs_unset(&n->oh, "CROP_ORIGIN");
-	mbs_set(&n->oh, "NDF_FIT", "rounds=%d box=%d prior=%g max_residual=%g eta=%s%g",
-		n->fo.iters, n->fo.box, n->fo.prior, n->fo.max_residual,
-		n->fo.eta > 1 ? "" : "fitted-from-", n->fo.eta > 1 ? n->fo.eta : n->fo.eta0);
+	if (n->fo.eta > 1)
+		mbs_set(&n->oh, "NDF_FIT", "rounds=%d box=%d prior=%g max_residual=%g eta=%g",
+			n->fo.iters, n->fo.box, n->fo.prior, n->fo.max_residual, n->fo.eta);
+	else
+		mbs_set(&n->oh, "NDF_FIT", "rounds=%d box=%d prior=%g max_residual=%g "
+			"eta=fitted-from-%g-else-%g", n->fo.iters, n->fo.box, n->fo.prior,
+			n->fo.max_residual, n->fo.eta0, n->fo.eta_none);
 	mb_brdf_add_fields(&n->oh, n->fo.res);
 	size_t R2 = (size_t)n->fo.res * n->fo.res;
 	mbs_add_field(&n->oh, "coverage", MBS_U8, R2);
@@ -157,12 +161,13 @@ main(int argc, char **argv)
 
 	mb_init(argc, argv, usage);
 	mb_ndffit_defaults(&n.fo);
-	while ((c = getopt(argc, argv, "vr:i:e:b:t:")) != -1) {
+	while ((c = getopt(argc, argv, "vr:i:e:E:b:t:")) != -1) {
 		switch (c) {
 		case 'v': n.verbose = 1; break;
 		case 'r': n.fo.res = (int)mb_opt_int(optarg, 8, MB_NDF_RES_MAX, "-r"); break;
 		case 'i': n.fo.iters = (int)mb_opt_int(optarg, 1, 20, "-i"); break;
 		case 'e': n.fo.eta = mb_opt_real(optarg, 1.0001, 3, "-e"); break;
+		case 'E': n.fo.eta_none = mb_opt_real(optarg, 1.0001, 3, "-E"); break;
 		case 'b': n.fo.box = (int)mb_opt_int(optarg, 0, 10, "-b"); break;
 		case 't': n.fo.max_residual = mb_opt_real(optarg, 0, 1e9, "-t"); break;
 		default: mb_usage();

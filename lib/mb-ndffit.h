@@ -23,11 +23,12 @@ struct mb_ndffit_opts {
 	int iters;            /* NDF/shadowing rounds before eta (3) */
 	double eta;           /* > 1: fixed index of refraction; 0: optimised */
 	double eta0;          /* where the optimisation starts (1.33) */
+	double eta_none;      /* what is kept when the data do not determine eta (1.5) */
 	int box;              /* half-width of the minimum filter's box (2: 5x5) */
 	double prior;         /* bilinear weight at which a cell counts as covered (0.5) */
 	double max_residual;  /* a fit whose relative residual exceeds this fails (0.25) */
 	double eta_gain;      /* the fitted eta is kept only if it lowers the residual
-	                       * near the lobe by this fraction (0.005); else eta0 */
+	                       * near the lobe by this fraction (0.005); else eta_none */
 };
 void mb_ndffit_defaults(struct mb_ndffit_opts *o);
 
@@ -61,7 +62,8 @@ void mb_ndffit_free(struct mb_ndffit *f);
  * Fits one point from its n slices of `channels` (1 or 3) channels into b
  * (made by mb_brdf_init at the fitter's resolution; overwritten and
  * prepared) and the coverage
- * mask cov (res x res, 1 where the data determine the cell).  A mono point
+ * mask cov (res x res: 0 where the lobe filled the cell, else 1 + the
+ * largest angle between view and half vector measured in it, degrees).  A mono point
  * gives grey rho_d and c_s.  Returns NULL, or a static message saying why
  * the point cannot be fitted (b then holds nothing to keep).
  */

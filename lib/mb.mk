@@ -38,6 +38,11 @@
 #	         3.4); empty: not enlarged.  CULL: mb-cull options.
 #	RESOLUTION  texels of the keys from photos, width[,height] (default 256)
 #	POSE     see photos.txt above
+#	RECTIFY  mb-keys -m: solve (default; least squares, for texels of a few
+#	         pixels or more) or box (area means)
+#	VIEW_TRANSPORT  yes (default): photo keys carried from each texel's
+#	         view to o* (mb-proj -C); no: the paper's constant o*
+#	ERRMAP_BV  BRDF vector of the report's error map (default 4,8)
 #	NDF      mb-ndf options
 #	LLE      weights: convex (default), nonneg, lle (eq. 11-12), nearest,
 #	         global, nnls; see mb-lle(1) for why convex over 64 neighbours
@@ -57,6 +62,9 @@ N          ?=
 ENLARGE    ?=
 CULL       ?=
 RESOLUTION ?= 256
+RECTIFY    ?= solve
+VIEW_TRANSPORT ?= yes
+ERRMAP_BV  ?= 4,8
 POSE       ?=
 NDF        ?=
 LLE        ?= convex
@@ -91,7 +99,8 @@ ifeq ($(filter clean-mb,$(MAKECMDGOALS)),)
 mb_changed := $(call mb_opt,K,$(K)) $(call mb_opt,N,$(N)) $(call mb_opt,ENLARGE,$(ENLARGE) / $(CULL)) \
 	$(call mb_opt,RESOLUTION,$(RESOLUTION)) $(call mb_opt,POSE,$(POSE)) $(call mb_opt,NDF,$(NDF)) \
 	$(call mb_opt,LLE,$(LLE)) $(call mb_opt,KNN,$(KNN)) $(call mb_opt,TAU_N,$(TAU_N)) \
-	$(call mb_opt,RENDER,$(VIEW) $(LIGHT) $(PREVIEW))
+	$(call mb_opt,RENDER,$(VIEW) $(LIGHT) $(PREVIEW)) $(call mb_opt,RECTIFY,$(RECTIFY)) \
+	$(call mb_opt,VIEW_TRANSPORT,$(VIEW_TRANSPORT)) $(call mb_opt,ERRMAP_BV,$(ERRMAP_BV))
 $(foreach s,$(strip $(mb_changed)),$(eval .mb/$(s): mb-option-changed))
 endif
 .PHONY: mb-option-changed
@@ -155,12 +164,17 @@ endif
 lights.mbs: $(CAMERA) hdr.list $(HDR_PHOTOS)
 	$(mb_)mb-probe -C $(CAMERA) -E hdr.list -o $@
 
-keys.mbs: $(CAMERA) hdr.list $(HDR_PHOTOS) lights.mbs .mb/RESOLUTION
-	$(mb_)mb-keys -C $(CAMERA) -W $(word 1,$(subst $(comma), ,$(RESOLUTION))) \
+keys.mbs: $(CAMERA) hdr.list $(HDR_PHOTOS) lights.mbs .mb/RESOLUTION .mb/RECTIFY
+	$(mb_)mb-keys -m $(RECTIFY) -C $(CAMERA) -W $(word 1,$(subst $(comma), ,$(RESOLUTION))) \
 	  -H $(lastword $(subst $(comma), ,$(RESOLUTION))) -L lights.mbs -E hdr.list -o $@
+# each texel's key was seen from its own view: carried to o*, where the
+# matching vectors are made, by mb-proj -C (VIEW_TRANSPORT = no: the
+# paper's constant o*)
+UKEYS_VIEW := $(if $(filter no,$(VIEW_TRANSPORT)),,-C $(CAMERA))
 else
 LIGHTS_SRC := $(C)/lights.mbs
 KEYS_SRC := $(C)/keys.mbs
+UKEYS_VIEW :=
 endif
 comma := ,
 
@@ -197,9 +211,14 @@ match.mbs: svd.mbs $(REPS)
 	$(mb_)mb-proj -r svd.mbs $(REPS) >$@.tmp && mv $@.tmp $@
 endif
 
-# uniform keys (eq. 9)
+# uniform keys (eq. 9), carried to o* when they come from photos
+ifneq ($(UKEYS_VIEW),)
+ukeys.mbs: svd.mbs $(KEYS) $(REPS) $(CAMERA) .mb/VIEW_TRANSPORT
+	$(mb_)mb-proj $(UKEYS_VIEW) svd.mbs $(REPS) <$(KEYS) >$@.tmp && mv $@.tmp $@
+else
 ukeys.mbs: svd.mbs $(KEYS)
 	$(mb_)mb-proj svd.mbs $(KEYS) >$@.tmp && mv $@.tmp $@
+endif
 
 # local dimensionality and the k it suggests (sec. 3.3)
 dim.txt: $(REPS)
@@ -269,9 +288,13 @@ render/truth.exr: $(C)/truth.mbs .mb/RENDER
 	@mkdir -p render
 	$(mb_)mb-render -v $(VIEW) -l $(LIGHT) -W $(PREVIEW) -o $@ -t $(C)/truth.mbs
 
+# the figures on 4096 sampled texels (mb-eval's default); the map of every
+# texel's error on the coarser BRDF vector ERRMAP_BV (views, lights per
+# side), a quarter of the cost of the full one per texel
 eval.txt: $(C)/truth.mbs svbrdf/svbrdf.mbs
-	$(mb_)mb-eval -m error.exr $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >$@.tmp && mv $@.tmp $@
-error.exr: eval.txt
+	$(mb_)mb-eval $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >$@.tmp && mv $@.tmp $@
+error.exr: $(C)/truth.mbs svbrdf/svbrdf.mbs .mb/ERRMAP_BV
+	$(mb_)mb-eval -b $(ERRMAP_BV) -m $@ $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >/dev/null
 
 render.txt: render/reconstruction.exr render/truth.exr
 	$(mb_)mb-eval -i render/reconstruction.exr render/truth.exr >$@.tmp && mv $@.tmp $@
@@ -310,7 +333,7 @@ report/normal-tangent.tif: svbrdf/svbrdf.mbs
 PICTURES += report/normal-tangent.tif
 endif
 ifneq ($(HAVE_TRUTH),)
-report/error.tif: eval.txt
+report/error.tif: error.exr
 	@mkdir -p report
 	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ error.exr
 PICTURES += report/error.tif

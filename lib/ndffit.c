@@ -27,7 +27,7 @@
 
 #define PI 3.14159265358979323846
 #define ETA_LO 1.05
-#define ETA_HI 3.0
+#define ETA_HI 2.5      /* the dielectrics: diamond is 2.42 */
 #define ETA_SIGNAL 0.01 /* ... in the cells above 1% of the peak */
 #define DIFFUSE_ONLY 1e-6 /* specular energy below this share: diffuse */
 #define COARSE 50        /* the fill lobe is fitted on about 50 x 50 cells */
@@ -39,6 +39,7 @@ mb_ndffit_defaults(struct mb_ndffit_opts *o)
 	o->iters = 3;
 	o->eta = 0;
 	o->eta0 = 1.33;
+	o->eta_none = 1.33;
 	o->box = 2;
 	o->prior = 0.5;
 	o->max_residual = 0.25;
@@ -68,6 +69,7 @@ struct mb_ndffit {
 	struct ledcache cache[MB_DEVICE_MAX_LEDS];
 	/* per point */
 	double *num, *den, *den2, *fill;   /* sum w y a, sum w, sum w a^2 */
+	float *ohcell;            /* per cell: the least o.h of the samples reaching it */
 	float *po;                /* P(o) per crop pixel */
 	float *ys[MB_DEVICE_MAX_LEDS]; /* specular sum per sample; NAN unused */
 	int cb, cg;               /* coarse block size and grid */
@@ -156,6 +158,7 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 	f->num = mb_mallocarray(R2, sizeof *f->num);
 	f->den = mb_mallocarray(R2, sizeof *f->den);
 	f->den2 = mb_mallocarray(R2, sizeof *f->den2);
+	f->ohcell = mb_mallocarray(R2, sizeof *f->ohcell);
 	f->fill = mb_calloc(R2, sizeof *f->fill);
 	f->po = mb_mallocarray(S2, sizeof *f->po);
 	for (int l = 0; l < MB_DEVICE_MAX_LEDS; l++)
@@ -193,6 +196,7 @@ mb_ndffit_free(struct mb_ndffit *f)
 	free(f->num);
 	free(f->den);
 	free(f->den2);
+	free(f->ohcell);
 	free(f->fill);
 	free(f->po);
 	free(f->cd);
@@ -639,12 +643,17 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 	double rd = 0;
 	for (int c = 0; c < C; c++)
 		rd += rho_d[c];
+	for (size_t c = 0; c < R2; c++)
+		f->ohcell[c] = 2;
 	for (int l = 0; l < n; l++) {
 		const struct ledcache *lc = pt.led[l];
 		float *y = f->ys[l];
 		for (int k = 0; k < lc->n; k++) {
 			int p = lc->pix[k];
-			if (s[l].valid[p] != 1 && s[l].valid[p] != 2) {
+			/* saturated pixels (3) enter with their value, a lower
+			 * bound: they are a lobe's peak, which the fill would
+			 * otherwise guess */
+			if (s[l].valid[p] == 0) {
 				y[k] = NAN;
 				continue;
 			}
@@ -659,6 +668,11 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 			y[k] = (float)(v - rd);
 			if (lc->oh[k] < ohmin)
 				ohmin = lc->oh[k];
+			for (int q = 0; q < 4; q++) {
+				int c = lc->idx[4 * k + q];
+				if (lc->w[4 * k + q] > 0 && lc->oh[k] < f->ohcell[c])
+					f->ohcell[c] = lc->oh[k];
+			}
 			used++;
 			if (y[k] > 0)
 				spec2 += (double)y[k] * y[k];
@@ -673,7 +687,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 		return "representative of the wrong resolution";
 	for (int c = 0; c < 3; c++)
 		b->rho_d[c] = (float)rho_d[C == 3 ? c : 0];
-	b->eta = (float)(f->o.eta > 1 ? f->o.eta : f->o.eta0);
+	b->eta = (float)(f->o.eta > 1 ? f->o.eta : f->o.eta_none);
 	if (!(spec2 > DIFFUSE_ONLY * total2)) {
 		/* no specular to speak of: a diffuse (or black) BRDF, c_s = 0 and
 		 * the cosine NDF so that the record stays valid */
@@ -688,7 +702,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 	}
 
 	projected(f, &pt, NULL);
-	double eta = b->eta;
+	double eta = f->o.eta > 1 ? f->o.eta : f->o.eta0;
 	for (int it = 0; it < f->o.iters; it++)
 		if (!round_(f, &pt, b, eta, it == 0))
 			return "no specular mass";
@@ -699,8 +713,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 		double e = eta_search(&es);
 		double c0 = eta_cost(&es, eta), c1 = eta_cost(&es, e);
 		info->eta_gain = c0 > 0 ? (c0 - c1) / c0 : 0;
-		if (info->eta_gain >= f->o.eta_gain)
-			eta = e;
+		eta = info->eta_gain >= f->o.eta_gain ? e : f->o.eta_none;
 		free(es.s);
 		free(es.sya);
 		free(es.saa);
@@ -751,8 +764,14 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 	info->residual = r2 / total2;
 	long ncov = 0;
 	for (size_t c = 0; c < R2; c++) {
-		cov[c] = f->den[c] >= f->o.prior;
-		ncov += cov[c];
+		/* 0, or 1 + the largest angle between o and h measured in
+		 * the cell, degrees */
+		cov[c] = 0;
+		if (f->den[c] >= f->o.prior && f->ohcell[c] <= 1) {
+			double td = acos(fmax(0, f->ohcell[c])) * 180 / PI;
+			cov[c] = (uint8_t)(1 + fmin(89, floor(td + 0.5)));
+			ncov++;
+		}
 	}
 	info->covered = (double)ncov / (double)R2;
 	info->lobe_kind = f->lobe_kind;

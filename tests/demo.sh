@@ -1,6 +1,8 @@
 #!/bin/sh
-# tests/demo.sh - behind `make demo`: the demo material (tests/demo/Makefile)
-# built in tests/out/demo/ with the tools of this tree, then its report, and
+# tests/demo.sh - behind `make demo`: a virtual capture session
+# (tests/demo/capture.sh: the probe through the emulated V4L2 camera, key
+# photos as TIFF brackets), the demo material (tests/demo/Makefile) built
+# from it in tests/out/demo/ with the tools of this tree, then its report, and
 # every EXR it made checked with an independent reader (oiiotool) when one is
 # installed.
 set -e
@@ -9,7 +11,10 @@ dir=$TOP/tests/out/demo
 mkdir -p "$dir"
 cp "$TOP/tests/demo/Makefile" "$dir/Makefile"
 export OPENBLAS_NUM_THREADS=1
+PATH=$TOP/bin:$TOP/tests/tools:$PATH
+export PATH
 start=$(date +%s)
+sh "$TOP/tests/demo/capture.sh" "$dir"
 make -C "$dir" --no-print-directory MB_MK="$TOP/lib/mb.mk" MB_TOOLS="$TOP/bin" MB_DATA="$TOP/tests/data" all report
 if command -v oiiotool >/dev/null 2>&1; then
 	n=0

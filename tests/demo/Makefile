@@ -1,7 +1,14 @@
-# The demo material: a virtual capture of mb-synth's default material (near-
-# mirror lacquer, swirling brushed metal, a continuous roughness/albedo family)
-# under a moving disk light and the Royal Esplanade environment map, 50 keys,
-# 200 representatives.  `make demo` at the top of the source tree runs it.
-MB_DATA  ?= ../../data
-MB_SYNTH  = -m default -W 128 -H 128 -M 200 -N 50 -e $(MB_DATA)/royal_esplanade_1k.hdr
+# The demo material: a virtual capture session of mb-synth's default material
+# (near-mirror lacquer, swirling brushed metal, a continuous roughness/albedo
+# family), made by tests/demo/capture.sh: 200 probe points read through the
+# emulated V4L2 camera, 50 key photos as 8-bit TIFF brackets under a hand-
+# moved lamp and the Royal Esplanade map, the corner marks as clicked.  This
+# Makefile is what a user writes for a real capture: the camera's intrinsics
+# (focal length and sensor width from EXIF, the sample's size) and the
+# corners and ball read off a photo.  `make demo` at the top of the source
+# tree runs it.
+CORNERS    != cat captures/corners.txt
+BALL       != cat captures/ball.txt
+POSE        = -f 100 -x 22.5 -i 1024,683 -s 0.2,0.2 -b $(BALL) -c $(CORNERS)
+RESOLUTION  = 128
 include $(MB_MK)

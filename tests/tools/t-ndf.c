@@ -12,10 +12,10 @@
  * rel_l2 is |a - b|^2 / |b|^2 over the BRDF vector (formats/mbrep.5):
  * "full" over all of it, "covered" over the elements whose half vector (of
  * the view and the light cell's centre) lies in a cell the record's
- * coverage mask marks and whose angle between view and half vector is at
- * most the record's theta_d_max (what the device measured: beyond it the
- * BRDF rests on the Fresnel term's extrapolation); min and max are the NDF
- * table's extremes.
+ * coverage mask marks, at an angle between view and half vector no larger
+ * (within 2 degrees) than the largest the mask says was measured there:
+ * beyond it the BRDF rests on the Fresnel term's extrapolation; min and max
+ * are the NDF table's extremes.
  */
 #include <math.h>
 #include <stdint.h>
@@ -43,7 +43,6 @@ main(int argc, char **argv)
 	const struct mbs_field *pf = mbs_need_field(&rd->hdr, "point", 1, argv[3]);
 	int R = bf.ndf_res;
 	const struct mbs_field *cf = mbs_need_field(&rd->hdr, "coverage", (size_t)R * R, argv[3]);
-	const struct mbs_field *tdf = mbs_need_field(&rd->hdr, "theta_d_max", 1, argv[3]);
 
 	struct mb_brdfvec v;
 	mb_brdfvec_init(&v, MB_BRDFVEC_NO, MB_BRDFVEC_NI);
@@ -65,9 +64,7 @@ main(int argc, char **argv)
 		mb_brdfvec_fill(&v, &rep, NULL, a);
 		mb_brdfvec_fill(&v, &tb, mb_truth_frame(&t), b);
 		const uint8_t *cov = (const uint8_t *)rec + cf->offset;
-		float tdmax;
-		mbs_get_f32(tdf, rec, &tdmax);
-		double ohmin = cos(tdmax * 3.14159265358979323846 / 180) - 1e-9;
+
 		double dc = 0, sc = 0, df = 0, sf = 0;
 		int ni2 = v.ni * v.ni;
 		for (int va = 0; va < v.no * v.no; va++)
@@ -83,8 +80,10 @@ main(int argc, char **argv)
 					int ci = (int)(u * R), cj = (int)(w * R);
 					if (ci > R - 1) ci = R - 1;
 					if (cj > R - 1) cj = R - 1;
-					in = cov[(size_t)cj * R + ci] &&
-						o[0] * h[0] + o[1] * h[1] + o[2] * h[2] >= ohmin;
+					int m = cov[(size_t)cj * R + ci];
+					double td = acos(fmin(1, o[0] * h[0] + o[1] * h[1] + o[2] * h[2])) * 180 /
+						3.14159265358979323846;
+					in = m && td <= m - 1 + 2;
 				}
 				for (int c = 0; c < 3; c++) {
 					size_t k = 3 * ((size_t)va * ni2 + lb) + c;

@@ -16,8 +16,9 @@
 #   ndf_brdf_rel_l2_median_full, _max_full   over the whole hemisphere
 #   ndf_brdf_rel_l2_NAME             per material, covered directions
 #   ndf_ior_err                      median |eta fitted - eta true|
-#   ndf_ior_determined               fraction of points whose eta the data
-#                                    determined (the rest keep 1.33)
+#   ndf_ior_err_determined           the same over the points whose eta the
+#                                    data determined
+#   ndf_ior_determined               their fraction (the rest keep 1.33)
 #   ndf_points_left_out              points whose fit failed
 set -eu
 cat >truth.txt <<'TRUTH'
@@ -67,5 +68,10 @@ echo "ndf_brdf_rel_l2_max_full $(tail -1 full.txt)"
 awk -v names="$names" 'BEGIN { split(names, n, " ") } { print "ndf_brdf_rel_l2_" n[$1 + 1], $2 }' err.txt
 awk '{ d = $4 - $5; print (d < 0 ? -d : d) }' err.txt | sort -g >ior.txt
 echo "ndf_ior_err $(med ior.txt)"
-awk '{ n++; if ($4 != 1.33) k++ } END { printf "ndf_ior_determined %.3g\n", k / n }' err.txt
+# which points' eta the data determined: mb-ndf -v's "gain" at least 0.005
+sed -n 's/.*point \([0-9]*\): .*(gain \([-0-9.e]*\)).*/\1 \2/p' ndf.log >gain.txt
+awk 'NR == FNR { g[$1] = $2; next } g[$1] >= 0.005 { d = $4 - $5; print (d < 0 ? -d : d) }' gain.txt err.txt |
+	sort -g >ior-det.txt
+echo "ndf_ior_err_determined $(med ior-det.txt)"
+awk '{ n++; if ($2 >= 0.005) k++ } END { printf "ndf_ior_determined %.3g\n", k / n }' gain.txt
 echo "ndf_points_left_out $(grep -c 'left out:' ndf.log || true)"
