@@ -254,12 +254,47 @@ box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, int c
 
 /* ---- the fill lobe ---- */
 
+/* An anisotropic GGX or Beckmann lobe about the normal, unit projected
+ * area, its x axis turned by angle (ca, sa = its cosine and sine) about n;
+ * evaluated here rather than through mb_ndf_analytic, which sets up its
+ * lobe (trigonometry included) at every call. */
+struct lobe {
+	int kind;
+	double ax, ay, ca, sa, norm;
+};
+
+static void
+lobe_set(struct lobe *l, int kind, const double p[3])
+{
+	l->kind = kind;
+	l->ax = exp(p[0]);
+	l->ay = exp(p[1]);
+	l->ca = cos(p[2]);
+	l->sa = sin(p[2]);
+	l->norm = 1 / (PI * l->ax * l->ay);
+}
+
+static double
+lobe_d(const struct lobe *l, const double h[3])
+{
+	if (h[2] <= 0)
+		return 0;
+	double x = (l->ca * h[0] + l->sa * h[1]) / l->ax, y = (l->ca * h[1] - l->sa * h[0]) / l->ay;
+	double z2 = h[2] * h[2], q = x * x + y * y;
+	if (l->kind == MB_NDF_GGX) {
+		double t = z2 + q;
+		return l->norm / (t * t);
+	}
+	return l->norm * exp(-q / z2) / (z2 * z2);
+}
+
 static double
 lobe_cost(const struct mb_ndffit *f, int kind, const double p[3], double *scale)
 {
-	struct mb_ndf_param q = { .kind = kind, .ax = exp(p[0]), .ay = exp(p[1]), .angle = p[2] };
+	struct lobe q;
 	size_t G2 = (size_t)f->cg * f->cg;
 	double sdm = 0, sm = 0, sd = 0;
+	lobe_set(&q, kind, p);
 	if (!(q.ax >= 1e-3 && q.ax <= 2 && q.ay >= 1e-3 && q.ay <= 2))
 		return HUGE_VAL;
 	/* Hellinger-like: sqrt(D) against t sqrt(M), t in closed form, so that
@@ -267,7 +302,7 @@ lobe_cost(const struct mb_ndffit *f, int kind, const double p[3], double *scale)
 	for (size_t g = 0; g < G2; g++) {
 		if (f->cw[g] <= 0)
 			continue;
-		double m = mb_ndf_analytic(&q, f->ch + 3 * g), d = f->cd[g] > 0 ? f->cd[g] : 0;
+		double m = lobe_d(&q, f->ch + 3 * g), d = f->cd[g] > 0 ? f->cd[g] : 0;
 		sdm += f->cw[g] * sqrt(d * m);
 		sm += f->cw[g] * m;
 		sd += f->cw[g] * d;
@@ -398,11 +433,11 @@ fit_fill(struct mb_ndffit *f, int first)
 	double scale = 0;
 	if (lobe_cost(f, f->lobe_kind, f->lobe, &scale) == HUGE_VAL)
 		scale = 0;
-	struct mb_ndf_param q = { .kind = f->lobe_kind, .ax = exp(f->lobe[0]), .ay = exp(f->lobe[1]),
-		.angle = f->lobe[2] };
+	struct lobe q;
+	lobe_set(&q, f->lobe_kind, f->lobe);
 	size_t R2 = (size_t)R * R;
 	for (size_t c = 0; c < R2; c++)
-		f->fill[c] = f->den[c] >= f->o.prior ? 0 : scale * mb_ndf_analytic(&q, f->cellh + 3 * c);
+		f->fill[c] = f->den[c] >= f->o.prior ? 0 : scale * lobe_d(&q, f->cellh + 3 * c);
 }
 
 /* ---- the splat ---- */
