@@ -15,6 +15,7 @@ PATH=$TOP/bin:$TOP/tests/tools:$PATH
 export PATH
 start=$(date +%s)
 sh "$TOP/tests/demo/capture.sh" "$dir"
+made=$(date +%s)
 make -C "$dir" --no-print-directory MB_MK="$TOP/lib/mb.mk" MB_TOOLS="$TOP/bin" MB_DATA="$TOP/tests/data" all report
 if command -v oiiotool >/dev/null 2>&1; then
 	n=0
@@ -24,4 +25,4 @@ if command -v oiiotool >/dev/null 2>&1; then
 	done
 	echo "exr_opened_by_oiiotool $n"
 fi
-echo "demo: $(( $(date +%s) - start )) s; the material is $dir (make -C $dir report)"
+echo "demo: $(( $(date +%s) - start )) s ($((made - start)) s capturing); the material is $dir (make -C $dir report)"

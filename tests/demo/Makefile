@@ -10,5 +10,5 @@
 CORNERS    != cat captures/corners.txt
 BALL       != cat captures/ball.txt
 POSE        = -f 100 -x 22.5 -i 1024,683 -s 0.2,0.2 -b $(BALL) -c $(CORNERS)
-RESOLUTION  = 128
+RESOLUTION  = 96
 include $(MB_MK)

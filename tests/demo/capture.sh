@@ -15,7 +15,7 @@
 set -e
 TOP=$(cd "$(dirname "$0")/../.." && pwd)
 dir=$1
-W=${MB_DEMO_SIZE:-128}
+W=${MB_DEMO_SIZE:-96}
 POINTS=${MB_DEMO_POINTS:-200}
 N=${MB_DEMO_N:-50}
 c=$dir/captures
@@ -25,20 +25,23 @@ mkdir -p "$c" "$dir/session"
 s=$dir/session
 echo "demo: phase 0: the virtual sample (${W}x$W texels)"
 mb-synth -m default -W "$W" -H "$W" -w truth -o "$c"
+t0=$(date +%s)
 echo "demo: phase 1: $POINTS probe points through the emulated V4L2 camera"
 mb-synth probe -t "$c/truth.mbs" -n "$POINTS" -s 2 -c "$c/device.cal" -o "$s/scene.mbs"
 t-ledemu -s "$s/state" -p "$s/led" &
 led=$!
-trap 'kill $led 2>/dev/null; true' EXIT
+trap 'kill $led 2>/dev/null || :' EXIT
 i=0; while [ ! -e "$s/led" ] && [ $i -lt 50 ]; do sleep 0.1; i=$((i + 1)); done
 env LD_PRELOAD="$TOP/tests/preload/v4l2emu.so" MB_V4L2EMU_SCENE="$s/scene.mbs" \
 	MB_V4L2EMU_LEDSTATE="$s/state" ASAN_OPTIONS=verify_asan_link_order=0 \
 	mb-grab -l "$s/led" -n "$POINTS" -f SBGGR16 >"$c/frames.mbs"
 kill $led 2>/dev/null || true
-echo "demo: phase 2: $N key photos"
+t1=$(date +%s)
+echo "demo: phase 2: $N key photos ($((t1 - t0)) s for phase 1)"
 mb-synth photos -t "$c/truth.mbs" -N "$N" -e "$TOP/tests/data/royal_esplanade_1k.hdr" -o "$s/photos"
 cp "$s"/photos/photo-*.tif "$s/photos/photos.txt" "$s/photos/response.txt" "$c/"
 # the corner marks and the ball, as a user reads them off the first photo
 sed -n 's/^CORNERS=//p' "$s/photos/camera.txt" >"$c/corners.txt"
 sed -n 's/^BALL=//p' "$s/photos/camera.txt" >"$c/ball.txt"
 touch "$c/done"
+echo "demo: captures made ($(($(date +%s) - t1)) s for phase 2)"
