@@ -5,10 +5,10 @@
 # moved lamp and the Royal Esplanade map, the corner marks as clicked.  This
 # Makefile is what a user writes for a real capture: the camera's intrinsics
 # (focal length and sensor width from EXIF, the sample's size) and the
-# corners and ball read off a photo.  `make demo` at the top of the source
+# corners and ball read off a photo, the texel grid the truth has.  `make demo` at the top of the source
 # tree runs it.
 CORNERS    != cat captures/corners.txt
 BALL       != cat captures/ball.txt
 POSE        = -f 100 -x 22.5 -i 1024,683 -s 0.2,0.2 -b $(BALL) -c $(CORNERS)
-RESOLUTION  = 96
+RESOLUTION != $(MB_TOOLS)/mb-info -k WIDTH captures/truth.mbs
 include $(MB_MK)
