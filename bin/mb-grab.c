@@ -7,6 +7,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <getopt.h>
+#include <pthread.h>
 #include <linux/videodev2.h>
 #include <math.h>
 #include <signal.h>
@@ -44,6 +45,26 @@ struct options {
 
 struct conf { int led, exp; };
 
+/*
+ * Points go to standard output through a writer thread and a queue of
+ * QUEUE_POINTS whole points, so that a consumer slower than the probe for a
+ * moment (mb-ndf fitting behind mb-hdr and mb-refl in one pipe) holds up
+ * neither the camera's buffers nor the LEDs: frames are dequeued on time
+ * and none is lost.  The queue is bounded (32 points, about 60 MB at
+ * 320x240); only a consumer slower on average than the probe makes mb-grab
+ * wait, and then it says so.
+ */
+#define QUEUE_POINTS 32
+
+struct queue {
+	pthread_t thread;
+	pthread_mutex_t mu;
+	pthread_cond_t cv;
+	unsigned char **slot;     /* QUEUE_POINTS x nconf records */
+	int head, count, done, error, errnum;
+	long waits;               /* times the queue was full */
+};
+
 struct grab {
 	const struct options *o;
 	struct mb_cam cam;
@@ -57,6 +78,7 @@ struct grab {
 	size_t npix;
 	unsigned char **recs;           /* one record per configuration */
 	int nconf;
+	struct queue q;
 	/* sequence bookkeeping */
 	int have_seq;
 	uint32_t last_seq;
@@ -254,13 +276,98 @@ capture_point(struct grab *g, long p)
 	return 0;
 }
 
+static void *
+writer(void *arg)
+{
+	struct grab *g = arg;
+	struct queue *q = &g->q;
+	size_t rs = g->hdr.record_size;
+	pthread_mutex_lock(&q->mu);
+	for (;;) {
+		while (!q->count && !q->done)
+			pthread_cond_wait(&q->cv, &q->mu);
+		if (!q->count)
+			break;
+		unsigned char *pt = q->slot[q->head];
+		pthread_mutex_unlock(&q->mu);
+		int bad = 0;
+		for (int k = 0; k < g->nconf && !bad; k++)
+			bad = fwrite(pt + k * rs, 1, rs, g->w->fp) != rs;
+		if (!bad)
+			bad = fflush(g->w->fp) != 0;
+		pthread_mutex_lock(&q->mu);
+		if (bad) {
+			q->error = 1;
+			q->errnum = errno;
+			q->count = 0;
+			pthread_cond_broadcast(&q->cv);
+			break;
+		}
+		q->head = (q->head + 1) % QUEUE_POINTS;
+		q->count--;
+		pthread_cond_broadcast(&q->cv);
+	}
+	pthread_mutex_unlock(&q->mu);
+	return NULL;
+}
+
+static void
+queue_start(struct grab *g)
+{
+	struct queue *q = &g->q;
+	q->slot = mb_mallocarray(QUEUE_POINTS, sizeof *q->slot);
+	for (int i = 0; i < QUEUE_POINTS; i++)
+		q->slot[i] = mb_mallocarray((size_t)g->nconf, g->hdr.record_size);
+	pthread_mutex_init(&q->mu, NULL);
+	pthread_cond_init(&q->cv, NULL);
+	if (pthread_create(&q->thread, NULL, writer, g))
+		fail(g, "cannot start the writer thread");
+}
+
+/* waits for the queue to drain and the thread to end */
+static void
+queue_stop(struct grab *g)
+{
+	struct queue *q = &g->q;
+	pthread_mutex_lock(&q->mu);
+	q->done = 1;
+	pthread_cond_broadcast(&q->cv);
+	pthread_mutex_unlock(&q->mu);
+	pthread_join(q->thread, NULL);
+	if (q->error)
+		fail(g, "stdout: write error: %s", strerror(q->errnum));
+	for (int i = 0; i < QUEUE_POINTS; i++)
+		free(q->slot[i]);
+	free(q->slot);
+	if (q->waits)
+		mb_warn("the consumer was slower than the probe: %ld times the %d points "
+			"queued had to be written first", q->waits, QUEUE_POINTS);
+}
+
 static void
 write_point(struct grab *g)
 {
+	struct queue *q = &g->q;
+	size_t rs = g->hdr.record_size;
+	pthread_mutex_lock(&q->mu);
+	if (q->count == QUEUE_POINTS)
+		q->waits++;
+	while (q->count == QUEUE_POINTS && !q->error)
+		pthread_cond_wait(&q->cv, &q->mu);
+	if (q->error) {
+		int e = q->errnum;
+		pthread_mutex_unlock(&q->mu);
+		fail(g, "stdout: write error: %s", strerror(e));
+	}
+	unsigned char *pt = q->slot[(q->head + q->count) % QUEUE_POINTS];
+	pthread_mutex_unlock(&q->mu);
 	for (int k = 0; k < g->nconf; k++)
-		mbs_write(g->w, g->recs[k]);
-	if (fflush(stdout))
-		fail(g, "stdout: write error: %s", strerror(errno));
+		memcpy(pt + k * rs, g->recs[k], rs);
+	pthread_mutex_lock(&q->mu);
+	q->count++;
+	g->w->written += g->nconf;
+	pthread_cond_broadcast(&q->cv);
+	pthread_mutex_unlock(&q->mu);
 	g->points++;
 }
 
@@ -447,6 +554,10 @@ main(int argc, char **argv)
 
 	struct grab g = { .o = &o };
 	setup(&g);
+	/* the header is out (mbs_create); records go through the queue */
+	if (fflush(stdout))
+		fail(&g, "stdout: write error: %s", strerror(errno));
+	queue_start(&g);
 	mb_cam_start(&g.cam);
 	g.t_start = g.t_status = mb_monotonic();
 	for (long p = 0; !o.npoints || p < o.npoints; p++) {
@@ -467,6 +578,7 @@ main(int argc, char **argv)
 	if (mb_leds_set(g.leds, -1, err, sizeof err))
 		mb_warn("%s", err);
 	mb_cam_stop(&g.cam);
+	queue_stop(&g);
 	mbs_finish(g.w);
 	if (o.verbose)
 		fprintf(stderr, "mb-grab: %ld points in %.3f s (%.2f points/s), %ld frames kept, "

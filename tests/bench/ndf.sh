@@ -33,3 +33,21 @@ fixed=$(per "$(cpu mb-ndf -e 1.5 s2.mbs)" "$(cpu mb-ndf -e 1.5 s22.mbs)")
 echo "ndf_ms_per_point $fit"
 echo "ndf_ms_per_point_fixed_eta $fixed"
 awk -v f="$fit" 'BEGIN { if (f > 0) printf "ndf_points_per_s %.1f\n", 1000 / f }'
+# Live: the same 22 points served by the emulated camera (135 Hz) and LED
+# controller, read by mb-grab with the whole chain behind it in one pipe.
+# mb-grab reports its rate and the frames it lost; when the chain keeps up,
+# both match mb-grab writing to a file.
+so=$TOP/tests/preload/v4l2emu.so
+export ASAN_OPTIONS=verify_asan_link_order=0
+t-ledemu -s "$PWD/state" -p "$PWD/led" &
+led=$!
+trap 'kill $led 2>/dev/null || :' EXIT
+i=0; while [ ! -e led ] && [ $i -lt 50 ]; do sleep 0.1; i=$((i + 1)); done
+grab() { env LD_PRELOAD="$so" MB_V4L2EMU_SCENE="$PWD/scene.mbs" MB_V4L2EMU_LEDSTATE="$PWD/state" \
+	mb-grab -l led -n 22 -f SBGGR16 -v; }
+rate() { sed -n "s/.*(\([0-9.]*\) points\/s).*, \([0-9]*\) dropped.*/$1_points_per_s \1\n$1_dropped_frames \2/p" "$2"; }
+grab 2>alone.log >frames.mbs || exit 1
+rate ndf_grab_alone alone.log
+grab 2>live.log | mb-hdr | mb-refl -c device.cal | mb-ndf >live.mbs || exit 1
+rate ndf_live live.log
+echo "ndf_live_points_written $(mb-cat -t live.mbs | sed '1,/^$/d' | wc -l)"
