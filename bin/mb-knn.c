@@ -25,7 +25,9 @@ struct options {
 
 static void parse_options(int argc, char **argv, struct options *o)
 {
-	*o = (struct options){ .k = 10, .search = -1, .trees = 4, .checks = 256,
+	/* k 64: mb-lle's convex weights improve with k up to a few dozen
+	 * (mb-knn(1)), and lib/mb.mk asks for 64 */
+	*o = (struct options){ .k = 64, .search = -1, .trees = 4, .checks = 256,
 		.threads = 2, .outlier = 5 };
 	int c;
 	int nsearch = 0;

@@ -11,33 +11,42 @@
 #include "mb-knn.h"
 
 static const char usage[] =
-	"mb-lle [-m lle|convex|nonneg|nearest|global|nnls] [-e eps] [-j threads] match.mbs";
+	"mb-lle [-m soft|convex|nonneg|lle|nearest|global|nnls] [-e eps] [-l locality] [-s sum_weight] [-j threads] match.mbs";
 
 #define BLOCK 4096   /* records weighed at once */
 
 struct options {
 	enum mb_lle_method method;
-	double eps;
+	struct mb_lle_params par;
 	int threads;
 	const char *match;
 };
 
 static void parse_options(int argc, char **argv, struct options *o)
 {
-	*o = (struct options){ .method = MB_LLE_CONVEX, .eps = 1e-6, .threads = 2 };
-	int c, m;
-	while ((c = getopt(argc, argv, "m:e:j:")) != -1) {
+	*o = (struct options){ .method = MB_LLE_SOFT,
+		.par = { .eps = 1e-6, .sum_weight = MB_LLE_SOFT_DEFAULT }, .threads = 2 };
+	int c, m, nl = 0, ns = 0;
+	while ((c = getopt(argc, argv, "m:e:l:s:j:")) != -1) {
 		switch (c) {
 		case 'm':
 			if ((m = mb_lle_method_parse(optarg)) < 0)
-				mb_usage_error("-m: unknown method '%s' (lle, convex, nonneg, nearest, global, nnls)", optarg);
+				mb_usage_error("-m: unknown method '%s' (soft, convex, nonneg, lle, nearest, global, nnls)", optarg);
 			o->method = (enum mb_lle_method)m;
 			break;
-		case 'e': o->eps = mb_opt_real(optarg, 0, 1, "-e"); break;
+		case 'e': o->par.eps = mb_opt_real(optarg, 0, 1, "-e"); break;
+		case 'l': o->par.locality = mb_opt_real(optarg, 0, 1e6, "-l"); nl = 1; break;
+		case 's': o->par.sum_weight = mb_opt_real(optarg, 0, 1e6, "-s"); ns = 1; break;
 		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
 		default: mb_usage();
 		}
 	}
+	if (nl && o->method != MB_LLE_CONVEX && o->method != MB_LLE_NONNEG && o->method != MB_LLE_SOFT)
+		mb_usage_error("-l applies to -m soft, convex and nonneg only");
+	if (ns && o->method != MB_LLE_SOFT)
+		mb_usage_error("-s applies to -m soft only");
+	if (o->method != MB_LLE_SOFT)
+		o->par.sum_weight = 0;
 	if (argc - optind != 1)
 		mb_usage_error(argc - optind ? "too many arguments" : "no matching vector table");
 	o->match = argv[optind];
@@ -113,7 +122,7 @@ static void *worker(void *arg)
 		b->failed[i] = 0;
 		if (global) {
 			if (mb_lle_weights(c->o->method, c->dim, ncand, key, c->rows, c->global_a,
-				c->o->eps, w, work)) {
+				&c->o->par, w, work)) {
 				b->failed[i] = 1;
 				continue;
 			}
@@ -143,7 +152,7 @@ static void *worker(void *arg)
 			b->failed[i] = 2;
 			continue;
 		}
-		if (mb_lle_weights(c->o->method, c->dim, n, key, cand, NULL, c->o->eps, w, work)) {
+		if (mb_lle_weights(c->o->method, c->dim, n, key, cand, NULL, &c->o->par, w, work)) {
 			b->failed[i] = 1;
 			continue;
 		}
@@ -231,9 +240,17 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 	mbs_nest(&l.out, match->name, &match->hdr);
 	mbs_set(&l.out, "LLE", "%s", mb_lle_method_name(o->method));
 	if (o->method == MB_LLE_LLE)
-		mbs_set(&l.out, "LLE_EPS", "%.9g", o->eps);
+		mbs_set(&l.out, "LLE_EPS", "%.9g", o->par.eps);
 	else
 		mbs_unset(&l.out, "LLE_EPS");
+	if (o->par.locality > 0)
+		mbs_set(&l.out, "LLE_LOCALITY", "%.9g", o->par.locality);
+	else
+		mbs_unset(&l.out, "LLE_LOCALITY");
+	if (o->method == MB_LLE_SOFT)
+		mbs_set(&l.out, "LLE_SUM_WEIGHT", "%.9g", o->par.sum_weight);
+	else
+		mbs_unset(&l.out, "LLE_SUM_WEIGHT");
 	if (global)
 		mbs_set(&l.out, "K", "%d", c->k_out);
 	struct mbs_writer *wr = mbs_create("-", &l.out);

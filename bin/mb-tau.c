@@ -108,6 +108,53 @@ row_distances(const float *a, size_t n, size_t dim)
 	return d;
 }
 
+static int
+cmp_double(const void *a, const void *b)
+{
+	double x = *(const double *)a, y = *(const double *)b;
+	return (x > y) - (x < y);
+}
+
+/*
+ * r-bar of eq. 16: the mean over items of the distance to their k-th nearest
+ * other item, where "other" means at a non-zero distance.  A set with
+ * duplicates (a representative captured twice, enlarged variants that
+ * coincide) would otherwise make r-bar 0 or nearly so: every neighbourhood
+ * would hold only copies of its centre, eq. 14 would be 0/0 everywhere and
+ * tau_l NaN.  Duplicates carry no distance information, so they are skipped
+ * as neighbours (an item with no distinct other is left out of the mean);
+ * *dups counts the items that have at least one exact copy.
+ */
+static double
+distinct_knn_radius(const struct mb_bvtable *bv, size_t k, size_t *dups)
+{
+	size_t n = bv->n, used = 0;
+	double sum = 0, *row = mb_mallocarray(n, sizeof(double));
+
+	*dups = 0;
+	for (size_t i = 0; i < n; i++) {
+		size_t m = 0, copies = 0;
+		for (size_t j = 0; j < n; j++) {
+			if (j == i)
+				continue;
+			double d2 = mb_bvtable_d2(bv, i, j);
+			if (d2 > 0)
+				row[m++] = d2;
+			else
+				copies++;
+		}
+		if (copies)
+			++*dups;
+		if (m == 0)
+			continue;
+		qsort(row, m, sizeof *row, cmp_double);
+		sum += sqrt(row[(k < m ? k : m) - 1]);
+		used++;
+	}
+	free(row);
+	return used ? sum / used : 0;
+}
+
 /*
  * tau-bar(r) of eq. 15: the mean over items p of eq. 14 over the pairs of
  * delta(p, r), the items within r of p in BRDF-vector distance (a closed
@@ -298,7 +345,11 @@ main(int argc, char **argv)
 			"(up to %.3g x): %s was not made from %s at its VIEW", violations,
 			worst, mt->name, rt->name);
 
-	rbar = mb_bvtable_mean_knn_dist(&bv, (size_t)o.k);
+	size_t dups;
+	rbar = distinct_knn_radius(&bv, (size_t)o.k, &dups);
+	if (dups)
+		mb_warn("%zu representatives have an exact duplicate in BRDF space; "
+			"the local radius skips zero distances (mb-cull removes them)", dups);
 	tau_g = tau_bar(&bv, match_d, slice_d, INFINITY, &used_g);
 	tau_l = tau_bar(&bv, match_d, slice_d, rbar, &used_l);
 	if (!used_g)

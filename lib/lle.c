@@ -13,6 +13,15 @@
  * what it is, a least squares problem on the simplex (mb_nnls).  The two
  * global methods are the non-local baselines: the same solvers over every
  * representative at once.
+ *
+ * MB_LLE_SOFT (the default) relaxes the sum: non-negative least squares with
+ * one extra row sqrt(s rho) (1^T w - 1), rho the mean squared candidate norm,
+ * so a texel brighter or darker than its neighbours can be reached by scaling
+ * them, but only at a price.  An optional locality penalty adds the rows
+ * sqrt(l) d_p w_p (d_p the key's distance to candidate p), in the manner of
+ * locality-constrained linear coding (Wang et al., CVPR 2010).  Both are
+ * plain extra rows of the least squares problem, so mb_nnls solves them
+ * unchanged.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -23,7 +32,7 @@
 #include "mb-util.h"
 
 static const char *const method_names[MB_LLE_NMETHODS] = {
-	"lle", "convex", "nearest", "global", "nnls", "nonneg",
+	"lle", "convex", "nearest", "global", "nnls", "nonneg", "soft",
 };
 
 int mb_lle_method_parse(const char *name)
@@ -48,7 +57,9 @@ size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n)
 		return 2 * nn * nn + 3 * nn + mb_pinv_sym_work_size(n);
 	case MB_LLE_CONVEX:
 	case MB_LLE_NONNEG:
-		return d * nn + d + mb_nnls_work_size(dim, n);
+	case MB_LLE_SOFT:
+		/* the candidates, and n rows of the locality penalty below them */
+		return (d + nn + 1) * nn + d + nn + 1 + mb_nnls_work_size(dim + n + 1, n);
 	case MB_LLE_GLOBAL:
 	case MB_LLE_NNLS:
 		return d + mb_nnls_work_size(dim, n);
@@ -143,8 +154,10 @@ static int lle_weights(int dim, int n, const float *key, const float *const *can
 }
 
 int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
-	const float *const *cand, const double *a, double eps, double *w, double *work)
+	const float *const *cand, const double *a, const struct mb_lle_params *par,
+	double *w, double *work)
 {
+	double eps = par->eps, locality = par->locality;
 	if (n < 1)
 		return -1;
 	size_t d = (size_t)dim, nn = (size_t)n;
@@ -155,14 +168,40 @@ int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
 	case MB_LLE_LLE:
 		return lle_weights(dim, n, key, cand, eps, w, work);
 	case MB_LLE_CONVEX:
-	case MB_LLE_NONNEG: {
-		double *g = work, *x = g + d * nn;
+	case MB_LLE_NONNEG:
+	case MB_LLE_SOFT: {
+		int soft = m == MB_LLE_SOFT && par->sum_weight > 0;
+		int rows = dim + (locality > 0 ? n : 0) + soft;
+		double *g = work, *x = g + (size_t)rows * nn;
 		for (int i = 0; i < dim; i++) {
 			x[i] = key[i];
 			for (int p = 0; p < n; p++)
 				g[(size_t)i * nn + (size_t)p] = cand[p][i];
 		}
-		return mb_nnls(dim, n, g, x, w, m == MB_LLE_CONVEX, x + d);
+		if (locality > 0) {
+			/* row dim + p: sqrt(locality) d_p w_p, so the objective gains
+			 * locality * sum (w_p d_p)^2 */
+			double sl = sqrt(locality);
+			memset(g + d * nn, 0, nn * nn * sizeof *g);
+			for (int p = 0; p < n; p++) {
+				x[dim + p] = 0;
+				g[(d + (size_t)p) * nn + (size_t)p] = sl * sqrt(dist2(key, cand[p], dim));
+			}
+		}
+		if (soft) {
+			/* a last row sqrt(mu rho) (1^T w - 1): the sum held near 1 with
+			 * weight sum_weight relative to a typical candidate */
+			double rho = 0;
+			for (size_t q = 0; q < d * nn; q++)
+				rho += g[q] * g[q];
+			rho /= (double)nn;
+			double sr = sqrt(par->sum_weight * (rho > 0 ? rho : 1));
+			size_t last = (size_t)rows - 1;
+			for (int p = 0; p < n; p++)
+				g[last * nn + (size_t)p] = sr;
+			x[last] = sr;
+		}
+		return mb_nnls(rows, n, g, x, w, m == MB_LLE_CONVEX, x + rows);
 	}
 	case MB_LLE_GLOBAL:
 	case MB_LLE_NNLS: {

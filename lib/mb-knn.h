@@ -6,6 +6,9 @@
 #ifndef MB_KNN_H
 #define MB_KNN_H
 
+/* mb-lle's default sum weight for MB_LLE_SOFT (mb-lle(1) says why) */
+#define MB_LLE_SOFT_DEFAULT 0.1
+
 #include <stddef.h>
 #include <stdint.h>
 
@@ -65,7 +68,17 @@ enum mb_lle_method {
 	MB_LLE_GLOBAL,   /* CONVEX over all M vectors */
 	MB_LLE_NNLS,     /* w >= 0 only, over all M vectors */
 	MB_LLE_NONNEG,   /* w >= 0 only, over the k neighbours */
+	MB_LLE_SOFT,     /* w >= 0 and a penalty on (sum w - 1)^2 */
 	MB_LLE_NMETHODS
+};
+
+/* eps: relative cut-off of small singular values for MB_LLE_LLE;
+ * locality: weight of the penalty sum_p (w_p |key - cand_p|)^2 for
+ * MB_LLE_CONVEX, MB_LLE_NONNEG and MB_LLE_SOFT (0: none); sum_weight: for
+ * MB_LLE_SOFT, the weight of the penalty (sum w - 1)^2 relative to the mean
+ * squared candidate norm (0: MB_LLE_NONNEG). */
+struct mb_lle_params {
+	double eps, locality, sum_weight;
 };
 
 /* "lle", "convex", ... -> method, or -1 */
@@ -85,8 +98,8 @@ size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n);
  * mb_lle_global_matrix) and cand is then unused.
  */
 int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
-	const float *const *cand, const double *a, double eps, double *w,
-	double *work);
+	const float *const *cand, const double *a, const struct mb_lle_params *par,
+	double *w, double *work);
 /* The dim x n matrix whose column p is cand[p]. */
 double *mb_lle_global_matrix(int dim, int n, const float *const *cand);
 

@@ -46,8 +46,8 @@ void mb_reps_get(const struct mb_reps *r, size_t i, struct mb_brdf *b);
 struct mb_svbrdf_fields {
 	int k;
 	const struct mbs_field *rep, *w;
-	int free_sum;   /* LLE=nnls: an unconstrained non-negative fit, weights
-	                 * need not sum to 1 (but must be >= 0) */
+	int free_sum;   /* LLE=nnls, nonneg or soft: non-negative fits whose
+	                 * weights need not sum to 1 (but must be >= 0) */
 	const struct mbs_field *frame;   /* f32[9k], or NULL: every slot unframed */
 	const struct mbs_field *normal, *tangent;  /* f32[3] each, or NULL */
 };

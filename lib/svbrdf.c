@@ -101,7 +101,8 @@ int
 mb_weights_free_sum(const struct mbs_header *h)
 {
 	const char *m = mbs_get(h, "LLE");
-	return m && (strcmp(m, "nnls") == 0 || strcmp(m, "nonneg") == 0);
+	return m && (strcmp(m, "nnls") == 0 || strcmp(m, "nonneg") == 0 ||
+		strcmp(m, "soft") == 0);
 }
 
 const char *

@@ -6,11 +6,11 @@
 # noise; the keys lie near the manifold (t-knn table/keys ... manifold).
 #
 # Figures, the kd-forest (default search for a table this size) beside the
-# exact blocked scan (-x) as the baseline, both at the default -j 2:
+# exact blocked scan (-x) as the baseline, all at the default k (64) and -j 2:
 #   knn_build_s              index build plus KNN_MEAN_DIST (one-key run)
 #   knn_texels_per_s         kd-forest search, setup excluded
 #   knn_exact_texels_per_s   exact scan, setup excluded
-#   knn_lle_texels_per_s     mb-knn | mb-lle (convex), setup excluded
+#   knn_lle_texels_per_s     mb-knn | mb-lle (their defaults: k 64, soft), setup excluded
 #   knn_recall               forest against exact, on NX keys
 #   knn_c128_texels_per_s, knn_c128_recall   the forest at -c 128, which
 #                            structured tables like this one need

@@ -8,11 +8,17 @@
 # figure below is the mean over SETS light sets.  Every reconstruction of a
 # material is measured in one mb-eval pass on the same sampled texels.
 #
-# The default material runs at 256x256 with 3 light sets (19 minutes once on
-# this 2-core machine, under load), the others at 128x128 with 2 sets.
+# The default material runs at 256x256 with 3 light sets, the others at
+# 128x128 with 2 sets.  (With the old list of six variants the default
+# material took 19 minutes on this 2-core machine under load; with the
+# present nine, the default material at 128x128 with 2 sets took 23 minutes
+# and the other four at 128x128 with 1 set 40 minutes, run side by side under
+# heavy load; the full-size default was not timed.)
 # MB_VALIDATE_SIZE, MB_VALIDATE_OTHER_SIZE (texels a side), MB_VALIDATE_SETS,
 # MB_VALIDATE_OTHER_SETS, MB_VALIDATE_MATERIALS and MB_VALIDATE_SAMPLES
-# change that.
+# change that; MB_VALIDATE_METHOD, MB_VALIDATE_K and MB_VALIDATE_LLE_OPTS
+# the reconstruction measured as mb's default (mb-lle -m, mb-knn -k, further
+# mb-lle options such as -s or -l).
 set -eu
 main_size=${MB_VALIDATE_SIZE:-256}
 other_size=${MB_VALIDATE_OTHER_SIZE:-128}
@@ -22,12 +28,20 @@ other_sets=${MB_VALIDATE_OTHER_SETS:-2}
 samples=${MB_VALIDATE_SAMPLES:-2048}
 M=300
 NMAX=200
-# mb's default reconstruction (mb-lle(1)): convex weights (eq. 5 solved
-# exactly) over the 64 nearest matching vectors
-METHOD=convex
-K=64
+# mb's default reconstruction (mb-lle(1)): non-negative weights with a soft
+# sum-to-one penalty (mb-lle -m soft, its default sum weight) over the 64
+# nearest matching vectors (mb-knn's default)
+METHOD=${MB_VALIDATE_METHOD:-soft}
+K=${MB_VALIDATE_K:-64}
+LLE_OPTS=${MB_VALIDATE_LLE_OPTS:-}
 env=$TOP/tests/data/royal_esplanade_1k.hdr
 Ns="20 50 100 200"
+# the other reconstructions at N = 50, name:method:k.  nearest, global and
+# nnls are the baselines; lle is eq. 11-12 as the paper gives them (at k 10
+# and 64, inside the paper's flat range 4-60); convex_k64 was the default
+# before soft; soft_all is the default method over all M = 300.
+variants="nearest:nearest:1 global:global:64 nnls:nnls:64 lle:lle:10 lle_k64:lle:64
+	convex_k10:convex:10 convex_k64:convex:64 nonneg:nonneg:64 soft_all:soft:300"
 ksweep="1 2 4 8 16 32 64 128 300"
 
 # figure of a "name value" file
@@ -35,10 +49,10 @@ fig() { awk -v n="$1" '$1 == n { print $2 }' "$2"; }
 # mean of numbers on stdin
 mean() { awk '{ s += $1; n++ } END { printf "%.6g\n", s / n }'; }
 
-# reconstruct DIR SET N METHOD K: svd, matching vectors, keys, neighbours,
+# reconstruct DIR SET N METHOD K [MB-LLE OPTIONS]: svd, matching vectors, keys, neighbours,
 # weights, maps for the first N lights of set SET
 reconstruct() {
-	out=$1 set=$2 n=$3 method=$4 k=$5
+	out=$1 set=$2 n=$3 method=$4 k=$5 opts=${6:-}
 	lo=$((set * NMAX))
 	mkdir -p "$out"
 	if [ ! -f "$mat/svd_${set}_$n.mbs" ]; then
@@ -49,8 +63,11 @@ reconstruct() {
 			mb-proj "$mat/svd_${set}_$n.mbs" >"$mat/ukeys_${set}_$n.mbs"
 	fi
 	mb-knn -k "$k" "$mat/match_${set}_$n.mbs" <"$mat/ukeys_${set}_$n.mbs" |
-		mb-lle -m "$method" "$mat/match_${set}_$n.mbs" |
+		mb-lle -m "$method" $opts "$mat/match_${set}_$n.mbs" |
 		mb-maps -o "$out" "$mat/reps.mbs" "$mat/match_${set}_$n.mbs"
+	# only svbrdf.mbs is measured: the copy of the representatives (200 MB at
+	# M = 300) and the pictures would fill the disk over ~50 reconstructions
+	rm -f "$out/reps.mbs" "$out"/*.exr
 }
 
 for m in $materials; do
@@ -64,19 +81,24 @@ for m in $materials; do
 	s=0
 	while [ $s -lt $sets ]; do
 		for n in $Ns; do
-			reconstruct "$mat/rec_${s}_$n" $s $n $METHOD $K
+			reconstruct "$mat/rec_${s}_$n" $s $n $METHOD $K "$LLE_OPTS"
 			add "$mat/rec_${s}_$n" "N${n}_s$s"
 		done
-		for method in nearest global nnls lle convex nonneg; do
-			kk=64; [ $method = nearest ] && kk=1; [ $method = convex ] && kk=10
-			reconstruct "$mat/${method}_$s" $s 50 $method $kk
-			add "$mat/${method}_$s" "${method}_s$s"
+		for v in $variants; do
+			set -- $(echo "$v" | tr : ' ')
+			reconstruct "$mat/${1}_$s" $s 50 $2 $3
+			add "$mat/${1}_$s" "${1}_s$s"
 		done
 		s=$((s + 1))
 	done
 	for k in $ksweep; do
-		reconstruct "$mat/k_$k" 0 50 $METHOD $k
-		add "$mat/k_$k" "k$k"
+		if [ "$k" = "$K" ]; then
+			# the default itself: set 0's N = 50 reconstruction
+			add "$mat/rec_0_50" "k$k"
+		else
+			reconstruct "$mat/k_$k" 0 50 $METHOD $k "$LLE_OPTS"
+			add "$mat/k_$k" "k$k"
+		fi
 	done
 	mb-eval -n "$samples" "$mat/truth.mbs" $list "$mat/reps.mbs" >"$mat/eval.txt"
 
@@ -89,8 +111,9 @@ for m in $materials; do
 	for n in $Ns; do
 		echo "brdf_rel_l2_N$n$sfx $(grep "^N${n}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean)"
 	done
-	for method in nearest global nnls lle convex nonneg; do
-		grep "^${method}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean >"$mat/$method.mean"
+	for v in $variants; do
+		name=${v%%:*}
+		grep "^${name}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean >"$mat/$name.mean"
 	done
 	# the global baseline at its strongest: with the sum-to-one constraint
 	# or without it (Lawrence et al.'s plain non-negative fit), whichever wins
@@ -99,8 +122,15 @@ for m in $materials; do
 	echo "brdf_rel_l2_global_sum1_N50$sfx $(cat "$mat/global.mean")"
 	echo "brdf_rel_l2_global_nnls_N50$sfx $(cat "$mat/nnls.mean")"
 	echo "brdf_rel_l2_lle_eq11_N50$sfx $(cat "$mat/lle.mean")"
-	echo "brdf_rel_l2_convex_k10_N50$sfx $(cat "$mat/convex.mean")"
+	echo "brdf_rel_l2_lle_eq11_k64_N50$sfx $(cat "$mat/lle_k64.mean")"
+	echo "brdf_rel_l2_convex_k10_N50$sfx $(cat "$mat/convex_k10.mean")"
+	echo "brdf_rel_l2_convex_k64_N50$sfx $(cat "$mat/convex_k64.mean")"
+	echo "brdf_rel_l2_soft_all_N50$sfx $(cat "$mat/soft_all.mean")"
 	echo "brdf_rel_l2_nonneg_k64_N50$sfx $(cat "$mat/nonneg.mean")"
+	# the default against the best baseline (< 1: the default wins)
+	def50=$(grep "^N50_s" "$mat/errors.txt" | awk '{ print $2 }' | mean)
+	best=$(sort -g "$mat/nearest.mean" "$mat/global.mean" "$mat/nnls.mean" | head -1)
+	echo "default_over_best_baseline_N50$sfx $(awk -v a="$def50" -v b="$best" 'BEGIN { printf "%.4f\n", a / b }')"
 	for k in $ksweep; do
 		echo "brdf_rel_l2_k$k$sfx $(awk -v n="k$k" '$1 == n { print $2 }' "$mat/errors.txt")"
 	done
