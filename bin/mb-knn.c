@@ -131,6 +131,7 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match,
 	int64_t nb64[4096];
 	if (k > sizeof nb64 / sizeof nb64[0])
 		mb_die("internal error: k too large");
+	struct mb_progress *pr = mb_progress_new("texels", r->hdr.count);
 	for (;;) {
 		size_t n = 0;
 		const void *rec;
@@ -157,9 +158,11 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match,
 			mbs_put_f32(df, dst, di);
 			mbs_write(w, dst);
 		}
+		mb_progress_step(pr, (int64_t)n);
 		if (n < BLOCK)
 			break;
 	}
+	mb_progress_end(pr);
 	mbs_end_stream(w);
 	free(in);
 	free(out);

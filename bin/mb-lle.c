@@ -268,6 +268,7 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 	unsigned char *out = mb_calloc(1, out_rs);
 	int64_t *i64 = mb_mallocarray(ki > ko ? ki : ko, sizeof *i64);
 	int64_t start = 0;
+	struct mb_progress *pr = mb_progress_new("texels", r->hdr.count);
 	for (;;) {
 		size_t n = 0;
 		const void *rec;
@@ -311,9 +312,11 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 			mbs_write(wr, out);
 		}
 		start += (int64_t)n;
+		mb_progress_step(pr, (int64_t)n);
 		if (n < BLOCK)
 			break;
 	}
+	mb_progress_end(pr);
 	mbs_end_stream(wr);
 	free(b.keys);
 	free(b.nbr_in);

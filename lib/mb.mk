@@ -44,8 +44,9 @@
 #	         view to o* (mb-proj -C); no: the paper's constant o*
 #	ERRMAP_BV  BRDF vector of the report's error map (default 4,8)
 #	NDF      mb-ndf options
-#	LLE      weights: convex (default), nonneg, lle (eq. 11-12), nearest,
-#	         global, nnls; see mb-lle(1) for why convex over 64 neighbours
+#	LLE      weights: soft (default), convex, nonneg, lle (eq. 11-12),
+#	         nearest, global, nnls; see mb-lle(1) for why soft over 64
+#	         neighbours
 #	KNN      further mb-knn options (e.g. -c 512)
 #	VIEW     a novel view for the report's rendering, theta,phi (default 30,120)
 #	LIGHT    its light, as mb-render -l (default disk:35,250,10)
@@ -67,7 +68,7 @@ VIEW_TRANSPORT ?= yes
 ERRMAP_BV  ?= 4,8
 POSE       ?=
 NDF        ?=
-LLE        ?= convex
+LLE        ?= soft
 KNN        ?=
 VIEW       ?= 30,120
 LIGHT      ?= disk:35,250,10
