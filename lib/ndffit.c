@@ -639,6 +639,37 @@ model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const flo
 	return d * mb_fresnel(eta, c->oh[k]) / (PI * f->po[c->pix[k]] * pt->pi[l]);
 }
 
+/* Over the used samples with the model m of table t: without c_s, the sums
+ * *mm += m^2 and sy[c] += (rho_c - rho_d,c) m; with it, *mm += the squared
+ * residuals rho_c - rho_d,c - c_s,c m. */
+static void
+specular_pass(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
+	int C, const float *t, double eta, const double *rho_d, const float *cs, double *mm,
+	double *sy)
+{
+	for (int l = 0; l < pt->n; l++) {
+		const struct ledcache *lc = pt->led[l];
+		const float *y = f->ys[l];
+		for (int k = 0; k < lc->n; k++) {
+			if (isnan(y[k]))
+				continue;
+			const float *rho = s[l].rho + (size_t)C * lc->pix[k];
+			double m = model(f, pt, l, k, t, eta);
+			for (int c = 0; c < C; c++) {
+				double r = rho[c] - rho_d[c];
+				if (cs) {
+					double e = r - cs[C == 3 ? c : 0] * m;
+					*mm += e * e;
+				} else {
+					sy[c] += r * m;
+				}
+			}
+			if (!cs)
+				*mm += m * m;
+		}
+	}
+}
+
 const char *
 mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int channels,
 	struct mb_brdf *b, uint8_t *cov, struct mb_ndffit_info *info)
@@ -759,43 +790,17 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 	b->eta = (float)eta;
 
 	/* c_s per channel: least squares of each channel's specular samples
-	 * against the unit-c_s model of the shared NDF */
-	double smm = 0, sym[3] = { 0, 0, 0 };
-	for (int l = 0; l < n; l++) {
-		const struct ledcache *lc = pt.led[l];
-		const float *y = f->ys[l], *t = b->ndf.lev[0];
-		for (int k = 0; k < lc->n; k++) {
-			if (isnan(y[k]))
-				continue;
-			int p = lc->pix[k];
-			double m = model(f, &pt, l, k, t, eta);
-			smm += m * m;
-			for (int c = 0; c < C; c++)
-				sym[c] += (s[l].rho[(size_t)C * p + c] - rho_d[c]) * m;
-		}
-	}
+	 * against the unit-c_s model of the shared NDF; then the residual of
+	 * the whole model, per channel, relative to the data */
+	double smm = 0, sym[3] = { 0, 0, 0 }, r2 = 0;
+	specular_pass(f, &pt, s, C, b->ndf.lev[0], eta, rho_d, NULL, &smm, sym);
 	if (!(smm > 0))
 		return "no specular mass";
 	for (int c = 0; c < 3; c++) {
 		double v = sym[C == 3 ? c : 0] / smm;
 		b->c_s[c] = (float)(v > 0 ? v : 0);
 	}
-	/* the residual of the whole model, per channel, relative to the data */
-	double r2 = 0;
-	for (int l = 0; l < n; l++) {
-		const struct ledcache *lc = pt.led[l];
-		const float *y = f->ys[l], *t = b->ndf.lev[0];
-		for (int k = 0; k < lc->n; k++) {
-			if (isnan(y[k]))
-				continue;
-			int p = lc->pix[k];
-			double m = model(f, &pt, l, k, t, eta);
-			for (int c = 0; c < C; c++) {
-				double e = s[l].rho[(size_t)C * p + c] - rho_d[c] - b->c_s[C == 3 ? c : 0] * m;
-				r2 += e * e;
-			}
-		}
-	}
+	specular_pass(f, &pt, s, C, b->ndf.lev[0], eta, rho_d, b->c_s, &r2, NULL);
 	info->residual = r2 / total2;
 	long ncov = 0;
 	for (size_t c = 0; c < R2; c++) {
