@@ -14,19 +14,20 @@
 
 static const char usage[] =
 	"mb-render [-v theta,phi] [-l point:theta,phi | disk:theta,phi,radius | "
-	"env:file[,scale[,rotation]]] [-E e | -E r,g,b] [-L light_res] [-W width] "
+	"env:file[,scale[,rotation]] | lights:file[,j]] [-E e | -E r,g,b] [-L light_res] [-W width] "
 	"[-R truth_res] [-j threads] -o out.exr (reps.mbs svbrdf.mbs | -t truth.mbs)";
 
 #define PI 3.14159265358979323846
 #define DEG (PI / 180)
 
-enum light_kind { LIGHT_POINT, LIGHT_DISK, LIGHT_ENV };
+enum light_kind { LIGHT_POINT, LIGHT_DISK, LIGHT_ENV, LIGHT_STREAM };
 
 struct options {
 	double view[2];           /* theta, phi in degrees */
 	enum light_kind kind;
 	double light[3];          /* theta, phi, radius in degrees */
-	char *env;                /* env: file (owned) */
+	char *env;                /* env: or lights: file (owned) */
+	long light_rec;           /* lights: the record */
 	double env_scale, env_rot;
 	double E[3];              /* -E: irradiance of a point or disk light */
 	int have_E;
@@ -72,6 +73,39 @@ static void light_add(struct light_set *L, size_t *cap, const double d[3], const
 	memcpy(L->dirs + 3 * L->n, d, 3 * sizeof(double));
 	memcpy(L->wgt + 3 * L->n, w, 3 * sizeof(double));
 	L->n++;
+}
+
+/* lights:FILE,J: record J of a light stream (mblight(5)), already cell
+ * means on its own Shirley-Chiu grid: a key photo's light as mb-probe
+ * recovered it, so that the reconstruction can be rendered as the photo saw
+ * it */
+static void stream_light(struct light_set *L, const struct options *o)
+{
+	struct mbs_reader *rd = mbs_open(o->env);
+	int r = (int)mbs_need_int(&rd->hdr, "LIGHT_RES", 1, 1024, rd->name);
+	const struct mbs_field *f = mbs_need_field(&rd->hdr, "radiance", (size_t)3 * r * r, rd->name);
+	const void *rec = NULL;
+	for (long k = 0; k <= o->light_rec; k++)
+		if (!(rec = mbs_read(rd)))
+			mb_die("%s: no light %ld (the stream has %ld)", rd->name, o->light_rec, k);
+	float *rad = mb_mallocarray((size_t)3 * r * r, sizeof *rad);
+	mbs_get_f32(f, rec, rad);
+	double cell = 2 * PI / ((double)r * r);
+	size_t cap = 0;
+	for (int j = 0; j < r; j++)
+		for (int i = 0; i < r; i++) {
+			double d[3], w[3];
+			const float *v = rad + 3 * ((size_t)j * r + i);
+			mb_sc_to_dir((i + 0.5) / r, (j + 0.5) / r, d);
+			if (!(v[0] > 0 || v[1] > 0 || v[2] > 0))
+				continue;
+			for (int c = 0; c < 3; c++)
+				w[c] = v[c] * d[2] * cell;
+			light_add(L, &cap, d, w);
+		}
+	L->footprint = cell;
+	free(rad);
+	mbs_close(rd);
 }
 
 /* A disk of angular radius alpha and uniform radiance E / (pi sin^2 alpha),
@@ -196,6 +230,10 @@ static void make_light(struct light_set *L, const struct options *o)
 			w[c] = o->E[c] * (d[2] > 0 ? d[2] : 0);
 		light_add(L, &cap, d, w);
 		L->footprint = 0;
+		return;
+	}
+	if (o->kind == LIGHT_STREAM) {
+		stream_light(L, o);
 		return;
 	}
 	L->footprint = 2 * PI / ((double)o->light_res * o->light_res);
@@ -481,7 +519,8 @@ static void render(const struct options *o)
 /* "point:theta,phi", "disk:theta,phi,radius", "env:file[,scale[,rotation]]" */
 static void parse_light(const char *spec, struct options *o)
 {
-	const char *bad = "-l: '%s' is not point:theta,phi, disk:theta,phi,radius or env:file[,scale[,rotation]]";
+	const char *bad = "-l: '%s' is not point:theta,phi, disk:theta,phi,radius, "
+		"env:file[,scale[,rotation]] or lights:file[,j]";
 	if (strncmp(spec, "point:", 6) == 0) {
 		o->kind = LIGHT_POINT;
 		if (mb_opt_reals(spec + 6, o->light, 2, -360, 360, "-l point") != 2)
@@ -496,6 +535,17 @@ static void parse_light(const char *spec, struct options *o)
 			mb_usage_error("-l: light theta %g outside [0, 180] degrees", o->light[0]);
 		if (!(o->light[2] >= 0.01 && o->light[2] <= 90))
 			mb_usage_error("-l: disk radius %g outside [0.01, 90] degrees", o->light[2]);
+	} else if (strncmp(spec, "lights:", 7) == 0) {
+		char *file = mb_strdup(spec + 7), *comma = strrchr(file, ',');
+		long long j = 0;
+		if (comma && mb_str_int(comma + 1, 0, 1LL << 40, &j) == 0)
+			*comma = 0;
+		if (!*file)
+			mb_usage_error(bad, spec);
+		o->kind = LIGHT_STREAM;
+		free(o->env);
+		o->env = file;
+		o->light_rec = (long)j;
 	} else if (strncmp(spec, "env:", 4) == 0) {
 		/* trailing ",number" parts are the scale and rotation */
 		char *file = mb_strdup(spec + 4), *comma;

@@ -54,7 +54,9 @@
 #	TAU_N    key counts of the tau-against-N table (default: N/4 N/2 3N/4 N)
 #	MB_TOOLS directory of the mb tools (default: found on PATH)
 #
-# Targets: all (the SVBRDF), report (figures, advice and pictures), pictures,
+# Targets: all (the SVBRDF), report (figures, advice and pictures: among
+# them report/key-0.tif, the first key photo beside the reconstruction seen
+# from o* under that photo's own light), pictures,
 # clean-mb (everything made, the captures kept).
 
 CAPTURES   ?= captures
@@ -316,8 +318,18 @@ report/render.tif: render/reconstruction.exr $(if $(HAVE_TRUTH),render/truth.exr
 report/key-0.exr: $(KEYS)
 	@mkdir -p report
 	$(mb_)mb-cat -f 'key[0:3]=rgb' -o $@ $(KEYS)
-report/key-0.tif: report/key-0.exr
-	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ $<
+# the reconstruction as that photo saw it: from o* under the photo's own
+# light (record 0 of the lights, from the mirror ball for a photo material);
+# the input beside it at one exposure, and their difference in the report
+render/key-light-0.exr: svbrdf/svbrdf.mbs $(LIGHTS)
+	@mkdir -p render
+	$(mb_)mb-render -v $$($(mb_)mb-info -k VIEW $(LIGHTS) | awk -F, '{ printf "%.9g,%.9g", \
+	  atan2(sqrt($$1 * $$1 + $$2 * $$2), $$3) * 57.29577951308232, atan2($$2, $$1) * 57.29577951308232 }') \
+	  -l lights:$(LIGHTS),0 -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
+key.txt: render/key-light-0.exr report/key-0.exr
+	$(mb_)mb-eval -i render/key-light-0.exr report/key-0.exr | sed 's/^render_/key0_render_/' >$@.tmp && mv $@.tmp $@
+report/key-0.tif: report/key-0.exr render/key-light-0.exr
+	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ report/key-0.exr render/key-light-0.exr
 
 report/diffuse.tif report/specular.tif: report/%.tif: svbrdf/svbrdf.mbs
 	@mkdir -p report
@@ -343,11 +355,12 @@ PICTURES += $(TAU_PLOT)
 
 pictures: $(PICTURES)
 
-report.txt: $(REPORT_PARTS) k.txt
+report.txt: $(REPORT_PARTS) k.txt key.txt
 	{ awk '$$1 == "tau_g" || $$1 == "tau_l"' tau.txt; awk '$$1 == "dim_mean" || $$1 == "k_auto"' dim.txt; \
 	  echo "k $$(cat k.txt)"; \
 	  if [ -f eval.txt ]; then awk '$$1 ~ /^brdf_rel_l2(_median|_p95)?$$/ || $$1 ~ /^(normal|tangent)_err_deg/' eval.txt; fi; \
 	  if [ -f render.txt ]; then awk '$$1 == "render_rel_rmse"' render.txt; fi; \
+	  awk '$$1 == "key0_render_rel_rmse"' key.txt; \
 	  awk '!/^#/ { printf "tau_N_%s %s %s\n", $$1, $$2, $$3 }' tau-N.txt; } >$@.tmp && mv $@.tmp $@
 
 report: report.txt pictures
@@ -358,6 +371,6 @@ report: report.txt pictures
 clean-mb:
 	rm -rf .mb svd.mbs match.mbs refs.mbs ukeys.mbs nbrs.mbs weights.mbs k.txt dim.txt tau.txt tau-advice.txt \
 		tau-N.txt tau-N.lights tau-N.svd tau-N.match lights-*.mbs keys-*.mbs \
-		svbrdf render report eval.txt render.txt report.txt error.exr *.tmp \
+		svbrdf render report eval.txt render.txt key.txt report.txt error.exr *.tmp \
 		$(if $(filter lights.mbs,$(LIGHTS_SRC)),photos.mk hdr.list hdr camera.txt pose.txt lights.mbs keys.mbs) \
 		$(if $(filter reps.mbs,$(REPS)),probe-hdr.mbs slices.mbs reps.mbs)
