@@ -44,6 +44,7 @@
 #	         view to o* (mb-proj -C); no: the paper's constant o*
 #	ERRMAP_BV  BRDF vector of the report's error map (default 4,8)
 #	NDF      mb-ndf options
+#	GRAB     mb-grab options for `make probe` (device, LEDs, points)
 #	LLE      weights: soft (default), convex, nonneg, lle (eq. 11-12),
 #	         nearest, global, nnls; see mb-lle(1) for why soft over 64
 #	         neighbours
@@ -83,7 +84,15 @@ mb_ := $(if $(MB_TOOLS),$(abspath $(MB_TOOLS))/,)
 C := $(CAPTURES)
 
 .DELETE_ON_ERROR:
-.PHONY: all report pictures clean-mb
+.PHONY: all report pictures clean-mb probe
+
+# Capturing phase 1 from the device itself: `make probe GRAB='-d /dev/video0
+# -l /dev/ttyACM0 -n 200'` runs mb-grab (sustained mode: move the probe
+# slowly over the sample) into $(C)/frames.mbs, written under a temporary
+# name and kept only when mb-grab ends well; the next `make` fits it.
+probe:
+	@mkdir -p $(C)
+	$(mb_)mb-grab $(GRAB) >$(C)/frames.mbs.tmp && mv $(C)/frames.mbs.tmp $(C)/frames.mbs
 
 all: svbrdf/svbrdf.mbs
 

@@ -32,9 +32,12 @@ t-ledemu -s "$s/state" -p "$s/led" &
 led=$!
 trap 'kill $led 2>/dev/null || :' EXIT
 i=0; while [ ! -e "$s/led" ] && [ $i -lt 50 ]; do sleep 0.1; i=$((i + 1)); done
+# through the material's own rule (make probe), as with a real device
+cp "$TOP/tests/demo/Makefile" "$dir/Makefile"
 env LD_PRELOAD="$TOP/tests/preload/v4l2emu.so" MB_V4L2EMU_SCENE="$s/scene.mbs" \
 	MB_V4L2EMU_LEDSTATE="$s/state" ASAN_OPTIONS=verify_asan_link_order=0 \
-	mb-grab -l "$s/led" -n "$POINTS" -f SBGGR16 >"$c/frames.mbs"
+	make -s -C "$dir" --no-print-directory MB_MK="$TOP/lib/mb.mk" MB_TOOLS="$TOP/bin" probe \
+	GRAB="-l $s/led -n $POINTS -f SBGGR16"
 kill $led 2>/dev/null || true
 t1=$(date +%s)
 echo "demo: phase 2: $N key photos ($((t1 - t0)) s for phase 1)"
