@@ -24,6 +24,7 @@ enum light_kind { LIGHT_POINT, LIGHT_DISK, LIGHT_ENV, LIGHT_STREAM };
 
 struct options {
 	double view[2];           /* theta, phi in degrees */
+	int have_view;            /* -v given */
 	enum light_kind kind;
 	double light[3];          /* theta, phi, radius in degrees */
 	char *env;                /* env: or lights: file (owned) */
@@ -53,6 +54,8 @@ struct light_set {
 	double *dirs;             /* 3n */
 	double *wgt;              /* 3n */
 	double footprint;
+	int have_view;            /* lights: the stream's o* */
+	double view[3];
 };
 
 static void sph_dir(double theta_deg, double phi_deg, double d[3])
@@ -76,35 +79,40 @@ static void light_add(struct light_set *L, size_t *cap, const double d[3], const
 }
 
 /* lights:FILE,J: record J of a light stream (mblight(5)), already cell
- * means on its own Shirley-Chiu grid: a key photo's light as mb-probe
- * recovered it, so that the reconstruction can be rendered as the photo saw
- * it */
+ * means on its own Shirley-Chiu grid (mb-proj.h's light cells): a key
+ * photo's light as mb-probe recovered it, so that the reconstruction can be
+ * rendered as the photo saw it, from the stream's VIEW unless -v says
+ * otherwise */
 static void stream_light(struct light_set *L, const struct options *o)
 {
 	struct mbs_reader *rd = mbs_open(o->env);
-	int r = (int)mbs_need_int(&rd->hdr, "LIGHT_RES", 1, 1024, rd->name);
-	const struct mbs_field *f = mbs_need_field(&rd->hdr, "radiance", (size_t)3 * r * r, rd->name);
+	int r = (int)mbs_need_int(&rd->hdr, "LIGHT_RES", 1, MB_LIGHT_RES_MAX, rd->name);
+	size_t nc = (size_t)r * r;
+	const struct mbs_field *f = mbs_need_field(&rd->hdr, "radiance", 3 * nc, rd->name);
+	mbs_need_reals(&rd->hdr, "VIEW", L->view, 3, rd->name);
+	L->have_view = 1;
 	const void *rec = NULL;
 	for (long k = 0; k <= o->light_rec; k++)
 		if (!(rec = mbs_read(rd)))
 			mb_die("%s: no light %ld (the stream has %ld)", rd->name, o->light_rec, k);
-	float *rad = mb_mallocarray((size_t)3 * r * r, sizeof *rad);
+	float *rad = mb_mallocarray(3 * nc, sizeof *rad);
+	double *dirs = mb_mallocarray(3 * nc, sizeof *dirs);
 	mbs_get_f32(f, rec, rad);
-	double cell = 2 * PI / ((double)r * r);
+	mb_light_cells(r, dirs);
+	L->footprint = mb_light_footprint(r);
 	size_t cap = 0;
-	for (int j = 0; j < r; j++)
-		for (int i = 0; i < r; i++) {
-			double d[3], w[3];
-			const float *v = rad + 3 * ((size_t)j * r + i);
-			mb_sc_to_dir((i + 0.5) / r, (j + 0.5) / r, d);
-			if (!(v[0] > 0 || v[1] > 0 || v[2] > 0))
-				continue;
-			for (int c = 0; c < 3; c++)
-				w[c] = v[c] * d[2] * cell;
-			light_add(L, &cap, d, w);
-		}
-	L->footprint = cell;
+	for (size_t k = 0; k < nc; k++) {
+		const float *v = rad + 3 * k;
+		const double *d = dirs + 3 * k;
+		double w[3];
+		if (!(v[0] > 0 || v[1] > 0 || v[2] > 0))
+			continue;
+		for (int c = 0; c < 3; c++)
+			w[c] = v[c] * d[2] * L->footprint;
+		light_add(L, &cap, d, w);
+	}
 	free(rad);
+	free(dirs);
 	mbs_close(rd);
 }
 
@@ -449,7 +457,10 @@ static void render(const struct options *o)
 	struct mb_reps reps = {0};
 	make_light(&L, o);
 	s.L = &L;
-	sph_dir(o->view[0], o->view[1], s.o);
+	if (L.have_view && !o->have_view)
+		memcpy(s.o, L.view, sizeof s.o);
+	else
+		sph_dir(o->view[0], o->view[1], s.o);
 	open_source(&s, o, &reps);
 
 	long W = s.width, H = s.height;
@@ -592,6 +603,7 @@ int main(int argc, char **argv)
 				mb_usage_error("-v: '%s' is not theta,phi (degrees)", optarg);
 			if (o.view[0] < 0 || o.view[0] >= 90)
 				mb_usage_error("-v: view theta %g outside [0, 90) degrees", o.view[0]);
+			o.have_view = 1;
 			break;
 		case 'l': parse_light(optarg, &o); break;
 		case 'E':

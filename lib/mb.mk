@@ -332,9 +332,7 @@ report/key-0.exr: $(KEYS)
 # the input beside it at one exposure, and their difference in the report
 render/key-light-0.exr: svbrdf/svbrdf.mbs $(LIGHTS)
 	@mkdir -p render
-	$(mb_)mb-render -v $$($(mb_)mb-info -k VIEW $(LIGHTS) | awk -F, '{ printf "%.9g,%.9g", \
-	  atan2(sqrt($$1 * $$1 + $$2 * $$2), $$3) * 57.29577951308232, atan2($$2, $$1) * 57.29577951308232 }') \
-	  -l lights:$(LIGHTS),0 -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
+	$(mb_)mb-render -l lights:$(LIGHTS),0 -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
 key.txt: render/key-light-0.exr report/key-0.exr
 	$(mb_)mb-eval -i render/key-light-0.exr report/key-0.exr | sed 's/^render_/key0_render_/' >$@.tmp && mv $@.tmp $@
 report/key-0.tif: report/key-0.exr render/key-light-0.exr
