@@ -26,12 +26,13 @@ struct ndf {
 	int C, S, leds;
 	struct mbs_header oh;
 	struct mb_brdf_fields bf;
-	const struct mbs_field *ocov, *ores, *otd;
+	const struct mbs_field *ocov, *ores;
 	int *pass_in, *pass_out, npass;
 	struct mbs_writer *w;
 	struct mb_ndffit *fit;
 	struct mb_brdf b;
 	uint8_t *cov;
+	float *rhobuf;                  /* the rho of a point's slices */
 	unsigned char *orec;
 	long long points, failed;
 };
@@ -81,11 +82,9 @@ setup(struct ndf *n, const char *path)
 	size_t R2 = (size_t)n->fo.res * n->fo.res;
 	mbs_add_field(&n->oh, "coverage", MBS_U8, R2);
 	mbs_add_field(&n->oh, "residual", MBS_F32, 1);
-	mbs_add_field(&n->oh, "theta_d_max", MBS_F32, 1);
 	mb_brdf_find_fields(&n->bf, &n->oh, "output");
 	n->ocov = &n->oh.fields[mbs_find_field(&n->oh, "coverage")];
 	n->ores = &n->oh.fields[mbs_find_field(&n->oh, "residual")];
-	n->otd = &n->oh.fields[mbs_find_field(&n->oh, "theta_d_max")];
 	n->pass_in = mb_mallocarray(n->oh.nfields + 1, sizeof *n->pass_in);
 	n->pass_out = mb_mallocarray(n->oh.nfields + 1, sizeof *n->pass_out);
 	for (size_t k = 0; k < n->oh.nfields; k++) {
@@ -98,6 +97,7 @@ setup(struct ndf *n, const char *path)
 	n->fit = mb_ndffit_new(&dev, n->S, (int)org[0], (int)org[1], &n->fo);
 	mb_brdf_init(&n->b, n->fo.res);
 	n->cov = mb_malloc(R2);
+	n->rhobuf = mb_mallocarray((size_t)MB_DEVICE_MAX_LEDS * n->C * S2, sizeof *n->rhobuf);
 	n->orec = mb_calloc(1, n->oh.record_size);
 	n->w = mbs_create(NULL, &n->oh);
 }
@@ -111,7 +111,7 @@ finish_point(struct ndf *n, unsigned char **recs, int ns, long long point)
 
 	if (!ns)
 		return;
-	float *rho = mb_mallocarray((size_t)ns * n->C * S2, sizeof *rho);
+	float *rho = n->rhobuf;
 	n->points++;
 	for (int l = 0; l < ns; l++) {
 		float light[3];
@@ -123,7 +123,6 @@ finish_point(struct ndf *n, unsigned char **recs, int ns, long long point)
 		sl[l].valid = recs[l] + n->valid->offset;
 	}
 	const char *why = mb_ndffit_point(n->fit, ns, sl, n->C, &n->b, n->cov, &info);
-	free(rho);
 	if (why) {
 		n->failed++;
 		mb_warn("point %lld left out: %s (residual %.3g)", point, why, info.residual);
@@ -145,8 +144,6 @@ finish_point(struct ndf *n, unsigned char **recs, int ns, long long point)
 	memcpy(n->orec + n->ocov->offset, n->cov, (size_t)n->fo.res * n->fo.res);
 	float r = (float)info.residual;
 	mbs_put_f32(n->ores, n->orec, &r);
-	r = (float)(info.theta_d_max * 180 / 3.14159265358979323846);
-	mbs_put_f32(n->otd, n->orec, &r);
 	mbs_write(n->w, n->orec);
 	/* a live capture: each representative leaves as soon as it is made */
 	if (fflush(stdout))
@@ -217,6 +214,7 @@ main(int argc, char **argv)
 	free(n.pass_in);
 	free(n.pass_out);
 	free(n.cov);
+	free(n.rhobuf);
 	free(n.orec);
 	return 0;
 }

@@ -47,7 +47,6 @@ struct mb_ndffit_info {
 	double eta_gain;      /* what the best eta gained over eta0 near the lobe */
 	double covered;       /* fraction of the NDF's cells the data cover */
 	long samples;         /* samples used */
-	double theta_d_max;   /* the largest angle between o and h they have, radians */
 	double lobe[3];       /* the fill lobe: GGX ax, ay, angle (radians) */
 	int lobe_kind;        /* MB_NDF_GGX or MB_NDF_BECKMANN */
 };

@@ -58,9 +58,21 @@ struct ledcache {
 	float *oh;
 };
 
+struct etasample {
+	float y, oh, q;     /* q = 1 / (pi P(o) P(i)) */
+	int cell;           /* compact index */
+};
+
+struct etaset {
+	struct etasample *s;
+	size_t n, cap;
+	int ncell;
+	double *sya, *saa;
+	double syy;
+};
+
 struct mb_ndffit {
 	struct mb_ndffit_opts o;
-	struct mb_device dev;
 	int S, R, nin;
 	int *inside;              /* crop pixels inside the disc */
 	double *view;             /* 3 per crop pixel */
@@ -76,6 +88,13 @@ struct mb_ndffit {
 	double *cd, *cw, *ch;     /* coarse data, weight, centre direction */
 	double lobe[3];
 	int lobe_kind;
+	/* scratch, made once: the minimum filter's summed-area tables, a
+	 * table, cell numbers, the eta search's samples and sums */
+	double *sat;
+	int *satc;
+	float *tmp;
+	int *cellid;
+	struct etaset es;
 };
 
 /* ---- setup ---- */
@@ -137,7 +156,6 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 {
 	struct mb_ndffit *f = mb_calloc(1, sizeof *f);
 	f->o = *o;
-	f->dev = *d;
 	f->S = S;
 	f->R = o->res;
 	size_t S2 = (size_t)S * S, R2 = (size_t)f->R * f->R;
@@ -163,6 +181,12 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 	f->po = mb_mallocarray(S2, sizeof *f->po);
 	for (int l = 0; l < MB_DEVICE_MAX_LEDS; l++)
 		f->ys[l] = mb_mallocarray((size_t)f->nin, sizeof(float));
+	f->sat = mb_mallocarray(S2 + 2 * (size_t)S + 1, sizeof *f->sat);
+	f->satc = mb_mallocarray(S2 + 2 * (size_t)S + 1, sizeof *f->satc);
+	f->tmp = mb_mallocarray(R2, sizeof *f->tmp);
+	f->cellid = mb_mallocarray(R2, sizeof *f->cellid);
+	f->es.sya = mb_mallocarray(R2 + 1, sizeof *f->es.sya);
+	f->es.saa = mb_mallocarray(R2 + 1, sizeof *f->es.saa);
 	f->cb = f->R > COARSE ? f->R / COARSE : 1;
 	f->cg = (f->R + f->cb - 1) / f->cb;
 	size_t G2 = (size_t)f->cg * f->cg;
@@ -202,6 +226,13 @@ mb_ndffit_free(struct mb_ndffit *f)
 	free(f->cd);
 	free(f->cw);
 	free(f->ch);
+	free(f->sat);
+	free(f->satc);
+	free(f->tmp);
+	free(f->cellid);
+	free(f->es.s);
+	free(f->es.sya);
+	free(f->es.saa);
 	free(f);
 }
 
@@ -531,35 +562,29 @@ round_(struct mb_ndffit *f, struct point *pt, struct mb_brdf *b, double eta, int
  * the lobe is (above ETA_SIGNAL of the peak) count: the samples that are
  * noise about zero would otherwise prefer a flat F (a large eta).
  */
-struct etasample {
-	float y, oh, q;     /* q = 1 / (pi P(o) P(i)) */
-	int cell;           /* compact index */
-};
-
-struct etaset {
-	struct etasample *s;
-	size_t n;
-	int ncell;
-	double *sya, *saa;
-	double syy;
-};
-
 static void
-eta_collect(struct mb_ndffit *f, const struct point *pt, float *t, struct etaset *e)
+eta_collect(struct mb_ndffit *f, const struct point *pt)
 {
 	size_t R2 = (size_t)f->R * f->R, cap = 0;
 	double top = 0;
-	int *id = mb_mallocarray(R2, sizeof *id);
+	int *id = f->cellid;
+	float *t = f->tmp;
+	struct etaset *e = &f->es;
 	blend(f, t);
 	for (size_t c = 0; c < R2; c++)
 		if (f->den[c] >= f->o.prior && t[c] > top)
 			top = t[c];
-	memset(e, 0, sizeof *e);
+	e->n = 0;
+	e->ncell = 0;
+	e->syy = 0;
 	for (size_t c = 0; c < R2; c++)
 		id[c] = f->den[c] >= f->o.prior && t[c] >= ETA_SIGNAL * top ? e->ncell++ : -1;
 	for (int l = 0; l < pt->n; l++)
 		cap += (size_t)pt->led[l]->n;
-	e->s = mb_mallocarray(cap, sizeof *e->s);
+	if (cap > e->cap) {
+		e->s = mb_reallocarray(e->s, cap, sizeof *e->s);
+		e->cap = cap;
+	}
 	for (int l = 0; l < pt->n; l++) {
 		const struct ledcache *c = pt->led[l];
 		const float *y = f->ys[l];
@@ -582,9 +607,6 @@ eta_collect(struct mb_ndffit *f, const struct point *pt, float *t, struct etaset
 			e->syy += (double)y[s] * y[s];
 		}
 	}
-	e->sya = mb_mallocarray((size_t)e->ncell + 1, sizeof *e->sya);
-	e->saa = mb_mallocarray((size_t)e->ncell + 1, sizeof *e->saa);
-	free(id);
 }
 
 static double
@@ -674,8 +696,8 @@ const char *
 mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int channels,
 	struct mb_brdf *b, uint8_t *cov, struct mb_ndffit_info *info)
 {
-	int C = channels, S = f->S;
-	size_t S2 = (size_t)S * S, R2 = (size_t)f->R * f->R;
+	int C = channels;
+	size_t R2 = (size_t)f->R * f->R;
 	struct point pt = { .n = n };
 	double rho_d[3] = { 0, 0, 0 };
 
@@ -687,12 +709,10 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 			return "more LED directions than the device has";
 
 	/* eq. 19: rho_d per channel, the mean over LEDs of the minimum */
-	double *sum = mb_mallocarray((S2 + 2 * S + 1), sizeof *sum);
-	int *cnt = mb_mallocarray((S2 + 2 * S + 1), sizeof *cnt);
 	for (int c = 0; c < C; c++) {
 		int used = 0;
 		for (int l = 0; l < n; l++) {
-			double m = box_min(f, &s[l], C, c, sum, cnt);
+			double m = box_min(f, &s[l], C, c, f->sat, f->satc);
 			if (m != HUGE_VAL) {
 				rho_d[c] += m;
 				used++;
@@ -700,11 +720,9 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 		}
 		rho_d[c] = used && rho_d[c] > 0 ? rho_d[c] / used : 0;
 	}
-	free(sum);
-	free(cnt);
 
 	/* eq. 20: the specular samples, summed over channels (one shared NDF) */
-	double total2 = 0, ohmin = 1, spec2 = 0;
+	double total2 = 0, spec2 = 0;
 	long used = 0;
 	double rd = 0;
 	for (int c = 0; c < C; c++)
@@ -732,8 +750,6 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 			if (!isfinite(v))
 				return "reflectance not finite";
 			y[k] = (float)(v - rd);
-			if (lc->oh[k] < ohmin)
-				ohmin = lc->oh[k];
 			for (int q = 0; q < 4; q++) {
 				int c = lc->idx[4 * k + q];
 				if (lc->w[4 * k + q] > 0 && lc->oh[k] < f->ohcell[c])
@@ -745,7 +761,6 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 		}
 	}
 	info->samples = used;
-	info->theta_d_max = acos(fmin(1, fmax(-1, ohmin)));
 	if (used < 16)
 		return "too few measured samples";
 
@@ -773,17 +788,11 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 		if (!round_(f, &pt, b, eta, it == 0))
 			return "no specular mass";
 	if (!(f->o.eta > 1)) {
-		float *t = mb_mallocarray(R2, sizeof *t);
-		struct etaset es;
-		eta_collect(f, &pt, t, &es);
-		double e = eta_search(&es);
-		double c0 = eta_cost(&es, eta), c1 = eta_cost(&es, e);
+		eta_collect(f, &pt);
+		double e = eta_search(&f->es);
+		double c0 = eta_cost(&f->es, eta), c1 = eta_cost(&f->es, e);
 		info->eta_gain = c0 > 0 ? (c0 - c1) / c0 : 0;
 		eta = info->eta_gain >= f->o.eta_gain ? e : f->o.eta_none;
-		free(es.s);
-		free(es.sya);
-		free(es.saa);
-		free(t);
 		if (!round_(f, &pt, b, eta, 0))
 			return "no specular mass";
 	}
