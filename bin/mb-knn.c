@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include "mb.h"
+#include "mb-match.h"
 #include "mb-knn.h"
 
 static const char usage[] =
@@ -49,27 +50,6 @@ static void parse_options(int argc, char **argv, struct options *o)
 	if (argc - optind != 1)
 		mb_usage_error(argc - optind ? "too many arguments" : "no matching vector table");
 	o->match = argv[optind];
-}
-
-/* The table's match field as one contiguous M x DIM array; the table's
- * records are freed (only its header is kept, for the nested history). */
-static float *load_matching_vectors(struct mbs_table *t, int *dim)
-{
-	const struct mbs_field *f = mbs_need_field(&t->hdr, "match", 0, t->name);
-	if (t->n == 0)
-		mb_die("%s: no matching vectors", t->name);
-	size_t d = f->count;
-	float *v = mb_mallocarray(t->n, d * sizeof *v);
-	for (size_t i = 0; i < t->n; i++) {
-		const void *rec = mbs_table_record(t, i);
-		if (mbs_nonfinite(f, rec))
-			mb_die("%s: record %zu: match has a NaN or infinite element", t->name, i + 1);
-		mbs_get_f32(f, rec, v + i * d);
-	}
-	free(t->data);
-	t->data = NULL;
-	*dim = (int)d;
-	return v;
 }
 
 /* Output layout: the input's fields except any earlier nbr and nbr_dist
@@ -179,10 +159,10 @@ int main(int argc, char **argv)
 	struct options o;
 	parse_options(argc, argv, &o);
 	mb_blas_threads(1);
-	struct mbs_table *match = mbs_load_table(o.match);
-	size_t m = match->n;
+	struct mbs_table *match;
 	int dim;
-	float *vectors = load_matching_vectors(match, &dim);
+	float *vectors = mb_match_load(o.match, &match, &dim);
+	size_t m = match->n;
 	struct mb_knn_opts ko = { .trees = o.trees, .checks = o.checks, .threads = o.threads, .seed = 1 };
 	if (o.search >= 0)
 		ko.search = (enum mb_knn_search)o.search;

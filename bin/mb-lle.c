@@ -9,6 +9,7 @@
 
 #include "mb.h"
 #include "mb-knn.h"
+#include "mb-match.h"
 
 static const char usage[] =
 	"mb-lle [-m soft|convex|nonneg|lle|nearest|global|nnls] [-e eps] [-l locality] [-s sum_weight] [-j threads] match.mbs";
@@ -337,23 +338,14 @@ int main(int argc, char **argv)
 	struct options o;
 	parse_options(argc, argv, &o);
 	mb_blas_threads(1);
-	struct mbs_table *match = mbs_load_table(o.match);
-	const struct mbs_field *mf = mbs_need_field(&match->hdr, "match", 0, match->name);
-	if (match->n == 0)
-		mb_die("%s: no matching vectors", match->name);
-	struct context c = { .o = &o, .dim = (int)mf->count, .m = match->n };
-	size_t d = mf->count;
-	float *vectors = mb_mallocarray(match->n, d * sizeof *vectors);
+	struct mbs_table *match;
+	int dim;
+	float *vectors = mb_match_load(o.match, &match, &dim);
+	struct context c = { .o = &o, .dim = dim, .m = match->n };
+	size_t d = (size_t)dim;
 	const float **rows = mb_mallocarray(match->n, sizeof *rows);
-	for (size_t i = 0; i < match->n; i++) {
-		const void *rec = mbs_table_record(match, i);
-		if (mbs_nonfinite(mf, rec))
-			mb_die("%s: record %zu: match has a NaN or infinite element", match->name, i + 1);
-		mbs_get_f32(mf, rec, vectors + i * d);
+	for (size_t i = 0; i < match->n; i++)
 		rows[i] = vectors + i * d;
-	}
-	free(match->data);
-	match->data = NULL;
 	c.vectors = vectors;
 	c.rows = rows;
 	double *global_a = NULL;

@@ -151,6 +151,15 @@ size_t mbs_nonfinite(const struct mbs_field *f, const void *rec)
 		return 0;
 	const unsigned char *base = (const unsigned char *)rec + f->offset;
 	size_t bad = 0;
+	if (HOST_LE && f->type == MBS_F32) {
+		/* exponent bits all set: infinite or NaN */
+		for (size_t i = 0; i < f->count; i++) {
+			uint32_t b;
+			memcpy(&b, base + 4 * i, 4);
+			bad += (b & 0x7f800000u) == 0x7f800000u;
+		}
+		return bad;
+	}
 	for (size_t i = 0; i < f->count; i++)
 		bad += !isfinite(element(f, base, i));
 	return bad;

@@ -36,6 +36,9 @@ void *mb_calloc(size_t count, size_t size);
 void *mb_mallocarray(size_t count, size_t size);
 void *mb_realloc(void *p, size_t n);
 void *mb_reallocarray(void *p, size_t count, size_t size);
+/* count x size bytes for a large table, huge-page aligned where that helps;
+ * freed with free(). */
+void *mb_bigarray(size_t count, size_t size);
 char *mb_strdup(const char *s);
 /* x*y with overflow detection: returns 0 and sets *out, or -1 on overflow */
 int mb_mul_overflow(size_t x, size_t y, size_t *out);

@@ -133,6 +133,10 @@ const void *mbs_read(struct mbs_reader *r);
  * replaces r->hdr), 0 at end of input.  Dies on a malformed next header. */
 int mbs_next_stream(struct mbs_reader *r);
 void mbs_close(struct mbs_reader *r);
+/* The declared COUNT when the input is a regular file that holds at least
+ * that many records after the current position, else -1: a count one may
+ * allocate for before reading. */
+int64_t mbs_count_present(const struct mbs_reader *r);
 /* Dies with "name: record I: message" (I counted from 1). */
 _Noreturn void mbs_die_record(const struct mbs_reader *r, const char *fmt, ...)
 	__attribute__((format(printf, 2, 3)));

@@ -4,6 +4,7 @@
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "mb.h"
 
@@ -115,14 +116,35 @@ void mbs_close(struct mbs_reader *r)
 	free(r);
 }
 
+int64_t mbs_count_present(const struct mbs_reader *r)
+{
+	struct stat st;
+	off_t at;
+	int64_t c = r->hdr.count;
+	if (c < 0 || fstat(fileno(r->fp), &st) != 0 || !S_ISREG(st.st_mode))
+		return -1;
+	at = ftello(r->fp);
+	if (at < 0 || st.st_size < at)
+		return -1;
+	if (r->hdr.record_size && (uint64_t)(st.st_size - at) / r->hdr.record_size < (uint64_t)c)
+		return -1;
+	return c;
+}
+
 struct mbs_table *mbs_load_table(const char *path)
 {
 	struct mbs_reader *r = mbs_open(path);
 	struct mbs_table *t = mb_calloc(1, sizeof *t);
 	size_t rs = r->hdr.record_size, cap = 0;
 	const void *rec;
-	/* Grow with the data actually read, never with the declared COUNT, so a
-	 * lying header cannot make us allocate. */
+	int64_t present = mbs_count_present(r);
+	/* Allocate the declared COUNT at once only when the file holds that many
+	 * records; otherwise grow with the data actually read, so a lying header
+	 * cannot make us allocate. */
+	if (present > 0) {
+		cap = (size_t)present;
+		t->data = mb_bigarray(cap, rs);
+	}
 	while ((rec = mbs_read(r))) {
 		if (t->n == cap) {
 			cap = cap ? 2 * cap : 64;
