@@ -141,6 +141,15 @@ static void *worker(void *arg)
 			continue;
 		}
 		const int32_t *in = b->nbr_in + i * (size_t)c->k_in;
+		if (i + 1 < job->end) {
+			/* the next texel's candidates are scattered over a table of
+			 * gigabytes: fetch them while this one is weighed */
+			const int32_t *nx = in + c->k_in;
+			for (int s = 0; s < c->k_in; s++)
+				if (nx[s] >= 0)
+					for (int e = 0; e < c->dim; e += 16)
+						__builtin_prefetch(c->rows[nx[s]] + e);
+		}
 		int n = 0;
 		for (int s = 0; s < c->k_in; s++)
 			if (in[s] >= 0) {
@@ -205,6 +214,9 @@ static void make_layout(struct layout *l, const struct mbs_header *in, int globa
 {
 	mbs_header_derive(&l->out, in);
 	drop_field(&l->out, "w");
+	/* the key is read, not written: at DIM 600 it is 96% of a record, and
+	 * nothing downstream uses it (mb-lle(1)) */
+	drop_field(&l->out, "ukey");
 	l->nbr = l->dist = -1;
 	if (global) {
 		drop_field(&l->out, "nbr");

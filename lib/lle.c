@@ -22,6 +22,17 @@
  * locality-constrained linear coding (Wang et al., CVPR 2010).  Both are
  * plain extra rows of the least squares problem, so mb_nnls solves them
  * unchanged.
+ *
+ * For these three the dim rows of G and x are first reduced to n + 1 when
+ * dim is larger: with D the candidates less the key and R the upper Cholesky
+ * factor of the (n+1) x (n+1) Gram matrix of [D x], G w - x = [D x] [w; s - 1]
+ * (s = 1^T w), so ||G w - x|| = ||R [w; s - 1]|| for every w and the least
+ * squares problem on the n + 1 rows R [I; 1^T] has the same solutions.  A key
+ * of 600 elements (RGB, 200 keys) with 10 candidates then costs one Gram
+ * matrix of differences (exact float products, summed in double) instead of 600-row
+ * products at every step of the active set (mb-lle(1) gives the speed).  A
+ * candidate the Gram matrix shows in the span of the earlier ones (pivot
+ * below rounding) gets a zero row of R.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -58,8 +69,10 @@ size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n)
 	case MB_LLE_CONVEX:
 	case MB_LLE_NONNEG:
 	case MB_LLE_SOFT:
-		/* the candidates, and n rows of the locality penalty below them */
-		return (d + nn + 1) * nn + d + nn + 1 + mb_nnls_work_size(dim + n + 1, n);
+		/* the data rows (dim, or n once reduced), n rows of the locality
+		 * penalty and the soft row; then the reduction's copy and Gram */
+		return (d + nn + 2) * nn + d + nn + 2 + mb_nnls_work_size(dim + n + 2, n) +
+			(d * nn + 1) / 2 + 1 + nn + (nn + 1) * (nn + 1);
 	case MB_LLE_GLOBAL:
 	case MB_LLE_NNLS:
 		return d + mb_nnls_work_size(dim, n);
@@ -100,6 +113,87 @@ static void nearest(int dim, int n, const float *key, const float *const *cand, 
 		}
 	}
 	w[best] = 1;
+}
+
+/* a . b over n floats in double: products of floats are exact in double, so
+ * only the sums round (in four lanes of two accumulators).  The Gram matrix
+ * below is factored, which squares its condition: float sums (1e-6) were
+ * measured to spoil 64-neighbour weights, double ones agree with the
+ * unreduced solve to 5e-6. */
+typedef float v4f __attribute__((vector_size(16)));
+typedef double v4d __attribute__((vector_size(32)));
+
+__attribute__((target_clones("avx2", "default")))
+static double ddot(const float *a, const float *b, int n)
+{
+	v4d s0 = {0}, s1 = {0};
+	int i = 0;
+	for (; i + 8 <= n; i += 8) {
+		v4f x0, y0, x1, y1;
+		memcpy(&x0, a + i, sizeof x0);
+		memcpy(&y0, b + i, sizeof y0);
+		memcpy(&x1, a + i + 4, sizeof x1);
+		memcpy(&y1, b + i + 4, sizeof y1);
+		s0 += __builtin_convertvector(x0, v4d) * __builtin_convertvector(y0, v4d);
+		s1 += __builtin_convertvector(x1, v4d) * __builtin_convertvector(y1, v4d);
+	}
+	v4d t = s0 + s1;
+	double s = (t[0] + t[1]) + (t[2] + t[3]);
+	for (; i < n; i++)
+		s += (double)a[i] * (double)b[i];
+	return s;
+}
+
+/* The first n + 1 rows of g (row-major, n columns) and x such that
+ * ||g w - x|| = ||G w - key|| for every w, G the dim x n candidates (see the
+ * top of the file): with D the candidates less the key and R the Cholesky
+ * factor of the Gram matrix of [D key], G w - key = [D key] [w; 1^T w - 1], so
+ * g = R [I; 1^T] and x = R's last column.  Differences first keep the float
+ * products small where neighbours are close.  dm (n x dim floats) and c
+ * ((n+1)^2) are scratch; *rho gets the candidates' mean squared norm and
+ * dist[p] the key's distance to candidate p. */
+static void reduce_rows(int dim, int n, const float *key, const float *const *cand,
+	double *g, double *x, float *dm, double *c, double *rho, double *dist)
+{
+	size_t d = (size_t)dim, n1 = (size_t)n + 1;
+	for (int p = 0; p < n; p++)
+		for (size_t i = 0; i < d; i++)
+			dm[(size_t)p * d + i] = cand[p][i] - key[i];
+	/* c(i, j) = c[j * n1 + i] for i <= j; column n is the key */
+	for (size_t j = 0; j < n1; j++) {
+		const float *vj = j < (size_t)n ? dm + j * d : key;
+		for (size_t i = 0; i <= j; i++)
+			c[j * n1 + i] = ddot(i < (size_t)n ? dm + i * d : key, vj, dim);
+	}
+	double kk = c[n1 * n1 - 1], r2 = 0;
+	for (size_t p = 0; p < (size_t)n; p++) {
+		double dd = c[p * n1 + p], dk = c[(size_t)n * n1 + p];
+		dist[p] = sqrt(dd);
+		r2 += dd + 2 * dk + kk;
+	}
+	*rho = r2 / n;
+	/* upper Cholesky factor in place; a pivot below rounding marks a column
+	 * in the span of the earlier ones: its row of R is zero */
+	for (size_t j = 0; j < n1; j++) {
+		double *cj = c + j * n1, diag = cj[j], full = cj[j];
+		for (size_t k = 0; k < j; k++)
+			diag -= cj[k] * cj[k];
+		int dependent = !(diag > 1e-13 * full);
+		double r = dependent ? 0 : sqrt(diag);
+		cj[j] = r;
+		for (size_t l = j + 1; l < n1; l++) {
+			double *cl = c + l * n1, t = cl[j];
+			for (size_t k = 0; k < j; k++)
+				t -= cj[k] * cl[k];
+			cl[j] = dependent ? 0 : t / r;
+		}
+	}
+	for (size_t i = 0; i < n1; i++) {
+		double last = c[(size_t)n * n1 + i];
+		for (size_t p = 0; p < (size_t)n; p++)
+			g[i * (size_t)n + p] = (p >= i ? c[p * n1 + i] : 0) + last;
+		x[i] = last;
+	}
 }
 
 /* Eq. 11-12, then negative weights clamped and the rest renormalised. */
@@ -171,30 +265,39 @@ int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
 	case MB_LLE_NONNEG:
 	case MB_LLE_SOFT: {
 		int soft = m == MB_LLE_SOFT && par->sum_weight > 0;
-		int rows = dim + (locality > 0 ? n : 0) + soft;
-		double *g = work, *x = g + (size_t)rows * nn;
-		for (int i = 0; i < dim; i++) {
-			x[i] = key[i];
-			for (int p = 0; p < n; p++)
-				g[(size_t)i * nn + (size_t)p] = cand[p][i];
+		int reduce = dim > n + 1;
+		int data = reduce ? n + 1 : dim;
+		int rows = data + (locality > 0 ? n : 0) + soft;
+		double *g = work, *x = g + (size_t)rows * nn, rho = 0;
+		double *scratch = x + rows + mb_nnls_work_size(rows, n);
+		double *dist = scratch + (d * nn + 1) / 2 + 1, *c = dist + nn;
+		size_t dr = (size_t)data;
+		if (reduce) {
+			reduce_rows(dim, n, key, cand, g, x, (float *)scratch, c, &rho, dist);
+		} else {
+			for (int i = 0; i < dim; i++) {
+				x[i] = key[i];
+				for (int p = 0; p < n; p++)
+					g[(size_t)i * nn + (size_t)p] = cand[p][i];
+			}
+			for (size_t q = 0; q < d * nn; q++)
+				rho += g[q] * g[q];
+			rho /= (double)nn;
 		}
 		if (locality > 0) {
-			/* row dim + p: sqrt(locality) d_p w_p, so the objective gains
+			/* row data + p: sqrt(locality) d_p w_p, so the objective gains
 			 * locality * sum (w_p d_p)^2 */
 			double sl = sqrt(locality);
-			memset(g + d * nn, 0, nn * nn * sizeof *g);
+			memset(g + dr * nn, 0, nn * nn * sizeof *g);
 			for (int p = 0; p < n; p++) {
-				x[dim + p] = 0;
-				g[(d + (size_t)p) * nn + (size_t)p] = sl * sqrt(dist2(key, cand[p], dim));
+				x[data + p] = 0;
+				g[(dr + (size_t)p) * nn + (size_t)p] = sl *
+					(reduce ? dist[p] : sqrt(dist2(key, cand[p], dim)));
 			}
 		}
 		if (soft) {
 			/* a last row sqrt(mu rho) (1^T w - 1): the sum held near 1 with
 			 * weight sum_weight relative to a typical candidate */
-			double rho = 0;
-			for (size_t q = 0; q < d * nn; q++)
-				rho += g[q] * g[q];
-			rho /= (double)nn;
 			double sr = sqrt(par->sum_weight * (rho > 0 ? rho : 1));
 			size_t last = (size_t)rows - 1;
 			for (int p = 0; p < n; p++)

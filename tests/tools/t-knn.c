@@ -6,7 +6,7 @@
  *   t-knn brute match.mbs < nbrs.mbs     prints "mismatches n": neighbours
  *                                        differing from a plain double scan
  *   t-knn recall exact.mbs < approx.mbs  prints "recall r"
- *   t-knn convex match.mbs < w.mbs       prints "convex_dw d" and
+ *   t-knn convex match.mbs keys.mbs < w.mbs   prints "convex_dw d" and
  *                                        "convex_dobj o": the largest weight
  *                                        and objective difference against an
  *                                        enumeration of every face of the simplex
@@ -243,13 +243,13 @@ static double objective(int dim, int n, const float *key, const float *const *g,
 /* The minimum over every subset S of the equality-constrained least squares
  * solution on S, kept when it is non-negative: the optimum of a convex
  * quadratic on the simplex lies in the relative interior of one face. */
-static void convex(const char *path)
+static void convex(const char *path, const char *keys)
 {
 	size_t m;
 	int dim;
 	float *v = load_vectors(path, &m, &dim);
-	struct mbs_reader *r = mbs_open("-");
-	const struct mbs_field *uf = mbs_need_field(&r->hdr, "ukey", (size_t)dim, "stdin");
+	struct mbs_reader *r = mbs_open("-"), *kr = mbs_open(keys);
+	const struct mbs_field *uf = mbs_need_field(&kr->hdr, "ukey", (size_t)dim, kr->name);
 	const struct mbs_field *nf = mbs_need_field(&r->hdr, "nbr", 0, "stdin");
 	const struct mbs_field *wf = mbs_need_field(&r->hdr, "w", nf->count, "stdin");
 	int k = (int)nf->count;
@@ -263,7 +263,10 @@ static void convex(const char *path)
 	double max_dw = 0, max_dobj = 0;
 	const void *rec;
 	while ((rec = mbs_read(r))) {
-		mbs_get_f32(uf, rec, q);
+		const void *krec = mbs_read(kr);
+		if (!krec)
+			mb_die("%s: fewer keys than weights", kr->name);
+		mbs_get_f32(uf, krec, q);
 		mbs_get_i64(nf, rec, nb);
 		mbs_get_f32(wf, rec, wg);
 		int n = 0, map[12];
@@ -323,6 +326,7 @@ static void convex(const char *path)
 	}
 	printf("convex_dw %.3g\nconvex_dobj %.3g\n", max_dw, max_dobj);
 	mbs_close(r);
+	mbs_close(kr);
 	free(v); free(q); free(wg); free(nb); free(g); free(best); free(wd);
 }
 
@@ -340,8 +344,8 @@ int main(int argc, char **argv)
 		brute(argv[2]);
 	} else if (argc == 3 && strcmp(argv[1], "recall") == 0) {
 		recall(argv[2]);
-	} else if (argc == 3 && strcmp(argv[1], "convex") == 0) {
-		convex(argv[2]);
+	} else if (argc == 4 && strcmp(argv[1], "convex") == 0) {
+		convex(argv[2], argv[3]);
 	} else {
 		mb_usage();
 	}
