@@ -176,24 +176,33 @@ static void *worker(void *arg)
 	return NULL;
 }
 
-/* Weighs records [0, n) of the block on the context's threads: contiguous
- * ranges, each record independent of the others, so the output does not
- * depend on the thread count. */
-static void weigh_block(const struct context *c, struct block *b)
-{
-	int nt = c->o->threads;
-	if ((size_t)nt > b->n)
-		nt = (int)b->n;
+/* Weighs records [0, n) of the block on the context's threads, in the
+ * background until weigh_wait: contiguous ranges, each record independent of
+ * the others, so the output does not depend on the thread count. */
+struct weighing {
+	int nt;
 	struct job jobs[256];
 	pthread_t tid[256];
-	for (int t = 0; t < nt; t++) {
-		jobs[t] = (struct job){ c, b, b->n * (size_t)t / (size_t)nt, b->n * (size_t)(t + 1) / (size_t)nt };
-		if (t > 0 && pthread_create(&tid[t], NULL, worker, &jobs[t]))
+};
+
+static void weigh_start(struct weighing *g, const struct context *c, struct block *b)
+{
+	g->nt = c->o->threads;
+	if ((size_t)g->nt > b->n)
+		g->nt = (int)b->n;
+	for (int t = 0; t < g->nt; t++) {
+		g->jobs[t] = (struct job){ c, b, b->n * (size_t)t / (size_t)g->nt,
+			b->n * (size_t)(t + 1) / (size_t)g->nt };
+		if (pthread_create(&g->tid[t], NULL, worker, &g->jobs[t]))
 			mb_die("cannot start a thread:");
 	}
-	worker(&jobs[0]);
-	for (int t = 1; t < nt; t++)
-		pthread_join(tid[t], NULL);
+}
+
+static void weigh_wait(struct weighing *g)
+{
+	for (int t = 0; t < g->nt; t++)
+		pthread_join(g->tid[t], NULL);
+	g->nt = 0;
 }
 
 /* Output layout: the input's fields except those we write, then ours. */
@@ -270,74 +279,94 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 
 	size_t in_rs = r->hdr.record_size, out_rs = l.out.record_size;
 	size_t ki = (size_t)c->k_in, ko = (size_t)c->k_out;
-	struct block b = {0};
-	b.keys = mb_mallocarray(BLOCK, (size_t)c->dim * sizeof *b.keys);
-	b.nbr_in = mb_mallocarray(BLOCK * ki + 1, sizeof *b.nbr_in);
-	b.nbr = mb_mallocarray(BLOCK * ko, sizeof *b.nbr);
-	b.dist = mb_mallocarray(BLOCK * ko, sizeof *b.dist);
-	b.w = mb_mallocarray(BLOCK * ko, sizeof *b.w);
-	b.failed = mb_calloc(BLOCK, sizeof *b.failed);
-	unsigned char *in = mb_mallocarray(BLOCK, in_rs);
+	/* two blocks: the next is read while the threads weigh this one */
+	struct block blk[2] = {{0}};
+	unsigned char *raw[2];
+	for (int h = 0; h < 2; h++) {
+		struct block *b = &blk[h];
+		b->keys = mb_mallocarray(BLOCK, (size_t)c->dim * sizeof *b->keys);
+		b->nbr_in = mb_mallocarray(BLOCK * ki + 1, sizeof *b->nbr_in);
+		b->nbr = mb_mallocarray(BLOCK * ko, sizeof *b->nbr);
+		b->dist = mb_mallocarray(BLOCK * ko, sizeof *b->dist);
+		b->w = mb_mallocarray(BLOCK * ko, sizeof *b->w);
+		b->failed = mb_calloc(BLOCK, sizeof *b->failed);
+		raw[h] = mb_mallocarray(BLOCK, in_rs);
+	}
 	unsigned char *out = mb_calloc(1, out_rs);
 	int64_t *i64 = mb_mallocarray(ki > ko ? ki : ko, sizeof *i64);
-	int64_t start = 0;
 	struct mb_progress *pr = mb_progress_new("texels", r->hdr.count);
+	struct weighing g = {0};
+	int64_t start = 0, next = 0;
+	int cur = 0, pending = 0;
 	for (;;) {
-		size_t n = 0;
-		const void *rec;
-		while (n < BLOCK && (rec = mbs_read(r))) {
+		/* read and check block `cur` (records next, next + 1, ...) */
+		struct block *b = &blk[cur];
+		size_t n = mbs_read_records(r, raw[cur], BLOCK);
+		for (size_t i = 0; i < n; i++) {
+			const unsigned char *rec = raw[cur] + i * in_rs;
 			size_t bad = mbs_nonfinite(uf, rec);
+			r->index = next + (int64_t)i + 1;   /* for the messages */
 			if (bad)
 				mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad, bad > 1 ? "s" : "");
-			mbs_get_f32(uf, rec, b.keys + n * (size_t)c->dim);
+			mbs_get_f32(uf, rec, b->keys + i * (size_t)c->dim);
 			if (nf) {
 				mbs_get_i64(nf, rec, i64);
 				for (size_t s = 0; s < ki; s++) {
 					if (i64[s] < -1 || i64[s] >= (int64_t)c->m)
 						mbs_die_record(r, "nbr %lld is not a record of %s (%zu records)",
 							(long long)i64[s], match->name, c->m);
-					b.nbr_in[n * ki + s] = (int32_t)i64[s];
+					b->nbr_in[i * ki + s] = (int32_t)i64[s];
 				}
 			}
-			memcpy(in + n * in_rs, rec, in_rs);
-			n++;
+		}
+		r->index = next + (int64_t)n;
+		next += (int64_t)n;
+		b->n = n;
+		/* finish and write the block in flight */
+		if (pending) {
+			struct block *p = &blk[!cur];
+			unsigned char *praw = raw[!cur];
+			weigh_wait(&g);
+			for (size_t i = 0; i < p->n; i++) {
+				if (p->failed[i])
+					mb_die("%s: record %lld: %s", r->name, (long long)(start + (int64_t)i + 1),
+						p->failed[i] == 2 ? "no neighbour (every nbr is -1)" :
+						"the weights could not be solved for");
+				for (size_t f = 0; f < l.out.nfields; f++)
+					if (l.from[f] >= 0)
+						memcpy(out + l.out.fields[f].offset,
+							praw + i * in_rs + r->hdr.fields[l.from[f]].offset,
+							l.out.fields[f].size);
+				if (global) {
+					for (size_t s = 0; s < ko; s++)
+						i64[s] = p->nbr[i * ko + s];
+					mbs_put_i64(&l.out.fields[l.nbr], out, i64);
+					mbs_put_f32(&l.out.fields[l.dist], out, p->dist + i * ko);
+				}
+				mbs_put_f32(&l.out.fields[l.w], out, p->w + i * ko);
+				mbs_write(wr, out);
+			}
+			start += (int64_t)p->n;
+			mb_progress_step(pr, (int64_t)p->n);
+			pending = 0;
 		}
 		if (n == 0)
 			break;
-		b.n = n;
-		weigh_block(c, &b);
-		for (size_t i = 0; i < n; i++) {
-			if (b.failed[i])
-				mb_die("%s: record %lld: %s", r->name, (long long)(start + (int64_t)i + 1),
-					b.failed[i] == 2 ? "no neighbour (every nbr is -1)" :
-					"the weights could not be solved for");
-			for (size_t f = 0; f < l.out.nfields; f++)
-				if (l.from[f] >= 0)
-					memcpy(out + l.out.fields[f].offset,
-						in + i * in_rs + r->hdr.fields[l.from[f]].offset, l.out.fields[f].size);
-			if (global) {
-				for (size_t s = 0; s < ko; s++)
-					i64[s] = b.nbr[i * ko + s];
-				mbs_put_i64(&l.out.fields[l.nbr], out, i64);
-				mbs_put_f32(&l.out.fields[l.dist], out, b.dist + i * ko);
-			}
-			mbs_put_f32(&l.out.fields[l.w], out, b.w + i * ko);
-			mbs_write(wr, out);
-		}
-		start += (int64_t)n;
-		mb_progress_step(pr, (int64_t)n);
-		if (n < BLOCK)
-			break;
+		weigh_start(&g, c, b);
+		pending = 1;
+		cur = !cur;
 	}
 	mb_progress_end(pr);
 	mbs_end_stream(wr);
-	free(b.keys);
-	free(b.nbr_in);
-	free(b.nbr);
-	free(b.dist);
-	free(b.w);
-	free(b.failed);
-	free(in);
+	for (int h = 0; h < 2; h++) {
+		free(blk[h].keys);
+		free(blk[h].nbr_in);
+		free(blk[h].nbr);
+		free(blk[h].dist);
+		free(blk[h].w);
+		free(blk[h].failed);
+		free(raw[h]);
+	}
 	free(out);
 	free(i64);
 	free(l.from);

@@ -132,6 +132,10 @@ const void *mbs_read(struct mbs_reader *r);
 /* After the current stream ended: 1 if another stream follows (its header
  * replaces r->hdr), 0 at end of input.  Dies on a malformed next header. */
 int mbs_next_stream(struct mbs_reader *r);
+/* Up to max records of the current stream into buf (max x record_size
+ * bytes), in one read: the count read, 0 when the stream has ended.  Dies
+ * like mbs_read on a short record or a stream shorter than its COUNT. */
+size_t mbs_read_records(struct mbs_reader *r, void *buf, size_t max);
 void mbs_close(struct mbs_reader *r);
 /* The declared COUNT when the input is a regular file that holds at least
  * that many records after the current position, else -1: a count one may

@@ -92,6 +92,47 @@ const void *mbs_read(struct mbs_reader *r)
 	mb_die("%s: record %lld truncated", r->name, (long long)r->index + 1);
 }
 
+size_t mbs_read_records(struct mbs_reader *r, void *buf, size_t max)
+{
+	size_t rs = r->hdr.record_size, want = max, got, bytes;
+	if (r->at_end || max == 0)
+		return 0;
+	if (r->hdr.count >= 0) {
+		int64_t left = r->hdr.count - r->index;
+		if (left <= 0) {
+			r->at_end = 1;
+			return 0;
+		}
+		if ((uint64_t)left < (uint64_t)want)
+			want = (size_t)left;
+	}
+	if (rs == 0) {
+		r->index += (int64_t)want;
+		return want;
+	}
+	/* whole records only; a request this large bypasses stdio's buffer */
+	bytes = fread(buf, 1, want * rs, r->fp);
+	got = bytes / rs;
+	if (got == want) {
+		r->index += (int64_t)got;
+		return got;
+	}
+	if (ferror(r->fp))
+		mb_die("%s: read error:", r->name);
+	r->index += (int64_t)got;
+	if (bytes % rs) {
+		if (r->hdr.count >= 0)
+			mb_die("%s: record %lld of %lld truncated", r->name, (long long)r->index + 1,
+				(long long)r->hdr.count);
+		mb_die("%s: record %lld truncated", r->name, (long long)r->index + 1);
+	}
+	if (r->hdr.count >= 0)
+		mb_die("%s: stream ends after %lld of %lld records", r->name,
+			(long long)r->index, (long long)r->hdr.count);
+	r->at_end = 1;
+	return got;
+}
+
 int mbs_next_stream(struct mbs_reader *r)
 {
 	while (mbs_read(r))
