@@ -3,50 +3,98 @@
 # x 400 normal variants = 864k references, and a small configuration
 # (250 x 250 texels, 30 x 72 x 40 = 86.4k references) for the growth.
 #
-# Inputs generated here: random RGB lights at LIGHT_RES 32 (t-proj lights)
-# and their SVD; 30 analytic GGX/Beckmann bases at NDF_RES 64 (t-proj reps);
-# the references by mb-enlarge (-t 72 -n 21,19 = 72 x (1 + 399)); real
-# matching vectors of them by mb-proj; synthetic spatial uniform keys, each
-# 0.7/0.3 of two matching vectors chosen smoothly over the map plus 1% noise
-# (t-proj ukeys; generation is not timed: its output is stored first).
+# Inputs generated here, untimed: random RGB lights at LIGHT_RES 32
+# (t-proj lights) and their SVD; 30 analytic GGX/Beckmann bases at NDF_RES
+# 64 (t-proj reps); the references by mb-enlarge (-t 72 -n 21,19 = 72 x
+# (1 + 399)); synthetic spatial uniform keys, each 0.7/0.3 of two matching
+# vectors chosen smoothly over the map plus 1% noise (t-proj ukeys, stored
+# before the timed pipeline starts: 9.6 GB at the paper's scale).
 #
-# Figures (prefix paper_scale_ and small_), wall seconds, -j 2:
-#   proj_s   mb-proj -r (matching vectors of all references)
-#   knn_s    mb-knn -k 10 (kd-forest: the default at this size)
-#   lle_s    mb-lle -m convex
-#   maps_s   mb-maps (svbrdf.mbs with frames, normal/tangent maps)
-#   total_s  the sum;  peak_rss_mb  the largest of the four
-# The paper-scale run needs about 25 GB of scratch disk under tests/out.
+# Timed, as a user runs it: mb-proj -r alone (2 threads), then
+#   mb-knn -k 10 match.mbs <ukeys.mbs | mb-lle -m convex match.mbs |
+#       mb-maps -o sv reps.mbs match.mbs
+# with every stage under maxrss, which reports the stage's own rusage.
+# The three stages run at once on the 2 cores, so a stage's wall time is
+# the pipeline's; what each costs is its CPU time.  (mb-lle passes the
+# 600-float ukey field through, so 2.4 kB a texel cross the second pipe
+# and mb-maps drops them.)
+#
+# Figures, prefix paper_scale_ and small_:
+#   proj_s          wall seconds of mb-proj -r (matching vectors of all
+#                   references), the only process running
+#   knn_s, lle_s, maps_s
+#                   CPU seconds (user + sys) of that stage in the pipeline
+#   pipeline_s      wall seconds of the knn | lle | maps pipeline
+#   total_s         proj_s + pipeline_s: the wall time a user waits, key
+#                   generation excluded
+#   cpu_s           CPU seconds of all four stages
+#   peak_rss_mb     the larger of mb-proj's peak RSS and the sum of the three
+#                   pipeline stages' peaks (they are resident together; the
+#                   sum bounds their joint peak from above), MiB
+#   knn_recall      recall of mb-knn's search on a sample of SAMPLE
+#                   consecutive texels from the middle of the map (mb-knn -k
+#                   10 -o 0 with its default search, against mb-knn -x -o 0:
+#                   outliers kept, so the search alone is measured; t-knn
+#                   recall), untimed
+#
+# The paper-scale run needs about 15 GB of scratch disk under tests/out
+# (ukeys 9.6 GB, match.mbs 2.1 GB, svbrdf.mbs 2.3 GB).  Environment:
+# PAPER_SCALE_RUNS (default "small paper_scale") picks the configurations,
+# PAPER_SCALE_SAMPLE (default 2000) the recall sample.
 set -e
+runs=${PAPER_SCALE_RUNS:-small paper_scale}
+SAMPLE=${PAPER_SCALE_SAMPLE:-2000}
 now() { date +%s.%N; }
+cpu() { awk '$1 == "cpu" { print $2 + $3 }' "$1"; }
+rss() { awk '$1 == "maxrss" { print $2 }' "$1"; }
 t-proj lights 32 200 1 >lights.mbs
 mb-svd lights.mbs >svd.mbs 2>/dev/null
 t-proj reps 64 30 1 >reps.mbs
-stage() {   # stage NAME OUT CMD...: time and peak RSS of one command
-	name=$1 out=$2; shift 2
-	t0=$(now)
-	maxrss "$@" >"$out" 2>rss.$name
-	t1=$(now)
-	echo "$name $(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }') $(awk '$1 == "maxrss" { print $2 }' rss.$name)"
-}
 run() {
-	p=$1 W=$2 nrm=$3
+	p=$1 W=$2 nrm=$3 need_gb=$4
+	free_gb=$(df -Pk . | awk 'NR == 2 { print int($4 / 1048576) }')
+	if [ "$free_gb" -lt "$need_gb" ]; then
+		echo "$p: needs about $need_gb GB of free disk here, $free_gb GB free" >&2
+		exit 1
+	fi
 	mb-enlarge -t 72 -n "$nrm" reps.mbs >refs.mbs
-	{
-	stage proj match.mbs mb-proj -r svd.mbs reps.mbs refs.mbs
+	t0=$(now)
+	maxrss mb-proj -r svd.mbs reps.mbs refs.mbs >match.mbs 2>rss.proj
+	t1=$(now)
 	t-proj ukeys "$W" "$W" match.mbs 5 >ukeys.mbs
-	stage knn nbrs.mbs sh -c 'mb-knn -k 10 match.mbs <ukeys.mbs'
-	rm -f ukeys.mbs
-	stage lle weights.mbs sh -c 'mb-lle -m convex match.mbs <nbrs.mbs'
-	rm -f nbrs.mbs
-	stage maps maps.out sh -c 'mb-maps -o sv reps.mbs match.mbs <weights.mbs'
-	rm -rf weights.mbs sv match.mbs
-	} >times.$p
-	awk -v p="$p" '{ t[$1] = $2; tot += $2; if ($3 > rss) rss = $3 }
-		END {
-			printf "%s_proj_s %.1f\n%s_knn_s %.1f\n%s_lle_s %.1f\n%s_maps_s %.1f\n", p, t["proj"], p, t["knn"], p, t["lle"], p, t["maps"]
-			printf "%s_total_s %.1f\n%s_peak_rss_mb %.0f\n", p, tot, p, rss / 1024
-		}' times.$p
+	mid=$((W * W / 2))
+	mb-cat -r "$mid:$((mid + SAMPLE))" ukeys.mbs >sample.mbs
+	t2=$(now)
+	rm -f st.knn st.lle st.maps
+	# each stage's exit status kept in st.NAME (a pipeline's is its last's)
+	{ s=0; maxrss mb-knn -k 10 match.mbs <ukeys.mbs 2>rss.knn || s=$?; echo $s >st.knn; } |
+		{ s=0; maxrss mb-lle -m convex match.mbs 2>rss.lle || s=$?; echo $s >st.lle; } |
+		{ s=0; maxrss mb-maps -o sv reps.mbs match.mbs 2>rss.maps || s=$?; echo $s >st.maps; }
+	t3=$(now)
+	for s in knn lle maps; do
+		[ "$(cat st.$s 2>/dev/null)" = 0 ] ||
+			{ echo "$p: mb-$s failed: $(grep -v '^maxrss\|^cpu' rss.$s | tail -3)" >&2; exit 1; }
+	done
+	rm -rf ukeys.mbs sv
+	mb-knn -k 10 -o 0 match.mbs <sample.mbs >approx.mbs 2>/dev/null
+	mb-knn -x -k 10 -o 0 match.mbs <sample.mbs >exact.mbs 2>/dev/null
+	recall=$(t-knn recall exact.mbs <approx.mbs | awk '$1 == "recall" { print $2 }')
+	rm -f match.mbs refs.mbs sample.mbs approx.mbs exact.mbs
+	awk -v p="$p" -v t0="$t0" -v t1="$t1" -v t2="$t2" -v t3="$t3" -v recall="$recall" \
+		-v knn="$(cpu rss.knn)" -v lle="$(cpu rss.lle)" -v maps="$(cpu rss.maps)" \
+		-v projcpu="$(cpu rss.proj)" -v rproj="$(rss rss.proj)" -v rknn="$(rss rss.knn)" \
+		-v rlle="$(rss rss.lle)" -v rmaps="$(rss rss.maps)" 'BEGIN {
+		proj = t1 - t0; pipe = t3 - t2; r = rknn + rlle + rmaps
+		if (rproj > r) r = rproj
+		printf "%s_proj_s %.1f\n%s_knn_s %.1f\n%s_lle_s %.1f\n%s_maps_s %.1f\n", p, proj, p, knn, p, lle, p, maps
+		printf "%s_pipeline_s %.1f\n%s_total_s %.1f\n%s_cpu_s %.1f\n", p, pipe, p, proj + pipe, p, projcpu + knn + lle + maps
+		printf "%s_peak_rss_mb %.0f\n%s_knn_recall %s\n", p, r / 1024, p, recall
+	}'
 }
-run small 250 13,3
-run paper_scale 2000 21,19
+for c in $runs; do
+	case $c in
+	small) run small 250 13,3 1 ;;
+	paper_scale) run paper_scale 2000 21,19 16 ;;
+	*) echo "PAPER_SCALE_RUNS: unknown configuration '$c'" >&2; exit 1 ;;
+	esac
+done
