@@ -11,13 +11,13 @@
 # before the timed pipeline starts: 9.6 GB at the paper's scale).
 #
 # Timed, as a user runs it: mb-proj -r alone (2 threads), then
-#   mb-knn -k 10 match.mbs <ukeys.mbs | mb-lle -m convex match.mbs |
+#   mb-knn -k 10 match.mbs <ukeys.mbs | mb-lle match.mbs |
 #       mb-maps -o sv reps.mbs match.mbs
-# with every stage under maxrss, which reports the stage's own rusage.
-# The three stages run at once on the 2 cores, so a stage's wall time is
-# the pipeline's; what each costs is its CPU time.  (mb-lle passes the
-# 600-float ukey field through, so 2.4 kB a texel cross the second pipe
-# and mb-maps drops them.)
+# (mb-lle's default weights; k = 10 as in the paper's Fig. 7, inside the
+# flat range of its Fig. 10, since 64 neighbours of 864k references cost
+# 40x the Gram matrices) with every stage under maxrss, which reports the
+# stage's own rusage.  The three stages run at once on the 2 cores, so a
+# stage's wall time is the pipeline's; what each costs is its CPU time.
 #
 # Figures, prefix paper_scale_ and small_:
 #   proj_s          wall seconds of mb-proj -r (matching vectors of all
@@ -28,9 +28,11 @@
 #   total_s         proj_s + pipeline_s: the wall time a user waits, key
 #                   generation excluded
 #   cpu_s           CPU seconds of all four stages
-#   peak_rss_mb     the larger of mb-proj's peak RSS and the sum of the three
-#                   pipeline stages' peaks (they are resident together; the
-#                   sum bounds their joint peak from above), MiB
+#   peak_rss_mb     the largest peak RSS of any one tool, MiB
+#   pipeline_rss_mb the sum of the three pipeline stages' peaks (they are
+#                   resident together: mb-knn and mb-lle each hold the
+#                   2 GB of matching vectors; the sum bounds their joint
+#                   peak from above), MiB
 #   knn_recall      recall of mb-knn's search on a sample of SAMPLE
 #                   consecutive texels from the middle of the map (mb-knn -k
 #                   10 -o 0 with its default search, against mb-knn -x -o 0:
@@ -68,7 +70,7 @@ run() {
 	rm -f st.knn st.lle st.maps
 	# each stage's exit status kept in st.NAME (a pipeline's is its last's)
 	{ s=0; maxrss mb-knn -k 10 match.mbs <ukeys.mbs 2>rss.knn || s=$?; echo $s >st.knn; } |
-		{ s=0; maxrss mb-lle -m convex match.mbs 2>rss.lle || s=$?; echo $s >st.lle; } |
+		{ s=0; maxrss mb-lle match.mbs 2>rss.lle || s=$?; echo $s >st.lle; } |
 		{ s=0; maxrss mb-maps -o sv reps.mbs match.mbs 2>rss.maps || s=$?; echo $s >st.maps; }
 	t3=$(now)
 	for s in knn lle maps; do
@@ -84,11 +86,12 @@ run() {
 		-v knn="$(cpu rss.knn)" -v lle="$(cpu rss.lle)" -v maps="$(cpu rss.maps)" \
 		-v projcpu="$(cpu rss.proj)" -v rproj="$(rss rss.proj)" -v rknn="$(rss rss.knn)" \
 		-v rlle="$(rss rss.lle)" -v rmaps="$(rss rss.maps)" 'BEGIN {
-		proj = t1 - t0; pipe = t3 - t2; r = rknn + rlle + rmaps
-		if (rproj > r) r = rproj
+		proj = t1 - t0; pipe = t3 - t2; sum = rknn + rlle + rmaps
+		r = rproj; if (rknn > r) r = rknn; if (rlle > r) r = rlle; if (rmaps > r) r = rmaps
 		printf "%s_proj_s %.1f\n%s_knn_s %.1f\n%s_lle_s %.1f\n%s_maps_s %.1f\n", p, proj, p, knn, p, lle, p, maps
 		printf "%s_pipeline_s %.1f\n%s_total_s %.1f\n%s_cpu_s %.1f\n", p, pipe, p, proj + pipe, p, projcpu + knn + lle + maps
-		printf "%s_peak_rss_mb %.0f\n%s_knn_recall %s\n", p, r / 1024, p, recall
+		printf "%s_peak_rss_mb %.0f\n%s_pipeline_rss_mb %.0f\n", p, r / 1024, p, sum / 1024
+		printf "%s_knn_recall %s\n", p, recall
 	}'
 }
 for c in $runs; do
