@@ -57,7 +57,9 @@ all: deps $(TOOLS) $(TEST_BIN) $(TEST_SO)
 
 # A build configuration (plain or sanitized) is remembered in obj/conf; when it
 # changes every object is rebuilt, so SAN=1 never links with plain objects.
-obj/conf: FORCE
+# It waits for deps, so that under make -j nothing compiles before the headers
+# of a fresh machine's packages are there.
+obj/conf: FORCE deps
 	@mkdir -p obj
 	@echo '$(CONF) $(CC) $(ALL_CFLAGS)' | cmp -s - $@ || echo '$(CONF) $(CC) $(ALL_CFLAGS)' > $@
 FORCE:
