@@ -143,9 +143,9 @@ struct view_job {
 	const struct mb_reps *reps;
 	const size_t *pick;           /* nfit representative indices */
 	size_t nfit;
-	const double *dirs;
 	struct mb_brdf **brdf;        /* one REP_SUB set a worker */
-	float **slices, **rgb;        /* one a worker */
+	float **slices;               /* one a worker */
+	struct mb_lightset *ls;       /* nviews a worker */
 	float *match;                 /* nviews x nfit x DIM */
 };
 
@@ -158,8 +158,8 @@ static void view_task(void *v, size_t sub, int worker)
 		mb_reps_get(b->reps, b->pick[first + i], &b->brdf[worker][i]);
 	for (int w = 0; w < b->nviews; w++) {
 		for (size_t i = 0; i < m; i++)
-			mb_proj_slice(&b->p[w], &b->brdf[worker][i], NULL, b->dirs, b->rgb[worker],
-				b->slices[worker] + i * ni, m * ni);
+			mb_lightset_eval(&b->ls[(size_t)worker * b->nviews + w], &b->brdf[worker][i],
+				NULL, b->slices[worker] + i * ni, m * ni);
 		mb_proj_match(&b->p[w], m, b->slices[worker],
 			b->match + ((size_t)w * b->nfit + first) * dim);
 	}
@@ -212,18 +212,17 @@ static void make_transport(struct transport *t, const struct options *o, const s
 		if (w > 0)
 			texel_view(t, ((w - 1) % g + 0.5) / g, ((w - 1) / g + 0.5) / g, pv[w].view);
 	}
-	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
-	mb_light_cells(p->light_res, dirs);
-	struct view_job b = {pv, nviews, &reps, pick, nfit, dirs, NULL, NULL, NULL, NULL};
+	struct view_job b = {pv, nviews, &reps, pick, nfit, NULL, NULL, NULL, NULL};
 	b.brdf = mb_calloc((size_t)o->threads, sizeof *b.brdf);
 	b.slices = mb_calloc((size_t)o->threads, sizeof *b.slices);
-	b.rgb = mb_calloc((size_t)o->threads, sizeof *b.rgb);
+	b.ls = mb_calloc((size_t)o->threads * nviews, sizeof *b.ls);
 	for (int w = 0; w < o->threads; w++) {
 		b.brdf[w] = mb_calloc(REP_SUB, sizeof **b.brdf);
 		for (int i = 0; i < REP_SUB; i++)
 			mb_brdf_init(&b.brdf[w][i], reps.f.ndf_res);
 		b.slices[w] = mb_mallocarray((size_t)REP_SUB * 3, ni * sizeof(float));
-		b.rgb[w] = mb_mallocarray(3 * ni, sizeof(float));
+		for (int v = 0; v < nviews; v++)
+			mb_proj_lightset(&pv[v], &b.ls[(size_t)w * nviews + v]);
 	}
 	b.match = mb_mallocarray((size_t)nviews * nfit, dim * sizeof(float));
 	run_parallel(o->threads, (nfit + REP_SUB - 1) / REP_SUB, view_task, &b);
@@ -291,10 +290,11 @@ static void make_transport(struct transport *t, const struct options *o, const s
 			mb_brdf_free(&b.brdf[w][i]);
 		free(b.brdf[w]);
 		free(b.slices[w]);
-		free(b.rgb[w]);
 	}
-	free(b.brdf); free(b.slices); free(b.rgb); free(b.match);
-	free(dirs); free(pv); free(pick);
+	for (size_t k = 0; k < (size_t)o->threads * nviews; k++)
+		mb_lightset_free(&b.ls[k]);
+	free(b.brdf); free(b.slices); free(b.ls); free(b.match);
+	free(pv); free(pick);
 	mb_reps_free(&reps);
 }
 
@@ -482,14 +482,13 @@ static void set_view(struct mbs_header *out, const struct mb_proj *p)
 struct rep_block {
 	const struct mb_proj *p;
 	const struct mb_brdf_fields *bf;
-	const double *dirs;
 	size_t m, insize;
 	const unsigned char *raw;   /* m input records */
 	float *slices;              /* per sub-block: 3 x REP_SUB x NI */
 	float *match;               /* m x DIM */
 	const char **err;           /* m: NULL or why the record was rejected */
 	struct mb_brdf *brdf;       /* one a worker */
-	float **rgb;                /* one a worker: 3 NI */
+	struct mb_lightset *ls;     /* one a worker */
 };
 
 static void rep_task(void *v, size_t sub, int worker)
@@ -507,7 +506,7 @@ static void rep_task(void *v, size_t sub, int worker)
 				memset(sl + (size_t)c * m * ni + i * ni, 0, ni * sizeof(float));
 			continue;
 		}
-		mb_proj_slice(b->p, &b->brdf[worker], NULL, b->dirs, b->rgb[worker], sl + i * ni, m * ni);
+		mb_lightset_eval(&b->ls[worker], &b->brdf[worker], NULL, sl + i * ni, m * ni);
 	}
 	mb_proj_match(b->p, m, sl, b->match + first * (size_t)b->p->dim);
 }
@@ -567,19 +566,17 @@ static void project_reps(const struct options *o, const struct mb_proj *p,
 	if (cap > REP_BLOCK_MAX)
 		cap = REP_BLOCK_MAX;
 
-	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
-	mb_light_cells(p->light_res, dirs);
-	struct rep_block b = {p, &bf, dirs, 0, insize, NULL, NULL, NULL, NULL, NULL, NULL};
+	struct rep_block b = {p, &bf, 0, insize, NULL, NULL, NULL, NULL, NULL, NULL};
 	unsigned char *raw = mb_mallocarray(cap, insize);
 	b.raw = raw;
 	b.slices = mb_mallocarray(cap * 3, ni * sizeof(float));
 	b.match = mb_mallocarray(cap, dim * sizeof(float));
 	b.err = mb_calloc(cap, sizeof *b.err);
 	b.brdf = mb_calloc((size_t)o->threads, sizeof *b.brdf);
-	b.rgb = mb_calloc((size_t)o->threads, sizeof *b.rgb);
+	b.ls = mb_calloc((size_t)o->threads, sizeof *b.ls);
 	for (int t = 0; t < o->threads; t++) {
 		mb_brdf_init(&b.brdf[t], bf.ndf_res);
-		b.rgb[t] = mb_mallocarray(3 * ni, sizeof(float));
+		mb_proj_lightset(p, &b.ls[t]);
 	}
 	unsigned char *orec = mb_calloc(1, out.record_size);
 	struct mbs_writer *w = mbs_create("-", &out);
@@ -617,16 +614,15 @@ static void project_reps(const struct options *o, const struct mb_proj *p,
 
 	for (int t = 0; t < o->threads; t++) {
 		mb_brdf_free(&b.brdf[t]);
-		free(b.rgb[t]);
+		mb_lightset_free(&b.ls[t]);
 	}
 	free(b.brdf);
-	free(b.rgb);
+	free(b.ls);
 	free(b.err);
 	free(b.match);
 	free(b.slices);
 	free(raw);
 	free(orec);
-	free(dirs);
 	free(src);
 	mbs_header_free(&out);
 	mbs_close(rd);
@@ -637,42 +633,51 @@ static void project_reps(const struct options *o, const struct mb_proj *p,
 /*
  * A reference (formats/mbref.5) is a base representative and a frame.  Every
  * base of reps.mbs is prepared once, up front; references are then read in
- * blocks of REF_BLOCK, ordered by base within the block (so that one base's
- * tables stay in cache), cut into sub-blocks of REF_SUB that are one sgemm
- * each, and written back in input order.  A sub-block's composition depends
- * only on the input, so the output is the same for any -j.
+ * blocks of REF_BLOCK, ordered by base and then by normal within the block
+ * (so that one base's tables stay in cache and the lightset's work per
+ * normal, mb-brdf.h, is done once for all the tangent turns of a normal),
+ * cut into sub-blocks of REF_SUB that are one sgemm each, and written back
+ * in input order.  A sub-block's composition depends only on the input, so
+ * the output is the same for any -j.  While the workers compute one block,
+ * the main thread writes the one before and reads the one after.
  */
-enum { REF_BLOCK = 8192, REF_SUB = 128 };
+enum { REF_BLOCK = 8192, REF_SUB = 256 };
 
 struct ref_block {
+	size_t m, lit;               /* records; those whose view is above their horizon */
+	int64_t first;               /* input index of the block's first record */
+	unsigned char *raw;          /* m input records */
+	int32_t *rep;                /* m, input order */
+	double *frame;               /* 9 m, input order */
+	unsigned char *dark;         /* m: the view is below the frame's horizon */
+	size_t *order;               /* m: input positions, lit ones first, by base,
+	                              * then normal */
+	size_t *pos;                 /* m: position in order of each input record */
+	float *match;                /* m x DIM, in order */
+};
+
+struct ref_job {
 	const struct mb_proj *p;
 	const struct mb_brdf *base;  /* prepared bases */
-	const double *dirs;
-	size_t m;
-	const size_t *order;         /* m: input positions, grouped by base */
-	const int32_t *rep;          /* m, input order */
-	const double *frame;         /* 9 m, input order */
+	const struct ref_block *blk;
 	float **slices;              /* one a worker: 3 x REF_SUB x NI */
-	float **match;               /* one a worker: REF_SUB x DIM */
-	float **rgb;                 /* one a worker: 3 NI */
-	float *out;                  /* m x DIM, input order */
+	struct mb_lightset *ls;      /* one a worker */
 };
 
 static void ref_task(void *v, size_t sub, int worker)
 {
-	struct ref_block *b = v;
-	size_t first = sub * REF_SUB, m = b->m - first < REF_SUB ? b->m - first : REF_SUB;
-	size_t ni = (size_t)b->p->ni, dim = (size_t)b->p->dim;
-	float *sl = b->slices[worker], *mv = b->match[worker];
+	struct ref_job *j = v;
+	const struct ref_block *b = j->blk;
+	size_t first = sub * REF_SUB, m = b->lit - first < REF_SUB ? b->lit - first : REF_SUB;
+	size_t ni = (size_t)j->p->ni;
+	float *sl = j->slices[worker];
 
 	for (size_t i = 0; i < m; i++) {
 		size_t q = b->order[first + i];
-		mb_proj_slice(b->p, &b->base[b->rep[q]], b->frame + 9 * q, b->dirs, b->rgb[worker],
+		mb_lightset_eval(&j->ls[worker], &j->base[b->rep[q]], b->frame + 9 * q,
 			sl + i * ni, m * ni);
 	}
-	mb_proj_match(b->p, m, sl, mv);
-	for (size_t i = 0; i < m; i++)
-		memcpy(b->out + b->order[first + i] * dim, mv + i * dim, dim * sizeof(float));
+	mb_proj_match(j->p, m, sl, b->match + first * (size_t)j->p->dim);
 }
 
 struct prep_ctx { const struct mb_reps *reps; struct mb_brdf *base; };
@@ -684,28 +689,136 @@ static void prep_task(void *v, size_t i, int worker)
 	mb_reps_get(c->reps, i, &c->base[i]);
 }
 
+/* lit first, then by base, by normal (the frame's third column), input order */
 static const struct ref_block *sort_block;
 static int by_base(const void *a, const void *b)
 {
 	size_t x = *(const size_t *)a, y = *(const size_t *)b;
 	int32_t rx = sort_block->rep[x], ry = sort_block->rep[y];
-	return rx != ry ? (rx < ry ? -1 : 1) : (x < y ? -1 : x > y);
+	if (sort_block->dark[x] != sort_block->dark[y])
+		return sort_block->dark[x] ? 1 : -1;
+	if (rx != ry)
+		return rx < ry ? -1 : 1;
+	const double *fx = sort_block->frame + 9 * x, *fy = sort_block->frame + 9 * y;
+	for (int e = 2; e < 9; e += 3)
+		if (fx[e] != fy[e])
+			return fx[e] < fy[e] ? -1 : 1;
+	return x < y ? -1 : x > y;
+}
+
+/* the pool of run_parallel, started in the background */
+struct background {
+	struct pool pool;
+	pthread_t tid[64];
+	struct worker_arg arg[64];
+	int n;
+};
+
+static void start_parallel(struct background *bg, int threads, size_t nsub,
+	void (*task)(void *, size_t, int), void *ctx)
+{
+	bg->pool = (struct pool){task, ctx, nsub, 0};
+	bg->n = threads < (int)nsub ? threads : (int)nsub;
+	for (int t = 0; t < bg->n; t++) {
+		bg->arg[t] = (struct worker_arg){&bg->pool, t};
+		if (pthread_create(&bg->tid[t], NULL, worker_main, &bg->arg[t]))
+			mb_die("cannot start a thread:");
+	}
+}
+
+static void finish_parallel(struct background *bg)
+{
+	for (int t = 0; t < bg->n; t++)
+		pthread_join(bg->tid[t], NULL);
+	bg->n = 0;
+}
+
+struct ref_io {
+	const struct mb_proj *p;
+	struct mbs_reader *rd;
+	const struct mbs_field *repf, *framef;
+	const struct mb_reps *reps;
+	size_t insize, dim;
+	struct mbs_header out;
+	const struct mbs_field *matchf, **src;
+	size_t npass;
+	unsigned char *orec;
+	struct mbs_writer *w;
+	struct mb_progress *pr;
+};
+
+/* up to REF_BLOCK references into b, checked and ordered; 0 at the end */
+static size_t read_refs(struct ref_io *io, struct ref_block *b)
+{
+	const void *rec;
+	b->m = 0;
+	b->first = io->rd->index;
+	while (b->m < REF_BLOCK && (rec = mbs_read(io->rd))) {
+		int64_t r;
+		float fr[9];
+		mbs_get_i64(io->repf, rec, &r);
+		if (r < 0 || (uint64_t)r >= io->reps->n)
+			mbs_die_record(io->rd, "rep %lld is not a record of %s (%zu)", (long long)r,
+				io->reps->table->name, io->reps->n);
+		mbs_get_f32(io->framef, rec, fr);
+		for (int e = 0; e < 9; e++)
+			b->frame[9 * b->m + e] = fr[e];
+		const char *why = mb_frame_check(b->frame + 9 * b->m);
+		if (why)
+			mbs_die_record(io->rd, "%s", why);
+		/* a reference that does not see o* has a zero slice (mb_brdf_eval
+		 * is 0 there) and a zero matching vector: no work */
+		double lo[3];
+		mb_frame_to_local(b->frame + 9 * b->m, io->p->view, lo);
+		b->dark[b->m] = lo[2] <= 0;
+		b->rep[b->m] = (int32_t)r;
+		b->order[b->m] = b->m;
+		memcpy(b->raw + b->m++ * io->insize, rec, io->insize);
+	}
+	sort_block = b;
+	qsort(b->order, b->m, sizeof *b->order, by_base);
+	b->lit = 0;
+	for (size_t i = 0; i < b->m; i++) {
+		b->pos[b->order[i]] = i;
+		b->lit += !b->dark[i];
+	}
+	memset(b->match + b->lit * io->dim, 0, (b->m - b->lit) * io->dim * sizeof(float));
+	return b->m;
+}
+
+static void write_refs(struct ref_io *io, const struct ref_block *b)
+{
+	for (size_t i = 0; i < b->m; i++) {
+		const unsigned char *r = b->raw + i * io->insize;
+		const float *mv = b->match + b->pos[i] * io->dim;
+		for (size_t q = 0; q < io->dim; q++)
+			if (!isfinite(mv[q]))
+				die_rep(io->rd, b->first + (int64_t)i, "non-finite matching vector");
+		for (size_t f = 0; f < io->npass; f++)
+			memcpy(io->orec + io->out.fields[f].offset, r + io->src[f]->offset, io->src[f]->size);
+		mbs_put_f32(io->matchf, io->orec, mv);
+		mbs_write(io->w, io->orec);
+	}
+	mb_progress_step(io->pr, (int64_t)b->m);
 }
 
 static void project_refs(const struct options *o, const struct mb_proj *p,
 	const struct mbs_table *svd)
 {
 	struct mb_reps reps;
+	struct ref_io io;
 	mb_reps_load(&reps, o->input);
-	struct mbs_reader *rd = mbs_open(strcmp(o->refs, "-") == 0 ? NULL : o->refs);
-	const struct mbs_header *in = &rd->hdr;
-	const struct mbs_field *repf = mbs_need_field(in, "rep", 1, rd->name);
-	const struct mbs_field *framef = mbs_need_field(in, "frame", 9, rd->name);
+	io.p = p;
+	io.rd = mbs_open(strcmp(o->refs, "-") == 0 ? NULL : o->refs);
+	io.reps = &reps;
+	const struct mbs_header *in = &io.rd->hdr;
+	io.repf = mbs_need_field(in, "rep", 1, io.rd->name);
+	io.framef = mbs_need_field(in, "frame", 9, io.rd->name);
 	size_t ni = (size_t)p->ni, dim = (size_t)p->dim;
 	const char *nr = mbs_get(in, "NREPS");
 	long long nreps;
 	if (nr && (mb_str_int(nr, 0, (long long)1 << 40, &nreps) || (size_t)nreps != reps.n))
-		mb_die("%s: NREPS=%s but %s has %zu representatives", rd->name, nr,
+		mb_die("%s: NREPS=%s but %s has %zu representatives", io.rd->name, nr,
 			reps.table->name, reps.n);
 
 	/* every base once */
@@ -713,99 +826,85 @@ static void project_refs(const struct options *o, const struct mb_proj *p,
 	struct prep_ctx pc = {&reps, base};
 	run_parallel(o->threads, reps.n, prep_task, &pc);
 
-	struct mbs_header out;
 	static const char *const keys[] = {"N", "LIGHT_RES", "VIEW", "RANK_R", "RANK_G", "RANK_B", "DIM"};
-	mbs_header_derive(&out, in);
-	mbs_nest(&out, reps.table->name, &reps.table->hdr);
-	mbs_nest(&out, svd->name, &svd->hdr);
+	mbs_header_derive(&io.out, in);
+	mbs_nest(&io.out, reps.table->name, &reps.table->hdr);
+	mbs_nest(&io.out, svd->name, &svd->hdr);
 	for (size_t i = 0; i < sizeof keys / sizeof *keys; i++)
-		mbs_set(&out, keys[i], "%s", mbs_get(&svd->hdr, keys[i]));
-	set_view(&out, p);
-	mbs_set(&out, "NREPS", "%zu", reps.n);
-	int mi = mbs_find_field(&out, "match");
+		mbs_set(&io.out, keys[i], "%s", mbs_get(&svd->hdr, keys[i]));
+	set_view(&io.out, p);
+	mbs_set(&io.out, "NREPS", "%zu", reps.n);
+	int mi = mbs_find_field(&io.out, "match");
 	if (mi >= 0)
-		mbs_remove_field(&out, mi);
-	int mfi = mbs_add_field(&out, "match", MBS_F32, dim);
-	const struct mbs_field *matchf = &out.fields[mfi];
-	size_t npass = out.nfields - 1;
-	const struct mbs_field **src = mb_mallocarray(npass + 1, sizeof *src);
-	for (size_t f = 0; f < npass; f++)
-		src[f] = &in->fields[mbs_find_field(in, out.fields[f].name)];
+		mbs_remove_field(&io.out, mi);
+	int mfi = mbs_add_field(&io.out, "match", MBS_F32, dim);
+	io.matchf = &io.out.fields[mfi];
+	io.npass = io.out.nfields - 1;
+	io.src = mb_mallocarray(io.npass + 1, sizeof *io.src);
+	for (size_t f = 0; f < io.npass; f++)
+		io.src[f] = &in->fields[mbs_find_field(in, io.out.fields[f].name)];
+	io.insize = in->record_size;
+	io.dim = dim;
 
-	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
-	mb_light_cells(p->light_res, dirs);
-	size_t insize = in->record_size;
-	unsigned char *raw = mb_mallocarray(REF_BLOCK, insize);
-	int32_t *rep = mb_mallocarray(REF_BLOCK, sizeof *rep);
-	double *frame = mb_mallocarray(REF_BLOCK, 9 * sizeof *frame);
-	size_t *order = mb_mallocarray(REF_BLOCK, sizeof *order);
-	float *mout = mb_mallocarray(REF_BLOCK, dim * sizeof(float));
-	struct ref_block b = {p, base, dirs, 0, order, rep, frame, NULL, NULL, NULL, mout};
-	b.slices = mb_calloc((size_t)o->threads, sizeof *b.slices);
-	b.match = mb_calloc((size_t)o->threads, sizeof *b.match);
-	b.rgb = mb_calloc((size_t)o->threads, sizeof *b.rgb);
+	/* three blocks in turn: being read, being computed, being written */
+	struct ref_block blk[3];
+	for (int k = 0; k < 3; k++) {
+		blk[k].raw = mb_mallocarray(REF_BLOCK, io.insize);
+		blk[k].rep = mb_mallocarray(REF_BLOCK, sizeof *blk[k].rep);
+		blk[k].frame = mb_mallocarray(REF_BLOCK, 9 * sizeof *blk[k].frame);
+		blk[k].dark = mb_mallocarray(REF_BLOCK, 1);
+		blk[k].order = mb_mallocarray(REF_BLOCK, sizeof *blk[k].order);
+		blk[k].pos = mb_mallocarray(REF_BLOCK, sizeof *blk[k].pos);
+		blk[k].match = mb_mallocarray(REF_BLOCK, dim * sizeof(float));
+		blk[k].m = 0;
+	}
+	struct ref_job job = {p, base, NULL, NULL, NULL};
+	job.slices = mb_calloc((size_t)o->threads, sizeof *job.slices);
+	job.ls = mb_calloc((size_t)o->threads, sizeof *job.ls);
 	for (int t = 0; t < o->threads; t++) {
-		b.slices[t] = mb_mallocarray((size_t)REF_SUB * 3, ni * sizeof(float));
-		b.match[t] = mb_mallocarray(REF_SUB, dim * sizeof(float));
-		b.rgb[t] = mb_mallocarray(3 * ni, sizeof(float));
+		job.slices[t] = mb_mallocarray((size_t)REF_SUB * 3, ni * sizeof(float));
+		mb_proj_lightset(p, &job.ls[t]);
 	}
-	unsigned char *orec = mb_calloc(1, out.record_size);
-	struct mbs_writer *w = mbs_create("-", &out);
-	struct mb_progress *pr = mb_progress_new("references", rd->hdr.count);
-	const void *rec = (const void *)1;
-	while (rec) {
-		b.m = 0;
-		while (b.m < REF_BLOCK && (rec = mbs_read(rd))) {
-			int64_t r;
-			float fr[9];
-			mbs_get_i64(repf, rec, &r);
-			if (r < 0 || (uint64_t)r >= reps.n)
-				mbs_die_record(rd, "rep %lld is not a record of %s (%zu)", (long long)r,
-					reps.table->name, reps.n);
-			mbs_get_f32(framef, rec, fr);
-			for (int e = 0; e < 9; e++)
-				frame[9 * b.m + e] = fr[e];
-			const char *why = mb_frame_check(frame + 9 * b.m);
-			if (why)
-				mbs_die_record(rd, "%s", why);
-			rep[b.m] = (int32_t)r;
-			order[b.m] = b.m;
-			memcpy(raw + b.m++ * insize, rec, insize);
-		}
-		sort_block = &b;
-		qsort(order, b.m, sizeof *order, by_base);
-		run_parallel(o->threads, (b.m + REF_SUB - 1) / REF_SUB, ref_task, &b);
-		for (size_t i = 0; i < b.m; i++) {
-			const unsigned char *r = raw + i * insize;
-			const float *mv = mout + i * dim;
-			for (size_t q = 0; q < dim; q++)
-				if (!isfinite(mv[q]))
-					die_rep(rd, rd->index - (int64_t)b.m + (int64_t)i, "non-finite matching vector");
-			for (size_t f = 0; f < npass; f++)
-				memcpy(orec + out.fields[f].offset, r + src[f]->offset, src[f]->size);
-			mbs_put_f32(matchf, orec, mv);
-			mbs_write(w, orec);
-		}
-		mb_progress_step(pr, (int64_t)b.m);
+	io.orec = mb_calloc(1, io.out.record_size);
+	io.w = mbs_create("-", &io.out);
+	io.pr = mb_progress_new("references", io.rd->hdr.count);
+	struct background bg;
+	struct ref_block *cur = &blk[0], *prev = &blk[1], *next = &blk[2];
+	read_refs(&io, cur);
+	prev->m = 0;
+	while (cur->m > 0) {
+		job.blk = cur;
+		start_parallel(&bg, o->threads, (cur->lit + REF_SUB - 1) / REF_SUB, ref_task, &job);
+		write_refs(&io, prev);
+		read_refs(&io, next);
+		finish_parallel(&bg);
+		struct ref_block *t = prev;
+		prev = cur;
+		cur = next;
+		next = t;
 	}
-	mb_progress_end(pr);
-	if (mbs_next_stream(rd))
-		mb_die("%s: more than one stream (join them with mb-cat -j)", rd->name);
-	mbs_finish(w);
+	write_refs(&io, prev);
+	mb_progress_end(io.pr);
+	if (mbs_next_stream(io.rd))
+		mb_die("%s: more than one stream (join them with mb-cat -j)", io.rd->name);
+	mbs_finish(io.w);
 
 	for (int t = 0; t < o->threads; t++) {
-		free(b.slices[t]);
-		free(b.match[t]);
-		free(b.rgb[t]);
+		free(job.slices[t]);
+		mb_lightset_free(&job.ls[t]);
 	}
-	free(b.slices); free(b.match); free(b.rgb);
+	free(job.slices); free(job.ls);
+	for (int k = 0; k < 3; k++) {
+		free(blk[k].raw); free(blk[k].rep); free(blk[k].frame); free(blk[k].dark);
+		free(blk[k].order); free(blk[k].pos); free(blk[k].match);
+	}
 	for (size_t i = 0; i < reps.n; i++)
 		mb_brdf_free(&base[i]);
 	free(base);
-	free(orec); free(mout); free(order); free(frame); free(rep); free(raw);
-	free(dirs); free(src);
-	mbs_header_free(&out);
-	mbs_close(rd);
+	free(io.orec);
+	free(io.src);
+	mbs_header_free(&io.out);
+	mbs_close(io.rd);
 	mb_reps_free(&reps);
 }
 
@@ -815,6 +914,9 @@ int main(int argc, char **argv)
 	int ch, tiles_given = 0;
 
 	mb_init(argc, argv, usage);
+	/* records of several kilobytes: one write(2) per megabyte, not per record */
+	static char outbuf[1 << 20];
+	setvbuf(stdout, outbuf, _IOFBF, sizeof outbuf);
 	while ((ch = getopt(argc, argv, "rv:C:t:j:")) != -1) {
 		switch (ch) {
 		case 'r':

@@ -75,6 +75,15 @@ void mb_sc_from_dir(const double d[3], double *u, double *v);
  * table: cell (i,j) with |2i+1-n| > |2j+1-n| is (y,x,z) of (j,i)'s (x,y,z).
  */
 void mb_sc_wedge_row(int n, int j, int *i0, int *i1, double *d);
+/*
+ * The square point of a direction given by its disk radius r = sqrt(1 - z)
+ * (in [0,1]) and its azimuth s = atan2(y, x) / (pi/4) in [-1, 7), eighths of
+ * a turn: mb_sc_from_dir's (u,v) to rounding, without an arctangent.  The
+ * four wedges of s, [-1,1) right, [1,3) top, [3,5) left, [5,7) bottom, each
+ * put one of a, b = 2u - 1, 2v - 1 at +-r and the other linear in s.  A turn
+ * of the direction about z by phi is s - phi / (pi/4), wrapped.
+ */
+void mb_sc_from_polar(double r, double s, double *u, double *v);
 
 /* ---- ndf.c: tabulated normal distribution functions ---- */
 
@@ -221,6 +230,74 @@ void mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3],
  */
 void mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double o[3],
 	size_t n, const double *dirs, double footprint, float *rgb);
+
+/*
+ * One view, a fixed set of lights, many representatives under many frames:
+ * the inner loop of mb-proj (sec. 3.3, 3.4).  mb_lightset_eval gives the
+ * values of mb_brdf_eval_lights with the work split by what it depends on:
+ *   - only the view and the lights, once (mb_lightset_init): the half
+ *     vectors h_k (a frame turns them with o and i, R^T h = normalize(R^T o
+ *     + R^T i)) and o.h_k, which no frame changes;
+ *   - the NDF's resolution and depth, and eta: the pyramid level of each
+ *     light's footprint and F(o.h_k);
+ *   - the frame's normal n: the heights n.i_k and n.h_k, which lights lie
+ *     above n's horizon, and for each its disk radius and its azimuth about
+ *     n from a fixed tangent basis of n (an arctangent and a square root);
+ *   - the frame itself: its turn phi about n, which shifts every azimuth by
+ *     phi (mb_sc_from_polar), then the NDF and shadowing lookups.
+ * References from mb-enlarge turn the tangent many times about each normal,
+ * so most of the trigonometry is paid once per normal, not per reference.
+ * The last two are caches kept in the struct: one lightset per thread.
+ *
+ * A frame is taken as a turn of its normal's basis when its tangent and
+ * bitangent are within MB_LIGHTSET_RIGID of such a turn (a frame of
+ * mb_frame_make rounded to float is within about 1e-7); any other frame that
+ * mb_frame_check accepts gets a basis of its own.  Against
+ * mb_brdf_eval_lights (t-brdf lightset): frames in double give the same
+ * floats; frames rounded to float differ by up to 2.4e-6 of a value, about
+ * what that rounding does to mb_brdf_eval_lights itself (1.8e-6); frames
+ * 5e-5 off a rotation by 7e-4 (o.h and the footprint's level are o*'s, as
+ * under a rotation), where the 5e-5 itself changes mb_brdf_eval_lights by
+ * far more.
+ */
+#define MB_LIGHTSET_RIGID 1e-6
+
+struct mb_lightset {
+	size_t n;                 /* lights */
+	double o[3], footprint;   /* as for mb_brdf_eval_lights */
+	double *dirs, *half;      /* 3 n each: i_k, h_k */
+	double *oh;               /* n: o.h_k, 0 where there is no half vector */
+	/* cache: per light, the pyramid level (integer part and fraction) for
+	 * tables of (lev_res, lev_nlev), and F(o.h_k) for fresnel_eta */
+	int lev_res, lev_nlev, have_fresnel;
+	float fresnel_eta;
+	int *lev0;
+	double *levf, *fresnel;
+	/* cache: the lights above the horizon of one normal (nact of them, act
+	 * their indices), and for each n.i, the disk radius and azimuth (eighths
+	 * of a turn about n) of i and of h (rh < 0: no specular term), and its
+	 * level and Fresnel term; arrays padded to whole groups of lanes; idle:
+	 * the nidle lights below the horizon */
+	int have_normal, have_lanes;
+	double normal[3], t0[3], b0[3];
+	size_t nact, nidle;
+	int *act, *ql0, *ql1, *idle;
+	double *zi, *ri, *si, *rh, *sh, *qlf, *qfr;
+	/* scratch of the per-frame loop; simd: run it in 256-bit registers
+	 * (set by mb_lightset_init where the processor has them; the values
+	 * are the same either way) */
+	int simd;
+	int *lane_off;
+	double *lane_w;
+};
+/* dirs: n unit light directions (sample coordinates), copied */
+void mb_lightset_init(struct mb_lightset *s, const double o[3], size_t n, const double *dirs,
+	double footprint);
+void mb_lightset_free(struct mb_lightset *s);
+/* b under frame R (NULL: none) at every light: channel c of light k into
+ * out[c stride + k] (mb_brdf_eval_lights has rgb[3 k + c]) */
+void mb_lightset_eval(struct mb_lightset *s, const struct mb_brdf *b, const double *R,
+	float *out, size_t stride);
 
 /*
  * The pieces, for loops that hoist work out (local directions, unit):

@@ -17,6 +17,7 @@
 
 struct mbs_table;
 struct mb_brdf;
+struct mb_lightset;
 
 #define MB_LIGHT_RES_MAX 256   /* NI = 65536 cells at most */
 
@@ -60,12 +61,13 @@ void mb_proj_ukeys(const struct mb_proj *p, size_t m, const float *keys,
 	float *ukeys, double *work);
 
 /*
- * The BRDF slice of a (framed: R, NULL for none) representative at o* over
- * the cells, footprint-averaged: b_c(o*, i_k) into out[c stride + k].  dirs
- * from mb_light_cells(p->light_res), rgb scratch of 3 NI floats.
+ * The lights of the BRDF slice at p->view (o*) over the cells, each value
+ * footprint-averaged over its cell (mb_light_cells, mb_light_footprint):
+ * mb_lightset_eval(ls, b, R, out, stride) then puts b_c(o*, i_k) of a
+ * representative b under frame R (NULL: none) into out[c stride + k].  One
+ * lightset per thread; free with mb_lightset_free.
  */
-void mb_proj_slice(const struct mb_proj *p, const struct mb_brdf *b, const double *R,
-	const double *dirs, float *rgb, float *out, size_t stride);
+void mb_proj_lightset(const struct mb_proj *p, struct mb_lightset *ls);
 
 /*
  * Uniform matching vectors (eq. 10) of m BRDF slices: slices holds, for

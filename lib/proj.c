@@ -164,15 +164,14 @@ mb_proj_ukeys(const struct mb_proj *p, size_t m, const float *keys, float *ukeys
 }
 
 void
-mb_proj_slice(const struct mb_proj *p, const struct mb_brdf *b, const double *R,
-	const double *dirs, float *rgb, float *out, size_t stride)
+mb_proj_lightset(const struct mb_proj *p, struct mb_lightset *ls)
 {
 	size_t ni = (size_t)p->ni;
+	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
 
-	mb_brdf_eval_lights(b, R, p->view, ni, dirs, mb_light_footprint(p->light_res), rgb);
-	for (int c = 0; c < 3; c++)
-		for (size_t k = 0; k < ni; k++)
-			out[(size_t)c * stride + k] = rgb[3 * k + (size_t)c];
+	mb_light_cells(p->light_res, dirs);
+	mb_lightset_init(ls, p->view, ni, dirs, mb_light_footprint(p->light_res));
+	free(dirs);
 }
 
 void

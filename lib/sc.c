@@ -120,6 +120,36 @@ mb_sc_from_dir(const double d[3], double *u, double *v)
 }
 
 /*
+ * In the wedge of s, one of a, b is +-r and the other r times a linear
+ * function of s: right a = r, b = r s; top a = r (2 - s), b = r; left
+ * a = -r, b = r (4 - s); bottom a = r (s - 6), b = -r (s = 0 is +x, 2 is +y;
+ * each wedge spans two eighths).  brdf.c has the same on lanes.
+ */
+void
+mb_sc_from_polar(double r, double s, double *u, double *v)
+{
+	double a, b;
+
+	if (s >= 5) {
+		a = r * (s - 6);
+		b = -r;
+	} else if (s >= 3) {
+		a = -r;
+		b = r * (4 - s);
+	} else if (s >= 1) {
+		a = r * (2 - s);
+		b = r;
+	} else {
+		a = r;
+		b = r * s;
+	}
+	a = (a + 1) * 0.5;
+	b = (b + 1) * 0.5;
+	*u = a < 0 ? 0 : a > 1 ? 1 : a;
+	*v = b < 0 ? 0 : b > 1 ? 1 : b;
+}
+
+/*
  * Cell centres without trigonometry per cell.  In the top and bottom wedges
  * (|a| <= |b|) the disk radius is r = |b| along the whole row and the angle
  * is linear in a (phi = pi/4 (2 - a/b), or pi/4 (6 - a/b) for b < 0), so

@@ -9,6 +9,7 @@
  *   t-brdf model      reciprocity, Fresnel, albedo bound
  *   t-brdf frame      frames and rotated evaluation
  *   t-brdf vec        BRDF vector distances and near-mirror lobes
+ *   t-brdf lightset   mb_lightset_eval against mb_brdf_eval_lights
  *   t-brdf speed      evaluation speed (reported, never asserted)
  *   t-brdf write FILE [bad]   a stream of two representatives (bad: broken
  *                     second record: negndf, eta, nanrho, mass)
@@ -806,10 +807,191 @@ cmd_read(const char *path)
 	mb_brdf_free(&orig[1]);
 }
 
+/* ---- one view, fixed lights, many frames (mb_lightset) ---- */
+
+/* the slice of mb_brdf_eval_lights, channel-planar like mb_lightset_eval */
+static void
+slice_ref(const struct mb_brdf *b, const double *R, const double o[3], size_t n,
+	const double *dirs, double fp, float *rgb, float *out)
+{
+	mb_brdf_eval_lights(b, R, o, n, dirs, fp, rgb);
+	for (int c = 0; c < 3; c++)
+		for (size_t k = 0; k < n; k++)
+			out[c * n + k] = rgb[3 * k + c];
+}
+
+/* max over lights of |a - b|, relative to the slice's largest |b| (values
+ * far below a slice's peak are noise to everything downstream: keys and
+ * matching vectors are sums over the slice) and relative per value where
+ * the value is at least 1e-3 of that peak */
+static void
+slice_diff(const float *a, const float *b, size_t n, double *rel_peak, double *rel_value)
+{
+	double peak = 0;
+
+	for (size_t k = 0; k < n; k++)
+		peak = fmax(peak, fabs(b[k]));
+	for (size_t k = 0; k < n; k++) {
+		double d = fabs((double)a[k] - b[k]);
+		if (peak > 0)
+			*rel_peak = fmax(*rel_peak, d / peak);
+		if (fabs(b[k]) >= 1e-3 * peak && b[k] != 0)
+			*rel_value = fmax(*rel_value, d / fabs(b[k]));
+		else if (b[k] == 0 && a[k] != 0)
+			*rel_value = INFINITY;
+	}
+}
+
+static void
+cmd_lightset(void)
+{
+	static const float rd[3] = { 0.03f, 0.02f, 0.05f }, cs[3] = { 0.9f, 0.7f, 1.2f };
+	struct mb_ndf_param aniso = { MB_NDF_GGX, 0.08, 0.3, 0.4, 0 };
+	struct mb_ndf_param satin = { MB_NDF_SATIN, 0.05, 0.2, 0.3, 0.3 };
+	struct mb_ndf_param beck = { MB_NDF_BECKMANN, 0.25, 0.15, -0.7, 0 };
+	struct mb_ndf_param rough = { MB_NDF_GGX, 0.4, 0.4, 0, 0 };
+	struct mb_brdf b[4];
+	struct mb_rng rng;
+	int res = 32;
+	size_t n = (size_t)res * res;
+	double *dirs = mb_mallocarray(3 * n, sizeof(double));
+	float *rgb = mb_mallocarray(3 * n, sizeof(float));
+	float *ref = mb_mallocarray(3 * n, sizeof(float)), *got = mb_mallocarray(3 * n, sizeof(float));
+	float *gen = mb_mallocarray(3 * n, sizeof(float));
+	double polar = 0, rigid_peak = 0, rigid_value = 0, exact_peak = 0, exact_value = 0;
+	double loose_peak = 0, loose_value = 0, below = 0, simd_diff = 0, order_diff = 0;
+	double round_peak = 0, round_value = 0, lround_peak = 0, lround_value = 0;
+	long frames = 0;
+
+	/* the square point from disk radius and azimuth, against
+	 * mb_sc_from_dir: random directions, the wedges' borders (the
+	 * diagonals and axes) and the pole */
+	mb_rng_seed(&rng, 21);
+	for (int k = 0; k < 200000; k++) {
+		double d[3], u, v, u2, v2, a, s;
+		if (k < 1000)
+			sph(acos(mb_rng_uniform(&rng)), (k % 8) * PI / 4, d);
+		else if (k == 1000)
+			sph(0, 0, d);
+		else
+			sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), d);
+		mb_sc_from_dir(d, &u, &v);
+		a = atan2(d[1], d[0]) * 4 / PI;
+		s = a < -1 ? a + 8 : a;
+		mb_sc_from_polar(sqrt(1 - d[2]), s, &u2, &v2);
+		polar = fmax(polar, fmax(fabs(u - u2), fabs(v - v2)));
+	}
+	printf("lightset_polar_vs_dir %.3g\n", polar);
+
+	for (int j = 0; j < res; j++)
+		for (int i = 0; i < res; i++)
+			mb_sc_to_dir((i + 0.5) / res, (j + 0.5) / res, dirs + 3 * ((size_t)j * res + i));
+	mb_brdf_analytic(&b[0], 64, &aniso, rd, cs, 1.5);
+	mb_brdf_analytic(&b[1], 100, &satin, rd, cs, 1.8);
+	mb_brdf_analytic(&b[2], 63, &beck, rd, cs, 1.3);   /* odd: no pyramid */
+	mb_brdf_analytic(&b[3], 400, &rough, rd, cs, 2.5);
+	for (int view = 0; view < 3; view++)
+		for (int fpi = 0; fpi < 2; fpi++) {
+			static const double theta[3] = { 0, 45, 70 };
+			double o[3], fp = fpi ? 2 * PI / n : 0;
+			struct mb_lightset ls;
+			sph(theta[view] * PI / 180, 0.3 * view, o);
+			mb_lightset_init(&ls, o, n, dirs, fp);
+			for (int bi = 0; bi < 4; bi++)
+				/* normals up to 80 degrees, each with a few tangent
+				 * turns (as mb-enlarge makes them) */
+				for (int q = 0; q < 12; q++) {
+					double nn[3], th = q ? acos(1 - mb_rng_uniform(&rng) * (1 - cos(80 * PI / 180))) : 0;
+					sph(th, 2 * PI * mb_rng_uniform(&rng), nn);
+					for (int t = 0; t < 6; t++) {
+						double R[9], Rf[9], Rl[9];
+						double phi = 2 * PI * mb_rng_uniform(&rng) - PI;
+						mb_frame_make(R, nn, phi);
+						/* stored as float, as references are */
+						for (int e = 0; e < 9; e++)
+							Rf[e] = (float)R[e];
+						slice_ref(&b[bi], Rf, o, n, dirs, fp, rgb, ref);
+						mb_lightset_eval(&ls, &b[bi], Rf, got, n);
+						slice_diff(got, ref, 3 * n, &rigid_peak, &rigid_value);
+						/* the yardstick: what rounding the frame to
+						 * float does to mb_brdf_eval_lights itself */
+						slice_ref(&b[bi], R, o, n, dirs, fp, rgb, gen);
+						slice_diff(ref, gen, 3 * n, &round_peak, &round_value);
+						for (size_t k = 0; k < n; k++)
+							if (dot(dirs + 3 * k, nn) <= 0 || (o[0] * R[2] + o[1] * R[5] + o[2] * R[8]) <= 0)
+								for (int c = 0; c < 3; c++)
+									below = fmax(below, fabs(got[c * n + k]));
+						/* the same frame in full precision */
+						slice_ref(&b[bi], R, o, n, dirs, fp, rgb, ref);
+						mb_lightset_eval(&ls, &b[bi], R, got, n);
+						slice_diff(got, ref, 3 * n, &exact_peak, &exact_value);
+						/* the generic lanes give the same values */
+						if (ls.simd) {
+							ls.simd = 0;
+							mb_lightset_eval(&ls, &b[bi], R, gen, n);
+							ls.simd = 1;
+							for (size_t k = 0; k < 3 * n; k++)
+								simd_diff = fmax(simd_diff, fabs((double)gen[k] - got[k]));
+						}
+						/* a frame 5e-5 off a rotation (mb_frame_check
+						 * allows 1e-4): its own basis */
+						for (int e = 0; e < 9; e++)
+							Rl[e] = R[e] + 5e-5 * (2 * mb_rng_uniform(&rng) - 1);
+						slice_ref(&b[bi], Rl, o, n, dirs, fp, rgb, ref);
+						mb_lightset_eval(&ls, &b[bi], Rl, got, n);
+						slice_diff(got, ref, 3 * n, &loose_peak, &loose_value);
+						slice_ref(&b[bi], R, o, n, dirs, fp, rgb, gen);
+						slice_diff(ref, gen, 3 * n, &lround_peak, &lround_value);
+						frames++;
+					}
+				}
+			/* the caches give values that depend on the inputs only:
+			 * a fresh lightset, frames and representatives in another
+			 * order */
+			{
+				struct mb_lightset l2;
+				double nn[3], R[9];
+				mb_lightset_init(&l2, o, n, dirs, fp);
+				for (int k = 0; k < 8; k++) {
+					sph(0.3 * (k % 3), 1.0 * (k / 2), nn);
+					mb_frame_make(R, nn, 0.1 * k);
+					mb_lightset_eval(&ls, &b[k % 4], R, got, n);
+					mb_lightset_eval(&l2, &b[(k + 1) % 4], NULL, gen, n);
+					mb_lightset_eval(&l2, &b[k % 4], R, gen, n);
+					for (size_t e = 0; e < 3 * n; e++)
+						order_diff = fmax(order_diff, fabs((double)gen[e] - got[e]));
+				}
+				mb_lightset_free(&l2);
+			}
+			mb_lightset_free(&ls);
+		}
+	printf("lightset_frames %ld\n", frames);
+	printf("lightset_float_frames_relerr_peak %.3g\n", rigid_peak);
+	printf("lightset_float_frames_relerr_value %.3g\n", rigid_value);
+	printf("lightset_float_rounding_relerr_peak %.3g\n", round_peak);
+	printf("lightset_float_rounding_relerr_value %.3g\n", round_value);
+	printf("lightset_exact_frames_relerr_peak %.3g\n", exact_peak);
+	printf("lightset_exact_frames_relerr_value %.3g\n", exact_value);
+	printf("lightset_loose_frames_relerr_peak %.3g\n", loose_peak);
+	printf("lightset_loose_frames_relerr_value %.3g\n", loose_value);
+	printf("lightset_loose_rounding_relerr_peak %.3g\n", lround_peak);
+	printf("lightset_loose_rounding_relerr_value %.3g\n", lround_value);
+	printf("lightset_below_horizon_max %.3g\n", below);
+	printf("lightset_simd_vs_generic %.3g\n", simd_diff);
+	printf("lightset_order_diff %.3g\n", order_diff);
+	for (int bi = 0; bi < 4; bi++)
+		mb_brdf_free(&b[bi]);
+	free(dirs);
+	free(rgb);
+	free(ref);
+	free(got);
+	free(gen);
+}
+
 int
 main(int argc, char **argv)
 {
-	mb_init(argc, argv, "t-brdf sc|ndf|shadow|model|frame|vec|speed|write FILE [fault]|read FILE");
+	mb_init(argc, argv, "t-brdf sc|ndf|shadow|model|frame|vec|lightset|speed|write FILE [fault]|read FILE");
 	if (argc < 2)
 		mb_usage();
 	if (strcmp(argv[1], "sc") == 0)
@@ -824,6 +1006,8 @@ main(int argc, char **argv)
 		cmd_frame();
 	else if (strcmp(argv[1], "vec") == 0)
 		cmd_vec();
+	else if (strcmp(argv[1], "lightset") == 0)
+		cmd_lightset();
 	else if (strcmp(argv[1], "speed") == 0)
 		cmd_speed();
 	else if (strcmp(argv[1], "write") == 0 && argc >= 3)

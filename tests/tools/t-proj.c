@@ -21,6 +21,9 @@
  *                                    the matching vectors (bench)
  *   t-proj bench-slice svd.mbs reps.mbs
  *                                    get_ms_per_rep, slice_ms_per_rep
+ *   t-proj refmatch svd.mbs reps.mbs refs.mbs
+ *                                    matching vectors of references through
+ *                                    mb_brdf_eval_lights, in double
  *
  * The key matrix and directions are computed here from mb_sc_to_dir, not
  * through lib/proj.c, so that the checks do not share the code they check.
@@ -36,7 +39,7 @@
 
 #define PI 3.14159265358979323846
 
-static const char usage[] = "t-proj lights|reps|keys|check-svd|compare|poke|bench-sgemm|bench-slice args...";
+static const char usage[] = "t-proj lights|reps|keys|check-svd|compare|poke|bench-sgemm|bench-slice|ukeys|refmatch args...";
 
 static double now(void)
 {
@@ -383,9 +386,9 @@ static void cmd_bench_slice(int argc, char **argv)
 	struct mb_brdf_fields bf;
 	mb_brdf_find_fields(&bf, &reps->hdr, argv[2]);
 	size_t ni = (size_t)p.ni;
-	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
-	mb_light_cells(p.light_res, dirs);
-	float *rgb = mb_mallocarray(3 * ni, sizeof *rgb), *out = mb_mallocarray(3 * ni, sizeof *out);
+	struct mb_lightset ls;
+	mb_proj_lightset(&p, &ls);
+	float *out = mb_mallocarray(3 * ni, sizeof *out);
 	struct mb_brdf b;
 	mb_brdf_init(&b, bf.ndf_res);
 	double tget = 0, tslice = 0;
@@ -394,16 +397,15 @@ static void cmd_bench_slice(int argc, char **argv)
 		if (mb_brdf_get(&b, &bf, mbs_table_record(reps, i)))
 			mb_die("%s: bad record %zu", argv[2], i + 1);
 		double t1 = now();
-		mb_proj_slice(&p, &b, NULL, dirs, rgb, out, ni);
+		mb_lightset_eval(&ls, &b, NULL, out, ni);
 		tget += t1 - t0;
 		tslice += now() - t1;
 	}
 	printf("get_ms_per_rep %.4f\nslice_ms_per_rep %.4f\n", 1e3 * tget / (double)reps->n,
 		1e3 * tslice / (double)reps->n);
 	mb_brdf_free(&b);
-	free(rgb);
+	mb_lightset_free(&ls);
 	free(out);
-	free(dirs);
 	mb_proj_free(&p);
 	mbs_free_table(st);
 	mbs_free_table(reps);
@@ -457,13 +459,76 @@ static void cmd_ukeys(int argc, char **argv)
 	mbs_free_table(t);
 }
 
+/*
+ * t-proj refmatch svd.mbs reps.mbs refs.mbs: the matching vectors of
+ * enlarged references the slow, plain way, to check mb-proj -r against:
+ * each slice from mb_brdf_eval_lights under the reference's frame, V b in
+ * double precision.
+ */
+static void cmd_refmatch(int argc, char **argv)
+{
+	if (argc < 4)
+		mb_usage();
+	struct mbs_table *st = mbs_load_table(argv[1]), *rt = mbs_load_table(argv[3]);
+	struct mb_proj p;
+	mb_proj_load(&p, st);
+	struct mb_reps reps;
+	mb_reps_load(&reps, argv[2]);
+	const struct mbs_field *repf = mbs_need_field(&rt->hdr, "rep", 1, argv[3]);
+	const struct mbs_field *framef = mbs_need_field(&rt->hdr, "frame", 9, argv[3]);
+	size_t ni = (size_t)p.ni, dim = (size_t)p.dim;
+	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
+	cell_dirs(p.light_res, dirs);
+	struct mbs_header h;
+	mbs_header_init(&h);
+	mbs_history(&h, mb_cmdline());
+	h.count = (int64_t)rt->n;
+	int fm = mbs_add_field(&h, "match", MBS_F32, dim);
+	unsigned char *rec = mb_calloc(1, h.record_size);
+	float *rgb = mb_mallocarray(3 * ni, sizeof *rgb), *mv = mb_mallocarray(dim, sizeof *mv);
+	struct mb_brdf *base = mb_calloc(reps.n, sizeof *base);
+	for (size_t i = 0; i < reps.n; i++)
+		mb_reps_get(&reps, i, &base[i]);
+	struct mbs_writer *w = mbs_create("-", &h);
+	for (size_t q = 0; q < rt->n; q++) {
+		int64_t r;
+		float f[9];
+		double R[9];
+		mbs_get_i64(repf, mbs_table_record(rt, q), &r);
+		mbs_get_f32(framef, mbs_table_record(rt, q), f);
+		if (r < 0 || (size_t)r >= reps.n)
+			mb_die("%s: record %zu: no such representative", argv[3], q + 1);
+		for (int e = 0; e < 9; e++)
+			R[e] = f[e];
+		mb_brdf_eval_lights(&base[r], R, p.view, ni, dirs, 2 * PI / (double)ni, rgb);
+		for (int c = 0; c < 3; c++)
+			for (int m = 0; m < p.rank[c]; m++) {
+				double sum = 0;
+				for (size_t k = 0; k < ni; k++)
+					sum += p.vt[c][(size_t)m * ni + k] * rgb[3 * k + (size_t)c];
+				mv[p.off[c] + m] = (float)sum;
+			}
+		mbs_put_f32(&h.fields[fm], rec, mv);
+		mbs_write(w, rec);
+	}
+	mbs_finish(w);
+	for (size_t i = 0; i < reps.n; i++)
+		mb_brdf_free(&base[i]);
+	free(base); free(rgb); free(mv); free(rec); free(dirs);
+	mbs_header_free(&h);
+	mb_reps_free(&reps);
+	mb_proj_free(&p);
+	mbs_free_table(rt);
+	mbs_free_table(st);
+}
+
 int main(int argc, char **argv)
 {
 	static const struct { const char *name; void (*fn)(int, char **); } cmds[] = {
 		{"lights", cmd_lights}, {"reps", cmd_reps}, {"keys", cmd_keys},
 		{"check-svd", cmd_check_svd}, {"compare", cmd_compare}, {"poke", cmd_poke},
 		{"bench-sgemm", cmd_bench_sgemm}, {"bench-slice", cmd_bench_slice},
-		{"ukeys", cmd_ukeys},
+		{"ukeys", cmd_ukeys}, {"refmatch", cmd_refmatch},
 	};
 	mb_init(argc, argv, usage);
 	if (argc < 2)
