@@ -1,6 +1,8 @@
 /* mb-knn - the k nearest uniform matching vectors of each texel's uniform
  * key, with far outliers removed (paper §3.3, "Neighborhood Selection"). */
 #include <math.h>
+#include <pthread.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -11,15 +13,18 @@
 #include "mb-knn.h"
 
 static const char usage[] =
-	"mb-knn [-k n] [-x | -a | -F] [-t trees] [-c checks] [-o factor] [-j threads] match.mbs";
+	"mb-knn [-k n] [-x | -a | -F] [-e energy] [-t trees] [-c checks] [-r candidates]\n"
+	"              [-o factor] [-j threads] match.mbs";
 
-#define BLOCK 4096              /* records searched at once */
+#define BLOCK 8192              /* records searched at once */
 #define SELF_SAMPLES 2048       /* matching vectors behind KNN_MEAN_DIST */
 
 struct options {
 	int k;
 	int search;                 /* -1 by size, else enum mb_knn_search */
 	int trees, checks, threads;
+	double energy;              /* -e; 0: the forest on all coordinates */
+	int candidates;             /* -r; 0: mb_knn_default_candidates(k) */
 	double outlier;             /* -o; 0 keeps every neighbour */
 	const char *match;
 };
@@ -28,18 +33,20 @@ static void parse_options(int argc, char **argv, struct options *o)
 {
 	/* k 64: mb-lle's convex weights improve with k up to a few dozen
 	 * (mb-knn(1)), and lib/mb.mk asks for 64 */
-	*o = (struct options){ .k = 64, .search = -1, .trees = 4, .checks = 256,
-		.threads = 2, .outlier = 5 };
+	*o = (struct options){ .k = 64, .search = -1, .trees = -1, .checks = -1,
+		.threads = 2, .energy = MB_KNN_ENERGY_DEFAULT, .outlier = 5 };
 	int c;
 	int nsearch = 0;
-	while ((c = getopt(argc, argv, "k:xaFt:c:o:j:")) != -1) {
+	while ((c = getopt(argc, argv, "k:xaFe:t:c:r:o:j:")) != -1) {
 		switch (c) {
 		case 'k': o->k = (int)mb_opt_int(optarg, 1, 4096, "-k"); break;
 		case 'x': o->search = MB_KNN_EXACT; nsearch++; break;
 		case 'a': o->search = MB_KNN_FOREST; nsearch++; break;
 		case 'F': o->search = MB_KNN_FLANN; nsearch++; break;
+		case 'e': o->energy = mb_opt_real(optarg, 0, 1, "-e"); break;
 		case 't': o->trees = (int)mb_opt_int(optarg, 1, 64, "-t"); break;
 		case 'c': o->checks = (int)mb_opt_int(optarg, 1, 1 << 24, "-c"); break;
+		case 'r': o->candidates = (int)mb_opt_int(optarg, 1, 1 << 20, "-r"); break;
 		case 'o': o->outlier = mb_opt_real(optarg, 0, 1e30, "-o"); break;
 		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
 		default: mb_usage();
@@ -50,6 +57,11 @@ static void parse_options(int argc, char **argv, struct options *o)
 	if (argc - optind != 1)
 		mb_usage_error(argc - optind ? "too many arguments" : "no matching vector table");
 	o->match = argv[optind];
+	/* the projected forest needs fewer trees and checks (mb-knn(1)) */
+	if (o->trees < 0)
+		o->trees = o->energy > 0 ? MB_KNN_PCA_TREES_DEFAULT : 4;
+	if (o->checks < 0)
+		o->checks = o->energy > 0 ? MB_KNN_PCA_CHECKS_DEFAULT : 256;
 }
 
 /* Output layout: the input's fields except any earlier nbr and nbr_dist
@@ -85,6 +97,88 @@ static void copy_fields(const struct layout *l, const struct mbs_header *in,
 				l->out.fields[f].size);
 }
 
+/* Elements with all exponent bits set (NaN or infinite), 16 at a time. */
+typedef uint32_t words16 __attribute__((vector_size(16 * sizeof(uint32_t))));
+
+static size_t count_nonfinite(const float *v, size_t n)
+{
+	const words16 exponent = (words16){0} + 0x7f800000u;
+	words16 bad = {0};
+	size_t i = 0, count = 0;
+	for (; i + 16 <= n; i += 16) {
+		words16 w;
+		memcpy(&w, v + i, sizeof w);
+		bad -= (w & exponent) == exponent;   /* -1 where so */
+	}
+	for (int l = 0; l < 16; l++)
+		count += bad[l];
+	for (; i < n; i++) {
+		uint32_t w;
+		memcpy(&w, v + i, sizeof w);
+		count += (w & 0x7f800000u) == 0x7f800000u;
+	}
+	return count;
+}
+
+/* A block of records: read, searched, written. */
+struct block {
+	size_t n;
+	unsigned char *out;         /* output records, the input's fields filled in */
+	float *q;                   /* their keys */
+	int32_t *nbr;
+	float *dist;
+};
+
+struct search_job {
+	const struct mb_knn *idx;
+	struct block *b;
+	int k;
+};
+
+static void *search_block(void *arg)
+{
+	struct search_job *j = arg;
+	mb_knn_search(j->idx, j->b->q, j->b->n, j->k, j->b->nbr, j->b->dist);
+	return NULL;
+}
+
+static void read_block(struct mbs_reader *r, const struct mbs_field *uf, const struct layout *l,
+	int dim, struct block *b)
+{
+	size_t out_rs = l->out.record_size;
+	const void *rec;
+	b->n = 0;
+	while (b->n < BLOCK && (rec = mbs_read(r))) {
+		float *q = b->q + b->n * (size_t)dim;
+		mbs_get_f32(uf, rec, q);
+		size_t bad = uf->type == MBS_F32 ? count_nonfinite(q, (size_t)dim) : mbs_nonfinite(uf, rec);
+		if (bad)
+			mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad, bad > 1 ? "s" : "");
+		copy_fields(l, &r->hdr, rec, b->out + b->n * out_rs);
+		b->n++;
+	}
+}
+
+static void write_block(struct mbs_writer *w, const struct layout *l, const struct block *b,
+	int k, double limit)
+{
+	const struct mbs_field *nf = &l->out.fields[l->nbr], *df = &l->out.fields[l->nbr_dist];
+	int64_t nb64[4096];
+	for (size_t i = 0; i < b->n; i++) {
+		int32_t *nb = b->nbr + i * (size_t)k;
+		float *di = b->dist + i * (size_t)k;
+		mb_knn_remove_outliers(k, nb, di, limit);
+		unsigned char *dst = b->out + i * l->out.record_size;
+		for (int s = 0; s < k; s++)
+			nb64[s] = nb[s];
+		mbs_put_i64(nf, dst, nb64);
+		mbs_put_f32(df, dst, di);
+		mbs_write(w, dst);
+	}
+}
+
+/* Reading the next block and writing the last run beside the search of the
+ * current one: the search threads and the stream overlap. */
 static void process_stream(struct mbs_reader *r, const struct mbs_table *match,
 	const struct mb_knn *idx, int dim, const struct options *o, double mean_dist,
 	const char *search_desc)
@@ -100,55 +194,52 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match,
 	mbs_set(&l.out, "KNN_OUTLIER", "%.9g", o->outlier);
 	mbs_set(&l.out, "KNN_SEARCH", "%s", search_desc);
 	struct mbs_writer *w = mbs_create("-", &l.out);
-	size_t in_rs = r->hdr.record_size, out_rs = l.out.record_size, k = (size_t)o->k;
-	unsigned char *in = mb_mallocarray(BLOCK, in_rs);
-	unsigned char *out = mb_calloc(BLOCK, out_rs);
-	float *q = mb_mallocarray(BLOCK, (size_t)dim * sizeof *q);
-	int32_t *nbr = mb_mallocarray(BLOCK * k, sizeof *nbr);
-	float *dist = mb_mallocarray(BLOCK * k, sizeof *dist);
-	double limit = o->outlier * mean_dist;
-	const struct mbs_field *nf = &l.out.fields[l.nbr], *df = &l.out.fields[l.nbr_dist];
-	int64_t nb64[4096];
-	if (k > sizeof nb64 / sizeof nb64[0])
+	size_t k = (size_t)o->k;
+	if (k > 4096)
 		mb_die("internal error: k too large");
+	struct block blocks[2];
+	for (int i = 0; i < 2; i++) {
+		blocks[i].out = mb_calloc(BLOCK, l.out.record_size);
+		blocks[i].q = mb_mallocarray(BLOCK, (size_t)dim * sizeof *blocks[i].q);
+		blocks[i].nbr = mb_mallocarray(BLOCK * k, sizeof *blocks[i].nbr);
+		blocks[i].dist = mb_mallocarray(BLOCK * k, sizeof *blocks[i].dist);
+		blocks[i].n = 0;
+	}
+	double limit = o->outlier * mean_dist;
 	struct mb_progress *pr = mb_progress_new("texels", r->hdr.count);
-	for (;;) {
-		size_t n = 0;
-		const void *rec;
-		while (n < BLOCK && (rec = mbs_read(r))) {
-			size_t bad = mbs_nonfinite(uf, rec);
-			if (bad)
-				mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad, bad > 1 ? "s" : "");
-			memcpy(in + n * in_rs, rec, in_rs);
-			mbs_get_f32(uf, rec, q + n * (size_t)dim);
-			n++;
+	int cur = 0;
+	read_block(r, uf, &l, dim, &blocks[cur]);
+	while (blocks[cur].n) {
+		struct search_job job = { idx, &blocks[cur], o->k };
+		pthread_t tid;
+		if (pthread_create(&tid, NULL, search_block, &job))
+			mb_die("cannot start a search thread:");
+		struct block *other = &blocks[1 - cur];
+		if (other->n) {
+			write_block(w, &l, other, o->k, limit);
+			mb_progress_step(pr, (int64_t)other->n);
 		}
-		if (n == 0)
-			break;
-		mb_knn_search(idx, q, n, o->k, nbr, dist);
-		for (size_t i = 0; i < n; i++) {
-			int32_t *nb = nbr + i * k;
-			float *di = dist + i * k;
-			mb_knn_remove_outliers(o->k, nb, di, limit);
-			unsigned char *dst = out + i * out_rs;
-			copy_fields(&l, &r->hdr, in + i * in_rs, dst);
-			for (size_t s = 0; s < k; s++)
-				nb64[s] = nb[s];
-			mbs_put_i64(nf, dst, nb64);
-			mbs_put_f32(df, dst, di);
-			mbs_write(w, dst);
-		}
-		mb_progress_step(pr, (int64_t)n);
-		if (n < BLOCK)
-			break;
+		/* a short block ended the stream */
+		if (blocks[cur].n == BLOCK)
+			read_block(r, uf, &l, dim, other);
+		else
+			other->n = 0;
+		pthread_join(tid, NULL);
+		cur = 1 - cur;
+	}
+	struct block *last = &blocks[1 - cur];
+	if (last->n) {
+		write_block(w, &l, last, o->k, limit);
+		mb_progress_step(pr, (int64_t)last->n);
 	}
 	mb_progress_end(pr);
 	mbs_end_stream(w);
-	free(in);
-	free(out);
-	free(q);
-	free(nbr);
-	free(dist);
+	for (int i = 0; i < 2; i++) {
+		free(blocks[i].out);
+		free(blocks[i].q);
+		free(blocks[i].nbr);
+		free(blocks[i].dist);
+	}
 	free(l.from);
 	mbs_header_free(&l.out);
 }
@@ -168,13 +259,21 @@ int main(int argc, char **argv)
 		ko.search = (enum mb_knn_search)o.search;
 	else
 		ko.search = (double)m * dim <= (double)MB_KNN_EXACT_DEFAULT_ELEMS ? MB_KNN_EXACT : MB_KNN_FOREST;
-	char search_desc[96];
+	struct mb_knn_projection kp = { ko.search == MB_KNN_FOREST ? o.energy : 0, o.candidates };
+	struct mb_knn *idx = mb_knn_build_projected(vectors, m, dim, &ko, &kp);
+	char search_desc[160];
+	double kept;
+	int pdims = mb_knn_dims(idx, &kept);
 	if (ko.search == MB_KNN_EXACT)
 		snprintf(search_desc, sizeof search_desc, "exact");
+	else if (pdims > 0)   /* candidates as the search takes them: at least k */
+		snprintf(search_desc, sizeof search_desc,
+			"kdtree trees=%d checks=%d components=%d energy=%.4f candidates=%d", o.trees,
+			o.checks, pdims, kept, o.candidates <= 0 ? mb_knn_default_candidates(o.k) :
+			o.candidates < o.k ? o.k : o.candidates);
 	else
 		snprintf(search_desc, sizeof search_desc, "%s trees=%d checks=%d",
 			ko.search == MB_KNN_FLANN ? "flann" : "kdtree", o.trees, o.checks);
-	struct mb_knn *idx = mb_knn_build(vectors, m, dim, &ko);
 	double mean_dist = mb_knn_self_mean(idx, o.k, SELF_SAMPLES);
 
 	struct mbs_reader *r = mbs_open("-");

@@ -25,6 +25,14 @@ enum mb_knn_search {
 	                   1.9 shuffles from std::random_device), for comparison */
 };
 
+/* mb-knn's defaults for MB_KNN_FOREST over principal components (mb-knn(1)
+ * gives the measurements behind them) */
+#define MB_KNN_ENERGY_DEFAULT 0.99
+#define MB_KNN_PCA_TREES_DEFAULT 1
+#define MB_KNN_PCA_CHECKS_DEFAULT 256
+/* at most this many principal components are searched */
+#define MB_KNN_PCA_MAX_DIMS 120
+
 struct mb_knn_opts {
 	enum mb_knn_search search;
 	int trees;      /* randomised kd-trees */
@@ -33,13 +41,39 @@ struct mb_knn_opts {
 	uint64_t seed;  /* random seed of the trees */
 };
 
+/* MB_KNN_FOREST over principal components (mb_knn_build_projected). */
+struct mb_knn_projection {
+	/* > 0: the trees are built and searched on the leading principal
+	 * components of the data (computed from the data, deterministically) that
+	 * keep this fraction of its variance, at most MB_KNN_PCA_MAX_DIMS, and
+	 * exactly repeated vectors are indexed once; 0: on all dim coordinates */
+	double energy;
+	/* the candidates nearest by their projected bound whose full distance
+	 * decides the answer; 0: mb_knn_default_candidates(k) */
+	int candidates;
+};
+
+/* k + k / 2, at least k + 2: the default candidates for k neighbours */
+int mb_knn_default_candidates(int k);
+
 struct mb_knn;
 
 /* An index over the m x dim row-major vectors `data`, which must outlive it
- * (it is not copied).  Dies on m = 0 or a FLANN failure. */
+ * (it is not copied).  Dies on m = 0 or a FLANN failure.  A forest is
+ * unprojected. */
 struct mb_knn *mb_knn_build(const float *data, size_t m, int dim,
 	const struct mb_knn_opts *o);
+/* The same with a projection for MB_KNN_FOREST (NULL: none; ignored by the
+ * other searches).  The principal components come from single-precision
+ * matrix products and LAPACK: set mb_blas_threads(1) first for results
+ * independent of the machine's cores. */
+struct mb_knn *mb_knn_build_projected(const float *data, size_t m, int dim,
+	const struct mb_knn_opts *o, const struct mb_knn_projection *p);
 void mb_knn_free(struct mb_knn *idx);
+
+/* The principal components searched (0 when the search is not projected),
+ * and the fraction of the data's variance they keep. */
+int mb_knn_dims(const struct mb_knn *idx, double *energy_kept);
 
 /* The k nearest data vectors of each of the nq queries (nq x dim): nbr and
  * dist are nq x k, nearest first, distances Euclidean and recomputed in double
