@@ -59,6 +59,14 @@ const char *mb_lle_method_name(enum mb_lle_method m)
 	return (int)m >= 0 && m < MB_LLE_NMETHODS ? method_names[m] : "?";
 }
 
+/* the rows of reduce_rows' Gram matrix: n + 1 of them (candidates less the
+ * key, then the key) rounded up to GRAM_TILE, each of dim doubles rounded up
+ * to 8, zero-padded */
+enum { GRAM_TILE = 4 };
+static size_t gram_stride(int dim) { return ((size_t)dim + 7) / 8 * 8; }
+static size_t gram_nrows(int n) { return ((size_t)n + GRAM_TILE) / GRAM_TILE * GRAM_TILE; }
+static size_t gram_rows_size(int dim, int n) { return gram_nrows(n) * gram_stride(dim); }
+
 size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n)
 {
 	size_t d = (size_t)dim, nn = (size_t)n;
@@ -72,7 +80,7 @@ size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n)
 		/* the data rows (dim, or n once reduced), n rows of the locality
 		 * penalty and the soft row; then the reduction's copy and Gram */
 		return (d + nn + 2) * nn + d + nn + 2 + mb_nnls_work_size(dim + n + 2, n) +
-			(d * nn + 1) / 2 + 1 + nn + (nn + 1) * (nn + 1);
+			gram_rows_size(dim, n) + 4 + nn + (nn + 1) * (nn + 1);
 	case MB_LLE_GLOBAL:
 	case MB_LLE_NNLS:
 		return d + mb_nnls_work_size(dim, n);
@@ -115,56 +123,80 @@ static void nearest(int dim, int n, const float *key, const float *const *cand, 
 	w[best] = 1;
 }
 
-/* a . b over n floats in double: products of floats are exact in double, so
- * only the sums round (in four lanes of two accumulators).  The Gram matrix
- * below is factored, which squares its condition: float sums (1e-6) were
- * measured to spoil 64-neighbour weights, double ones agree with the
- * unreduced solve to 5e-6. */
-typedef float v4f __attribute__((vector_size(16)));
-typedef double v4d __attribute__((vector_size(32)));
+/*
+ * The Gram matrix of the rows a (nr of them, stride doubles each, multiples
+ * of 4 and 8, zero-padded): c(i, j) = c[j * n1 + i] for i <= j < n1.  Tiles
+ * of 4 x 4 rows keep 16 sums of 8 lanes in registers, so each element is
+ * loaded once per tile rather than once per pair; with AVX-512 that is the
+ * 16 of the 32 registers, and products and sums are fused where the
+ * processor can.  So the sums' last bits depend on the processor (as mb-knn's
+ * do), not on anything else.  The differences are exact in double (two
+ * floats); the Gram matrix is factored, which squares its condition: float
+ * sums (1e-6) were measured to spoil 64-neighbour weights, double ones agree
+ * with the unreduced solve to 5e-6.
+ */
+typedef double v8d __attribute__((vector_size(64)));
 
-__attribute__((target_clones("avx2", "default")))
-static double ddot(const float *a, const float *b, int n)
+__attribute__((target_clones("avx512f", "arch=haswell", "default"), optimize("fp-contract=fast")))
+static void gram(const double *a, size_t nr, size_t stride, size_t n1, double *c)
 {
-	v4d s0 = {0}, s1 = {0};
-	int i = 0;
-	for (; i + 8 <= n; i += 8) {
-		v4f x0, y0, x1, y1;
-		memcpy(&x0, a + i, sizeof x0);
-		memcpy(&y0, b + i, sizeof y0);
-		memcpy(&x1, a + i + 4, sizeof x1);
-		memcpy(&y1, b + i + 4, sizeof y1);
-		s0 += __builtin_convertvector(x0, v4d) * __builtin_convertvector(y0, v4d);
-		s1 += __builtin_convertvector(x1, v4d) * __builtin_convertvector(y1, v4d);
-	}
-	v4d t = s0 + s1;
-	double s = (t[0] + t[1]) + (t[2] + t[3]);
-	for (; i < n; i++)
-		s += (double)a[i] * (double)b[i];
-	return s;
+	for (size_t j0 = 0; j0 < nr; j0 += 4)
+		for (size_t i0 = 0; i0 <= j0; i0 += 4) {
+			const double *a0 = a + i0 * stride, *b0 = a + j0 * stride;
+			const double *a1 = a0 + stride, *a2 = a1 + stride, *a3 = a2 + stride;
+			const double *b1 = b0 + stride, *b2 = b1 + stride, *b3 = b2 + stride;
+			v8d s00 = {0}, s01 = {0}, s02 = {0}, s03 = {0}, s10 = {0}, s11 = {0},
+				s12 = {0}, s13 = {0}, s20 = {0}, s21 = {0}, s22 = {0}, s23 = {0},
+				s30 = {0}, s31 = {0}, s32 = {0}, s33 = {0};
+			for (size_t e = 0; e < stride; e += 8) {
+				v8d x0, x1, x2, x3, y0, y1, y2, y3;
+				memcpy(&x0, a0 + e, sizeof x0);
+				memcpy(&x1, a1 + e, sizeof x1);
+				memcpy(&x2, a2 + e, sizeof x2);
+				memcpy(&x3, a3 + e, sizeof x3);
+				memcpy(&y0, b0 + e, sizeof y0);
+				memcpy(&y1, b1 + e, sizeof y1);
+				memcpy(&y2, b2 + e, sizeof y2);
+				memcpy(&y3, b3 + e, sizeof y3);
+				s00 += x0 * y0; s01 += x1 * y0; s02 += x2 * y0; s03 += x3 * y0;
+				s10 += x0 * y1; s11 += x1 * y1; s12 += x2 * y1; s13 += x3 * y1;
+				s20 += x0 * y2; s21 += x1 * y2; s22 += x2 * y2; s23 += x3 * y2;
+				s30 += x0 * y3; s31 += x1 * y3; s32 += x2 * y3; s33 += x3 * y3;
+			}
+			/* sum q of row j0 + q with row i0 + r */
+			v8d sum[4][4] = {{s00, s01, s02, s03}, {s10, s11, s12, s13},
+				{s20, s21, s22, s23}, {s30, s31, s32, s33}};
+			for (size_t q = 0; q < 4; q++)
+				for (size_t r = 0; r < 4; r++) {
+					size_t i = i0 + r, jj = j0 + q;
+					if (i <= jj && jj < n1) {
+						v8d t = sum[q][r];
+						c[jj * n1 + i] = ((t[0] + t[4]) + (t[1] + t[5])) +
+							((t[2] + t[6]) + (t[3] + t[7]));
+					}
+				}
+		}
 }
 
 /* The first n + 1 rows of g (row-major, n columns) and x such that
  * ||g w - x|| = ||G w - key|| for every w, G the dim x n candidates (see the
  * top of the file): with D the candidates less the key and R the Cholesky
  * factor of the Gram matrix of [D key], G w - key = [D key] [w; 1^T w - 1], so
- * g = R [I; 1^T] and x = R's last column.  Differences first keep the float
- * products small where neighbours are close.  dm (n x dim floats) and c
- * ((n+1)^2) are scratch; *rho gets the candidates' mean squared norm and
- * dist[p] the key's distance to candidate p. */
+ * g = R [I; 1^T] and x = R's last column.  Differences first keep the
+ * products small where neighbours are close.  dm (gram_rows_size doubles)
+ * and c ((n+1)^2) are scratch; *rho gets the candidates' mean squared norm
+ * and dist[p] the key's distance to candidate p. */
 static void reduce_rows(int dim, int n, const float *key, const float *const *cand,
-	double *g, double *x, float *dm, double *c, double *rho, double *dist)
+	double *g, double *x, double *dm, double *c, double *rho, double *dist)
 {
-	size_t d = (size_t)dim, n1 = (size_t)n + 1;
-	for (int p = 0; p < n; p++)
+	size_t d = (size_t)dim, n1 = (size_t)n + 1, st = gram_stride(dim), nr = gram_nrows(n);
+	memset(dm, 0, nr * st * sizeof *dm);
+	for (size_t p = 0; p < (size_t)n; p++)
 		for (size_t i = 0; i < d; i++)
-			dm[(size_t)p * d + i] = cand[p][i] - key[i];
-	/* c(i, j) = c[j * n1 + i] for i <= j; column n is the key */
-	for (size_t j = 0; j < n1; j++) {
-		const float *vj = j < (size_t)n ? dm + j * d : key;
-		for (size_t i = 0; i <= j; i++)
-			c[j * n1 + i] = ddot(i < (size_t)n ? dm + i * d : key, vj, dim);
-	}
+			dm[p * st + i] = (double)cand[p][i] - (double)key[i];
+	for (size_t i = 0; i < d; i++)
+		dm[(size_t)n * st + i] = key[i];
+	gram(dm, nr, st, n1, c);
 	double kk = c[n1 * n1 - 1], r2 = 0;
 	for (size_t p = 0; p < (size_t)n; p++) {
 		double dd = c[p * n1 + p], dk = c[(size_t)n * n1 + p];
@@ -270,10 +302,10 @@ int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
 		int rows = data + (locality > 0 ? n : 0) + soft;
 		double *g = work, *x = g + (size_t)rows * nn, rho = 0;
 		double *scratch = x + rows + mb_nnls_work_size(rows, n);
-		double *dist = scratch + (d * nn + 1) / 2 + 1, *c = dist + nn;
+		double *dist = scratch + gram_rows_size(dim, n) + 4, *c = dist + nn;
 		size_t dr = (size_t)data;
 		if (reduce) {
-			reduce_rows(dim, n, key, cand, g, x, (float *)scratch, c, &rho, dist);
+			reduce_rows(dim, n, key, cand, g, x, scratch, c, &rho, dist);
 		} else {
 			for (int i = 0; i < dim; i++) {
 				x[i] = key[i];
