@@ -119,7 +119,7 @@ cull_matches(const struct options *o, struct mbs_table *t)
 	}
 	struct mb_knn_opts ko = { o->search >= 0 ? (enum mb_knn_search)o->search :
 		(long)(n * dim) <= MB_KNN_EXACT_DEFAULT_ELEMS ? MB_KNN_EXACT : MB_KNN_FOREST,
-		4, o->checks, o->threads, 1, 0 };
+		4, o->checks, o->threads, 1 };
 	struct mb_knn *idx = mb_knn_build(data, n, (int)dim, &ko);
 	/* every vector's neighbours once (n (k + 1) slots) */
 	int32_t *nbr = mb_mallocarray(n, (size_t)k * sizeof *nbr);

@@ -250,19 +250,17 @@ int main(int argc, char **argv)
 	struct options o;
 	parse_options(argc, argv, &o);
 	mb_blas_threads(1);
-	struct mb_match mt;
-	mb_match_open(&mt, o.match);
-	const struct mbs_table *match = mt.table;
-	int dim = mt.dim;
-	size_t m = mt.n;
-	struct mb_knn_opts ko = { .trees = o.trees, .checks = o.checks, .threads = o.threads, .seed = 1,
-		.stride = mt.stride };
+	struct mbs_table *match;
+	int dim;
+	float *vectors = mb_match_load(o.match, &match, &dim);
+	size_t m = match->n;
+	struct mb_knn_opts ko = { .trees = o.trees, .checks = o.checks, .threads = o.threads, .seed = 1 };
 	if (o.search >= 0)
 		ko.search = (enum mb_knn_search)o.search;
 	else
 		ko.search = (double)m * dim <= (double)MB_KNN_EXACT_DEFAULT_ELEMS ? MB_KNN_EXACT : MB_KNN_FOREST;
 	struct mb_knn_projection kp = { ko.search == MB_KNN_FOREST ? o.energy : 0, o.candidates };
-	struct mb_knn *idx = mb_knn_build_projected(mt.v, m, dim, &ko, &kp);
+	struct mb_knn *idx = mb_knn_build_projected(vectors, m, dim, &ko, &kp);
 	char search_desc[160];
 	double kept;
 	int pdims = mb_knn_dims(idx, &kept);
@@ -288,6 +286,7 @@ int main(int argc, char **argv)
 	mb_close_stdout();
 	mbs_close(r);
 	mb_knn_free(idx);
-	mb_match_close(&mt);
+	free(vectors);
+	mbs_free_table(match);
 	return 0;
 }

@@ -63,7 +63,8 @@ struct context {
 	const struct options *o;
 	int dim;
 	size_t m;
-	const float *const *rows;    /* M pointers to the matching vectors */
+	const float *vectors;        /* M x DIM */
+	const float *const *rows;    /* M pointers into vectors */
 	const double *global_a;      /* DIM x M, global methods only */
 	int k_in, k_out;             /* slots read (nbr) and written */
 };
@@ -378,14 +379,15 @@ int main(int argc, char **argv)
 	struct options o;
 	parse_options(argc, argv, &o);
 	mb_blas_threads(1);
-	struct mb_match mt;
-	mb_match_open(&mt, o.match);
-	const struct mbs_table *match = mt.table;
-	int dim = mt.dim;
+	struct mbs_table *match;
+	int dim;
+	float *vectors = mb_match_load(o.match, &match, &dim);
 	struct context c = { .o = &o, .dim = dim, .m = match->n };
+	size_t d = (size_t)dim;
 	const float **rows = mb_mallocarray(match->n, sizeof *rows);
 	for (size_t i = 0; i < match->n; i++)
-		rows[i] = mt.v + i * mt.stride;
+		rows[i] = vectors + i * d;
+	c.vectors = vectors;
 	c.rows = rows;
 	double *global_a = NULL;
 	if (is_global(o.method)) {
@@ -403,6 +405,7 @@ int main(int argc, char **argv)
 	mbs_close(r);
 	free(global_a);
 	free(rows);
-	mb_match_close(&mt);
+	free(vectors);
+	mbs_free_table(match);
 	return 0;
 }

@@ -445,8 +445,6 @@ int mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
 			free(buf);
 			return parse_fail(h, err, errlen, "header has more than %d lines", MBS_MAX_LINES);
 		}
-		if (strspn(buf, " ") == (size_t)len)
-			continue;   /* padding */
 		size_t kl = key_length(buf);
 		const char *val = buf + kl + 1, *why = NULL;
 		if (kl && is_structural(buf, kl)) {
@@ -505,43 +503,19 @@ int mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
 	return 0;
 }
 
-/* The header padded to a multiple of MBS_HEADER_ALIGN bytes by a line of
- * spaces before the blank line (mbs(5)), so that the records of a stream
- * written at the start of a file can be used in place (mb-match.h). */
 int mbs_write_header(FILE *fp, const struct mbs_header *h)
 {
-	char *text = NULL;
-	size_t len = 0;
-	FILE *m = open_memstream(&text, &len);
-	if (!m)
-		return -1;
-	fprintf(m, "%s %d\n", MBS_MAGIC, MBS_VERSION);
+	fprintf(fp, "%s %d\n", MBS_MAGIC, MBS_VERSION);
 	for (size_t i = 0; i < h->nlines; i++)
-		fprintf(m, "%s\n", h->lines[i]);
+		fprintf(fp, "%s\n", h->lines[i]);
 	if (h->width)
-		fprintf(m, "WIDTH=%ld\nHEIGHT=%ld\n", h->width, h->height);
+		fprintf(fp, "WIDTH=%ld\nHEIGHT=%ld\n", h->width, h->height);
 	if (h->count >= 0)
-		fprintf(m, "COUNT=%lld\n", (long long)h->count);
+		fprintf(fp, "COUNT=%lld\n", (long long)h->count);
 	for (size_t i = 0; i < h->nfields; i++)
-		fprintf(m, "FIELD=%s %s[%zu]\n", h->fields[i].name,
+		fprintf(fp, "FIELD=%s %s[%zu]\n", h->fields[i].name,
 			mbs_type_name(h->fields[i].type), h->fields[i].count);
-	if (fclose(m) != 0) {
-		free(text);
-		return -1;
-	}
-	/* what remains after the blank line; a padding line is at least a
-	 * space and its newline */
-	size_t pad = (MBS_HEADER_ALIGN - (len + 1) % MBS_HEADER_ALIGN) % MBS_HEADER_ALIGN;
-	if (pad == 1)
-		pad += MBS_HEADER_ALIGN;
-	fwrite(text, 1, len, fp);
-	if (pad) {
-		for (size_t i = 0; i + 1 < pad; i++)
-			fputc(' ', fp);
-		fputc('\n', fp);
-	}
 	fputc('\n', fp);
-	free(text);
 	return ferror(fp) ? -1 : 0;
 }
 

@@ -130,8 +130,6 @@ struct pca {
 
 struct mb_knn {
 	const float *data;
-	size_t stride;     /* floats from one data row to the next (>= dim) */
-	float *own;        /* FLANN's contiguous copy of strided rows, else NULL */
 	size_t m;
 	int dim;
 	struct mb_knn_opts opts;
@@ -142,12 +140,6 @@ struct mb_knn {
 	float *norm2;      /* exact search: squared norms of the centred rows */
 	struct pca *pca;   /* projected forest, else NULL */
 };
-
-/* data row r */
-static inline const float *row_of(const struct mb_knn *idx, size_t r)
-{
-	return idx->data + r * idx->stride;
-}
 
 /* ---- vector kernels ----
  *
@@ -318,14 +310,14 @@ static int32_t divide(const struct mb_knn *idx, struct kd_tree *t, struct mb_rng
 	for (int j = 0; j < dim; j++)
 		mean[j] = var[j] = 0;
 	for (int i = 0; i < ns; i++) {
-		const float *v = row_of(idx, (size_t)t->ind[begin + i]);
+		const float *v = idx->data + (size_t)t->ind[begin + i] * (size_t)dim;
 		for (int j = 0; j < dim; j++)
 			mean[j] += v[j];
 	}
 	for (int j = 0; j < dim; j++)
 		mean[j] /= ns;
 	for (int i = 0; i < ns; i++) {
-		const float *v = row_of(idx, (size_t)t->ind[begin + i]);
+		const float *v = idx->data + (size_t)t->ind[begin + i] * (size_t)dim;
 		for (int j = 0; j < dim; j++)
 			var[j] += (v[j] - mean[j]) * (v[j] - mean[j]);
 	}
@@ -344,7 +336,7 @@ static int32_t divide(const struct mb_knn *idx, struct kd_tree *t, struct mb_rng
 	float cut = (float)mean[d];
 	int32_t lo = begin, hi = end - 1;
 	while (lo <= hi) {
-		if (row_of(idx, (size_t)t->ind[lo])[d] < cut) {
+		if (idx->data[(size_t)t->ind[lo] * (size_t)dim + (size_t)d] < cut) {
 			lo++;
 		} else {
 			int32_t tmp = t->ind[lo];
@@ -404,9 +396,6 @@ struct mb_knn *mb_knn_build_projected(const float *data, size_t m, int dim,
 		mb_die("mb_knn_build: %zu vectors are more than an index can hold", m);
 	struct mb_knn *idx = mb_calloc(1, sizeof *idx);
 	idx->data = data;
-	idx->stride = o->stride ? o->stride : (size_t)dim;
-	if (idx->stride < (size_t)dim)
-		mb_die("mb_knn_build: row stride %zu below the dimension %d", idx->stride, dim);
 	idx->m = m;
 	idx->dim = dim;
 	idx->opts = *o;
@@ -417,13 +406,13 @@ struct mb_knn *mb_knn_build_projected(const float *data, size_t m, int dim,
 		idx->norm2 = mb_mallocarray(m, sizeof *idx->norm2);
 		for (size_t i = 0; i < m; i++)
 			for (int j = 0; j < dim; j++)
-				idx->mean[j] += row_of(idx, i)[j];
+				idx->mean[j] += data[i * (size_t)dim + (size_t)j];
 		for (int j = 0; j < dim; j++)
 			idx->mean[j] /= (double)m;
 		for (size_t i = 0; i < m; i++) {
 			double s = 0;
 			for (int j = 0; j < dim; j++) {
-				float c = (float)(row_of(idx, i)[j] - idx->mean[j]);
+				float c = (float)(data[i * (size_t)dim + (size_t)j] - idx->mean[j]);
 				s += (double)c * c;
 			}
 			idx->norm2[i] = (float)s;
@@ -449,12 +438,6 @@ struct mb_knn *mb_knn_build_projected(const float *data, size_t m, int dim,
 	flann_set_distance_type(FLANN_DIST_EUCLIDEAN, 0);
 	float speedup;
 	/* FLANN keeps a pointer to the rows and never writes them */
-	if (idx->stride != (size_t)dim) {
-		idx->own = mb_mallocarray(m, (size_t)dim * sizeof *idx->own);
-		for (size_t i = 0; i < m; i++)
-			memcpy(idx->own + i * (size_t)dim, row_of(idx, i), (size_t)dim * sizeof *idx->own);
-		data = idx->own;
-	}
 	idx->flann = flann_build_index_float((float *)data, (int)m, dim, &speedup, &idx->params);
 	if (!idx->flann)
 		mb_die("mb_knn_build: FLANN could not build its kd-trees");
@@ -467,7 +450,6 @@ void mb_knn_free(struct mb_knn *idx)
 		return;
 	if (idx->flann)
 		flann_free_index_float(idx->flann, &idx->params);
-	free(idx->own);
 	for (int t = 0; idx->trees && t < idx->opts.trees; t++) {
 		free(idx->trees[t].nodes);
 		free(idx->trees[t].ind);
@@ -510,7 +492,7 @@ static void finish_query(const struct mb_knn *idx, const float *q, const int32_t
 		if (ind[i] < 0 || (size_t)ind[i] >= idx->m)
 			continue;
 		c[nc].index = ind[i];
-		c[nc].dist = sqrt(exact_distance2(q, row_of(idx, (size_t)ind[i]),
+		c[nc].dist = sqrt(exact_distance2(q, idx->data + (size_t)ind[i] * (size_t)idx->dim,
 			idx->dim));
 		nc++;
 	}
@@ -594,7 +576,7 @@ static void *exact_worker(void *arg)
 			for (int r = 0; r < nr; r++)
 				for (int j = 0; j < dim; j++)
 					chunk[(size_t)r * ud + (size_t)j] =
-						(float)(row_of(idx, c0 + (size_t)r)[j] - idx->mean[j]);
+						(float)(idx->data[(c0 + (size_t)r) * ud + (size_t)j] - idx->mean[j]);
 			mb_sgemm(0, 1, nb, nr, dim, 1.0f, qc, dim, chunk, dim, 0.0f, prod, nr);
 			for (int i = 0; i < nb; i++) {
 				const float *pr = prod + (size_t)i * (size_t)nr;
@@ -742,7 +724,7 @@ static void descend(struct forest_state *s, int32_t tree, int32_t node, float bo
 			continue;
 		s->stamp[p] = s->query_id;
 		s->checks++;
-		float d2 = distance2f(s->q, row_of(s->idx, (size_t)p), dim);
+		float d2 = distance2f(s->q, s->idx->data + (size_t)p * (size_t)dim, dim);
 		if (s->count < s->keep || d2 < s->rd[s->keep - 1])
 			keep_best(s->rd, s->ri, &s->count, s->keep, d2, p);
 	}
@@ -872,7 +854,7 @@ static void principal_components(struct mb_knn *idx, double energy)
 	size_t ud = (size_t)dim, m = idx->m, ns = m < PCA_SAMPLES ? m : PCA_SAMPLES;
 	double *mean = mb_calloc(ud, sizeof *mean);
 	for (size_t s = 0; s < ns; s++) {
-		const float *v = row_of(idx, (size_t)((double)s * (double)m / (double)ns));
+		const float *v = idx->data + (size_t)((double)s * (double)m / (double)ns) * ud;
 		for (size_t j = 0; j < ud; j++)
 			mean[j] += v[j];
 	}
@@ -881,7 +863,7 @@ static void principal_components(struct mb_knn *idx, double energy)
 		pc->centre[j] = (float)(mean[j] / (double)ns);
 	float *centred = mb_mallocarray(ns, ud * sizeof *centred);
 	for (size_t s = 0; s < ns; s++) {
-		const float *v = row_of(idx, (size_t)((double)s * (double)m / (double)ns));
+		const float *v = idx->data + (size_t)((double)s * (double)m / (double)ns) * ud;
 		for (size_t j = 0; j < ud; j++)
 			centred[s * ud + j] = v[j] - pc->centre[j];
 	}
@@ -974,7 +956,7 @@ static void hash_job(void *arg, size_t job)
 	struct row_job *w = arg;
 	size_t r0 = job * ROW_BLOCK, r1 = r0 + ROW_BLOCK < w->idx->m ? r0 + ROW_BLOCK : w->idx->m;
 	for (size_t r = r0; r < r1; r++)
-		w->hashes[r] = (struct row_hash){ hash_row(row_of(w->idx, r),
+		w->hashes[r] = (struct row_hash){ hash_row(w->idx->data + r * (size_t)w->idx->dim,
 			w->idx->dim), (int32_t)r };
 }
 
@@ -1006,7 +988,7 @@ static void find_duplicates(struct mb_knn *idx)
 			nrun = 0;
 		int32_t r = h[i].row;
 		size_t j = 0;
-		while (j < nrun && memcmp(row_of(idx, (size_t)run[j]), row_of(idx, r),
+		while (j < nrun && memcmp(idx->data + (size_t)run[j] * ud, idx->data + (size_t)r * ud,
 			ud * sizeof(float)) != 0)
 			j++;
 		if (j < nrun) {
@@ -1051,7 +1033,7 @@ static void project_job(void *arg, size_t job)
 	float *work = mb_mallocarray((size_t)idx->dim, sizeof *work);
 	float *out = mb_mallocarray((size_t)pc->kernel_lanes, sizeof *out);
 	for (size_t p = p0; p < p1; p++)
-		project_point(pc, row_of(idx, (size_t)pc->row[p]), idx->dim, work, out,
+		project_point(pc, idx->data + (size_t)pc->row[p] * (size_t)idx->dim, idx->dim, work, out,
 			w->points + p * (size_t)pc->lanes);
 	free(work);
 	free(out);
@@ -1459,12 +1441,12 @@ static void pca_search_range(struct pca_search *s, size_t o0, size_t o1)
 			for (size_t i = g0; i < g1; i++) {
 				if (i + PREFETCH_AHEAD < g1) {
 					const char *ahead =
-						(const char *)row_of(idx, pairs[i + PREFETCH_AHEAD] >> 32);
+						(const char *)(idx->data + (pairs[i + PREFETCH_AHEAD] >> 32) * ud);
 					for (size_t b = 0; b < ud * sizeof(float); b += 64)
 						__builtin_prefetch(ahead + b);
 				}
 				size_t at = (size_t)(uint32_t)pairs[i], q = (size_t)(uint32_t)s->order[c0 + at / nc];
-				d2[at] = exact_distance2(s->queries + q * ud, row_of(idx, pairs[i] >> 32),
+				d2[at] = exact_distance2(s->queries + q * ud, idx->data + (pairs[i] >> 32) * ud,
 					idx->dim);
 			}
 			g0 = g1;
@@ -1578,7 +1560,7 @@ double mb_knn_self_mean(const struct mb_knn *idx, int k, size_t max_samples)
 	for (size_t s = 0; s < ns; s++) {
 		/* evenly spaced, the same rows whatever the thread count */
 		who[s] = (size_t)((double)s * (double)m / (double)ns);
-		memcpy(q + s * ud, row_of(idx, who[s]), ud * sizeof *q);
+		memcpy(q + s * ud, idx->data + who[s] * ud, ud * sizeof *q);
 	}
 	int32_t *nbr = mb_mallocarray(ns * (size_t)kk, sizeof *nbr);
 	float *dist = mb_mallocarray(ns * (size_t)kk, sizeof *dist);

@@ -39,7 +39,6 @@ struct mb_knn_opts {
 	int checks;     /* data vectors examined per query (FLANN's "checks") */
 	int threads;    /* worker threads for searching */
 	uint64_t seed;  /* random seed of the trees */
-	size_t stride;  /* floats from one data row to the next; 0: dim */
 };
 
 /* MB_KNN_FOREST over principal components (mb_knn_build_projected). */
@@ -59,9 +58,9 @@ int mb_knn_default_candidates(int k);
 
 struct mb_knn;
 
-/* An index over the m vectors of dim floats at `data`, row i at data + i
- * o->stride, which must outlive it (it is not copied).  Dies on m = 0 or a
- * FLANN failure.  A forest is unprojected. */
+/* An index over the m x dim row-major vectors `data`, which must outlive it
+ * (it is not copied).  Dies on m = 0 or a FLANN failure.  A forest is
+ * unprojected. */
 struct mb_knn *mb_knn_build(const float *data, size_t m, int dim,
 	const struct mb_knn_opts *o);
 /* The same with a projection for MB_KNN_FOREST (NULL: none; ignored by the

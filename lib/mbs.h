@@ -14,7 +14,6 @@
 #define MBS_VERSION      1
 /* Limits every reader enforces (formats/mbs.5, LIMITS). */
 #define MBS_MAX_LINE     65536      /* bytes in one header line, newline included */
-#define MBS_HEADER_ALIGN 64         /* a written header is a multiple of this many bytes */
 #define MBS_MAX_LINES    16384      /* lines in one header */
 #define MBS_MAX_FIELDS   256        /* fields in one record */
 #define MBS_MAX_NAME     63         /* bytes in a field or key name */
