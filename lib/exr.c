@@ -380,6 +380,12 @@ struct mb_image_backend *mb_exr_open(const char *tmp, const char *path, int widt
 	rc = exr_initialize_required_attr_simple(b->ctx, part, width, height, comp);
 	if (rc != EXR_ERR_SUCCESS)
 		write_fail(b, rc, "cannot set the header");
+	/* zlib level 4, not the library's 6: mb-maps's maps of 1M texels took
+	 * 3.0 s of processor time instead of 4.2 (4.1% larger; level 1 was no
+	 * faster and 8.5% larger) */
+	if (comp == EXR_COMPRESSION_ZIP &&
+		(rc = exr_set_zip_compression_level(b->ctx, part, 4)) != EXR_ERR_SUCCESS)
+		write_fail(b, rc, "cannot set the ZIP level");
 	int long_names = 0;
 	for (int c = 0; c < channels; c++)
 		if (strlen(names[c]) > 31)
