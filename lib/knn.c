@@ -658,48 +658,53 @@ struct branch {
 	int32_t tree, node;
 };
 
+/* The queue of unexplored branches, nearest bound first (a binary heap). */
+struct branch_heap {
+	struct branch *b;
+	size_t n, cap;
+};
+
 struct forest_state {
 	const struct mb_knn *idx;
 	const float *q;
 	uint32_t *stamp, query_id;
-	struct branch *heap;
-	size_t nheap, heap_cap;
+	struct branch_heap heap;
 	float *rd;
 	int32_t *ri;
 	int keep, count, checks;
 };
 
-static void heap_push(struct forest_state *s, float bound, int32_t tree, int32_t node)
+static void heap_push(struct branch_heap *h, float bound, int32_t tree, int32_t node)
 {
-	if (s->nheap == s->heap_cap) {
-		s->heap_cap = s->heap_cap ? 2 * s->heap_cap : 256;
-		s->heap = mb_reallocarray(s->heap, s->heap_cap, sizeof *s->heap);
+	if (h->n == h->cap) {
+		h->cap = h->cap ? 2 * h->cap : 256;
+		h->b = mb_reallocarray(h->b, h->cap, sizeof *h->b);
 	}
-	size_t i = s->nheap++;
-	while (i > 0 && s->heap[(i - 1) / 2].bound > bound) {
-		s->heap[i] = s->heap[(i - 1) / 2];
+	size_t i = h->n++;
+	while (i > 0 && h->b[(i - 1) / 2].bound > bound) {
+		h->b[i] = h->b[(i - 1) / 2];
 		i = (i - 1) / 2;
 	}
-	s->heap[i] = (struct branch){ bound, tree, node };
+	h->b[i] = (struct branch){ bound, tree, node };
 }
 
-static struct branch heap_pop(struct forest_state *s)
+static struct branch heap_pop(struct branch_heap *h)
 {
-	struct branch top = s->heap[0], last = s->heap[--s->nheap];
-	size_t i = 0, n = s->nheap;
+	struct branch top = h->b[0], last = h->b[--h->n];
+	size_t i = 0, n = h->n;
 	for (;;) {
 		size_t c = 2 * i + 1;
 		if (c >= n)
 			break;
-		if (c + 1 < n && s->heap[c + 1].bound < s->heap[c].bound)
+		if (c + 1 < n && h->b[c + 1].bound < h->b[c].bound)
 			c++;
-		if (!(s->heap[c].bound < last.bound))
+		if (!(h->b[c].bound < last.bound))
 			break;
-		s->heap[i] = s->heap[c];
+		h->b[i] = h->b[c];
 		i = c;
 	}
 	if (n)
-		s->heap[i] = last;
+		h->b[i] = last;
 	return top;
 }
 
@@ -714,7 +719,7 @@ static void descend(struct forest_state *s, int32_t tree, int32_t node, float bo
 		int32_t near = diff < 0 ? nd->a : nd->b, far = diff < 0 ? nd->b : nd->a;
 		float fb = bound + diff * diff;
 		if (s->count < s->keep || fb < s->rd[s->keep - 1])
-			heap_push(s, fb, tree, far);
+			heap_push(&s->heap, fb, tree, far);
 		nd = &t->nodes[near];
 	}
 	int dim = s->idx->dim;
@@ -749,12 +754,12 @@ static void *forest_worker(void *arg)
 				s.query_id = 1;
 			}
 			s.q = job->queries + q * ud;
-			s.nheap = 0;
+			s.heap.n = 0;
 			s.count = s.checks = 0;
 			for (int t = 0; t < idx->opts.trees; t++)
 				descend(&s, t, idx->trees[t].root, 0);
-			while (s.nheap && s.checks < max_checks) {
-				struct branch b = heap_pop(&s);
+			while (s.heap.n && s.checks < max_checks) {
+				struct branch b = heap_pop(&s.heap);
 				if (s.count == s.keep && !(b.bound < s.rd[s.keep - 1]))
 					break;   /* the queue is ordered: nothing nearer remains */
 				descend(&s, b.tree, b.node, b.bound);
@@ -766,7 +771,7 @@ static void *forest_worker(void *arg)
 	free(s.stamp);
 	free(s.rd);
 	free(s.ri);
-	free(s.heap);
+	free(s.heap.b);
 	free(cand);
 	return NULL;
 }
@@ -1237,47 +1242,12 @@ static void project_queries_job(void *arg, size_t job)
 struct pca_state {
 	const struct mb_knn *idx;
 	const float *q;            /* the query's projected point */
-	struct branch *heap;
-	size_t nheap, heap_cap;
+	struct branch_heap heap;
 	float *cd;                 /* candidates' bounds, ascending */
 	int32_t *cp;               /* their point numbers */
 	int count, keep, checks, nchunks;
 	uint32_t *stamp, query_id; /* several trees: points seen in this query */
 };
-
-static void pca_push(struct pca_state *s, float bound, int32_t tree, int32_t node)
-{
-	if (s->nheap == s->heap_cap) {
-		s->heap_cap = s->heap_cap ? 2 * s->heap_cap : 256;
-		s->heap = mb_reallocarray(s->heap, s->heap_cap, sizeof *s->heap);
-	}
-	size_t i = s->nheap++;
-	while (i > 0 && s->heap[(i - 1) / 2].bound > bound) {
-		s->heap[i] = s->heap[(i - 1) / 2];
-		i = (i - 1) / 2;
-	}
-	s->heap[i] = (struct branch){ bound, tree, node };
-}
-
-static struct branch pca_pop(struct pca_state *s)
-{
-	struct branch top = s->heap[0], last = s->heap[--s->nheap];
-	size_t i = 0, n = s->nheap;
-	for (;;) {
-		size_t c = 2 * i + 1;
-		if (c >= n)
-			break;
-		if (c + 1 < n && s->heap[c + 1].bound < s->heap[c].bound)
-			c++;
-		if (!(s->heap[c].bound < last.bound))
-			break;
-		s->heap[i] = s->heap[c];
-		i = c;
-	}
-	if (n)
-		s->heap[i] = last;
-	return top;
-}
 
 static inline void keep_candidate(struct pca_state *s, float d, int32_t point)
 {
@@ -1336,7 +1306,7 @@ static void pca_descend(struct pca_state *s, int32_t tree, int32_t node, float b
 		int32_t near = diff < 0 ? nd->a : nd->b, far = diff < 0 ? nd->b : nd->a;
 		float fb = bound + diff * diff;
 		if (s->count < s->keep || fb < s->cd[s->keep - 1])
-			pca_push(s, fb, tree, far);
+			heap_push(&s->heap, fb, tree, far);
 		nd = &t->nodes[near];
 	}
 	scan_leaf(s, t, nd);
@@ -1347,13 +1317,13 @@ static void pca_search_one(struct pca_state *st, const float *point)
 {
 	const struct mb_knn *idx = st->idx;
 	st->q = point;
-	st->nheap = 0;
+	st->heap.n = 0;
 	st->count = st->checks = 0;
 	st->query_id++;
 	for (int t = 0; t < idx->opts.trees; t++)
 		pca_descend(st, t, idx->trees[t].root, 0);
-	while (st->nheap && st->checks < idx->opts.checks) {
-		struct branch b = pca_pop(st);
+	while (st->heap.n && st->checks < idx->opts.checks) {
+		struct branch b = heap_pop(&st->heap);
 		if (st->count == st->keep && !(b.bound < st->cd[st->keep - 1]))
 			break;   /* the queue is ordered: nothing nearer remains */
 		pca_descend(st, b.tree, b.node, b.bound);
@@ -1461,7 +1431,7 @@ static void pca_search_range(struct pca_search *s, size_t o0, size_t o1)
 	free(st.cd);
 	free(st.cp);
 	free(st.stamp);
-	free(st.heap);
+	free(st.heap.b);
 	free(rows);
 	free(ncands);
 	free(pairs);
