@@ -708,20 +708,31 @@ static struct branch heap_pop(struct branch_heap *h)
 	return top;
 }
 
-/* Descends from node to a leaf, queueing the far side of every split, and
- * examines the leaf's vectors not seen before in this query. */
+/* Descends tree t from node to the leaf of q, queueing the far side of every
+ * split whose bound is below worst (the worst candidate kept, which no
+ * descent changes: candidates are only taken at the leaf). */
+static const struct kd_node *to_leaf(const struct kd_tree *t, struct branch_heap *h,
+	const float *q, int32_t tree, int32_t node, float bound, float worst)
+{
+	const struct kd_node *nd = &t->nodes[node];
+	while (nd->dim >= 0) {
+		float diff = q[nd->dim] - nd->cut;
+		int32_t near = diff < 0 ? nd->a : nd->b, far = diff < 0 ? nd->b : nd->a;
+		float fb = bound + diff * diff;
+		if (fb < worst)
+			heap_push(h, fb, tree, far);
+		nd = &t->nodes[near];
+	}
+	return nd;
+}
+
+/* Descends from node to a leaf and examines the leaf's vectors not seen
+ * before in this query. */
 static void descend(struct forest_state *s, int32_t tree, int32_t node, float bound)
 {
 	const struct kd_tree *t = &s->idx->trees[tree];
-	const struct kd_node *nd = &t->nodes[node];
-	while (nd->dim >= 0) {
-		float diff = s->q[nd->dim] - nd->cut;
-		int32_t near = diff < 0 ? nd->a : nd->b, far = diff < 0 ? nd->b : nd->a;
-		float fb = bound + diff * diff;
-		if (s->count < s->keep || fb < s->rd[s->keep - 1])
-			heap_push(&s->heap, fb, tree, far);
-		nd = &t->nodes[near];
-	}
+	const struct kd_node *nd = to_leaf(t, &s->heap, s->q, tree, node, bound,
+		s->count < s->keep ? INFINITY : s->rd[s->keep - 1]);
 	int dim = s->idx->dim;
 	for (int32_t i = nd->a; i < nd->b; i++) {
 		int32_t p = t->ind[i];
@@ -1300,16 +1311,8 @@ KERNEL static void scan_leaf(struct pca_state *s, const struct kd_tree *t, const
 static void pca_descend(struct pca_state *s, int32_t tree, int32_t node, float bound)
 {
 	const struct kd_tree *t = &s->idx->trees[tree];
-	const struct kd_node *nd = &t->nodes[node];
-	while (nd->dim >= 0) {
-		float diff = s->q[nd->dim] - nd->cut;
-		int32_t near = diff < 0 ? nd->a : nd->b, far = diff < 0 ? nd->b : nd->a;
-		float fb = bound + diff * diff;
-		if (s->count < s->keep || fb < s->cd[s->keep - 1])
-			heap_push(&s->heap, fb, tree, far);
-		nd = &t->nodes[near];
-	}
-	scan_leaf(s, t, nd);
+	scan_leaf(s, t, to_leaf(t, &s->heap, s->q, tree, node, bound,
+		s->count < s->keep ? INFINITY : s->cd[s->keep - 1]));
 }
 
 /* One query's best-bin-first search: its candidates in st->cd, st->cp. */
