@@ -13,7 +13,8 @@
 # material took 19 minutes on this 2-core machine under load; with the
 # present nine, the default material at 128x128 with 2 sets took 23 minutes
 # and the other four at 128x128 with 1 set 40 minutes, run side by side under
-# heavy load; the full-size default was not timed.)
+# heavy load.  At the defaults below the whole script took 29 minutes on the
+# idle machine on 2026-12-16, 12 of them the default material.)
 # MB_VALIDATE_SIZE, MB_VALIDATE_OTHER_SIZE (texels a side), MB_VALIDATE_SETS,
 # MB_VALIDATE_OTHER_SETS, MB_VALIDATE_MATERIALS and MB_VALIDATE_SAMPLES
 # change that; MB_VALIDATE_METHOD, MB_VALIDATE_K and MB_VALIDATE_LLE_OPTS
