@@ -297,6 +297,43 @@ static int32_t new_node(struct kd_tree *t)
 	return (int32_t)t->nnodes++;
 }
 
+/* One of the SPLIT_CHOICES coordinates of highest variance among n, drawn
+ * from rng. */
+static int pick_split(const double *var, int n, struct mb_rng *rng)
+{
+	int top[SPLIT_CHOICES], ntop = 0;
+	for (int j = 0; j < n; j++) {
+		if (ntop == SPLIT_CHOICES && !(var[j] > var[top[ntop - 1]]))
+			continue;
+		int p = ntop < SPLIT_CHOICES ? ntop++ : ntop - 1;
+		while (p > 0 && var[top[p - 1]] < var[j]) {
+			top[p] = top[p - 1];
+			p--;
+		}
+		top[p] = j;
+	}
+	return top[mb_rng_below(rng, (uint64_t)ntop)];
+}
+
+/* Partitions ind[begin, end) into the rows whose element col (rows of
+ * stride floats) is below cut, then the others; the boundary, or the middle
+ * when one side is empty (all sampled values equal: split anywhere). */
+static int32_t split_at(int32_t *ind, int32_t begin, int32_t end, const float *rows,
+	size_t stride, size_t col, float cut)
+{
+	int32_t lo = begin, hi = end - 1;
+	while (lo <= hi) {
+		if (rows[(size_t)ind[lo] * stride + col] < cut) {
+			lo++;
+		} else {
+			int32_t tmp = ind[lo];
+			ind[lo] = ind[hi];
+			ind[hi--] = tmp;
+		}
+	}
+	return lo == begin || lo == end ? begin + (end - begin) / 2 : lo;
+}
+
 static int32_t divide(const struct mb_knn *idx, struct kd_tree *t, struct mb_rng *rng,
 	double *mean, double *var, int32_t begin, int32_t end)
 {
@@ -321,32 +358,9 @@ static int32_t divide(const struct mb_knn *idx, struct kd_tree *t, struct mb_rng
 		for (int j = 0; j < dim; j++)
 			var[j] += (v[j] - mean[j]) * (v[j] - mean[j]);
 	}
-	int top[SPLIT_CHOICES], ntop = 0;
-	for (int j = 0; j < dim; j++) {
-		if (ntop == SPLIT_CHOICES && !(var[j] > var[top[ntop - 1]]))
-			continue;
-		int p = ntop < SPLIT_CHOICES ? ntop++ : ntop - 1;
-		while (p > 0 && var[top[p - 1]] < var[j]) {
-			top[p] = top[p - 1];
-			p--;
-		}
-		top[p] = j;
-	}
-	int d = top[mb_rng_below(rng, (uint64_t)ntop)];
+	int d = pick_split(var, dim, rng);
 	float cut = (float)mean[d];
-	int32_t lo = begin, hi = end - 1;
-	while (lo <= hi) {
-		if (idx->data[(size_t)t->ind[lo] * (size_t)dim + (size_t)d] < cut) {
-			lo++;
-		} else {
-			int32_t tmp = t->ind[lo];
-			t->ind[lo] = t->ind[hi];
-			t->ind[hi--] = tmp;
-		}
-	}
-	int32_t mid = lo;
-	if (mid == begin || mid == end)
-		mid = begin + count / 2;   /* all sampled values equal: split anywhere */
+	int32_t mid = split_at(t->ind, begin, end, idx->data, (size_t)dim, (size_t)d, cut);
 	int32_t left = divide(idx, t, rng, mean, var, begin, mid);
 	int32_t right = divide(idx, t, rng, mean, var, mid, end);
 	t->nodes[self] = (struct kd_node){ d, cut, left, right };
@@ -1082,32 +1096,9 @@ static int32_t divide_points(const struct pca *pc, const float *points, struct k
 			var[p] += e * e;
 		}
 	}
-	int top[SPLIT_CHOICES], ntop = 0;
-	for (int p = 0; p < nd; p++) {
-		if (ntop == SPLIT_CHOICES && !(var[p] > var[top[ntop - 1]]))
-			continue;
-		int s = ntop < SPLIT_CHOICES ? ntop++ : ntop - 1;
-		while (s > 0 && var[top[s - 1]] < var[p]) {
-			top[s] = top[s - 1];
-			s--;
-		}
-		top[s] = p;
-	}
-	int chosen = top[mb_rng_below(rng, (uint64_t)ntop)], lane = component_lane(chosen);
+	int chosen = pick_split(var, nd, rng), lane = component_lane(chosen);
 	float cut = (float)mean[chosen];
-	int32_t lo = begin, hi = end - 1;
-	while (lo <= hi) {
-		if (points[(size_t)t->ind[lo] * ul + (size_t)lane] < cut) {
-			lo++;
-		} else {
-			int32_t tmp = t->ind[lo];
-			t->ind[lo] = t->ind[hi];
-			t->ind[hi--] = tmp;
-		}
-	}
-	int32_t mid = lo;
-	if (mid == begin || mid == end)
-		mid = begin + count / 2;   /* all sampled values equal: split anywhere */
+	int32_t mid = split_at(t->ind, begin, end, points, ul, (size_t)lane, cut);
 	int32_t left = divide_points(pc, points, t, rng, begin, mid);
 	int32_t right = divide_points(pc, points, t, rng, mid, end);
 	t->nodes[self] = (struct kd_node){ lane, cut, left, right };

@@ -29,8 +29,8 @@
  * (s = 1^T w), so ||G w - x|| = ||R [w; s - 1]|| for every w and the least
  * squares problem on the n + 1 rows R [I; 1^T] has the same solutions.  A key
  * of 600 elements (RGB, 200 keys) with 10 candidates then costs one Gram
- * matrix of differences (exact float products, summed in double) instead of 600-row
- * products at every step of the active set (mb-lle(1) gives the speed).  A
+ * matrix of differences (in double, see gram below) instead of 600-row
+ * products at every step of the active set.  A
  * candidate the Gram matrix shows in the span of the earlier ones (pivot
  * below rounding) gets a zero row of R.
  */
@@ -80,7 +80,7 @@ size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n)
 		/* the data rows (dim, or n once reduced), n rows of the locality
 		 * penalty and the soft row; then the reduction's copy and Gram */
 		return (d + nn + 2) * nn + d + nn + 2 + mb_nnls_work_size(dim + n + 2, n) +
-			gram_rows_size(dim, n) + 4 + nn + (nn + 1) * (nn + 1);
+			gram_rows_size(dim, n) + nn + (nn + 1) * (nn + 1);
 	case MB_LLE_GLOBAL:
 	case MB_LLE_NNLS:
 		return d + mb_nnls_work_size(dim, n);
@@ -302,7 +302,7 @@ int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
 		int rows = data + (locality > 0 ? n : 0) + soft;
 		double *g = work, *x = g + (size_t)rows * nn, rho = 0;
 		double *scratch = x + rows + mb_nnls_work_size(rows, n);
-		double *dist = scratch + gram_rows_size(dim, n) + 4, *c = dist + nn;
+		double *dist = scratch + gram_rows_size(dim, n), *c = dist + nn;
 		size_t dr = (size_t)data;
 		if (reduce) {
 			reduce_rows(dim, n, key, cand, g, x, scratch, c, &rho, dist);
