@@ -31,9 +31,8 @@ struct options {
 
 static void parse_options(int argc, char **argv, struct options *o)
 {
-	/* k 64: mb-lle's convex weights improve with k up to a few dozen
-	 * (mb-knn(1)), and lib/mb.mk asks for 64 */
-	*o = (struct options){ .k = 64, .search = -1, .trees = -1, .checks = -1,
+	/* k 0: mb_knn_default_k of the table, once it is read */
+	*o = (struct options){ .k = 0, .search = -1, .trees = -1, .checks = -1,
 		.threads = 2, .energy = MB_KNN_ENERGY_DEFAULT, .outlier = 5 };
 	int c;
 	int nsearch = 0;
@@ -254,6 +253,8 @@ int main(int argc, char **argv)
 	int dim;
 	float *vectors = mb_match_load(o.match, &match, &dim);
 	size_t m = match->n;
+	if (!o.k)
+		o.k = mb_knn_default_k(m);
 	struct mb_knn_opts ko = { .trees = o.trees, .checks = o.checks, .threads = o.threads, .seed = 1 };
 	if (o.search >= 0)
 		ko.search = (enum mb_knn_search)o.search;
@@ -274,7 +275,9 @@ int main(int argc, char **argv)
 	else
 		snprintf(search_desc, sizeof search_desc, "%s trees=%d checks=%d",
 			ko.search == MB_KNN_FLANN ? "flann" : "kdtree", o.trees, o.checks);
-	double mean_dist = mb_knn_self_mean(idx, o.k, SELF_SAMPLES);
+	/* the spacing of a local neighbourhood, however large k (mb-knn(1)) */
+	double mean_dist = mb_knn_self_mean(idx, o.k < MB_KNN_K_LOCAL ? o.k : MB_KNN_K_LOCAL,
+		SELF_SAMPLES);
 
 	struct mbs_reader *r = mbs_open("-");
 	int more;

@@ -37,7 +37,7 @@ static void parse_options(int argc, char **argv, struct options *o)
 			break;
 		case 'e': o->par.eps = mb_opt_real(optarg, 0, 1, "-e"); break;
 		case 'l': o->par.locality = mb_opt_real(optarg, 0, 1e6, "-l"); nl = 1; break;
-		case 's': o->par.sum_weight = mb_opt_real(optarg, 0, 1e6, "-s"); ns = 1; break;
+		case 's': o->par.sum_weight = mb_opt_real(optarg, 0, MB_LLE_SUM_HARD, "-s"); ns = 1; break;
 		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
 		default: mb_usage();
 		}

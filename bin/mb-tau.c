@@ -11,6 +11,7 @@
 
 #include "mb.h"
 #include "mb-bvtable.h"
+#include "mb-match.h"
 #include "mb-proj.h"
 
 #define PI 3.14159265358979323846
@@ -247,12 +248,11 @@ main(int argc, char **argv)
 	struct mbs_table *mt, *rt;
 	struct mb_bvtable bv;
 	struct slice_ctx ctx;
-	const struct mbs_field *repf, *matchf;
+	struct mb_match_items items;
 	size_t n, dim, *rep, used_g, used_l, violations = 0, slice_size;
 	float *mv, *slices;
-	double *match_d, *slice_d, *frames = NULL, rbar, tau_g, tau_l, worst = 1;
-	long long lr, dimkey;
-	int framef;
+	double *match_d, *slice_d, *frames, rbar, tau_g, tau_l, worst = 1;
+	long long lr;
 
 	mb_init(argc, argv, usage);
 	parse_options(argc, argv, &o);
@@ -266,44 +266,18 @@ main(int argc, char **argv)
 		mb_die("%s: %zu records, header says %lld", rt->name, rt->n, (long long)rt->hdr.count);
 	lr = mbs_need_int(&mt->hdr, "LIGHT_RES", 1, MB_LIGHT_RES_MAX, mt->name);
 	mbs_need_reals(&mt->hdr, "VIEW", ctx.view, 3, mt->name);
-	repf = mbs_need_field(&mt->hdr, "rep", 1, mt->name);
-	matchf = mbs_need_field(&mt->hdr, "match", 0, mt->name);
-	dim = matchf->count;
-	if (mbs_get(&mt->hdr, "DIM")) {
-		dimkey = mbs_need_int(&mt->hdr, "DIM", 1, MBS_MAX_ELEMS, mt->name);
-		if ((size_t)dimkey != dim)
-			mb_die("%s: DIM=%lld but field 'match' has %zu elements", mt->name, dimkey, dim);
-	}
 	/* enlarged references (issue 8) carry a frame; plain matching vectors
 	 * stand for the representatives themselves, one each, in order */
-	framef = mbs_find_field(&mt->hdr, "frame");
-	if (framef >= 0 && mt->hdr.fields[framef].count != 9)
-		mb_die("%s: field 'frame' has %zu elements, expected 9", mt->name,
-			mt->hdr.fields[framef].count);
-	if (framef < 0 && n != rt->n)
+	if (mbs_find_field(&mt->hdr, "frame") < 0 && n != rt->n)
 		mb_die("%s: %zu matching vectors for the %zu representatives of %s",
 			mt->name, n, rt->n, rt->name);
 	if (n < 2)
 		mb_die("%s: %zu matching vectors; distances need at least 2", mt->name, n);
-
-	rep = mb_mallocarray(n, sizeof(size_t));
-	mv = mb_mallocarray(n, dim * sizeof(float));
-	if (framef >= 0)
-		frames = mb_mallocarray(n, 9 * sizeof(double));
-	for (size_t i = 0; i < n; i++) {
-		const void *rec = mbs_table_record(mt, i);
-		int64_t r;
-		mbs_get_i64(repf, rec, &r);
-		if (r < 0 || (uint64_t)r >= rt->n)
-			mb_die("%s: record %zu: rep %lld is not one of the %zu representatives of %s",
-				mt->name, i + 1, (long long)r, rt->n, rt->name);
-		rep[i] = (size_t)r;
-		if (mbs_nonfinite(matchf, rec) || (framef >= 0 && mbs_nonfinite(&mt->hdr.fields[framef], rec)))
-			mb_die("%s: record %zu: NaN or infinity in a matching vector", mt->name, i + 1);
-		mbs_get_f32(matchf, rec, mv + i * dim);
-		if (frames)
-			mbs_get_f64(&mt->hdr.fields[framef], rec, frames + 9 * i);
-	}
+	mb_match_items(&items, mt, rt);
+	dim = items.dim;
+	rep = items.rep;
+	mv = items.vec;
+	frames = items.frames;
 
 	/* the manifold's own metric for neighbourhoods: BRDF vectors; the
 	 * denominator of eq. 14: slices at o* over the light cells, the vectors
@@ -362,7 +336,8 @@ main(int argc, char **argv)
 	printf("dim %zu\n", dim);
 	mb_close_stdout();
 	advise(tau_g, tau_l, &mt->hdr);
-	free(rep), free(mv), free(frames), free(ctx.dirs), free(slice_d), free(match_d);
+	mb_match_items_free(&items);
+	free(ctx.dirs), free(slice_d), free(match_d);
 	mb_bvtable_free(&bv);
 	mb_brdfvec_free(&ctx.bv);
 	free(slices);

@@ -287,6 +287,10 @@ int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
 	if (n < 1)
 		return -1;
 	size_t d = (size_t)dim, nn = (size_t)n;
+	/* the penalty row of a weight this large would only spoil the
+	 * conditioning: solve the constraint it stands for */
+	if (m == MB_LLE_SOFT && par->sum_weight >= MB_LLE_SUM_HARD)
+		m = MB_LLE_CONVEX;
 	switch (m) {
 	case MB_LLE_NEAREST:
 		nearest(dim, n, key, cand, w);

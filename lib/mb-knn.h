@@ -8,11 +8,24 @@
 
 /* mb-lle's default sum weight for MB_LLE_SOFT (mb-lle(1) says why) */
 #define MB_LLE_SOFT_DEFAULT 0.1
+/* the largest sum weight mb-lle takes, and the one that means sum w = 1 */
+#define MB_LLE_SUM_HARD 1e6
 
 #include <stddef.h>
 #include <stdint.h>
 
 /* ---- knn.c ---- */
+
+/* mb-knn's default k (mb-knn(1) gives the measurements): a table of at most
+ * MB_KNN_K_ALL vectors, a plain set of representatives, is taken whole (the
+ * non-negative weights pick their own few); a larger one, an enlarged set
+ * (§3.4), is searched for the MB_KNN_K_LOCAL nearest. */
+#define MB_KNN_K_ALL 512
+#define MB_KNN_K_LOCAL 64
+static inline int mb_knn_default_k(size_t m)
+{
+	return m <= MB_KNN_K_ALL ? (int)m : MB_KNN_K_LOCAL;
+}
 
 /* Below this many elements (M x DIM) an exact search is the default: it costs
  * about as much per query as a kd-tree search with the default checks. */
@@ -110,7 +123,8 @@ enum mb_lle_method {
  * locality: weight of the penalty sum_p (w_p |key - cand_p|)^2 for
  * MB_LLE_CONVEX, MB_LLE_NONNEG and MB_LLE_SOFT (0: none); sum_weight: for
  * MB_LLE_SOFT, the weight of the penalty (sum w - 1)^2 relative to the mean
- * squared candidate norm (0: MB_LLE_NONNEG). */
+ * squared candidate norm (0: MB_LLE_NONNEG; MB_LLE_SUM_HARD or more:
+ * MB_LLE_CONVEX). */
 struct mb_lle_params {
 	double eps, locality, sum_weight;
 };

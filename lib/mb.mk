@@ -2,7 +2,7 @@
 #
 # A material is a folder with its captures and a Makefile of a few lines:
 #
-#	K = 64
+#	N = 50
 #	include /usr/local/share/mb/mb.mk
 #
 # `make` turns the captures into an SVBRDF, `make report` adds the figures
@@ -32,7 +32,9 @@
 # truth, reps, lights and keys at once.
 #
 # Variables a material may set (a change rebuilds what depends on it):
-#	K        neighbours per texel, or "auto" for mb-dim's choice (default 64)
+#	K        neighbours per texel, or "auto" for mb-dim's choice (default
+#	         mb-knn's: every representative of a table of at most 512,
+#	         else 64)
 #	N        use the first N key photos only (default all)
 #	ENLARGE  mb-enlarge options (e.g. -t 360 -n 0 for a brushed sample, sec.
 #	         3.4); empty: not enlarged.  CULL: mb-cull options.
@@ -46,8 +48,10 @@
 #	NDF      mb-ndf options
 #	GRAB     mb-grab options for `make probe` (device, LEDs, points)
 #	LLE      weights: soft (default), convex, nonneg, lle (eq. 11-12),
-#	         nearest, global, nnls; see mb-lle(1) for why soft over 64
-#	         neighbours
+#	         nearest, global, nnls; see mb-lle(1) for why soft
+#	SUM_WEIGHT  mb-lle -s for soft; auto (default): the choice of mb-loo,
+#	         the representatives left out one at a time (loo.txt), or
+#	         with ENLARGE mb-lle's default
 #	KNN      further mb-knn options (e.g. -c 512)
 #	VIEW     a novel view for the report's rendering, theta,phi (default 30,120)
 #	LIGHT    its light, as mb-render -l (default disk:35,250,10)
@@ -61,7 +65,7 @@
 # clean-mb (everything made, the captures kept).
 
 CAPTURES   ?= captures
-K          ?= 64
+K          ?=
 N          ?=
 ENLARGE    ?=
 CULL       ?=
@@ -72,6 +76,7 @@ ERRMAP_BV  ?= 4,8
 POSE       ?=
 NDF        ?=
 LLE        ?= soft
+SUM_WEIGHT ?= auto
 KNN        ?=
 VIEW       ?= 30,120
 LIGHT      ?= disk:35,250,10
@@ -110,7 +115,7 @@ mb_opt = $(shell v='$(subst ','\'',$(strip $(2)))'; \
 ifeq ($(filter clean-mb,$(MAKECMDGOALS)),)
 mb_changed := $(call mb_opt,K,$(K)) $(call mb_opt,N,$(N)) $(call mb_opt,ENLARGE,$(ENLARGE) / $(CULL)) \
 	$(call mb_opt,RESOLUTION,$(RESOLUTION)) $(call mb_opt,POSE,$(POSE)) $(call mb_opt,NDF,$(NDF)) \
-	$(call mb_opt,LLE,$(LLE)) $(call mb_opt,KNN,$(KNN)) $(call mb_opt,TAU_N,$(TAU_N)) \
+	$(call mb_opt,LLE,$(LLE) $(SUM_WEIGHT)) $(call mb_opt,KNN,$(KNN)) $(call mb_opt,TAU_N,$(TAU_N)) \
 	$(call mb_opt,RENDER,$(VIEW) $(LIGHT) $(PREVIEW)) $(call mb_opt,RECTIFY,$(RECTIFY)) \
 	$(call mb_opt,VIEW_TRANSPORT,$(VIEW_TRANSPORT)) $(call mb_opt,ERRMAP_BV,$(ERRMAP_BV))
 $(foreach s,$(strip $(mb_changed)),$(eval .mb/$(s): mb-option-changed))
@@ -236,15 +241,25 @@ endif
 dim.txt: $(REPS)
 	$(mb_)mb-dim $(REPS) >$@.tmp && mv $@.tmp $@
 
-k.txt: .mb/K $(if $(filter auto,$(K)),dim.txt)
-	$(if $(filter auto,$(K)),awk '$$1 == "k_auto" { print $$2 }' dim.txt,echo $(K)) >$@.tmp && mv $@.tmp $@
+# neighbours in the uniform key space (k: K, mb-dim's for auto, else
+# mb-knn's default), then weights (eq. 11-12, soft, convex ...)
+nbrs.mbs: match.mbs ukeys.mbs .mb/K .mb/KNN $(if $(filter auto,$(K)),dim.txt)
+	$(mb_)mb-knn $(if $(filter auto,$(K)),-k $$(awk '$$1 == "k_auto" { print $$2 }' dim.txt),$(if $(K),-k $(K))) \
+		$(KNN) match.mbs <ukeys.mbs >$@.tmp && mv $@.tmp $@
 
-# neighbours in the uniform key space, then weights (eq. 11-12 or convex)
-nbrs.mbs: match.mbs ukeys.mbs k.txt .mb/KNN
-	$(mb_)mb-knn -k $$(cat k.txt) $(KNN) match.mbs <ukeys.mbs >$@.tmp && mv $@.tmp $@
+k.txt: nbrs.mbs
+	$(mb_)mb-info -k K nbrs.mbs >$@.tmp && mv $@.tmp $@
 
-weights.mbs: match.mbs nbrs.mbs .mb/LLE
-	$(mb_)mb-lle -m $(LLE) match.mbs <nbrs.mbs >$@.tmp && mv $@.tmp $@
+# the reconstruction tried on the representatives themselves, each left out
+# in turn (mb-loo(1)): an error estimate without ground truth, and the sum
+# weight of soft
+loo.txt: match.mbs $(REPS) k.txt
+	$(mb_)mb-loo -k $$(cat k.txt) match.mbs $(REPS) >$@.tmp && mv $@.tmp $@
+
+LOO_SUM := $(and $(filter soft,$(LLE)),$(filter auto,$(SUM_WEIGHT)),$(if $(strip $(ENLARGE)),,yes))
+weights.mbs: match.mbs nbrs.mbs .mb/LLE $(if $(LOO_SUM),loo.txt)
+	$(mb_)mb-lle -m $(LLE) $(if $(LOO_SUM),-s $$(awk '$$1 == "loo_sum_weight" { print $$2 }' loo.txt),$(if $(filter-out auto,$(SUM_WEIGHT)),$(if $(filter soft,$(LLE)),-s $(SUM_WEIGHT)))) \
+		match.mbs <nbrs.mbs >$@.tmp && mv $@.tmp $@
 
 # the SVBRDF: streams and EXRs (mbsvbrdf(5)); with ENLARGE also the normal
 # and tangent maps
@@ -294,6 +309,9 @@ render/reconstruction.exr: svbrdf/svbrdf.mbs .mb/RENDER
 	$(mb_)mb-render -v $(VIEW) -l $(LIGHT) -W $(PREVIEW) -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
 
 REPORT_PARTS := tau.txt tau-N.txt dim.txt render/reconstruction.exr
+ifeq ($(strip $(ENLARGE)),)
+REPORT_PARTS += loo.txt
+endif
 
 ifneq ($(HAVE_TRUTH),)
 render/truth.exr: $(C)/truth.mbs .mb/RENDER
@@ -365,6 +383,7 @@ pictures: $(PICTURES)
 report.txt: $(REPORT_PARTS) k.txt key.txt
 	{ awk '$$1 == "tau_g" || $$1 == "tau_l"' tau.txt; awk '$$1 == "dim_mean" || $$1 == "k_auto"' dim.txt; \
 	  echo "k $$(cat k.txt)"; \
+	  if [ -f loo.txt ]; then awk '$$1 == "loo_brdf_rel_l2" || $$1 == "loo_sum_weight"' loo.txt; fi; \
 	  if [ -f eval.txt ]; then awk '$$1 ~ /^brdf_rel_l2(_median|_p95)?$$/ || $$1 ~ /^(normal|tangent)_err_deg/' eval.txt; fi; \
 	  if [ -f render.txt ]; then awk '$$1 == "render_rel_rmse"' render.txt; fi; \
 	  awk '$$1 == "key0_render_rel_rmse"' key.txt; \
@@ -376,7 +395,7 @@ report: report.txt pictures
 	@echo "pictures: $(CURDIR)/report/ (TIFF previews$(if $(TAU_PLOT),$(comma) tau-N.png)); EXRs: $(CURDIR)/svbrdf/*.exr $(CURDIR)/render/*.exr$(if $(HAVE_TRUTH), $(CURDIR)/error.exr)"
 
 clean-mb:
-	rm -rf .mb svd.mbs match.mbs refs.mbs ukeys.mbs nbrs.mbs weights.mbs k.txt dim.txt tau.txt tau-advice.txt \
+	rm -rf .mb svd.mbs match.mbs refs.mbs ukeys.mbs nbrs.mbs weights.mbs k.txt loo.txt dim.txt tau.txt tau-advice.txt \
 		tau-N.txt tau-N.lights tau-N.svd tau-N.match lights-*.mbs keys-*.mbs \
 		svbrdf render report eval.txt render.txt key.txt report.txt error.exr *.tmp \
 		$(if $(filter lights.mbs,$(LIGHTS_SRC)),photos.mk hdr.list hdr camera.txt pose.txt lights.mbs keys.mbs) \

@@ -18,8 +18,9 @@
 # MB_VALIDATE_SIZE, MB_VALIDATE_OTHER_SIZE (texels a side), MB_VALIDATE_SETS,
 # MB_VALIDATE_OTHER_SETS, MB_VALIDATE_MATERIALS and MB_VALIDATE_SAMPLES
 # change that; MB_VALIDATE_METHOD, MB_VALIDATE_K and MB_VALIDATE_LLE_OPTS
-# the reconstruction measured as mb's default (mb-lle -m, mb-knn -k, further
-# mb-lle options such as -s or -l).
+# the reconstruction measured as mb's default (mb-lle -m, mb-knn -k or - for
+# its default, further mb-lle options such as -s or -l, or auto for the sum
+# weight mb-loo chooses, as lib/mb.mk does).
 set -eu
 main_size=${MB_VALIDATE_SIZE:-256}
 other_size=${MB_VALIDATE_OTHER_SIZE:-128}
@@ -29,21 +30,24 @@ other_sets=${MB_VALIDATE_OTHER_SETS:-2}
 samples=${MB_VALIDATE_SAMPLES:-2048}
 M=300
 NMAX=200
-# mb's default reconstruction (mb-lle(1)): non-negative weights with a soft
-# sum-to-one penalty (mb-lle -m soft, its default sum weight) over the 64
-# nearest matching vectors (mb-knn's default)
+# mb's default reconstruction, as lib/mb.mk makes it (mb-lle(1)):
+# non-negative weights with a soft sum-to-one penalty (mb-lle -m soft) over
+# mb-knn's default neighbourhood (all M = 300 representatives), the sum
+# weight chosen by mb-loo on the representatives
 METHOD=${MB_VALIDATE_METHOD:-soft}
-K=${MB_VALIDATE_K:-64}
-LLE_OPTS=${MB_VALIDATE_LLE_OPTS:-}
+K=${MB_VALIDATE_K:--}
+LLE_OPTS=${MB_VALIDATE_LLE_OPTS:-auto}
 env=$TOP/tests/data/royal_esplanade_1k.hdr
 Ns="20 50 100 200"
 # the other reconstructions at N = 50, name:method:k.  nearest, global and
 # nnls are the baselines; lle is eq. 11-12 as the paper gives them (at k 10
 # and 64, inside the paper's flat range 4-60); convex_k64 was the default
-# before soft; soft_all is the default method over all M = 300.
+# before soft, soft_k64 (s = 0.1 over 64 neighbours) before the present one;
+# soft_s0.1 is the default neighbourhood with mb-lle's fixed sum weight.
 variants="nearest:nearest:1 global:global:64 nnls:nnls:64 lle:lle:10 lle_k64:lle:64
-	convex_k10:convex:10 convex_k64:convex:64 nonneg:nonneg:64 soft_all:soft:300"
+	convex_k10:convex:10 convex_k64:convex:64 nonneg:nonneg:64 soft_k64:soft:64 soft_s0.1:soft:-"
 ksweep="1 2 4 8 16 32 64 128 300"
+Kdef=$K; [ "$K" = - ] && Kdef=$M   # mb-knn's default k for M <= 512
 
 # figure of a "name value" file
 fig() { awk -v n="$1" '$1 == n { print $2 }' "$2"; }
@@ -51,9 +55,11 @@ fig() { awk -v n="$1" '$1 == n { print $2 }' "$2"; }
 mean() { awk '{ s += $1; n++ } END { printf "%.6g\n", s / n }'; }
 
 # reconstruct DIR SET N METHOD K [MB-LLE OPTIONS]: svd, matching vectors, keys, neighbours,
-# weights, maps for the first N lights of set SET
+# weights, maps for the first N lights of set SET; K - is mb-knn's default,
+# OPTIONS auto mb-loo's sum weight for soft
 reconstruct() {
 	out=$1 set=$2 n=$3 method=$4 k=$5 opts=${6:-}
+	kopt=; [ "$k" = - ] || kopt="-k $k"
 	lo=$((set * NMAX))
 	mkdir -p "$out"
 	if [ ! -f "$mat/svd_${set}_$n.mbs" ]; then
@@ -63,7 +69,12 @@ reconstruct() {
 		mb-cat -f "key[$((3 * lo)):$((3 * (lo + n)))]=key" -k N=$n "$mat/keys.mbs" |
 			mb-proj "$mat/svd_${set}_$n.mbs" >"$mat/ukeys_${set}_$n.mbs"
 	fi
-	mb-knn -k "$k" "$mat/match_${set}_$n.mbs" <"$mat/ukeys_${set}_$n.mbs" |
+	if [ "$opts" = auto ]; then
+		loo=$mat/loo_${set}_${n}_$k.txt
+		[ -f "$loo" ] || mb-loo $kopt "$mat/match_${set}_$n.mbs" "$mat/reps.mbs" >"$loo"
+		opts="-s $(fig loo_sum_weight "$loo")"
+	fi
+	mb-knn $kopt "$mat/match_${set}_$n.mbs" <"$mat/ukeys_${set}_$n.mbs" |
 		mb-lle -m "$method" $opts "$mat/match_${set}_$n.mbs" |
 		mb-maps -o "$out" "$mat/reps.mbs" "$mat/match_${set}_$n.mbs"
 	# only svbrdf.mbs is measured: the copy of the representatives (200 MB at
@@ -93,7 +104,7 @@ for m in $materials; do
 		s=$((s + 1))
 	done
 	for k in $ksweep; do
-		if [ "$k" = "$K" ]; then
+		if [ "$k" = "$Kdef" ]; then
 			# the default itself: set 0's N = 50 reconstruction
 			add "$mat/rec_0_50" "k$k"
 		else
@@ -126,7 +137,13 @@ for m in $materials; do
 	echo "brdf_rel_l2_lle_eq11_k64_N50$sfx $(cat "$mat/lle_k64.mean")"
 	echo "brdf_rel_l2_convex_k10_N50$sfx $(cat "$mat/convex_k10.mean")"
 	echo "brdf_rel_l2_convex_k64_N50$sfx $(cat "$mat/convex_k64.mean")"
-	echo "brdf_rel_l2_soft_all_N50$sfx $(cat "$mat/soft_all.mean")"
+	echo "brdf_rel_l2_soft_k64_N50$sfx $(cat "$mat/soft_k64.mean")"
+	echo "brdf_rel_l2_soft_s0.1_N50$sfx $(cat "$mat/soft_s0.1.mean")"
+	# mb-loo's estimate (no ground truth) and its choice, at N = 50
+	if [ "$LLE_OPTS" = auto ]; then
+		echo "loo_brdf_rel_l2_N50$sfx $(cat "$mat"/loo_*_50_"$K".txt | awk '$1 == "loo_brdf_rel_l2" { print $2 }' | mean)"
+		echo "loo_sum_weight_N50$sfx $(fig loo_sum_weight "$mat/loo_0_50_$K.txt")"
+	fi
 	echo "brdf_rel_l2_nonneg_k64_N50$sfx $(cat "$mat/nonneg.mean")"
 	# the default against the best baseline (< 1: the default wins)
 	def50=$(grep "^N50_s" "$mat/errors.txt" | awk '{ print $2 }' | mean)
