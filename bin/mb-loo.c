@@ -26,6 +26,10 @@ static const char usage[] =
 #define MAXGRID 32
 #define CONVEX_S MB_LLE_SUM_HARD   /* the sum weight that means convex */
 #define T_CHOOSE 2.0   /* standard errors an alternative must win by */
+/* A mean relative error this small is exact: float BRDF vectors round to
+ * ~6e-8 an element, ~1e-14 in this metric, and below that the candidates
+ * differ by rounding alone. */
+#define EXACT 1e-12
 
 struct options {
 	int nk, ns;
@@ -234,7 +238,9 @@ static void print_name(const char *what, double k, double s, double v)
 
 /* The figures, and the choice: the reference is the first k with mb-lle's
  * default sum weight (or the first given); the candidate of lowest mean
- * replaces it when its paired difference is below -T_CHOOSE standard errors. */
+ * replaces it when its paired difference is below -T_CHOOSE standard errors
+ * (of equal means, the first k and the largest sum weight).  When the
+ * reference is EXACT, the largest sum weight that is EXACT too. */
 static void report(const struct loo *l)
 {
 	const struct options *o = l->o;
@@ -258,14 +264,23 @@ static void report(const struct loo *l)
 		if (o->sv[si] == MB_LLE_SOFT_DEFAULT)
 			rs = si;
 	int bk = 0, bs = rs;
-	double best = INFINITY, mean, se;
+	double best = INFINITY, mean, se, ref;
+	stats(l, ok, 0, rs, -1, 0, &ref, &se);
 	for (int ki = 0; ki < o->nk; ki++)
 		for (int si = 0; si < o->ns; si++) {
 			stats(l, ok, ki, si, -1, 0, &mean, &se);
 			print_name("loo_brdf_rel_l2", o->kv[ki], o->sv[si], mean);
+			if (ref <= EXACT) {
+				/* the reference is exact: so is eq. 5's prior, the
+				 * largest sum weight whose error is as small */
+				if (ki == 0 && mean <= EXACT)
+					bs = si;
+				continue;
+			}
 			double d, dse;
 			stats(l, ok, ki, si, 0, rs, &d, &dse);
-			if (d < -T_CHOOSE * dse && mean < best)
+			/* of equal means, the larger sum weight: the stronger prior */
+			if (d < -T_CHOOSE * dse && (mean < best || (mean == best && ki == bk)))
 				best = mean, bk = ki, bs = si;
 		}
 	stats(l, ok, 0, o->ns, -1, 0, &mean, &se);
