@@ -210,7 +210,7 @@ static double err_at(const struct loo *l, size_t s, int ki, int si)
 }
 
 /* mean of (k, s) over the samples that every candidate rebuilt, in sample
- * order; with ref, the mean and standard error of the paired difference
+ * order; with rk >= 0, the mean and standard error of the paired difference
  * from the reference candidate instead */
 static void stats(const struct loo *l, const char *ok, int ki, int si, int rk, int rs,
 	double *mean, double *se)
