@@ -121,6 +121,7 @@ struct mbs_reader {
 	int64_t index;          /* records read from the current stream */
 	int nstream;            /* streams opened so far, 1 for the first */
 	int at_end;             /* the current stream has ended */
+	char *iobuf;            /* a file's stdio buffer, NULL for stdin */
 };
 
 /* Opens path ("-" or NULL: stdin) and reads the first header; dies on error. */
@@ -165,6 +166,7 @@ struct mbs_writer {
 	char *tmp;         /* the file written until mbs_finish renames it */
 	struct mbs_header hdr;
 	int64_t written;
+	char *iobuf;       /* a file's stdio buffer, NULL for stdout */
 };
 /* Writes the header to path ("-" or NULL: stdout).  A named file is written
  * under a temporary name and renamed into place by mbs_finish, so a failed

@@ -1,6 +1,7 @@
 /* stream.c - buffered readers and writers of mb streams, and tables.
  * A reader holds one record; a table holds a whole stream. */
 #include <errno.h>
+#include <fcntl.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
@@ -9,6 +10,25 @@
 #include "mb.h"
 
 #define IOBUF (1 << 20)
+
+/* Streams move in IOBUF pieces.  glibc's setvbuf ignores the size unless it
+ * is given the buffer, and a pipe holds 64 kB by default: left alone, a
+ * 2.4 kB record stream moves 4 kB per system call, which on this VM cost
+ * more CPU than the search it feeds.  A pipe is asked for IOBUF of capacity
+ * (the default limit for a user, /proc/sys/fs/pipe-max-size); a refusal only
+ * costs speed.  stdin's and stdout's buffers are set before their first use
+ * and kept for the run; a file's are freed when it is closed. */
+static char *big_buffer(FILE *fp)
+{
+	char *buf = mb_malloc(IOBUF);
+	setvbuf(fp, buf, _IOFBF, IOBUF);
+	struct stat st;
+	if (fstat(fileno(fp), &st) == 0 && S_ISFIFO(st.st_mode))
+		(void)fcntl(fileno(fp), F_SETPIPE_SZ, IOBUF);
+	return buf;
+}
+
+static char *stdin_buf, *stdout_buf;
 
 static void read_header_or_die(struct mbs_reader *r, int first)
 {
@@ -40,13 +60,15 @@ struct mbs_reader *mbs_open(const char *path)
 	if (!path || strcmp(path, "-") == 0) {
 		r->fp = stdin;
 		r->name = mb_strdup("stdin");
+		if (!stdin_buf)
+			stdin_buf = big_buffer(stdin);
 	} else {
 		r->fp = fopen(path, "rb");
 		if (!r->fp)
 			mb_die("%s:", path);
 		r->name = mb_strdup(path);
+		r->iobuf = big_buffer(r->fp);
 	}
-	setvbuf(r->fp, NULL, _IOFBF, IOBUF);
 	read_header_or_die(r, 1);
 	return r;
 }
@@ -151,6 +173,7 @@ void mbs_close(struct mbs_reader *r)
 		return;
 	if (r->fp != stdin)
 		fclose(r->fp);
+	free(r->iobuf);
 	mbs_header_free(&r->hdr);
 	free(r->rec);
 	free(r->name);
@@ -202,6 +225,7 @@ struct mbs_table *mbs_load_table(const char *path)
 	mbs_header_init(&r->hdr);
 	if (r->fp != stdin)
 		fclose(r->fp);
+	free(r->iobuf);
 	free(r->rec);
 	free(r);
 	return t;
@@ -222,13 +246,15 @@ struct mbs_writer *mbs_create(const char *path, const struct mbs_header *h)
 	struct mbs_writer *w = mb_calloc(1, sizeof *w);
 	if (!path || strcmp(path, "-") == 0) {
 		w->fp = stdout;
+		if (!stdout_buf)
+			stdout_buf = big_buffer(stdout);
 	} else {
 		w->path = mb_strdup(path);
 		w->tmp = mb_tmpfile_name(path);
 		w->fp = fopen(w->tmp, "wb");
 		if (!w->fp)
 			mb_die("%s:", path);
-		setvbuf(w->fp, NULL, _IOFBF, IOBUF);
+		w->iobuf = big_buffer(w->fp);
 	}
 	if (h->nfields == 0)
 		mb_die("internal error: writing a stream with no fields");
@@ -273,6 +299,7 @@ void mbs_finish(struct mbs_writer *w)
 	} else {
 		if (fflush(w->fp) || ferror(w->fp) || fclose(w->fp))
 			mb_die("%s: write error:", w->path);
+		free(w->iobuf);
 		if (rename(w->tmp, w->path))
 			mb_die("%s: cannot rename into place:", w->path);
 		mb_tmpfile_release(w->tmp);
