@@ -96,29 +96,6 @@ static void copy_fields(const struct layout *l, const struct mbs_header *in,
 				l->out.fields[f].size);
 }
 
-/* Elements with all exponent bits set (NaN or infinite), 16 at a time. */
-typedef uint32_t words16 __attribute__((vector_size(16 * sizeof(uint32_t))));
-
-static size_t count_nonfinite(const float *v, size_t n)
-{
-	const words16 exponent = (words16){0} + 0x7f800000u;
-	words16 bad = {0};
-	size_t i = 0, count = 0;
-	for (; i + 16 <= n; i += 16) {
-		words16 w;
-		memcpy(&w, v + i, sizeof w);
-		bad -= (w & exponent) == exponent;   /* -1 where so */
-	}
-	for (int l = 0; l < 16; l++)
-		count += bad[l];
-	for (; i < n; i++) {
-		uint32_t w;
-		memcpy(&w, v + i, sizeof w);
-		count += (w & 0x7f800000u) == 0x7f800000u;
-	}
-	return count;
-}
-
 /* A block of records: read, searched, written. */
 struct block {
 	size_t n;
@@ -150,7 +127,7 @@ static void read_block(struct mbs_reader *r, const struct mbs_field *uf, const s
 	while (b->n < BLOCK && (rec = mbs_read(r))) {
 		float *q = b->q + b->n * (size_t)dim;
 		mbs_get_f32(uf, rec, q);
-		size_t bad = uf->type == MBS_F32 ? count_nonfinite(q, (size_t)dim) : mbs_nonfinite(uf, rec);
+		size_t bad = mbs_nonfinite(uf, rec);
 		if (bad)
 			mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad, bad > 1 ? "s" : "");
 		copy_fields(l, &r->hdr, rec, b->out + b->n * out_rs);

@@ -145,21 +145,40 @@ void mbs_put_i64(const struct mbs_field *f, void *rec, const int64_t *src)
 	}
 }
 
+/* Little-endian binary32 elements with every exponent bit set (infinite or
+ * NaN).  A 600-element key is checked on every read, so first a quick test
+ * 16 lanes at a time (x * 0 is 0 for a finite x and NaN otherwise), then a
+ * count only where it failed. */
+typedef float floats16 __attribute__((vector_size(16 * sizeof(float))));
+
+static size_t count_nonfinite_f32(const unsigned char *v, size_t n)
+{
+	floats16 acc = {0};
+	size_t i = 0, count = 0;
+	for (; i + 16 <= n; i += 16) {
+		floats16 x;
+		memcpy(&x, v + 4 * i, sizeof x);
+		acc += x * 0.0f;
+	}
+	int clean = 1;
+	for (int l = 0; l < 16; l++)
+		clean &= acc[l] == 0;
+	for (size_t j = clean ? i : 0; j < n; j++) {
+		uint32_t w;
+		memcpy(&w, v + 4 * j, sizeof w);
+		count += (w & 0x7f800000u) == 0x7f800000u;
+	}
+	return count;
+}
+
 size_t mbs_nonfinite(const struct mbs_field *f, const void *rec)
 {
 	if (f->type != MBS_F32 && f->type != MBS_F64)
 		return 0;
 	const unsigned char *base = (const unsigned char *)rec + f->offset;
 	size_t bad = 0;
-	if (HOST_LE && f->type == MBS_F32) {
-		/* exponent bits all set: infinite or NaN */
-		for (size_t i = 0; i < f->count; i++) {
-			uint32_t b;
-			memcpy(&b, base + 4 * i, 4);
-			bad += (b & 0x7f800000u) == 0x7f800000u;
-		}
-		return bad;
-	}
+	if (HOST_LE && f->type == MBS_F32)
+		return count_nonfinite_f32(base, f->count);
 	for (size_t i = 0; i < f->count; i++)
 		bad += !isfinite(element(f, base, i));
 	return bad;

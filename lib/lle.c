@@ -190,12 +190,16 @@ static void reduce_rows(int dim, int n, const float *key, const float *const *ca
 	double *g, double *x, double *dm, double *c, double *rho, double *dist)
 {
 	size_t d = (size_t)dim, n1 = (size_t)n + 1, st = gram_stride(dim), nr = gram_nrows(n);
-	memset(dm, 0, nr * st * sizeof *dm);
-	for (size_t p = 0; p < (size_t)n; p++)
+	/* every element written once: the rows, their padding, the pad rows */
+	for (size_t p = 0; p < (size_t)n; p++) {
+		double *row = dm + p * st;
 		for (size_t i = 0; i < d; i++)
-			dm[p * st + i] = (double)cand[p][i] - (double)key[i];
+			row[i] = (double)cand[p][i] - (double)key[i];
+		memset(row + d, 0, (st - d) * sizeof *row);
+	}
 	for (size_t i = 0; i < d; i++)
 		dm[(size_t)n * st + i] = key[i];
+	memset(dm + (size_t)n * st + d, 0, (st - d + (nr - n1) * st) * sizeof *dm);
 	gram(dm, nr, st, n1, c);
 	double kk = c[n1 * n1 - 1], r2 = 0;
 	for (size_t p = 0; p < (size_t)n; p++) {
