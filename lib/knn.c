@@ -284,6 +284,37 @@ KERNEL static void project_centred(const float *work, const float *basis, int di
 	}
 }
 
+/* project_centred for four centred vectors (work, 4 x dim) at once, each
+ * basis chunk loaded once for the four: every sum is the same as
+ * project_centred's, term by term in the order of j, so a query's point does
+ * not depend on its neighbours in the batch. */
+KERNEL static void project_centred4(const float *work, const float *basis, int dim,
+	int kernel_lanes, float *out)
+{
+	const float *w0 = work, *w1 = w0 + dim, *w2 = w1 + dim, *w3 = w2 + dim;
+	for (int c0 = 0; c0 < kernel_lanes; c0 += 4 * LANES) {
+		lanes16 a[4][4] = {{{0}}};
+		const float *b = basis + c0;
+		for (int j = 0; j < dim; j++, b += kernel_lanes) {
+			lanes16 v0, v1, v2, v3;
+			memcpy(&v0, b, sizeof v0);
+			memcpy(&v1, b + LANES, sizeof v1);
+			memcpy(&v2, b + 2 * LANES, sizeof v2);
+			memcpy(&v3, b + 3 * LANES, sizeof v3);
+			lanes16 s0 = w0[j] - (lanes16){0}, s1 = w1[j] - (lanes16){0},
+				s2 = w2[j] - (lanes16){0}, s3 = w3[j] - (lanes16){0};
+			a[0][0] += s0 * v0; a[0][1] += s0 * v1; a[0][2] += s0 * v2; a[0][3] += s0 * v3;
+			a[1][0] += s1 * v0; a[1][1] += s1 * v1; a[1][2] += s1 * v2; a[1][3] += s1 * v3;
+			a[2][0] += s2 * v0; a[2][1] += s2 * v1; a[2][2] += s2 * v2; a[2][3] += s2 * v3;
+			a[3][0] += s3 * v0; a[3][1] += s3 * v1; a[3][2] += s3 * v2; a[3][3] += s3 * v3;
+		}
+		for (int q = 0; q < 4; q++)
+			for (int c = 0; c < 4; c++)
+				memcpy(out + (size_t)q * (size_t)kernel_lanes + (size_t)(c0 + c * LANES),
+					&a[q][c], sizeof a[q][c]);
+	}
+}
+
 static void build_pca_forest(struct mb_knn *idx, const struct mb_knn_projection *p);
 
 /* ---- kd-forest construction ---- */
@@ -931,17 +962,38 @@ static void principal_components(struct mb_knn *idx, double energy)
 	free(sv);
 }
 
+/* The point of a projection (kernel_out) whose centred vector had squared
+ * norm n2: the components, and the residual norm in its lane. */
+static void finish_point(const struct pca *pc, double n2, float *kernel_out, float *point)
+{
+	double p2 = 0;
+	for (int l = 0; l < pc->lanes; l++)
+		p2 += (double)kernel_out[l] * kernel_out[l];
+	kernel_out[RESIDUAL_LANE] = (float)(n2 > p2 ? sqrt(n2 - p2) : 0);
+	memcpy(point, kernel_out, (size_t)pc->lanes * sizeof *point);
+}
+
 /* A point: the projection, and the residual norm in its lane. */
 static void project_point(const struct pca *pc, const float *x, int dim, float *work,
 	float *kernel_out, float *point)
 {
 	double n2 = centre_vector(x, pc->centre, dim, work);
 	project_centred(work, pc->basis, dim, pc->kernel_lanes, kernel_out);
-	double p2 = 0;
-	for (int l = 0; l < pc->lanes; l++)
-		p2 += (double)kernel_out[l] * kernel_out[l];
-	kernel_out[RESIDUAL_LANE] = (float)(n2 > p2 ? sqrt(n2 - p2) : 0);
-	memcpy(point, kernel_out, (size_t)pc->lanes * sizeof *point);
+	finish_point(pc, n2, kernel_out, point);
+}
+
+/* project_point for the vectors x[0..4) into point[0..4) (rows of
+ * pc->lanes); work holds 4 x dim floats and kernel_out 4 x kernel_lanes. */
+static void project_points4(const struct pca *pc, const float *const x[4], int dim,
+	float *work, float *kernel_out, float *point)
+{
+	double n2[4];
+	for (int q = 0; q < 4; q++)
+		n2[q] = centre_vector(x[q], pc->centre, dim, work + (size_t)q * (size_t)dim);
+	project_centred4(work, pc->basis, dim, pc->kernel_lanes, kernel_out);
+	for (int q = 0; q < 4; q++)
+		finish_point(pc, n2[q], kernel_out + (size_t)q * (size_t)pc->kernel_lanes,
+			point + (size_t)q * (size_t)pc->lanes);
 }
 
 /* Exact duplicates: rows of equal hash are compared.  The hash runs 16
@@ -1060,11 +1112,19 @@ static void project_job(void *arg, size_t job)
 	const struct mb_knn *idx = w->idx;
 	const struct pca *pc = idx->pca;
 	size_t p0 = job * ROW_BLOCK, p1 = p0 + ROW_BLOCK < pc->npoints ? p0 + ROW_BLOCK : pc->npoints;
-	float *work = mb_mallocarray((size_t)idx->dim, sizeof *work);
-	float *out = mb_mallocarray((size_t)pc->kernel_lanes, sizeof *out);
-	for (size_t p = p0; p < p1; p++)
-		project_point(pc, idx->data + (size_t)pc->row[p] * (size_t)idx->dim, idx->dim, work, out,
-			w->points + p * (size_t)pc->lanes);
+	size_t ud = (size_t)idx->dim, ul = (size_t)pc->lanes;
+	float *work = mb_mallocarray(4 * ud, sizeof *work);
+	float *out = mb_mallocarray(4 * (size_t)pc->kernel_lanes, sizeof *out);
+	size_t p = p0;
+	for (; p + 4 <= p1; p += 4) {
+		const float *x[4];
+		for (int i = 0; i < 4; i++)
+			x[i] = idx->data + (size_t)pc->row[p + (size_t)i] * ud;
+		project_points4(pc, x, idx->dim, work, out, w->points + p * ul);
+	}
+	for (; p < p1; p++)
+		project_point(pc, idx->data + (size_t)pc->row[p] * ud, idx->dim, work, out,
+			w->points + p * ul);
 	free(work);
 	free(out);
 }
@@ -1223,11 +1283,21 @@ static void project_queries_job(void *arg, size_t job)
 	const struct pca *pc = idx->pca;
 	const struct kd_tree *t = &idx->trees[0];
 	size_t q0 = job * SUB_QUERIES, q1 = q0 + SUB_QUERIES < s->nq ? q0 + SUB_QUERIES : s->nq;
-	float *work = mb_mallocarray((size_t)idx->dim, sizeof *work);
-	float *out = mb_mallocarray((size_t)pc->kernel_lanes, sizeof *out);
-	for (size_t q = q0; q < q1; q++) {
-		float *p = s->points + q * (size_t)pc->lanes;
-		project_point(pc, s->queries + q * (size_t)idx->dim, idx->dim, work, out, p);
+	size_t ud = (size_t)idx->dim, ul = (size_t)pc->lanes;
+	float *work = mb_mallocarray(4 * ud, sizeof *work);
+	float *out = mb_mallocarray(4 * (size_t)pc->kernel_lanes, sizeof *out);
+	/* four at a time, then one at a time: the same points either way */
+	size_t q = q0;
+	for (; q + 4 <= q1; q += 4) {
+		const float *x[4];
+		for (int i = 0; i < 4; i++)
+			x[i] = s->queries + (q + (size_t)i) * ud;
+		project_points4(pc, x, idx->dim, work, out, s->points + q * ul);
+	}
+	for (; q < q1; q++)
+		project_point(pc, s->queries + q * ud, idx->dim, work, out, s->points + q * ul);
+	for (q = q0; q < q1; q++) {
+		const float *p = s->points + q * ul;
 		/* the order: the subtree KEY_DEPTH levels down (nodes are numbered
 		 * depth first, so a subtree's are consecutive) */
 		int32_t node = t->root;
