@@ -118,21 +118,26 @@ static void *search_block(void *arg)
 	return NULL;
 }
 
+/* A block's records in one read (raw: BLOCK input records), then its keys
+ * checked and taken out and the other fields copied to the output. */
 static void read_block(struct mbs_reader *r, const struct mbs_field *uf, const struct layout *l,
-	int dim, struct block *b)
+	int dim, unsigned char *raw, struct block *b)
 {
-	size_t out_rs = l->out.record_size;
-	const void *rec;
-	b->n = 0;
-	while (b->n < BLOCK && (rec = mbs_read(r))) {
-		float *q = b->q + b->n * (size_t)dim;
-		mbs_get_f32(uf, rec, q);
+	size_t out_rs = l->out.record_size, in_rs = r->hdr.record_size;
+	int64_t first = r->index;
+	b->n = mbs_read_records(r, raw, BLOCK);
+	int64_t after = r->index;
+	for (size_t i = 0; i < b->n; i++) {
+		const unsigned char *rec = raw + i * in_rs;
 		size_t bad = mbs_nonfinite(uf, rec);
-		if (bad)
+		if (bad) {
+			r->index = first + (int64_t)i + 1;   /* for the message */
 			mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad, bad > 1 ? "s" : "");
-		copy_fields(l, &r->hdr, rec, b->out + b->n * out_rs);
-		b->n++;
+		}
+		mbs_get_f32(uf, rec, b->q + i * (size_t)dim);
+		copy_fields(l, &r->hdr, rec, b->out + i * out_rs);
 	}
+	r->index = after;
 }
 
 static void write_block(struct mbs_writer *w, const struct layout *l, const struct block *b,
@@ -181,10 +186,11 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match,
 		blocks[i].dist = mb_mallocarray(BLOCK * k, sizeof *blocks[i].dist);
 		blocks[i].n = 0;
 	}
+	unsigned char *raw = mb_mallocarray(BLOCK, r->hdr.record_size);
 	double limit = o->outlier * mean_dist;
 	struct mb_progress *pr = mb_progress_new("texels", r->hdr.count);
 	int cur = 0;
-	read_block(r, uf, &l, dim, &blocks[cur]);
+	read_block(r, uf, &l, dim, raw, &blocks[cur]);
 	while (blocks[cur].n) {
 		struct search_job job = { idx, &blocks[cur], o->k };
 		pthread_t tid;
@@ -197,7 +203,7 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match,
 		}
 		/* a short block ended the stream */
 		if (blocks[cur].n == BLOCK)
-			read_block(r, uf, &l, dim, other);
+			read_block(r, uf, &l, dim, raw, other);
 		else
 			other->n = 0;
 		pthread_join(tid, NULL);
@@ -210,6 +216,7 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match,
 	}
 	mb_progress_end(pr);
 	mbs_end_stream(w);
+	free(raw);
 	for (int i = 0; i < 2; i++) {
 		free(blocks[i].out);
 		free(blocks[i].q);
