@@ -15,6 +15,7 @@ static const char usage[] =
 	"mb-lle [-m soft|convex|nonneg|lle|nearest|global|nnls] [-e eps] [-l locality] [-s sum_weight] [-j threads] match.mbs";
 
 #define BLOCK 4096   /* records weighed at once */
+#define READ_PIECE 256   /* records read at once: a few hundred kB */
 
 struct options {
 	enum mb_lle_method method;
@@ -301,24 +302,35 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 	for (;;) {
 		/* read and check block `cur` (records next, next + 1, ...) */
 		struct block *b = &blk[cur];
-		size_t n = mbs_read_records(r, raw[cur], BLOCK);
-		for (size_t i = 0; i < n; i++) {
-			const unsigned char *rec = raw[cur] + i * in_rs;
-			size_t bad = mbs_nonfinite(uf, rec);
-			r->index = next + (int64_t)i + 1;   /* for the messages */
-			if (bad)
-				mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad, bad > 1 ? "s" : "");
-			mbs_get_f32(uf, rec, b->keys + i * (size_t)c->dim);
-			if (nf) {
-				mbs_get_i64(nf, rec, i64);
-				for (size_t s = 0; s < ki; s++) {
-					if (i64[s] < -1 || i64[s] >= (int64_t)c->m)
-						mbs_die_record(r, "nbr %lld is not a record of %s (%zu records)",
-							(long long)i64[s], match->name, c->m);
-					b->nbr_in[i * ki + s] = (int32_t)i64[s];
+		/* in pieces that stay in cache while their keys are checked and
+		 * taken out */
+		size_t n = 0, got;
+		do {
+			size_t want = BLOCK - n < READ_PIECE ? BLOCK - n : READ_PIECE;
+			got = mbs_read_records(r, raw[cur] + n * in_rs, want);
+			int64_t after = r->index;
+			for (size_t i = n; i < n + got; i++) {
+				const unsigned char *rec = raw[cur] + i * in_rs;
+				size_t bad = mbs_nonfinite(uf, rec);
+				r->index = next + (int64_t)i + 1;   /* for the messages */
+				if (bad)
+					mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad, bad > 1 ? "s" : "");
+				mbs_get_f32(uf, rec, b->keys + i * (size_t)c->dim);
+				if (nf) {
+					mbs_get_i64(nf, rec, i64);
+					for (size_t s = 0; s < ki; s++) {
+						if (i64[s] < -1 || i64[s] >= (int64_t)c->m)
+							mbs_die_record(r, "nbr %lld is not a record of %s (%zu records)",
+								(long long)i64[s], match->name, c->m);
+						b->nbr_in[i * ki + s] = (int32_t)i64[s];
+					}
 				}
 			}
-		}
+			r->index = after;
+			n += got;
+			if (got < want)
+				break;
+		} while (n < BLOCK);
 		r->index = next + (int64_t)n;
 		next += (int64_t)n;
 		b->n = n;

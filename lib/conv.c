@@ -149,19 +149,27 @@ void mbs_put_i64(const struct mbs_field *f, void *rec, const int64_t *src)
  * NaN).  A 600-element key is checked on every read, so first a quick test
  * 16 lanes at a time (x * 0 is 0 for a finite x and NaN otherwise), then a
  * count only where it failed. */
-typedef float floats16 __attribute__((vector_size(16 * sizeof(float))));
+typedef float floats4 __attribute__((vector_size(4 * sizeof(float))));
 
 static size_t count_nonfinite_f32(const unsigned char *v, size_t n)
 {
-	floats16 acc = {0};
+	/* four vectors of four: registers on every x86-64, no spills */
+	floats4 a0 = {0}, a1 = {0}, a2 = {0}, a3 = {0};
 	size_t i = 0, count = 0;
 	for (; i + 16 <= n; i += 16) {
-		floats16 x;
-		memcpy(&x, v + 4 * i, sizeof x);
-		acc += x * 0.0f;
+		floats4 x0, x1, x2, x3;
+		memcpy(&x0, v + 4 * i, sizeof x0);
+		memcpy(&x1, v + 4 * i + 16, sizeof x1);
+		memcpy(&x2, v + 4 * i + 32, sizeof x2);
+		memcpy(&x3, v + 4 * i + 48, sizeof x3);
+		a0 += x0 * 0.0f;
+		a1 += x1 * 0.0f;
+		a2 += x2 * 0.0f;
+		a3 += x3 * 0.0f;
 	}
+	floats4 acc = (a0 + a1) + (a2 + a3);
 	int clean = 1;
-	for (int l = 0; l < 16; l++)
+	for (int l = 0; l < 4; l++)
 		clean &= acc[l] == 0;
 	for (size_t j = clean ? i : 0; j < n; j++) {
 		uint32_t w;

@@ -178,6 +178,25 @@ static void gram(const double *a, size_t nr, size_t stride, size_t n1, double *c
 		}
 }
 
+typedef float v8f __attribute__((vector_size(32)));
+
+/* row = c - key in double, 8 at a time (the same values as one at a time:
+ * each is one exact conversion and one rounded subtraction). */
+__attribute__((target_clones("avx512f", "arch=haswell", "default")))
+static void diff_row(double *row, const float *c, const float *key, size_t d)
+{
+	size_t i = 0;
+	for (; i + 8 <= d; i += 8) {
+		v8f a, b;
+		memcpy(&a, c + i, sizeof a);
+		memcpy(&b, key + i, sizeof b);
+		v8d x = __builtin_convertvector(a, v8d) - __builtin_convertvector(b, v8d);
+		memcpy(row + i, &x, sizeof x);
+	}
+	for (; i < d; i++)
+		row[i] = (double)c[i] - (double)key[i];
+}
+
 /* The first n + 1 rows of g (row-major, n columns) and x such that
  * ||g w - x|| = ||G w - key|| for every w, G the dim x n candidates (see the
  * top of the file): with D the candidates less the key and R the Cholesky
@@ -193,8 +212,7 @@ static void reduce_rows(int dim, int n, const float *key, const float *const *ca
 	/* every element written once: the rows, their padding, the pad rows */
 	for (size_t p = 0; p < (size_t)n; p++) {
 		double *row = dm + p * st;
-		for (size_t i = 0; i < d; i++)
-			row[i] = (double)cand[p][i] - (double)key[i];
+		diff_row(row, cand[p], key, d);
 		memset(row + d, 0, (st - d) * sizeof *row);
 	}
 	for (size_t i = 0; i < d; i++)
