@@ -9,12 +9,11 @@
 # material is measured in one mb-eval pass on the same sampled texels.
 #
 # The default material runs at 256x256 with 3 light sets, the others at
-# 128x128 with 2 sets.  (With the old list of six variants the default
-# material took 19 minutes on this 2-core machine under load; with the
-# present nine, the default material at 128x128 with 2 sets took 23 minutes
-# and the other four at 128x128 with 1 set 40 minutes, run side by side under
-# heavy load.  At the defaults below the whole script took 29 minutes on the
-# idle machine on 2026-12-16, 12 of them the default material.)
+# 128x128 with 2 sets.  At these defaults, with the default reconstruction
+# over the whole table of 300 (k = 300 at N = 200 is the slowest part), the
+# script took 71 minutes (4240 s, 154% CPU) on this 2-core machine on
+# 2026-12-17, about 33 of them the default material and 8 to 10 each of the
+# others; a few minutes of tests ran beside it.
 # MB_VALIDATE_SIZE, MB_VALIDATE_OTHER_SIZE (texels a side), MB_VALIDATE_SETS,
 # MB_VALIDATE_OTHER_SETS, MB_VALIDATE_MATERIALS and MB_VALIDATE_SAMPLES
 # change that; MB_VALIDATE_METHOD, MB_VALIDATE_K and MB_VALIDATE_LLE_OPTS
