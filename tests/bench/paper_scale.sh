@@ -39,6 +39,11 @@
 #                   outliers kept, so the search alone is measured; t-knn
 #                   recall), untimed
 #
+# Measured on this 2-core machine on 2026-12-17, two runs: proj 11.7 s,
+# knn 46.3-47.7, lle 23.8-25.5, maps 13.7-14.0 CPU s, pipeline 45.8-46.8,
+# total 57.5-58.5 s, peak 2301 MiB, recall 0.9343; the code of 8848762
+# (4 kB system calls on every stream) in the same session: total 83.1 s.
+#
 # The paper-scale run needs about 15 GB of scratch disk under tests/out
 # (ukeys 9.6 GB, match.mbs 2.1 GB, svbrdf.mbs 2.3 GB).  Environment:
 # PAPER_SCALE_RUNS (default "small paper_scale") picks the configurations,
