@@ -1106,27 +1106,36 @@ static void find_duplicates(struct mb_knn *idx)
 	free(last);
 }
 
+/* Points [p0, p1) of the rows of data (row[p] of them, or p itself when row
+ * is NULL), into points (pc->lanes each, from p0's): four at a time, then
+ * one at a time, the same points either way. */
+static void project_rows(const struct pca *pc, const float *data, int dim, const int32_t *row,
+	size_t p0, size_t p1, float *points)
+{
+	size_t ud = (size_t)dim, ul = (size_t)pc->lanes;
+	float *work = mb_mallocarray(4 * ud, sizeof *work);
+	float *out = mb_mallocarray(4 * (size_t)pc->kernel_lanes, sizeof *out);
+	const float *x[4];
+	size_t p = p0;
+	for (; p + 4 <= p1; p += 4) {
+		for (size_t i = 0; i < 4; i++)
+			x[i] = data + (row ? (size_t)row[p + i] : p + i) * ud;
+		project_points4(pc, x, dim, work, out, points + (p - p0) * ul);
+	}
+	for (; p < p1; p++)
+		project_point(pc, data + (row ? (size_t)row[p] : p) * ud, dim, work, out,
+			points + (p - p0) * ul);
+	free(work);
+	free(out);
+}
+
 static void project_job(void *arg, size_t job)
 {
 	struct row_job *w = arg;
 	const struct mb_knn *idx = w->idx;
 	const struct pca *pc = idx->pca;
 	size_t p0 = job * ROW_BLOCK, p1 = p0 + ROW_BLOCK < pc->npoints ? p0 + ROW_BLOCK : pc->npoints;
-	size_t ud = (size_t)idx->dim, ul = (size_t)pc->lanes;
-	float *work = mb_mallocarray(4 * ud, sizeof *work);
-	float *out = mb_mallocarray(4 * (size_t)pc->kernel_lanes, sizeof *out);
-	size_t p = p0;
-	for (; p + 4 <= p1; p += 4) {
-		const float *x[4];
-		for (int i = 0; i < 4; i++)
-			x[i] = idx->data + (size_t)pc->row[p + (size_t)i] * ud;
-		project_points4(pc, x, idx->dim, work, out, w->points + p * ul);
-	}
-	for (; p < p1; p++)
-		project_point(pc, idx->data + (size_t)pc->row[p] * ud, idx->dim, work, out,
-			w->points + p * ul);
-	free(work);
-	free(out);
+	project_rows(pc, idx->data, idx->dim, pc->row, p0, p1, w->points + p0 * (size_t)pc->lanes);
 }
 
 /* Like divide(), on projected points: ind holds point numbers. */
@@ -1283,20 +1292,9 @@ static void project_queries_job(void *arg, size_t job)
 	const struct pca *pc = idx->pca;
 	const struct kd_tree *t = &idx->trees[0];
 	size_t q0 = job * SUB_QUERIES, q1 = q0 + SUB_QUERIES < s->nq ? q0 + SUB_QUERIES : s->nq;
-	size_t ud = (size_t)idx->dim, ul = (size_t)pc->lanes;
-	float *work = mb_mallocarray(4 * ud, sizeof *work);
-	float *out = mb_mallocarray(4 * (size_t)pc->kernel_lanes, sizeof *out);
-	/* four at a time, then one at a time: the same points either way */
-	size_t q = q0;
-	for (; q + 4 <= q1; q += 4) {
-		const float *x[4];
-		for (int i = 0; i < 4; i++)
-			x[i] = s->queries + (q + (size_t)i) * ud;
-		project_points4(pc, x, idx->dim, work, out, s->points + q * ul);
-	}
-	for (; q < q1; q++)
-		project_point(pc, s->queries + q * ud, idx->dim, work, out, s->points + q * ul);
-	for (q = q0; q < q1; q++) {
+	size_t ul = (size_t)pc->lanes;
+	project_rows(pc, s->queries, idx->dim, NULL, q0, q1, s->points + q0 * ul);
+	for (size_t q = q0; q < q1; q++) {
 		const float *p = s->points + q * ul;
 		/* the order: the subtree KEY_DEPTH levels down (nodes are numbered
 		 * depth first, so a subtree's are consecutive) */
@@ -1307,8 +1305,6 @@ static void project_queries_job(void *arg, size_t job)
 		}
 		s->order[q] = (uint64_t)(uint32_t)node << 32 | (uint64_t)q;
 	}
-	free(work);
-	free(out);
 }
 
 struct pca_state {
