@@ -13,9 +13,9 @@
 
 /* Streams move in IOBUF pieces.  glibc's setvbuf ignores the size unless it
  * is given the buffer, and a pipe holds 64 kB by default: left alone, a
- * 2.4 kB record stream moves 4 kB per system call (mb-knn on 250k keys of
- * the 864k-reference table spent 4.9 s in the kernel that way, 0.7 s with
- * these buffers, against 6.5 s of its own).  A pipe is asked for IOBUF of capacity
+ * 2.4 kB record stream moves 4 kB per system call (strace: 12110 writes
+ * for 20k records of mb-knn, 48 with these buffers), and a system call is
+ * dear in a virtual machine.  A pipe is asked for IOBUF of capacity
  * (the default limit for a user, /proc/sys/fs/pipe-max-size); a refusal only
  * costs speed.  stdin's and stdout's buffers are set before their first use
  * and kept for the run; a file's are freed when it is closed. */
