@@ -331,7 +331,6 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 			if (got < want)
 				break;
 		} while (n < BLOCK);
-		r->index = next + (int64_t)n;
 		next += (int64_t)n;
 		b->n = n;
 		/* finish and write the block in flight */

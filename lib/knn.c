@@ -258,36 +258,10 @@ KERNEL static double centre_vector(const float *x, const float *centre, int dim,
 	return s;
 }
 
-/* out[0..kernel_lanes) = the centred vector (work, dim) times the basis
- * (dim x kernel_lanes), four chunks at a time, summed in the order of j. */
-KERNEL static void project_centred(const float *work, const float *basis, int dim,
-	int kernel_lanes, float *out)
-{
-	for (int c0 = 0; c0 < kernel_lanes; c0 += 4 * LANES) {
-		lanes16 a0 = {0}, a1 = {0}, a2 = {0}, a3 = {0};
-		const float *b = basis + c0;
-		for (int j = 0; j < dim; j++, b += kernel_lanes) {
-			lanes16 s = work[j] - (lanes16){0}, v0, v1, v2, v3;
-			memcpy(&v0, b, sizeof v0);
-			memcpy(&v1, b + LANES, sizeof v1);
-			memcpy(&v2, b + 2 * LANES, sizeof v2);
-			memcpy(&v3, b + 3 * LANES, sizeof v3);
-			a0 += s * v0;
-			a1 += s * v1;
-			a2 += s * v2;
-			a3 += s * v3;
-		}
-		memcpy(out + c0, &a0, sizeof a0);
-		memcpy(out + c0 + LANES, &a1, sizeof a1);
-		memcpy(out + c0 + 2 * LANES, &a2, sizeof a2);
-		memcpy(out + c0 + 3 * LANES, &a3, sizeof a3);
-	}
-}
-
-/* project_centred for four centred vectors (work, 4 x dim) at once, each
- * basis chunk loaded once for the four: every sum is the same as
- * project_centred's, term by term in the order of j, so a query's point does
- * not depend on its neighbours in the batch. */
+/* out (4 x kernel_lanes) = four centred vectors (work, 4 x dim) times the
+ * basis (dim x kernel_lanes), each basis chunk loaded once for the four.
+ * Every vector has its own sums, taken in the order of j: its point does not
+ * depend on the other three. */
 KERNEL static void project_centred4(const float *work, const float *basis, int dim,
 	int kernel_lanes, float *out)
 {
@@ -973,17 +947,9 @@ static void finish_point(const struct pca *pc, double n2, float *kernel_out, flo
 	memcpy(point, kernel_out, (size_t)pc->lanes * sizeof *point);
 }
 
-/* A point: the projection, and the residual norm in its lane. */
-static void project_point(const struct pca *pc, const float *x, int dim, float *work,
-	float *kernel_out, float *point)
-{
-	double n2 = centre_vector(x, pc->centre, dim, work);
-	project_centred(work, pc->basis, dim, pc->kernel_lanes, kernel_out);
-	finish_point(pc, n2, kernel_out, point);
-}
-
-/* project_point for the vectors x[0..4) into point[0..4) (rows of
- * pc->lanes); work holds 4 x dim floats and kernel_out 4 x kernel_lanes. */
+/* The points of the vectors x[0..4) (the projection, and the residual norm
+ * in its lane) into point[0..4) (rows of pc->lanes); work holds 4 x dim
+ * floats and kernel_out 4 x kernel_lanes. */
 static void project_points4(const struct pca *pc, const float *const x[4], int dim,
 	float *work, float *kernel_out, float *point)
 {
@@ -1107,26 +1073,31 @@ static void find_duplicates(struct mb_knn *idx)
 }
 
 /* Points [p0, p1) of the rows of data (row[p] of them, or p itself when row
- * is NULL), into points (pc->lanes each, from p0's): four at a time, then
- * one at a time, the same points either way. */
+ * is NULL), into points (pc->lanes each, from p0's), four at a time: a short
+ * last group repeats its last vector and keeps only its own points, so every
+ * point comes from the one kernel whatever its place. */
 static void project_rows(const struct pca *pc, const float *data, int dim, const int32_t *row,
 	size_t p0, size_t p1, float *points)
 {
 	size_t ud = (size_t)dim, ul = (size_t)pc->lanes;
 	float *work = mb_mallocarray(4 * ud, sizeof *work);
 	float *out = mb_mallocarray(4 * (size_t)pc->kernel_lanes, sizeof *out);
+	float *spare = mb_mallocarray(4 * ul, sizeof *spare);
 	const float *x[4];
-	size_t p = p0;
-	for (; p + 4 <= p1; p += 4) {
-		for (size_t i = 0; i < 4; i++)
-			x[i] = data + (row ? (size_t)row[p + i] : p + i) * ud;
-		project_points4(pc, x, dim, work, out, points + (p - p0) * ul);
+	for (size_t p = p0; p < p1; p += 4) {
+		size_t n = p1 - p < 4 ? p1 - p : 4;
+		for (size_t i = 0; i < 4; i++) {
+			size_t q = p + (i < n ? i : n - 1);
+			x[i] = data + (row ? (size_t)row[q] : q) * ud;
+		}
+		float *dst = points + (p - p0) * ul;
+		project_points4(pc, x, dim, work, out, n == 4 ? dst : spare);
+		if (n < 4)
+			memcpy(dst, spare, n * ul * sizeof *spare);
 	}
-	for (; p < p1; p++)
-		project_point(pc, data + (row ? (size_t)row[p] : p) * ud, dim, work, out,
-			points + (p - p0) * ul);
 	free(work);
 	free(out);
+	free(spare);
 }
 
 static void project_job(void *arg, size_t job)
