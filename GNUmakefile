@@ -1,7 +1,7 @@
 # mb — manifold bootstrapping for SVBRDF capture.  One non-recursive makefile.
 #
-#   make            build lib/libmb.a and every tool in bin/
-#   make check      run the test suite (SAN=1: under ASan + UBSan)
+#   make            build obj/libmb.a, obj/libmbsim.a and every tool in bin/
+#   make check      run the test suite (SAN=1: under ASan + UBSan; -j2 two at a time)
 #   make validate   accuracy figures, one "name value" a line
 #   make bench      speed figures, ours against a baseline in the same run
 #   make demo       the whole chain on the built-in virtual material
@@ -23,8 +23,8 @@ VERSION := 0.1
 CC      ?= cc
 OPT     ?= -O2
 CFLAGS  ?= $(OPT) -g
-WARN    := -Wall -Wextra -Wno-unused-parameter
-CPPFLAGS_MB := -std=c11 -D_GNU_SOURCE -DMB_VERSION='"$(VERSION)"' -Ilib -I/usr/include/OpenEXR -I/usr/include/x86_64-linux-gnu
+WARN    := -Wall -Wextra
+CPPFLAGS_MB := -std=c11 -D_GNU_SOURCE -DMB_VERSION='"$(VERSION)"' -Ilib -I/usr/include/OpenEXR
 LDLIBS_MB := -lOpenEXRCore-3_1 -ltiff -lflann -llapacke -lopenblas -lpthread -lm
 
 ifeq ($(SAN),1)
@@ -38,50 +38,81 @@ endif
 ALL_CFLAGS  = $(CPPFLAGS_MB) $(CPPFLAGS) $(WARN) $(CFLAGS) $(SANFLAGS) -pthread
 ALL_LDFLAGS = $(LDFLAGS) $(SANFLAGS) -pthread
 
-LIB_SRC   := $(sort $(wildcard lib/*.c))
+# The library in layers, lowest first (README, "Where things are"): a file of
+# one layer includes only the headers of its own layer and of those before it
+# (tests/layers.test checks it).  lib/sim is the virtual devices and
+# materials, an archive of its own that only mb-synth and the tests link.
+LAYERS    := core stream image la brdf probe photo boot
+LIB_SRC   := $(sort $(foreach l,$(LAYERS),$(wildcard lib/$(l)/*.c)))
 LIB_OBJ   := $(LIB_SRC:lib/%.c=obj/%.o)
+SIM_SRC   := $(sort $(wildcard lib/sim/*.c))
+SIM_OBJ   := $(SIM_SRC:lib/%.c=obj/%.o)
+LIB       := obj/libmb.a
+SIMLIB    := obj/libmbsim.a
 TOOL_SRC  := $(sort $(wildcard bin/mb-*.c))
 TOOLS     := $(TOOL_SRC:.c=)
+SIM_TOOLS := bin/mb-synth
 TEST_SRC  := $(sort $(wildcard tests/tools/*.c))
 TEST_BIN  := $(TEST_SRC:.c=)
 TEST_SO_SRC := $(sort $(wildcard tests/preload/*.c))
 TEST_SO   := $(TEST_SO_SRC:.c=.so)
+TESTS     := $(sort $(basename $(notdir $(wildcard tests/*.test))))
 MAN1      := $(sort $(wildcard man/*.1))
 MAN5      := $(sort $(wildcard formats/*.5))
-HEADERS   := $(wildcard lib/*.h)
 
-.PHONY: all deps check validate bench demo install uninstall clean lint
+.PHONY: all deps check validate bench demo install uninstall clean lint FORCE
 .DELETE_ON_ERROR:
 
-all: deps $(TOOLS) $(TEST_BIN) $(TEST_SO)
+all: $(TOOLS) $(TEST_BIN) $(TEST_SO)
+
+# Only the goals behind the README's commands install packages (`make deps`
+# alone does too); a plain build does not ask dpkg on every run.  Everything
+# compiled waits for them, so that under make -j nothing compiles before the
+# headers of a fresh machine's packages are there.
+ifneq ($(filter check demo validate bench install,$(MAKECMDGOALS)),)
+NEED_DEPS := deps
+endif
 
 # A build configuration (plain or sanitized) is remembered in obj/conf; when it
 # changes every object is rebuilt, so SAN=1 never links with plain objects.
-# It waits for deps, so that under make -j nothing compiles before the headers
-# of a fresh machine's packages are there.
-obj/conf: FORCE deps
+obj/conf: FORCE $(NEED_DEPS)
 	@mkdir -p obj
 	@echo '$(CONF) $(CC) $(ALL_CFLAGS)' | cmp -s - $@ || echo '$(CONF) $(CC) $(ALL_CFLAGS)' > $@
 FORCE:
 
-obj/%.o: lib/%.c $(HEADERS) obj/conf
-	@mkdir -p obj
-	$(CC) $(ALL_CFLAGS) -c -o $@ $<
+# Each object and program also writes the headers it included (-MMD) to a .d
+# file beside it, so a header edit rebuilds only what includes it.
+DEPFLAGS = -MMD -MP -MF $@.d
 
-lib/libmb.a: $(LIB_OBJ)
+obj/%.o: lib/%.c obj/conf
+	@mkdir -p $(@D)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -c -o $@ $<
+
+$(LIB): $(LIB_OBJ)
 	rm -f $@
 	ar rcs $@ $(LIB_OBJ)
 
-bin/mb-%: bin/mb-%.c lib/libmb.a $(HEADERS) obj/conf
-	$(CC) $(ALL_CFLAGS) $(ALL_LDFLAGS) -o $@ $< lib/libmb.a $(LDLIBS_MB)
+$(SIMLIB): $(SIM_OBJ)
+	rm -f $@
+	ar rcs $@ $(SIM_OBJ)
 
-tests/tools/%: tests/tools/%.c lib/libmb.a $(HEADERS) obj/conf
-	$(CC) $(ALL_CFLAGS) $(ALL_LDFLAGS) -o $@ $< lib/libmb.a $(LDLIBS_MB)
+# The capture and reconstruction tools link libmb alone; the simulators and
+# the test drivers link libmbsim before it.
+$(SIM_TOOLS) $(TEST_BIN): LINK_SIM = $(SIMLIB)
+$(SIM_TOOLS) $(TEST_BIN): $(SIMLIB)
+
+bin/mb-%: bin/mb-%.c $(LIB) obj/conf
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) $(ALL_LDFLAGS) -o $@ $< $(LINK_SIM) $(LIB) $(LDLIBS_MB)
+
+tests/tools/%: tests/tools/%.c $(LIB) obj/conf
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) $(ALL_LDFLAGS) -o $@ $< $(LINK_SIM) $(LIB) $(LDLIBS_MB)
 
 # Preloaded test doubles are built without sanitizers: they are loaded into
 # programs that may not carry the sanitizer runtime (v4l2-ctl, for one).
-tests/preload/%.so: tests/preload/%.c $(HEADERS) obj/conf
-	$(CC) $(CPPFLAGS_MB) $(WARN) $(CFLAGS) -fPIC -shared -pthread -o $@ $< -ldl -lm
+tests/preload/%.so: tests/preload/%.c obj/conf
+	$(CC) $(CPPFLAGS_MB) $(WARN) $(CFLAGS) $(DEPFLAGS) -fPIC -shared -pthread -o $@ $< -ldl -lm
+
+-include $(LIB_OBJ:=.d) $(SIM_OBJ:=.d) $(TOOLS:=.d) $(TEST_BIN:=.d) $(TEST_SO:=.d)
 
 # Missing packages: installed when we are root, otherwise named exactly.
 deps:
@@ -95,8 +126,14 @@ deps:
 	  fi; \
 	fi
 
-check: all
-	@MB_SAN=$(SAN) sh tests/run.sh
+# One target a test, so that `make -j2 check` runs them side by side; each
+# records its outcome under tests/out/NAME/ and never fails the make itself,
+# so one failure does not stop the others.  The summary line comes last.
+check: $(TESTS:%=check-%)
+	@sh tests/run.sh --summary $(TESTS)
+
+check-%: all
+	@MB_SAN=$(SAN) sh tests/run.sh --one $*
 
 validate: all
 	@sh tests/validate.sh
@@ -124,4 +161,4 @@ uninstall:
 	rm -rf $(DESTDIR)$(PREFIX)/share/mb
 
 clean:
-	rm -rf obj lib/libmb.a $(TOOLS) $(TEST_BIN) $(TEST_SO) tests/out
+	rm -rf obj $(TOOLS) $(TOOLS:=.d) $(TEST_BIN) $(TEST_BIN:=.d) $(TEST_SO) $(TEST_SO:=.d) tests/out

@@ -456,7 +456,7 @@ static void image_to_stream(const char *path, const struct options *o)
 	mbs_header_init(&in);
 	int *perm = mb_calloc((size_t)img.channels, sizeof *perm);
 	image_fields(&img, &in, perm);
-	char *q = mbs_quote(path);
+	char *q = mb_quote(path);
 	size_t n = strlen(q) + 16;
 	char *hist = mb_malloc(n);
 	snprintf(hist, n, "image %s", q);

@@ -10,7 +10,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-bvtable.h"
+#include "brdf/mb-bvtable.h"
 
 static const char usage[] =
 	"mb-cull [-v] [-e fraction] [-b no,ni] [-j threads] [-k n] [-x | -a] [-c checks] "
@@ -97,7 +97,7 @@ cull(const struct mb_bvtable *t, double eps, unsigned char *keep)
  * matrix and no BRDF vectors (49152 floats each at 8,16: 170 GB for 864k).
  * The distances are those of the matching vectors, which mb-proj already
  * computed and which are what the neighbour search of mb-knn sees.  Each
- * vector's k nearest others come from lib/knn.c; greedy in input order, p is
+ * vector's k nearest others come from lib/boot/knn.c; greedy in input order, p is
  * dropped when one of them that comes earlier, was kept and lies within eps.
  */
 static void

@@ -9,7 +9,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-bvtable.h"
+#include "brdf/mb-bvtable.h"
 
 static const char usage[] =
 	"mb-dim [-v] [-c centres] [-s seed] [-f energy] [-b no,ni] [-j threads] [reps.mbs]";

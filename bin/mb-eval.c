@@ -9,8 +9,8 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-svbrdf.h"
-#include "mb-truth.h"
+#include "boot/mb-svbrdf.h"
+#include "brdf/mb-truth.h"
 
 static const char usage[] =
 	"mb-eval [-n samples] [-s seed] [-m errmap.exr] [-b no,ni] [-R truth_res] [-j threads] "

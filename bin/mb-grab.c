@@ -18,8 +18,8 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-capture.h"
-#include "mb-hdr.h"
+#include "probe/mb-capture.h"
+#include "probe/mb-hdr.h"
 
 static const char usage[] =
 	"mb-grab [-d device] (-l leddev | --led-cmd cmd) [-e ms,ms...] [-L leds] [-n points] "

@@ -10,7 +10,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-hdr.h"
+#include "probe/mb-hdr.h"
 
 static const char usage[] =
 	"mb-hdr [-r response] [-l low] [-s high] [-c response_out [-L lambda]] "

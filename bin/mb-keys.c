@@ -12,7 +12,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-camera.h"
+#include "photo/mb-camera.h"
 
 static const char usage[] =
 	"mb-keys -C camera [-W width] [-H height] [-L lights.mbs | -l light_res] "

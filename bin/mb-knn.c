@@ -9,8 +9,8 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-match.h"
-#include "mb-knn.h"
+#include "boot/mb-match.h"
+#include "boot/mb-knn.h"
 
 static const char usage[] =
 	"mb-knn [-k n] [-x | -a | -F] [-e energy] [-t trees] [-c checks] [-r candidates]\n"

@@ -8,8 +8,8 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-knn.h"
-#include "mb-match.h"
+#include "boot/mb-knn.h"
+#include "boot/mb-match.h"
 
 static const char usage[] =
 	"mb-lle [-m soft|convex|nonneg|lle|nearest|global|nnls] [-e eps] [-l locality] [-s sum_weight] [-j threads] match.mbs";

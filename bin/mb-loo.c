@@ -15,9 +15,9 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-bvtable.h"
-#include "mb-knn.h"
-#include "mb-match.h"
+#include "brdf/mb-bvtable.h"
+#include "boot/mb-knn.h"
+#include "boot/mb-match.h"
 
 static const char usage[] =
 	"mb-loo [-k k,...] [-s sum_weight,...] [-o outlier] [-n samples] [-b no,ni] [-j threads] "

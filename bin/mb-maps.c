@@ -11,7 +11,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-svbrdf.h"
+#include "boot/mb-svbrdf.h"
 
 static const char usage[] = "mb-maps [-j threads] -o dir reps.mbs match.mbs < weights.mbs";
 

@@ -3,7 +3,7 @@
  * term by the minimum filter (eq. 19), the specular residual (eq. 20) and
  * the general microfacet model with a tabulated NDF fitted to it (eq. 21),
  * one point at a time as the slices arrive (paper sec. 4.1,
- * "Reconstruction"; lib/ndffit.c).
+ * "Reconstruction"; lib/probe/ndffit.c).
  */
 #include <math.h>
 #include <stdio.h>
@@ -12,8 +12,8 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-condenser.h"
-#include "mb-ndffit.h"
+#include "probe/mb-condenser.h"
+#include "probe/mb-ndffit.h"
 
 static const char usage[] =
 	"mb-ndf [-v] [-r res] [-i rounds] [-e eta | -E eta] [-b box] [-t residual] [slices.mbs]";

@@ -11,7 +11,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-camera.h"
+#include "photo/mb-camera.h"
 
 #define PI 3.14159265358979323846
 

@@ -13,7 +13,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-camera.h"
+#include "photo/mb-camera.h"
 
 #define PI 3.14159265358979323846
 /* the steepest ball normal used, from the direction toward the camera */

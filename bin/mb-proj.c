@@ -11,9 +11,9 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-camera.h"
-#include "mb-la.h"
-#include "mb-proj.h"
+#include "photo/mb-camera.h"
+#include "la/mb-la.h"
+#include "boot/mb-proj.h"
 
 static const char usage[] =
 	"mb-proj [-r [-v x,y,z] | -C camera [-t tiles]] [-j threads] svd.mbs "

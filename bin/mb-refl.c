@@ -26,7 +26,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-condenser.h"
+#include "probe/mb-condenser.h"
 
 static const char usage[] = "mb-refl -c device.cal [-t ratio] [-d edge|bilinear] [-v] [hdr.mbs]";
 

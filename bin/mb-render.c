@@ -9,8 +9,8 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-svbrdf.h"
-#include "mb-truth.h"
+#include "boot/mb-svbrdf.h"
+#include "brdf/mb-truth.h"
 
 static const char usage[] =
 	"mb-render [-v theta,phi] [-l point:theta,phi | disk:theta,phi,radius | "

@@ -8,7 +8,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-proj.h"
+#include "boot/mb-proj.h"
 
 static const char usage[] = "mb-svd [-e eps] [lights.mbs]";
 

@@ -14,8 +14,8 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-synth.h"
-#include "mb-truth.h"
+#include "sim/mb-sim.h"
+#include "brdf/mb-truth.h"
 
 #define PI 3.14159265358979323846
 
@@ -709,6 +709,7 @@ struct reps_ctx {
 static void
 reps_block(void *arg, int block, void *scratch)
 {
+	(void)scratch;
 	struct reps_ctx *r = arg;
 	struct mb_brdf b;
 	struct mb_truth t = r->s->texel[r->texel[block]];
@@ -1020,7 +1021,7 @@ parse_options(int argc, char **argv, struct options *o)
 
 /*
  * The virtual devices, each a mode implemented in lib/synth-MODE.c.  To add
- * one: declare its function in lib/mb-synth.h and list it here.
+ * one: declare its function in lib/sim/mb-sim.h and list it here.
  */
 static const struct mb_synth_mode modes[] = {
 	{ "", NULL, "" },   /* (placeholder: the table is never empty) */
@@ -1036,7 +1037,7 @@ main(int argc, char **argv)
 	struct lights L;
 	uint64_t seed;
 
-	/* a virtual device: "mb-synth MODE ..." (lib/mb-synth.h) */
+	/* a virtual device: "mb-synth MODE ..." (lib/sim/mb-sim.h) */
 	for (size_t m = 0; argc > 1 && m < sizeof modes / sizeof *modes; m++)
 		if (modes[m].fn && strcmp(argv[1], modes[m].name) == 0) {
 			/* the mode's messages and history say "mb-synth MODE" */

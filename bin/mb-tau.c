@@ -10,9 +10,9 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-bvtable.h"
-#include "mb-match.h"
-#include "mb-proj.h"
+#include "brdf/mb-bvtable.h"
+#include "boot/mb-match.h"
+#include "boot/mb-proj.h"
 
 #define PI 3.14159265358979323846
 #define TAU_G_GOOD 0.9     /* sec. 4.2: "convincing results ... tau_g > 0.9 */

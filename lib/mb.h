@@ -1,22 +1,45 @@
 /*
- * mb.h - the public header of libmb, the library every mb tool links.
+ * mb.h - the public header of libmb, the library every mb tool links: it
+ * includes every public header of the library's layers, lowest first.  A
+ * tool may include this one header or only the layers it uses; the library's
+ * own files include only their layer and the layers below it
+ * (tests/layers.test).
  *
- * One include for the tools; each concern keeps its declarations in its own
- * header beside this one, and its code in small files of the same stem.
+ *   core    errors, memory, checked numbers, random numbers, lists, threads,
+ *           the progress line
+ *   stream  the mb stream format (formats/mbs.5): headers, readers, writers
+ *   image   OpenEXR, TIFF and Radiance RGBE images
+ *   la      dense algebra over LAPACKE and OpenBLAS, non-negative least squares
+ *   brdf    the microfacet model with a tabulated NDF, the Shirley-Chiu map,
+ *           BRDF vectors and their tables, ground-truth records
+ *   probe   phase 1: the condenser probe's optics and calibration, V4L2, the
+ *           LED controller, HDR merging, the NDF fit
+ *   photo   phase 2: the key camera, its pose, the sample's homography
+ *   boot    the bootstrap: key matrix and SVD, projections, matching tables,
+ *           neighbour search, local weights, the reconstructed SVBRDF
+ *
+ * The virtual devices and materials (lib/sim, sim/mb-sim.h) are another
+ * archive, linked only by mb-synth and the tests, and are not included here.
  */
 #ifndef MB_H
 #define MB_H
 
-#include "mb-util.h"   /* errors, checked numbers, memory, RNG */
-#include "mb-progress.h" /* a progress line on a terminal */
-#include "mbs.h"       /* the mb stream format: headers, readers, writers */
-#include "mb-image.h"  /* OpenEXR, TIFF and Radiance RGBE images */
-#include "mb-la.h"     /* thin layer over LAPACKE and OpenBLAS */
-#include "mb-brdf.h"   /* microfacet BRDF model with tabulated NDF */
-#include "mb-proj.h"   /* key matrix, its SVD, uniform keys and matching vectors */
-#include "mb-svbrdf.h" /* reconstructed SVBRDFs: representatives and weights */
-#include "mb-bvtable.h" /* BRDF vectors of a table of representatives */
-#include "mb-truth.h"  /* ground-truth SVBRDF records of virtual materials */
-#include "mb-knn.h"    /* neighbour search and local linear weights */
+#include "core/mb-core.h"
+#include "core/mb-progress.h"
+#include "stream/mbs.h"
+#include "image/mb-image.h"
+#include "la/mb-la.h"
+#include "brdf/mb-brdf.h"
+#include "brdf/mb-bvtable.h"
+#include "brdf/mb-truth.h"
+#include "probe/mb-condenser.h"
+#include "probe/mb-capture.h"
+#include "probe/mb-hdr.h"
+#include "probe/mb-ndffit.h"
+#include "photo/mb-camera.h"
+#include "boot/mb-proj.h"
+#include "boot/mb-match.h"
+#include "boot/mb-svbrdf.h"
+#include "boot/mb-knn.h"
 
 #endif

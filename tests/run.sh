@@ -4,6 +4,13 @@
 # Runs every tests/*.test (or those named as arguments) in its own empty
 # directory under tests/out/, the built tree first on PATH, and prints one line
 # a test and a closing "N passed, N failed, N skipped".
+#
+# `make check` runs each test as a target of its own (so that `make -j2 check`
+# runs them side by side) through the two forms
+#   run.sh --one NAME        run NAME, print its line, record its outcome in
+#                            tests/out/NAME/status; exit 0 whatever it did
+#   run.sh --summary NAME... the closing line over the recorded outcomes,
+#                            exit 1 when any failed or none was recorded
 TOP=$(cd "$(dirname "$0")/.." && pwd)
 export TOP
 PATH="$TOP/bin:$TOP/tests/tools:$PATH"
@@ -14,25 +21,54 @@ export OPENBLAS_NUM_THREADS
 export LC_ALL=C
 
 out="$TOP/tests/out"
-
 mkdir -p "$out"
-pass=0 failn=0 skipn=0 failed=
-if [ $# -gt 0 ]; then list="$*"; else list=$(ls "$TOP"/tests/*.test); fi
-for t in $list; do
-	[ -f "$t" ] || t="$TOP/tests/$t.test"
-	name=$(basename "$t" .test)
-	dir="$out/$name"
+
+# one NAME: runs the test, prints its line (and a failure's log tail) in one
+# write, so that lines of tests running side by side do not interleave
+one() {
+	t=$TOP/tests/$1.test
+	dir="$out/$1"
 	rm -rf "$dir" && mkdir -p "$dir"
+	if [ ! -f "$t" ]; then
+		echo fail >"$dir/status"
+		echo "FAIL $1 (no such test: $t)"
+		return
+	fi
 	start=$(date +%s)
 	(cd "$dir" && sh "$t") >"$dir/log" 2>&1
 	rc=$?
 	secs=$(( $(date +%s) - start ))
 	case $rc in
-	0)  pass=$((pass + 1)); echo "pass $name (${secs}s)" ;;
-	77) skipn=$((skipn + 1)); echo "skip $name: $(grep SKIP "$dir/log" | head -1)" ;;
-	*)  failn=$((failn + 1)); failed="$failed $name"
-	    echo "FAIL $name (exit $rc)"; sed 's/^/    /' "$dir/log" | tail -15 ;;
+	0)  echo pass >"$dir/status"; echo "pass $1 (${secs}s)" ;;
+	77) echo skip >"$dir/status"; echo "skip $1: $(grep SKIP "$dir/log" | head -1)" ;;
+	*)  echo fail >"$dir/status"
+	    printf 'FAIL %s (exit %s)\n%s\n' "$1" "$rc" "$(sed 's/^/    /' "$dir/log" | tail -15)" ;;
 	esac
+}
+
+summary() {
+	pass=0 failn=0 skipn=0
+	for name in "$@"; do
+		case $(cat "$out/$name/status" 2>/dev/null) in
+		pass) pass=$((pass + 1)) ;;
+		skip) skipn=$((skipn + 1)) ;;
+		*)    failn=$((failn + 1)) ;;
+		esac
+	done
+	echo "$pass passed, $failn failed, $skipn skipped"
+	[ "$failn" = 0 ] && [ $# -gt 0 ]
+}
+
+case ${1:-} in
+--one) one "$2"; exit 0 ;;
+--summary) shift; summary "$@"; exit ;;
+esac
+
+if [ $# -gt 0 ]; then list="$*"; else list=$(ls "$TOP"/tests/*.test); fi
+names=
+for t in $list; do
+	name=$(basename "$t" .test)
+	one "$name"
+	names="$names $name"
 done
-echo "$pass passed, $failn failed, $skipn skipped"
-[ "$failn" = 0 ]
+summary $names

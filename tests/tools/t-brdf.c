@@ -1,5 +1,5 @@
 /*
- * t-brdf - unit checks of the BRDF model library (lib/sc.c, ndf.c, brdf.c,
+ * t-brdf - unit checks of the BRDF model library (lib/brdf/sc.c, ndf.c, brdf.c,
  * brdfvec.c), driven by tests/brdf.test.  Each subcommand prints figures as
  * "name value" lines; the script holds the limits and their reasons.
  *

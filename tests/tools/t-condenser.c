@@ -1,5 +1,5 @@
 /*
- * t-condenser - test driver for lib/condenser.c and lib/hdr.c, and the
+ * t-condenser - test driver for lib/probe/condenser.c and lib/probe/hdr.c, and the
  * generator of the scenes the V4L2 emulator serves.
  *
  *   t-condenser map                      optics and calibration file checks
@@ -22,8 +22,8 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-condenser.h"
-#include "mb-hdr.h"
+#include "probe/mb-condenser.h"
+#include "probe/mb-hdr.h"
 
 #define PI 3.14159265358979323846
 

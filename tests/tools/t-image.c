@@ -1,4 +1,4 @@
-/* t-image.c - drives lib/image.c, exr.c, tiff.c and rgbe.c for tests/image.test.
+/* t-image.c - drives lib/image/image.c, exr.c, tiff.c and rgbe.c for tests/image.test.
  *
  *   t-image gen FILE W H C [-p pattern] [-b bits] [-z comp] [-t] [-u] [-e secs] [-n a,b,c] [-r rows]
  *   t-image verify FILE [-p pattern] [-rel R] [-abs A]  figures of FILE against the pattern

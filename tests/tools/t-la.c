@@ -1,5 +1,5 @@
 /*
- * t-la - unit tests of lib/la.c and lib/nnls.c, one subcommand a concern:
+ * t-la - unit tests of lib/la/la.c and lib/la/nnls.c, one subcommand a concern:
  *
  *   t-la svd | pinv | gemm | nnls | nnls-simplex | nnls-kkt | bench
  *
@@ -16,8 +16,8 @@
 
 #include <lapacke.h>
 
-#include "mb-la.h"
-#include "mb-util.h"
+#include "la/mb-la.h"
+#include "core/mb-core.h"
 
 static struct mb_rng rng;
 

@@ -24,7 +24,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "mb-capture.h"
+#include "probe/mb-capture.h"
 
 static const char usage[] = "t-ledemu -s state -p link [-n leds] [-r rise_ms] [-m ok|silent|refuse|banner] | "
 	"t-ledemu -s state on N | off | mark N";

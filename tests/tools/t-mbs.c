@@ -57,7 +57,7 @@ static void quoting(void)
 		{"k=10,a.mbs", "k=10,a.mbs"}, {"two\nlines", "$'two\\012lines'"},
 	};
 	for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
-		char *q = mbs_quote(cases[i].in);
+		char *q = mb_quote(cases[i].in);
 		if (strcmp(q, cases[i].out)) {
 			fprintf(stderr, "t-mbs: quote(%s) = %s, expected %s\n", cases[i].in, q, cases[i].out);
 			failures++;

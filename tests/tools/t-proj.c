@@ -26,7 +26,7 @@
  *                                    mb_brdf_eval_lights, in double
  *
  * The key matrix and directions are computed here from mb_sc_to_dir, not
- * through lib/proj.c, so that the checks do not share the code they check.
+ * through lib/boot/proj.c, so that the checks do not share the code they check.
  */
 #include <math.h>
 #include <stdio.h>
@@ -35,7 +35,7 @@
 #include <time.h>
 
 #include "mb.h"
-#include "mb-proj.h"
+#include "boot/mb-proj.h"
 
 #define PI 3.14159265358979323846
 

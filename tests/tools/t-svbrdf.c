@@ -14,7 +14,7 @@
 #include <string.h>
 
 #include "mb.h"
-#include "mb-truth.h"
+#include "brdf/mb-truth.h"
 
 int main(int argc, char **argv)
 {

@@ -20,7 +20,7 @@
 #include <string.h>
 
 #include "mb.h"
-#include "mb-truth.h"
+#include "brdf/mb-truth.h"
 
 #define PI 3.14159265358979323846
 

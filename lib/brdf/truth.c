@@ -1,0 +1,150 @@
+/*
+ * truth.c - ground-truth texel records (mb-truth.h, formats/mbtruth.5).
+ */
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "core/mb-core.h"
+#include "stream/mbs.h"
+#include "brdf/mb-brdf.h"
+#include "brdf/mb-truth.h"
+
+#define PI 3.14159265358979323846
+
+void
+mb_truth_add_fields(struct mbs_header *h)
+{
+	mbs_add_field(h, "rho_d", MBS_F32, 3);
+	mbs_add_field(h, "c_s", MBS_F32, 3);
+	mbs_add_field(h, "eta", MBS_F32, 1);
+	mbs_add_field(h, "ndf", MBS_F32, 5);
+	mbs_add_field(h, "material", MBS_I32, 1);
+	mbs_add_field(h, "normal", MBS_F32, 3);
+}
+
+void
+mb_truth_find_fields(struct mb_truth_fields *f, const struct mbs_header *h, const char *src)
+{
+	f->rho_d = mbs_need_field(h, "rho_d", 3, src);
+	f->c_s = mbs_need_field(h, "c_s", 3, src);
+	f->eta = mbs_need_field(h, "eta", 1, src);
+	f->ndf = mbs_need_field(h, "ndf", 5, src);
+	f->material = mbs_need_field(h, "material", 1, src);
+	f->normal = mbs_find_field(h, "normal") >= 0 ? mbs_need_field(h, "normal", 3, src) : NULL;
+}
+
+void
+mb_truth_set_normal(struct mb_truth *t, const double n[3])
+{
+	double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]), u[3] = {0, 0, 1};
+
+	if (len > 0)
+		for (int k = 0; k < 3; k++)
+			u[k] = n[k] / len;
+	for (int k = 0; k < 3; k++)
+		t->normal[k] = (float)u[k];
+	/* exactly +z after rounding: flat, no frame at all */
+	t->tilted = !(t->normal[0] == 0 && t->normal[1] == 0 && t->normal[2] == 1);
+	for (int k = 0; k < 3; k++)
+		u[k] = t->normal[k];
+	mb_frame_make(t->frame, u, 0);
+}
+
+const double *
+mb_truth_frame(const struct mb_truth *t)
+{
+	return t->tilted ? t->frame : NULL;
+}
+
+void
+mb_truth_tangent(const struct mb_truth *t, double tan[3])
+{
+	double R[9], n[3] = { t->normal[0], t->normal[1], t->normal[2] };
+	mb_frame_make(R, n, t->ndf.angle);
+	mb_frame_tangent(R, tan);
+}
+
+const char *
+mb_truth_get(struct mb_truth *t, const struct mb_truth_fields *f, const void *rec)
+{
+	float p[5], nf[3] = {0, 0, 1};
+	int64_t m;
+
+	mbs_get_f32(f->rho_d, rec, t->rho_d);
+	mbs_get_f32(f->c_s, rec, t->c_s);
+	mbs_get_f32(f->eta, rec, &t->eta);
+	mbs_get_f32(f->ndf, rec, p);
+	mbs_get_i64(f->material, rec, &m);
+	for (int c = 0; c < 3; c++) {
+		if (!isfinite(t->rho_d[c]) || t->rho_d[c] < 0)
+			return "rho_d is negative or not finite";
+		if (!isfinite(t->c_s[c]) || t->c_s[c] < 0)
+			return "c_s is negative or not finite";
+	}
+	if (!(t->eta == 0 || (t->eta > 1 && t->eta <= 3)))
+		return "eta is outside (1, 3] and not 0";
+	for (int k = 0; k < 5; k++)
+		if (!isfinite(p[k]))
+			return "ndf parameter not finite";
+	if (p[0] != MB_NDF_GGX && p[0] != MB_NDF_BECKMANN && p[0] != MB_NDF_SATIN)
+		return "unknown NDF kind (expected 0, 1 or 2)";
+	if (!(p[1] >= 1e-4f && p[1] <= 2 && p[2] >= 1e-4f && p[2] <= 2))
+		return "NDF roughness outside [1e-4, 2]";
+	if (!(p[4] >= 0 && p[4] <= PI / 3 + 1e-6))
+		return "satin tilt outside [0, pi/3]";
+	if (m < 0 || m > INT32_MAX)
+		return "material is negative";
+	if (f->normal) {
+		mbs_get_f32(f->normal, rec, nf);
+		double len = sqrt((double)nf[0] * nf[0] + (double)nf[1] * nf[1] + (double)nf[2] * nf[2]);
+		if (!isfinite(len) || !(fabs(len - 1) <= 1e-3))
+			return "normal is not a finite unit vector";
+		if (!(nf[2] > 0))
+			return "normal is not above the horizon";
+	}
+	double nd[3] = { nf[0], nf[1], nf[2] };
+	mb_truth_set_normal(t, nd);
+	memset(&t->ndf, 0, sizeof t->ndf);
+	t->ndf.kind = (enum mb_ndf_kind)(int)p[0];
+	t->ndf.ax = p[1];
+	t->ndf.ay = p[2];
+	t->ndf.angle = p[3];
+	t->ndf.tilt = p[4];
+	t->material = (int)m;
+	return NULL;
+}
+
+void
+mb_truth_put(const struct mb_truth *t, const struct mb_truth_fields *f, void *rec)
+{
+	float p[5] = { (float)t->ndf.kind, (float)t->ndf.ax, (float)t->ndf.ay,
+		(float)t->ndf.angle, (float)t->ndf.tilt };
+	int64_t m = t->material;
+
+	mbs_put_f32(f->rho_d, rec, t->rho_d);
+	mbs_put_f32(f->c_s, rec, t->c_s);
+	mbs_put_f32(f->eta, rec, &t->eta);
+	mbs_put_f32(f->ndf, rec, p);
+	mbs_put_i64(f->material, rec, &m);
+	if (f->normal) {
+		float n[3] = { t->normal[0], t->normal[1], t->normal[2] };
+		if (n[0] == 0 && n[1] == 0 && n[2] == 0)
+			n[2] = 1;
+		mbs_put_f32(f->normal, rec, n);
+	}
+}
+
+int
+mb_truth_res(const struct mbs_header *h, const char *src)
+{
+	if (!mbs_get(h, "TRUTH_RES"))
+		return MB_TRUTH_RES_DEFAULT;
+	return (int)mbs_need_int(h, "TRUTH_RES", 1, MB_NDF_RES_MAX, src);
+}
+
+void
+mb_truth_brdf(const struct mb_truth *t, int ndf_res, struct mb_brdf *b)
+{
+	mb_brdf_analytic(b, ndf_res, &t->ndf, t->rho_d, t->c_s, t->eta);
+}

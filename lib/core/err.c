@@ -1,0 +1,205 @@
+/* err.c - the one error function, warnings, usage, program name, history line. */
+#include <errno.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "core/mb-core.h"
+
+static void remove_tmpfiles(void);
+
+/* Error exits: remove half-written files, then _exit.  Buffered standard
+ * output is deliberately not flushed (a failed tool must not push a partial
+ * record down the pipe), and nothing else at-exit runs: a tool that dies
+ * has nothing left worth doing. */
+static _Noreturn void fail_exit(int status)
+{
+	remove_tmpfiles();
+	_exit(status);
+}
+
+/* Set once by mb_init at the start of main; read-only afterwards. */
+static const char *progname = "mb";
+static const char *usage_line = "";
+static char *cmdline;
+
+void mb_init(int argc, char **argv, const char *usage)
+{
+	if (argc > 0 && argv[0]) {
+		const char *slash = strrchr(argv[0], '/');
+		progname = slash ? slash + 1 : argv[0];
+	}
+	usage_line = usage ? usage : "";
+	/* The command line as history: the tool's name, then each argument
+	 * quoted so that the line could be pasted back into a shell. */
+	size_t len = strlen(progname) + 1, cap = len + 64;
+	cmdline = mb_malloc(cap);
+	strcpy(cmdline, progname);
+	for (int i = 1; i < argc; i++) {
+		char *q = mb_quote(argv[i]);
+		size_t ql = strlen(q);
+		if (len + ql + 2 > cap) {
+			cap = 2 * (len + ql + 2);
+			cmdline = mb_realloc(cmdline, cap);
+		}
+		cmdline[len - 1] = ' ';
+		memcpy(cmdline + len, q, ql + 1);
+		len += ql + 1;
+		free(q);
+	}
+	if (argc > 1 && strcmp(argv[1], "--help") == 0) {
+		printf("usage: %s\n", usage_line);
+		mb_close_stdout();
+		exit(0);
+	}
+	if (argc > 1 && strcmp(argv[1], "--version") == 0) {
+		printf("%s (mb) %s\n", progname, MB_VERSION);
+		mb_close_stdout();
+		exit(0);
+	}
+}
+
+const char *mb_progname(void) { return progname; }
+const char *mb_cmdline(void) { return cmdline ? cmdline : progname; }
+
+static void vmessage(const char *prefix, const char *fmt, va_list ap)
+{
+	int saved = errno;
+	fprintf(stderr, "%s: %s", progname, prefix);
+	vfprintf(stderr, fmt, ap);
+	size_t n = strlen(fmt);
+	if (n > 0 && fmt[n - 1] == ':')
+		fprintf(stderr, " %s", strerror(saved));
+	fputc('\n', stderr);
+}
+
+void mb_die(const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	vmessage("", fmt, ap);
+	va_end(ap);
+	fail_exit(1);
+}
+
+void mb_warn(const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	vmessage("warning: ", fmt, ap);
+	va_end(ap);
+}
+
+void mb_usage(void)
+{
+	fprintf(stderr, "usage: %s\n", usage_line);
+	fail_exit(2);
+}
+
+void mb_usage_error(const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	vmessage("", fmt, ap);
+	va_end(ap);
+	mb_usage();
+}
+
+void mb_close_stdout(void)
+{
+	/* fclose reports what fflush could not: a full disk shows up late. */
+	if (fflush(stdout) != 0 || ferror(stdout)) {
+		int e = errno;
+		fclose(stdout);
+		errno = e;
+		mb_die("write error on stdout:");
+	}
+	if (fclose(stdout) != 0)
+		mb_die("write error on stdout:");
+}
+
+/* Temporary output files pending their rename.  A short fixed table: a tool
+ * writes a handful of files at most. */
+#define MAX_TMPFILES 64
+static char *tmpfiles[MAX_TMPFILES];
+static int tmp_atexit_done;
+
+static void remove_tmpfiles(void)
+{
+	for (int i = 0; i < MAX_TMPFILES; i++)
+		if (tmpfiles[i]) {
+			remove(tmpfiles[i]);
+			free(tmpfiles[i]);
+			tmpfiles[i] = NULL;
+		}
+}
+
+void mb_tmpfile_register(const char *path)
+{
+	if (!tmp_atexit_done) {
+		atexit(remove_tmpfiles);
+		tmp_atexit_done = 1;
+	}
+	for (int i = 0; i < MAX_TMPFILES; i++)
+		if (!tmpfiles[i]) {
+			tmpfiles[i] = mb_strdup(path);
+			return;
+		}
+	mb_die("more than %d output files open", MAX_TMPFILES);
+}
+
+void mb_tmpfile_release(const char *path)
+{
+	for (int i = 0; i < MAX_TMPFILES; i++)
+		if (tmpfiles[i] && strcmp(tmpfiles[i], path) == 0) {
+			free(tmpfiles[i]);
+			tmpfiles[i] = NULL;
+		}
+}
+
+char *mb_tmpfile_name(const char *path)
+{
+	size_t n = strlen(path) + 32;
+	char *tmp = mb_malloc(n);
+	snprintf(tmp, n, "%s.tmp.%ld", path, (long)getpid());
+	mb_tmpfile_register(tmp);
+	return tmp;
+}
+
+/* Shell quoting for history lines: bare when the word is made of safe
+ * characters, single quotes otherwise, $'...' when it holds control
+ * characters (a history line must stay one line). */
+char *mb_quote(const char *w)
+{
+	static const char safe[] = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_./:=,+-@%^";
+	size_t n = strlen(w);
+	int plain = n > 0, ctrl = 0;
+	for (size_t i = 0; i < n; i++) {
+		if (!strchr(safe, w[i]))
+			plain = 0;
+		if ((unsigned char)w[i] < 32 || w[i] == 127)
+			ctrl = 1;
+	}
+	if (plain)
+		return mb_strdup(w);
+	char *q = mb_mallocarray(n + 1, 4), *p = q;
+	p += sprintf(p, ctrl ? "$'" : "'");
+	for (size_t i = 0; i < n; i++) {
+		unsigned char c = (unsigned char)w[i];
+		if (ctrl) {
+			if (c < 32 || c == 127 || c == '\\' || c == '\'')
+				p += sprintf(p, "\\%03o", c);
+			else
+				*p++ = (char)c;
+		} else if (c == '\'') {
+			p += sprintf(p, "'\\''");
+		} else {
+			*p++ = (char)c;
+		}
+	}
+	*p++ = '\'';
+	*p = 0;
+	return q;
+}

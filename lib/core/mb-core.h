@@ -1,0 +1,88 @@
+/* mb-core.h - the lowest layer of libmb (lib/core): errors and usage, memory,
+ * checked number parsing, random numbers, list files and blocks of work on
+ * threads.  It depends on nothing else of mb. */
+#ifndef MB_CORE_H
+#define MB_CORE_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+/* err.c.  mb_init records the program name (basename of argv[0]) and the
+ * quoted command line that every tool appends to its output header.  It also
+ * answers --help (prints usage, exit 0) and --version when they are argv[1]. */
+void mb_init(int argc, char **argv, const char *usage);
+const char *mb_progname(void);
+const char *mb_cmdline(void);
+/* "prog: message"; a format ending in ':' appends strerror(errno).  Exit 1. */
+_Noreturn void mb_die(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+/* "prog: warning: message" */
+void mb_warn(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+/* "usage: ..." (the string given to mb_init) on stderr, exit 2. */
+_Noreturn void mb_usage(void);
+/* a usage error with a reason: "prog: reason" then the usage line, exit 2. */
+_Noreturn void mb_usage_error(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+/* flush and close stdout, dying on any write error (full disk, broken pipe) */
+void mb_close_stdout(void);
+/* Shell-style quoting of one word, as history lines need it (malloc'd). */
+char *mb_quote(const char *word);
+
+/* Files being written under a temporary name: removed at exit (mb_die
+ * included) unless released first, so that nothing half-written remains. */
+void mb_tmpfile_register(const char *path);
+void mb_tmpfile_release(const char *path);
+/* "path.tmp.PID" (malloc'd), registered for removal at exit. */
+char *mb_tmpfile_name(const char *path);
+
+/* mem.c: allocation that dies on failure or on size overflow */
+void *mb_malloc(size_t n);
+void *mb_calloc(size_t count, size_t size);
+void *mb_mallocarray(size_t count, size_t size);
+void *mb_realloc(void *p, size_t n);
+void *mb_reallocarray(void *p, size_t count, size_t size);
+/* count x size bytes for a large table, huge-page aligned where that helps;
+ * freed with free(). */
+void *mb_bigarray(size_t count, size_t size);
+char *mb_strdup(const char *s);
+/* x*y with overflow detection: returns 0 and sets *out, or -1 on overflow */
+int mb_mul_overflow(size_t x, size_t y, size_t *out);
+
+/* num.c: checked parsing.  The mb_str_* forms return 0 on success and -1 when
+ * s is not a whole number in [min, max]; the mb_opt_* forms are for option
+ * arguments and exit 2 with "prog: -k: 'x' is not an integer in [1, 100]". */
+int mb_str_int(const char *s, long long min, long long max, long long *out);
+int mb_str_real(const char *s, double min, double max, double *out);
+long long mb_opt_int(const char *s, long long min, long long max, const char *what);
+double mb_opt_real(const char *s, double min, double max, const char *what);
+/* a comma-separated list of reals ("0.1,0.2"), at most max_n; returns n */
+int mb_opt_reals(const char *s, double *out, int max_n, double min, double max, const char *what);
+
+/* parallel.c: runs run(ctx, block, scratch) for blocks 0..nblocks-1 on up to
+ * `threads` threads (64 at most); each thread makes its scratch with
+ * scratch_new(ctx) and frees it with scratch_free (either may be NULL).  A
+ * block must write only its own part of the output, so that the result does
+ * not depend on the thread count. */
+struct mb_blocks {
+	int nblocks;
+	void (*run)(void *ctx, int block, void *scratch);
+	void *(*scratch_new)(void *ctx);
+	void (*scratch_free)(void *scratch);
+	void *ctx;
+};
+void mb_run_blocks(const struct mb_blocks *b, int threads);
+
+/* list.c: the lines of a list file ("-": stdin), blank lines and lines
+ * starting with '#' skipped, surrounding blanks trimmed; dies naming the file
+ * when it cannot be read or lists nothing ("path: no photos listed" with
+ * what = "photos").  A malloc'd array of *n malloc'd strings. */
+char **mb_read_list(const char *path, int *n, const char *what);
+
+/* rng.c: deterministic random numbers (xoshiro256**, seeded by splitmix64). */
+struct mb_rng { uint64_t s[4]; };
+void mb_rng_seed(struct mb_rng *r, uint64_t seed);
+uint64_t mb_rng_u64(struct mb_rng *r);
+double mb_rng_uniform(struct mb_rng *r);          /* [0, 1) */
+double mb_rng_normal(struct mb_rng *r);           /* N(0, 1) */
+uint64_t mb_rng_below(struct mb_rng *r, uint64_t n); /* [0, n), unbiased */
+
+#endif

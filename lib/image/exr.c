@@ -1,0 +1,537 @@
+/* exr.c - OpenEXR through the OpenEXR Core C library (openexr.h).
+ *
+ * The file is read and written through our own pread/pwrite callbacks, so
+ * that the library's error messages reach one place (struct stream) and end
+ * in a single "path: reason" line instead of the library's own prints.
+ *
+ * EXR stores channels sorted by name; a reader returns them in that order,
+ * and a writer keeps the caller's order in memory and maps each file channel
+ * to its column by name.
+ */
+#include <errno.h>
+#include <fcntl.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <openexr.h>
+
+#include "core/mb-core.h"
+#include "image/mb-image.h"
+
+struct stream {
+	int fd;
+	const char *path;
+	char msg[256];   /* the first error the library reported */
+};
+
+static void on_error(exr_const_context_t ctxt, exr_result_t code, const char *msg)
+{
+	void *user = NULL;
+	if (exr_get_user_data(ctxt, &user) != EXR_ERR_SUCCESS || !user)
+		return;
+	struct stream *s = user;
+	if (s->msg[0])
+		return;
+	snprintf(s->msg, sizeof s->msg, "%s", msg ? msg : exr_get_default_error_message(code));
+	for (char *p = s->msg; *p; p++)
+		if (*p == '\n' || *p == '\r')
+			*p = ' ';
+}
+
+static int64_t stream_read(exr_const_context_t ctxt, void *user, void *buf, uint64_t size,
+	uint64_t offset, exr_stream_error_func_ptr_t error_cb)
+{
+	struct stream *s = user;
+	uint64_t done = 0;
+	while (done < size) {
+		ssize_t n = pread(s->fd, (char *)buf + done, size - done, (off_t)(offset + done));
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n < 0) {
+			error_cb(ctxt, EXR_ERR_READ_IO, "read error: %s", strerror(errno));
+			return -1;
+		}
+		if (n == 0)
+			break;
+		done += (uint64_t)n;
+	}
+	return (int64_t)done;
+}
+
+static int64_t stream_size(exr_const_context_t ctxt, void *user)
+{
+	(void)ctxt;
+	struct stream *s = user;
+	struct stat st;
+	if (fstat(s->fd, &st) != 0)
+		return -1;
+	return (int64_t)st.st_size;
+}
+
+static int64_t stream_write(exr_const_context_t ctxt, void *user, const void *buf, uint64_t size,
+	uint64_t offset, exr_stream_error_func_ptr_t error_cb)
+{
+	struct stream *s = user;
+	uint64_t done = 0;
+	while (done < size) {
+		ssize_t n = pwrite(s->fd, (const char *)buf + done, size - done, (off_t)(offset + done));
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0) {
+			error_cb(ctxt, EXR_ERR_WRITE_IO, "write error: %s", n < 0 ? strerror(errno) : "no space");
+			return -1;
+		}
+		done += (uint64_t)n;
+	}
+	return (int64_t)done;
+}
+
+static exr_context_initializer_t initializer(struct stream *s, int writing)
+{
+	exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+	init.error_handler_fn = on_error;
+	init.user_data = s;
+	if (writing) {
+		init.write_fn = stream_write;
+	} else {
+		init.read_fn = stream_read;
+		init.size_fn = stream_size;
+		/* a damaged file is an error, not something to patch up */
+		init.flags = EXR_CONTEXT_FLAG_DISABLE_CHUNK_RECONSTRUCTION;
+	}
+	init.max_image_width = MB_IMAGE_MAX_DIM;
+	init.max_image_height = MB_IMAGE_MAX_DIM;
+	init.max_tile_width = MB_IMAGE_MAX_DIM;
+	init.max_tile_height = MB_IMAGE_MAX_DIM;
+	return init;
+}
+
+/* ---- reading ---- */
+
+struct reader {
+	struct stream s;
+	exr_context_t ctx;
+	exr_decode_pipeline_t decode;
+	int have_decode;
+	struct mb_image *img;
+};
+
+static _Noreturn void read_fail(struct reader *r, exr_result_t rc, const char *what)
+{
+	char msg[320];
+	if (rc != EXR_ERR_SUCCESS)
+		snprintf(msg, sizeof msg, "%s%s%s", what, what[0] ? ": " : "",
+			r->s.msg[0] ? r->s.msg : exr_get_default_error_message(rc));
+	else
+		snprintf(msg, sizeof msg, "%s", what);
+	if (r->have_decode)
+		exr_decoding_destroy(r->ctx, &r->decode);
+	if (r->ctx)
+		exr_finish(&r->ctx);
+	if (r->s.fd >= 0)
+		close(r->s.fd);
+	if (r->img)
+		mb_image_free(r->img);
+	mb_die("%s: %s", r->s.path, msg);
+}
+
+/* Decodes one chunk into the image; x0, y0 its pixel origin in the image. */
+static void decode_chunk(struct reader *r, const exr_chunk_info_t *cinfo, int x0, int y0)
+{
+	exr_result_t rc;
+	struct mb_image *img = r->img;
+	if (!r->have_decode) {
+		rc = exr_decoding_initialize(r->ctx, 0, cinfo, &r->decode);
+		if (rc != EXR_ERR_SUCCESS)
+			read_fail(r, rc, "cannot decode");
+		r->have_decode = 1;
+	} else {
+		rc = exr_decoding_update(r->ctx, 0, cinfo, &r->decode);
+		if (rc != EXR_ERR_SUCCESS)
+			read_fail(r, rc, "cannot decode");
+	}
+	if (r->decode.channel_count != img->channels)
+		read_fail(r, EXR_ERR_SUCCESS, "chunk channel count differs from the header");
+	if (x0 < 0 || y0 < 0 || cinfo->width < 0 || cinfo->height < 0 ||
+	    x0 + cinfo->width > img->width || y0 + cinfo->height > img->height)
+		read_fail(r, EXR_ERR_SUCCESS, "chunk outside the data window");
+	size_t stride = (size_t)img->channels * sizeof(float);
+	for (int c = 0; c < r->decode.channel_count; c++) {
+		exr_coding_channel_info_t *ch = &r->decode.channels[c];
+		/* chunk channels come in channel-list order, as do ours */
+		if (strcmp(ch->channel_name, img->names[c]) != 0)
+			read_fail(r, EXR_ERR_SUCCESS, "chunk channels differ from the header");
+		float *dst = img->pixels + ((size_t)y0 * (size_t)img->width + (size_t)x0) * (size_t)img->channels + (size_t)c;
+		ch->decode_to_ptr = (uint8_t *)dst;
+		ch->user_pixel_stride = (int32_t)stride;
+		ch->user_line_stride = (int32_t)(stride * (size_t)img->width);
+		ch->user_data_type = EXR_PIXEL_FLOAT;
+		ch->user_bytes_per_element = 4;
+	}
+	rc = exr_decoding_choose_default_routines(r->ctx, 0, &r->decode);
+	if (rc != EXR_ERR_SUCCESS)
+		read_fail(r, rc, "cannot decode");
+	rc = exr_decoding_run(r->ctx, 0, &r->decode);
+	if (rc == EXR_ERR_FEATURE_NOT_IMPLEMENTED)
+		read_fail(r, rc, "compression not supported by the OpenEXR Core library");
+	if (rc != EXR_ERR_SUCCESS)
+		read_fail(r, rc, "corrupt or truncated pixel data");
+}
+
+void mb_exr_load(const char *path, struct mb_image *img)
+{
+	struct reader r;
+	memset(&r, 0, sizeof r);
+	r.s.path = path;
+	r.s.fd = open(path, O_RDONLY);
+	if (r.s.fd < 0)
+		mb_die("%s:", path);
+	exr_context_initializer_t init = initializer(&r.s, 0);
+	exr_result_t rc = exr_start_read(&r.ctx, path, &init);
+	if (rc != EXR_ERR_SUCCESS) {
+		r.ctx = NULL;
+		read_fail(&r, rc, "not a readable OpenEXR file");
+	}
+	exr_storage_t storage;
+	if ((rc = exr_get_storage(r.ctx, 0, &storage)) != EXR_ERR_SUCCESS)
+		read_fail(&r, rc, "");
+	if (storage != EXR_STORAGE_SCANLINE && storage != EXR_STORAGE_TILED)
+		read_fail(&r, EXR_ERR_SUCCESS, "deep OpenEXR images are not supported");
+	exr_attr_box2i_t dw;
+	if ((rc = exr_get_data_window(r.ctx, 0, &dw)) != EXR_ERR_SUCCESS)
+		read_fail(&r, rc, "");
+	long long width = (long long)dw.max.x - dw.min.x + 1, height = (long long)dw.max.y - dw.min.y + 1;
+	const exr_attr_chlist_t *chlist;
+	if ((rc = exr_get_channels(r.ctx, 0, &chlist)) != EXR_ERR_SUCCESS)
+		read_fail(&r, rc, "");
+	int nch = chlist->num_channels;
+	if (width < 1 || height < 1 || width > MB_IMAGE_MAX_DIM || height > MB_IMAGE_MAX_DIM ||
+	    (size_t)width * (size_t)height > MB_IMAGE_MAX_PIXELS || nch < 1 || nch > MB_IMAGE_MAX_CHANNELS) {
+		exr_finish(&r.ctx);
+		close(r.s.fd);
+		mb_image_check_size(path, width, height, nch);
+	}
+	int all_half = 1;
+	for (int c = 0; c < nch; c++) {
+		const exr_attr_chlist_entry_t *e = &chlist->entries[c];
+		if (e->x_sampling != 1 || e->y_sampling != 1) {
+			char msg[128];
+			snprintf(msg, sizeof msg, "channel %.40s is subsampled (%d x %d), not supported",
+				e->name.str, e->x_sampling, e->y_sampling);
+			read_fail(&r, EXR_ERR_SUCCESS, msg);
+		}
+		if (e->pixel_type != EXR_PIXEL_HALF)
+			all_half = 0;
+	}
+	/* Core 3.1 loses all but the first float or uint channel of a B44 file
+	 * (measured against OpenImageIO in tests/image.test): refuse such files
+	 * rather than return wrong pixels */
+	exr_compression_t comp;
+	if ((rc = exr_get_compression(r.ctx, 0, &comp)) != EXR_ERR_SUCCESS)
+		read_fail(&r, rc, "");
+	int major = 0, minor = 0, patch = 0;
+	const char *extra;
+	exr_get_library_version(&major, &minor, &patch, &extra);
+	if ((comp == EXR_COMPRESSION_B44 || comp == EXR_COMPRESSION_B44A) && !all_half &&
+	    major * 100 + minor <= 301)
+		read_fail(&r, EXR_ERR_SUCCESS, "B44 compression with float or uint channels is "
+			"misread by this OpenEXR Core library; convert the file to another compression");
+	/* names from the channel list, which the library keeps sorted */
+	const char **names = mb_calloc((size_t)nch, sizeof *names);
+	for (int c = 0; c < nch; c++)
+		names[c] = chlist->entries[c].name.str;
+	mb_image_alloc(img, (int)width, (int)height, nch, names);
+	free(names);
+	r.img = img;
+	img->bits = all_half ? 16 : 32;
+	memset(img->pixels, 0, (size_t)width * (size_t)height * (size_t)nch * sizeof(float));
+
+	if (storage == EXR_STORAGE_SCANLINE) {
+		int32_t lines;
+		if ((rc = exr_get_scanlines_per_chunk(r.ctx, 0, &lines)) != EXR_ERR_SUCCESS)
+			read_fail(&r, rc, "");
+		if (lines < 1)
+			read_fail(&r, EXR_ERR_SUCCESS, "bad scanlines per chunk");
+		for (long long y = dw.min.y; y <= dw.max.y; y += lines) {
+			exr_chunk_info_t cinfo;
+			rc = exr_read_scanline_chunk_info(r.ctx, 0, (int)y, &cinfo);
+			if (rc != EXR_ERR_SUCCESS)
+				read_fail(&r, rc, "corrupt or truncated file");
+			decode_chunk(&r, &cinfo, 0, (int)(cinfo.start_y - dw.min.y));
+			/* a chunk starts on a multiple of lines from the window's top */
+			y = cinfo.start_y;
+		}
+	} else {
+		uint32_t tw, th;
+		exr_tile_level_mode_t level;
+		exr_tile_round_mode_t round;
+		if ((rc = exr_get_tile_descriptor(r.ctx, 0, &tw, &th, &level, &round)) != EXR_ERR_SUCCESS)
+			read_fail(&r, rc, "");
+		if (tw < 1 || th < 1)
+			read_fail(&r, EXR_ERR_SUCCESS, "bad tile size");
+		/* level 0 is the full image whatever the mipmap mode */
+		long long ntx = (width + tw - 1) / tw, nty = (height + th - 1) / th;
+		for (long long ty = 0; ty < nty; ty++)
+			for (long long tx = 0; tx < ntx; tx++) {
+				exr_chunk_info_t cinfo;
+				rc = exr_read_tile_chunk_info(r.ctx, 0, (int)tx, (int)ty, 0, 0, &cinfo);
+				if (rc != EXR_ERR_SUCCESS)
+					read_fail(&r, rc, "corrupt or truncated file");
+				decode_chunk(&r, &cinfo, (int)(tx * tw), (int)(ty * th));
+			}
+	}
+	if (r.have_decode)
+		exr_decoding_destroy(r.ctx, &r.decode);
+	exr_finish(&r.ctx);
+	close(r.s.fd);
+}
+
+/* ---- writing ---- */
+
+struct mb_image_backend {
+	struct stream s;
+	char *tmp, *path;
+	exr_context_t ctx;
+	exr_encode_pipeline_t encode;
+	int have_encode;
+	int width, height, channels;
+	int tiled, tile, uint_out;
+	int lines;        /* rows per chunk (scanline) or tile height */
+	int *column;      /* file channel i is column column[i] of the caller's rows */
+	float *block;     /* one chunk of rows (or one row of tiles), caller's layout */
+	int block_rows;   /* rows held in block */
+	int y;            /* first row of block */
+};
+
+static _Noreturn void write_fail(struct mb_image_backend *b, exr_result_t rc, const char *what)
+{
+	char msg[320];
+	snprintf(msg, sizeof msg, "%s: %s", what,
+		b->s.msg[0] ? b->s.msg : exr_get_default_error_message(rc));
+	char path[4096];
+	snprintf(path, sizeof path, "%s", b->path);
+	mb_exr_close(b, 0);
+	mb_die("%s: %s", path, msg);
+}
+
+static int valid_name(const char *name)
+{
+	size_t n = strlen(name);
+	return n > 0 && n < 256;
+}
+
+struct mb_image_backend *mb_exr_open(const char *tmp, const char *path, int width,
+	int height, int channels, const char *const *names, const struct mb_image_opts *opts)
+{
+	for (int c = 0; c < channels; c++) {
+		if (!valid_name(names[c]))
+			mb_die("%s: channel name '%.40s' must have 1 to 255 characters", path, names[c]);
+		for (int d = 0; d < c; d++)
+			if (strcmp(names[c], names[d]) == 0)
+				mb_die("%s: channel name '%s' given twice", path, names[c]);
+	}
+	exr_compression_t comp;
+	switch (opts->compression) {
+	case 0: case 1: comp = EXR_COMPRESSION_ZIP; break;
+	case 2: comp = EXR_COMPRESSION_PIZ; break;
+	case MB_IMAGE_NO_COMPRESSION: comp = EXR_COMPRESSION_NONE; break;
+	default: mb_die("%s: unknown EXR compression %d", path, opts->compression);
+	}
+	exr_pixel_type_t type = EXR_PIXEL_FLOAT;
+	if (opts->uint_channels)
+		type = EXR_PIXEL_UINT;
+	else if (opts->bits == 16)
+		type = EXR_PIXEL_HALF;
+	else if (opts->bits != 0 && opts->bits != 32)
+		mb_die("%s: EXR samples are 16 (half) or 32 (float) bits, not %d", path, opts->bits);
+
+	struct mb_image_backend *b = mb_calloc(1, sizeof *b);
+	b->tmp = mb_strdup(tmp);
+	b->path = mb_strdup(path);
+	b->s.path = b->path;
+	b->width = width;
+	b->height = height;
+	b->channels = channels;
+	b->tiled = opts->tiled != 0;
+	b->tile = 64;
+	b->uint_out = type == EXR_PIXEL_UINT;
+	b->s.fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC, 0666);
+	if (b->s.fd < 0) {
+		int saved = errno;
+		free(b->tmp);
+		free(b->path);
+		free(b);
+		errno = saved;
+		mb_die("%s:", tmp);
+	}
+	exr_context_initializer_t init = initializer(&b->s, 1);
+	exr_result_t rc = exr_start_write(&b->ctx, tmp, EXR_WRITE_FILE_DIRECTLY, &init);
+	if (rc != EXR_ERR_SUCCESS) {
+		b->ctx = NULL;
+		write_fail(b, rc, "cannot start the file");
+	}
+	int part;
+	rc = exr_add_part(b->ctx, NULL, b->tiled ? EXR_STORAGE_TILED : EXR_STORAGE_SCANLINE, &part);
+	if (rc != EXR_ERR_SUCCESS)
+		write_fail(b, rc, "cannot add a part");
+	rc = exr_initialize_required_attr_simple(b->ctx, part, width, height, comp);
+	if (rc != EXR_ERR_SUCCESS)
+		write_fail(b, rc, "cannot set the header");
+	/* zlib level 4, not the library's 6: mb-maps's maps of 1M texels took
+	 * 3.0 s of processor time instead of 4.2 (4.1% larger; level 1 was no
+	 * faster and 8.5% larger) */
+	if (comp == EXR_COMPRESSION_ZIP &&
+		(rc = exr_set_zip_compression_level(b->ctx, part, 4)) != EXR_ERR_SUCCESS)
+		write_fail(b, rc, "cannot set the ZIP level");
+	int long_names = 0;
+	for (int c = 0; c < channels; c++)
+		if (strlen(names[c]) > 31)
+			long_names = 1;
+	if (long_names && (rc = exr_set_longname_support(b->ctx, 1)) != EXR_ERR_SUCCESS)
+		write_fail(b, rc, "cannot use long channel names");
+	for (int c = 0; c < channels; c++) {
+		rc = exr_add_channel(b->ctx, part, names[c], type, EXR_PERCEPTUALLY_LINEAR, 1, 1);
+		if (rc != EXR_ERR_SUCCESS)
+			write_fail(b, rc, "cannot add a channel");
+	}
+	if (b->tiled) {
+		rc = exr_set_tile_descriptor(b->ctx, part, (uint32_t)b->tile, (uint32_t)b->tile,
+			EXR_TILE_ONE_LEVEL, EXR_TILE_ROUND_DOWN);
+		if (rc != EXR_ERR_SUCCESS)
+			write_fail(b, rc, "cannot set the tiling");
+	}
+	rc = exr_write_header(b->ctx);
+	if (rc != EXR_ERR_SUCCESS)
+		write_fail(b, rc, "cannot write the header");
+	if (b->tiled) {
+		b->lines = b->tile;
+	} else {
+		int32_t lines;
+		rc = exr_get_scanlines_per_chunk(b->ctx, part, &lines);
+		if (rc != EXR_ERR_SUCCESS)
+			write_fail(b, rc, "cannot size the chunks");
+		b->lines = lines;
+	}
+	/* the file's channel list is sorted: find each one's column by name */
+	const exr_attr_chlist_t *chlist;
+	rc = exr_get_channels(b->ctx, part, &chlist);
+	if (rc != EXR_ERR_SUCCESS || chlist->num_channels != channels)
+		write_fail(b, rc, "channel list");
+	b->column = mb_calloc((size_t)channels, sizeof *b->column);
+	for (int i = 0; i < channels; i++) {
+		b->column[i] = -1;
+		for (int c = 0; c < channels; c++)
+			if (strcmp(chlist->entries[i].name.str, names[c]) == 0)
+				b->column[i] = c;
+		if (b->column[i] < 0)
+			write_fail(b, EXR_ERR_UNKNOWN, "channel list");
+	}
+	b->block = mb_mallocarray((size_t)b->lines * (size_t)width, (size_t)channels * sizeof(float));
+	return b;
+}
+
+/* Encodes and writes one chunk whose pixels start at data, rows of the
+ * block's full width. */
+static void encode_chunk(struct mb_image_backend *b, const exr_chunk_info_t *cinfo, const void *data)
+{
+	exr_result_t rc;
+	if (!b->have_encode) {
+		rc = exr_encoding_initialize(b->ctx, 0, cinfo, &b->encode);
+		if (rc != EXR_ERR_SUCCESS)
+			write_fail(b, rc, "cannot encode");
+		b->have_encode = 1;
+	} else {
+		rc = exr_encoding_update(b->ctx, 0, cinfo, &b->encode);
+		if (rc != EXR_ERR_SUCCESS)
+			write_fail(b, rc, "cannot encode");
+	}
+	size_t stride = (size_t)b->channels * 4;
+	for (int i = 0; i < b->encode.channel_count; i++) {
+		exr_coding_channel_info_t *ch = &b->encode.channels[i];
+		ch->encode_from_ptr = (const uint8_t *)data + (size_t)b->column[i] * 4;
+		ch->user_pixel_stride = (int32_t)stride;
+		ch->user_line_stride = (int32_t)(stride * (size_t)b->width);
+		ch->user_data_type = b->uint_out ? EXR_PIXEL_UINT : EXR_PIXEL_FLOAT;
+		ch->user_bytes_per_element = 4;
+	}
+	rc = exr_encoding_choose_default_routines(b->ctx, 0, &b->encode);
+	if (rc != EXR_ERR_SUCCESS)
+		write_fail(b, rc, "cannot encode");
+	rc = exr_encoding_run(b->ctx, 0, &b->encode);
+	if (rc != EXR_ERR_SUCCESS)
+		write_fail(b, rc, "cannot write pixels");
+}
+
+static void flush_block(struct mb_image_backend *b)
+{
+	exr_result_t rc;
+	exr_chunk_info_t cinfo;
+	if (b->block_rows == 0)
+		return;
+	if (!b->tiled) {
+		rc = exr_write_scanline_chunk_info(b->ctx, 0, b->y, &cinfo);
+		if (rc != EXR_ERR_SUCCESS)
+			write_fail(b, rc, "cannot write pixels");
+		encode_chunk(b, &cinfo, b->block);
+	} else {
+		int ty = b->y / b->tile;
+		for (int tx = 0; tx * b->tile < b->width; tx++) {
+			rc = exr_write_tile_chunk_info(b->ctx, 0, tx, ty, 0, 0, &cinfo);
+			if (rc != EXR_ERR_SUCCESS)
+				write_fail(b, rc, "cannot write tiles");
+			const float *origin = b->block + (size_t)tx * (size_t)b->tile * (size_t)b->channels;
+			encode_chunk(b, &cinfo, origin);
+		}
+	}
+	b->y += b->block_rows;
+	b->block_rows = 0;
+}
+
+void mb_exr_rows(struct mb_image_backend *b, const float *rows, int nrows)
+{
+	size_t row_floats = (size_t)b->width * (size_t)b->channels;
+	for (int r = 0; r < nrows; r++) {
+		float *dst = b->block + (size_t)b->block_rows * row_floats;
+		const float *src = rows + (size_t)r * row_floats;
+		if (b->uint_out) {
+			/* UINT channels: round and clamp into the 32-bit range */
+			uint32_t *u = (uint32_t *)(void *)dst;
+			for (size_t i = 0; i < row_floats; i++) {
+				double v = src[i];
+				u[i] = !(v > 0) ? 0 : v >= 4294967295.0 ? UINT32_MAX : (uint32_t)lround(v);
+			}
+		} else {
+			memcpy(dst, src, row_floats * sizeof *dst);
+		}
+		b->block_rows++;
+		if (b->block_rows == b->lines || b->y + b->block_rows == b->height)
+			flush_block(b);
+	}
+}
+
+void mb_exr_close(struct mb_image_backend *b, int finish)
+{
+	if (b->have_encode)
+		exr_encoding_destroy(b->ctx, &b->encode);
+	b->have_encode = 0;
+	exr_result_t rc = EXR_ERR_SUCCESS;
+	if (b->ctx)
+		rc = exr_finish(&b->ctx);
+	int closed = b->s.fd >= 0 ? close(b->s.fd) : 0;
+	b->s.fd = -1;
+	if (finish && (rc != EXR_ERR_SUCCESS || closed != 0)) {
+		unlink(b->tmp);
+		mb_die("%s: cannot finish the file: %s", b->path,
+			b->s.msg[0] ? b->s.msg : rc != EXR_ERR_SUCCESS ? exr_get_default_error_message(rc) : strerror(errno));
+	}
+	free(b->column);
+	free(b->block);
+	free(b->tmp);
+	free(b->path);
+	free(b);
+}

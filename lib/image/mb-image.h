@@ -1,0 +1,113 @@
+/*
+ * mb-image.h - images in and out: OpenEXR (the output format of record),
+ * TIFF (camera input, previews) and Radiance RGBE .hdr (light probes).
+ *
+ * In memory an image is float32, channels interleaved, rows top to bottom.
+ * Readers load the whole image (photos and maps are inputs, not streams);
+ * writers take rows in order so that a spatial stream can be converted
+ * without holding more than a block of rows.
+ */
+#ifndef MB_IMAGE_H
+#define MB_IMAGE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define MB_IMAGE_MAX_CHANNELS 64
+#define MB_IMAGE_MAX_DIM      (1 << 18)
+#define MB_IMAGE_MAX_PIXELS   ((size_t)1 << 30)
+
+enum mb_image_format { MB_IMG_UNKNOWN, MB_IMG_EXR, MB_IMG_TIFF, MB_IMG_RGBE };
+
+struct mb_image {
+	int width, height, channels;
+	char **names;    /* channels names ("R", "G", "B", "key.0", ...) */
+	float *pixels;   /* width * height * channels */
+	/* TIFF only, when present in the file: EXIF ExposureTime in seconds, else 0 */
+	double exposure_time;
+	int bits;        /* bits per sample in the file read (8, 16, 32; 16 for EXR half) */
+};
+
+#define MB_IMAGE_NO_COMPRESSION (-1)
+
+/* Options of a writer; zero-initialised means the defaults. */
+struct mb_image_opts {
+	int bits;         /* TIFF: 8, 16 or 32 (float); EXR: 16 (half) or 32 (float); default 32 (8 for TIFF previews if set) */
+	/* EXR: 1 zip, 2 piz; TIFF: 1 deflate; 0 (zeroed) is the default, zip or
+	 * deflate; MB_IMAGE_NO_COMPRESSION stores raw. */
+	int compression;
+	int tiled;        /* EXR only: write tiles of 64x64 (for tests of the tiled reader) */
+	int uint_channels;/* EXR only: write as UINT channels (values rounded); for tests */
+	double exposure_time; /* TIFF only: EXIF ExposureTime in seconds; 0 = none */
+};
+
+/* The format of a path: by its first bytes when it exists, else by extension
+ * (.exr, .tif/.tiff, .hdr/.pic/.rgbe). */
+enum mb_image_format mb_image_format_of(const char *path);
+enum mb_image_format mb_image_format_by_name(const char *path);
+
+/* Loads an image, dying with "prog: path: reason" on any problem.  EXR: float,
+ * half and uint channels, scanline and tiled, any channel count.  TIFF: 8/16-
+ * bit unsigned integer and 32-bit float, strips and tiles, 1-4 channels,
+ * contiguous or separate planes; integer samples scale to [0, 1].  RGBE: flat
+ * and run-length encoded scanlines, -Y +X orientation; the EXPOSURE key is
+ * divided out.  Channel names: EXR's own; TIFF and RGBE get Y, YA, R G B,
+ * R G B A. */
+void mb_image_load(const char *path, struct mb_image *img);
+void mb_image_free(struct mb_image *img);
+/* Allocates pixels and names for a width x height x channels image.  Names
+ * may be NULL (then Y / Y A / R G B / R G B A / c0 c1 ... by count). */
+void mb_image_alloc(struct mb_image *img, int width, int height, int channels,
+	const char *const *names);
+
+/* Bilinear lookup of an equirectangular (latitude-longitude) map in the
+ * direction d: +z up (the top row is the zenith), azimuth from +x, wrapping
+ * in azimuth and clamped at the poles.  ch names the map's channels for R, G,
+ * B; NULL takes channels 0, 1, 2 (or 0 for all three in a one-channel map). */
+void mb_image_equirect(const struct mb_image *img, const int *ch, const double d[3], double rgb[3]);
+
+/* Row-ordered writer (fmt MB_IMG_UNKNOWN: by the path's extension).  Rows go
+ * to path.tmpPID beside the target, one chunk of rows buffered at most; EXR
+ * writes channels sorted by name as the format requires, the rows given keep
+ * the caller's order.  TIFF takes 1 to 4 channels, RGBE 3 (or 1, as grey). */
+struct mb_image_writer;
+struct mb_image_writer *mb_image_writer_open(const char *path, enum mb_image_format fmt,
+	int width, int height, int channels, const char *const *names,
+	const struct mb_image_opts *opts);
+/* Writes nrows rows (width * channels floats each), continuing where the
+ * last call stopped. */
+void mb_image_writer_rows(struct mb_image_writer *w, const float *rows, int nrows);
+/* Checks that every row was written, closes and renames the file into place
+ * (a failed run leaves no file that looks complete). */
+void mb_image_writer_close(struct mb_image_writer *w);
+/* The whole image at once, format from the path's extension. */
+void mb_image_save(const char *path, const struct mb_image *img, const struct mb_image_opts *opts);
+
+/*
+ * The back ends behind the functions above, one file each (lib/image/exr.c,
+ * lib/image/tiff.c, lib/image/rgbe.c).  Not for the tools: image.c checks sizes, picks the
+ * format, writes to a temporary name and renames.  A back-end writer writes
+ * tmp (path is for messages), takes rows in order, and on abort releases
+ * everything without finishing the file (image.c then removes tmp).
+ */
+struct mb_image_backend;
+void mb_exr_load(const char *path, struct mb_image *img);
+void mb_tiff_load(const char *path, struct mb_image *img);
+void mb_rgbe_load(const char *path, struct mb_image *img);
+struct mb_image_backend *mb_exr_open(const char *tmp, const char *path, int width,
+	int height, int channels, const char *const *names, const struct mb_image_opts *opts);
+struct mb_image_backend *mb_tiff_open(const char *tmp, const char *path, int width,
+	int height, int channels, const char *const *names, const struct mb_image_opts *opts);
+struct mb_image_backend *mb_rgbe_open(const char *tmp, const char *path, int width,
+	int height, int channels, const char *const *names, const struct mb_image_opts *opts);
+void mb_exr_rows(struct mb_image_backend *b, const float *rows, int nrows);
+void mb_tiff_rows(struct mb_image_backend *b, const float *rows, int nrows);
+void mb_rgbe_rows(struct mb_image_backend *b, const float *rows, int nrows);
+/* finish != 0: complete the file; 0: abandon it.  Frees b either way. */
+void mb_exr_close(struct mb_image_backend *b, int finish);
+void mb_tiff_close(struct mb_image_backend *b, int finish);
+void mb_rgbe_close(struct mb_image_backend *b, int finish);
+/* The checks every reader makes before allocating: dies "path: ..." */
+void mb_image_check_size(const char *path, long long width, long long height, long long channels);
+
+#endif

@@ -1,0 +1,425 @@
+/*
+ * condenser.c - the phase 1 probe: optics, LEDs, hole, calibration file and
+ * a renderer of its frames (mb-condenser.h, formats/mbdevice.5).
+ */
+#include <ctype.h>
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "core/mb-core.h"
+#include "stream/mbs.h"
+#include "brdf/mb-brdf.h"
+#include "probe/mb-condenser.h"
+
+#define PI 3.14159265358979323846
+#define DEG (PI / 180)
+
+static void
+led_set(struct mb_led *l, double theta_deg, double phi_deg, double intensity,
+	double r, double g, double b)
+{
+	l->theta = theta_deg * DEG;
+	l->phi = phi_deg * DEG;
+	l->intensity = intensity;
+	l->colour[0] = r;
+	l->colour[1] = g;
+	l->colour[2] = b;
+}
+
+void
+mb_device_default(struct mb_device *d)
+{
+	memset(d, 0, sizeof *d);
+	d->width = 320;
+	d->height = 240;
+	d->cx = 160;
+	d->cy = 120;
+	d->radius = 120;
+	d->theta_max = 48 * DEG;
+	d->distortion = 0;
+	d->crop = 240;
+	d->ring = 2;
+	d->nleds = 6;
+	/* Intensities put a diffuse albedo of about 0.5 near a third of full
+	 * scale in a 4 ms exposure: the top LED sees cos 10 deg, the side ones
+	 * cos 70 deg.  The colours are those of slightly different white LEDs. */
+	led_set(&d->led[0], 10, 0, 400, 1.05, 1.0, 0.95);
+	for (int k = 1; k < 6; k++)
+		led_set(&d->led[k], 70, 36 + 72 * (k - 1), 1200, 0.97, 1.0, 1.03);
+	mb_device_check(d);
+	double hx, hy;
+	mb_device_pixel(d, d->led[0].dir, &hx, &hy);
+	d->hole_x = hx;
+	d->hole_y = hy;
+	d->hole_r = 8;
+}
+
+const char *
+mb_device_check(struct mb_device *d)
+{
+	if (d->width < 8 || d->width > 8192 || d->height < 8 || d->height > 8192)
+		return "frame size outside [8, 8192]";
+	if (!(d->radius >= 4) || !(d->radius <= 8192) || !isfinite(d->cx) || !isfinite(d->cy))
+		return "bad disc";
+	if (!(d->theta_max > 1 * DEG && d->theta_max <= 89 * DEG))
+		return "acceptance outside (1, 89] degrees";
+	if (!(d->distortion > -1.0 / 3 && d->distortion < 10))
+		return "distortion outside (-1/3, 10)";
+	if (d->crop < 8 || d->crop > d->width || d->crop > d->height)
+		return "crop larger than the frame";
+	if (!(d->hole_r >= 0 && d->hole_r < d->radius) || !isfinite(d->hole_x) || !isfinite(d->hole_y))
+		return "bad hole";
+	if (!(d->ring > 0 && d->ring < d->radius))
+		return "bad ring width";
+	if (d->nleds < 1 || d->nleds > MB_DEVICE_MAX_LEDS)
+		return "no LED, or too many";
+	for (int l = 0; l < d->nleds; l++) {
+		struct mb_led *e = &d->led[l];
+		if (!(e->theta >= 0 && e->theta < PI / 2) || !isfinite(e->phi))
+			return "LED direction not in the upper hemisphere";
+		if (!(e->intensity > 0) || !isfinite(e->intensity))
+			return "LED intensity not positive";
+		for (int c = 0; c < 3; c++)
+			if (!(e->colour[c] >= 0) || !isfinite(e->colour[c]))
+				return "LED colour negative";
+		if (!(e->colour[0] + e->colour[1] + e->colour[2] > 0))
+			return "LED colour is black";
+		e->dir[0] = sin(e->theta) * cos(e->phi);
+		e->dir[1] = sin(e->theta) * sin(e->phi);
+		e->dir[2] = cos(e->theta);
+	}
+	return NULL;
+}
+
+/* ---- the calibration file ---- */
+
+/* n comma-separated reals; 0 or -1 */
+static int
+parse_reals(const char *s, double *v, int n)
+{
+	for (int k = 0; k < n; k++) {
+		char *end;
+		errno = 0;
+		v[k] = strtod(s, &end);
+		if (end == s || errno || !isfinite(v[k]))
+			return -1;
+		s = end;
+		while (*s == ' ')
+			s++;
+		if (k < n - 1) {
+			if (*s != ',')
+				return -1;
+			s++;
+		}
+	}
+	return *s ? -1 : 0;
+}
+
+void
+mb_device_load(const char *path, struct mb_device *d)
+{
+	FILE *fp = fopen(path, "r");
+	if (!fp)
+		mb_die("%s:", path);
+	char line[1024];
+	int lineno = 0, nleds = 0, seen = 0;
+	memset(d, 0, sizeof *d);
+	d->ring = 2;
+	enum { S_FRAME = 1, S_DISC = 2, S_ACC = 4, S_HOLE = 8 };
+	while (fgets(line, sizeof line, fp)) {
+		lineno++;
+		size_t len = strlen(line);
+		if (len == sizeof line - 1 && line[len - 1] != '\n')
+			mb_die("%s: line %d: too long", path, lineno);
+		while (len && (line[len - 1] == '\n' || line[len - 1] == '\r' || line[len - 1] == ' '))
+			line[--len] = 0;
+		if (lineno == 1) {
+			if (strcmp(line, "#?MBDEVICE 1") != 0)
+				mb_die("%s: not a device calibration file (no #?MBDEVICE 1)", path);
+			continue;
+		}
+		if (!len || line[0] == '#')
+			continue;
+		char *eq = strchr(line, '=');
+		if (!eq)
+			mb_die("%s: line %d: expected KEY=value", path, lineno);
+		*eq = 0;
+		const char *key = line, *val = eq + 1;
+		double v[7];
+		if (!strcmp(key, "FRAME")) {
+			if (parse_reals(val, v, 2) || v[0] != floor(v[0]) || v[1] != floor(v[1]) ||
+			    v[0] < 1 || v[1] < 1 || v[0] > 8192 || v[1] > 8192)
+				mb_die("%s: line %d: FRAME must be width,height", path, lineno);
+			d->width = (int)v[0], d->height = (int)v[1], seen |= S_FRAME;
+		} else if (!strcmp(key, "DISC")) {
+			if (parse_reals(val, v, 3))
+				mb_die("%s: line %d: DISC must be cx,cy,radius", path, lineno);
+			d->cx = v[0], d->cy = v[1], d->radius = v[2], seen |= S_DISC;
+		} else if (!strcmp(key, "ACCEPTANCE")) {
+			if (parse_reals(val, v, 1))
+				mb_die("%s: line %d: ACCEPTANCE must be degrees", path, lineno);
+			d->theta_max = v[0] * DEG, seen |= S_ACC;
+		} else if (!strcmp(key, "DISTORTION")) {
+			if (parse_reals(val, v, 1))
+				mb_die("%s: line %d: DISTORTION must be a number", path, lineno);
+			d->distortion = v[0];
+		} else if (!strcmp(key, "CROP")) {
+			if (parse_reals(val, v, 1) || v[0] != floor(v[0]) || v[0] < 1 || v[0] > 8192)
+				mb_die("%s: line %d: CROP must be a pixel count", path, lineno);
+			d->crop = (int)v[0];
+		} else if (!strcmp(key, "HOLE")) {
+			if (parse_reals(val, v, 3))
+				mb_die("%s: line %d: HOLE must be x,y,radius", path, lineno);
+			d->hole_x = v[0], d->hole_y = v[1], d->hole_r = v[2], seen |= S_HOLE;
+		} else if (!strcmp(key, "RING")) {
+			if (parse_reals(val, v, 1))
+				mb_die("%s: line %d: RING must be pixels", path, lineno);
+			d->ring = v[0];
+		} else if (!strcmp(key, "LED")) {
+			if (parse_reals(val, v, 7))
+				mb_die("%s: line %d: LED must be index,theta,phi,intensity,r,g,b", path, lineno);
+			if (v[0] != nleds)
+				mb_die("%s: line %d: LED %g out of order (expected %d)", path, lineno, v[0], nleds);
+			if (nleds == MB_DEVICE_MAX_LEDS)
+				mb_die("%s: line %d: more than %d LEDs", path, lineno, MB_DEVICE_MAX_LEDS);
+			led_set(&d->led[nleds++], v[1], v[2], v[3], v[4], v[5], v[6]);
+		} else {
+			/* unknown keys are a newer writer's; they are ignored */
+		}
+	}
+	if (ferror(fp))
+		mb_die("%s: read error:", path);
+	fclose(fp);
+	if (lineno == 0)
+		mb_die("%s: empty file", path);
+	if (seen != (S_FRAME | S_DISC | S_ACC | S_HOLE))
+		mb_die("%s: missing %s", path, !(seen & S_FRAME) ? "FRAME" : !(seen & S_DISC) ? "DISC" :
+			!(seen & S_ACC) ? "ACCEPTANCE" : "HOLE");
+	if (!d->crop)
+		d->crop = (int)fmin(fmin(d->width, d->height), 2 * floor(d->radius));
+	d->nleds = nleds;
+	const char *err = mb_device_check(d);
+	if (err)
+		mb_die("%s: %s", path, err);
+}
+
+void
+mb_device_save(const char *path, const struct mb_device *d)
+{
+	char *tmp = mb_tmpfile_name(path);
+	FILE *fp = fopen(tmp, "w");
+	if (!fp)
+		mb_die("%s:", path);
+	fprintf(fp, "#?MBDEVICE 1\n");
+	fprintf(fp, "# condenser probe calibration (formats/mbdevice.5)\n");
+	fprintf(fp, "FRAME=%d,%d\n", d->width, d->height);
+	fprintf(fp, "DISC=%.17g,%.17g,%.17g\n", d->cx, d->cy, d->radius);
+	fprintf(fp, "ACCEPTANCE=%.17g\n", d->theta_max / DEG);
+	fprintf(fp, "DISTORTION=%.17g\n", d->distortion);
+	fprintf(fp, "CROP=%d\n", d->crop);
+	fprintf(fp, "HOLE=%.17g,%.17g,%.17g\n", d->hole_x, d->hole_y, d->hole_r);
+	fprintf(fp, "RING=%.17g\n", d->ring);
+	fprintf(fp, "# LED=index,theta,phi,intensity,r,g,b\n");
+	for (int l = 0; l < d->nleds; l++) {
+		const struct mb_led *e = &d->led[l];
+		fprintf(fp, "LED=%d,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", l, e->theta / DEG,
+			e->phi / DEG, e->intensity, e->colour[0], e->colour[1], e->colour[2]);
+	}
+	if (fflush(fp) || ferror(fp) || fclose(fp))
+		mb_die("%s: write error:", path);
+	if (rename(tmp, path))
+		mb_die("%s: cannot rename into place:", path);
+	mb_tmpfile_release(tmp);
+	free(tmp);
+}
+
+void
+mb_device_to_header(const struct mb_device *d, struct mbs_header *h)
+{
+	mbs_set(h, "DEVICE_FRAME", "%d,%d", d->width, d->height);
+	mbs_set(h, "DEVICE_DISC", "%.17g,%.17g,%.17g", d->cx, d->cy, d->radius);
+	mbs_set(h, "DEVICE_ACCEPTANCE", "%.17g", d->theta_max / DEG);
+	mbs_set(h, "DEVICE_DISTORTION", "%.17g", d->distortion);
+	mbs_set(h, "DEVICE_CROP", "%d", d->crop);
+	mbs_set(h, "DEVICE_HOLE", "%.17g,%.17g,%.17g", d->hole_x, d->hole_y, d->hole_r);
+}
+
+void
+mb_device_from_header(struct mb_device *d, const struct mbs_header *h, const char *src)
+{
+	double v[3];
+	memset(d, 0, sizeof *d);
+	mbs_need_reals(h, "DEVICE_FRAME", v, 2, src);
+	d->width = (int)v[0];
+	d->height = (int)v[1];
+	if (v[0] != d->width || v[1] != d->height)
+		mb_die("%s: DEVICE_FRAME is not two pixel counts", src);
+	mbs_need_reals(h, "DEVICE_DISC", v, 3, src);
+	d->cx = v[0], d->cy = v[1], d->radius = v[2];
+	d->theta_max = mbs_need_real(h, "DEVICE_ACCEPTANCE", 1, 89, src) * DEG;
+	d->distortion = mbs_need_real(h, "DEVICE_DISTORTION", -1.0 / 3, 10, src);
+	d->crop = (int)mbs_need_int(h, "DEVICE_CROP", 8, 8192, src);
+	mbs_need_reals(h, "DEVICE_HOLE", v, 3, src);
+	d->hole_x = v[0], d->hole_y = v[1], d->hole_r = v[2];
+	d->ring = 2;
+	d->nleds = 1;
+	led_set(&d->led[0], 0, 0, 1, 1, 1, 1);
+	const char *err = mb_device_check(d);
+	if (err)
+		mb_die("%s: DEVICE_* keys: %s", src, err);
+}
+
+/* ---- optics ---- */
+
+int
+mb_device_view(const struct mb_device *d, double x, double y, double o[3])
+{
+	double dx = x - d->cx, dy = d->cy - y;
+	double rn = sqrt(dx * dx + dy * dy) / d->radius;
+	if (rn > 1)
+		return -1;
+	/* invert rn = (s + k s^3) / (1 + k) by Newton: monotonic and convex
+	 * enough that a start at s = rn converges in a few steps */
+	double k = d->distortion, s = rn;
+	for (int it = 0; it < 30 && k != 0; it++) {
+		double f = (s + k * s * s * s) / (1 + k) - rn;
+		double fp = (1 + 3 * k * s * s) / (1 + k);
+		double step = f / fp;
+		s -= step;
+		if (fabs(step) < 1e-15)
+			break;
+	}
+	double st = s * sin(d->theta_max);
+	if (st > 1)
+		st = 1;
+	double ct = sqrt(1 - st * st);
+	double phi = atan2(dy, dx);
+	o[0] = st * cos(phi);
+	o[1] = st * sin(phi);
+	o[2] = ct;
+	return 0;
+}
+
+int
+mb_device_pixel(const struct mb_device *d, const double o[3], double *x, double *y)
+{
+	double len = sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2]);
+	if (!(len > 0) || o[2] <= 0)
+		return -1;
+	double st = sqrt(o[0] * o[0] + o[1] * o[1]) / len;
+	if (st > sin(d->theta_max) * (1 + 1e-12))
+		return -1;
+	double s = st / sin(d->theta_max), k = d->distortion;
+	double r = d->radius * (s + k * s * s * s) / (1 + k);
+	double phi = atan2(o[1], o[0]);
+	*x = d->cx + r * cos(phi);
+	*y = d->cy - r * sin(phi);
+	return 0;
+}
+
+int
+mb_device_in_hole(const struct mb_device *d, int i, int j)
+{
+	double dx = i + 0.5 - d->hole_x, dy = j + 0.5 - d->hole_y;
+	return dx * dx + dy * dy <= d->hole_r * d->hole_r;
+}
+
+void
+mb_device_crop_origin(const struct mb_device *d, int *x0, int *y0)
+{
+	int x = (int)lround(d->cx - d->crop / 2.0), y = (int)lround(d->cy - d->crop / 2.0);
+	if (x < 0) x = 0;
+	if (y < 0) y = 0;
+	if (x + d->crop > d->width) x = d->width - d->crop;
+	if (y + d->crop > d->height) y = d->height - d->crop;
+	*x0 = x;
+	*y0 = y;
+}
+
+double
+mb_device_mono(const struct mb_device *d, int l, const double rgb[3])
+{
+	const double *c = d->led[l].colour;
+	return (c[0] * rgb[0] + c[1] * rgb[1] + c[2] * rgb[2]) / (c[0] + c[1] + c[2]);
+}
+
+int
+mb_bayer_bggr(int i, int j)
+{
+	if (j & 1)
+		return i & 1 ? 0 : 1;
+	return i & 1 ? 1 : 2;
+}
+
+double
+mb_device_filtered(const struct mb_device *d, int l, const double rgb[3], int channel)
+{
+	return d->led[l].colour[channel] * rgb[channel];
+}
+
+double
+mb_device_pixel_solid_angle(const struct mb_device *d, double x, double y)
+{
+	double a[3], b[3], c[3], e[3];
+	/* the views through the midpoints of the pixel's four sides */
+	if (mb_device_view(d, x - 0.5, y, a) || mb_device_view(d, x + 0.5, y, b) ||
+	    mb_device_view(d, x, y - 0.5, c) || mb_device_view(d, x, y + 0.5, e))
+		return 0;
+	double u[3] = { b[0] - a[0], b[1] - a[1], b[2] - a[2] };
+	double v[3] = { e[0] - c[0], e[1] - c[1], e[2] - c[2] };
+	double w[3] = { u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0] };
+	return sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+}
+
+/* ---- rendering ---- */
+
+void
+mb_condenser_radiance(const struct mb_device *d, const struct mb_brdf *b, int led, float *radiance)
+{
+	const struct mb_led *e = &d->led[led];
+	double scale = e->intensity * e->dir[2];
+	for (int j = 0; j < d->height; j++) {
+		for (int i = 0; i < d->width; i++) {
+			double o[3], rgb[3];
+			float *out = &radiance[(size_t)j * d->width + i];
+			if (mb_device_view(d, i + 0.5, j + 0.5, o) || mb_device_in_hole(d, i, j)) {
+				*out = 0;
+				continue;
+			}
+			mb_brdf_eval(b, NULL, o, e->dir, mb_device_pixel_solid_angle(d, i + 0.5, j + 0.5), rgb);
+			*out = (float)(scale * mb_device_mono(d, led, rgb));
+		}
+	}
+}
+
+void
+mb_sensor_default(struct mb_sensor *s)
+{
+	s->bits = 12;
+	s->full_well = 10000;
+	s->read_noise = 1.0 / 4095;
+	s->gain = 1;
+}
+
+void
+mb_sensor_expose(const struct mb_sensor *s, const float *radiance, size_t n,
+	double exposure, struct mb_rng *rng, uint16_t *out)
+{
+	double top = (double)((1 << s->bits) - 1);
+	for (size_t p = 0; p < n; p++) {
+		double v = radiance[p] * exposure * s->gain;
+		if (s->full_well > 0 && v > 0) {
+			/* shot noise of the electrons collected (Gaussian limit of the
+			 * Poisson law), amplified with the signal */
+			double e = v / s->gain * s->full_well;
+			v += sqrt(e) / s->full_well * s->gain * mb_rng_normal(rng);
+		}
+		if (s->read_noise > 0)
+			v += s->read_noise * mb_rng_normal(rng);
+		double q = floor(v * top + 0.5);
+		out[p] = (uint16_t)(q < 0 ? 0 : q > top ? top : q);
+	}
+}

@@ -1,0 +1,841 @@
+/*
+ * ndffit.c - the representative from the probe's slices (paper sec. 4.1,
+ * eq. 19-21; mb-ndffit.h, man/mb-ndf.1).
+ *
+ * Every sample is one crop pixel u under one LED l: the view o(u), the light
+ * i_l, the half vector h and, after eq. 19-20, the specular reflectance
+ * rho_s.  Eq. 21 (in the form of mb-brdf.h) says
+ *
+ *   rho_s = c_s D(h) F(o.h) / (pi P(o) P(i)),   P(k) = max(A(k), k.n),
+ *
+ * so each sample is an estimate of c_s D(h) = rho_s pi P(o) P(i) / F(o.h).
+ * The estimates are splatted bilinearly into the R x R Shirley-Chiu table
+ * (each LED's dense views give a partial NDF; the table merges the six),
+ * uncovered cells take a lobe fitted to the covered ones, the table is
+ * normalised (its mass is c_s), A and so P follow from it, and the round is
+ * repeated: the NDF and shadowing iteration of Ngan et al. 2005 and Wang et
+ * al. 2008.  Then eta is searched with the NDF and shadowing fixed, and a
+ * last round is made with it.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "core/mb-core.h"
+#include "stream/mbs.h"
+#include "brdf/mb-brdf.h"
+#include "probe/mb-condenser.h"
+#include "probe/mb-ndffit.h"
+
+#define PI 3.14159265358979323846
+#define ETA_LO 1.05
+#define ETA_HI 2.5      /* the dielectrics: diamond is 2.42 */
+#define ETA_SIGNAL 0.01 /* ... in the cells above 1% of the peak */
+#define DIFFUSE_ONLY 1e-6 /* specular energy below this share: diffuse */
+#define COARSE 50        /* the fill lobe is fitted on about 50 x 50 cells */
+
+void
+mb_ndffit_defaults(struct mb_ndffit_opts *o)
+{
+	o->res = MB_NDF_RES_DEFAULT;
+	o->iters = 3;
+	o->eta = 0;
+	o->eta0 = 1.33;
+	o->eta_none = 1.33;
+	o->box = 2;
+	o->prior = 0.5;
+	o->max_residual = 0.25;
+	o->eta_gain = 0.005;
+}
+
+/* The samples of one LED direction: every pixel inside the disc, its table
+ * cells and bilinear weights, and o.h.  They depend on the direction only,
+ * so they are made once per LED of a stream. */
+struct ledcache {
+	double dir[3];
+	int n;
+	int *pix;
+	int *idx;        /* 4 per sample */
+	float *w;        /* 4 per sample */
+	float *oh;
+};
+
+struct etasample {
+	float y, oh, q;     /* q = 1 / (pi P(o) P(i)) */
+	int cell;           /* compact index */
+};
+
+struct etaset {
+	struct etasample *s;
+	size_t n, cap;
+	int ncell;
+	double *sya, *saa;
+	double syy;
+};
+
+struct mb_ndffit {
+	struct mb_ndffit_opts o;
+	int S, R, nin;
+	int *inside;              /* crop pixels inside the disc */
+	double *view;             /* 3 per crop pixel */
+	double *cellh;            /* 3 per table cell: its centre direction */
+	int ncache;
+	struct ledcache cache[MB_DEVICE_MAX_LEDS];
+	/* per point */
+	double *num, *den, *den2, *fill;   /* sum w y a, sum w, sum w a^2 */
+	float *ohcell;            /* per cell: the least o.h of the samples reaching it */
+	float *po;                /* P(o) per crop pixel */
+	float *ys[MB_DEVICE_MAX_LEDS]; /* specular sum per sample; NAN unused */
+	int cb, cg;               /* coarse block size and grid */
+	double *cd, *cw, *ch;     /* coarse data, weight, centre direction */
+	double lobe[3];
+	int lobe_kind;
+	/* scratch, made once: the minimum filter's summed-area tables, a
+	 * table, cell numbers, the eta search's samples and sums */
+	double *sat;
+	int *satc;
+	float *tmp;
+	int *cellid;
+	struct etaset es;
+};
+
+/* ---- setup ---- */
+
+static void
+bilinear(int R, double u, double v, int idx[4], float w[4])
+{
+	double x = u * R - 0.5, y = v * R - 0.5;
+	int i0 = (int)floor(x), j0 = (int)floor(y);
+	double fx = x - i0, fy = y - j0;
+	if (i0 < 0) { i0 = 0; fx = 0; }
+	if (j0 < 0) { j0 = 0; fy = 0; }
+	if (i0 > R - 1) { i0 = R - 1; fx = 0; }
+	if (j0 > R - 1) { j0 = R - 1; fy = 0; }
+	int i1 = i0 + 1 < R ? i0 + 1 : i0, j1 = j0 + 1 < R ? j0 + 1 : j0;
+	idx[0] = j0 * R + i0; w[0] = (float)((1 - fx) * (1 - fy));
+	idx[1] = j0 * R + i1; w[1] = (float)(fx * (1 - fy));
+	idx[2] = j1 * R + i0; w[2] = (float)((1 - fx) * fy);
+	idx[3] = j1 * R + i1; w[3] = (float)(fx * fy);
+}
+
+static struct ledcache *
+led_samples(struct mb_ndffit *f, const double dir[3])
+{
+	for (int k = 0; k < f->ncache; k++)
+		if (f->cache[k].dir[0] == dir[0] && f->cache[k].dir[1] == dir[1] &&
+		    f->cache[k].dir[2] == dir[2])
+			return &f->cache[k];
+	if (f->ncache == MB_DEVICE_MAX_LEDS)
+		return NULL;
+	struct ledcache *c = &f->cache[f->ncache++];
+	memcpy(c->dir, dir, sizeof c->dir);
+	c->pix = mb_mallocarray((size_t)f->nin, sizeof *c->pix);
+	c->idx = mb_mallocarray((size_t)f->nin * 4, sizeof *c->idx);
+	c->w = mb_mallocarray((size_t)f->nin * 4, sizeof *c->w);
+	c->oh = mb_mallocarray((size_t)f->nin, sizeof *c->oh);
+	c->n = 0;
+	for (int k = 0; k < f->nin; k++) {
+		int p = f->inside[k];
+		const double *o = f->view + 3 * p;
+		double h[3] = { o[0] + dir[0], o[1] + dir[1], o[2] + dir[2] };
+		double len = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]), u, v;
+		if (!(len > 1e-9))
+			continue;
+		for (int q = 0; q < 3; q++)
+			h[q] /= len;
+		if (h[2] <= 0)
+			continue;
+		mb_sc_from_dir(h, &u, &v);
+		bilinear(f->R, u, v, c->idx + 4 * c->n, c->w + 4 * c->n);
+		c->oh[c->n] = (float)(o[0] * h[0] + o[1] * h[1] + o[2] * h[2]);
+		c->pix[c->n++] = p;
+	}
+	return c;
+}
+
+struct mb_ndffit *
+mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_ndffit_opts *o)
+{
+	struct mb_ndffit *f = mb_calloc(1, sizeof *f);
+	f->o = *o;
+	f->S = S;
+	f->R = o->res;
+	size_t S2 = (size_t)S * S, R2 = (size_t)f->R * f->R;
+	f->view = mb_mallocarray(3 * S2, sizeof *f->view);
+	f->inside = mb_mallocarray(S2, sizeof *f->inside);
+	for (int j = 0; j < S; j++)
+		for (int i = 0; i < S; i++) {
+			double *v = f->view + 3 * ((size_t)j * S + i);
+			if (mb_device_view(d, x0 + i + 0.5, y0 + j + 0.5, v) == 0 && v[2] > 0)
+				f->inside[f->nin++] = j * S + i;
+			else
+				v[0] = v[1] = 0, v[2] = 1;
+		}
+	f->cellh = mb_mallocarray(3 * R2, sizeof *f->cellh);
+	for (int j = 0; j < f->R; j++)
+		for (int i = 0; i < f->R; i++)
+			mb_sc_to_dir((i + 0.5) / f->R, (j + 0.5) / f->R, f->cellh + 3 * ((size_t)j * f->R + i));
+	f->num = mb_mallocarray(R2, sizeof *f->num);
+	f->den = mb_mallocarray(R2, sizeof *f->den);
+	f->den2 = mb_mallocarray(R2, sizeof *f->den2);
+	f->ohcell = mb_mallocarray(R2, sizeof *f->ohcell);
+	f->fill = mb_calloc(R2, sizeof *f->fill);
+	f->po = mb_mallocarray(S2, sizeof *f->po);
+	for (int l = 0; l < MB_DEVICE_MAX_LEDS; l++)
+		f->ys[l] = mb_mallocarray((size_t)f->nin, sizeof(float));
+	f->sat = mb_mallocarray(S2 + 2 * (size_t)S + 1, sizeof *f->sat);
+	f->satc = mb_mallocarray(S2 + 2 * (size_t)S + 1, sizeof *f->satc);
+	f->tmp = mb_mallocarray(R2, sizeof *f->tmp);
+	f->cellid = mb_mallocarray(R2, sizeof *f->cellid);
+	f->es.sya = mb_mallocarray(R2 + 1, sizeof *f->es.sya);
+	f->es.saa = mb_mallocarray(R2 + 1, sizeof *f->es.saa);
+	f->cb = f->R > COARSE ? f->R / COARSE : 1;
+	f->cg = (f->R + f->cb - 1) / f->cb;
+	size_t G2 = (size_t)f->cg * f->cg;
+	f->cd = mb_mallocarray(G2, sizeof *f->cd);
+	f->cw = mb_mallocarray(G2, sizeof *f->cw);
+	f->ch = mb_mallocarray(3 * G2, sizeof *f->ch);
+	for (int j = 0; j < f->cg; j++)
+		for (int i = 0; i < f->cg; i++) {
+			double u = fmin(1, (i + 0.5) * f->cb / f->R), v = fmin(1, (j + 0.5) * f->cb / f->R);
+			mb_sc_to_dir(u, v, f->ch + 3 * ((size_t)j * f->cg + i));
+		}
+	return f;
+}
+
+void
+mb_ndffit_free(struct mb_ndffit *f)
+{
+	if (!f)
+		return;
+	for (int k = 0; k < f->ncache; k++) {
+		free(f->cache[k].pix);
+		free(f->cache[k].idx);
+		free(f->cache[k].w);
+		free(f->cache[k].oh);
+	}
+	for (int l = 0; l < MB_DEVICE_MAX_LEDS; l++)
+		free(f->ys[l]);
+	free(f->view);
+	free(f->inside);
+	free(f->cellh);
+	free(f->num);
+	free(f->den);
+	free(f->den2);
+	free(f->ohcell);
+	free(f->fill);
+	free(f->po);
+	free(f->cd);
+	free(f->cw);
+	free(f->ch);
+	free(f->sat);
+	free(f->satc);
+	free(f->tmp);
+	free(f->cellid);
+	free(f->es.s);
+	free(f->es.sya);
+	free(f->es.saa);
+	free(f);
+}
+
+/* ---- eq. 19: the diffuse term by a minimum filter ---- */
+
+/* min over the crop of the mean of channel c over a (2b+1)^2 box of usable
+ * pixels (boxes at least half usable); HUGE_VAL if there is none */
+static double
+box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, int c,
+	double *sum, int *cnt)
+{
+	int S = f->S, b = f->o.box, S1 = S + 1;
+	/* summed-area tables of value and count */
+	for (int i = 0; i <= S; i++)
+		sum[i] = 0, cnt[i] = 0;
+	for (int j = 0; j < S; j++) {
+		double rs = 0;
+		int rc = 0;
+		sum[(size_t)(j + 1) * S1] = 0;
+		cnt[(size_t)(j + 1) * S1] = 0;
+		for (int i = 0; i < S; i++) {
+			size_t p = (size_t)j * S + i;
+			int ok = s->valid[p] == 1 || s->valid[p] == 2;
+			rs += ok ? s->rho[C * p + c] : 0;
+			rc += ok;
+			sum[(size_t)(j + 1) * S1 + i + 1] = sum[(size_t)j * S1 + i + 1] + rs;
+			cnt[(size_t)(j + 1) * S1 + i + 1] = cnt[(size_t)j * S1 + i + 1] + rc;
+		}
+	}
+	double best = HUGE_VAL;
+	int need = ((2 * b + 1) * (2 * b + 1) + 1) / 2;
+	for (int j = 0; j < S; j++)
+		for (int i = 0; i < S; i++) {
+			size_t p = (size_t)j * S + i;
+			if (s->valid[p] != 1 && s->valid[p] != 2)
+				continue;
+			int i0 = i - b < 0 ? 0 : i - b, i1 = i + b + 1 > S ? S : i + b + 1;
+			int j0 = j - b < 0 ? 0 : j - b, j1 = j + b + 1 > S ? S : j + b + 1;
+			int n = cnt[(size_t)j1 * S1 + i1] - cnt[(size_t)j0 * S1 + i1] -
+				cnt[(size_t)j1 * S1 + i0] + cnt[(size_t)j0 * S1 + i0];
+			if (n < need)
+				continue;
+			double v = (sum[(size_t)j1 * S1 + i1] - sum[(size_t)j0 * S1 + i1] -
+				sum[(size_t)j1 * S1 + i0] + sum[(size_t)j0 * S1 + i0]) / n;
+			if (v < best)
+				best = v;
+		}
+	return best;
+}
+
+/* ---- the fill lobe ---- */
+
+/* An anisotropic GGX or Beckmann lobe about the normal, unit projected
+ * area, its x axis turned by angle (ca, sa = its cosine and sine) about n;
+ * evaluated here rather than through mb_ndf_analytic, which sets up its
+ * lobe (trigonometry included) at every call. */
+struct lobe {
+	int kind;
+	double ax, ay, ca, sa, norm;
+};
+
+static void
+lobe_set(struct lobe *l, int kind, const double p[3])
+{
+	l->kind = kind;
+	l->ax = exp(p[0]);
+	l->ay = exp(p[1]);
+	l->ca = cos(p[2]);
+	l->sa = sin(p[2]);
+	l->norm = 1 / (PI * l->ax * l->ay);
+}
+
+static double
+lobe_d(const struct lobe *l, const double h[3])
+{
+	if (h[2] <= 0)
+		return 0;
+	double x = (l->ca * h[0] + l->sa * h[1]) / l->ax, y = (l->ca * h[1] - l->sa * h[0]) / l->ay;
+	double z2 = h[2] * h[2], q = x * x + y * y;
+	if (l->kind == MB_NDF_GGX) {
+		double t = z2 + q;
+		return l->norm / (t * t);
+	}
+	return l->norm * exp(-q / z2) / (z2 * z2);
+}
+
+static double
+lobe_cost(const struct mb_ndffit *f, int kind, const double p[3], double *scale)
+{
+	struct lobe q;
+	size_t G2 = (size_t)f->cg * f->cg;
+	double sdm = 0, sm = 0, sd = 0;
+	lobe_set(&q, kind, p);
+	if (!(q.ax >= 1e-3 && q.ax <= 2 && q.ay >= 1e-3 && q.ay <= 2))
+		return HUGE_VAL;
+	/* Hellinger-like: sqrt(D) against t sqrt(M), t in closed form, so that
+	 * the peak does not drown the tails the fill is for */
+	for (size_t g = 0; g < G2; g++) {
+		if (f->cw[g] <= 0)
+			continue;
+		double m = lobe_d(&q, f->ch + 3 * g), d = f->cd[g] > 0 ? f->cd[g] : 0;
+		sdm += f->cw[g] * sqrt(d * m);
+		sm += f->cw[g] * m;
+		sd += f->cw[g] * d;
+	}
+	if (!(sm > 0))
+		return HUGE_VAL;
+	double t = sdm / sm;
+	*scale = t * t;
+	return sd - 2 * t * sdm + t * t * sm;
+}
+
+/* Nelder-Mead over (log ax, log ay, angle) */
+static double
+lobe_search(const struct mb_ndffit *f, int kind, double p[3], int maxeval)
+{
+	double x[4][3], fx[4], sc;
+	for (int v = 0; v < 4; v++) {
+		memcpy(x[v], p, sizeof x[v]);
+		if (v)
+			x[v][v - 1] += v == 3 ? 0.4 : 0.35;
+		fx[v] = lobe_cost(f, kind, x[v], &sc);
+	}
+	for (int ev = 4; ev < maxeval;) {
+		/* order: best first */
+		for (int a = 1; a < 4; a++)
+			for (int b = a; b > 0 && fx[b] < fx[b - 1]; b--) {
+				double t = fx[b]; fx[b] = fx[b - 1]; fx[b - 1] = t;
+				for (int q = 0; q < 3; q++) {
+					t = x[b][q]; x[b][q] = x[b - 1][q]; x[b - 1][q] = t;
+				}
+			}
+		if (fx[3] - fx[0] <= 1e-9 * fabs(fx[0]))
+			break;
+		double c[3] = { 0, 0, 0 }, r[3], e[3], k[3];
+		for (int v = 0; v < 3; v++)
+			for (int q = 0; q < 3; q++)
+				c[q] += x[v][q] / 3;
+		for (int q = 0; q < 3; q++)
+			r[q] = c[q] + (c[q] - x[3][q]);
+		double fr = lobe_cost(f, kind, r, &sc);
+		ev++;
+		if (fr < fx[0]) {
+			for (int q = 0; q < 3; q++)
+				e[q] = c[q] + 2 * (c[q] - x[3][q]);
+			double fe = lobe_cost(f, kind, e, &sc);
+			ev++;
+			if (fe < fr) { memcpy(x[3], e, sizeof e); fx[3] = fe; }
+			else { memcpy(x[3], r, sizeof r); fx[3] = fr; }
+		} else if (fr < fx[2]) {
+			memcpy(x[3], r, sizeof r); fx[3] = fr;
+		} else {
+			for (int q = 0; q < 3; q++)
+				k[q] = c[q] + 0.5 * (x[3][q] - c[q]);
+			double fk = lobe_cost(f, kind, k, &sc);
+			ev++;
+			if (fk < fx[3]) {
+				memcpy(x[3], k, sizeof k); fx[3] = fk;
+			} else {
+				for (int v = 1; v < 4; v++) {
+					for (int q = 0; q < 3; q++)
+						x[v][q] = x[0][q] + 0.5 * (x[v][q] - x[0][q]);
+					fx[v] = lobe_cost(f, kind, x[v], &sc);
+					ev++;
+				}
+			}
+		}
+	}
+	int best = 0;
+	for (int v = 1; v < 4; v++)
+		if (fx[v] < fx[best])
+			best = v;
+	memcpy(p, x[best], 3 * sizeof *p);
+	return fx[best];
+}
+
+/* Coarse data from the splat, a lobe fitted to it (GGX or Beckmann,
+ * whichever fits better), and fill[] := the lobe at every cell centre. */
+static void
+fit_fill(struct mb_ndffit *f, int first)
+{
+	int R = f->R, G = f->cg, B = f->cb;
+	size_t G2 = (size_t)G * G;
+	for (size_t g = 0; g < G2; g++)
+		f->cd[g] = f->cw[g] = 0;
+	for (int j = 0; j < R; j++)
+		for (int i = 0; i < R; i++) {
+			size_t c = (size_t)j * R + i, g = (size_t)(j / B) * G + i / B;
+			if (f->den2[c] > 0)
+				f->cd[g] += f->den[c] * f->num[c] / f->den2[c];
+			f->cw[g] += f->den[c];
+		}
+	double m0 = 0, mxx = 0, myy = 0, mxy = 0;
+	for (size_t g = 0; g < G2; g++) {
+		if (f->cw[g] < f->o.prior * B * B * 0.25) {
+			f->cw[g] = 0;
+			continue;
+		}
+		f->cd[g] /= f->cw[g];
+		const double *h = f->ch + 3 * g;
+		double d = f->cd[g] > 0 ? f->cd[g] * h[2] : 0, sx = h[0] / h[2], sy = h[1] / h[2];
+		m0 += d;
+		mxx += d * sx * sx;
+		myy += d * sy * sy;
+		mxy += d * sx * sy;
+	}
+	if (first) {
+		/* start from the slope moments (a Beckmann lobe has slope variance
+		 * alpha^2 / 2 along each axis) */
+		double p[3] = { log(0.2), log(0.2), 0 };
+		if (m0 > 0) {
+			mxx /= m0; myy /= m0; mxy /= m0;
+			double tr = mxx + myy, dt = sqrt(fmax(0, (mxx - myy) * (mxx - myy) / 4 + mxy * mxy));
+			double l1 = tr / 2 + dt, l2 = fmax(tr / 2 - dt, 0);
+			p[0] = log(fmin(1.5, fmax(0.005, sqrt(2 * l1))));
+			p[1] = log(fmin(1.5, fmax(0.005, sqrt(2 * l2))));
+			p[2] = 0.5 * atan2(2 * mxy, mxx - myy);
+		}
+		double pg[3], pb[3];
+		memcpy(pg, p, sizeof p);
+		memcpy(pb, p, sizeof p);
+		double eg = lobe_search(f, MB_NDF_GGX, pg, 80);
+		double eb = lobe_search(f, MB_NDF_BECKMANN, pb, 80);
+		f->lobe_kind = eb < eg ? MB_NDF_BECKMANN : MB_NDF_GGX;
+		memcpy(f->lobe, eb < eg ? pb : pg, sizeof f->lobe);
+	} else {
+		lobe_search(f, f->lobe_kind, f->lobe, 30);
+	}
+	double scale = 0;
+	if (lobe_cost(f, f->lobe_kind, f->lobe, &scale) == HUGE_VAL)
+		scale = 0;
+	struct lobe q;
+	lobe_set(&q, f->lobe_kind, f->lobe);
+	size_t R2 = (size_t)R * R;
+	for (size_t c = 0; c < R2; c++)
+		f->fill[c] = f->den[c] >= f->o.prior ? 0 : scale * lobe_d(&q, f->cellh + 3 * c);
+}
+
+/* ---- the splat ---- */
+
+struct point {
+	int n;
+	struct ledcache *led[MB_DEVICE_MAX_LEDS];
+	double pi[MB_DEVICE_MAX_LEDS];    /* P(i_l) */
+};
+
+/* num, den, den2 := the bilinear sums of the samples
+ * for the least-squares cell values c_s D = num / den2: each sample says
+ * y = c_s D(h) a with a = F(o.h) / (pi P(o) P(i)) */
+static void
+splat(struct mb_ndffit *f, const struct point *pt, double eta)
+{
+	size_t R2 = (size_t)f->R * f->R;
+	memset(f->num, 0, R2 * sizeof *f->num);
+	memset(f->den, 0, R2 * sizeof *f->den);
+	memset(f->den2, 0, R2 * sizeof *f->den2);
+	for (int l = 0; l < pt->n; l++) {
+		const struct ledcache *c = pt->led[l];
+		const float *y = f->ys[l];
+		for (int s = 0; s < c->n; s++) {
+			if (isnan(y[s]))
+				continue;
+			double a = mb_fresnel(eta, c->oh[s]) / (PI * f->po[c->pix[s]] * pt->pi[l]);
+			double ya = y[s] * a, aa = a * a;
+			const int *id = c->idx + 4 * s;
+			const float *w = c->w + 4 * s;
+			for (int k = 0; k < 4; k++) {
+				f->num[id[k]] += w[k] * ya;
+				f->den[id[k]] += w[k];
+				f->den2[id[k]] += w[k] * aa;
+			}
+		}
+	}
+}
+
+/* the table c_s D from num, den and fill (into t): the data where their
+ * weight reaches the prior k, the fill making up the weight they lack below
+ * it (continuous at den = k) */
+static void
+blend(const struct mb_ndffit *f, float *t)
+{
+	size_t R2 = (size_t)f->R * f->R;
+	double k = f->o.prior;
+	for (size_t c = 0; c < R2; c++) {
+		double d = f->den[c], x = f->den2[c] > 0 ? f->num[c] / f->den2[c] : 0;
+		double v = d >= k ? x : (d * x + (k - d) * f->fill[c]) / k;
+		t[c] = v > 0 ? (float)v : 0;
+	}
+}
+
+/* P(o) for every pixel and P(i_l) for every LED from b's shadowing table;
+ * b NULL: the cosines (S = 1, the first round) */
+static void
+projected(struct mb_ndffit *f, struct point *pt, const struct mb_brdf *b)
+{
+	for (int k = 0; k < f->nin; k++) {
+		int p = f->inside[k];
+		const double *o = f->view + 3 * p;
+		f->po[p] = (float)(b ? mb_brdf_projected(b, o) : o[2]);
+	}
+	for (int l = 0; l < pt->n; l++)
+		pt->pi[l] = b ? mb_brdf_projected(b, pt->led[l]->dir) : pt->led[l]->dir[2];
+}
+
+/* one round: splat, fill, blend into b's table, normalise, prepare;
+ * returns the mass (c_s of the summed channels), 0 if there is none */
+static double
+round_(struct mb_ndffit *f, struct point *pt, struct mb_brdf *b, double eta, int first)
+{
+	splat(f, pt, eta);
+	fit_fill(f, first);
+	blend(f, b->ndf.lev[0]);
+	double m = mb_ndf_mass(&b->ndf, 0);
+	if (!(m > 0) || !isfinite(m) || mb_ndf_normalize(&b->ndf))
+		return 0;
+	mb_brdf_prepare(b);
+	projected(f, pt, b);
+	return m;
+}
+
+/*
+ * The eta search.  With the shadowing of the last round fixed, each sample
+ * says y = x_c a(eta), a = F(o.h) / (pi P(o) P(i)), for the value x_c of its
+ * heaviest cell c.  For each eta the cells' least-squares values leave
+ *   cost(eta) = sum_c [ sum y^2 - (sum y a)^2 / sum a^2 ],
+ * which compares residuals of different eta fairly.  Only the cells where
+ * the lobe is (above ETA_SIGNAL of the peak) count: the samples that are
+ * noise about zero would otherwise prefer a flat F (a large eta).
+ */
+static void
+eta_collect(struct mb_ndffit *f, const struct point *pt)
+{
+	size_t R2 = (size_t)f->R * f->R, cap = 0;
+	double top = 0;
+	int *id = f->cellid;
+	float *t = f->tmp;
+	struct etaset *e = &f->es;
+	blend(f, t);
+	for (size_t c = 0; c < R2; c++)
+		if (f->den[c] >= f->o.prior && t[c] > top)
+			top = t[c];
+	e->n = 0;
+	e->ncell = 0;
+	e->syy = 0;
+	for (size_t c = 0; c < R2; c++)
+		id[c] = f->den[c] >= f->o.prior && t[c] >= ETA_SIGNAL * top ? e->ncell++ : -1;
+	for (int l = 0; l < pt->n; l++)
+		cap += (size_t)pt->led[l]->n;
+	if (cap > e->cap) {
+		e->s = mb_reallocarray(e->s, cap, sizeof *e->s);
+		e->cap = cap;
+	}
+	for (int l = 0; l < pt->n; l++) {
+		const struct ledcache *c = pt->led[l];
+		const float *y = f->ys[l];
+		for (int s = 0; s < c->n; s++) {
+			if (isnan(y[s]))
+				continue;
+			const float *w = c->w + 4 * s;
+			int k = 0;
+			for (int q = 1; q < 4; q++)
+				if (w[q] > w[k])
+					k = q;
+			int cell = id[c->idx[4 * s + k]];
+			if (cell < 0)
+				continue;
+			struct etasample *x = &e->s[e->n++];
+			x->y = y[s];
+			x->oh = c->oh[s];
+			x->q = (float)(1 / (PI * f->po[c->pix[s]] * pt->pi[l]));
+			x->cell = cell;
+			e->syy += (double)y[s] * y[s];
+		}
+	}
+}
+
+static double
+eta_cost(const struct etaset *e, double eta)
+{
+	memset(e->sya, 0, (size_t)e->ncell * sizeof *e->sya);
+	memset(e->saa, 0, (size_t)e->ncell * sizeof *e->saa);
+	for (size_t k = 0; k < e->n; k++) {
+		const struct etasample *x = &e->s[k];
+		double a = mb_fresnel(eta, x->oh) * x->q;
+		e->sya[x->cell] += x->y * a;
+		e->saa[x->cell] += a * a;
+	}
+	double cost = e->syy;
+	for (int c = 0; c < e->ncell; c++)
+		if (e->saa[c] > 0)
+			cost -= e->sya[c] * e->sya[c] / e->saa[c];
+	return cost;
+}
+
+static double
+eta_search(const struct etaset *e)
+{
+	const double g = 0.618033988749895;
+	double a = ETA_LO, d = ETA_HI;
+	double b = d - g * (d - a), c = a + g * (d - a);
+	double fb = eta_cost(e, b), fc = eta_cost(e, c);
+	while (d - a > 0.002) {
+		if (fb <= fc) {
+			d = c; c = b; fc = fb;
+			b = d - g * (d - a);
+			fb = eta_cost(e, b);
+		} else {
+			a = b; b = c; fb = fc;
+			c = a + g * (d - a);
+			fc = eta_cost(e, c);
+		}
+	}
+	return fb <= fc ? b : c;
+}
+
+/* ---- a point ---- */
+
+/* the specular model per unit c_s at sample k of LED l, table t */
+static double
+model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const float *t, double eta)
+{
+	const struct ledcache *c = pt->led[l];
+	const int *id = c->idx + 4 * k;
+	const float *w = c->w + 4 * k;
+	double d = w[0] * t[id[0]] + w[1] * t[id[1]] + w[2] * t[id[2]] + w[3] * t[id[3]];
+	return d * mb_fresnel(eta, c->oh[k]) / (PI * f->po[c->pix[k]] * pt->pi[l]);
+}
+
+/* Over the used samples with the model m of table t: without c_s, the sums
+ * *mm += m^2 and sy[c] += (rho_c - rho_d,c) m; with it, *mm += the squared
+ * residuals rho_c - rho_d,c - c_s,c m. */
+static void
+specular_pass(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
+	int C, const float *t, double eta, const double *rho_d, const float *cs, double *mm,
+	double *sy)
+{
+	for (int l = 0; l < pt->n; l++) {
+		const struct ledcache *lc = pt->led[l];
+		const float *y = f->ys[l];
+		for (int k = 0; k < lc->n; k++) {
+			if (isnan(y[k]))
+				continue;
+			const float *rho = s[l].rho + (size_t)C * lc->pix[k];
+			double m = model(f, pt, l, k, t, eta);
+			for (int c = 0; c < C; c++) {
+				double r = rho[c] - rho_d[c];
+				if (cs) {
+					double e = r - cs[C == 3 ? c : 0] * m;
+					*mm += e * e;
+				} else {
+					sy[c] += r * m;
+				}
+			}
+			if (!cs)
+				*mm += m * m;
+		}
+	}
+}
+
+const char *
+mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int channels,
+	struct mb_brdf *b, uint8_t *cov, struct mb_ndffit_info *info)
+{
+	int C = channels;
+	size_t R2 = (size_t)f->R * f->R;
+	struct point pt = { .n = n };
+	double rho_d[3] = { 0, 0, 0 };
+
+	memset(info, 0, sizeof *info);
+	if (n < 1 || n > MB_DEVICE_MAX_LEDS || (C != 1 && C != 3))
+		return "bad slice count or channels";
+	for (int l = 0; l < n; l++)
+		if (!(pt.led[l] = led_samples(f, s[l].light)))
+			return "more LED directions than the device has";
+
+	/* eq. 19: rho_d per channel, the mean over LEDs of the minimum */
+	for (int c = 0; c < C; c++) {
+		int used = 0;
+		for (int l = 0; l < n; l++) {
+			double m = box_min(f, &s[l], C, c, f->sat, f->satc);
+			if (m != HUGE_VAL) {
+				rho_d[c] += m;
+				used++;
+			}
+		}
+		rho_d[c] = used && rho_d[c] > 0 ? rho_d[c] / used : 0;
+	}
+
+	/* eq. 20: the specular samples, summed over channels (one shared NDF) */
+	double total2 = 0, spec2 = 0;
+	long used = 0;
+	double rd = 0;
+	for (int c = 0; c < C; c++)
+		rd += rho_d[c];
+	for (size_t c = 0; c < R2; c++)
+		f->ohcell[c] = 2;
+	for (int l = 0; l < n; l++) {
+		const struct ledcache *lc = pt.led[l];
+		float *y = f->ys[l];
+		for (int k = 0; k < lc->n; k++) {
+			int p = lc->pix[k];
+			/* saturated pixels (3) enter with their value, a lower
+			 * bound: they are a lobe's peak, which the fill would
+			 * otherwise guess */
+			if (s[l].valid[p] == 0) {
+				y[k] = NAN;
+				continue;
+			}
+			double v = 0;
+			for (int c = 0; c < C; c++) {
+				double r = s[l].rho[(size_t)C * p + c];
+				v += r;
+				total2 += r * r;
+			}
+			if (!isfinite(v))
+				return "reflectance not finite";
+			y[k] = (float)(v - rd);
+			for (int q = 0; q < 4; q++) {
+				int c = lc->idx[4 * k + q];
+				if (lc->w[4 * k + q] > 0 && lc->oh[k] < f->ohcell[c])
+					f->ohcell[c] = lc->oh[k];
+			}
+			used++;
+			if (y[k] > 0)
+				spec2 += (double)y[k] * y[k];
+		}
+	}
+	info->samples = used;
+	if (used < 16)
+		return "too few measured samples";
+
+	if (b->ndf.res != f->R)
+		return "representative of the wrong resolution";
+	for (int c = 0; c < 3; c++)
+		b->rho_d[c] = (float)rho_d[C == 3 ? c : 0];
+	b->eta = (float)(f->o.eta > 1 ? f->o.eta : f->o.eta_none);
+	if (!(spec2 > DIFFUSE_ONLY * total2)) {
+		/* no specular to speak of: a diffuse (or black) BRDF, c_s = 0 and
+		 * the cosine NDF so that the record stays valid */
+		for (size_t c = 0; c < R2; c++)
+			b->ndf.lev[0][c] = (float)(1 / PI);
+		mb_ndf_normalize(&b->ndf);
+		mb_brdf_prepare(b);
+		for (int c = 0; c < 3; c++)
+			b->c_s[c] = 0;
+		memset(cov, 0, R2);
+		return NULL;
+	}
+
+	projected(f, &pt, NULL);
+	double eta = f->o.eta > 1 ? f->o.eta : f->o.eta0;
+	for (int it = 0; it < f->o.iters; it++)
+		if (!round_(f, &pt, b, eta, it == 0))
+			return "no specular mass";
+	if (!(f->o.eta > 1)) {
+		eta_collect(f, &pt);
+		double e = eta_search(&f->es);
+		double c0 = eta_cost(&f->es, eta), c1 = eta_cost(&f->es, e);
+		info->eta_gain = c0 > 0 ? (c0 - c1) / c0 : 0;
+		eta = info->eta_gain >= f->o.eta_gain ? e : f->o.eta_none;
+		if (!round_(f, &pt, b, eta, 0))
+			return "no specular mass";
+	}
+	b->eta = (float)eta;
+
+	/* c_s per channel: least squares of each channel's specular samples
+	 * against the unit-c_s model of the shared NDF; then the residual of
+	 * the whole model, per channel, relative to the data */
+	double smm = 0, sym[3] = { 0, 0, 0 }, r2 = 0;
+	specular_pass(f, &pt, s, C, b->ndf.lev[0], eta, rho_d, NULL, &smm, sym);
+	if (!(smm > 0))
+		return "no specular mass";
+	for (int c = 0; c < 3; c++) {
+		double v = sym[C == 3 ? c : 0] / smm;
+		b->c_s[c] = (float)(v > 0 ? v : 0);
+	}
+	specular_pass(f, &pt, s, C, b->ndf.lev[0], eta, rho_d, b->c_s, &r2, NULL);
+	info->residual = r2 / total2;
+	long ncov = 0;
+	for (size_t c = 0; c < R2; c++) {
+		/* 0, or 1 + the largest angle between o and h measured in
+		 * the cell, degrees */
+		cov[c] = 0;
+		if (f->den[c] >= f->o.prior && f->ohcell[c] <= 1) {
+			double td = acos(fmax(0, f->ohcell[c])) * 180 / PI;
+			cov[c] = (uint8_t)(1 + fmin(89, floor(td + 0.5)));
+			ncov++;
+		}
+	}
+	info->covered = (double)ncov / (double)R2;
+	info->lobe_kind = f->lobe_kind;
+	info->lobe[0] = exp(f->lobe[0]);
+	info->lobe[1] = exp(f->lobe[1]);
+	info->lobe[2] = f->lobe[2];
+	for (size_t c = 0; c < R2; c++)
+		if (!isfinite(b->ndf.lev[0][c]))
+			return "fit not finite";
+	for (int c = 0; c < 3; c++)
+		if (!isfinite(b->c_s[c]) || !isfinite(b->rho_d[c]))
+			return "fit not finite";
+	if (!(info->residual <= f->o.max_residual))
+		return "fit residual too large";
+	return NULL;
+}
