@@ -10,24 +10,25 @@
 
 #include "mb.h"
 
-static const char usage[] =
-	"mb-cat [-j] [-f field[[a:b]][=name],...] [-r from:to] [-k KEY=value] [-t | -T] [-o image [-b bits]] [-i image] [file ...]";
+static const char usage[] = "mb-cat [-j] [-f field[[a:b]][=name],...] [-r from:to] [-k KEY=value] "
+			    "[-t | -T] [-o image [-b bits]] [-i image] [file ...]";
 
 struct options {
-	int join;              /* -j: one output stream */
-	const char *select;    /* -f */
-	int to_text, from_text;/* -t, -T */
-	const char *image_out; /* -o */
-	int bits;              /* -b */
-	const char *image_in;  /* -i */
-	int64_t from, to;      /* -r: records from..to-1 of each stream (to < 0: all) */
-	char **keys;           /* -k KEY=value (empty value: remove KEY) */
+	int join;               /* -j: one output stream */
+	const char *select;     /* -f */
+	int to_text, from_text; /* -t, -T */
+	const char *image_out;  /* -o */
+	int bits;               /* -b */
+	const char *image_in;   /* -i */
+	int64_t from, to;       /* -r: records from..to-1 of each stream (to < 0: all) */
+	char **keys;            /* -k KEY=value (empty value: remove KEY) */
 	int nkeys;
 };
 
 /* -k: set or remove header keys of every output stream.  The structural keys
  * follow from the records and cannot be set. */
-static void apply_keys(struct mbs_header *h, const struct options *o)
+static void
+apply_keys(struct mbs_header *h, const struct options *o)
 {
 	for (int i = 0; i < o->nkeys; i++) {
 		char *eq = strchr(o->keys[i], '=');
@@ -40,11 +41,12 @@ static void apply_keys(struct mbs_header *h, const struct options *o)
 	}
 }
 
-static void check_key_option(const char *s)
+static void
+check_key_option(const char *s)
 {
 	const char *eq = strchr(s, '=');
 	size_t n = eq ? (size_t)(eq - s) : 0;
-	static const char *const structural[] = {"WIDTH", "HEIGHT", "COUNT", "FIELD"};
+	static const char *const structural[] = { "WIDTH", "HEIGHT", "COUNT", "FIELD" };
 	if (!eq || n == 0 || n > MBS_MAX_NAME || !(s[0] >= 'A' && s[0] <= 'Z'))
 		mb_usage_error("-k: '%s' is not KEY=value", s);
 	for (size_t i = 1; i < n; i++)
@@ -52,13 +54,15 @@ static void check_key_option(const char *s)
 			mb_usage_error("-k: '%s' is not KEY=value", s);
 	for (size_t i = 0; i < 4; i++)
 		if (strlen(structural[i]) == n && strncmp(s, structural[i], n) == 0)
-			mb_usage_error("-k: %s follows from the records and cannot be set", structural[i]);
+			mb_usage_error(
+				"-k: %s follows from the records and cannot be set", structural[i]);
 	if (strchr(s, '\n'))
 		mb_usage_error("-k: a value is one line");
 }
 
 /* The records a stream of `count` records (-1: open-ended) keeps under -r. */
-static int64_t range_count(const struct options *o, int64_t count)
+static int64_t
+range_count(const struct options *o, int64_t count)
 {
 	if (count < 0)
 		return -1;
@@ -77,8 +81,9 @@ struct selection {
 };
 
 /* "name[a:b]" -> name, a, b (elements a..b-1); plain "name" is all of it. */
-static void parse_slice(char *tok, const struct mbs_header *in, const char *src,
-	int *field, size_t *first, size_t *count)
+static void
+parse_slice(char *tok, const struct mbs_header *in, const char *src, int *field, size_t *first,
+	size_t *count)
 {
 	char *br = strchr(tok, '[');
 	long long a = 0, b = -1;
@@ -88,7 +93,8 @@ static void parse_slice(char *tok, const struct mbs_header *in, const char *src,
 			mb_usage_error("-f: bad element range in '%s' (use name[first:end])", tok);
 		*colon = *end = 0;
 		*br = 0;
-		if (mb_str_int(br + 1, 0, MBS_MAX_ELEMS, &a) || mb_str_int(colon + 1, 1, MBS_MAX_ELEMS, &b))
+		if (mb_str_int(br + 1, 0, MBS_MAX_ELEMS, &a) ||
+			mb_str_int(colon + 1, 1, MBS_MAX_ELEMS, &b))
 			mb_usage_error("-f: bad element range for '%s'", tok);
 	}
 	*field = mbs_find_field(in, tok);
@@ -98,13 +104,14 @@ static void parse_slice(char *tok, const struct mbs_header *in, const char *src,
 	if (b < 0)
 		b = (long long)have;
 	if (a >= b || (size_t)b > have)
-		mb_die("%s: field '%s' has %zu elements; [%lld:%lld] is outside it", src, tok, have, a, b);
+		mb_die("%s: field '%s' has %zu elements; [%lld:%lld] is outside it", src, tok, have,
+			a, b);
 	*first = (size_t)a;
 	*count = (size_t)(b - a);
 }
 
-static void select_fields(struct selection *s, const struct mbs_header *in,
-	const char *spec, const char *name)
+static void
+select_fields(struct selection *s, const struct mbs_header *in, const char *spec, const char *name)
 {
 	mbs_header_derive(&s->out, in);
 	s->n = (int)in->nfields;
@@ -137,17 +144,20 @@ static void select_fields(struct selection *s, const struct mbs_header *in,
 	free(copy);
 }
 
-static void apply_selection(const struct selection *s, const struct mbs_header *in,
-	const unsigned char *rec, unsigned char *out)
+static void
+apply_selection(const struct selection *s, const struct mbs_header *in, const unsigned char *rec,
+	unsigned char *out)
 {
 	for (int i = 0; i < s->n; i++) {
 		const struct mbs_field *f = &in->fields[s->src[i]];
 		const struct mbs_field *o = &s->out.fields[i];
-		memcpy(out + o->offset, rec + f->offset + s->first[i] * mbs_type_size(f->type), o->size);
+		memcpy(out + o->offset, rec + f->offset + s->first[i] * mbs_type_size(f->type),
+			o->size);
 	}
 }
 
-static void free_selection(struct selection *s)
+static void
+free_selection(struct selection *s)
 {
 	mbs_header_free(&s->out);
 	free(s->first);
@@ -156,7 +166,8 @@ static void free_selection(struct selection *s)
 
 /* ---- text form: the header with magic "#?MBS-TEXT 1", then a line a record ---- */
 
-static void write_text_record(const struct mbs_header *h, const void *rec, double *v)
+static void
+write_text_record(const struct mbs_header *h, const void *rec, double *v)
 {
 	for (size_t f = 0; f < h->nfields; f++) {
 		const struct mbs_field *fd = &h->fields[f];
@@ -175,7 +186,8 @@ static void write_text_record(const struct mbs_header *h, const void *rec, doubl
 	putchar('\n');
 }
 
-static void text_header(struct mbs_header *h)
+static void
+text_header(struct mbs_header *h)
 {
 	/* The text header is the binary one under another magic: print it
 	 * through the common writer and patch the first line. */
@@ -190,7 +202,8 @@ static void text_header(struct mbs_header *h)
 
 /* Reads text records into a binary stream.  The header is parsed by the
  * common parser after swapping the magic, so the same rules hold. */
-static void from_text(const char *path)
+static void
+from_text(const char *path)
 {
 	FILE *fp = (!path || strcmp(path, "-") == 0) ? stdin : fopen(path, "r");
 	const char *name = fp == stdin ? "stdin" : path;
@@ -245,16 +258,18 @@ static void from_text(const char *path)
 		while (isspace((unsigned char)*p))
 			p++;
 		if (!*p || *p == '#')
-			continue;   /* blank lines and comments between records */
+			continue; /* blank lines and comments between records */
 		if (out.count >= 0 && nrec == out.count)
-			mb_die("%s: line %ld: more records than COUNT=%lld", name, lineno, (long long)out.count);
+			mb_die("%s: line %ld: more records than COUNT=%lld", name, lineno,
+				(long long)out.count);
 		for (size_t f = 0; f < out.nfields; f++) {
 			const struct mbs_field *fd = &out.fields[f];
 			for (size_t i = 0; i < fd->count; i++) {
 				errno = 0;
 				v[i] = strtod(p, &end);
 				if (end == p || errno == ERANGE)
-					mb_die("%s: line %ld: field '%s' element %zu: not a number", name, lineno, fd->name, i);
+					mb_die("%s: line %ld: field '%s' element %zu: not a number",
+						name, lineno, fd->name, i);
 				p = end;
 			}
 			mbs_put_f64(fd, rec, v);
@@ -285,11 +300,13 @@ static void from_text(const char *path)
 /* Channel names of a field: rgb -> R G B, rgba -> R G B A, y -> Y; a one-
  * element field is its own name; three or four elements are a layer
  * "name.R" ...; more are "name.0", "name.1", ... */
-static char *channel_name(const struct mbs_field *f, size_t i)
+static char *
+channel_name(const struct mbs_field *f, size_t i)
 {
-	static const char *rgba[] = {"R", "G", "B", "A"};
+	static const char *rgba[] = { "R", "G", "B", "A" };
 	char buf[MBS_MAX_NAME + 32];
-	if ((strcmp(f->name, "rgb") == 0 && f->count == 3) || (strcmp(f->name, "rgba") == 0 && f->count == 4))
+	if ((strcmp(f->name, "rgb") == 0 && f->count == 3) ||
+		(strcmp(f->name, "rgba") == 0 && f->count == 4))
 		return mb_strdup(rgba[i]);
 	if (strcmp(f->name, "y") == 0 && f->count == 1)
 		return mb_strdup("Y");
@@ -302,10 +319,11 @@ static char *channel_name(const struct mbs_field *f, size_t i)
 	return mb_strdup(buf);
 }
 
-static void stream_to_image(const char *path, const struct options *o)
+static void
+stream_to_image(const char *path, const struct options *o)
 {
 	struct mbs_reader *r = mbs_open(path);
-	struct selection sel = {0};
+	struct selection sel = { 0 };
 	select_fields(&sel, &r->hdr, o->select, r->name);
 	const struct mbs_header *h = &sel.out;
 	if (!r->hdr.width)
@@ -324,7 +342,7 @@ static void stream_to_image(const char *path, const struct options *o)
 	enum mb_image_format fmt = mb_image_format_by_name(o->image_out);
 	if (fmt == MB_IMG_UNKNOWN)
 		mb_usage_error("-o %s: unknown image type (use .exr, .tif or .hdr)", o->image_out);
-	struct mb_image_opts io = {0};
+	struct mb_image_opts io = { 0 };
 	io.bits = o->bits;
 	struct mb_image_writer *w = mb_image_writer_open(o->image_out, fmt, (int)r->hdr.width,
 		(int)r->hdr.height, (int)nch, (const char *const *)names, &io);
@@ -355,7 +373,8 @@ static void stream_to_image(const char *path, const struct options *o)
 }
 
 /* A field name from a channel (layer) name: lower case, [a-z0-9_] only. */
-static void field_name_of(const char *s, size_t n, char *out)
+static void
+field_name_of(const char *s, size_t n, char *out)
 {
 	size_t k = 0;
 	if (n == 0 || isdigit((unsigned char)s[0]))
@@ -367,7 +386,8 @@ static void field_name_of(const char *s, size_t n, char *out)
 	out[k] = 0;
 }
 
-static int rgba_index(const char *s)
+static int
+rgba_index(const char *s)
 {
 	static const char *order = "RGBA";
 	if (!s[0] || s[1])
@@ -380,7 +400,8 @@ static int rgba_index(const char *s)
  * "L.0 .. L.n-1" -> l f32[n], plain R G B (A) -> rgb / rgba, Y -> y, any
  * other channel a field of its own.  perm[c] is the image channel that goes
  * to the c-th element of the record. */
-static void image_fields(const struct mb_image *img, struct mbs_header *h, int *perm)
+static void
+image_fields(const struct mb_image *img, struct mbs_header *h, int *perm)
 {
 	int nc = img->channels, *used = mb_calloc((size_t)nc, sizeof *used), np = 0;
 	for (int c = 0; c < nc; c++) {
@@ -399,7 +420,12 @@ static void image_fields(const struct mb_image *img, struct mbs_header *h, int *
 				const char *suf = od ? od + 1 : o;
 				int ri = rgba_index(suf);
 				long long num;
-				int k = ri >= 0 ? 1 : (plen && mb_str_int(suf, 0, MB_IMAGE_MAX_CHANNELS - 1, &num) == 0) ? 2 : 0;
+				int k = ri >= 0 ? 1
+					: (plen &&
+						  mb_str_int(suf, 0, MB_IMAGE_MAX_CHANNELS - 1,
+							  &num) == 0)
+					? 2
+					: 0;
 				if (!k || (kind && k != kind))
 					continue;
 				kind = k;
@@ -415,14 +441,15 @@ static void image_fields(const struct mb_image *img, struct mbs_header *h, int *
 			for (int i = 0; i < nm_count && ok; i++) {
 				const char *o = img->names[members[i]], *od = strrchr(o, '.');
 				const char *suf = od ? od + 1 : o;
-				long long num = kind == 1 ? rgba_index(suf) : strtoll(suf, NULL, 10);
+				long long num = kind == 1 ? rgba_index(suf)
+							  : strtoll(suf, NULL, 10);
 				if (num >= nm_count || slots[num] >= 0)
 					ok = 0;
 				else
 					slots[num] = members[i];
 			}
 			if (kind == 1 && nm_count < 3 && plen == 0)
-				ok = 0;   /* a lone plain "A" or "R" is its own field */
+				ok = 0; /* a lone plain "A" or "R" is its own field */
 		}
 		if (ok && nm_count > 1) {
 			if (plen)
@@ -440,7 +467,8 @@ static void image_fields(const struct mb_image *img, struct mbs_header *h, int *
 		if (strcmp(nm, "Y") == 0)
 			strcpy(fname, "y");
 		if (mbs_find_field(h, fname) >= 0)
-			mb_die("%s: channel '%s' collides with another channel's field name", "image", nm);
+			mb_die("%s: channel '%s' collides with another channel's field name",
+				"image", nm);
 		mbs_add_field(h, fname, MBS_F32, 1);
 		perm[np++] = c;
 		used[c] = 1;
@@ -448,7 +476,8 @@ static void image_fields(const struct mb_image *img, struct mbs_header *h, int *
 	free(used);
 }
 
-static void image_to_stream(const char *path, const struct options *o)
+static void
+image_to_stream(const char *path, const struct options *o)
 {
 	struct mb_image img;
 	mb_image_load(path, &img);
@@ -464,7 +493,7 @@ static void image_to_stream(const char *path, const struct options *o)
 	in.width = img.width;
 	in.height = img.height;
 	in.count = (int64_t)img.width * img.height;
-	struct selection sel = {0};
+	struct selection sel = { 0 };
 	select_fields(&sel, &in, o->select, path);
 	out = sel.out;
 	struct mbs_writer *w = mbs_create("-", &out);
@@ -499,7 +528,8 @@ static void image_to_stream(const char *path, const struct options *o)
 /* For -j: the records and streams in all inputs, read from their headers
  * alone (records are skipped with a seek).  -1 records when an input is
  * stdin or a stream is open-ended: the joined stream is then open-ended. */
-static int64_t prescan(int nfiles, char **files, int *nstreams, const struct options *o)
+static int64_t
+prescan(int nfiles, char **files, int *nstreams, const struct options *o)
 {
 	int64_t total = 0;
 	*nstreams = 0;
@@ -525,29 +555,31 @@ static int64_t prescan(int nfiles, char **files, int *nstreams, const struct opt
 		}
 		fclose(fp);
 		if (rc < 0)
-			return -1;   /* the real pass reports the error */
+			return -1; /* the real pass reports the error */
 	}
 	return total;
 }
 
-static void same_layout(const struct mbs_header *a, const struct mbs_header *b,
-	const struct mbs_reader *r)
+static void
+same_layout(const struct mbs_header *a, const struct mbs_header *b, const struct mbs_reader *r)
 {
 	if (a->nfields != b->nfields)
 		mb_die("%s: stream %d: %zu fields, the first stream has %zu", r->name, r->nstream,
 			a->nfields, b->nfields);
 	for (size_t f = 0; f < a->nfields; f++)
-		if (strcmp(a->fields[f].name, b->fields[f].name) || a->fields[f].type != b->fields[f].type ||
-		    a->fields[f].count != b->fields[f].count)
-			mb_die("%s: stream %d: field '%s' differs from the first stream's",
-				r->name, r->nstream, a->fields[f].name);
+		if (strcmp(a->fields[f].name, b->fields[f].name) ||
+			a->fields[f].type != b->fields[f].type ||
+			a->fields[f].count != b->fields[f].count)
+			mb_die("%s: stream %d: field '%s' differs from the first stream's", r->name,
+				r->nstream, a->fields[f].name);
 }
 
 /* Copies every stream of every input to stdout, each under its own header
  * (or, with -j, all into one stream under the first one's header). */
-static void cat_streams(int nfiles, char **files, const struct options *o)
+static void
+cat_streams(int nfiles, char **files, const struct options *o)
 {
-	static char *stdin_only[] = {"-"};
+	static char *stdin_only[] = { "-" };
 	if (nfiles == 0) {
 		nfiles = 1;
 		files = stdin_only;
@@ -563,7 +595,7 @@ static void cat_streams(int nfiles, char **files, const struct options *o)
 	for (int fi = 0; fi < nfiles; fi++) {
 		struct mbs_reader *r = mbs_open(files[fi]);
 		do {
-			struct selection sel = {0};
+			struct selection sel = { 0 };
 			select_fields(&sel, &r->hdr, o->select, r->name);
 			if (o->join && started) {
 				same_layout(&sel.out, &first, r);
@@ -624,7 +656,8 @@ static void cat_streams(int nfiles, char **files, const struct options *o)
 	mb_close_stdout();
 }
 
-static void parse_range(const char *s, struct options *o)
+static void
+parse_range(const char *s, struct options *o)
 {
 	const char *colon = strchr(s, ':');
 	long long a = 0, b = -1;
@@ -634,15 +667,16 @@ static void parse_range(const char *s, struct options *o)
 	memcpy(head, s, (size_t)(colon - s));
 	head[colon - s] = 0;
 	if ((head[0] && mb_str_int(head, 0, MBS_MAX_COUNT, &a)) ||
-	    (colon[1] && mb_str_int(colon + 1, 0, MBS_MAX_COUNT, &b)) || (b >= 0 && b < a))
+		(colon[1] && mb_str_int(colon + 1, 0, MBS_MAX_COUNT, &b)) || (b >= 0 && b < a))
 		mb_usage_error("-r: '%s' is not a range from:to", s);
 	o->from = a;
 	o->to = b;
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
-	struct options o = {0};
+	struct options o = { 0 };
 	int c;
 	o.to = -1;
 	mb_init(argc, argv, usage);
@@ -676,7 +710,8 @@ int main(int argc, char **argv)
 	if (o.bits && !o.image_out)
 		mb_usage_error("-b applies to -o");
 	if ((o.from > 0 || o.to >= 0) && (o.image_out || o.image_in || o.from_text))
-		mb_usage_error("-r selects records of streams; it does not combine with -T, -o or -i");
+		mb_usage_error(
+			"-r selects records of streams; it does not combine with -T, -o or -i");
 	if (o.nkeys && (o.image_out || o.image_in || o.from_text))
 		mb_usage_error("-k sets keys of streams; it does not combine with -T, -o or -i");
 	if (o.join && (o.image_out || o.image_in || o.from_text))

@@ -10,20 +10,20 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "brdf/mb-bvtable.h"
+#include "brdf/mb-vector-table.h"
 
 static const char usage[] =
 	"mb-cull [-v] [-e fraction] [-b no,ni] [-j threads] [-k n] [-x | -a] [-c checks] "
 	"[reps.mbs | match.mbs]";
 
 struct options {
-	double fraction;     /* -e: eps as a fraction of the mean NN distance */
-	int no, ni;          /* -b: BRDF vector resolution */
-	int threads;         /* -j */
-	int verbose;         /* -v */
-	int k;               /* -k: neighbours examined per matching vector */
-	int search;          /* -x, -a: -1 by size */
-	int checks;          /* -c */
+	double fraction; /* -e: eps as a fraction of the mean NN distance */
+	int no, ni;      /* -b: BRDF vector resolution */
+	int threads;     /* -j */
+	int verbose;     /* -v */
+	int k;           /* -k: neighbours examined per matching vector */
+	int search;      /* -x, -a: -1 by size */
+	int checks;      /* -c */
 	const char *input;
 };
 
@@ -105,7 +105,7 @@ cull_matches(const struct options *o, struct mbs_table *t)
 {
 	const struct mbs_field *mf = mbs_need_field(&t->hdr, "match", 0, t->name);
 	size_t n = t->n, dim = mf->count;
-	int k = o->k + 1 < (int)n ? o->k + 1 : (int)n;   /* + itself */
+	int k = o->k + 1 < (int)n ? o->k + 1 : (int)n; /* + itself */
 	double t0 = seconds();
 
 	if (n == 0)
@@ -117,8 +117,9 @@ cull_matches(const struct options *o, struct mbs_table *t)
 			mb_die("%s: record %zu: non-finite matching vector", t->name, p + 1);
 		mbs_get_f32(mf, rec, data + p * dim);
 	}
-	struct mb_knn_opts ko = { o->search >= 0 ? (enum mb_knn_search)o->search :
-		(long)(n * dim) <= MB_KNN_EXACT_DEFAULT_ELEMS ? MB_KNN_EXACT : MB_KNN_FOREST,
+	struct mb_knn_opts ko = { o->search >= 0 ? (enum mb_knn_search)o->search
+			: (long)(n * dim) <= MB_KNN_EXACT_DEFAULT_ELEMS ? MB_KNN_EXACT
+									: MB_KNN_FOREST,
 		4, o->checks, o->threads, 1 };
 	struct mb_knn *idx = mb_knn_build(data, n, (int)dim, &ko);
 	/* every vector's neighbours once (n (k + 1) slots) */
@@ -173,12 +174,16 @@ cull_matches(const struct options *o, struct mbs_table *t)
 		if (keep[p])
 			mbs_write(w, mbs_table_record(t, p));
 	if (o->verbose)
-		fprintf(stderr, "%s: kept %zu of %zu matching vectors; eps %.6g = %g x mean "
-			"nearest-neighbour distance %.6g; %.3g s\n", mb_progname(), nkept, n, eps,
-			o->fraction, mean_nn, seconds() - t0);
+		fprintf(stderr,
+			"%s: kept %zu of %zu matching vectors; eps %.6g = %g x mean "
+			"nearest-neighbour distance %.6g; %.3g s\n",
+			mb_progname(), nkept, n, eps, o->fraction, mean_nn, seconds() - t0);
 	mbs_finish(w);
 	mbs_header_free(&h);
-	free(nbr); free(dist); free(keep); free(data);
+	free(nbr);
+	free(dist);
+	free(keep);
+	free(data);
 	mb_knn_free(idx);
 }
 
@@ -219,17 +224,18 @@ main(int argc, char **argv)
 	mbs_header_derive(&h, &reps->hdr);
 	mbs_set(&h, "CULL_EPS", "%.9g", eps);
 	h.count = (int64_t)nkept;
-	h.width = h.height = 0;   /* a subset is no longer an image */
+	h.width = h.height = 0; /* a subset is no longer an image */
 	w = mbs_create(NULL, &h);
 	for (size_t p = 0; p < reps->n; p++)
 		if (keep[p])
 			mbs_write(w, mbs_table_record(reps, p));
 	if (o.verbose) {
 		fprintf(stderr, "%s: kept %zu of %zu\n", mb_progname(), nkept, reps->n);
-		fprintf(stderr, "%s: eps %.6g = %g x mean nearest-neighbour distance %.6g; "
+		fprintf(stderr,
+			"%s: eps %.6g = %g x mean nearest-neighbour distance %.6g; "
 			"%zu BRDF vectors of %zu values in %.3g s, distances in %.3g s\n",
-			mb_progname(), eps, o.fraction, mean_nn, reps->n, bv.size,
-			t1 - t0, t2 - t1);
+			mb_progname(), eps, o.fraction, mean_nn, reps->n, bv.size, t1 - t0,
+			t2 - t1);
 	}
 	mbs_finish(w);
 	free(keep);

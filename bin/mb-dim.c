@@ -9,29 +9,29 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "brdf/mb-bvtable.h"
+#include "brdf/mb-vector-table.h"
 
 static const char usage[] =
 	"mb-dim [-v] [-c centres] [-s seed] [-f energy] [-b no,ni] [-j threads] [reps.mbs]";
 
 struct options {
-	long centres;        /* -c: 0 means min(M, 50) */
-	long long seed;      /* -s */
-	double energy;       /* -f: fraction of the energy to keep */
-	int no, ni;          /* -b */
-	int threads;         /* -j */
-	int verbose;         /* -v: one line per centre on stderr */
+	long centres;   /* -c: 0 means min(M, 50) */
+	long long seed; /* -s */
+	double energy;  /* -f: fraction of the energy to keep */
+	int no, ni;     /* -b */
+	int threads;    /* -j */
+	int verbose;    /* -v: one line per centre on stderr */
 	const char *input;
 };
 
 /* what one centre's growing neighbourhood found */
 struct centre_result {
 	size_t centre;
-	int dim;             /* significant singular values at the fix */
-	size_t size;         /* neighbourhood size at which dim was reached */
-	size_t flat;         /* the doubled size that confirmed it (the largest
+	int dim;      /* significant singular values at the fix */
+	size_t size;  /* neighbourhood size at which dim was reached */
+	size_t flat;  /* the doubled size that confirmed it (the largest
 	                      * neighbourhood measured to be dim-dimensional) */
-	int resolved;        /* 0: ran out of neighbours while dim still grew */
+	int resolved; /* 0: ran out of neighbours while dim still grew */
 };
 
 static void
@@ -80,16 +80,17 @@ cmp_by_key(const void *a, const void *b)
  * give by polarisation: (x_a - c).(x_b - c) = (d_ac^2 + d_bc^2 - d_ab^2)/2.
  */
 static int
-dimension(const struct mb_bvtable *t, size_t c, const size_t *nbr, size_t n,
-	double energy, double *sv)
+dimension(const struct mb_bvtable *t, size_t c, const size_t *nbr, size_t n, double energy,
+	double *sv)
 {
 	double total = 0, sum = 0, *gram = mb_mallocarray(n * n, sizeof(double));
 	int d = 0;
 
 	for (size_t a = 0; a < n; a++)
 		for (size_t b = a; b < n; b++) {
-			double g = 0.5 * (mb_bvtable_d2(t, nbr[a], c) + mb_bvtable_d2(t, nbr[b], c) -
-				mb_bvtable_d2(t, nbr[a], nbr[b]));
+			double g = 0.5 *
+				(mb_bvtable_d2(t, nbr[a], c) + mb_bvtable_d2(t, nbr[b], c) -
+					mb_bvtable_d2(t, nbr[a], nbr[b]));
 			gram[a * n + b] = gram[b * n + a] = g;
 		}
 	if (mb_svd((int)n, (int)n, gram, NULL, sv, NULL))
@@ -98,7 +99,7 @@ dimension(const struct mb_bvtable *t, size_t c, const size_t *nbr, size_t n,
 	for (size_t k = 0; k < n; k++)
 		total += sv[k];
 	if (!(total > 0))
-		return 0;    /* every neighbour is the centre itself */
+		return 0; /* every neighbour is the centre itself */
 	/* the relative slack keeps an exact fraction (one of two equal
 	 * singular values at 50%) from depending on the last bit */
 	while (d < (int)n && sum < energy * total * (1 - 1e-12))
@@ -109,8 +110,8 @@ dimension(const struct mb_bvtable *t, size_t c, const size_t *nbr, size_t n,
 /* The paper's heuristic: grow the neighbourhood 2, 4, 8, ... and fix the
  * dimension when doubling the neighbours fails to increase it. */
 static void
-centre_dimension(const struct mb_bvtable *t, size_t c, double energy,
-	size_t *nbr, double *dist, double *sv, struct centre_result *res)
+centre_dimension(const struct mb_bvtable *t, size_t c, double energy, size_t *nbr, double *dist,
+	double *sv, struct centre_result *res)
 {
 	size_t m = 0, avail = t->n - 1, size;
 	int d;
@@ -207,9 +208,11 @@ main(int argc, char **argv)
 		flat_sum += res[i].flat;
 		unresolved += !res[i].resolved;
 		if (o.verbose)
-			fprintf(stderr, "%s: centre %zu: dimension %d at %zu neighbours, "
-				"still %d at %zu%s\n", mb_progname(), res[i].centre + 1,
-				res[i].dim, res[i].size, res[i].dim, res[i].flat,
+			fprintf(stderr,
+				"%s: centre %zu: dimension %d at %zu neighbours, "
+				"still %d at %zu%s\n",
+				mb_progname(), res[i].centre + 1, res[i].dim, res[i].size,
+				res[i].dim, res[i].flat,
 				res[i].resolved ? "" : " (still growing: out of neighbours)");
 	}
 	qsort(dims, nc, sizeof *dims, cmp_int);
@@ -230,7 +233,8 @@ main(int argc, char **argv)
 		k_auto = (long)m;
 	if (unresolved)
 		mb_warn("%zu of %zu centres ran out of neighbours before the dimension "
-			"stopped growing: M = %zu is small for this manifold", unresolved, nc, m);
+			"stopped growing: M = %zu is small for this manifold",
+			unresolved, nc, m);
 	printf("representatives %zu\n", m);
 	printf("centres %zu\n", nc);
 	printf("energy %.9g\n", o.energy);

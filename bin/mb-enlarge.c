@@ -11,20 +11,20 @@
 
 #include "mb.h"
 
-#define PI 3.14159265358979323846
 
 static const char usage[] =
 	"mb-enlarge [-t count[,degrees]] [-n azimuths,polars[,degrees]] [reps.mbs]";
 
 struct options {
-	int tangents;          /* -t: rotations about the normal (1: none) */
-	double tangent_range;  /* degrees they cover, evenly, from 0 */
-	int azimuths, polars;  /* -n: tilted normals (polars 0: none) */
-	double tilt;           /* degrees of the largest tilt */
+	int tangents;         /* -t: rotations about the normal (1: none) */
+	double tangent_range; /* degrees they cover, evenly, from 0 */
+	int azimuths, polars; /* -n: tilted normals (polars 0: none) */
+	double tilt;          /* degrees of the largest tilt */
 	const char *reps;
 };
 
-static void parse_tangents(const char *s, struct options *o)
+static void
+parse_tangents(const char *s, struct options *o)
 {
 	double v[2];
 	int n = mb_opt_reals(s, v, 2, 1, 1e6, "-t");
@@ -36,7 +36,8 @@ static void parse_tangents(const char *s, struct options *o)
 		mb_usage_error("-t: '%s': the range must be at most 360 degrees", s);
 }
 
-static void parse_normals(const char *s, struct options *o)
+static void
+parse_normals(const char *s, struct options *o)
 {
 	double v[3];
 	int n = mb_opt_reals(s, v, 3, 0, 1e6, "-n");
@@ -45,8 +46,10 @@ static void parse_normals(const char *s, struct options *o)
 		return;
 	}
 	if (n < 2 || v[0] != floor(v[0]) || v[1] != floor(v[1]) || v[0] < 1 || v[1] < 1 ||
-	    v[0] > 100000 || v[1] > 100000)
-		mb_usage_error("-n: '%s': expected azimuths,polars[,degrees], counts in [1, 100000] (or 0)", s);
+		v[0] > 100000 || v[1] > 100000)
+		mb_usage_error("-n: '%s': expected azimuths,polars[,degrees], counts in [1, "
+			       "100000] (or 0)",
+			s);
 	o->azimuths = (int)v[0];
 	o->polars = (int)v[1];
 	o->tilt = n > 2 ? v[2] : 75;
@@ -54,9 +57,10 @@ static void parse_normals(const char *s, struct options *o)
 		mb_usage_error("-n: '%s': the tilt must be in (0, 90) degrees", s);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
-	struct options o = {360, 360, 120, 30, 75, NULL};
+	struct options o = { 360, 360, 120, 30, 75, NULL };
 	int ch;
 
 	mb_init(argc, argv, usage);
@@ -113,16 +117,18 @@ int main(int argc, char **argv)
 	 * k 360 / azimuths; within a normal the tangent turns k range / tangents */
 	float *frames = mb_mallocarray(per, 9 * sizeof(float));
 	for (size_t q = 0; q < nnorm; q++) {
-		double n[3] = {0, 0, 1};
+		double n[3] = { 0, 0, 1 };
 		if (q > 0) {
-			size_t j = (q - 1) / (size_t)o.azimuths + 1, k = (q - 1) % (size_t)o.azimuths;
-			double th = (double)j * o.tilt / o.polars * PI / 180, az = 2 * PI * (double)k / o.azimuths;
+			size_t j = (q - 1) / (size_t)o.azimuths + 1,
+			       k = (q - 1) % (size_t)o.azimuths;
+			double th = (double)j * o.tilt / o.polars * MB_PI / 180,
+			       az = 2 * MB_PI * (double)k / o.azimuths;
 			n[0] = sin(th) * cos(az);
 			n[1] = sin(th) * sin(az);
 			n[2] = cos(th);
 		}
 		for (size_t t = 0; t < nt; t++) {
-			double R[9], phi = (double)t * o.tangent_range / o.tangents * PI / 180;
+			double R[9], phi = (double)t * o.tangent_range / o.tangents * MB_PI / 180;
 			mb_frame_make(R, n, phi);
 			for (int e = 0; e < 9; e++)
 				frames[9 * (q * nt + t) + e] = (float)R[e];

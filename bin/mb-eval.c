@@ -16,18 +16,18 @@ static const char usage[] =
 	"mb-eval [-n samples] [-s seed] [-m errmap.exr] [-b no,ni] [-R truth_res] [-j threads] "
 	"truth.mbs svbrdf.mbs [svbrdf.mbs ...] reps.mbs | mb-eval -i render.exr reference.exr";
 
-#define MAX_RECON 64  /* reconstructions measured against one truth pass */
+#define MAX_RECON 64 /* reconstructions measured against one truth pass */
 
-#define BLOCK 256  /* texels handed to the threads at once */
+#define BLOCK 256 /* texels handed to the threads at once */
 
 struct options {
-	long long samples;   /* -n; 0: all */
-	uint64_t seed;       /* -s */
-	const char *errmap;  /* -m */
-	int no, ni;          /* -b */
-	int truth_res;       /* -R, 0: TRUTH_RES of truth.mbs */
-	int threads;         /* -j */
-	int images;          /* -i */
+	long long samples;  /* -n; 0: all */
+	uint64_t seed;      /* -s */
+	const char *errmap; /* -m */
+	int no, ni;         /* -b */
+	int truth_res;      /* -R, 0: TRUTH_RES of truth.mbs */
+	int threads;        /* -j */
+	int images;         /* -i */
 };
 
 /* one sampled texel, and its reconstruction in each svbrdf */
@@ -35,7 +35,7 @@ struct texel {
 	struct mb_truth truth;
 	int *rep[MAX_RECON];
 	float *w[MAX_RECON];
-	double *frame[MAX_RECON];   /* 9 per slot, for framed reconstructions */
+	double *frame[MAX_RECON]; /* 9 per slot, for framed reconstructions */
 	double err[MAX_RECON];
 };
 
@@ -44,13 +44,13 @@ struct eval {
 	struct mb_reps reps;
 	struct mb_brdfvec vec;
 	int nrecon, k[MAX_RECON], truth_res;
-	float **rep_vec;          /* BRDF vector of each representative, when needed */
-	int framed[MAX_RECON];    /* slots carry frames (enlarged references) */
-	struct mb_brdf *base;     /* every representative prepared, when any is framed */
+	float **rep_vec;       /* BRDF vector of each representative, when needed */
+	int framed[MAX_RECON]; /* slots carry frames (enlarged references) */
+	struct mb_brdf *base;  /* every representative prepared, when any is framed */
 	/* the work of one parallel step */
 	struct texel *block;
 	size_t nblock;
-	size_t *todo;             /* representatives to compute */
+	size_t *todo; /* representatives to compute */
 	size_t ntodo;
 };
 
@@ -60,11 +60,12 @@ struct job {
 	int reps_phase;
 };
 
-static void *worker(void *arg)
+static void *
+worker(void *arg)
 {
 	struct job *j = arg;
 	struct eval *e = j->e;
-	struct mb_brdf b = {0};
+	struct mb_brdf b = { 0 };
 	if (j->reps_phase) {
 		mb_brdf_init(&b, e->reps.f.ndf_res);
 		for (size_t q = (size_t)j->t; q < e->ntodo; q += (size_t)j->nt) {
@@ -82,7 +83,8 @@ static void *worker(void *arg)
 		kmax = e->k[r] > kmax ? e->k[r] : kmax;
 	const float **vecs = mb_mallocarray((size_t)kmax + 1, sizeof(float *));
 	/* framed slots: each (representative, frame) pair is its own vector */
-	float *slotvec = e->base ? mb_mallocarray(((size_t)kmax + 1) * e->vec.size, sizeof(float)) : NULL;
+	float *slotvec = e->base ? mb_mallocarray(((size_t)kmax + 1) * e->vec.size, sizeof(float))
+				 : NULL;
 	for (size_t q = (size_t)j->t; q < e->nblock; q += (size_t)j->nt) {
 		struct texel *x = &e->block[q];
 		mb_truth_brdf(&x->truth, e->truth_res, &b);
@@ -114,7 +116,8 @@ static void *worker(void *arg)
  * neighbouring texels often share a material (and its cost), so striding
  * balances better than halves; each item is computed the same way whatever
  * the split, so the output does not depend on the thread count. */
-static void parallel(struct eval *e, int reps_phase)
+static void
+parallel(struct eval *e, int reps_phase)
 {
 	int nt = e->o->threads;
 	pthread_t tid[64];
@@ -129,7 +132,8 @@ static void parallel(struct eval *e, int reps_phase)
 		pthread_join(tid[t], NULL);
 }
 
-static void run_block(struct eval *e)
+static void
+run_block(struct eval *e)
 {
 	/* the representatives this block needs first, in index order */
 	e->ntodo = 0;
@@ -147,23 +151,30 @@ static void run_block(struct eval *e)
 	parallel(e, 0);
 }
 
-static int cmp_double(const void *a, const void *b)
+static int
+cmp_double(const void *a, const void *b)
 {
 	double x = *(const double *)a, y = *(const double *)b;
 	return x < y ? -1 : x > y;
 }
 
-struct material { int id; double sum; size_t n; };
+struct material {
+	int id;
+	double sum;
+	size_t n;
+};
 
-static int cmp_material(const void *a, const void *b)
+static int
+cmp_material(const void *a, const void *b)
 {
 	const struct material *x = a, *y = b;
 	return (x->id > y->id) - (x->id < y->id);
 }
 
 /* Prints the figures of one reconstruction; `suffix` tells several apart. */
-static void print_stats(const double *err, const int *mat, int64_t n, const char *suffix,
-	const char *truth_name)
+static void
+print_stats(
+	const double *err, const int *mat, int64_t n, const char *suffix, const char *truth_name)
 {
 	double *sorted = mb_mallocarray((size_t)n, sizeof(double));
 	struct material *mats = NULL;
@@ -187,7 +198,8 @@ static void print_stats(const double *err, const int *mat, int64_t n, const char
 		mats[m].n++;
 	}
 	if (nzero && !*suffix)
-		mb_warn("%s: %zu sampled texels have an all-zero truth BRDF; left out", truth_name, nzero);
+		mb_warn("%s: %zu sampled texels have an all-zero truth BRDF; left out", truth_name,
+			nzero);
 	if (!nok)
 		mb_die("%s: no texel with a non-zero BRDF to measure against", truth_name);
 	qsort(sorted, nok, sizeof *sorted, cmp_double);
@@ -198,13 +210,15 @@ static void print_stats(const double *err, const int *mat, int64_t n, const char
 	printf("brdf_rel_l2_median%s %.9g\n", suffix, median);
 	printf("brdf_rel_l2_p95%s %.9g\n", suffix, sorted[rank ? rank - 1 : 0]);
 	for (size_t m = 0; m < nmats; m++)
-		printf("brdf_rel_l2_mat%d%s %.9g\n", mats[m].id, suffix, mats[m].sum / (double)mats[m].n);
+		printf("brdf_rel_l2_mat%d%s %.9g\n", mats[m].id, suffix,
+			mats[m].sum / (double)mats[m].n);
 	free(sorted);
 	free(mats);
 }
 
 /* median and p95 (nearest rank) of n angles, sorted in place */
-static void print_angles(const char *name, double *a, size_t n, const char *suffix)
+static void
+print_angles(const char *name, double *a, size_t n, const char *suffix)
 {
 	if (!n) {
 		printf("%s_median%s nan\n%s_p95%s nan\n", name, suffix, name, suffix);
@@ -225,8 +239,8 @@ static void print_angles(const char *name, double *a, size_t n, const char *suff
  * whose truth lobe is anisotropic (ax and ay differ by more than 10%) count
  * for tangents.
  */
-static void texel_angles(const struct mb_truth *t, const float *n, const float *tg,
-	double *nerr, double *terr)
+static void
+texel_angles(const struct mb_truth *t, const float *n, const float *tg, double *nerr, double *terr)
 {
 	double tn[3] = { t->normal[0], t->normal[1], t->normal[2] }, tt[3], d = 0, len = 0;
 	for (int e = 0; e < 3; e++) {
@@ -234,7 +248,7 @@ static void texel_angles(const struct mb_truth *t, const float *n, const float *
 		len += (double)n[e] * n[e];
 	}
 	d = len > 0 ? d / sqrt(len) : -1;
-	*nerr = acos(fmax(-1, fmin(1, d))) * 180 / 3.14159265358979323846;
+	*nerr = acos(fmax(-1, fmin(1, d))) * 180 / MB_PI;
 	*terr = NAN;
 	double ax = t->ndf.ax, ay = t->ndf.ay;
 	if (fabs(ax - ay) <= 0.1 * fmax(ax, ay))
@@ -250,15 +264,17 @@ static void texel_angles(const struct mb_truth *t, const float *n, const float *
 	}
 	if (!(pl > 0))
 		return;
-	*terr = acos(fmin(1, fabs(pd) / sqrt(pl))) * 180 / 3.14159265358979323846;
+	*terr = acos(fmin(1, fabs(pd) / sqrt(pl))) * 180 / MB_PI;
 }
 
-static void write_errmap(const char *path, const double *err, long W, long H)
+static void
+write_errmap(const char *path, const double *err, long W, long H)
 {
 	static const char *const y[] = { "Y" };
-	struct mb_image_opts io = {0};
+	struct mb_image_opts io = { 0 };
 	io.bits = 32;
-	struct mb_image_writer *w = mb_image_writer_open(path, MB_IMG_EXR, (int)W, (int)H, 1, y, &io);
+	struct mb_image_writer *w = mb_image_writer_open(
+		path, MB_IMG_EXR, (int)W, (int)H, 1, y, &io);
 	float *row = mb_mallocarray((size_t)W, sizeof(float));
 	for (long yy = 0; yy < H; yy++) {
 		for (long x = 0; x < W; x++) {
@@ -273,10 +289,11 @@ static void write_errmap(const char *path, const double *err, long W, long H)
 
 /* One pass over the truth, measuring nrecon reconstructions at once: the
  * truth's BRDF vectors are the expensive part and are shared. */
-static void eval_brdf(const struct options *o, const char *truth_path, int nrecon,
-	char *const *svbrdf_paths, const char *reps_path)
+static void
+eval_brdf(const struct options *o, const char *truth_path, int nrecon, char *const *svbrdf_paths,
+	const char *reps_path)
 {
-	struct eval e = {0};
+	struct eval e = { 0 };
 	e.o = o;
 	e.nrecon = nrecon;
 	struct mbs_reader *tr = mbs_open(truth_path), *sr[MAX_RECON];
@@ -295,14 +312,16 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 		sr[r] = mbs_open(svbrdf_paths[r]);
 		mb_svbrdf_find_fields(&sf[r], &sr[r]->hdr, sr[r]->name);
 		if (sr[r]->hdr.width != W || sr[r]->hdr.height != H)
-			mb_die("%s: %ldx%ld texels, but %s has %ldx%ld", sr[r]->name, sr[r]->hdr.width,
-				sr[r]->hdr.height, tr->name, W, H);
+			mb_die("%s: %ldx%ld texels, but %s has %ldx%ld", sr[r]->name,
+				sr[r]->hdr.width, sr[r]->hdr.height, tr->name, W, H);
 		if (sr[r]->hdr.count >= 0 && sr[r]->hdr.count != T)
 			mb_die("%s: COUNT=%lld but WIDTH x HEIGHT = %lld", sr[r]->name,
 				(long long)sr[r]->hdr.count, (long long)T);
 		const char *nr = mbs_get(&sr[r]->hdr, "NREPS");
 		long long nreps;
-		if (nr && (mb_str_int(nr, 0, (long long)1 << 40, &nreps) || (size_t)nreps != e.reps.n))
+		if (nr &&
+			(mb_str_int(nr, 0, (long long)1 << 40, &nreps) ||
+				(size_t)nreps != e.reps.n))
 			mb_die("%s: NREPS=%s but %s has %zu representatives", sr[r]->name, nr,
 				e.reps.table->name, e.reps.n);
 		e.k[r] = sf[r].k;
@@ -321,7 +340,8 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 		for (int r = 0; r < nrecon; r++) {
 			e.block[q].rep[r] = mb_mallocarray((size_t)e.k[r] + 1, sizeof(int));
 			e.block[q].w[r] = mb_mallocarray((size_t)e.k[r] + 1, sizeof(float));
-			e.block[q].frame[r] = mb_mallocarray(9 * (size_t)e.k[r] + 9, sizeof(double));
+			e.block[q].frame[r] = mb_mallocarray(
+				9 * (size_t)e.k[r] + 9, sizeof(double));
 		}
 	for (int r = 0; r < nrecon; r++)
 		if ((e.framed[r] = sf[r].frame != NULL) && !e.base) {
@@ -339,11 +359,11 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 	double *err = mb_mallocarray((size_t)n * nrecon, sizeof(double));
 	int *mat = mb_mallocarray((size_t)n, sizeof(int));
 	int64_t taken = 0;
-	size_t base = 0;   /* sample index of block[0] */
+	size_t base = 0; /* sample index of block[0] */
 	/* normal and tangent maps against the truth's, over every texel */
 	int geom = 0;
-	double *nerr[MAX_RECON] = {0}, *terr[MAX_RECON] = {0};
-	size_t nn[MAX_RECON] = {0}, nt[MAX_RECON] = {0};
+	double *nerr[MAX_RECON] = { 0 }, *terr[MAX_RECON] = { 0 };
+	size_t nn[MAX_RECON] = { 0 }, nt[MAX_RECON] = { 0 };
 	for (int r = 0; r < nrecon; r++)
 		if (sf[r].normal && sf[r].tangent) {
 			geom = 1;
@@ -354,7 +374,8 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 	for (int64_t t = 0; t < T; t++) {
 		const void *trec = mbs_read(tr), *srec[MAX_RECON];
 		if (!trec)
-			mb_die("%s: stream ends after %lld of %lld texels", tr->name, (long long)t, (long long)T);
+			mb_die("%s: stream ends after %lld of %lld texels", tr->name, (long long)t,
+				(long long)T);
 		for (int r = 0; r < nrecon; r++)
 			if (!(srec[r] = mbs_read(sr[r])))
 				mb_die("%s: stream ends after %lld of %lld texels", sr[r]->name,
@@ -406,7 +427,8 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 		mb_die("%s: more records than WIDTH x HEIGHT = %lld", tr->name, (long long)T);
 	for (int r = 0; r < nrecon; r++)
 		if (mbs_read(sr[r]))
-			mb_die("%s: more records than WIDTH x HEIGHT = %lld", sr[r]->name, (long long)T);
+			mb_die("%s: more records than WIDTH x HEIGHT = %lld", sr[r]->name,
+				(long long)T);
 
 	printf("brdf_samples %lld\n", (long long)n);
 	for (int r = 0; r < nrecon; r++) {
@@ -438,7 +460,8 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 			mb_brdf_free(&e.base[i]);
 		free(e.base);
 	}
-	free(e.block); free(e.todo);
+	free(e.block);
+	free(e.todo);
 	for (size_t i = 0; i < e.reps.n; i++)
 		free(e.rep_vec[i]);
 	free(e.rep_vec);
@@ -450,7 +473,8 @@ static void eval_brdf(const struct options *o, const char *truth_path, int nreco
 }
 
 /* sqrt(sum (a - b)^2 / sum b^2) over all pixels and channels, b the reference */
-static void eval_images(const char *a_path, const char *b_path)
+static void
+eval_images(const char *a_path, const char *b_path)
 {
 	struct mb_image a, b;
 	mb_image_load(a_path, &a);
@@ -463,7 +487,8 @@ static void eval_images(const char *a_path, const char *b_path)
 	for (size_t k = 0; k < n; k++) {
 		double d = (double)a.pixels[k] - b.pixels[k];
 		if (!isfinite(d) || !isfinite(b.pixels[k]))
-			mb_die("%s: pixel value not finite", isfinite(a.pixels[k]) ? b_path : a_path);
+			mb_die("%s: pixel value not finite",
+				isfinite(a.pixels[k]) ? b_path : a_path);
 		num += d * d;
 		den += (double)b.pixels[k] * b.pixels[k];
 	}
@@ -475,9 +500,10 @@ static void eval_images(const char *a_path, const char *b_path)
 	mb_image_free(&b);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
-	struct options o = {0};
+	struct options o = { 0 };
 	int c;
 	double v[2];
 	o.samples = 4096;
@@ -494,7 +520,8 @@ int main(int argc, char **argv)
 		case 'b':
 			if (mb_opt_reals(optarg, v, 2, 1, 64, "-b") != 2 || v[0] != floor(v[0]) ||
 				v[1] != floor(v[1]))
-				mb_usage_error("-b: '%s' is not no,ni (integers in [1, 64])", optarg);
+				mb_usage_error(
+					"-b: '%s' is not no,ni (integers in [1, 64])", optarg);
 			o.no = (int)v[0];
 			o.ni = (int)v[1];
 			break;

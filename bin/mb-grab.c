@@ -43,7 +43,9 @@ struct options {
 	enum trigger trigger;
 };
 
-struct conf { int led, exp; };
+struct conf {
+	int led, exp;
+};
 
 /*
  * Points go to standard output through a writer thread and a queue of
@@ -60,23 +62,23 @@ struct queue {
 	pthread_t thread;
 	pthread_mutex_t mu;
 	pthread_cond_t cv;
-	unsigned char **slot;     /* QUEUE_POINTS x nconf records */
+	unsigned char **slot; /* QUEUE_POINTS x nconf records */
 	int head, count, done, error, errnum;
-	long waits;               /* times the queue was full */
+	long waits; /* times the queue was full */
 };
 
 struct grab {
 	const struct options *o;
-	struct mb_cam cam;
+	struct mb_v4l2 cam;
 	struct mb_leds *leds;
 	int nleds, bits;
-	double exposure[MAX_EXP];       /* as set on the device */
-	int cur_led, cur_exp;           /* -1: unknown */
+	double exposure[MAX_EXP]; /* as set on the device */
+	int cur_led, cur_exp;     /* -1: unknown */
 	struct mbs_header hdr;
 	struct mbs_writer *w;
-	struct mb_frames f;
+	struct mb_framestream f;
 	size_t npix;
-	unsigned char **recs;           /* one record per configuration */
+	unsigned char **recs; /* one record per configuration */
 	int nconf;
 	struct queue q;
 	/* sequence bookkeeping */
@@ -96,8 +98,18 @@ struct grab {
 
 static volatile sig_atomic_t stop_requested, usr1_count;
 
-static void on_stop(int sig) { (void)sig; stop_requested = 1; }
-static void on_usr1(int sig) { (void)sig; usr1_count++; }
+static void
+on_stop(int sig)
+{
+	(void)sig;
+	stop_requested = 1;
+}
+static void
+on_usr1(int sig)
+{
+	(void)sig;
+	usr1_count++;
+}
 
 /* Fatal errors after the stream began: complete points are written and
  * flushed already; switch the LEDs off if we can, then the one-line
@@ -128,9 +140,9 @@ set_led(struct grab *g, int led)
 
 /* the samples of one frame, as the stream stores them */
 static void
-convert(struct grab *g, const struct mb_cam_frame *fr, unsigned char *rec)
+convert(struct grab *g, const struct mb_v4l2_frame *fr, unsigned char *rec)
 {
-	const struct mb_cam *c = &g->cam;
+	const struct mb_v4l2 *c = &g->cam;
 	unsigned char *out = rec + g->f.pixels->offset;
 	size_t sat = 0;
 	unsigned top = (1u << g->bits) - 1;
@@ -140,7 +152,9 @@ convert(struct grab *g, const struct mb_cam_frame *fr, unsigned char *rec)
 			unsigned v;
 			switch (c->fourcc) {
 			case V4L2_PIX_FMT_Y16:
-			case V4L2_PIX_FMT_SBGGR16: v = row[2 * i] | (unsigned)row[2 * i + 1] << 8; break;
+			case V4L2_PIX_FMT_SBGGR16:
+				v = row[2 * i] | (unsigned)row[2 * i + 1] << 8;
+				break;
 			case V4L2_PIX_FMT_YUYV: v = row[2 * i]; break;
 			default: v = row[i]; break;
 			}
@@ -163,7 +177,8 @@ status_line(struct grab *g, int final)
 		return;
 	g->t_status = t;
 	double el = t - g->t_start;
-	fprintf(stderr, "\rmb-grab: %ld points  %.1f frames/s  %.2f%% saturated  %ld dropped\033[K%s",
+	fprintf(stderr,
+		"\rmb-grab: %ld points  %.1f frames/s  %.2f%% saturated  %ld dropped\033[K%s",
 		g->points, el > 0 ? g->seen / el : 0, g->kept ? 100 * g->saturated / g->kept : 0,
 		g->dropped, final ? "\n" : "");
 	fflush(stderr);
@@ -171,10 +186,10 @@ status_line(struct grab *g, int final)
 
 /* one frame from the camera; dies on a stall or a device error */
 static int
-next_frame(struct grab *g, struct mb_cam_frame *fr, int extra_fd)
+next_frame(struct grab *g, struct mb_v4l2_frame *fr, int extra_fd)
 {
 	for (;;) {
-		int rc = mb_cam_dequeue(&g->cam, g->o->timeout, extra_fd, fr);
+		int rc = mb_v4l2_dequeue(&g->cam, g->o->timeout, extra_fd, fr);
 		if (rc == 1) {
 			g->seen++;
 			return 1;
@@ -191,7 +206,8 @@ next_frame(struct grab *g, struct mb_cam_frame *fr, int extra_fd)
 			continue;
 		}
 		if (rc == 0)
-			fail(g, "%s: no frame within %g s (stalled camera)", g->o->device, g->o->timeout);
+			fail(g, "%s: no frame within %g s (stalled camera)", g->o->device,
+				g->o->timeout);
 		if (errno == ENODEV || errno == ENXIO || errno == EBADF)
 			fail(g, "%s: the device vanished", g->o->device);
 		fail(g, "%s: VIDIOC_DQBUF: %s", g->o->device, strerror(errno));
@@ -238,17 +254,17 @@ capture_point(struct grab *g, long p)
 			t_change = mb_monotonic();
 		}
 		if (cf[k].exp != g->cur_exp) {
-			mb_cam_set_exposure(&g->cam, g->exposure[cf[k].exp]);
+			mb_v4l2_set_exposure(&g->cam, g->exposure[cf[k].exp]);
 			g->cur_exp = cf[k].exp;
 			t_change = mb_monotonic();
 		}
 		for (;;) {
-			struct mb_cam_frame fr;
+			struct mb_v4l2_frame fr;
 			next_frame(g, &fr, -1);
 			if (g->have_seq && fr.sequence != (uint32_t)(g->last_seq + 1)) {
 				g->dropped += (long)(uint32_t)(fr.sequence - g->last_seq - 1);
 				g->last_seq = fr.sequence;
-				mb_cam_requeue(&g->cam, &fr);
+				mb_v4l2_requeue(&g->cam, &fr);
 				g->recaptured++;
 				return 1;
 			}
@@ -265,12 +281,12 @@ capture_point(struct grab *g, long p)
 				v = fr.sequence;
 				mbs_put_i64(g->f.sequence, rec, &v);
 				convert(g, &fr, rec);
-				mb_cam_requeue(&g->cam, &fr);
+				mb_v4l2_requeue(&g->cam, &fr);
 				g->kept++;
 				break;
 			}
 			g->discarded++;
-			mb_cam_requeue(&g->cam, &fr);
+			mb_v4l2_requeue(&g->cam, &fr);
 		}
 	}
 	return 0;
@@ -341,7 +357,8 @@ queue_stop(struct grab *g)
 	free(q->slot);
 	if (q->waits)
 		mb_warn("the consumer was slower than the probe: %ld times the %d points "
-			"queued had to be written first", q->waits, QUEUE_POINTS);
+			"queued had to be written first",
+			q->waits, QUEUE_POINTS);
 }
 
 static void
@@ -387,10 +404,10 @@ wait_trigger(struct grab *g)
 			g->pending--;
 			return 1;
 		}
-		struct mb_cam_frame fr;
+		struct mb_v4l2_frame fr;
 		int rc = next_frame(g, &fr, g->o->trigger == T_SIGNAL ? -2 : g->trig_fd);
 		if (rc == 1) {
-			mb_cam_requeue(&g->cam, &fr);
+			mb_v4l2_requeue(&g->cam, &fr);
 			continue;
 		}
 		if (rc != 2)
@@ -399,7 +416,7 @@ wait_trigger(struct grab *g)
 		if (got < 0 && (errno == EAGAIN || errno == EINTR))
 			continue;
 		if (got <= 0) {
-			g->trig_end = 1;   /* EOF on stdin */
+			g->trig_end = 1; /* EOF on stdin */
 			continue;
 		}
 		g->have += (size_t)got;
@@ -423,26 +440,29 @@ static void
 setup(struct grab *g)
 {
 	const struct options *o = g->o;
-	uint32_t fourcc = mb_cam_fourcc(o->format);
+	uint32_t fourcc = mb_v4l2_fourcc(o->format);
 	if (o->leddev)
 		g->leds = mb_leds_open_serial(o->leddev, o->ack);
 	else
 		g->leds = mb_leds_open_cmd(o->ledcmd, o->ack);
 	g->nleds = o->nleds ? o->nleds : mb_leds_count(g->leds) ? mb_leds_count(g->leds) : 6;
 	if (mb_leds_count(g->leds) && g->nleds > mb_leds_count(g->leds))
-		mb_die("%s: the controller has %d LEDs, not %d", o->leddev, mb_leds_count(g->leds), g->nleds);
+		mb_die("%s: the controller has %d LEDs, not %d", o->leddev, mb_leds_count(g->leds),
+			g->nleds);
 	if (g->nleds > MB_DEVICE_MAX_LEDS_GRAB)
 		mb_die("at most %d LEDs", MB_DEVICE_MAX_LEDS_GRAB);
-	mb_cam_open(&g->cam, o->device, fourcc, 0, 0);
+	mb_v4l2_open(&g->cam, o->device, fourcc, 0, 0);
 	g->bits = fourcc == V4L2_PIX_FMT_Y16 || fourcc == V4L2_PIX_FMT_SBGGR16 ? 16 : 8;
 	if (o->gain >= 0)
-		mb_cam_set_gain(&g->cam, o->gain);
+		mb_v4l2_set_gain(&g->cam, o->gain);
 	for (int e = 0; e < o->nexp; e++) {
-		g->exposure[e] = mb_cam_set_exposure(&g->cam, o->exposures[e]);
+		g->exposure[e] = mb_v4l2_set_exposure(&g->cam, o->exposures[e]);
 		for (int k = 0; k < e; k++)
 			if (g->exposure[k] == g->exposure[e])
-				mb_die("%s: exposures %g and %g ms are the same on this device (%g ms)", o->device,
-					o->exposures[k] * 1e3, o->exposures[e] * 1e3, g->exposure[e] * 1e3);
+				mb_die("%s: exposures %g and %g ms are the same on this device (%g "
+				       "ms)",
+					o->device, o->exposures[k] * 1e3, o->exposures[e] * 1e3,
+					g->exposure[e] * 1e3);
 	}
 	g->cur_exp = o->nexp - 1;
 	g->cur_led = -2;
@@ -458,18 +478,19 @@ setup(struct grab *g)
 	mbs_set(&g->hdr, "LEDS", "%d", g->nleds);
 	char buf[256] = "";
 	for (int e = 0; e < o->nexp; e++)
-		snprintf(buf + strlen(buf), sizeof buf - strlen(buf), "%s%.9g", e ? "," : "", g->exposure[e]);
+		snprintf(buf + strlen(buf), sizeof buf - strlen(buf), "%s%.9g", e ? "," : "",
+			g->exposure[e]);
 	mbs_set(&g->hdr, "EXPOSURES", "%s", buf);
-	int gain = mb_cam_get_gain(&g->cam);
+	int gain = mb_v4l2_get_gain(&g->cam);
 	if (gain >= 0)
 		mbs_set(&g->hdr, "GAIN", "%d", gain);
 	if (g->cam.period > 0)
 		mbs_set(&g->hdr, "FRAME_PERIOD", "%.9g", g->cam.period);
 	mbs_set(&g->hdr, "SETTLE", "%.9g", o->settle);
 	mbs_set(&g->hdr, "TRIGGER", "%s", trigger_names[o->trigger]);
-	mb_frames_header(&g->hdr, g->cam.width, g->cam.height, g->bits);
+	mb_framestream_header(&g->hdr, g->cam.width, g->cam.height, g->bits);
 	g->hdr.count = -1;
-	mb_frames_find(&g->f, &g->hdr, "mb-grab");
+	mb_framestream_find(&g->f, &g->hdr, "mb-grab");
 	g->npix = g->f.npix;
 	g->recs = mb_mallocarray((size_t)g->nconf, sizeof *g->recs);
 	for (int k = 0; k < g->nconf; k++)
@@ -482,7 +503,8 @@ setup(struct grab *g)
 	if (o->trigger == T_KEYS) {
 		g->trig_fd = 0;
 		if (isatty(0))
-			fprintf(stderr, "mb-grab: Enter captures a point, q or end of file stops\n");
+			fprintf(stderr,
+				"mb-grab: Enter captures a point, q or end of file stops\n");
 	} else if (o->trigger == T_FIFO) {
 		/* read-write, so that writers may come and go without an EOF */
 		g->trig_fd = open(o->fifo, O_RDWR | O_NONBLOCK | O_CLOEXEC);
@@ -496,16 +518,21 @@ setup(struct grab *g)
 int
 main(int argc, char **argv)
 {
-	struct options o = { .device = "/dev/video0", .format = "GREY", .nexp = 2,
-		.exposures = { 0.004, 0.0005 }, .gain = -1, .status = -1, .settle = 1.5e-3,
-		.timeout = 1, .ack = 0.5 };
-	static const struct option longopts[] = {
-		{ "led-cmd", required_argument, NULL, 'C' },
-		{ NULL, 0, NULL, 0 }
-	};
+	struct options o = { .device = "/dev/video0",
+		.format = "GREY",
+		.nexp = 2,
+		.exposures = { 0.004, 0.0005 },
+		.gain = -1,
+		.status = -1,
+		.settle = 1.5e-3,
+		.timeout = 1,
+		.ack = 0.5 };
+	static const struct option longopts[] = { { "led-cmd", required_argument, NULL, 'C' },
+		{ NULL, 0, NULL, 0 } };
 	int c;
 	mb_init(argc, argv, usage);
-	while ((c = getopt_long(argc, argv, "d:l:C:e:L:n:f:g:s:w:a:tT:UqSv", longopts, NULL)) != -1) {
+	while ((c = getopt_long(argc, argv, "d:l:C:e:L:n:f:g:s:w:a:tT:UqSv", longopts, NULL)) !=
+		-1) {
 		switch (c) {
 		case 'd': o.device = optarg; break;
 		case 'l': o.leddev = optarg; break;
@@ -515,7 +542,9 @@ main(int argc, char **argv)
 			for (int e = 0; e < o.nexp; e++)
 				o.exposures[e] *= 1e-3;
 			break;
-		case 'L': o.nleds = (int)mb_opt_int(optarg, 1, MB_DEVICE_MAX_LEDS_GRAB, "-L"); break;
+		case 'L':
+			o.nleds = (int)mb_opt_int(optarg, 1, MB_DEVICE_MAX_LEDS_GRAB, "-L");
+			break;
 		case 'n': o.npoints = (long)mb_opt_int(optarg, 0, 1L << 40, "-n"); break;
 		case 'f': o.format = optarg; break;
 		case 'g': o.gain = (int)mb_opt_int(optarg, 0, 1 << 20, "-g"); break;
@@ -523,7 +552,10 @@ main(int argc, char **argv)
 		case 'w': o.timeout = mb_opt_real(optarg, 0.01, 3600, "-w"); break;
 		case 'a': o.ack = mb_opt_real(optarg, 0.001, 60, "-a"); break;
 		case 't': o.trigger = T_KEYS; break;
-		case 'T': o.trigger = T_FIFO; o.fifo = optarg; break;
+		case 'T':
+			o.trigger = T_FIFO;
+			o.fifo = optarg;
+			break;
 		case 'U': o.trigger = T_SIGNAL; break;
 		case 'q': o.status = 0; break;
 		case 'S': o.status = 1; break;
@@ -535,8 +567,9 @@ main(int argc, char **argv)
 		mb_usage();
 	if (!o.leddev == !o.ledcmd)
 		mb_usage_error("give one of -l leddev and --led-cmd cmd");
-	if (!mb_cam_fourcc(o.format))
-		mb_usage_error("-f: unknown pixel format '%s' (GREY, Y16, YUYV, SBGGR8, SBGGR16)", o.format);
+	if (!mb_v4l2_fourcc(o.format))
+		mb_usage_error("-f: unknown pixel format '%s' (GREY, Y16, YUYV, SBGGR8, SBGGR16)",
+			o.format);
 	int ntrig = 0;
 	for (int k = 1; k < argc; k++)
 		ntrig += !strcmp(argv[k], "-t") || !strcmp(argv[k], "-T") || !strcmp(argv[k], "-U");
@@ -545,7 +578,7 @@ main(int argc, char **argv)
 
 	struct sigaction sa;
 	memset(&sa, 0, sizeof sa);
-	sa.sa_handler = on_stop;   /* no SA_RESTART: a wait returns EINTR */
+	sa.sa_handler = on_stop; /* no SA_RESTART: a wait returns EINTR */
 	sigaction(SIGINT, &sa, NULL);
 	sigaction(SIGTERM, &sa, NULL);
 	sa.sa_handler = on_usr1;
@@ -558,7 +591,7 @@ main(int argc, char **argv)
 	if (fflush(stdout))
 		fail(&g, "stdout: write error: %s", strerror(errno));
 	queue_start(&g);
-	mb_cam_start(&g.cam);
+	mb_v4l2_start(&g.cam);
 	g.t_start = g.t_status = mb_monotonic();
 	for (long p = 0; !o.npoints || p < o.npoints; p++) {
 		if (stop_requested)
@@ -568,7 +601,8 @@ main(int argc, char **argv)
 		int tries = 0;
 		while (capture_point(&g, p))
 			if (++tries == MAX_RETRIES)
-				fail(&g, "%s: point %ld: frames lost %d times in a row", o.device, p, tries);
+				fail(&g, "%s: point %ld: frames lost %d times in a row", o.device,
+					p, tries);
 		write_point(&g);
 		status_line(&g, 0);
 	}
@@ -577,13 +611,15 @@ main(int argc, char **argv)
 	char err[256];
 	if (mb_leds_set(g.leds, -1, err, sizeof err))
 		mb_warn("%s", err);
-	mb_cam_stop(&g.cam);
+	mb_v4l2_stop(&g.cam);
 	queue_stop(&g);
 	mbs_finish(g.w);
 	if (o.verbose)
-		fprintf(stderr, "mb-grab: %ld points in %.3f s (%.2f points/s), %ld frames kept, "
-			"%ld discarded, %ld dropped, %ld points re-captured\n", g.points, el,
-			el > 0 ? g.points / el : 0, g.kept, g.discarded, g.dropped, g.recaptured);
+		fprintf(stderr,
+			"mb-grab: %ld points in %.3f s (%.2f points/s), %ld frames kept, "
+			"%ld discarded, %ld dropped, %ld points re-captured\n",
+			g.points, el, el > 0 ? g.points / el : 0, g.kept, g.discarded, g.dropped,
+			g.recaptured);
 	for (int k = 0; k < g.nconf; k++)
 		free(g.recs[k]);
 	free(g.recs);

@@ -12,9 +12,8 @@
 #include "mb.h"
 #include "probe/mb-hdr.h"
 
-static const char usage[] =
-	"mb-hdr [-r response] [-l low] [-s high] [-c response_out [-L lambda]] "
-	"[-e times | -E list] [-o out.exr] [frames.mbs | image.tif ...]";
+static const char usage[] = "mb-hdr [-r response] [-l low] [-s high] [-c response_out [-L lambda]] "
+			    "[-e times | -E list] [-o out.exr] [frames.mbs | image.tif ...]";
 
 #define MAX_BRACKET 32
 #define MAX_SAMPLES 600
@@ -39,7 +38,8 @@ add_samples(struct samples *s, int nexp, const uint16_t *const *frames, const do
 	if (s->nexp == 0)
 		s->nexp = nexp;
 	if (nexp != s->nexp)
-		mb_die("calibration: brackets of %d and %d exposures cannot be mixed", s->nexp, nexp);
+		mb_die("calibration: brackets of %d and %d exposures cannot be mixed", s->nexp,
+			nexp);
 	for (size_t p = stride / 2; p < npix; p += stride) {
 		if (s->n == s->cap) {
 			s->cap = s->cap ? 2 * s->cap : 4096;
@@ -54,7 +54,10 @@ add_samples(struct samples *s, int nexp, const uint16_t *const *frames, const do
 	}
 }
 
-struct ranked { double key; size_t i; };
+struct ranked {
+	double key;
+	size_t i;
+};
 
 static int
 cmp_ranked(const void *a, const void *b)
@@ -98,7 +101,8 @@ calibrate(const struct options *o, struct samples *s, int bits)
 	}
 	struct mb_response r;
 	if (mb_response_recover(&r, bits, ns, s->nexp, z, t, o->lambda))
-		mb_die("calibration: the system is singular (%zu samples of %d exposures)", ns, s->nexp);
+		mb_die("calibration: the system is singular (%zu samples of %d exposures)", ns,
+			s->nexp);
 	mb_response_save(o->calibrate, &r);
 	free(rk);
 	free(z);
@@ -123,15 +127,15 @@ struct group {
 	int n, point, led;
 	uint16_t *pix[MAX_BRACKET];
 	double t[MAX_BRACKET];
-	unsigned char *first;   /* the first record (for the fields passed on) */
+	unsigned char *first; /* the first record (for the fields passed on) */
 };
 
 static void
 frames_mode(const struct options *o, const char *path)
 {
 	struct mbs_reader *rd = mbs_open(path);
-	struct mb_frames f;
-	mb_frames_find(&f, &rd->hdr, rd->name);
+	struct mb_framestream f;
+	mb_framestream_find(&f, &rd->hdr, rd->name);
 	struct mb_response resp;
 	load_response(o, f.bits, &resp);
 	struct mb_merger mg;
@@ -143,11 +147,12 @@ frames_mode(const struct options *o, const char *path)
 	const struct mbs_field *orad = NULL, *oflags = NULL;
 	if (!o->calibrate) {
 		mbs_header_derive(&oh, &rd->hdr);
-		for (const char *k = "exposure"; k; k = !strcmp(k, "exposure") ? "sequence" :
-		     !strcmp(k, "sequence") ? "pixels" : NULL)
+		for (const char *k = "exposure"; k; k = !strcmp(k, "exposure") ? "sequence"
+				: !strcmp(k, "sequence")                       ? "pixels"
+									       : NULL)
 			mbs_remove_field(&oh, mbs_find_field(&oh, k));
 		mbs_set(&oh, "RESPONSE", "%s", o->response ? o->response : "linear");
-		oh.count = -1;   /* groups, not frames: known only at the end */
+		oh.count = -1; /* groups, not frames: known only at the end */
 		mbs_set(&oh, "HDR_LOW", "%g", o->low);
 		mbs_set(&oh, "HDR_HIGH", "%g", o->high);
 		mbs_add_field(&oh, "radiance", MBS_F32, f.npix);
@@ -205,8 +210,8 @@ frames_mode(const struct options *o, const char *path)
 		if (!rec)
 			break;
 		if (g.n == MAX_BRACKET)
-			mbs_die_record(rd, "more than %d exposures for point %lld LED %lld", MAX_BRACKET,
-				(long long)pt, (long long)led);
+			mbs_die_record(rd, "more than %d exposures for point %lld LED %lld",
+				MAX_BRACKET, (long long)pt, (long long)led);
 		double t;
 		mbs_get_f64(f.exposure, rec, &t);
 		if (!(t > 0) || !isfinite(t))
@@ -315,7 +320,8 @@ tiff_mode(const struct options *o, int n, char **names)
 	} else if (o->times) {
 		char *copy = mb_strdup(o->times), *save = NULL;
 		int k = 0;
-		for (char *tok = strtok_r(copy, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+		for (char *tok = strtok_r(copy, ",", &save); tok;
+			tok = strtok_r(NULL, ",", &save)) {
 			if (k == MAX_BRACKET || parse_time(tok, &t[k]))
 				mb_usage_error("-e: bad exposure time '%s'", tok);
 			k++;
@@ -332,9 +338,11 @@ tiff_mode(const struct options *o, int n, char **names)
 	for (int j = 0; j < n; j++) {
 		mb_image_load(names[j], &img[j]);
 		if (img[j].bits != 8 && img[j].bits != 16)
-			mb_die("%s: a bracket needs 8- or 16-bit integer samples, not %d-bit", names[j], img[j].bits);
-		if (j && (img[j].width != img[0].width || img[j].height != img[0].height ||
-			  img[j].channels != img[0].channels || img[j].bits != img[0].bits))
+			mb_die("%s: a bracket needs 8- or 16-bit integer samples, not %d-bit",
+				names[j], img[j].bits);
+		if (j &&
+			(img[j].width != img[0].width || img[j].height != img[0].height ||
+				img[j].channels != img[0].channels || img[j].bits != img[0].bits))
 			mb_die("%s: size, channels or depth differ from %s", names[j], names[0]);
 		if (!o->list && !o->times) {
 			if (!(img[j].exposure_time > 0))
@@ -434,7 +442,7 @@ main(int argc, char **argv)
 		mb_usage_error("-e and -E conflict");
 	int tiff = o.list || o.times || nfiles > 1 ||
 		(nfiles == 1 && strcmp(argv[optind], "-") &&
-		 mb_image_format_of(argv[optind]) == MB_IMG_TIFF);
+			mb_image_format_of(argv[optind]) == MB_IMG_TIFF);
 	if (tiff) {
 		if (o.list && nfiles)
 			mb_usage_error("-E names the images; no file arguments");
@@ -449,6 +457,6 @@ main(int argc, char **argv)
 		frames_mode(&o, nfiles ? argv[optind] : "-");
 	}
 	if (o.calibrate || o.out)
-		mb_close_stdout();   /* else mbs_finish closed it */
+		mb_close_stdout(); /* else mbs_finish closed it */
 	return 0;
 }

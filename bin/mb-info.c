@@ -10,8 +10,8 @@
 static const char usage[] = "mb-info [-H] [-k key] [file ...]";
 
 struct options {
-	int header_only;    /* -H: no pass over the records */
-	const char *key;    /* -k: print only this key's value */
+	int header_only; /* -H: no pass over the records */
+	const char *key; /* -k: print only this key's value */
 };
 
 struct field_stats {
@@ -19,14 +19,16 @@ struct field_stats {
 	size_t n, nan, inf;
 };
 
-static void print_header(const struct mbs_header *h)
+static void
+print_header(const struct mbs_header *h)
 {
 	/* The header exactly as a reader sees it, so it can be pasted into a
 	 * text stream (mb-cat -T). */
 	mbs_write_header(stdout, h);
 }
 
-static void scan_records(struct mbs_reader *r)
+static void
+scan_records(struct mbs_reader *r)
 {
 	const struct mbs_header *h = &r->hdr;
 	struct field_stats *st = mb_calloc(h->nfields, sizeof *st);
@@ -44,10 +46,18 @@ static void scan_records(struct mbs_reader *r)
 			const struct mbs_field *fd = &h->fields[f];
 			mbs_get_f64(fd, rec, v);
 			for (size_t i = 0; i < fd->count; i++) {
-				if (isnan(v[i])) { st[f].nan++; continue; }
-				if (isinf(v[i])) { st[f].inf++; continue; }
-				if (v[i] < st[f].min) st[f].min = v[i];
-				if (v[i] > st[f].max) st[f].max = v[i];
+				if (isnan(v[i])) {
+					st[f].nan++;
+					continue;
+				}
+				if (isinf(v[i])) {
+					st[f].inf++;
+					continue;
+				}
+				if (v[i] < st[f].min)
+					st[f].min = v[i];
+				if (v[i] > st[f].max)
+					st[f].max = v[i];
 				st[f].sum += v[i];
 				st[f].n++;
 			}
@@ -56,9 +66,11 @@ static void scan_records(struct mbs_reader *r)
 	printf("records %lld\n", (long long)r->index);
 	for (size_t f = 0; f < h->nfields; f++) {
 		const struct mbs_field *fd = &h->fields[f];
-		printf("field %s %s[%zu] offset %zu", fd->name, mbs_type_name(fd->type), fd->count, fd->offset);
+		printf("field %s %s[%zu] offset %zu", fd->name, mbs_type_name(fd->type), fd->count,
+			fd->offset);
 		if (st[f].n)
-			printf(" min %.9g max %.9g mean %.9g", st[f].min, st[f].max, st[f].sum / (double)st[f].n);
+			printf(" min %.9g max %.9g mean %.9g", st[f].min, st[f].max,
+				st[f].sum / (double)st[f].n);
 		else
 			printf(" min - max - mean -");
 		printf(" nan %zu inf %zu\n", st[f].nan, st[f].inf);
@@ -67,7 +79,8 @@ static void scan_records(struct mbs_reader *r)
 	free(st);
 }
 
-static int info_file(const char *path, const struct options *o)
+static int
+info_file(const char *path, const struct options *o)
 {
 	struct mbs_reader *r = mbs_open(path);
 	int status = 0;
@@ -95,15 +108,16 @@ static int info_file(const char *path, const struct options *o)
 				scan_records(r);
 		}
 		if (o->header_only || o->key)
-			break;   /* the header of the first stream is what was asked */
+			break; /* the header of the first stream is what was asked */
 	} while (mbs_next_stream(r));
 	mbs_close(r);
 	return status;
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
-	struct options o = {0};
+	struct options o = { 0 };
 	int c;
 	mb_init(argc, argv, usage);
 	while ((c = getopt(argc, argv, "Hk:")) != -1) {

@@ -74,10 +74,10 @@ overlap(const double quad[8], double s, int x, int y)
 
 struct plan {
 	size_t ntex, n, cap;
-	size_t *first;      /* ntex + 1 */
+	size_t *first; /* ntex + 1 */
 	uint32_t *pix;
-	float *w;           /* the pixel's share of the texel's area mean */
-	float *area;        /* the area of the pixel inside the texel, pixels */
+	float *w;    /* the pixel's share of the texel's area mean */
+	float *area; /* the area of the pixel inside the texel, pixels */
 };
 
 static void
@@ -90,27 +90,36 @@ make_plan(struct plan *p, const struct mb_camera *cam, int W, int H, const char 
 		double px[2];
 		mb_camera_uv_to_px(cam, k == 1 || k == 2, k >= 2, px);
 		if (!isfinite(px[0]) || !isfinite(px[1]) || px[0] < 0 || px[1] < 0 ||
-		    px[0] > cam->width || px[1] > cam->height)
+			px[0] > cam->width || px[1] > cam->height)
 			mb_die("%s: corner %d of the sample is outside the image", src, k);
 	}
 	for (int j = 0; j < H; j++)
 		for (int i = 0; i < W; i++) {
-			double q[8], lo[2] = { HUGE_VAL, HUGE_VAL }, hi[2] = { -HUGE_VAL, -HUGE_VAL }, sum = 0;
+			double q[8], lo[2] = { HUGE_VAL, HUGE_VAL },
+				     hi[2] = { -HUGE_VAL, -HUGE_VAL }, sum = 0;
 			size_t t = (size_t)j * W + i, start = p->n;
 			for (int k = 0; k < 4; k++) {
-				double u = (double)(i + (k == 1 || k == 2)) / W, v = (double)(j + (k >= 2)) / H;
+				double u = (double)(i + (k == 1 || k == 2)) / W,
+				       v = (double)(j + (k >= 2)) / H;
 				mb_camera_uv_to_px(cam, u, v, q + 2 * k);
 				for (int a = 0; a < 2; a++) {
 					lo[a] = fmin(lo[a], q[2 * k + a]);
 					hi[a] = fmax(hi[a], q[2 * k + a]);
 				}
 			}
-			double s = (q[2] - q[0]) * (q[5] - q[1]) - (q[3] - q[1]) * (q[4] - q[0]) > 0 ? 1 : -1;
-			int x0 = (int)floor(lo[0]), x1 = (int)floor(hi[0]), y0 = (int)floor(lo[1]), y1 = (int)floor(hi[1]);
-			if (x0 < 0) x0 = 0;
-			if (y0 < 0) y0 = 0;
-			if (x1 > cam->width - 1) x1 = cam->width - 1;
-			if (y1 > cam->height - 1) y1 = cam->height - 1;
+			double s = (q[2] - q[0]) * (q[5] - q[1]) - (q[3] - q[1]) * (q[4] - q[0]) > 0
+				? 1
+				: -1;
+			int x0 = (int)floor(lo[0]), x1 = (int)floor(hi[0]), y0 = (int)floor(lo[1]),
+			    y1 = (int)floor(hi[1]);
+			if (x0 < 0)
+				x0 = 0;
+			if (y0 < 0)
+				y0 = 0;
+			if (x1 > cam->width - 1)
+				x1 = cam->width - 1;
+			if (y1 > cam->height - 1)
+				y1 = cam->height - 1;
 			p->first[t] = start;
 			for (int y = y0; y <= y1; y++)
 				for (int x = x0; x <= x1; x++) {
@@ -119,9 +128,11 @@ make_plan(struct plan *p, const struct mb_camera *cam, int W, int H, const char 
 						continue;
 					if (p->n == p->cap) {
 						p->cap = p->cap ? 2 * p->cap : 4096;
-						p->pix = mb_reallocarray(p->pix, p->cap, sizeof *p->pix);
+						p->pix = mb_reallocarray(
+							p->pix, p->cap, sizeof *p->pix);
 						p->w = mb_reallocarray(p->w, p->cap, sizeof *p->w);
-						p->area = mb_reallocarray(p->area, p->cap, sizeof *p->area);
+						p->area = mb_reallocarray(
+							p->area, p->cap, sizeof *p->area);
 					}
 					p->area[p->n] = (float)a;
 					p->pix[p->n] = (uint32_t)((size_t)y * cam->width + x);
@@ -150,16 +161,16 @@ make_plan(struct plan *p, const struct mb_camera *cam, int W, int H, const char 
  * others also see the table); a texel that has none keeps its box value.
  */
 struct unmix {
-	size_t npix;             /* pixels the texels touch */
-	uint32_t *cpix;          /* per plan entry: its pixel, compact */
-	uint32_t *pixel;         /* npix: compact -> image pixel */
-	unsigned char *inside;   /* npix: wholly on the sample */
-	double *diag;            /* ntex: column norms^2 of A over those pixels */
-	double *work;            /* npix + 5 ntex */
+	size_t npix;           /* pixels the texels touch */
+	uint32_t *cpix;        /* per plan entry: its pixel, compact */
+	uint32_t *pixel;       /* npix: compact -> image pixel */
+	unsigned char *inside; /* npix: wholly on the sample */
+	double *diag;          /* ntex: column norms^2 of A over those pixels */
+	double *work;          /* npix + 5 ntex */
 };
 
 enum { UNMIX_MAXIT = 200 };
-#define UNMIX_TOL 1e-7   /* relative residual of the normal equations */
+#define UNMIX_TOL 1e-7 /* relative residual of the normal equations */
 
 static void
 make_unmix(struct unmix *u, const struct plan *p, const struct mb_camera *cam)
@@ -341,7 +352,8 @@ main(int argc, char **argv)
 			mbs_need_reals(&lh, "VIEW", v, 3, lights);
 			for (int k = 0; k < 3; k++)
 				if (!(fabs(v[k] - cam.view[k]) <= 1e-6))
-					mb_die("%s: VIEW=%s is not the view of %s", lights, mbs_get(&lh, "VIEW"), campath);
+					mb_die("%s: VIEW=%s is not the view of %s", lights,
+						mbs_get(&lh, "VIEW"), campath);
 		}
 	}
 	make_plan(&plan, &cam, W, H, campath);
@@ -374,15 +386,18 @@ main(int argc, char **argv)
 			for (size_t t = 0; t < ntex; t++) {
 				double acc = 0;
 				for (size_t k = plan.first[t]; k < plan.first[t + 1]; k++)
-					acc += plan.w[k] * img.pixels[(size_t)plan.pix[k] * img.channels + ch[q]];
+					acc += plan.w[k] *
+						img.pixels[(size_t)plan.pix[k] * img.channels +
+							ch[q]];
 				if (!isfinite(acc))
-					mb_die("%s: texel %zu,%zu: not a finite radiance", photos[j],
-						t % (size_t)W, t / (size_t)W);
+					mb_die("%s: texel %zu,%zu: not a finite radiance",
+						photos[j], t % (size_t)W, t / (size_t)W);
 				texel[t] = acc;
 			}
 			if (solve) {
 				for (size_t k = 0; k < um.npix; k++)
-					pixel[k] = img.pixels[(size_t)um.pixel[k] * img.channels + ch[q]];
+					pixel[k] = img.pixels[(size_t)um.pixel[k] * img.channels +
+						ch[q]];
 				unmix_solve(&plan, &um, pixel, texel);
 			}
 			for (size_t t = 0; t < ntex; t++)

@@ -16,32 +16,47 @@ static const char usage[] =
 	"mb-knn [-k n] [-x | -a | -F] [-e energy] [-t trees] [-c checks] [-r candidates]\n"
 	"              [-o factor] [-j threads] match.mbs";
 
-#define BLOCK 8192              /* records searched at once */
-#define SELF_SAMPLES 2048       /* matching vectors behind KNN_MEAN_DIST */
+#define BLOCK 8192        /* records searched at once */
+#define SELF_SAMPLES 2048 /* matching vectors behind KNN_MEAN_DIST */
 
 struct options {
 	int k;
-	int search;                 /* -1 by size, else enum mb_knn_search */
+	int search; /* -1 by size, else enum mb_knn_search */
 	int trees, checks, threads;
-	double energy;              /* -e; 0: the forest on all coordinates */
-	int candidates;             /* -r; 0: mb_knn_default_candidates(k) */
-	double outlier;             /* -o; 0 keeps every neighbour */
+	double energy;  /* -e; 0: the forest on all coordinates */
+	int candidates; /* -r; 0: mb_knn_default_candidates(k) */
+	double outlier; /* -o; 0 keeps every neighbour */
 	const char *match;
 };
 
-static void parse_options(int argc, char **argv, struct options *o)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
 	/* k 0: mb_knn_default_k of the table, once it is read */
-	*o = (struct options){ .k = 0, .search = -1, .trees = -1, .checks = -1,
-		.threads = 2, .energy = MB_KNN_ENERGY_DEFAULT, .outlier = 5 };
+	*o = (struct options){ .k = 0,
+		.search = -1,
+		.trees = -1,
+		.checks = -1,
+		.threads = 2,
+		.energy = MB_KNN_ENERGY_DEFAULT,
+		.outlier = 5 };
 	int c;
 	int nsearch = 0;
 	while ((c = getopt(argc, argv, "k:xaFe:t:c:r:o:j:")) != -1) {
 		switch (c) {
 		case 'k': o->k = (int)mb_opt_int(optarg, 1, 4096, "-k"); break;
-		case 'x': o->search = MB_KNN_EXACT; nsearch++; break;
-		case 'a': o->search = MB_KNN_FOREST; nsearch++; break;
-		case 'F': o->search = MB_KNN_FLANN; nsearch++; break;
+		case 'x':
+			o->search = MB_KNN_EXACT;
+			nsearch++;
+			break;
+		case 'a':
+			o->search = MB_KNN_FOREST;
+			nsearch++;
+			break;
+		case 'F':
+			o->search = MB_KNN_FLANN;
+			nsearch++;
+			break;
 		case 'e': o->energy = mb_opt_real(optarg, 0, 1, "-e"); break;
 		case 't': o->trees = (int)mb_opt_int(optarg, 1, 64, "-t"); break;
 		case 'c': o->checks = (int)mb_opt_int(optarg, 1, 1 << 24, "-c"); break;
@@ -67,11 +82,12 @@ static void parse_options(int argc, char **argv, struct options *o)
  * (ours, replaced), then nbr and nbr_dist. */
 struct layout {
 	struct mbs_header out;
-	int *from;                  /* output field -> input field, -1 for ours */
-	int nbr, nbr_dist;          /* output field indices */
+	int *from;         /* output field -> input field, -1 for ours */
+	int nbr, nbr_dist; /* output field indices */
 };
 
-static void make_layout(struct layout *l, const struct mbs_header *in, int k)
+static void
+make_layout(struct layout *l, const struct mbs_header *in, int k)
 {
 	mbs_header_derive(&l->out, in);
 	int i;
@@ -83,12 +99,14 @@ static void make_layout(struct layout *l, const struct mbs_header *in, int k)
 	l->nbr_dist = mbs_add_field(&l->out, "nbr_dist", MBS_F32, (size_t)k);
 	l->from = mb_mallocarray(l->out.nfields, sizeof *l->from);
 	for (size_t f = 0; f < l->out.nfields; f++)
-		l->from[f] = (int)f == l->nbr || (int)f == l->nbr_dist ? -1 :
-			mbs_find_field(in, l->out.fields[f].name);
+		l->from[f] = (int)f == l->nbr || (int)f == l->nbr_dist
+			? -1
+			: mbs_find_field(in, l->out.fields[f].name);
 }
 
-static void copy_fields(const struct layout *l, const struct mbs_header *in,
-	const unsigned char *src, unsigned char *dst)
+static void
+copy_fields(const struct layout *l, const struct mbs_header *in, const unsigned char *src,
+	unsigned char *dst)
 {
 	for (size_t f = 0; f < l->out.nfields; f++)
 		if (l->from[f] >= 0)
@@ -99,8 +117,8 @@ static void copy_fields(const struct layout *l, const struct mbs_header *in,
 /* A block of records: read, searched, written. */
 struct block {
 	size_t n;
-	unsigned char *out;         /* output records, the input's fields filled in */
-	float *q;                   /* their keys */
+	unsigned char *out; /* output records, the input's fields filled in */
+	float *q;           /* their keys */
 	int32_t *nbr;
 	float *dist;
 };
@@ -111,7 +129,8 @@ struct search_job {
 	int k;
 };
 
-static void *search_block(void *arg)
+static void *
+search_block(void *arg)
 {
 	struct search_job *j = arg;
 	mb_knn_search(j->idx, j->b->q, j->b->n, j->k, j->b->nbr, j->b->dist);
@@ -120,8 +139,9 @@ static void *search_block(void *arg)
 
 /* A block's records in one read (raw: BLOCK input records), then its keys
  * checked and taken out and the other fields copied to the output. */
-static void read_block(struct mbs_reader *r, const struct mbs_field *uf, const struct layout *l,
-	int dim, unsigned char *raw, struct block *b)
+static void
+read_block(struct mbs_reader *r, const struct mbs_field *uf, const struct layout *l, int dim,
+	unsigned char *raw, struct block *b)
 {
 	size_t out_rs = l->out.record_size, in_rs = r->hdr.record_size;
 	int64_t first = r->index;
@@ -131,8 +151,9 @@ static void read_block(struct mbs_reader *r, const struct mbs_field *uf, const s
 		const unsigned char *rec = raw + i * in_rs;
 		size_t bad = mbs_nonfinite(uf, rec);
 		if (bad) {
-			r->index = first + (int64_t)i + 1;   /* for the message */
-			mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad, bad > 1 ? "s" : "");
+			r->index = first + (int64_t)i + 1; /* for the message */
+			mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad,
+				bad > 1 ? "s" : "");
 		}
 		mbs_get_f32(uf, rec, b->q + i * (size_t)dim);
 		copy_fields(l, &r->hdr, rec, b->out + i * out_rs);
@@ -140,8 +161,9 @@ static void read_block(struct mbs_reader *r, const struct mbs_field *uf, const s
 	r->index = after;
 }
 
-static void write_block(struct mbs_writer *w, const struct layout *l, const struct block *b,
-	int k, double limit)
+static void
+write_block(
+	struct mbs_writer *w, const struct layout *l, const struct block *b, int k, double limit)
 {
 	const struct mbs_field *nf = &l->out.fields[l->nbr], *df = &l->out.fields[l->nbr_dist];
 	int64_t nb64[4096];
@@ -160,13 +182,14 @@ static void write_block(struct mbs_writer *w, const struct layout *l, const stru
 
 /* Reading the next block and writing the last run beside the search of the
  * current one: the search threads and the stream overlap. */
-static void process_stream(struct mbs_reader *r, const struct mbs_table *match,
-	const struct mb_knn *idx, int dim, const struct options *o, double mean_dist,
-	const char *search_desc)
+static void
+process_stream(struct mbs_reader *r, const struct mbs_table *match, const struct mb_knn *idx,
+	int dim, const struct options *o, double mean_dist, const char *search_desc)
 {
 	const struct mbs_field *uf = mbs_need_field(&r->hdr, "ukey", 0, r->name);
 	if (uf->count != (size_t)dim)
-		mb_die("%s: ukey has %zu elements, %s has DIM %d", r->name, uf->count, match->name, dim);
+		mb_die("%s: ukey has %zu elements, %s has DIM %d", r->name, uf->count, match->name,
+			dim);
 	struct layout l;
 	make_layout(&l, &r->hdr, o->k);
 	mbs_nest(&l.out, match->name, &match->hdr);
@@ -227,7 +250,8 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match,
 	mbs_header_free(&l.out);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
 	mb_init(argc, argv, usage);
 	struct options o;
@@ -239,11 +263,14 @@ int main(int argc, char **argv)
 	size_t m = match->n;
 	if (!o.k)
 		o.k = mb_knn_default_k(m);
-	struct mb_knn_opts ko = { .trees = o.trees, .checks = o.checks, .threads = o.threads, .seed = 1 };
+	struct mb_knn_opts ko = {
+		.trees = o.trees, .checks = o.checks, .threads = o.threads, .seed = 1
+	};
 	if (o.search >= 0)
 		ko.search = (enum mb_knn_search)o.search;
 	else
-		ko.search = (double)m * dim <= (double)MB_KNN_EXACT_DEFAULT_ELEMS ? MB_KNN_EXACT : MB_KNN_FOREST;
+		ko.search = (double)m * dim <= (double)MB_KNN_EXACT_DEFAULT_ELEMS ? MB_KNN_EXACT
+										  : MB_KNN_FOREST;
 	struct mb_knn_projection kp = { ko.search == MB_KNN_FOREST ? o.energy : 0, o.candidates };
 	struct mb_knn *idx = mb_knn_build_projected(vectors, m, dim, &ko, &kp);
 	char search_desc[160];
@@ -251,17 +278,19 @@ int main(int argc, char **argv)
 	int pdims = mb_knn_dims(idx, &kept);
 	if (ko.search == MB_KNN_EXACT)
 		snprintf(search_desc, sizeof search_desc, "exact");
-	else if (pdims > 0)   /* candidates as the search takes them: at least k */
+	else if (pdims > 0) /* candidates as the search takes them: at least k */
 		snprintf(search_desc, sizeof search_desc,
-			"kdtree trees=%d checks=%d components=%d energy=%.4f candidates=%d", o.trees,
-			o.checks, pdims, kept, o.candidates <= 0 ? mb_knn_default_candidates(o.k) :
-			o.candidates < o.k ? o.k : o.candidates);
+			"kdtree trees=%d checks=%d components=%d energy=%.4f candidates=%d",
+			o.trees, o.checks, pdims, kept,
+			o.candidates <= 0            ? mb_knn_default_candidates(o.k)
+				: o.candidates < o.k ? o.k
+						     : o.candidates);
 	else
 		snprintf(search_desc, sizeof search_desc, "%s trees=%d checks=%d",
 			ko.search == MB_KNN_FLANN ? "flann" : "kdtree", o.trees, o.checks);
 	/* the spacing of a local neighbourhood, however large k (mb-knn(1)) */
-	double mean_dist = mb_knn_self_mean(idx, o.k < MB_KNN_K_LOCAL ? o.k : MB_KNN_K_LOCAL,
-		SELF_SAMPLES);
+	double mean_dist = mb_knn_self_mean(
+		idx, o.k < MB_KNN_K_LOCAL ? o.k : MB_KNN_K_LOCAL, SELF_SAMPLES);
 
 	struct mbs_reader *r = mbs_open("-");
 	int more;

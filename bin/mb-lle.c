@@ -11,11 +11,11 @@
 #include "boot/mb-knn.h"
 #include "boot/mb-match.h"
 
-static const char usage[] =
-	"mb-lle [-m soft|convex|nonneg|lle|nearest|global|nnls] [-e eps] [-l locality] [-s sum_weight] [-j threads] match.mbs";
+static const char usage[] = "mb-lle [-m soft|convex|nonneg|lle|nearest|global|nnls] [-e eps] [-l "
+			    "locality] [-s sum_weight] [-j threads] match.mbs";
 
-#define BLOCK 4096   /* records weighed at once */
-#define READ_PIECE 256   /* records read at once: a few hundred kB */
+#define BLOCK 4096     /* records weighed at once */
+#define READ_PIECE 256 /* records read at once: a few hundred kB */
 
 struct options {
 	enum mb_lle_method method;
@@ -24,26 +24,37 @@ struct options {
 	const char *match;
 };
 
-static void parse_options(int argc, char **argv, struct options *o)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
 	*o = (struct options){ .method = MB_LLE_SOFT,
-		.par = { .eps = 1e-6, .sum_weight = MB_LLE_SOFT_DEFAULT }, .threads = 2 };
+		.par = { .eps = 1e-6, .sum_weight = MB_LLE_SOFT_DEFAULT },
+		.threads = 2 };
 	int c, m, nl = 0, ns = 0;
 	while ((c = getopt(argc, argv, "m:e:l:s:j:")) != -1) {
 		switch (c) {
 		case 'm':
 			if ((m = mb_lle_method_parse(optarg)) < 0)
-				mb_usage_error("-m: unknown method '%s' (soft, convex, nonneg, lle, nearest, global, nnls)", optarg);
+				mb_usage_error("-m: unknown method '%s' (soft, convex, nonneg, "
+					       "lle, nearest, global, nnls)",
+					optarg);
 			o->method = (enum mb_lle_method)m;
 			break;
 		case 'e': o->par.eps = mb_opt_real(optarg, 0, 1, "-e"); break;
-		case 'l': o->par.locality = mb_opt_real(optarg, 0, 1e6, "-l"); nl = 1; break;
-		case 's': o->par.sum_weight = mb_opt_real(optarg, 0, MB_LLE_SUM_HARD, "-s"); ns = 1; break;
+		case 'l':
+			o->par.locality = mb_opt_real(optarg, 0, 1e6, "-l");
+			nl = 1;
+			break;
+		case 's':
+			o->par.sum_weight = mb_opt_real(optarg, 0, MB_LLE_SUM_HARD, "-s");
+			ns = 1;
+			break;
 		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
 		default: mb_usage();
 		}
 	}
-	if (nl && o->method != MB_LLE_CONVEX && o->method != MB_LLE_NONNEG && o->method != MB_LLE_SOFT)
+	if (nl && o->method != MB_LLE_CONVEX && o->method != MB_LLE_NONNEG &&
+		o->method != MB_LLE_SOFT)
 		mb_usage_error("-l applies to -m soft, convex and nonneg only");
 	if (ns && o->method != MB_LLE_SOFT)
 		mb_usage_error("-s applies to -m soft only");
@@ -54,7 +65,8 @@ static void parse_options(int argc, char **argv, struct options *o)
 	o->match = argv[optind];
 }
 
-static int is_global(enum mb_lle_method m)
+static int
+is_global(enum mb_lle_method m)
 {
 	return m == MB_LLE_GLOBAL || m == MB_LLE_NNLS;
 }
@@ -64,20 +76,20 @@ struct context {
 	const struct options *o;
 	int dim;
 	size_t m;
-	const float *vectors;        /* M x DIM */
-	const float *const *rows;    /* M pointers into vectors */
-	const double *global_a;      /* DIM x M, global methods only */
-	int k_in, k_out;             /* slots read (nbr) and written */
+	const float *vectors;     /* M x DIM */
+	const float *const *rows; /* M pointers into vectors */
+	const double *global_a;   /* DIM x M, global methods only */
+	int k_in, k_out;          /* slots read (nbr) and written */
 };
 
 /* One block of records and its results. */
 struct block {
 	size_t n;
-	float *keys;                 /* n x DIM */
-	int32_t *nbr_in;             /* n x k_in (local methods) */
-	int32_t *nbr;                /* n x k_out */
-	float *dist, *w;             /* n x k_out */
-	int *failed;                 /* n */
+	float *keys;     /* n x DIM */
+	int32_t *nbr_in; /* n x k_in (local methods) */
+	int32_t *nbr;    /* n x k_out */
+	float *dist, *w; /* n x k_out */
+	int *failed;     /* n */
 };
 
 struct job {
@@ -86,7 +98,8 @@ struct job {
 	size_t first, end;
 };
 
-static int by_weight(const void *pa, const void *pb, void *arg)
+static int
+by_weight(const void *pa, const void *pb, void *arg)
 {
 	const double *w = arg;
 	int a = *(const int *)pa, b = *(const int *)pb;
@@ -95,7 +108,8 @@ static int by_weight(const void *pa, const void *pb, void *arg)
 	return (a > b) - (a < b);
 }
 
-static double distance(const float *a, const float *b, int dim)
+static double
+distance(const float *a, const float *b, int dim)
 {
 	double s = 0;
 	for (int i = 0; i < dim; i++) {
@@ -105,14 +119,16 @@ static double distance(const float *a, const float *b, int dim)
 	return sqrt(s);
 }
 
-static void *worker(void *arg)
+static void *
+worker(void *arg)
 {
 	struct job *job = arg;
 	const struct context *c = job->ctx;
 	struct block *b = job->b;
 	int global = is_global(c->o->method);
 	int ncand = global ? (int)c->m : c->k_in;
-	double *work = mb_mallocarray(mb_lle_work_size(c->o->method, c->dim, ncand) + 1, sizeof *work);
+	double *work = mb_mallocarray(
+		mb_lle_work_size(c->o->method, c->dim, ncand) + 1, sizeof *work);
 	double *w = mb_mallocarray((size_t)ncand, sizeof *w);
 	const float **cand = mb_mallocarray((size_t)ncand, sizeof *cand);
 	int *slot = mb_mallocarray((size_t)ncand, sizeof *slot);
@@ -124,7 +140,7 @@ static void *worker(void *arg)
 		b->failed[i] = 0;
 		if (global) {
 			if (mb_lle_weights(c->o->method, c->dim, ncand, key, c->rows, c->global_a,
-				&c->o->par, w, work)) {
+				    &c->o->par, w, work)) {
 				b->failed[i] = 1;
 				continue;
 			}
@@ -186,7 +202,8 @@ struct weighing {
 	pthread_t tid[256];
 };
 
-static void weigh_start(struct weighing *g, const struct context *c, struct block *b)
+static void
+weigh_start(struct weighing *g, const struct context *c, struct block *b)
 {
 	g->nt = c->o->threads;
 	if ((size_t)g->nt > b->n)
@@ -199,7 +216,8 @@ static void weigh_start(struct weighing *g, const struct context *c, struct bloc
 	}
 }
 
-static void weigh_wait(struct weighing *g)
+static void
+weigh_wait(struct weighing *g)
 {
 	for (int t = 0; t < g->nt; t++)
 		pthread_join(g->tid[t], NULL);
@@ -210,17 +228,19 @@ static void weigh_wait(struct weighing *g)
 struct layout {
 	struct mbs_header out;
 	int *from;
-	int nbr, dist, w;            /* -1 when not written */
+	int nbr, dist, w; /* -1 when not written */
 };
 
-static void drop_field(struct mbs_header *h, const char *name)
+static void
+drop_field(struct mbs_header *h, const char *name)
 {
 	int i = mbs_find_field(h, name);
 	if (i >= 0)
 		mbs_remove_field(h, i);
 }
 
-static void make_layout(struct layout *l, const struct mbs_header *in, int global, int k)
+static void
+make_layout(struct layout *l, const struct mbs_header *in, int global, int k)
 {
 	mbs_header_derive(&l->out, in);
 	drop_field(&l->out, "w");
@@ -237,17 +257,20 @@ static void make_layout(struct layout *l, const struct mbs_header *in, int globa
 	l->w = mbs_add_field(&l->out, "w", MBS_F32, (size_t)k);
 	l->from = mb_mallocarray(l->out.nfields, sizeof *l->from);
 	for (size_t f = 0; f < l->out.nfields; f++)
-		l->from[f] = (int)f == l->nbr || (int)f == l->dist || (int)f == l->w ? -1 :
-			mbs_find_field(in, l->out.fields[f].name);
+		l->from[f] = (int)f == l->nbr || (int)f == l->dist || (int)f == l->w
+			? -1
+			: mbs_find_field(in, l->out.fields[f].name);
 }
 
-static void process_stream(struct mbs_reader *r, const struct mbs_table *match, struct context *c)
+static void
+process_stream(struct mbs_reader *r, const struct mbs_table *match, struct context *c)
 {
 	const struct options *o = c->o;
 	int global = is_global(o->method);
 	const struct mbs_field *uf = mbs_need_field(&r->hdr, "ukey", 0, r->name);
 	if (uf->count != (size_t)c->dim)
-		mb_die("%s: ukey has %zu elements, %s has DIM %d", r->name, uf->count, match->name, c->dim);
+		mb_die("%s: ukey has %zu elements, %s has DIM %d", r->name, uf->count, match->name,
+			c->dim);
 	const struct mbs_field *nf = NULL;
 	if (!global) {
 		nf = mbs_need_field(&r->hdr, "nbr", 0, r->name);
@@ -281,7 +304,7 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 	size_t in_rs = r->hdr.record_size, out_rs = l.out.record_size;
 	size_t ki = (size_t)c->k_in, ko = (size_t)c->k_out;
 	/* two blocks: the next is read while the threads weigh this one */
-	struct block blk[2] = {{0}};
+	struct block blk[2] = { { 0 } };
 	unsigned char *raw[2];
 	for (int h = 0; h < 2; h++) {
 		struct block *b = &blk[h];
@@ -296,7 +319,7 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 	unsigned char *out = mb_calloc(1, out_rs);
 	int64_t *i64 = mb_mallocarray(ki > ko ? ki : ko, sizeof *i64);
 	struct mb_progress *pr = mb_progress_new("texels", r->hdr.count);
-	struct weighing g = {0};
+	struct weighing g = { 0 };
 	int64_t start = 0, next = 0;
 	int cur = 0, pending = 0;
 	for (;;) {
@@ -312,16 +335,20 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 			for (size_t i = n; i < n + got; i++) {
 				const unsigned char *rec = raw[cur] + i * in_rs;
 				size_t bad = mbs_nonfinite(uf, rec);
-				r->index = next + (int64_t)i + 1;   /* for the messages */
+				r->index = next + (int64_t)i + 1; /* for the messages */
 				if (bad)
-					mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad, bad > 1 ? "s" : "");
+					mbs_die_record(r, "ukey has %zu NaN or infinite element%s",
+						bad, bad > 1 ? "s" : "");
 				mbs_get_f32(uf, rec, b->keys + i * (size_t)c->dim);
 				if (nf) {
 					mbs_get_i64(nf, rec, i64);
 					for (size_t s = 0; s < ki; s++) {
 						if (i64[s] < -1 || i64[s] >= (int64_t)c->m)
-							mbs_die_record(r, "nbr %lld is not a record of %s (%zu records)",
-								(long long)i64[s], match->name, c->m);
+							mbs_die_record(r,
+								"nbr %lld is not a record of %s "
+								"(%zu records)",
+								(long long)i64[s], match->name,
+								c->m);
 						b->nbr_in[i * ki + s] = (int32_t)i64[s];
 					}
 				}
@@ -340,13 +367,16 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 			weigh_wait(&g);
 			for (size_t i = 0; i < p->n; i++) {
 				if (p->failed[i])
-					mb_die("%s: record %lld: %s", r->name, (long long)(start + (int64_t)i + 1),
-						p->failed[i] == 2 ? "no neighbour (every nbr is -1)" :
-						"the weights could not be solved for");
+					mb_die("%s: record %lld: %s", r->name,
+						(long long)(start + (int64_t)i + 1),
+						p->failed[i] == 2
+							? "no neighbour (every nbr is -1)"
+							: "the weights could not be solved for");
 				for (size_t f = 0; f < l.out.nfields; f++)
 					if (l.from[f] >= 0)
 						memcpy(out + l.out.fields[f].offset,
-							praw + i * in_rs + r->hdr.fields[l.from[f]].offset,
+							praw + i * in_rs +
+								r->hdr.fields[l.from[f]].offset,
 							l.out.fields[f].size);
 				if (global) {
 					for (size_t s = 0; s < ko; s++)
@@ -384,7 +414,8 @@ static void process_stream(struct mbs_reader *r, const struct mbs_table *match, 
 	mbs_header_free(&l.out);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
 	mb_init(argc, argv, usage);
 	struct options o;

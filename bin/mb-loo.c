@@ -15,7 +15,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "brdf/mb-bvtable.h"
+#include "brdf/mb-vector-table.h"
 #include "boot/mb-knn.h"
 #include "boot/mb-match.h"
 
@@ -24,8 +24,8 @@ static const char usage[] =
 	"match.mbs reps.mbs";
 
 #define MAXGRID 32
-#define CONVEX_S MB_LLE_SUM_HARD   /* the sum weight that means convex */
-#define T_CHOOSE 2.0   /* standard errors an alternative must win by */
+#define CONVEX_S MB_LLE_SUM_HARD /* the sum weight that means convex */
+#define T_CHOOSE 2.0             /* standard errors an alternative must win by */
 /* A mean relative error this small is exact: float BRDF vectors round to
  * ~6e-8 an element, ~1e-14 in this metric, and below that the candidates
  * differ by rounding alone. */
@@ -34,19 +34,24 @@ static const char usage[] =
 struct options {
 	int nk, ns;
 	double kv[MAXGRID], sv[MAXGRID];
-	double outlier;     /* -o */
-	long long samples;  /* -n */
-	int no, ni;         /* -b */
-	int threads;        /* -j */
+	double outlier;    /* -o */
+	long long samples; /* -n */
+	int no, ni;        /* -b */
+	int threads;       /* -j */
 	const char *match, *reps;
 };
 
-static void parse_options(int argc, char **argv, struct options *o)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
 	static const double sdef[] = { 0, 0.01, 0.03, 0.1, 0.3, 1, 3, 10, CONVEX_S };
 	/* nk 0: mb-knn's default k for the table */
-	*o = (struct options){ .nk = 0, .outlier = 5, .samples = 500,
-		.no = MB_BRDFVEC_NO, .ni = MB_BRDFVEC_NI, .threads = 2 };
+	*o = (struct options){ .nk = 0,
+		.outlier = 5,
+		.samples = 500,
+		.no = MB_BRDFVEC_NO,
+		.ni = MB_BRDFVEC_NI,
+		.threads = 2 };
 	o->ns = (int)(sizeof sdef / sizeof *sdef);
 	memcpy(o->sv, sdef, sizeof sdef);
 	int c;
@@ -71,7 +76,7 @@ static void parse_options(int argc, char **argv, struct options *o)
 
 struct loo {
 	const struct options *o;
-	const char *name;      /* of the matching table */
+	const char *name; /* of the matching table */
 	size_t n, dim, ns, kmax;
 	const float *mv;       /* n x dim matching vectors */
 	const size_t *rep;     /* representative of each */
@@ -80,14 +85,15 @@ struct loo {
 	float *dist;           /* their distances */
 	double limit[MAXGRID]; /* outlier distance of each k */
 	const struct mb_bvtable *bv;
-	size_t *slot;          /* item -> row of bv (or SIZE_MAX) */
-	double *err;           /* per sample, k and sum weight (and last the
+	size_t *slot; /* item -> row of bv (or SIZE_MAX) */
+	double *err;  /* per sample, k and sum weight (and last the
 	                        * nearest): relative errors */
 };
 
 /* the kmax nearest items of another representative than sample s's, by
  * insertion into a sorted list (n is at most a few hundred thousand) */
-static void find_neighbours(void *ctx, int block, void *scratch)
+static void
+find_neighbours(void *ctx, int block, void *scratch)
 {
 	struct loo *l = ctx;
 	(void)scratch;
@@ -116,7 +122,8 @@ static void find_neighbours(void *ctx, int block, void *scratch)
 
 /* as mb-knn: neighbour j of a sample is kept when it exists and is the
  * nearest or within the outlier limit of k number ki */
-static int kept(const struct loo *l, int ki, const size_t *nb, const float *di, size_t j)
+static int
+kept(const struct loo *l, int ki, const size_t *nb, const float *di, size_t j)
 {
 	double lim = l->limit[ki];
 	return nb[j] != SIZE_MAX && (j == 0 || lim <= 0 || di[j] <= lim);
@@ -129,20 +136,22 @@ struct scratch {
 	float *rec;
 };
 
-static void *scratch_new(void *ctx)
+static void *
+scratch_new(void *ctx)
 {
 	struct loo *l = ctx;
 	struct scratch *s = mb_malloc(sizeof *s);
 	s->idx = mb_mallocarray(l->kmax, sizeof *s->idx);
 	s->w = mb_mallocarray(l->kmax, sizeof *s->w);
-	s->work = mb_mallocarray(mb_lle_work_size(MB_LLE_SOFT, (int)l->dim, (int)l->kmax) + 1,
-		sizeof *s->work);
+	s->work = mb_mallocarray(
+		mb_lle_work_size(MB_LLE_SOFT, (int)l->dim, (int)l->kmax) + 1, sizeof *s->work);
 	s->cand = mb_mallocarray(l->kmax, sizeof *s->cand);
 	s->rec = mb_mallocarray(l->bv->size, sizeof *s->rec);
 	return s;
 }
 
-static void scratch_free(void *p)
+static void
+scratch_free(void *p)
 {
 	struct scratch *s = p;
 	free(s->idx);
@@ -153,13 +162,15 @@ static void scratch_free(void *p)
 	free(s);
 }
 
-static const float *bvec(const struct loo *l, size_t item)
+static const float *
+bvec(const struct loo *l, size_t item)
 {
 	return l->bv->vec + l->slot[item] * l->bv->size;
 }
 
 /* every (k, s) reconstruction of sample `block`, and the nearest */
-static void rebuild(void *ctx, int block, void *scratch)
+static void
+rebuild(void *ctx, int block, void *scratch)
 {
 	struct loo *l = ctx;
 	struct scratch *sc = scratch;
@@ -184,7 +195,8 @@ static void rebuild(void *ctx, int block, void *scratch)
 			}
 			struct mb_lle_params par = { .eps = 1e-6, .sum_weight = o->sv[si] };
 			enum mb_lle_method m = o->sv[si] > 0 ? MB_LLE_SOFT : MB_LLE_NONNEG;
-			if (mb_lle_weights(m, (int)l->dim, n, key, sc->cand, NULL, &par, sc->w, sc->work)) {
+			if (mb_lle_weights(m, (int)l->dim, n, key, sc->cand, NULL, &par, sc->w,
+				    sc->work)) {
 				*e = NAN;
 				continue;
 			}
@@ -203,7 +215,8 @@ static void rebuild(void *ctx, int block, void *scratch)
 }
 
 /* error of sample s with k number ki and sum weight number si (ns: nearest) */
-static double err_at(const struct loo *l, size_t s, int ki, int si)
+static double
+err_at(const struct loo *l, size_t s, int ki, int si)
 {
 	size_t nsw = (size_t)l->o->ns + 1;
 	return l->err[(s * (size_t)l->o->nk + (size_t)ki) * nsw + (size_t)si];
@@ -212,8 +225,8 @@ static double err_at(const struct loo *l, size_t s, int ki, int si)
 /* mean of (k, s) over the samples that every candidate rebuilt, in sample
  * order; with rk >= 0, the mean and standard error of the paired difference
  * from the reference candidate instead */
-static void stats(const struct loo *l, const char *ok, int ki, int si, int rk, int rs,
-	double *mean, double *se)
+static void
+stats(const struct loo *l, const char *ok, int ki, int si, int rk, int rs, double *mean, double *se)
 {
 	double sum = 0, sum2 = 0;
 	size_t n = 0;
@@ -228,7 +241,8 @@ static void stats(const struct loo *l, const char *ok, int ki, int si, int rk, i
 	*se = n ? sqrt(var > 0 ? var / (double)n : 0) : NAN;
 }
 
-static void print_name(const char *what, double k, double s, double v)
+static void
+print_name(const char *what, double k, double s, double v)
 {
 	if (s >= CONVEX_S)
 		printf("%s_k%g_convex %.9g\n", what, k, v);
@@ -241,7 +255,8 @@ static void print_name(const char *what, double k, double s, double v)
  * replaces it when its paired difference is below -T_CHOOSE standard errors
  * (of equal means, the first k and the largest sum weight).  When the
  * reference is EXACT, the largest sum weight that is EXACT too. */
-static void report(const struct loo *l)
+static void
+report(const struct loo *l)
 {
 	const struct options *o = l->o;
 	char *ok = mb_malloc(l->ns);
@@ -297,7 +312,8 @@ static void report(const struct loo *l)
 /* the held-out samples and their neighbours, and mb-knn's outlier limit for
  * each k: o times the mean distance over the neighbourhoods, of at most
  * MB_KNN_K_LOCAL */
-static void neighbours(struct loo *l, const struct options *o)
+static void
+neighbours(struct loo *l, const struct options *o)
 {
 	/* evenly spaced samples: the same items whatever the thread count */
 	l->ns = (size_t)o->samples < l->n ? (size_t)o->samples : l->n;
@@ -325,7 +341,8 @@ static void neighbours(struct loo *l, const struct options *o)
 }
 
 /* BRDF vectors of the samples and their neighbours only */
-static void brdf_vectors(struct loo *l, const struct options *o, const struct mbs_table *rt,
+static void
+brdf_vectors(struct loo *l, const struct options *o, const struct mbs_table *rt,
 	const double *frames, struct mb_bvtable *bv)
 {
 	l->slot = mb_mallocarray(l->n, sizeof *l->slot);
@@ -352,7 +369,8 @@ static void brdf_vectors(struct loo *l, const struct options *o, const struct mb
 	free(iframe);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
 	struct options o;
 	mb_init(argc, argv, usage);
@@ -375,15 +393,19 @@ int main(int argc, char **argv)
 		nrep += !seen[l.rep[i]], seen[l.rep[i]] = 1;
 	free(seen);
 	if (nrep < 2)
-		mb_die("%s: vectors of %zu representative; leaving one out needs 2", mt->name, nrep);
+		mb_die("%s: vectors of %zu representative; leaving one out needs 2", mt->name,
+			nrep);
 
 	neighbours(&l, &o);
 	struct mb_bvtable bv;
 	brdf_vectors(&l, &o, rt, mi.frames, &bv);
 	size_t per = (size_t)o.nk * ((size_t)o.ns + 1);
 	l.err = mb_mallocarray(l.ns, per * sizeof *l.err);
-	struct mb_blocks b = { .nblocks = (int)l.ns, .run = rebuild, .scratch_new = scratch_new,
-		.scratch_free = scratch_free, .ctx = &l };
+	struct mb_blocks b = { .nblocks = (int)l.ns,
+		.run = rebuild,
+		.scratch_new = scratch_new,
+		.scratch_free = scratch_free,
+		.ctx = &l };
 	mb_run_blocks(&b, o.threads);
 	report(&l);
 	mb_close_stdout();

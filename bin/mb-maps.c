@@ -21,32 +21,33 @@ static const char usage[] = "mb-maps [-j threads] -o dir reps.mbs match.mbs < we
 struct options {
 	const char *dir;
 	const char *reps, *match;
-	int threads;     /* -j */
+	int threads; /* -j */
 };
 
 /* A match record as mb-maps needs it.  Rep and frame side by side: a texel
  * looks up k records scattered over the table, one cache miss each. */
 struct ref {
 	int32_t rep;
-	float frame[9];           /* identity when match.mbs has none */
+	float frame[9]; /* identity when match.mbs has none */
 };
 
 /* What one texel becomes, and the tables that resolve it. */
 struct maps {
 	size_t nreps, nmatch;
-	struct ref *ref;          /* per match record */
-	int framed;               /* match.mbs has frames (references) */
-	float *rep_rho, *rep_cs;  /* 3 per representative */
+	struct ref *ref;         /* per match record */
+	int framed;              /* match.mbs has frames (references) */
+	float *rep_rho, *rep_cs; /* 3 per representative */
 	int k;
 	const struct mbs_field *nbr, *w;
 	/* output */
 	struct mbs_header out;
 	const struct mbs_field *o_rep, *o_rho, *o_cs, *o_frame, *o_normal, *o_tangent;
-	int *pass_in, *pass_out;  /* field indices copied as they are */
+	int *pass_in, *pass_out; /* field indices copied as they are */
 	int npass;
 };
 
-static char *join(const char *dir, const char *name)
+static char *
+join(const char *dir, const char *name)
 {
 	size_t n = strlen(dir) + strlen(name) + 2;
 	char *p = mb_malloc(n);
@@ -55,11 +56,12 @@ static char *join(const char *dir, const char *name)
 }
 
 /* mkdir -p */
-static void make_dir(const char *dir)
+static void
+make_dir(const char *dir)
 {
 	char *p = mb_strdup(dir);
 	struct stat st;
-	for (char *s = p + 1; ; s++) {
+	for (char *s = p + 1;; s++) {
 		char c = *s;
 		if (c != '/' && c != 0)
 			continue;
@@ -77,10 +79,11 @@ static void make_dir(const char *dir)
 	free(p);
 }
 
-static const float identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+static const float identity[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
 
 /* A frame as stored (f32, row-major): a rotation within f32 rounding. */
-static int bad_frame(const float *R)
+static int
+bad_frame(const float *R)
 {
 	for (int a = 0; a < 3; a++)
 		for (int b = 0; b < 3; b++) {
@@ -107,13 +110,14 @@ static int bad_frame(const float *R)
 
 struct bulk_reader {
 	struct mbs_reader *r;
-	size_t chunk;        /* records a call reads at most */
-	int short_read;      /* the last fread stopped early: report it next */
-	int partial;         /* ... inside a record */
-	int read_errno;      /* ... on a read error (errno then) */
+	size_t chunk;   /* records a call reads at most */
+	int short_read; /* the last fread stopped early: report it next */
+	int partial;    /* ... inside a record */
+	int read_errno; /* ... on a read error (errno then) */
 };
 
-static void bulk_init(struct bulk_reader *b, struct mbs_reader *r)
+static void
+bulk_init(struct bulk_reader *b, struct mbs_reader *r)
 {
 	memset(b, 0, sizeof *b);
 	b->r = r;
@@ -124,7 +128,8 @@ static void bulk_init(struct bulk_reader *b, struct mbs_reader *r)
 
 /* Up to max (<= b->chunk) records into buf; r->index counts them.  0 at the
  * end of the stream. */
-static size_t bulk_read(struct bulk_reader *b, unsigned char *buf, size_t max)
+static size_t
+bulk_read(struct bulk_reader *b, unsigned char *buf, size_t max)
 {
 	struct mbs_reader *r = b->r;
 	size_t rs = r->hdr.record_size;
@@ -173,8 +178,8 @@ static size_t bulk_read(struct bulk_reader *b, unsigned char *buf, size_t max)
  * as a stream, a chunk at a time, and the vectors dropped, so 864k
  * references cost 40 bytes each.  The arrays are sized by the records
  * actually present (mbs_count_present), never by a COUNT alone. */
-static void load_tables(struct maps *m, const struct mbs_table *reps,
-	struct mbs_table *match)
+static void
+load_tables(struct maps *m, const struct mbs_table *reps, struct mbs_table *match)
 {
 	struct mb_brdf_fields bf;
 	mb_brdf_find_fields(&bf, &reps->hdr, reps->name);
@@ -189,12 +194,14 @@ static void load_tables(struct maps *m, const struct mbs_table *reps,
 		mbs_get_f32(bf.c_s, rec, m->rep_cs + 3 * i);
 		for (int c = 0; c < 3; c++)
 			if (!isfinite(m->rep_rho[3 * i + c]) || !isfinite(m->rep_cs[3 * i + c]))
-				mb_die("%s: record %zu: rho_d or c_s not finite", reps->name, i + 1);
+				mb_die("%s: record %zu: rho_d or c_s not finite", reps->name,
+					i + 1);
 	}
 	struct mbs_reader *rd = mbs_open(match->name);
 	const struct mbs_field *rf = mbs_need_field(&rd->hdr, "rep", 1, rd->name);
-	const struct mbs_field *ff = mbs_find_field(&rd->hdr, "frame") >= 0 ?
-		mbs_need_field(&rd->hdr, "frame", 9, rd->name) : NULL;
+	const struct mbs_field *ff = mbs_find_field(&rd->hdr, "frame") >= 0
+		? mbs_need_field(&rd->hdr, "frame", 9, rd->name)
+		: NULL;
 	int64_t present = mbs_count_present(rd);
 	size_t cap = present > 0 ? (size_t)present : 0, rs = rd->hdr.record_size, n;
 	struct bulk_reader b;
@@ -215,8 +222,8 @@ static void load_tables(struct maps *m, const struct mbs_table *reps,
 			int64_t r;
 			mbs_get_i64(rf, rec, &r);
 			if (r < 0 || (uint64_t)r >= m->nreps)
-				mb_die("%s: record %zu: rep %lld is not a record of %s (%zu)", rd->name,
-					i + 1, (long long)r, reps->name, m->nreps);
+				mb_die("%s: record %zu: rep %lld is not a record of %s (%zu)",
+					rd->name, i + 1, (long long)r, reps->name, m->nreps);
 			m->ref[i].rep = (int32_t)r;
 			if (ff) {
 				mbs_get_f32(ff, rec, m->ref[i].frame);
@@ -240,8 +247,9 @@ static void load_tables(struct maps *m, const struct mbs_table *reps,
 
 /* The svbrdf.mbs layout: the input's fields minus the key vectors (and any
  * field we rewrite), then rep, rho_d, c_s. */
-static void output_header(struct maps *m, const struct mbs_header *in, const char *src,
-	const struct options *o, const struct mbs_table *reps, const struct mbs_table *match)
+static void
+output_header(struct maps *m, const struct mbs_header *in, const char *src, const struct options *o,
+	const struct mbs_table *reps, const struct mbs_table *match)
 {
 	static const char *const dropped[] = { "key", "ukey", "rep", "rho_d", "c_s", "frame",
 		"normal", "tangent" };
@@ -298,10 +306,12 @@ static void output_header(struct maps *m, const struct mbs_header *in, const cha
  * perpendicular to n and normalised.  Degenerate sums fall back to the
  * heaviest slot's vectors.
  */
-static void texel_frame(int k, const int *slot, const float *w, const float *frames,
-	float nout[3], float tout[3])   /* frames: 9 per slot */
+static void
+texel_frame(int k, const int *slot, const float *w, const float *frames, float nout[3],
+	float tout[3]) /* frames: 9 per slot */
 {
-	double n[3] = {0}, t[3] = {0}, ref[3] = {1, 0, 0}, refn[3] = {0, 0, 1}, best = -HUGE_VAL;
+	double n[3] = { 0 }, t[3] = { 0 }, ref[3] = { 1, 0, 0 }, refn[3] = { 0, 0, 1 },
+	       best = -HUGE_VAL;
 	for (int s = 0; s < k; s++)
 		if (slot[s] >= 0 && w[s] > best) {
 			const float *R = frames + 9 * (size_t)s;
@@ -335,7 +345,7 @@ static void texel_frame(int k, const int *slot, const float *w, const float *fra
 		for (int e = 0; e < 3; e++)
 			t[e] = ref[e] - tn * n[e];
 		len = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
-		if (!(len > 1e-6))   /* the tangent was the normal: any perpendicular */
+		if (!(len > 1e-6)) /* the tangent was the normal: any perpendicular */
 			t[0] = n[2], t[1] = 0, t[2] = -n[0], len = sqrt(n[0] * n[0] + n[2] * n[2]);
 	}
 	for (int e = 0; e < 3; e++) {
@@ -345,7 +355,8 @@ static void texel_frame(int k, const int *slot, const float *w, const float *fra
 }
 
 /* The copy of the table: its own header, our command line as history. */
-static void copy_reps(const struct mbs_table *reps, const char *path)
+static void
+copy_reps(const struct mbs_table *reps, const char *path)
 {
 	struct mbs_header h;
 	mbs_header_derive(&h, &reps->hdr);
@@ -357,25 +368,34 @@ static void copy_reps(const struct mbs_table *reps, const char *path)
 	mbs_header_free(&h);
 }
 
-static struct mb_image_writer *open_map(const char *dir, const char *name, int width,
-	int height, int channels, const char *const *names)
+static struct mb_image_writer *
+open_map(const char *dir, const char *name, int width, int height, int channels,
+	const char *const *names)
 {
 	char *path = join(dir, name);
-	struct mb_image_opts io = {0};
+	struct mb_image_opts io = { 0 };
 	io.bits = 32;
-	struct mb_image_writer *w = mb_image_writer_open(path, MB_IMG_EXR, width, height,
-		channels, names, &io);
+	struct mb_image_writer *w = mb_image_writer_open(
+		path, MB_IMG_EXR, width, height, channels, names, &io);
 	free(path);
 	return w;
 }
 
 /* The outputs written row by row: the EXR maps, in the order they are
  * opened and closed, and svbrdf.mbs. */
-enum { MAP_WEIGHTS, MAP_DIFFUSE, MAP_SPECULAR, MAP_NORMAL, MAP_TANGENT, NMAPS,
-	OUT_SVBRDF = NMAPS, NOUT };
+enum {
+	MAP_WEIGHTS,
+	MAP_DIFFUSE,
+	MAP_SPECULAR,
+	MAP_NORMAL,
+	MAP_TANGENT,
+	NMAPS,
+	OUT_SVBRDF = NMAPS,
+	NOUT
+};
 
 #define MAX_THREADS 16
-#define RING_ROWS 4     /* rows the reading thread may run ahead of a writer */
+#define RING_ROWS 4 /* rows the reading thread may run ahead of a writer */
 
 /*
  * The outputs written on threads.  ZIP-compressing the EXR maps is most of
@@ -387,10 +407,10 @@ enum { MAP_WEIGHTS, MAP_DIFFUSE, MAP_SPECULAR, MAP_NORMAL, MAP_TANGENT, NMAPS,
  * threads follow it row by row with theirs.
  */
 struct output {
-	struct mb_image_writer *w;   /* a map, or NULL: not written (no frames; k = 0) */
-	struct mbs_writer *mbs;      /* svbrdf.mbs */
-	size_t row_bytes;            /* one row of it */
-	double cost;                 /* per texel, for start_writers */
+	struct mb_image_writer *w; /* a map, or NULL: not written (no frames; k = 0) */
+	struct mbs_writer *mbs;    /* svbrdf.mbs */
+	size_t row_bytes;          /* one row of it */
+	double cost;               /* per texel, for start_writers */
 	int thread;
 };
 
@@ -402,13 +422,17 @@ struct writers {
 	long height;
 	pthread_mutex_t lock;
 	pthread_cond_t changed;
-	long produced;                  /* rows complete in the ring */
-	long consumed[MAX_THREADS];     /* rows thread t has written */
-	struct writer_arg { struct writers *wr; int t; } arg[MAX_THREADS];
+	long produced;              /* rows complete in the ring */
+	long consumed[MAX_THREADS]; /* rows thread t has written */
+	struct writer_arg {
+		struct writers *wr;
+		int t;
+	} arg[MAX_THREADS];
 	pthread_t tid[MAX_THREADS];
 };
 
-static void write_rows_of(struct writers *wr, int t, long y)
+static void
+write_rows_of(struct writers *wr, int t, long y)
 {
 	for (int i = 0; i < NOUT; i++) {
 		struct output *o = &wr->out[i];
@@ -425,7 +449,8 @@ static void write_rows_of(struct writers *wr, int t, long y)
 	}
 }
 
-static void *map_writer(void *p)
+static void *
+map_writer(void *p)
 {
 	struct writer_arg *a = p;
 	struct writers *wr = a->wr;
@@ -448,7 +473,8 @@ static void *map_writer(void *p)
  * reading thread starts with read_cost, its own work.  Threads left without
  * an output are not started.
  */
-static void start_writers(struct writers *wr, int threads, double read_cost)
+static void
+start_writers(struct writers *wr, int threads, double read_cost)
 {
 	double load[MAX_THREADS] = { read_cost };
 	int used[MAX_THREADS] = { 1 }, order[NOUT], n = 0;
@@ -457,7 +483,7 @@ static void start_writers(struct writers *wr, int threads, double read_cost)
 	for (int i = 0; i < NOUT; i++)
 		if (wr->out[i].row_bytes)
 			order[n++] = i;
-	for (int a = 1; a < n; a++)   /* stable: by cost, decreasing */
+	for (int a = 1; a < n; a++) /* stable: by cost, decreasing */
 		for (int b = a; b > 0 && wr->out[order[b]].cost > wr->out[order[b - 1]].cost; b--) {
 			int t = order[b];
 			order[b] = order[b - 1];
@@ -482,7 +508,8 @@ static void start_writers(struct writers *wr, int threads, double read_cost)
 	wr->nslots = wr->nthreads > 1 ? RING_ROWS : 1;
 	for (int s = 0; s < wr->nslots; s++)
 		for (int i = 0; i < NOUT; i++)
-			wr->row[s][i] = wr->out[i].row_bytes ? mb_malloc(wr->out[i].row_bytes) : NULL;
+			wr->row[s][i] = wr->out[i].row_bytes ? mb_malloc(wr->out[i].row_bytes)
+							     : NULL;
 	pthread_mutex_init(&wr->lock, NULL);
 	pthread_cond_init(&wr->changed, NULL);
 	for (int t = 1; t < wr->nthreads; t++) {
@@ -493,7 +520,8 @@ static void start_writers(struct writers *wr, int threads, double read_cost)
 }
 
 /* The ring slot for row y, once every thread has written row y - nslots. */
-static void *const *row_slot(struct writers *wr, long y)
+static void *const *
+row_slot(struct writers *wr, long y)
 {
 	if (wr->nthreads > 1 && y >= wr->nslots) {
 		pthread_mutex_lock(&wr->lock);
@@ -511,7 +539,8 @@ static void *const *row_slot(struct writers *wr, long y)
 	return wr->row[y % wr->nslots];
 }
 
-static void row_done(struct writers *wr, long y)
+static void
+row_done(struct writers *wr, long y)
 {
 	write_rows_of(wr, 0, y);
 	if (wr->nthreads > 1) {
@@ -522,7 +551,8 @@ static void row_done(struct writers *wr, long y)
 	}
 }
 
-static void stop_writers(struct writers *wr)
+static void
+stop_writers(struct writers *wr)
 {
 	for (int t = 1; t < wr->nthreads; t++)
 		pthread_join(wr->tid[t], NULL);
@@ -551,8 +581,8 @@ struct texel_scratch {
 
 #if defined(__GNUC__) && defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
 /* always_inline: GCC otherwise finds the call free of effects and drops it */
-static inline __attribute__((always_inline)) void prefetch_refs(const struct maps *m,
-	const unsigned char *rec)
+static inline __attribute__((always_inline)) void
+prefetch_refs(const struct maps *m, const unsigned char *rec)
 {
 	if (m->nbr->type != MBS_I32)
 		return;
@@ -564,15 +594,17 @@ static inline __attribute__((always_inline)) void prefetch_refs(const struct map
 	}
 }
 #else
-static void prefetch_refs(const struct maps *m, const unsigned char *rec)
+static void
+prefetch_refs(const struct maps *m, const unsigned char *rec)
 {
 	(void)m, (void)rec;
 }
 #endif
 
 /* One texel: its svbrdf.mbs record and pixels, at x in the rows. */
-static void texel(const struct maps *m, struct mbs_reader *r, const char *match_name,
-	int free_sum, const unsigned char *rec, struct texel_scratch *sc, void *const *rows, long x)
+static void
+texel(const struct maps *m, struct mbs_reader *r, const char *match_name, int free_sum,
+	const unsigned char *rec, struct texel_scratch *sc, void *const *rows, long x)
 {
 	float *const *row = (float *const *)rows;
 	unsigned char *orec = (unsigned char *)rows[OUT_SVBRDF] + (size_t)x * m->out.record_size;
@@ -580,11 +612,13 @@ static void texel(const struct maps *m, struct mbs_reader *r, const char *match_
 	mbs_get_i64(m->nbr, rec, sc->nbr64);
 	mbs_get_f32(m->w, rec, sc->w);
 	for (int s = 0; s < k; s++)
-		sc->nbr[s] = sc->nbr64[s] < -2 ? -2 : sc->nbr64[s] > (int64_t)1 << 30 ? 1 << 30 : (int)sc->nbr64[s];
+		sc->nbr[s] = sc->nbr64[s] < -2            ? -2
+			: sc->nbr64[s] > (int64_t)1 << 30 ? 1 << 30
+							  : (int)sc->nbr64[s];
 	const char *msg = mb_weights_check(k, sc->nbr, sc->w, m->nmatch, free_sum);
 	if (msg)
 		mbs_die_record(r, "%s (nbr against %s's %zu records)", msg, match_name, m->nmatch);
-	double rho[3] = {0}, cs[3] = {0};
+	double rho[3] = { 0 }, cs[3] = { 0 };
 	float *wp = row[MAP_WEIGHTS] ? row[MAP_WEIGHTS] + (size_t)x * 2 * mk : NULL;
 	for (int s = 0; s < k; s++) {
 		int rep = sc->nbr[s] >= 0 ? m->ref[sc->nbr[s]].rep : -1;
@@ -611,7 +645,8 @@ static void texel(const struct maps *m, struct mbs_reader *r, const char *match_
 	if (m->framed) {
 		float *n = row[MAP_NORMAL] + 3 * x, *t = row[MAP_TANGENT] + 3 * x;
 		for (int s = 0; s < k; s++)
-			memcpy(sc->fslots + 9 * s, sc->nbr[s] >= 0 ? m->ref[sc->nbr[s]].frame : identity,
+			memcpy(sc->fslots + 9 * s,
+				sc->nbr[s] >= 0 ? m->ref[sc->nbr[s]].frame : identity,
 				sizeof identity);
 		texel_frame(k, sc->nbr, sc->w, sc->fslots, n, t);
 		mbs_put_f32(m->o_frame, orec, sc->fslots);
@@ -635,9 +670,10 @@ static void texel(const struct maps *m, struct mbs_reader *r, const char *match_
 #define COST_MAP(channels, framed) ((framed) ? 1.7 * (channels) : (double)(channels))
 #define COST_MBS(record_bytes) ((double)(record_bytes) / 70.0)
 
-static void run(const struct options *o)
+static void
+run(const struct options *o)
 {
-	struct maps m = {0};
+	struct maps m = { 0 };
 	struct mbs_table *reps = mbs_load_table(o->reps);
 	/* match.mbs: its header and rep/frame fields only (load_tables) */
 	struct mbs_table *match = mb_calloc(1, sizeof *match);
@@ -649,8 +685,8 @@ static void run(const struct options *o)
 	long width = r->hdr.width, height = r->hdr.height;
 	int free_sum = mb_weights_free_sum(&r->hdr);
 	if (r->hdr.count >= 0 && r->hdr.count != (int64_t)width * height)
-		mb_die("%s: COUNT=%lld but WIDTH x HEIGHT = %ld", r->name,
-			(long long)r->hdr.count, width * height);
+		mb_die("%s: COUNT=%lld but WIDTH x HEIGHT = %ld", r->name, (long long)r->hdr.count,
+			width * height);
 	m.out.count = (int64_t)width * height;
 	if (width > MB_IMAGE_MAX_DIM || height > MB_IMAGE_MAX_DIM)
 		mb_die("%s: %ldx%ld texels is larger than an image may be", r->name, width, height);
@@ -659,7 +695,8 @@ static void run(const struct options *o)
 	char *svbrdf_path = join(o->dir, "svbrdf.mbs"), *reps_path = join(o->dir, "reps.mbs");
 	int k = m.k, mk = k < MAX_MAP_SLOTS ? k : MAX_MAP_SLOTS;
 	if (mk < k)
-		mb_warn("weights.exr holds the first %d of %d slots a texel (svbrdf.mbs has all)", mk, k);
+		mb_warn("weights.exr holds the first %d of %d slots a texel (svbrdf.mbs has all)",
+			mk, k);
 	char **wnames = mb_calloc((size_t)(2 * mk + 1), sizeof(char *));
 	for (int s = 0; s < mk; s++) {
 		char buf[32];
@@ -669,8 +706,8 @@ static void run(const struct options *o)
 		wnames[mk + s] = mb_strdup(buf);
 	}
 	static const char *const rgb[] = { "R", "G", "B" };
-	static const char *const map_name[NMAPS] = { "weights.exr", "diffuse.exr",
-		"specular.exr", "normal.exr", "tangent.exr" };
+	static const char *const map_name[NMAPS] = { "weights.exr", "diffuse.exr", "specular.exr",
+		"normal.exr", "tangent.exr" };
 	struct writers wr = { .height = height, .width = width };
 	for (int i = 0; i < NMAPS; i++) {
 		int ch = i == MAP_WEIGHTS ? 2 * mk : 3;
@@ -716,7 +753,7 @@ static void run(const struct options *o)
 				prefetch_refs(&m, buf + (j + PREFETCH_AHEAD) * rs);
 			if (x == 0)
 				row = row_slot(&wr, y);
-			r->index = first + (int64_t)j + 1;   /* for mbs_die_record */
+			r->index = first + (int64_t)j + 1; /* for mbs_die_record */
 			texel(&m, r, o->match, free_sum, buf + j * rs, &sc, row, x);
 			if (x == width - 1) {
 				row_done(&wr, y);
@@ -739,17 +776,26 @@ static void run(const struct options *o)
 	for (int s = 0; s < 2 * mk; s++)
 		free(wnames[s]);
 	free(wnames);
-	free(sc.nbr64); free(sc.nbr); free(sc.rep64); free(sc.w); free(sc.fslots);
-	free(svbrdf_path); free(reps_path);
-	free(m.ref); free(m.rep_rho); free(m.rep_cs);
-	free(m.pass_in); free(m.pass_out);
+	free(sc.nbr64);
+	free(sc.nbr);
+	free(sc.rep64);
+	free(sc.w);
+	free(sc.fslots);
+	free(svbrdf_path);
+	free(reps_path);
+	free(m.ref);
+	free(m.rep_rho);
+	free(m.rep_cs);
+	free(m.pass_in);
+	free(m.pass_out);
 	mbs_header_free(&m.out);
 	mbs_close(r);
 	mbs_free_table(reps);
 	mbs_free_table(match);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
 	struct options o = { .threads = 2 };
 	int c;

@@ -12,7 +12,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "probe/mb-condenser.h"
+#include "probe/mb-device.h"
 #include "probe/mb-ndffit.h"
 
 static const char usage[] =
@@ -32,7 +32,7 @@ struct ndf {
 	struct mb_ndffit *fit;
 	struct mb_brdf b;
 	uint8_t *cov;
-	float *rhobuf;                  /* the rho of a point's slices */
+	float *rhobuf; /* the rho of a point's slices */
 	unsigned char *orec;
 	long long points, failed;
 };
@@ -75,9 +75,11 @@ setup(struct ndf *n, const char *path)
 		mbs_set(&n->oh, "NDF_FIT", "rounds=%d box=%d prior=%g max_residual=%g eta=%g",
 			n->fo.iters, n->fo.box, n->fo.prior, n->fo.max_residual, n->fo.eta);
 	else
-		mbs_set(&n->oh, "NDF_FIT", "rounds=%d box=%d prior=%g max_residual=%g "
-			"eta=fitted-from-%g-else-%g", n->fo.iters, n->fo.box, n->fo.prior,
-			n->fo.max_residual, n->fo.eta0, n->fo.eta_none);
+		mbs_set(&n->oh, "NDF_FIT",
+			"rounds=%d box=%d prior=%g max_residual=%g "
+			"eta=fitted-from-%g-else-%g",
+			n->fo.iters, n->fo.box, n->fo.prior, n->fo.max_residual, n->fo.eta0,
+			n->fo.eta_none);
 	mb_brdf_add_fields(&n->oh, n->fo.res);
 	size_t R2 = (size_t)n->fo.res * n->fo.res;
 	mbs_add_field(&n->oh, "coverage", MBS_U8, R2);
@@ -129,12 +131,13 @@ finish_point(struct ndf *n, unsigned char **recs, int ns, long long point)
 		return;
 	}
 	if (n->verbose)
-		fprintf(stderr, "%s: point %lld: residual %.4g, covered %.3f, eta %.3f (gain %.3g), "
+		fprintf(stderr,
+			"%s: point %lld: residual %.4g, covered %.3f, eta %.3f (gain %.3g), "
 			"c_s %.4g %.4g %.4g, rho_d %.4g %.4g %.4g, fill %s %.3g,%.3g,%.1f\n",
 			mb_progname(), point, info.residual, info.covered, n->b.eta, info.eta_gain,
 			n->b.c_s[0], n->b.c_s[1], n->b.c_s[2], n->b.rho_d[0], n->b.rho_d[1],
 			n->b.rho_d[2], info.lobe_kind == MB_NDF_GGX ? "ggx" : "beckmann",
-			info.lobe[0], info.lobe[1], info.lobe[2] * 180 / 3.14159265358979);
+			info.lobe[0], info.lobe[1], info.lobe[2] * 180 / MB_PI);
 	memset(n->orec, 0, n->oh.record_size);
 	for (int k = 0; k < n->npass; k++)
 		memcpy(n->orec + n->oh.fields[n->pass_out[k]].offset,
@@ -187,15 +190,15 @@ main(int argc, char **argv)
 			mbs_die_record(n.rd, "light or rho not finite");
 		if (ns && pt != cur) {
 			if (want && ns != want)
-				mbs_die_record(n.rd, "point %lld has %d slices, expected %d",
-					cur, ns, want);
+				mbs_die_record(n.rd, "point %lld has %d slices, expected %d", cur,
+					ns, want);
 			want = ns;
 			finish_point(&n, recs, ns, cur);
 			ns = 0;
 		}
 		if (ns == MB_DEVICE_MAX_LEDS)
-			mbs_die_record(n.rd, "point %lld has more than %d slices",
-				(long long)pt, MB_DEVICE_MAX_LEDS);
+			mbs_die_record(n.rd, "point %lld has more than %d slices", (long long)pt,
+				MB_DEVICE_MAX_LEDS);
 		cur = pt;
 		memcpy(recs[ns++], rec, n.rd->hdr.record_size);
 	}

@@ -13,7 +13,6 @@
 #include "mb.h"
 #include "photo/mb-camera.h"
 
-#define PI 3.14159265358979323846
 
 static const char usage[] =
 	"mb-pose [-f focal_mm] [-x sensor_mm] [-F focal_px] [-i width,height | -I image] "
@@ -27,7 +26,8 @@ view_spread(const struct mb_camera *c)
 {
 	double worst = 0;
 	for (int k = 0; k < 4; k++) {
-		double x[3] = { ((k & 1) - 0.5) * c->sample[0], ((k >> 1) - 0.5) * c->sample[1], 0 };
+		double x[3] = { ((k & 1) - 0.5) * c->sample[0], ((k >> 1) - 0.5) * c->sample[1],
+			0 };
 		double o[3], n = 0, d = 0;
 		for (int a = 0; a < 3; a++) {
 			o[a] = c->centre[a] - x[a];
@@ -58,7 +58,7 @@ main(int argc, char **argv)
 		case 'F': fpx = mb_opt_real(optarg, 1, 1e7, "-F"); break;
 		case 'i':
 			if (mb_opt_reals(optarg, dims, 2, 1, MB_IMAGE_MAX_DIM, "-i") != 2 ||
-			    dims[0] != floor(dims[0]) || dims[1] != floor(dims[1]))
+				dims[0] != floor(dims[0]) || dims[1] != floor(dims[1]))
 				mb_usage_error("-i: expected width,height in pixels");
 			break;
 		case 'I': image = optarg; break;
@@ -79,7 +79,8 @@ main(int argc, char **argv)
 			break;
 		case 'c':
 			if (mb_opt_reals(optarg, corners, 8, -1e9, 1e9, "-c") != 8)
-				mb_usage_error("-c: expected 8 numbers, the four corners x,y in order");
+				mb_usage_error(
+					"-c: expected 8 numbers, the four corners x,y in order");
 			have_corners = 1;
 			break;
 		case 'o': out = optarg; break;
@@ -130,8 +131,8 @@ main(int argc, char **argv)
 	if ((err = mb_camera_pose(&cam, corners)))
 		mb_die("-c: %s", err);
 	if (have_ball) {
-		if (ball[0] + ball[2] < 0 || ball[1] + ball[2] < 0 || ball[0] - ball[2] > cam.width ||
-		    ball[1] - ball[2] > cam.height)
+		if (ball[0] + ball[2] < 0 || ball[1] + ball[2] < 0 ||
+			ball[0] - ball[2] > cam.width || ball[1] - ball[2] > cam.height)
 			mb_die("-b: the ball is not in the image");
 		memcpy(cam.ball, ball, sizeof ball);
 		cam.has_ball = 1;
@@ -139,10 +140,10 @@ main(int argc, char **argv)
 	if (out)
 		mb_camera_save(out, &cam, mb_cmdline());
 	printf("o_star %.9g,%.9g,%.9g\n", cam.view[0], cam.view[1], cam.view[2]);
-	printf("view_deg %.6f\n", acos(fmax(-1, fmin(1, cam.view[2]))) * 180 / PI);
-	printf("azimuth_deg %.6f\n", atan2(cam.view[1], cam.view[0]) * 180 / PI);
+	printf("view_deg %.6f\n", acos(fmax(-1, fmin(1, cam.view[2]))) * 180 / MB_PI);
+	printf("azimuth_deg %.6f\n", atan2(cam.view[1], cam.view[0]) * 180 / MB_PI);
 	printf("distance %.9g\n", cam.distance);
-	printf("view_spread_deg %.6f\n", view_spread(&cam) * 180 / PI);
+	printf("view_spread_deg %.6f\n", view_spread(&cam) * 180 / MB_PI);
 	mb_close_stdout();
 	return 0;
 }

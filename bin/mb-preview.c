@@ -15,17 +15,17 @@ static const char usage[] =
 enum tone { TONE_SRGB, TONE_SIGNED, TONE_LOG };
 
 struct options {
-	double stops;       /* -e */
-	int autoexp;        /* -a */
+	double stops; /* -e */
+	int autoexp;  /* -a */
 	int have_stops;
-	enum tone tone;     /* -t */
-	double decades;     /* -d */
-	int width;          /* -w: every panel resampled to this width; 0 keeps its own */
-	int columns;        /* -c: 0 = all panels in one row, at most 8 */
-	int gap;            /* -g */
-	const char *field;  /* -f */
-	int count;          /* -n */
-	const char *out;    /* -o */
+	enum tone tone;    /* -t */
+	double decades;    /* -d */
+	int width;         /* -w: every panel resampled to this width; 0 keeps its own */
+	int columns;       /* -c: 0 = all panels in one row, at most 8 */
+	int gap;           /* -g */
+	const char *field; /* -f */
+	int count;         /* -n */
+	const char *out;   /* -o */
 };
 
 /* One picture of the layout: linear RGB, rows top to bottom. */
@@ -39,7 +39,8 @@ struct panels {
 	size_t n, cap;
 };
 
-static struct panel *new_panel(struct panels *ps, int width, int height)
+static struct panel *
+new_panel(struct panels *ps, int width, int height)
 {
 	if (ps->n == ps->cap) {
 		ps->cap = ps->cap ? 2 * ps->cap : 8;
@@ -52,7 +53,8 @@ static struct panel *new_panel(struct panels *ps, int width, int height)
 	return p;
 }
 
-static int channel(const struct mb_image *img, const char *name)
+static int
+channel(const struct mb_image *img, const char *name)
 {
 	for (int c = 0; c < img->channels; c++)
 		if (strcmp(img->names[c], name) == 0)
@@ -61,11 +63,12 @@ static int channel(const struct mb_image *img, const char *name)
 }
 
 /* R, G, B when the image has them, else Y, else its first channel as grey. */
-static void add_image(struct panels *ps, const char *path)
+static void
+add_image(struct panels *ps, const char *path)
 {
 	struct mb_image img;
 	mb_image_load(path, &img);
-	int ch[3] = {channel(&img, "R"), channel(&img, "G"), channel(&img, "B")};
+	int ch[3] = { channel(&img, "R"), channel(&img, "G"), channel(&img, "B") };
 	if (ch[0] < 0 || ch[1] < 0 || ch[2] < 0) {
 		int y = channel(&img, "Y");
 		ch[0] = ch[1] = ch[2] = y >= 0 ? y : 0;
@@ -81,7 +84,8 @@ static void add_image(struct panels *ps, const char *path)
 /* A stream: a field of one or three elements of a spatial stream is one
  * panel; a field of R x R elements makes each of the first `count` records
  * a grey R x R panel (an NDF table, for one). */
-static void add_stream(struct panels *ps, const char *path, const struct options *o)
+static void
+add_stream(struct panels *ps, const char *path, const struct options *o)
 {
 	if (!o->field)
 		mb_usage_error("%s: a stream needs -f field", path);
@@ -96,7 +100,8 @@ static void add_stream(struct panels *ps, const char *path, const struct options
 		struct panel *p = new_panel(ps, (int)W, (int)H);
 		for (long i = 0; i < W * H; i++) {
 			if (!(rec = mbs_read(r)))
-				mb_die("%s: stream ends after %ld of %ld texels", r->name, i, W * H);
+				mb_die("%s: stream ends after %ld of %ld texels", r->name, i,
+					W * H);
 			mbs_get_f32(f, rec, v);
 			for (int c = 0; c < 3; c++)
 				p->rgb[3 * i + c] = v[n == 3 ? c : 0];
@@ -104,8 +109,10 @@ static void add_stream(struct panels *ps, const char *path, const struct options
 	} else {
 		long side = lround(sqrt((double)n));
 		if ((size_t)(side * side) != n)
-			mb_die("%s: field '%s' has %zu elements: neither a square table nor one or three "
-				"elements of a spatial stream", r->name, o->field, n);
+			mb_die("%s: field '%s' has %zu elements: neither a square table nor one or "
+			       "three "
+			       "elements of a spatial stream",
+				r->name, o->field, n);
 		int taken = 0;
 		while (taken < o->count && (rec = mbs_read(r))) {
 			struct panel *p = new_panel(ps, (int)side, (int)side);
@@ -121,7 +128,8 @@ static void add_stream(struct panels *ps, const char *path, const struct options
 	mbs_close(r);
 }
 
-static int is_stream(const char *path)
+static int
+is_stream(const char *path)
 {
 	char magic[5];
 	FILE *f = fopen(path, "rb");
@@ -134,7 +142,8 @@ static int is_stream(const char *path)
 
 /* Box filter down, nearest neighbour up: target pixel X covers source
  * columns [X W / w, (X + 1) W / w), at least one of them. */
-static void span(long X, long to, long from, long *a, long *b)
+static void
+span(long X, long to, long from, long *a, long *b)
 {
 	*a = X * from / to;
 	*b = (X + 1) * from / to;
@@ -142,7 +151,8 @@ static void span(long X, long to, long from, long *a, long *b)
 		*b = *a + 1;
 }
 
-static void resample(struct panel *p, int width)
+static void
+resample(struct panel *p, int width)
 {
 	if (width <= 0 || width == p->width)
 		return;
@@ -157,13 +167,14 @@ static void resample(struct panel *p, int width)
 		for (long X = 0; X < w; X++) {
 			long x0, x1;
 			span(X, w, W, &x0, &x1);
-			double s[3] = {0};
+			double s[3] = { 0 };
 			for (long y = y0; y < y1; y++)
 				for (long x = x0; x < x1; x++)
 					for (int c = 0; c < 3; c++)
 						s[c] += p->rgb[3 * (y * W + x) + c];
 			for (int c = 0; c < 3; c++)
-				out[3 * (Y * w + X) + c] = (float)(s[c] / ((double)(x1 - x0) * (y1 - y0)));
+				out[3 * (Y * w + X) + c] = (float)(s[c] /
+					((double)(x1 - x0) * (y1 - y0)));
 		}
 	}
 	free(p->rgb);
@@ -172,7 +183,8 @@ static void resample(struct panel *p, int width)
 	p->height = (int)h;
 }
 
-static int cmp_float(const void *a, const void *b)
+static int
+cmp_float(const void *a, const void *b)
 {
 	float x = *(const float *)a, y = *(const float *)b;
 	return (x > y) - (x < y);
@@ -180,7 +192,8 @@ static int cmp_float(const void *a, const void *b)
 
 /* The exposure, in stops, that puts the 99th percentile of the luminance of
  * all panels at 1; 0 when that is not positive. */
-static double auto_stops(const struct panels *ps)
+static double
+auto_stops(const struct panels *ps)
 {
 	size_t total = 0, k = 0;
 	for (size_t i = 0; i < ps->n; i++)
@@ -206,7 +219,8 @@ static double auto_stops(const struct panels *ps)
 	return stops;
 }
 
-static float srgb(double v)
+static float
+srgb(double v)
 {
 	if (!(v > 0))
 		return 0;
@@ -217,7 +231,8 @@ static float srgb(double v)
 
 /* Tone maps a panel in place to display values in [0, 1]; NaN and infinite
  * pixels become magenta, so that holes show. */
-static void tone_map(struct panel *p, const struct options *o, double stops)
+static void
+tone_map(struct panel *p, const struct options *o, double stops)
 {
 	size_t n = (size_t)p->width * (size_t)p->height;
 	double max = 0;
@@ -236,9 +251,7 @@ static void tone_map(struct panel *p, const struct options *o, double stops)
 		for (int k = 0; k < 3; k++) {
 			double v = c[k];
 			switch (o->tone) {
-			case TONE_SRGB:
-				c[k] = srgb(v * scale);
-				break;
+			case TONE_SRGB: c[k] = srgb(v * scale); break;
 			case TONE_SIGNED:
 				v = (v + 1) / 2;
 				c[k] = (float)(v < 0 ? 0 : v > 1 ? 1 : v);
@@ -254,7 +267,8 @@ static void tone_map(struct panel *p, const struct options *o, double stops)
 
 /* Panels left to right in rows of `columns`, top-aligned, `gap` pixels of
  * grey between them and around. */
-static void layout(const struct panels *ps, const struct options *o)
+static void
+layout(const struct panels *ps, const struct options *o)
 {
 	size_t cols = o->columns > 0 ? (size_t)o->columns : ps->n < 8 ? ps->n : 8;
 	size_t rows = (ps->n + cols - 1) / cols;
@@ -275,20 +289,21 @@ static void layout(const struct panels *ps, const struct options *o)
 	struct mb_image img;
 	mb_image_alloc(&img, (int)W, (int)H, 3, NULL);
 	for (size_t i = 0; i < (size_t)W * (size_t)H * 3; i++)
-		img.pixels[i] = 0.25f;   /* 64 of 255 */
+		img.pixels[i] = 0.25f; /* 64 of 255 */
 	long y0 = g;
 	for (size_t r = 0; r < rows; r++) {
 		long x0 = g;
 		for (size_t c = 0; c < cols && r * cols + c < ps->n; c++) {
 			const struct panel *p = &ps->p[r * cols + c];
 			for (long y = 0; y < p->height; y++)
-				memcpy(img.pixels + 3 * ((y0 + y) * W + x0), p->rgb + 3 * y * (long)p->width,
+				memcpy(img.pixels + 3 * ((y0 + y) * W + x0),
+					p->rgb + 3 * y * (long)p->width,
 					3 * sizeof(float) * (size_t)p->width);
 			x0 += col_w[c] + g;
 		}
 		y0 += row_h[r] + g;
 	}
-	struct mb_image_opts io = {0};
+	struct mb_image_opts io = { 0 };
 	io.bits = mb_image_format_by_name(o->out) == MB_IMG_TIFF ? 8 : 32;
 	mb_image_save(o->out, &img, &io);
 	mb_image_free(&img);
@@ -296,9 +311,10 @@ static void layout(const struct panels *ps, const struct options *o)
 	free(col_w);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
-	struct options o = {0};
+	struct options o = { 0 };
 	int c;
 	o.tone = TONE_SRGB;
 	o.decades = 4;
@@ -307,7 +323,10 @@ int main(int argc, char **argv)
 	mb_init(argc, argv, usage);
 	while ((c = getopt(argc, argv, "e:at:d:w:c:g:f:n:o:")) != -1) {
 		switch (c) {
-		case 'e': o.stops = mb_opt_real(optarg, -64, 64, "-e"); o.have_stops = 1; break;
+		case 'e':
+			o.stops = mb_opt_real(optarg, -64, 64, "-e");
+			o.have_stops = 1;
+			break;
 		case 'a': o.autoexp = 1; break;
 		case 't':
 			if (strcmp(optarg, "srgb") == 0)
@@ -333,7 +352,9 @@ int main(int argc, char **argv)
 		mb_usage_error("-o out.tif is required");
 	enum mb_image_format fmt = mb_image_format_by_name(o.out);
 	if (fmt != MB_IMG_TIFF && fmt != MB_IMG_EXR)
-		mb_usage_error("-o %s: the output is a TIFF (.tif, .tiff) or an OpenEXR file (.exr)", o.out);
+		mb_usage_error(
+			"-o %s: the output is a TIFF (.tif, .tiff) or an OpenEXR file (.exr)",
+			o.out);
 	if (optind == argc)
 		mb_usage_error("no input");
 	if (o.autoexp && o.have_stops)
@@ -341,7 +362,7 @@ int main(int argc, char **argv)
 	if ((o.autoexp || o.have_stops) && o.tone != TONE_SRGB)
 		mb_usage_error("-a and -e apply to -t srgb only");
 
-	struct panels ps = {0};
+	struct panels ps = { 0 };
 	for (int i = optind; i < argc; i++) {
 		if (is_stream(argv[i]))
 			add_stream(&ps, argv[i], &o);

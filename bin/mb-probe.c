@@ -15,7 +15,6 @@
 #include "mb.h"
 #include "photo/mb-camera.h"
 
-#define PI 3.14159265358979323846
 /* the steepest ball normal used, from the direction toward the camera */
 #define MAX_NORMAL_DEG 80.0
 
@@ -25,9 +24,9 @@ static const char usage[] =
 
 struct probe {
 	const struct mb_camera *cam;
-	double B[3];          /* ball centre, camera frame, in ball radii */
+	double B[3]; /* ball centre, camera frame, in ball radii */
 	double r0;
-	double ball[3];       /* image circle */
+	double ball[3]; /* image circle */
 };
 
 static double
@@ -45,17 +44,25 @@ bilinear(const struct mb_image *img, const int ch[3], double x, double y, double
 	int x0 = (int)floor(fx), y0 = (int)floor(fy);
 	double ax = fx - x0, ay = fy - y0;
 	int x1 = x0 + 1, y1 = y0 + 1;
-	if (x0 < 0) x0 = 0;
-	if (y0 < 0) y0 = 0;
-	if (x1 > img->width - 1) x1 = img->width - 1;
-	if (y1 > img->height - 1) y1 = img->height - 1;
-	if (x0 > img->width - 1) x0 = img->width - 1;
-	if (y0 > img->height - 1) y0 = img->height - 1;
+	if (x0 < 0)
+		x0 = 0;
+	if (y0 < 0)
+		y0 = 0;
+	if (x1 > img->width - 1)
+		x1 = img->width - 1;
+	if (y1 > img->height - 1)
+		y1 = img->height - 1;
+	if (x0 > img->width - 1)
+		x0 = img->width - 1;
+	if (y0 > img->height - 1)
+		y0 = img->height - 1;
 	for (int c = 0; c < 3; c++) {
 		const float *p = img->pixels;
 		int nc = img->channels, k = ch[c];
-		double v00 = p[((size_t)y0 * img->width + x0) * nc + k], v10 = p[((size_t)y0 * img->width + x1) * nc + k];
-		double v01 = p[((size_t)y1 * img->width + x0) * nc + k], v11 = p[((size_t)y1 * img->width + x1) * nc + k];
+		double v00 = p[((size_t)y0 * img->width + x0) * nc + k],
+		       v10 = p[((size_t)y0 * img->width + x1) * nc + k];
+		double v01 = p[((size_t)y1 * img->width + x0) * nc + k],
+		       v11 = p[((size_t)y1 * img->width + x1) * nc + k];
 		rgb[c] = (1 - ay) * ((1 - ax) * v00 + ax * v10) + ay * ((1 - ax) * v01 + ax * v11);
 	}
 }
@@ -93,14 +100,15 @@ ball_pixel(const struct probe *p, const double d[3], double px[2], double *cosin
 			e[k] = P[k] / pe;
 	}
 	double c = -(e[0] * n[0] + e[1] * n[1] + e[2] * n[2]);
-	if (!(c > cos(MAX_NORMAL_DEG * PI / 180)))
+	if (!(c > cos(MAX_NORMAL_DEG * MB_PI / 180)))
 		return -1;
 	if (mb_camera_project_c(p->cam, P, px) != 0)
 		return -1;
 	/* inside the image, and a pixel clear of the ball's outline */
 	double dx = px[0] - p->ball[0], dy = px[1] - p->ball[1];
-	if (px[0] < 0.5 || px[1] < 0.5 || px[0] > p->cam->width - 0.5 || px[1] > p->cam->height - 0.5 ||
-	    dx * dx + dy * dy > (p->ball[2] - 1) * (p->ball[2] - 1))
+	if (px[0] < 0.5 || px[1] < 0.5 || px[0] > p->cam->width - 0.5 ||
+		px[1] > p->cam->height - 0.5 ||
+		dx * dx + dy * dy > (p->ball[2] - 1) * (p->ball[2] - 1))
 		return -1;
 	*cosine = c;
 	return 0;
@@ -125,7 +133,6 @@ find_channels(const struct mb_image *img, int ch[3])
 	ch[0] = ch[1] = ch[2] = 0;
 	return 0;
 }
-
 
 
 int
@@ -163,7 +170,9 @@ main(int argc, char **argv)
 		}
 	}
 	if (!super)
-		super = (8 * 32 + res - 1) / res < 4 ? 4 : (8 * 32 + res - 1) / res > 32 ? 32 : (8 * 32 + res - 1) / res;
+		super = (8 * 32 + res - 1) / res < 4    ? 4
+			: (8 * 32 + res - 1) / res > 32 ? 32
+							: (8 * 32 + res - 1) / res;
 	if (envmap) {
 		if (list || optind != argc || have_ball)
 			mb_usage_error("-e takes a map, not photos or a ball");
@@ -203,9 +212,9 @@ main(int argc, char **argv)
 		if (!have_ball)
 			memcpy(ball, cam.ball, sizeof ball);
 		if (ball[0] < 0 || ball[1] < 0 || ball[0] > cam.width || ball[1] > cam.height ||
-		    ball[2] > cam.width + cam.height)
-			mb_die("-b %g,%g,%g: the ball is not in the %dx%d image", ball[0], ball[1], ball[2],
-				cam.width, cam.height);
+			ball[2] > cam.width + cam.height)
+			mb_die("-b %g,%g,%g: the ball is not in the %dx%d image", ball[0], ball[1],
+				ball[2], cam.width, cam.height);
 		pr.cam = &cam;
 		pr.r0 = r0;
 		memcpy(pr.ball, ball, sizeof ball);
@@ -219,7 +228,8 @@ main(int argc, char **argv)
 	double *sub = mb_mallocarray(3 * (size_t)super * super * cells, sizeof *sub);
 	double *spx = mb_mallocarray(2 * (size_t)super * super * cells, sizeof *spx);
 	double *sfr = mb_mallocarray((size_t)super * super * cells, sizeof *sfr);
-	float *rad = mb_mallocarray(3 * cells * n, sizeof *rad), *seen = mb_mallocarray(cells, sizeof *seen);
+	float *rad = mb_mallocarray(3 * cells * n, sizeof *rad),
+	      *seen = mb_mallocarray(cells, sizeof *seen);
 	size_t ns = (size_t)super * super, unseen = 0;
 	/* the sub-directions of every cell and, for the ball, where it shows them */
 	for (int j = 0; j < res; j++)
@@ -229,9 +239,11 @@ main(int argc, char **argv)
 				for (int a = 0; a < super; a++) {
 					size_t q = k * ns + (size_t)b * super + a;
 					double *d = sub + 3 * q;
-					mb_sc_to_dir((i + (a + 0.5) / super) / res, (j + (b + 0.5) / super) / res, d);
+					mb_sc_to_dir((i + (a + 0.5) / super) / res,
+						(j + (b + 0.5) / super) / res, d);
 					sfr[q] = 0;
-					if (!envmap && ball_pixel(&pr, d, spx + 2 * q, &sfr[q]) == 0) {
+					if (!envmap &&
+						ball_pixel(&pr, d, spx + 2 * q, &sfr[q]) == 0) {
 						sfr[q] = schlick(r0, sfr[q]);
 						got++;
 					}
@@ -241,9 +253,11 @@ main(int argc, char **argv)
 				unseen++;
 		}
 	if (!envmap && unseen == cells)
-		mb_die("-b %g,%g,%g: the ball shows none of the sample's hemisphere", ball[0], ball[1], ball[2]);
+		mb_die("-b %g,%g,%g: the ball shows none of the sample's hemisphere", ball[0],
+			ball[1], ball[2]);
 	if (!envmap && unseen)
-		mb_warn("the ball cannot show %zu of %zu light cells (marked in the field 'seen')", unseen, cells);
+		mb_warn("the ball cannot show %zu of %zu light cells (marked in the field 'seen')",
+			unseen, cells);
 	for (int j = 0; j < n; j++) {
 		struct mb_image img;
 		int ch[3];
@@ -274,7 +288,9 @@ main(int argc, char **argv)
 			for (int c2 = 0; c2 < 3; c2++) {
 				double v = cnt > 0 ? acc[c2] / cnt : 0;
 				if (!isfinite(v) || v < 0)
-					mb_die("%s: light cell %zu: negative or non-finite radiance", photos[j], k);
+					mb_die("%s: light cell %zu: negative or non-finite "
+					       "radiance",
+						photos[j], k);
 				rad[3 * cells * j + 3 * k + c2] = (float)v;
 			}
 		}

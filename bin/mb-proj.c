@@ -15,22 +15,21 @@
 #include "la/mb-la.h"
 #include "boot/mb-proj.h"
 
-static const char usage[] =
-	"mb-proj [-r [-v x,y,z] | -C camera [-t tiles]] [-j threads] svd.mbs "
-	"[keys.mbs | reps.mbs [refs.mbs]]";
+static const char usage[] = "mb-proj [-r [-v x,y,z] | -C camera [-t tiles]] [-j threads] svd.mbs "
+			    "[keys.mbs | reps.mbs [refs.mbs]]";
 
 struct options {
-	int reps;              /* -r: matching vectors of representatives */
-	int threads;           /* -j */
-	int has_view;          /* -v: project the representatives at this view, not o* */
+	int reps;     /* -r: matching vectors of representatives */
+	int threads;  /* -j */
+	int has_view; /* -v: project the representatives at this view, not o* */
 	double view[3];
 	const char *view_arg;
 	const char *camera;    /* -C: carry each texel's key from its own view to o* */
 	int tiles;             /* -t: the transport's grid of views, tiles x tiles */
 	const char *reps_file; /* with -C */
 	const char *svd;
-	const char *input;     /* NULL: stdin */
-	const char *refs;      /* -r with a third file: enlarged references ("-": stdin) */
+	const char *input; /* NULL: stdin */
+	const char *refs;  /* -r with a third file: enlarged references ("-": stdin) */
 };
 
 /*
@@ -39,7 +38,7 @@ struct options {
  * output is then byte-identical for any -j.
  */
 enum { KEY_BLOCK = 1024, KEY_SUB = 64, REP_SUB = 16, REP_BLOCK_MAX = 256 };
-#define REP_BLOCK_BYTES (64u << 20)   /* raw representative records held at once */
+#define REP_BLOCK_BYTES (64u << 20) /* raw representative records held at once */
 
 /* ---- a fork-join pool over the sub-blocks of one block ---- */
 
@@ -49,9 +48,13 @@ struct pool {
 	size_t nsub;
 	atomic_size_t next;
 };
-struct worker_arg { struct pool *pool; int id; };
+struct worker_arg {
+	struct pool *pool;
+	int id;
+};
 
-static void *worker_main(void *v)
+static void *
+worker_main(void *v)
 {
 	struct worker_arg *a = v;
 	size_t s;
@@ -60,9 +63,10 @@ static void *worker_main(void *v)
 	return NULL;
 }
 
-static void run_parallel(int threads, size_t nsub, void (*task)(void *, size_t, int), void *ctx)
+static void
+run_parallel(int threads, size_t nsub, void (*task)(void *, size_t, int), void *ctx)
 {
-	struct pool pool = {task, ctx, nsub, 0};
+	struct pool pool = { task, ctx, nsub, 0 };
 	pthread_t tid[64];
 	struct worker_arg arg[64];
 	int n = threads < (int)nsub ? threads : (int)nsub;
@@ -73,7 +77,7 @@ static void run_parallel(int threads, size_t nsub, void (*task)(void *, size_t, 
 		return;
 	}
 	for (int t = 0; t < n; t++) {
-		arg[t] = (struct worker_arg){&pool, t};
+		arg[t] = (struct worker_arg){ &pool, t };
 		if (pthread_create(&tid[t], NULL, worker_main, &arg[t]))
 			mb_die("cannot start a thread:");
 	}
@@ -82,7 +86,8 @@ static void run_parallel(int threads, size_t nsub, void (*task)(void *, size_t, 
 }
 
 /* "name: record I of N: why", as mbs_die_record words it */
-static _Noreturn void die_rep(const struct mbs_reader *rd, int64_t index, const char *why)
+static _Noreturn void
+die_rep(const struct mbs_reader *rd, int64_t index, const char *why)
 {
 	if (rd->hdr.count >= 0)
 		mb_die("%s: record %lld of %lld: %s", rd->name, (long long)index + 1,
@@ -91,8 +96,9 @@ static _Noreturn void die_rep(const struct mbs_reader *rd, int64_t index, const 
 }
 
 /* VIEW of a stream must be the svd's o* when the stream names one. */
-static void check_view(const struct mbs_header *h, const struct mb_proj *p, const char *src,
-	const char *svdname)
+static void
+check_view(
+	const struct mbs_header *h, const struct mb_proj *p, const char *src, const char *svdname)
 {
 	double v[3];
 	if (!mbs_get(h, "VIEW"))
@@ -100,7 +106,8 @@ static void check_view(const struct mbs_header *h, const struct mb_proj *p, cons
 	mbs_need_reals(h, "VIEW", v, 3, src);
 	for (int k = 0; k < 3; k++)
 		if (!(fabs(v[k] - p->view[k]) <= 1e-6))
-			mb_die("%s: VIEW=%s is not the view of %s", src, mbs_get(h, "VIEW"), svdname);
+			mb_die("%s: VIEW=%s is not the view of %s", src, mbs_get(h, "VIEW"),
+				svdname);
 }
 
 /* ---- view transport: keys seen from each texel's own view, carried to o* ----
@@ -120,8 +127,8 @@ static void check_view(const struct mbs_header *h, const struct mb_proj *p, cons
  * whole sample.  The map is linear because a texel's BRDF is a combination
  * of representatives (eq. 5) and so is its key.
  */
-enum { FIT_MAX = 1024 };      /* representatives the maps are fitted on */
-#define FIT_EPS 1e-9          /* relative cut-off of the fit's pseudo-inverse */
+enum { FIT_MAX = 1024 }; /* representatives the maps are fitted on */
+#define FIT_EPS 1e-9     /* relative cut-off of the fit's pseudo-inverse */
 /* the ridge, relative to the mean variance of the representatives' vectors:
  * on mb-synth's photo session 1e-6 let the photos' noise through the weakly
  * spanned directions (BRDF error 1.30 x that of BRDF-level keys), 1e-3 gave
@@ -131,25 +138,26 @@ enum { FIT_MAX = 1024 };      /* representatives the maps are fitted on */
 struct transport {
 	int tiles, width, height;
 	double centre[3], sample[2];
-	double *map;          /* tiles^2 blocks, each the channels' rank x rank maps */
-	size_t block;         /* doubles per grid view: sum of rank^2 */
-	double fit_err;       /* worst relative residual of the fits */
-	double spread_deg;    /* largest angle of a texel's view from o* */
+	double *map;       /* tiles^2 blocks, each the channels' rank x rank maps */
+	size_t block;      /* doubles per grid view: sum of rank^2 */
+	double fit_err;    /* worst relative residual of the fits */
+	double spread_deg; /* largest angle of a texel's view from o* */
 };
 
 struct view_job {
-	const struct mb_proj *p;      /* one per view, differing in view only */
+	const struct mb_proj *p; /* one per view, differing in view only */
 	int nviews;
 	const struct mb_reps *reps;
-	const size_t *pick;           /* nfit representative indices */
+	const size_t *pick; /* nfit representative indices */
 	size_t nfit;
-	struct mb_brdf **brdf;        /* one REP_SUB set a worker */
-	float **slices;               /* one a worker */
-	struct mb_lightset *ls;       /* nviews a worker */
-	float *match;                 /* nviews x nfit x DIM */
+	struct mb_brdf **brdf;  /* one REP_SUB set a worker */
+	float **slices;         /* one a worker */
+	struct mb_lightset *ls; /* nviews a worker */
+	float *match;           /* nviews x nfit x DIM */
 };
 
-static void view_task(void *v, size_t sub, int worker)
+static void
+view_task(void *v, size_t sub, int worker)
 {
 	struct view_job *b = v;
 	size_t first = sub * REP_SUB, m = b->nfit - first < REP_SUB ? b->nfit - first : REP_SUB;
@@ -158,17 +166,18 @@ static void view_task(void *v, size_t sub, int worker)
 		mb_reps_get(b->reps, b->pick[first + i], &b->brdf[worker][i]);
 	for (int w = 0; w < b->nviews; w++) {
 		for (size_t i = 0; i < m; i++)
-			mb_lightset_eval(&b->ls[(size_t)worker * b->nviews + w], &b->brdf[worker][i],
-				NULL, b->slices[worker] + i * ni, m * ni);
+			mb_lightset_eval(&b->ls[(size_t)worker * b->nviews + w],
+				&b->brdf[worker][i], NULL, b->slices[worker] + i * ni, m * ni);
 		mb_proj_match(&b->p[w], m, b->slices[worker],
 			b->match + ((size_t)w * b->nfit + first) * dim);
 	}
 }
 
 /* the unit view of sample position (u, v) in [0,1]^2 */
-static void texel_view(const struct transport *t, double u, double v, double o[3])
+static void
+texel_view(const struct transport *t, double u, double v, double o[3])
 {
-	double x[3] = {(u - 0.5) * t->sample[0], (v - 0.5) * t->sample[1], 0}, n = 0;
+	double x[3] = { (u - 0.5) * t->sample[0], (v - 0.5) * t->sample[1], 0 }, n = 0;
 	for (int k = 0; k < 3; k++) {
 		o[k] = t->centre[k] - x[k];
 		n += o[k] * o[k];
@@ -177,7 +186,8 @@ static void texel_view(const struct transport *t, double u, double v, double o[3
 		o[k] /= sqrt(n);
 }
 
-static void make_transport(struct transport *t, const struct options *o, const struct mb_proj *p,
+static void
+make_transport(struct transport *t, const struct options *o, const struct mb_proj *p,
 	const char *repsname, int width, int height)
 {
 	struct mb_camera cam;
@@ -202,7 +212,7 @@ static void make_transport(struct transport *t, const struct options *o, const s
 	mb_reps_load(&reps, repsname);
 	size_t nfit = reps.n < FIT_MAX ? reps.n : FIT_MAX;
 	size_t *pick = mb_mallocarray(nfit, sizeof *pick);
-	for (size_t i = 0; i < nfit; i++)   /* evenly spaced through the table */
+	for (size_t i = 0; i < nfit; i++) /* evenly spaced through the table */
 		pick[i] = i * reps.n / nfit;
 
 	/* view 0 is o*, view 1 + a + g b the centre of tile (a, b) */
@@ -212,7 +222,7 @@ static void make_transport(struct transport *t, const struct options *o, const s
 		if (w > 0)
 			texel_view(t, ((w - 1) % g + 0.5) / g, ((w - 1) / g + 0.5) / g, pv[w].view);
 	}
-	struct view_job b = {pv, nviews, &reps, pick, nfit, NULL, NULL, NULL, NULL};
+	struct view_job b = { pv, nviews, &reps, pick, nfit, NULL, NULL, NULL, NULL };
 	b.brdf = mb_calloc((size_t)o->threads, sizeof *b.brdf);
 	b.slices = mb_calloc((size_t)o->threads, sizeof *b.slices);
 	b.ls = mb_calloc((size_t)o->threads * nviews, sizeof *b.ls);
@@ -235,7 +245,8 @@ static void make_transport(struct transport *t, const struct options *o, const s
 	size_t rm = (size_t)rmax;
 	double *x = mb_mallocarray(nfit * rm, sizeof *x), *y = mb_mallocarray(nfit * rm, sizeof *y);
 	double *xx = mb_mallocarray(rm * rm, sizeof *xx), *yx = mb_mallocarray(rm * rm, sizeof *yx);
-	double *inv = mb_mallocarray(rm * rm, sizeof *inv), *ax = mb_mallocarray(nfit * rm, sizeof *ax);
+	double *inv = mb_mallocarray(rm * rm, sizeof *inv),
+	       *ax = mb_mallocarray(nfit * rm, sizeof *ax);
 	for (int w = 1; w < nviews; w++) {
 		double *a = t->map + (size_t)(w - 1) * t->block;
 		for (int c = 0; c < 3; c++) {
@@ -245,7 +256,8 @@ static void make_transport(struct transport *t, const struct options *o, const s
 				continue;
 			for (size_t i = 0; i < nfit; i++)
 				for (int e = 0; e < r; e++) {
-					x[i * r + e] = b.match[((size_t)w * nfit + i) * dim + p->off[c] + e];
+					x[i * r + e] = b.match[((size_t)w * nfit + i) * dim +
+						p->off[c] + e];
 					y[i * r + e] = b.match[i * dim + p->off[c] + e];
 				}
 			/* A = I + D, D = (Y - X) X^T (X X^T + lambda I)^-1: a ridge
@@ -280,11 +292,16 @@ static void make_transport(struct transport *t, const struct options *o, const s
 		double ov[3];
 		texel_view(t, k & 1, k >> 1, ov);
 		double d = ov[0] * p->view[0] + ov[1] * p->view[1] + ov[2] * p->view[2];
-		double ang = acos(fmax(-1, fmin(1, d))) * 180 / 3.14159265358979323846;
+		double ang = acos(fmax(-1, fmin(1, d))) * 180 / MB_PI;
 		if (ang > t->spread_deg)
 			t->spread_deg = ang;
 	}
-	free(x); free(y); free(xx); free(yx); free(inv); free(ax);
+	free(x);
+	free(y);
+	free(xx);
+	free(yx);
+	free(inv);
+	free(ax);
 	for (int w = 0; w < o->threads; w++) {
 		for (int i = 0; i < REP_SUB; i++)
 			mb_brdf_free(&b.brdf[w][i]);
@@ -293,15 +310,20 @@ static void make_transport(struct transport *t, const struct options *o, const s
 	}
 	for (size_t k = 0; k < (size_t)o->threads * nviews; k++)
 		mb_lightset_free(&b.ls[k]);
-	free(b.brdf); free(b.slices); free(b.ls); free(b.match);
-	free(pv); free(pick);
+	free(b.brdf);
+	free(b.slices);
+	free(b.ls);
+	free(b.match);
+	free(pv);
+	free(pick);
 	mb_reps_free(&reps);
 }
 
 /* ukey (DIM, at the texel's view) := the bilinear blend of the grid's maps
  * at texel index t, applied to it; work: 2 DIM + block doubles */
-static void transport_apply(const struct transport *t, const struct mb_proj *p, size_t texel,
-	float *ukey, double *work)
+static void
+transport_apply(
+	const struct transport *t, const struct mb_proj *p, size_t texel, float *ukey, double *work)
 {
 	int g = t->tiles;
 	double u = ((double)(texel % (size_t)t->width) + 0.5) / t->width * g - 0.5;
@@ -311,7 +333,7 @@ static void transport_apply(const struct transport *t, const struct mb_proj *p, 
 	double fu = g > 1 ? u - a0 : 0, fv = g > 1 ? v - b0 : 0;
 	double *m = work;
 	const double *corner[4];
-	double wt[4] = {(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv};
+	double wt[4] = { (1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv };
 	int nc = g > 1 ? 4 : 1;
 	for (int k = 0; k < nc; k++)
 		corner[k] = t->map + (size_t)((b0 + (k >> 1)) * g + a0 + (k & 1)) * t->block;
@@ -346,12 +368,13 @@ struct key_block {
 	size_t m;
 	float *keys, *ukeys;
 	double **work;
-	const struct transport *tr;   /* NULL: keys at o* */
-	size_t base;                  /* texel index of the block's first record */
+	const struct transport *tr; /* NULL: keys at o* */
+	size_t base;                /* texel index of the block's first record */
 	double **twork;
 };
 
-static void key_task(void *v, size_t sub, int worker)
+static void
+key_task(void *v, size_t sub, int worker)
 {
 	struct key_block *b = v;
 	size_t first = sub * KEY_SUB, m = b->m - first < KEY_SUB ? b->m - first : KEY_SUB;
@@ -363,12 +386,12 @@ static void key_task(void *v, size_t sub, int worker)
 				b->ukeys + (first + i) * (size_t)b->p->dim, b->twork[worker]);
 }
 
-static void project_keys(const struct options *o, const struct mb_proj *p,
-	const struct mbs_table *svd)
+static void
+project_keys(const struct options *o, const struct mb_proj *p, const struct mbs_table *svd)
 {
 	struct mbs_reader *rd = mbs_open(o->input);
 	size_t n3 = 3 * (size_t)p->n, dim = (size_t)p->dim;
-	struct key_block b = {p, 0, NULL, NULL, NULL, NULL, 0, NULL};
+	struct key_block b = { p, 0, NULL, NULL, NULL, NULL, 0, NULL };
 	struct transport tr;
 	int have_tr = 0;
 
@@ -385,21 +408,25 @@ static void project_keys(const struct options *o, const struct mb_proj *p,
 		const struct mbs_field *kf = mbs_need_field(in, "key", n3, rd->name);
 		check_view(in, p, rd->name, svd->name);
 		if (mbs_get(in, "LIGHT_RES") &&
-		    mbs_need_int(in, "LIGHT_RES", 1, MB_LIGHT_RES_MAX, rd->name) != p->light_res)
+			mbs_need_int(in, "LIGHT_RES", 1, MB_LIGHT_RES_MAX, rd->name) !=
+				p->light_res)
 			mb_die("%s: LIGHT_RES=%s, but %s is for LIGHT_RES=%d", rd->name,
 				mbs_get(in, "LIGHT_RES"), svd->name, p->light_res);
 		if (mbs_find_field(in, "ukey") >= 0)
 			mb_die("%s: already has a field 'ukey'", rd->name);
 		if (o->camera) {
 			if (in->width <= 0 || in->height <= 0)
-				mb_die("%s: not a spatial stream (-C needs each texel's position)", rd->name);
+				mb_die("%s: not a spatial stream (-C needs each texel's position)",
+					rd->name);
 			if (!have_tr) {
-				make_transport(&tr, o, p, o->reps_file, (int)in->width, (int)in->height);
+				make_transport(
+					&tr, o, p, o->reps_file, (int)in->width, (int)in->height);
 				have_tr = 1;
 				b.tr = &tr;
 				b.twork = mb_mallocarray((size_t)o->threads, sizeof *b.twork);
 				for (int t = 0; t < o->threads; t++)
-					b.twork[t] = mb_mallocarray(tr.block + 2 * dim, sizeof(double));
+					b.twork[t] = mb_mallocarray(
+						tr.block + 2 * dim, sizeof(double));
 			} else if (in->width != tr.width || in->height != tr.height)
 				mb_die("%s: streams of different sizes (-C)", rd->name);
 		}
@@ -467,13 +494,14 @@ static void project_keys(const struct options *o, const struct mb_proj *p,
  * VIEW of a matching table is the view its slices were taken at: o* of the
  * svd, or that of -v, when it differs from o* (VIEW_STAR then keeps o*).
  */
-static void set_view(struct mbs_header *out, const struct mb_proj *p)
+static void
+set_view(struct mbs_header *out, const struct mb_proj *p)
 {
 	double v[3];
 	mbs_need_reals(out, "VIEW", v, 3, "svd.mbs");
 	/* (the svd's VIEW is normalised on loading: not an exact comparison) */
 	if (fabs(v[0] - p->view[0]) < 1e-7 && fabs(v[1] - p->view[1]) < 1e-7 &&
-	    fabs(v[2] - p->view[2]) < 1e-7)
+		fabs(v[2] - p->view[2]) < 1e-7)
 		return;
 	mbs_set(out, "VIEW_STAR", "%s", mbs_get(out, "VIEW"));
 	mbs_set(out, "VIEW", "%.9g,%.9g,%.9g", p->view[0], p->view[1], p->view[2]);
@@ -483,15 +511,16 @@ struct rep_block {
 	const struct mb_proj *p;
 	const struct mb_brdf_fields *bf;
 	size_t m, insize;
-	const unsigned char *raw;   /* m input records */
-	float *slices;              /* per sub-block: 3 x REP_SUB x NI */
-	float *match;               /* m x DIM */
-	const char **err;           /* m: NULL or why the record was rejected */
-	struct mb_brdf *brdf;       /* one a worker */
-	struct mb_lightset *ls;     /* one a worker */
+	const unsigned char *raw; /* m input records */
+	float *slices;            /* per sub-block: 3 x REP_SUB x NI */
+	float *match;             /* m x DIM */
+	const char **err;         /* m: NULL or why the record was rejected */
+	struct mb_brdf *brdf;     /* one a worker */
+	struct mb_lightset *ls;   /* one a worker */
 };
 
-static void rep_task(void *v, size_t sub, int worker)
+static void
+rep_task(void *v, size_t sub, int worker)
 {
 	struct rep_block *b = v;
 	size_t first = sub * REP_SUB, m = b->m - first < REP_SUB ? b->m - first : REP_SUB;
@@ -499,7 +528,8 @@ static void rep_task(void *v, size_t sub, int worker)
 	float *sl = b->slices + first * 3 * ni;
 
 	for (size_t i = 0; i < m; i++) {
-		const char *why = mb_brdf_get(&b->brdf[worker], b->bf, b->raw + (first + i) * b->insize);
+		const char *why = mb_brdf_get(
+			&b->brdf[worker], b->bf, b->raw + (first + i) * b->insize);
 		b->err[first + i] = why;
 		if (why) {
 			for (int c = 0; c < 3; c++)
@@ -512,19 +542,22 @@ static void rep_task(void *v, size_t sub, int worker)
 }
 
 /* Every input field except the BRDF itself (and an earlier rep or match). */
-static int passes_through(const char *name)
+static int
+passes_through(const char *name)
 {
-	static const char *const dropped[] = {"rho_d", "c_s", "eta", "ndf", "rep", "match"};
+	static const char *const dropped[] = { "rho_d", "c_s", "eta", "ndf", "rep", "match" };
 	for (size_t i = 0; i < sizeof dropped / sizeof *dropped; i++)
 		if (strcmp(name, dropped[i]) == 0)
 			return 0;
 	return 1;
 }
 
-static void match_header(struct mbs_header *out, const struct mbs_header *in,
-	const struct mbs_table *svd, const struct mb_proj *p)
+static void
+match_header(struct mbs_header *out, const struct mbs_header *in, const struct mbs_table *svd,
+	const struct mb_proj *p)
 {
-	static const char *const keys[] = {"N", "LIGHT_RES", "VIEW", "RANK_R", "RANK_G", "RANK_B", "DIM"};
+	static const char *const keys[] = { "N", "LIGHT_RES", "VIEW", "RANK_R", "RANK_G", "RANK_B",
+		"DIM" };
 	mbs_header_derive(out, in);
 	mbs_nest(out, svd->name, &svd->hdr);
 	for (size_t i = 0; i < sizeof keys / sizeof *keys; i++)
@@ -537,8 +570,8 @@ static void match_header(struct mbs_header *out, const struct mbs_header *in,
 	mbs_add_field(out, "match", MBS_F32, (size_t)p->dim);
 }
 
-static void project_reps(const struct options *o, const struct mb_proj *p,
-	const struct mbs_table *svd)
+static void
+project_reps(const struct options *o, const struct mb_proj *p, const struct mbs_table *svd)
 {
 	struct mbs_reader *rd = mbs_open(o->input);
 	const struct mbs_header *in = &rd->hdr;
@@ -566,7 +599,7 @@ static void project_reps(const struct options *o, const struct mb_proj *p,
 	if (cap > REP_BLOCK_MAX)
 		cap = REP_BLOCK_MAX;
 
-	struct rep_block b = {p, &bf, 0, insize, NULL, NULL, NULL, NULL, NULL, NULL};
+	struct rep_block b = { p, &bf, 0, insize, NULL, NULL, NULL, NULL, NULL, NULL };
 	unsigned char *raw = mb_mallocarray(cap, insize);
 	b.raw = raw;
 	b.slices = mb_mallocarray(cap * 3, ni * sizeof(float));
@@ -599,7 +632,8 @@ static void project_reps(const struct options *o, const struct mb_proj *p,
 				if (!isfinite(mv[q]))
 					die_rep(rd, index, "non-finite matching vector");
 			for (size_t f = 0; f < npass; f++)
-				memcpy(orec + out.fields[f].offset, r + src[f]->offset, src[f]->size);
+				memcpy(orec + out.fields[f].offset, r + src[f]->offset,
+					src[f]->size);
 			int64_t idx = index;
 			mbs_put_i64(repf, orec, &idx);
 			mbs_put_f32(matchf, orec, mv);
@@ -644,27 +678,28 @@ static void project_reps(const struct options *o, const struct mb_proj *p,
 enum { REF_BLOCK = 8192, REF_SUB = 256 };
 
 struct ref_block {
-	size_t m, lit;               /* records; those whose view is above their horizon */
-	int64_t first;               /* input index of the block's first record */
-	unsigned char *raw;          /* m input records */
-	int32_t *rep;                /* m, input order */
-	double *frame;               /* 9 m, input order */
-	unsigned char *dark;         /* m: the view is below the frame's horizon */
-	size_t *order;               /* m: input positions, lit ones first, by base,
+	size_t m, lit;       /* records; those whose view is above their horizon */
+	int64_t first;       /* input index of the block's first record */
+	unsigned char *raw;  /* m input records */
+	int32_t *rep;        /* m, input order */
+	double *frame;       /* 9 m, input order */
+	unsigned char *dark; /* m: the view is below the frame's horizon */
+	size_t *order;       /* m: input positions, lit ones first, by base,
 	                              * then normal */
-	size_t *pos;                 /* m: position in order of each input record */
-	float *match;                /* m x DIM, in order */
+	size_t *pos;         /* m: position in order of each input record */
+	float *match;        /* m x DIM, in order */
 };
 
 struct ref_job {
 	const struct mb_proj *p;
-	const struct mb_brdf *base;  /* prepared bases */
+	const struct mb_brdf *base; /* prepared bases */
 	const struct ref_block *blk;
-	float **slices;              /* one a worker: 3 x REF_SUB x NI */
-	struct mb_lightset *ls;      /* one a worker */
+	float **slices;         /* one a worker: 3 x REF_SUB x NI */
+	struct mb_lightset *ls; /* one a worker */
 };
 
-static void ref_task(void *v, size_t sub, int worker)
+static void
+ref_task(void *v, size_t sub, int worker)
 {
 	struct ref_job *j = v;
 	const struct ref_block *b = j->blk;
@@ -674,15 +709,19 @@ static void ref_task(void *v, size_t sub, int worker)
 
 	for (size_t i = 0; i < m; i++) {
 		size_t q = b->order[first + i];
-		mb_lightset_eval(&j->ls[worker], &j->base[b->rep[q]], b->frame + 9 * q,
-			sl + i * ni, m * ni);
+		mb_lightset_eval(
+			&j->ls[worker], &j->base[b->rep[q]], b->frame + 9 * q, sl + i * ni, m * ni);
 	}
 	mb_proj_match(j->p, m, sl, b->match + first * (size_t)j->p->dim);
 }
 
-struct prep_ctx { const struct mb_reps *reps; struct mb_brdf *base; };
+struct prep_ctx {
+	const struct mb_reps *reps;
+	struct mb_brdf *base;
+};
 
-static void prep_task(void *v, size_t i, int worker)
+static void
+prep_task(void *v, size_t i, int worker)
 {
 	struct prep_ctx *c = v;
 	(void)worker;
@@ -691,7 +730,8 @@ static void prep_task(void *v, size_t i, int worker)
 
 /* lit first, then by base, by normal (the frame's third column), input order */
 static const struct ref_block *sort_block;
-static int by_base(const void *a, const void *b)
+static int
+by_base(const void *a, const void *b)
 {
 	size_t x = *(const size_t *)a, y = *(const size_t *)b;
 	int32_t rx = sort_block->rep[x], ry = sort_block->rep[y];
@@ -714,19 +754,21 @@ struct background {
 	int n;
 };
 
-static void start_parallel(struct background *bg, int threads, size_t nsub,
-	void (*task)(void *, size_t, int), void *ctx)
+static void
+start_parallel(struct background *bg, int threads, size_t nsub, void (*task)(void *, size_t, int),
+	void *ctx)
 {
-	bg->pool = (struct pool){task, ctx, nsub, 0};
+	bg->pool = (struct pool){ task, ctx, nsub, 0 };
 	bg->n = threads < (int)nsub ? threads : (int)nsub;
 	for (int t = 0; t < bg->n; t++) {
-		bg->arg[t] = (struct worker_arg){&bg->pool, t};
+		bg->arg[t] = (struct worker_arg){ &bg->pool, t };
 		if (pthread_create(&bg->tid[t], NULL, worker_main, &bg->arg[t]))
 			mb_die("cannot start a thread:");
 	}
 }
 
-static void finish_parallel(struct background *bg)
+static void
+finish_parallel(struct background *bg)
 {
 	for (int t = 0; t < bg->n; t++)
 		pthread_join(bg->tid[t], NULL);
@@ -748,7 +790,8 @@ struct ref_io {
 };
 
 /* up to REF_BLOCK references into b, checked and ordered; 0 at the end */
-static size_t read_refs(struct ref_io *io, struct ref_block *b)
+static size_t
+read_refs(struct ref_io *io, struct ref_block *b)
 {
 	const void *rec;
 	b->m = 0;
@@ -786,24 +829,27 @@ static size_t read_refs(struct ref_io *io, struct ref_block *b)
 	return b->m;
 }
 
-static void write_refs(struct ref_io *io, const struct ref_block *b)
+static void
+write_refs(struct ref_io *io, const struct ref_block *b)
 {
 	for (size_t i = 0; i < b->m; i++) {
 		const unsigned char *r = b->raw + i * io->insize;
 		const float *mv = b->match + b->pos[i] * io->dim;
 		for (size_t q = 0; q < io->dim; q++)
 			if (!isfinite(mv[q]))
-				die_rep(io->rd, b->first + (int64_t)i, "non-finite matching vector");
+				die_rep(io->rd, b->first + (int64_t)i,
+					"non-finite matching vector");
 		for (size_t f = 0; f < io->npass; f++)
-			memcpy(io->orec + io->out.fields[f].offset, r + io->src[f]->offset, io->src[f]->size);
+			memcpy(io->orec + io->out.fields[f].offset, r + io->src[f]->offset,
+				io->src[f]->size);
 		mbs_put_f32(io->matchf, io->orec, mv);
 		mbs_write(io->w, io->orec);
 	}
 	mb_progress_step(io->pr, (int64_t)b->m);
 }
 
-static void project_refs(const struct options *o, const struct mb_proj *p,
-	const struct mbs_table *svd)
+static void
+project_refs(const struct options *o, const struct mb_proj *p, const struct mbs_table *svd)
 {
 	struct mb_reps reps;
 	struct ref_io io;
@@ -823,10 +869,11 @@ static void project_refs(const struct options *o, const struct mb_proj *p,
 
 	/* every base once */
 	struct mb_brdf *base = mb_calloc(reps.n, sizeof *base);
-	struct prep_ctx pc = {&reps, base};
+	struct prep_ctx pc = { &reps, base };
 	run_parallel(o->threads, reps.n, prep_task, &pc);
 
-	static const char *const keys[] = {"N", "LIGHT_RES", "VIEW", "RANK_R", "RANK_G", "RANK_B", "DIM"};
+	static const char *const keys[] = { "N", "LIGHT_RES", "VIEW", "RANK_R", "RANK_G", "RANK_B",
+		"DIM" };
 	mbs_header_derive(&io.out, in);
 	mbs_nest(&io.out, reps.table->name, &reps.table->hdr);
 	mbs_nest(&io.out, svd->name, &svd->hdr);
@@ -858,7 +905,7 @@ static void project_refs(const struct options *o, const struct mb_proj *p,
 		blk[k].match = mb_mallocarray(REF_BLOCK, dim * sizeof(float));
 		blk[k].m = 0;
 	}
-	struct ref_job job = {p, base, NULL, NULL, NULL};
+	struct ref_job job = { p, base, NULL, NULL, NULL };
 	job.slices = mb_calloc((size_t)o->threads, sizeof *job.slices);
 	job.ls = mb_calloc((size_t)o->threads, sizeof *job.ls);
 	for (int t = 0; t < o->threads; t++) {
@@ -893,10 +940,16 @@ static void project_refs(const struct options *o, const struct mb_proj *p,
 		free(job.slices[t]);
 		mb_lightset_free(&job.ls[t]);
 	}
-	free(job.slices); free(job.ls);
+	free(job.slices);
+	free(job.ls);
 	for (int k = 0; k < 3; k++) {
-		free(blk[k].raw); free(blk[k].rep); free(blk[k].frame); free(blk[k].dark);
-		free(blk[k].order); free(blk[k].pos); free(blk[k].match);
+		free(blk[k].raw);
+		free(blk[k].rep);
+		free(blk[k].frame);
+		free(blk[k].dark);
+		free(blk[k].order);
+		free(blk[k].pos);
+		free(blk[k].match);
 	}
 	for (size_t i = 0; i < reps.n; i++)
 		mb_brdf_free(&base[i]);
@@ -908,9 +961,10 @@ static void project_refs(const struct options *o, const struct mb_proj *p,
 	mb_reps_free(&reps);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
-	struct options o = {.threads = 2, .tiles = 8};
+	struct options o = { .threads = 2, .tiles = 8 };
 	int ch, tiles_given = 0;
 
 	mb_init(argc, argv, usage);
@@ -919,27 +973,20 @@ int main(int argc, char **argv)
 	setvbuf(stdout, outbuf, _IOFBF, sizeof outbuf);
 	while ((ch = getopt(argc, argv, "rv:C:t:j:")) != -1) {
 		switch (ch) {
-		case 'r':
-			o.reps = 1;
-			break;
+		case 'r': o.reps = 1; break;
 		case 'v':
 			if (mb_opt_reals(optarg, o.view, 3, -1, 1, "-v") != 3)
 				mb_usage_error("-v: expected a direction x,y,z");
 			o.has_view = 1;
 			o.view_arg = optarg;
 			break;
-		case 'C':
-			o.camera = optarg;
-			break;
+		case 'C': o.camera = optarg; break;
 		case 't':
 			o.tiles = (int)mb_opt_int(optarg, 1, 64, "-t");
 			tiles_given = 1;
 			break;
-		case 'j':
-			o.threads = (int)mb_opt_int(optarg, 1, 64, "-j");
-			break;
-		default:
-			mb_usage();
+		case 'j': o.threads = (int)mb_opt_int(optarg, 1, 64, "-j"); break;
+		default: mb_usage();
 		}
 	}
 	if (optind >= argc)
@@ -967,7 +1014,8 @@ int main(int argc, char **argv)
 		o.input = NULL;
 	}
 	if (strcmp(o.svd, "-") == 0)
-		mb_usage_error("svd.mbs must be a file (stdin carries the %s)", o.reps ? "representatives" : "keys");
+		mb_usage_error("svd.mbs must be a file (stdin carries the %s)",
+			o.reps ? "representatives" : "keys");
 	/* each sub-block is one single-threaded BLAS call (see above) */
 	mb_blas_threads(1);
 
@@ -975,7 +1023,8 @@ int main(int argc, char **argv)
 	struct mb_proj p;
 	mb_proj_load(&p, svd);
 	if (o.has_view) {
-		double n = sqrt(o.view[0] * o.view[0] + o.view[1] * o.view[1] + o.view[2] * o.view[2]);
+		double n = sqrt(
+			o.view[0] * o.view[0] + o.view[1] * o.view[1] + o.view[2] * o.view[2]);
 		if (!(n > 0.5 && n < 1.5) || !(o.view[2] > 0))
 			mb_usage_error("-v: %s is not a direction above the horizon", o.view_arg);
 		for (int k = 0; k < 3; k++)

@@ -26,7 +26,7 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "probe/mb-condenser.h"
+#include "probe/mb-device.h"
 
 static const char usage[] = "mb-refl -c device.cal [-t ratio] [-d edge|bilinear] [-v] [hdr.mbs]";
 
@@ -41,7 +41,7 @@ struct options {
 };
 
 struct slice {
-	unsigned char *in;   /* the input record */
+	unsigned char *in; /* the input record */
 	int led;
 };
 
@@ -67,7 +67,7 @@ struct refl {
 	uint8_t *good, *tainted, *lacking;
 	float *mosaic, *rgb, *plane;
 	double luma[3];
-	int *hole;          /* crop indices of the hole pixels */
+	int *hole; /* crop indices of the hole pixels */
 	size_t nhole;
 	unsigned char *orec;
 	long long points, discarded;
@@ -79,7 +79,8 @@ static int
 usable(const struct refl *r, int i, int j)
 {
 	const struct mb_device *d = &r->dev;
-	return i >= 0 && j >= 0 && i < d->width && j < d->height && r->good[(size_t)j * d->width + i];
+	return i >= 0 && j >= 0 && i < d->width && j < d->height &&
+		r->good[(size_t)j * d->width + i];
 }
 
 /* Green where the filter is red or blue.  Edge-aware (Hamilton-Adams): of
@@ -96,8 +97,8 @@ green_at(struct refl *r, int i, int j)
 	const float *m = r->mosaic;
 	const uint8_t *fl = r->fl;
 	if (r->o->demosaic == D_EDGE && usable(r, i - 2, j) && usable(r, i - 1, j) &&
-	    usable(r, i + 1, j) && usable(r, i + 2, j) && usable(r, i, j - 2) &&
-	    usable(r, i, j - 1) && usable(r, i, j + 1) && usable(r, i, j + 2)) {
+		usable(r, i + 1, j) && usable(r, i + 2, j) && usable(r, i, j - 2) &&
+		usable(r, i, j - 1) && usable(r, i, j + 1) && usable(r, i, j + 2)) {
 		double x = m[p];
 		double lh = 2 * x - m[p - 2] - m[p + 2], lv = 2 * x - m[p - 2 * W] - m[p + 2 * W];
 		double dh = fabs(m[p - 1] - m[p + 1]) + fabs(lh);
@@ -106,8 +107,8 @@ green_at(struct refl *r, int i, int j)
 		double gv = (m[p - W] + m[p + W]) / 2 + lv / 4;
 		double g = dh < dv ? gh : dv < dh ? gv : (gh + gv) / 2;
 		r->rgb[3 * p + 1] = (float)(g > 0 ? g : 0);
-		r->tainted[p] |= fl[p - 2] | fl[p - 1] | fl[p + 1] | fl[p + 2] |
-			fl[p - 2 * W] | fl[p - W] | fl[p + W] | fl[p + 2 * W];
+		r->tainted[p] |= fl[p - 2] | fl[p - 1] | fl[p + 1] | fl[p + 2] | fl[p - 2 * W] |
+			fl[p - W] | fl[p + W] | fl[p + 2 * W];
 		return;
 	}
 	const int di[4] = { -1, 1, 0, 0 }, dj[4] = { 0, 0, -1, 1 };
@@ -244,11 +245,13 @@ ring_ratio(const struct refl *r, const float *rad)
 				v = r->luma[0] * r->rgb[3 * p] + r->luma[1] * r->rgb[3 * p + 1] +
 					r->luma[2] * r->rgb[3 * p + 2];
 			}
-			if (v < lo) lo = v;
-			if (v > hi) hi = v;
+			if (v < lo)
+				lo = v;
+			if (v > hi)
+				hi = v;
 		}
 	if (hi < lo)
-		return 1;   /* no ring (a device without a hole) */
+		return 1; /* no ring (a device without a hole) */
 	return lo > 0 ? hi / lo : HUGE_VAL;
 }
 
@@ -264,14 +267,16 @@ fill_hole(const struct refl *r, float *rho)
 	size_t nb = 0;
 	for (int j = 0; j < S; j++)
 		for (int i = 0; i < S; i++)
-			if (r->valid[j * S + i] == V_MEASURED || r->valid[j * S + i] == V_UNRELIABLE) {
+			if (r->valid[j * S + i] == V_MEASURED ||
+				r->valid[j * S + i] == V_UNRELIABLE) {
 				double v = rho[j * S + i];
-				if (v > scale) scale = v;
+				if (v > scale)
+					scale = v;
 			}
 	for (size_t k = 0; k < r->nhole; k++) {
 		int p = r->hole[k], i = p % S, j = p / S;
 		const int nbr[4] = { p - 1, p + 1, p - S, p + S };
-		const int ok[4] = { i > 0, i < S - 1, j > 0, j < S - 1 };
+		const int ok[4] = { i > 0, i<S - 1, j> 0, j < S - 1 };
 		for (int q = 0; q < 4; q++)
 			if (ok[q] && r->valid[nbr[q]] != V_FILLED && r->valid[nbr[q]] != V_OUTSIDE)
 				mean += rho[nbr[q]], nb++;
@@ -285,7 +290,7 @@ fill_hole(const struct refl *r, float *rho)
 		for (size_t k = 0; k < r->nhole; k++) {
 			int p = r->hole[k], i = p % S, j = p / S;
 			const int nbr[4] = { p - 1, p + 1, p - S, p + S };
-			const int ok[4] = { i > 0, i < S - 1, j > 0, j < S - 1 };
+			const int ok[4] = { i > 0, i<S - 1, j> 0, j < S - 1 };
 			double sum = 0;
 			int n = 0;
 			for (int q = 0; q < 4; q++)
@@ -367,7 +372,8 @@ write_slice(struct refl *r, const unsigned char *in, int led)
 	memset(r->orec, 0, r->oh.record_size);
 	for (int k = 0; k < r->npass; k++)
 		memcpy(r->orec + r->oh.fields[r->pass_out[k]].offset,
-			in + r->rd->hdr.fields[r->pass_in[k]].offset, r->oh.fields[r->pass_out[k]].size);
+			in + r->rd->hdr.fields[r->pass_in[k]].offset,
+			r->oh.fields[r->pass_out[k]].size);
 	float light[3] = { (float)e->dir[0], (float)e->dir[1], (float)e->dir[2] };
 	mbs_put_f32(r->olight, r->orec, light);
 	mbs_put_f32(r->orho, r->orec, r->rho);
@@ -387,7 +393,8 @@ finish_point(struct refl *r, struct slice *sl, int n, long long point)
 		if (q > r->o->ratio) {
 			r->discarded++;
 			if (r->o->verbose)
-				mb_warn("point %lld discarded: max/min %.3g around the hole under LED %d",
+				mb_warn("point %lld discarded: max/min %.3g around the hole under "
+					"LED %d",
 					point, q, sl[k].led);
 			return;
 		}
@@ -415,7 +422,9 @@ setup(struct refl *r, const char *path)
 	r->point = mbs_need_field(h, "point", 1, r->rd->name);
 	r->led = mbs_need_field(h, "led", 1, r->rd->name);
 	r->radiance = mbs_need_field(h, "radiance", r->npix, r->rd->name);
-	r->flags = mbs_find_field(h, "flags") >= 0 ? mbs_need_field(h, "flags", r->npix, r->rd->name) : NULL;
+	r->flags = mbs_find_field(h, "flags") >= 0
+		? mbs_need_field(h, "flags", r->npix, r->rd->name)
+		: NULL;
 	r->S = r->dev.crop;
 	mb_device_crop_origin(&r->dev, &r->x0, &r->y0);
 	const char *bayer = mbs_get(h, "BAYER");
@@ -426,9 +435,15 @@ setup(struct refl *r, const char *path)
 		for (int l = 0; l < r->dev.nleds; l++)
 			for (int c = 0; c < 3; c++)
 				if (!(r->dev.led[l].colour[c] > 0))
-					mb_die("%s: LED %d has no %s: a mosaic's %s reflectance is unknown under it",
-						r->o->device, l, c == 0 ? "red" : c == 1 ? "green" : "blue",
-						c == 0 ? "red" : c == 1 ? "green" : "blue");
+					mb_die("%s: LED %d has no %s: a mosaic's %s reflectance is "
+					       "unknown under it",
+						r->o->device, l,
+						c == 0           ? "red"
+							: c == 1 ? "green"
+								 : "blue",
+						c == 0           ? "red"
+							: c == 1 ? "green"
+								 : "blue");
 		/* Rec. 709 luminance, for the discard test */
 		r->luma[0] = 0.2126, r->luma[1] = 0.7152, r->luma[2] = 0.0722;
 	}
@@ -481,7 +496,8 @@ setup(struct refl *r, const char *path)
 		for (int j = 0; j < r->dev.height; j++)
 			for (int i = 0; i < W; i++) {
 				double o[3];
-				r->good[(size_t)j * W + i] = !mb_device_view(&r->dev, i + 0.5, j + 0.5, o) &&
+				r->good[(size_t)j * W + i] = !mb_device_view(&r->dev, i + 0.5,
+								     j + 0.5, o) &&
 					!mb_device_in_hole(&r->dev, i, j);
 			}
 		/* a dry run on a dark frame finds the pixels that lack a channel:
@@ -493,8 +509,9 @@ setup(struct refl *r, const char *path)
 		for (int i = 0; i < r->S; i++) {
 			double o[3];
 			int fx = r->x0 + i, fy = r->y0 + j;
-			if (!mb_device_view(&r->dev, fx + 0.5, fy + 0.5, o) && (mb_device_in_hole(&r->dev, fx, fy) ||
-			    (r->colour && r->lacking[(size_t)fy * r->dev.width + fx])))
+			if (!mb_device_view(&r->dev, fx + 0.5, fy + 0.5, o) &&
+				(mb_device_in_hole(&r->dev, fx, fy) ||
+					(r->colour && r->lacking[(size_t)fy * r->dev.width + fx])))
 				r->hole[r->nhole++] = j * r->S + i;
 		}
 	r->orec = mb_calloc(1, r->oh.record_size);
@@ -517,7 +534,8 @@ main(int argc, char **argv)
 			else if (!strcmp(optarg, "bilinear"))
 				o.demosaic = D_BILINEAR;
 			else
-				mb_usage_error("-d: unknown demosaicing '%s' (edge, bilinear)", optarg);
+				mb_usage_error(
+					"-d: unknown demosaicing '%s' (edge, bilinear)", optarg);
 			break;
 		case 'v': o.verbose = 1; break;
 		default: mb_usage();
@@ -541,7 +559,8 @@ main(int argc, char **argv)
 		mbs_get_i64(r.point, rec, &pt);
 		mbs_get_i64(r.led, rec, &led);
 		if (led < 0 || led >= r.dev.nleds)
-			mbs_die_record(r.rd, "LED %lld, the device has %d", (long long)led, r.dev.nleds);
+			mbs_die_record(
+				r.rd, "LED %lld, the device has %d", (long long)led, r.dev.nleds);
 		if (mbs_nonfinite(r.radiance, rec))
 			mbs_die_record(r.rd, "radiance not finite");
 		if (n && pt != cur) {
@@ -550,7 +569,8 @@ main(int argc, char **argv)
 		}
 		for (int k = 0; k < n; k++)
 			if (sl[k].led == led)
-				mbs_die_record(r.rd, "LED %lld twice for point %lld", (long long)led, (long long)pt);
+				mbs_die_record(r.rd, "LED %lld twice for point %lld",
+					(long long)led, (long long)pt);
 		cur = pt;
 		memcpy(sl[n].in, rec, r.rd->hdr.record_size);
 		sl[n++].led = (int)led;

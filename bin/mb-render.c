@@ -14,30 +14,30 @@
 
 static const char usage[] =
 	"mb-render [-v theta,phi] [-l point:theta,phi | disk:theta,phi,radius | "
-	"env:file[,scale[,rotation]] | lights:file[,j]] [-E e | -E r,g,b] [-L light_res] [-W width] "
+	"env:file[,scale[,rotation]] | lights:file[,j]] [-E e | -E r,g,b] [-L light_res] [-W "
+	"width] "
 	"[-R truth_res] [-j threads] -o out.exr (reps.mbs svbrdf.mbs | -t truth.mbs)";
 
-#define PI 3.14159265358979323846
-#define DEG (PI / 180)
+#define DEG (MB_PI / 180)
 
 enum light_kind { LIGHT_POINT, LIGHT_DISK, LIGHT_ENV, LIGHT_STREAM };
 
 struct options {
-	double view[2];           /* theta, phi in degrees */
-	int have_view;            /* -v given */
+	double view[2]; /* theta, phi in degrees */
+	int have_view;  /* -v given */
 	enum light_kind kind;
-	double light[3];          /* theta, phi, radius in degrees */
-	char *env;                /* env: or lights: file (owned) */
-	long light_rec;           /* lights: the record */
+	double light[3]; /* theta, phi, radius in degrees */
+	char *env;       /* env: or lights: file (owned) */
+	long light_rec;  /* lights: the record */
 	double env_scale, env_rot;
-	double E[3];              /* -E: irradiance of a point or disk light */
+	double E[3]; /* -E: irradiance of a point or disk light */
 	int have_E;
-	int light_res;            /* -L */
-	int width;                /* -W, 0: one pixel a texel */
-	int truth_res;            /* -R, 0: TRUTH_RES of truth.mbs */
-	int threads;              /* -j */
-	const char *out;          /* -o */
-	const char *truth;        /* -t */
+	int light_res;     /* -L */
+	int width;         /* -W, 0: one pixel a texel */
+	int truth_res;     /* -R, 0: TRUTH_RES of truth.mbs */
+	int threads;       /* -j */
+	const char *out;   /* -o */
+	const char *truth; /* -t */
 	const char *reps, *svbrdf;
 };
 
@@ -51,14 +51,15 @@ struct options {
  */
 struct light_set {
 	size_t n;
-	double *dirs;             /* 3n */
-	double *wgt;              /* 3n */
+	double *dirs; /* 3n */
+	double *wgt;  /* 3n */
 	double footprint;
-	int have_view;            /* lights: the stream's o* */
+	int have_view; /* lights: the stream's o* */
 	double view[3];
 };
 
-static void sph_dir(double theta_deg, double phi_deg, double d[3])
+static void
+sph_dir(double theta_deg, double phi_deg, double d[3])
 {
 	double t = theta_deg * DEG, p = phi_deg * DEG;
 	d[0] = sin(t) * cos(p);
@@ -66,7 +67,8 @@ static void sph_dir(double theta_deg, double phi_deg, double d[3])
 	d[2] = cos(t);
 }
 
-static void light_add(struct light_set *L, size_t *cap, const double d[3], const double w[3])
+static void
+light_add(struct light_set *L, size_t *cap, const double d[3], const double w[3])
 {
 	if (L->n == *cap) {
 		*cap = *cap ? 2 * *cap : 64;
@@ -83,7 +85,8 @@ static void light_add(struct light_set *L, size_t *cap, const double d[3], const
  * photo's light as mb-probe recovered it, so that the reconstruction can be
  * rendered as the photo saw it, from the stream's VIEW unless -v says
  * otherwise */
-static void stream_light(struct light_set *L, const struct options *o)
+static void
+stream_light(struct light_set *L, const struct options *o)
 {
 	struct mbs_reader *rd = mbs_open(o->env);
 	int r = (int)mbs_need_int(&rd->hdr, "LIGHT_RES", 1, MB_LIGHT_RES_MAX, rd->name);
@@ -119,11 +122,12 @@ static void stream_light(struct light_set *L, const struct options *o)
 /* A disk of angular radius alpha and uniform radiance E / (pi sin^2 alpha),
  * so that a surface facing it receives irradiance E, as a point light of
  * the same E does: the disk tends to the point light as alpha shrinks. */
-static void disk_light(struct light_set *L, const struct options *o)
+static void
+disk_light(struct light_set *L, const struct options *o)
 {
 	int r = o->light_res;
 	double c[3], alpha = o->light[2] * DEG, cosa = cos(alpha), sa = sin(alpha);
-	double cell = 2 * PI / ((double)r * r), radiance = 1 / (PI * sa * sa);
+	double cell = 2 * MB_PI / ((double)r * r), radiance = 1 / (MB_PI * sa * sa);
 	/* sub-samples at most half the disk's radius apart, so a disk smaller
 	 * than a cell still lands in the cells it covers */
 	double cellw = sqrt(cell);
@@ -138,7 +142,8 @@ static void disk_light(struct light_set *L, const struct options *o)
 			for (int sj = 0; sj < S; sj++)
 				for (int si = 0; si < S; si++) {
 					double s[3];
-					mb_sc_to_dir((i + (si + 0.5) / S) / r, (j + (sj + 0.5) / S) / r, s);
+					mb_sc_to_dir((i + (si + 0.5) / S) / r,
+						(j + (sj + 0.5) / S) / r, s);
 					if (s[0] * c[0] + s[1] * c[1] + s[2] * c[2] >= cosa)
 						sum += s[2];
 				}
@@ -153,8 +158,8 @@ static void disk_light(struct light_set *L, const struct options *o)
 	/* A cap wholly above the horizon has the projected solid angle
 	 * pi sin^2(alpha) cos(theta): make the sum exact, so a Lambertian
 	 * texel renders rho_d E cos(theta) to rounding. */
-	if (o->light[0] * DEG + alpha <= PI / 2 && total > 0) {
-		double want = radiance * PI * sa * sa * c[2];
+	if (o->light[0] * DEG + alpha <= MB_PI / 2 && total > 0) {
+		double want = radiance * MB_PI * sa * sa * c[2];
 		for (size_t k = 0; k < 3 * L->n; k++)
 			L->wgt[k] *= want / total;
 	}
@@ -169,11 +174,12 @@ static void disk_light(struct light_set *L, const struct options *o)
  * constant (nearest lookup): averaged over sub-samples finer than a pixel
  * this integrates the map as it is stored, and the half of the map below
  * the horizon never bleeds into the upper half. */
-static void env_lookup(const struct mb_image *img, const int ch[3], const double d[3],
-	double rot, double rgb[3])
+static void
+env_lookup(
+	const struct mb_image *img, const int ch[3], const double d[3], double rot, double rgb[3])
 {
 	double theta = acos(d[2] > 1 ? 1 : d[2] < -1 ? -1 : d[2]);
-	double u = (atan2(d[1], d[0]) - rot) / (2 * PI), v = theta / PI;
+	double u = (atan2(d[1], d[0]) - rot) / (2 * MB_PI), v = theta / MB_PI;
 	u -= floor(u);
 	int x = (int)(u * img->width), y = (int)(v * img->height);
 	x = x < 0 ? 0 : x >= img->width ? img->width - 1 : x;
@@ -183,10 +189,11 @@ static void env_lookup(const struct mb_image *img, const int ch[3], const double
 		rgb[c] = p[ch[c]];
 }
 
-static void env_light(struct light_set *L, const struct options *o)
+static void
+env_light(struct light_set *L, const struct options *o)
 {
 	struct mb_image img;
-	int ch[3] = {0, 0, 0}, r = o->light_res;
+	int ch[3] = { 0, 0, 0 }, r = o->light_res;
 	mb_image_load(o->env, &img);
 	if (img.channels >= 3) {
 		static const char *const want[] = { "R", "G", "B" };
@@ -200,19 +207,20 @@ static void env_light(struct light_set *L, const struct options *o)
 	for (size_t k = 0; k < (size_t)img.width * img.height * img.channels; k++)
 		if (!isfinite(img.pixels[k]) || img.pixels[k] < 0)
 			mb_die("%s: negative or non-finite radiance", o->env);
-	double cell = 2 * PI / ((double)r * r);
+	double cell = 2 * MB_PI / ((double)r * r);
 	/* sub-samples about half a map pixel apart (pixels are pi / height
 	 * radians tall), 4 to 16 a cell side */
-	int S = (int)ceil(2 * sqrt(cell) / (PI / img.height));
+	int S = (int)ceil(2 * sqrt(cell) / (MB_PI / img.height));
 	S = S < 4 ? 4 : S > 16 ? 16 : S;
 	size_t cap = 0;
 	for (int j = 0; j < r; j++)
 		for (int i = 0; i < r; i++) {
-			double sum[3] = {0, 0, 0}, d[3];
+			double sum[3] = { 0, 0, 0 }, d[3];
 			for (int sj = 0; sj < S; sj++)
 				for (int si = 0; si < S; si++) {
 					double s[3], rgb[3];
-					mb_sc_to_dir((i + (si + 0.5) / S) / r, (j + (sj + 0.5) / S) / r, s);
+					mb_sc_to_dir((i + (si + 0.5) / S) / r,
+						(j + (sj + 0.5) / S) / r, s);
 					env_lookup(&img, ch, s, o->env_rot * DEG, rgb);
 					for (int c = 0; c < 3; c++)
 						sum[c] += rgb[c] * s[2];
@@ -227,7 +235,8 @@ static void env_light(struct light_set *L, const struct options *o)
 	mb_image_free(&img);
 }
 
-static void make_light(struct light_set *L, const struct options *o)
+static void
+make_light(struct light_set *L, const struct options *o)
 {
 	memset(L, 0, sizeof *L);
 	if (o->kind == LIGHT_POINT) {
@@ -244,7 +253,7 @@ static void make_light(struct light_set *L, const struct options *o)
 		stream_light(L, o);
 		return;
 	}
-	L->footprint = 2 * PI / ((double)o->light_res * o->light_res);
+	L->footprint = 2 * MB_PI / ((double)o->light_res * o->light_res);
 	if (o->kind == LIGHT_DISK)
 		disk_light(L, o);
 	else
@@ -252,10 +261,11 @@ static void make_light(struct light_set *L, const struct options *o)
 }
 
 /* Radiance of one BRDF toward o; scratch holds 3 n floats. */
-static void shade(const struct light_set *L, const struct mb_brdf *b, const double *R,
-	const double o[3], float *scratch, float rgb[3])
+static void
+shade(const struct light_set *L, const struct mb_brdf *b, const double *R, const double o[3],
+	float *scratch, float rgb[3])
 {
-	double s[3] = {0, 0, 0};
+	double s[3] = { 0, 0, 0 };
 	mb_brdf_eval_lights(b, R, o, L->n, L->dirs, L->footprint, scratch);
 	for (size_t k = 0; k < L->n; k++)
 		for (int c = 0; c < 3; c++)
@@ -275,8 +285,10 @@ struct source {
 	/* reconstruction */
 	struct mb_svbrdf_fields sf;
 	size_t nreps;
-	float *rep_rgb;           /* 3 per representative */
-	int *rep; float *w; const float **vec;
+	float *rep_rgb; /* 3 per representative */
+	int *rep;
+	float *w;
+	const float **vec;
 	/* truth */
 	struct mb_truth_fields tf;
 	int truth_res;
@@ -284,16 +296,19 @@ struct source {
 	/* framed slots (enlarged references): each texel shades its own
 	 * (representative, frame) pairs, from bases prepared once */
 	struct mb_brdf *base;
-	int *row_rep; float *row_w; double *row_frame;   /* width x k */
+	int *row_rep;
+	float *row_w;
+	double *row_frame; /* width x k */
 };
 
 struct truth_job {
 	const struct source *s;
-	long first, step;   /* texels first, first + step, ... of the row */
+	long first, step; /* texels first, first + step, ... of the row */
 	float *row;
 };
 
-static void *truth_worker(void *arg)
+static void *
+truth_worker(void *arg)
 {
 	struct truth_job *j = arg;
 	const struct source *s = j->s;
@@ -310,20 +325,22 @@ static void *truth_worker(void *arg)
 
 /* b_x = sum_s w[s] b_rep[s] seen through frame s: shaded slot by slot and
  * mixed in slot order (in double), like mb_svbrdf_mix */
-static void *framed_worker(void *arg)
+static void *
+framed_worker(void *arg)
 {
 	struct truth_job *j = arg;
 	const struct source *s = j->s;
 	int k = s->sf.k;
 	float *scratch = mb_mallocarray(3 * s->L->n + 3, sizeof(float));
 	for (long x = j->first; x < s->width; x += j->step) {
-		double acc[3] = {0, 0, 0};
+		double acc[3] = { 0, 0, 0 };
 		for (int q = 0; q < k; q++) {
 			size_t slot = (size_t)x * k + q;
 			float rgb[3];
 			if (s->row_rep[slot] < 0 || s->row_w[slot] == 0)
 				continue;
-			shade(s->L, &s->base[s->row_rep[slot]], s->row_frame + 9 * slot, s->o, scratch, rgb);
+			shade(s->L, &s->base[s->row_rep[slot]], s->row_frame + 9 * slot, s->o,
+				scratch, rgb);
 			for (int c = 0; c < 3; c++)
 				acc[c] += (double)s->row_w[slot] * rgb[c];
 		}
@@ -334,7 +351,8 @@ static void *framed_worker(void *arg)
 	return NULL;
 }
 
-static void render_row(struct source *s, float *row)
+static void
+render_row(struct source *s, float *row)
 {
 	for (long x = 0; x < s->width; x++) {
 		const void *rec = mbs_read(s->r);
@@ -344,7 +362,8 @@ static void render_row(struct source *s, float *row)
 				(long long)s->r->index, s->width * s->height);
 		if (s->base) {
 			size_t k = (size_t)s->sf.k;
-			msg = mb_svbrdf_get(&s->sf, rec, s->nreps, s->row_rep + x * k, s->row_w + x * k);
+			msg = mb_svbrdf_get(
+				&s->sf, rec, s->nreps, s->row_rep + x * k, s->row_w + x * k);
 			if (!msg)
 				msg = mb_svbrdf_frames(&s->sf, rec, s->row_frame + 9 * x * k);
 			if (msg)
@@ -354,7 +373,8 @@ static void render_row(struct source *s, float *row)
 			if (msg)
 				mbs_die_record(s->r, "%s", msg);
 			for (int q = 0; q < s->sf.k; q++)
-				s->vec[q] = s->rep[q] >= 0 ? s->rep_rgb + 3 * (size_t)s->rep[q] : NULL;
+				s->vec[q] = s->rep[q] >= 0 ? s->rep_rgb + 3 * (size_t)s->rep[q]
+							   : NULL;
 			mb_svbrdf_mix(s->sf.k, s->vec, s->w, 3, row + 3 * x);
 		} else {
 			msg = mb_truth_get(&s->row_truth[x], &s->tf, rec);
@@ -375,7 +395,8 @@ static void render_row(struct source *s, float *row)
 		jobs[t].first = t;
 		jobs[t].step = nt;
 		jobs[t].row = row;
-		if (t && pthread_create(&tid[t], NULL, s->base ? framed_worker : truth_worker,
+		if (t &&
+			pthread_create(&tid[t], NULL, s->base ? framed_worker : truth_worker,
 				&jobs[t]) != 0)
 			mb_die("cannot start a thread");
 	}
@@ -386,7 +407,8 @@ static void render_row(struct source *s, float *row)
 	free(jobs);
 }
 
-static void open_source(struct source *s, const struct options *o, struct mb_reps *reps)
+static void
+open_source(struct source *s, const struct options *o, struct mb_reps *reps)
 {
 	const char *path = o->truth ? o->truth : o->svbrdf;
 	s->r = mbs_open(path);
@@ -395,8 +417,8 @@ static void open_source(struct source *s, const struct options *o, struct mb_rep
 	if (!s->width || !s->height)
 		mb_die("%s: not a spatial stream (no WIDTH and HEIGHT)", s->r->name);
 	if (s->width > MB_IMAGE_MAX_DIM || s->height > MB_IMAGE_MAX_DIM)
-		mb_die("%s: %ldx%ld texels is larger than an image may be", s->r->name,
-			s->width, s->height);
+		mb_die("%s: %ldx%ld texels is larger than an image may be", s->r->name, s->width,
+			s->height);
 	if (s->r->hdr.count >= 0 && s->r->hdr.count != (int64_t)s->width * s->height)
 		mb_die("%s: COUNT=%lld but WIDTH x HEIGHT = %ld", s->r->name,
 			(long long)s->r->hdr.count, s->width * s->height);
@@ -427,7 +449,7 @@ static void open_source(struct source *s, const struct options *o, struct mb_rep
 	/* linearity: each representative is shaded once, texels mix the results */
 	s->rep_rgb = mb_mallocarray(3 * reps->n, sizeof(float));
 	float *scratch = mb_mallocarray(3 * s->L->n + 3, sizeof(float));
-	struct mb_brdf b = {0};
+	struct mb_brdf b = { 0 };
 	mb_brdf_init(&b, reps->f.ndf_res);
 	for (size_t i = 0; i < reps->n; i++) {
 		mb_reps_get(reps, i, &b);
@@ -442,7 +464,8 @@ static void open_source(struct source *s, const struct options *o, struct mb_rep
 
 /* Output pixel X covers texels [X W / w, (X + 1) W / w), at least one:
  * a box average when reducing, replication when enlarging. */
-static void span(long X, long out, long in, long *a, long *b)
+static void
+span(long X, long out, long in, long *a, long *b)
 {
 	*a = (long)((long long)X * in / out);
 	*b = (long)((long long)(X + 1) * in / out);
@@ -450,11 +473,12 @@ static void span(long X, long out, long in, long *a, long *b)
 		*b = *a + 1;
 }
 
-static void render(const struct options *o)
+static void
+render(const struct options *o)
 {
 	struct light_set L;
-	struct source s = {0};
-	struct mb_reps reps = {0};
+	struct source s = { 0 };
+	struct mb_reps reps = { 0 };
 	make_light(&L, o);
 	s.L = &L;
 	if (L.have_view && !o->have_view)
@@ -471,14 +495,14 @@ static void render(const struct options *o)
 	if (ow > MB_IMAGE_MAX_DIM || oh > MB_IMAGE_MAX_DIM)
 		mb_usage_error("-W %d: the image would be %ldx%ld", o->width, ow, oh);
 	static const char *const rgb[] = { "R", "G", "B" };
-	struct mb_image_opts io = {0};
+	struct mb_image_opts io = { 0 };
 	io.bits = 32;
-	struct mb_image_writer *w = mb_image_writer_open(o->out, MB_IMG_EXR, (int)ow, (int)oh,
-		3, rgb, &io);
+	struct mb_image_writer *w = mb_image_writer_open(
+		o->out, MB_IMG_EXR, (int)ow, (int)oh, 3, rgb, &io);
 	float *trow = mb_mallocarray((size_t)W * 3, sizeof(float));
 	double *acc = mb_mallocarray((size_t)W * 3, sizeof(double));
 	float *orow = mb_mallocarray((size_t)ow * 3, sizeof(float));
-	long have = -1;   /* the texel row in trow */
+	long have = -1; /* the texel row in trow */
 	struct mb_progress *pr = mb_progress_new("texels", (int64_t)W * H);
 	for (long Y = 0; Y < oh; Y++) {
 		long y0, y1;
@@ -506,32 +530,42 @@ static void render(const struct options *o)
 		mb_image_writer_rows(w, orow, 1);
 	}
 	while (have < H - 1) {
-		render_row(&s, trow);   /* read (and check) the rest */
+		render_row(&s, trow); /* read (and check) the rest */
 		have++;
 	}
 	mb_progress_end(pr);
 	if (mbs_read(s.r))
 		mb_die("%s: more records than WIDTH x HEIGHT = %ld", s.r->name, W * H);
 	mb_image_writer_close(w);
-	free(trow); free(acc); free(orow);
-	free(s.rep_rgb); free(s.rep); free(s.w); free(s.vec); free(s.row_truth);
+	free(trow);
+	free(acc);
+	free(orow);
+	free(s.rep_rgb);
+	free(s.rep);
+	free(s.w);
+	free(s.vec);
+	free(s.row_truth);
 	if (s.base) {
 		for (size_t i = 0; i < s.nreps; i++)
 			mb_brdf_free(&s.base[i]);
 		free(s.base);
 	}
-	free(s.row_rep); free(s.row_w); free(s.row_frame);
-	free(L.dirs); free(L.wgt);
+	free(s.row_rep);
+	free(s.row_w);
+	free(s.row_frame);
+	free(L.dirs);
+	free(L.wgt);
 	mbs_close(s.r);
 	if (reps.table)
 		mb_reps_free(&reps);
 }
 
 /* "point:theta,phi", "disk:theta,phi,radius", "env:file[,scale[,rotation]]" */
-static void parse_light(const char *spec, struct options *o)
+static void
+parse_light(const char *spec, struct options *o)
 {
 	const char *bad = "-l: '%s' is not point:theta,phi, disk:theta,phi,radius, "
-		"env:file[,scale[,rotation]] or lights:file[,j]";
+			  "env:file[,scale[,rotation]] or lights:file[,j]";
 	if (strncmp(spec, "point:", 6) == 0) {
 		o->kind = LIGHT_POINT;
 		if (mb_opt_reals(spec + 6, o->light, 2, -360, 360, "-l point") != 2)
@@ -545,7 +579,8 @@ static void parse_light(const char *spec, struct options *o)
 		if (o->light[0] < 0 || o->light[0] > 180)
 			mb_usage_error("-l: light theta %g outside [0, 180] degrees", o->light[0]);
 		if (!(o->light[2] >= 0.01 && o->light[2] <= 90))
-			mb_usage_error("-l: disk radius %g outside [0.01, 90] degrees", o->light[2]);
+			mb_usage_error(
+				"-l: disk radius %g outside [0.01, 90] degrees", o->light[2]);
 	} else if (strncmp(spec, "lights:", 7) == 0) {
 		char *file = mb_strdup(spec + 7), *comma = strrchr(file, ',');
 		long long j = 0;
@@ -586,9 +621,10 @@ static void parse_light(const char *spec, struct options *o)
 		mb_usage_error(bad, spec);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
-	struct options o = {0};
+	struct options o = { 0 };
 	int c, n;
 	o.kind = LIGHT_POINT;
 	o.light[0] = 30;
@@ -602,7 +638,8 @@ int main(int argc, char **argv)
 			if (mb_opt_reals(optarg, o.view, 2, -360, 360, "-v") != 2)
 				mb_usage_error("-v: '%s' is not theta,phi (degrees)", optarg);
 			if (o.view[0] < 0 || o.view[0] >= 90)
-				mb_usage_error("-v: view theta %g outside [0, 90) degrees", o.view[0]);
+				mb_usage_error(
+					"-v: view theta %g outside [0, 90) degrees", o.view[0]);
 			o.have_view = 1;
 			break;
 		case 'l': parse_light(optarg, &o); break;
@@ -628,7 +665,8 @@ int main(int argc, char **argv)
 	if (mb_image_format_by_name(o.out) != MB_IMG_EXR)
 		mb_usage_error("-o %s: the output is an OpenEXR file (.exr)", o.out);
 	if (o.have_E && o.kind == LIGHT_ENV)
-		mb_usage_error("-E applies to point and disk lights (scale an environment with env:file,scale)");
+		mb_usage_error("-E applies to point and disk lights (scale an environment with "
+			       "env:file,scale)");
 	if (o.truth) {
 		if (optind != argc)
 			mb_usage_error("-t truth.mbs takes no other input");

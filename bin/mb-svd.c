@@ -13,23 +13,26 @@
 static const char usage[] = "mb-svd [-e eps] [lights.mbs]";
 
 struct options {
-	double eps;           /* -e: relative threshold on singular values */
-	const char *lights;   /* input, NULL: stdin */
+	double eps;         /* -e: relative threshold on singular values */
+	const char *lights; /* input, NULL: stdin */
 };
 
-static const char channel_name[3] = {'R', 'G', 'B'};
+static const char channel_name[3] = { 'R', 'G', 'B' };
 
 /* All lights of the (single) input stream: n x 3 r^2 floats. */
-static float *read_lights(struct mbs_reader *rd, int r, size_t *count)
+static float *
+read_lights(struct mbs_reader *rd, int r, size_t *count)
 {
-	const struct mbs_field *f = mbs_need_field(&rd->hdr, "radiance", 3 * (size_t)r * r, rd->name);
+	const struct mbs_field *f = mbs_need_field(
+		&rd->hdr, "radiance", 3 * (size_t)r * r, rd->name);
 	size_t len = f->count, n = 0, cap = 0;
 	float *all = NULL;
 	const void *rec;
 
 	while ((rec = mbs_read(rd))) {
 		if (mbs_nonfinite(f, rec))
-			mbs_die_record(rd, "radiance has %zu non-finite elements", mbs_nonfinite(f, rec));
+			mbs_die_record(
+				rd, "radiance has %zu non-finite elements", mbs_nonfinite(f, rec));
 		if (n == cap) {
 			cap = cap ? 2 * cap : 64;
 			all = mb_reallocarray(all, cap, len * sizeof *all);
@@ -49,11 +52,12 @@ static float *read_lights(struct mbs_reader *rd, int r, size_t *count)
 struct channel {
 	int rank;
 	double cond;
-	double *sigma, *u, *vt;   /* N, N x N, N x NI */
+	double *sigma, *u, *vt; /* N, N x N, N x NI */
 };
 
-static void decompose(struct channel *ch, int r, size_t n, const float *radiance, int c,
-	double eps, const char *src)
+static void
+decompose(struct channel *ch, int r, size_t n, const float *radiance, int c, double eps,
+	const char *src)
 {
 	size_t ni = (size_t)r * r, k = n < ni ? n : ni;
 	double *R = mb_mallocarray(n * ni, sizeof *R);
@@ -86,23 +90,29 @@ static void decompose(struct channel *ch, int r, size_t n, const float *radiance
 	free(vt);
 }
 
-static void warn_redundant(const struct channel *ch, size_t n, double eps)
+static void
+warn_redundant(const struct channel *ch, size_t n, double eps)
 {
 	int same = ch[0].rank == ch[1].rank && ch[1].rank == ch[2].rank;
 	for (int c = 0; c < 3; c++) {
 		size_t lost = n - (size_t)ch[c].rank;
 		if (ch[c].rank == 0)
-			mb_warn("the lights give no key in channel %c (all radiance zero)", channel_name[c]);
+			mb_warn("the lights give no key in channel %c (all radiance zero)",
+				channel_name[c]);
 		else if (lost && same && c == 0)
-			mb_warn("%zu of %zu lights are redundant (singular values below %g of the largest)",
+			mb_warn("%zu of %zu lights are redundant (singular values below %g of the "
+				"largest)",
 				lost, n, eps);
 		else if (lost && !same)
-			mb_warn("%zu of %zu lights are redundant in channel %c (singular values below %g "
-				"of the largest)", lost, n, channel_name[c], eps);
+			mb_warn("%zu of %zu lights are redundant in channel %c (singular values "
+				"below %g "
+				"of the largest)",
+				lost, n, channel_name[c], eps);
 	}
 }
 
-static void run(const struct options *o)
+static void
+run(const struct options *o)
 {
 	struct mbs_reader *rd = mbs_open(o->lights);
 	const char *src = rd->name;
@@ -116,7 +126,7 @@ static void run(const struct options *o)
 
 	mbs_need_reals(&rd->hdr, "VIEW", view, 3, src);
 	if (!(fabs(sqrt(view[0] * view[0] + view[1] * view[1] + view[2] * view[2]) - 1) < 1e-5) ||
-	    !(view[2] > 0))
+		!(view[2] > 0))
 		mb_die("%s: VIEW is not a unit vector above the horizon", src);
 	/* before reading: the end of input frees the reader's header */
 	mbs_header_derive(&out, &rd->hdr);
@@ -168,19 +178,17 @@ static void run(const struct options *o)
 	mbs_close(rd);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
-	struct options o = {.eps = 1e-4};
+	struct options o = { .eps = 1e-4 };
 	int ch;
 
 	mb_init(argc, argv, usage);
 	while ((ch = getopt(argc, argv, "e:")) != -1) {
 		switch (ch) {
-		case 'e':
-			o.eps = mb_opt_real(optarg, 0, 1, "-e");
-			break;
-		default:
-			mb_usage();
+		case 'e': o.eps = mb_opt_real(optarg, 0, 1, "-e"); break;
+		default: mb_usage();
 		}
 	}
 	if (argc - optind > 1)

@@ -17,7 +17,6 @@
 #include "sim/mb-sim.h"
 #include "brdf/mb-truth.h"
 
-#define PI 3.14159265358979323846
 
 static const char usage[] =
 	"mb-synth [-V] [-m material] [-s seed] [-W width] [-H height] [-M reps] "
@@ -115,15 +114,23 @@ voronoi(uint64_t seed, double x, double y)
 	return id;
 }
 
-static double lerp(double a, double b, double t) { return a + (b - a) * t; }
-static double loglerp(double a, double b, double t) { return exp(lerp(log(a), log(b), t)); }
+static double
+lerp(double a, double b, double t)
+{
+	return a + (b - a) * t;
+}
+static double
+loglerp(double a, double b, double t)
+{
+	return exp(lerp(log(a), log(b), t));
+}
 
 /* a saturated-ish colour on a hue circle, components in [lo, hi] */
 static void
 hue_colour(double hue, double lo, double hi, double rgb[3])
 {
 	for (int c = 0; c < 3; c++) {
-		double v = 0.5 + 0.5 * cos(2 * PI * (hue - c / 3.0));
+		double v = 0.5 + 0.5 * cos(2 * MB_PI * (hue - c / 3.0));
 		rgb[c] = lo + (hi - lo) * v;
 	}
 }
@@ -143,7 +150,7 @@ set_ggx(struct mb_ndf_param *p, double ax, double ay, double angle)
 	p->kind = MB_NDF_GGX;
 	p->ax = ax;
 	p->ay = ay;
-	p->angle = remainder(angle, 2 * PI);
+	p->angle = remainder(angle, 2 * MB_PI);
 }
 
 /* the tangent of a brushed disk: circles about (cx, cy) drifting into a spiral */
@@ -151,7 +158,7 @@ static double
 swirl_angle(double x, double y, double cx, double cy, double spiral)
 {
 	double dx = x - cx, dy = y - cy, r = sqrt(dx * dx + dy * dy);
-	return atan2(dy, dx) + PI / 2 + spiral * r;
+	return atan2(dy, dx) + MB_PI / 2 + spiral * r;
 }
 
 /* ---- the materials: (x, y) in [0, 1] along the longer side ---- */
@@ -174,26 +181,26 @@ mat_default(uint64_t seed, double x, double y, struct mb_truth *t)
 	t->eta = (float)(1.3 + 0.5 * ne);
 	t->ndf.tilt = 0;
 	switch (cls) {
-	case 0:   /* brushed metal whose grain swirls about one centre */
+	case 0: /* brushed metal whose grain swirls about one centre */
 		set_ggx(&t->ndf, lerp(0.03, 0.06, n1), lerp(0.2, 0.4, n2),
 			swirl_angle(x, y, 0.42, 0.55, 5.0) + 0.6 * (n3 - 0.5));
 		set_rgb(t->rho_d, 0.02, 0.018, 0.015);
 		set_rgb(t->c_s, 0.85, lerp(0.55, 0.75, n2), lerp(0.3, 0.5, n1));
 		t->material = 0;
 		break;
-	case 1:   /* near-mirror lacquer over a paint whose hue drifts */
+	case 1: /* near-mirror lacquer over a paint whose hue drifts */
 		set_ggx(&t->ndf, lerp(0.01, 0.03, n1), lerp(0.01, 0.03, n1), 0);
 		hue_colour(n3, 0.05, 0.6, col);
-		set_rgb(t->rho_d, col[0] / PI, col[1] / PI, col[2] / PI);
+		set_rgb(t->rho_d, col[0] / MB_PI, col[1] / MB_PI, col[2] / MB_PI);
 		set_rgb(t->c_s, 0.45, 0.45, 0.45);
 		t->material = 1;
 		break;
-	case 2:   /* a continuous two-parameter family: roughness and albedo */
+	case 2: /* a continuous two-parameter family: roughness and albedo */
 		memset(&t->ndf, 0, sizeof t->ndf);
 		t->ndf.kind = MB_NDF_BECKMANN;
 		t->ndf.ax = t->ndf.ay = loglerp(0.06, 0.5, n1);
-		set_rgb(t->rho_d, lerp(0.1, 0.75, n2) / PI, lerp(0.35, 0.45, n1) / PI,
-			lerp(0.7, 0.15, n2) / PI);
+		set_rgb(t->rho_d, lerp(0.1, 0.75, n2) / MB_PI, lerp(0.35, 0.45, n1) / MB_PI,
+			lerp(0.7, 0.15, n2) / MB_PI);
 		set_rgb(t->c_s, lerp(0.5, 0.15, n1), lerp(0.5, 0.15, n1), lerp(0.5, 0.15, n1));
 		t->material = 2;
 		break;
@@ -202,8 +209,8 @@ mat_default(uint64_t seed, double x, double y, struct mb_truth *t)
 		set_ggx(&t->ndf, lerp(0.03, 0.05, m), lerp(0.03, 0.35, m),
 			swirl_angle(x, y, 0.42, 0.55, 5.0));
 		hue_colour(0.6 + 0.3 * n3, 0.05, 0.5, col);
-		set_rgb(t->rho_d, lerp(col[0] / PI, 0.02, m), lerp(col[1] / PI, 0.018, m),
-			lerp(col[2] / PI, 0.015, m));
+		set_rgb(t->rho_d, lerp(col[0] / MB_PI, 0.02, m), lerp(col[1] / MB_PI, 0.018, m),
+			lerp(col[2] / MB_PI, 0.015, m));
 		set_rgb(t->c_s, lerp(0.4, 0.85, m), lerp(0.4, 0.65, m), lerp(0.4, 0.4, m));
 		t->material = m < 0.5 ? 3 : 0;
 		break;
@@ -231,14 +238,14 @@ mat_paper(uint64_t seed, double x, double y, struct mb_truth *t)
 
 	memset(&t->ndf, 0, sizeof t->ndf);
 	t->eta = 1.5f;
-	if (sy - floor(sy) < 0.22) {          /* glossy blue ink stripes */
+	if (sy - floor(sy) < 0.22) { /* glossy blue ink stripes */
 		set_ggx(&t->ndf, 0.04, 0.04, 0);
-		set_rgb(t->rho_d, 0.05 / PI, 0.1 / PI, 0.5 / PI);
+		set_rgb(t->rho_d, 0.05 / MB_PI, 0.1 / MB_PI, 0.5 / MB_PI);
 		set_rgb(t->c_s, 0.4, 0.4, 0.4);
 		t->material = 1;
-	} else if (blob > 0.65) {              /* red ink */
+	} else if (blob > 0.65) { /* red ink */
 		set_ggx(&t->ndf, 0.07, 0.07, 0);
-		set_rgb(t->rho_d, 0.7 / PI, 0.08 / PI, 0.06 / PI);
+		set_rgb(t->rho_d, 0.7 / MB_PI, 0.08 / MB_PI, 0.06 / MB_PI);
 		set_rgb(t->c_s, 0.3, 0.3, 0.3);
 		t->material = 2;
 	} else if (gx * gx + gy * gy < 0.09) { /* gold foil dots */
@@ -247,10 +254,10 @@ mat_paper(uint64_t seed, double x, double y, struct mb_truth *t)
 		set_rgb(t->c_s, 0.9, 0.7, 0.3);
 		t->eta = 1.8f;
 		t->material = 3;
-	} else {                                /* the paper */
+	} else { /* the paper */
 		t->ndf.kind = MB_NDF_BECKMANN;
 		t->ndf.ax = t->ndf.ay = 0.35;
-		set_rgb(t->rho_d, 0.85 / PI, 0.83 / PI, 0.78 / PI);
+		set_rgb(t->rho_d, 0.85 / MB_PI, 0.83 / MB_PI, 0.78 / MB_PI);
 		set_rgb(t->c_s, 0.08, 0.08, 0.08);
 		t->material = 0;
 	}
@@ -268,9 +275,9 @@ mat_satin(uint64_t seed, double x, double y, struct mb_truth *t)
 	t->ndf.kind = MB_NDF_SATIN;
 	t->ndf.ax = 0.12;
 	t->ndf.ay = 0.35;
-	t->ndf.tilt = 25 * PI / 180;
-	t->ndf.angle = weft ? PI / 2 : 0;
-	set_rgb(t->rho_d, lerp(0.45, 0.6, n) / PI, 0.08 / PI, lerp(0.2, 0.1, n) / PI);
+	t->ndf.tilt = 25 * MB_PI / 180;
+	t->ndf.angle = weft ? MB_PI / 2 : 0;
+	set_rgb(t->rho_d, lerp(0.45, 0.6, n) / MB_PI, 0.08 / MB_PI, lerp(0.2, 0.1, n) / MB_PI);
 	set_rgb(t->c_s, 0.6, 0.45, 0.5);
 	t->eta = 1.5f;
 	t->material = weft;
@@ -283,7 +290,7 @@ mat_smooth(uint64_t seed, double x, double y, struct mb_truth *t)
 	double col[3];
 	set_ggx(&t->ndf, loglerp(0.6, 0.03, r), loglerp(0.6, 0.03, r), 0);
 	hue_colour(h, 0.1, 0.7, col);
-	set_rgb(t->rho_d, col[0] / PI, col[1] / PI, col[2] / PI);
+	set_rgb(t->rho_d, col[0] / MB_PI, col[1] / MB_PI, col[2] / MB_PI);
 	set_rgb(t->c_s, 0.4, 0.4, 0.4);
 	t->eta = 1.5f;
 	t->material = 0;
@@ -294,7 +301,7 @@ mat_lambert(uint64_t seed, double x, double y, struct mb_truth *t)
 {
 	double a = fbm(seed + 61, 3 * x, 3 * y, 3);
 	set_ggx(&t->ndf, 0.5, 0.5, 0);
-	set_rgb(t->rho_d, lerp(0.2, 0.8, a) / PI, 0.5 / PI, lerp(0.8, 0.2, a) / PI);
+	set_rgb(t->rho_d, lerp(0.2, 0.8, a) / MB_PI, 0.5 / MB_PI, lerp(0.8, 0.2, a) / MB_PI);
 	set_rgb(t->c_s, 0, 0, 0);
 	t->eta = 1.5f;
 	t->material = 0;
@@ -314,7 +321,8 @@ static void
 mat_brushed(uint64_t seed, double x, double y, struct mb_truth *t)
 {
 	double n = fbm(seed + 71, 3 * x, 3 * y, 3), m = fbm(seed + 72, 2 * x, 2 * y, 2);
-	set_ggx(&t->ndf, lerp(0.03, 0.05, n), lerp(0.22, 0.32, m), swirl_angle(x, y, 0.5, 0.5, 4.0));
+	set_ggx(&t->ndf, lerp(0.03, 0.05, n), lerp(0.22, 0.32, m),
+		swirl_angle(x, y, 0.5, 0.5, 4.0));
 	set_rgb(t->rho_d, 0.02, 0.02, 0.018);
 	set_rgb(t->c_s, lerp(0.75, 0.85, m), lerp(0.72, 0.8, m), lerp(0.65, 0.75, n));
 	t->eta = 1.7f;
@@ -342,9 +350,10 @@ mat_bumpy(uint64_t seed, double x, double y, struct mb_truth *t)
 
 	set_ggx(&t->ndf, ink ? 0.06 : lerp(0.1, 0.16, a), ink ? 0.06 : lerp(0.1, 0.16, a), 0);
 	if (ink)
-		set_rgb(t->rho_d, 0.05 / PI, 0.08 / PI, 0.4 / PI);
+		set_rgb(t->rho_d, 0.05 / MB_PI, 0.08 / MB_PI, 0.4 / MB_PI);
 	else
-		set_rgb(t->rho_d, lerp(0.6, 0.8, a) / PI, lerp(0.6, 0.78, a) / PI, 0.7 / PI);
+		set_rgb(t->rho_d, lerp(0.6, 0.8, a) / MB_PI, lerp(0.6, 0.78, a) / MB_PI,
+			0.7 / MB_PI);
 	set_rgb(t->c_s, ink ? 0.5 : 0.3, ink ? 0.5 : 0.3, ink ? 0.5 : 0.3);
 	t->eta = 1.5f;
 	t->material = ink;
@@ -356,7 +365,8 @@ static const struct material {
 	material_fn *fn;
 	const char *what;
 } materials[] = {
-	{ "default", mat_default, "near-mirror lacquer, swirling brushed metal, a continuous "
+	{ "default", mat_default,
+		"near-mirror lacquer, swirling brushed metal, a continuous "
 		"roughness/albedo family and a blend, in Voronoi regions" },
 	{ "swirl", mat_swirl, "one anisotropic brushed metal whose grain swirls (a pan)" },
 	{ "paper", mat_paper, "glossy paper: paper, two inks and gold foil, sharp edges" },
@@ -388,7 +398,7 @@ find_material(const char *name)
 
 struct sample {
 	int width, height;
-	struct mb_truth *texel;   /* width * height, values as stored (f32) */
+	struct mb_truth *texel; /* width * height, values as stored (f32) */
 };
 
 static void
@@ -425,12 +435,12 @@ make_sample(struct sample *s, const struct material *m, uint64_t seed, int width
 /* ---- lights ---- */
 
 struct lights {
-	int res, n;               /* LIGHT_RES, N */
-	size_t cells;             /* res^2 */
-	double view[3];           /* o* */
-	double *dirs;             /* 3 cells: cell centres */
-	double *centre;           /* 3 n: disk centres */
-	float *radiance;          /* n x 3 cells */
+	int res, n;      /* LIGHT_RES, N */
+	size_t cells;    /* res^2 */
+	double view[3];  /* o* */
+	double *dirs;    /* 3 cells: cell centres */
+	double *centre;  /* 3 n: disk centres */
+	float *radiance; /* n x 3 cells */
 	double radius, edge, disk_radiance, env_scale, env_mean;
 };
 
@@ -460,7 +470,8 @@ env_cells(const char *path, int res, double scale, double *mean_out)
 	struct mb_image img;
 	int s = light_super(res);
 	size_t cells = (size_t)res * res;
-	double *env = mb_calloc(3 * cells, sizeof *env), *sub = mb_mallocarray(3 * (size_t)s * s, sizeof *sub);
+	double *env = mb_calloc(3 * cells, sizeof *env),
+	       *sub = mb_mallocarray(3 * (size_t)s * s, sizeof *sub);
 	double lum = 0;
 
 	mb_image_load(path, &img);
@@ -521,7 +532,7 @@ disk_centres(struct lights *L, uint64_t seed)
 		for (int q = 0; q < 3; q++)
 			c[q] = 2 * oh * h[q] - L->view[q];
 		double len = sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
-		if (oh <= 0 || len == 0 || c[2] / len < sin(10 * PI / 180))
+		if (oh <= 0 || len == 0 || c[2] / len < sin(10 * MB_PI / 180))
 			continue;
 		for (int q = 0; q < 3; q++)
 			c[q] /= len;
@@ -546,8 +557,8 @@ make_lights(struct lights *L, const struct options *o, uint64_t seed)
 {
 	int r = o->light_res, s = light_super(r);
 	double *env = NULL, *sub = mb_mallocarray(3 * (size_t)s * s, sizeof *sub);
-	double th = o->view_deg * PI / 180;
-	double cell_size = 2.9 / r;   /* a cell's widest extent, radians */
+	double th = o->view_deg * MB_PI / 180;
+	double cell_size = 2.9 / r; /* a cell's widest extent, radians */
 
 	memset(L, 0, sizeof *L);
 	L->res = r;
@@ -557,14 +568,17 @@ make_lights(struct lights *L, const struct options *o, uint64_t seed)
 	L->view[1] = 0;
 	L->view[2] = cos(th);
 	L->radius = o->disk_radius;
-	L->edge = 1.5 * PI / 180;
+	L->edge = 1.5 * MB_PI / 180;
 	/* a white Lambertian texel under the whole disk at the zenith reads 1 */
-	L->disk_radiance = L->radius > 0 ? 1 / (sin(fmin(L->radius, PI / 2)) * sin(fmin(L->radius, PI / 2))) : 0;
+	L->disk_radiance = L->radius > 0
+		? 1 / (sin(fmin(L->radius, MB_PI / 2)) * sin(fmin(L->radius, MB_PI / 2)))
+		: 0;
 	L->env_scale = o->envmap ? o->env_scale : 0;
 	L->dirs = mb_mallocarray(3 * L->cells, sizeof *L->dirs);
 	for (int j = 0; j < r; j++)
 		for (int i = 0; i < r; i++)
-			mb_sc_to_dir((i + 0.5) / r, (j + 0.5) / r, L->dirs + 3 * ((size_t)j * r + i));
+			mb_sc_to_dir(
+				(i + 0.5) / r, (j + 0.5) / r, L->dirs + 3 * ((size_t)j * r + i));
 	if (o->envmap)
 		env = env_cells(o->envmap, r, o->env_scale, &L->env_mean);
 	L->centre = mb_mallocarray(3 * (size_t)L->n, sizeof *L->centre);
@@ -577,7 +591,9 @@ make_lights(struct lights *L, const struct options *o, uint64_t seed)
 			for (int i = 0; i < r; i++) {
 				size_t k = (size_t)j * r + i;
 				const double *d = L->dirs + 3 * k;
-				double w = 0, ang = acos(fmax(-1, fmin(1, c[0] * d[0] + c[1] * d[1] + c[2] * d[2])));
+				double w = 0,
+				       ang = acos(fmax(-1,
+					       fmin(1, c[0] * d[0] + c[1] * d[1] + c[2] * d[2])));
 				if (L->radius > 0) {
 					if (ang + cell_size < L->radius - L->edge / 2)
 						w = 1;
@@ -585,14 +601,18 @@ make_lights(struct lights *L, const struct options *o, uint64_t seed)
 						cell_subdirs(r, s, i, j, sub);
 						for (int q = 0; q < s * s; q++) {
 							const double *e = sub + 3 * q;
-							double a = acos(fmax(-1, fmin(1, c[0] * e[0] + c[1] * e[1] + c[2] * e[2])));
+							double a = acos(fmax(-1,
+								fmin(1,
+									c[0] * e[0] + c[1] * e[1] +
+										c[2] * e[2])));
 							w += disk_weight(a, L->radius, L->edge);
 						}
 						w /= (double)s * s;
 					}
 				}
 				for (int ch = 0; ch < 3; ch++)
-					rad[3 * k + ch] = (float)(w * L->disk_radiance + (env ? env[3 * k + ch] : 0));
+					rad[3 * k + ch] = (float)(w * L->disk_radiance +
+						(env ? env[3 * k + ch] : 0));
 			}
 	}
 	free(env);
@@ -601,8 +621,8 @@ make_lights(struct lights *L, const struct options *o, uint64_t seed)
 
 /* ---- keys ---- */
 
-#define KEY_BLOCK 64     /* texels per block: the batch of one sgemm */
-#define KEY_BATCH 64     /* blocks computed between two writes */
+#define KEY_BLOCK 64 /* texels per block: the batch of one sgemm */
+#define KEY_BATCH 64 /* blocks computed between two writes */
 
 struct keys_ctx {
 	const struct sample *s;
@@ -610,16 +630,16 @@ struct keys_ctx {
 	int truth_res;
 	double noise;
 	uint64_t noise_seed;
-	float *light_matrix;    /* 3 channels x N x cells: cos * L * 2pi/r^2 */
-	size_t first;           /* first texel of the batch */
-	size_t count;           /* texels in the batch */
-	float *out;             /* count x 3N */
+	float *light_matrix; /* 3 channels x N x cells: cos * L * 2pi/r^2 */
+	size_t first;        /* first texel of the batch */
+	size_t count;        /* texels in the batch */
+	float *out;          /* count x 3N */
 };
 
 struct keys_scratch {
-	float *rgb;     /* 3 cells */
-	float *slice;   /* 3 channels x KEY_BLOCK x cells */
-	float *prod;    /* KEY_BLOCK x N */
+	float *rgb;   /* 3 cells */
+	float *slice; /* 3 channels x KEY_BLOCK x cells */
+	float *prod;  /* KEY_BLOCK x N */
 };
 
 static void *
@@ -651,7 +671,7 @@ keys_block(void *arg, int block, void *scr)
 	const struct lights *L = k->L;
 	size_t cells = L->cells, t0 = (size_t)block * KEY_BLOCK, nt;
 	int n = L->n;
-	double footprint = 2 * PI / (double)cells;
+	double footprint = 2 * MB_PI / (double)cells;
 
 	if (t0 >= k->count)
 		return;
@@ -670,7 +690,8 @@ keys_block(void *arg, int block, void *scr)
 	}
 	for (int c = 0; c < 3; c++) {
 		mb_sgemm(0, 1, (int)nt, n, (int)cells, 1, s->slice + (size_t)c * KEY_BLOCK * cells,
-			(int)cells, k->light_matrix + (size_t)c * n * cells, (int)cells, 0, s->prod, n);
+			(int)cells, k->light_matrix + (size_t)c * n * cells, (int)cells, 0, s->prod,
+			n);
 		for (size_t t = 0; t < nt; t++)
 			for (int j = 0; j < n; j++)
 				k->out[(t0 + t) * 3 * n + 3 * j + c] = s->prod[t * n + j];
@@ -682,7 +703,8 @@ keys_block(void *arg, int block, void *scr)
 			/* one stream per texel: the same noise for any thread count */
 			mb_rng_seed(&rng, hash3(k->noise_seed, (int64_t)(k->first + t0 + t), 0));
 			for (int q = 0; q < 3 * n; q++)
-				key[q] = (float)(key[q] + k->noise * (fabs(key[q]) + 1e-3) * mb_rng_normal(&rng));
+				key[q] = (float)(key[q] +
+					k->noise * (fabs(key[q]) + 1e-3) * mb_rng_normal(&rng));
 		}
 }
 
@@ -702,8 +724,8 @@ struct reps_ctx {
 	int ndf_res;
 	const struct mb_brdf_fields *f;
 	size_t record_size;
-	unsigned char *out;     /* M records */
-	int local;              /* local_reps(): lobe angle removed */
+	unsigned char *out; /* M records */
+	int local;          /* local_reps(): lobe angle removed */
 };
 
 static void
@@ -713,7 +735,7 @@ reps_block(void *arg, int block, void *scratch)
 	struct reps_ctx *r = arg;
 	struct mb_brdf b;
 	struct mb_truth t = r->s->texel[r->texel[block]];
-	if (r->local)   /* as a probe on the texel sees it, in its own frame */
+	if (r->local) /* as a probe on the texel sees it, in its own frame */
 		t.ndf.angle = 0;
 	mb_truth_brdf(&t, r->ndf_res, &b);
 	mb_brdf_put(&b, r->f, r->out + (size_t)block * r->record_size);
@@ -879,7 +901,7 @@ write_keys(const struct options *o, const struct sample *s, const struct lights 
 	size_t ntex = (size_t)s->width * s->height, batch = (size_t)KEY_BLOCK * KEY_BATCH;
 	size_t cells = L->cells;
 	int n = L->n, progress = isatty(2);
-	double t0 = seconds(), w0 = 2 * PI / (double)cells;
+	double t0 = seconds(), w0 = 2 * MB_PI / (double)cells;
 
 	mbs_header_init(&h);
 	common_keys(&h, o);
@@ -902,8 +924,9 @@ write_keys(const struct options *o, const struct sample *s, const struct lights 
 	for (int c = 0; c < 3; c++)
 		for (int j = 0; j < n; j++)
 			for (size_t q = 0; q < cells; q++)
-				ctx.light_matrix[((size_t)c * n + j) * cells + q] = (float)(L->dirs[3 * q + 2] *
-					L->radiance[3 * cells * j + 3 * q + c] * w0);
+				ctx.light_matrix[((size_t)c * n + j) * cells + q] =
+					(float)(L->dirs[3 * q + 2] *
+						L->radiance[3 * cells * j + 3 * q + c] * w0);
 	ctx.out = mb_mallocarray(batch * 3 * n, sizeof(float));
 	rec = mb_calloc(1, h.record_size);
 
@@ -912,8 +935,10 @@ write_keys(const struct options *o, const struct sample *s, const struct lights 
 		ctx.first = first;
 		ctx.count = ntex - first < batch ? ntex - first : batch;
 		job = (struct mb_blocks){ .nblocks = (int)((ctx.count + KEY_BLOCK - 1) / KEY_BLOCK),
-			.run = keys_block, .scratch_new = keys_scratch_new,
-			.scratch_free = keys_scratch_free, .ctx = &ctx };
+			.run = keys_block,
+			.scratch_new = keys_scratch_new,
+			.scratch_free = keys_scratch_free,
+			.ctx = &ctx };
 		mb_run_blocks(&job, o->threads);
 		for (size_t t = 0; t < ctx.count; t++) {
 			const float *key = ctx.out + t * 3 * n;
@@ -924,15 +949,18 @@ write_keys(const struct options *o, const struct sample *s, const struct lights 
 			mbs_write(w, rec);
 		}
 		if (progress)
-			fprintf(stderr, "\r%s: keys %zu/%zu", mb_progname(), first + ctx.count, ntex);
+			fprintf(stderr, "\r%s: keys %zu/%zu", mb_progname(), first + ctx.count,
+				ntex);
 	}
 	if (progress)
 		fprintf(stderr, "\n");
 	mbs_finish(w);
 	if (o->verbose)
-		fprintf(stderr, "%s: keys: %zu texels, TRUTH_RES %d, LIGHT_RES %d, N %d, "
-			"%d threads: %.3f ms per texel\n", mb_progname(), ntex, o->truth_res,
-			L->res, n, o->threads, (seconds() - t0) * 1e3 / (double)ntex);
+		fprintf(stderr,
+			"%s: keys: %zu texels, TRUTH_RES %d, LIGHT_RES %d, N %d, "
+			"%d threads: %.3f ms per texel\n",
+			mb_progname(), ntex, o->truth_res, L->res, n, o->threads,
+			(seconds() - t0) * 1e3 / (double)ntex);
 	free(ctx.light_matrix);
 	free(ctx.out);
 	free(rec);
@@ -975,7 +1003,7 @@ parse_options(int argc, char **argv, struct options *o)
 	o->truth_res = MB_TRUTH_RES_DEFAULT;
 	o->light_res = 32;
 	o->threads = 2;
-	o->disk_radius = 0.4 * PI;
+	o->disk_radius = 0.4 * MB_PI;
 	o->env_scale = 0.25;
 	o->view_deg = 45;
 	for (int k = 0; k < NOUT; k++)
@@ -992,7 +1020,7 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'r': o->ndf_res = (int)mb_opt_int(optarg, 2, MB_NDF_RES_MAX, "-r"); break;
 		case 'T': o->truth_res = (int)mb_opt_int(optarg, 2, MB_NDF_RES_MAX, "-T"); break;
 		case 'l': o->light_res = (int)mb_opt_int(optarg, 1, 256, "-l"); break;
-		case 'd': o->disk_radius = mb_opt_real(optarg, 0, PI, "-d"); break;
+		case 'd': o->disk_radius = mb_opt_real(optarg, 0, MB_PI, "-d"); break;
 		case 'e': o->envmap = optarg; break;
 		case 'E': o->env_scale = mb_opt_real(optarg, 0, 1e6, "-E"); break;
 		case 'v': o->view_deg = mb_opt_real(optarg, 0, 89, "-v"); break;
@@ -1024,7 +1052,7 @@ parse_options(int argc, char **argv, struct options *o)
  * one: declare its function in lib/sim/mb-sim.h and list it here.
  */
 static const struct mb_synth_mode modes[] = {
-	{ "", NULL, "" },   /* (placeholder: the table is never empty) */
+	{ "", NULL, "" }, /* (placeholder: the table is never empty) */
 	{ "photos", mb_synth_photos, "the key photographs of phase 2 (sec. 4.2)" },
 	{ "probe", mb_synth_probe, "the condenser probe's frames at truth texels (sec. 4.1)" },
 };

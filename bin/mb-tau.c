@@ -10,21 +10,19 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "brdf/mb-bvtable.h"
+#include "brdf/mb-vector-table.h"
 #include "boot/mb-match.h"
 #include "boot/mb-proj.h"
 
-#define PI 3.14159265358979323846
-#define TAU_G_GOOD 0.9     /* sec. 4.2: "convincing results ... tau_g > 0.9 */
-#define TAU_L_GOOD 0.85    /* ... and tau_l > 0.85" */
+#define TAU_G_GOOD 0.9  /* sec. 4.2: "convincing results ... tau_g > 0.9 */
+#define TAU_L_GOOD 0.85 /* ... and tau_l > 0.85" */
 
-static const char usage[] =
-	"mb-tau [-k k] [-b no,ni] [-j threads] match.mbs reps.mbs";
+static const char usage[] = "mb-tau [-k k] [-b no,ni] [-j threads] match.mbs reps.mbs";
 
 struct options {
-	long k;              /* -k: neighbours defining the local radius */
-	int no, ni;          /* -b */
-	int threads;         /* -j */
+	long k;      /* -k: neighbours defining the local radius */
+	int no, ni;  /* -b */
+	int threads; /* -j */
 	const char *match, *reps;
 };
 
@@ -67,8 +65,7 @@ eval_item(const void *ctx, const struct mb_brdf *b, const double *R, float *out)
 {
 	const struct slice_ctx *s = ctx;
 	mb_brdfvec_fill(&s->bv, b, R, out);
-	mb_brdf_eval_lights(b, R, s->view, s->ncells, s->dirs, s->footprint,
-		out + s->bv.size);
+	mb_brdf_eval_lights(b, R, s->view, s->ncells, s->dirs, s->footprint, out + s->bv.size);
 }
 
 /* A key of the match header, or failing that of a table nested in it (the
@@ -103,8 +100,8 @@ row_distances(const float *a, size_t n, size_t dim)
 	for (size_t i = 0; i < n; i++) {
 		d[i * n + i] = 0;
 		for (size_t j = i + 1; j < n; j++)
-			d[i * n + j] = d[j * n + i] =
-				sqrt(mb_brdfvec_dist2(a + i * dim, a + j * dim, dim));
+			d[i * n + j] = d[j * n + i] = sqrt(
+				mb_brdfvec_dist2(a + i * dim, a + j * dim, dim));
 	}
 	return d;
 }
@@ -164,8 +161,8 @@ distinct_knn_radius(const struct mb_bvtable *bv, size_t k, size_t *dups)
  * r = INFINITY is tau_g: every neighbourhood is the whole set.
  */
 static double
-tau_bar(const struct mb_bvtable *bv, const double *match_d, const double *slice_d,
-	double r, size_t *used)
+tau_bar(const struct mb_bvtable *bv, const double *match_d, const double *slice_d, double r,
+	size_t *used)
 {
 	size_t n = bv->n, *members = mb_mallocarray(n, sizeof(size_t));
 	double sum = 0;
@@ -216,29 +213,33 @@ advise(double tau_g, double tau_l, const struct mbs_header *h)
 	if (!(tau_g < TAU_G_GOOD) && !(tau_l < TAU_L_GOOD))
 		return;
 	mb_warn("tau_g %.3g, tau_l %.3g: the keys do not preserve BRDF distances well "
-		"(want tau_g > %.2g and tau_l > %.2g, sec. 4.2)", tau_g, tau_l,
-		TAU_G_GOOD, TAU_L_GOOD);
+		"(want tau_g > %.2g and tau_l > %.2g, sec. 4.2)",
+		tau_g, tau_l, TAU_G_GOOD, TAU_L_GOOD);
 	if (ns)
 		mb_str_int(ns, 1, 1LL << 40, &n);
 	if (rs)
-		mb_str_real(rs, 0, 2 * PI, &radius);
+		mb_str_real(rs, 0, 2 * MB_PI, &radius);
 	if (n > 0 && n < 50) {
 		mb_warn("take more key photos: N = %lld lighting conditions (the paper "
-			"uses 50 to 200)", n);
+			"uses 50 to 200)",
+			n);
 		said++;
 	}
-	if (radius > 0 && radius < 0.2 * PI) {   /* 0: no disk */
+	if (radius > 0 && radius < 0.2 * MB_PI) { /* 0: no disk */
 		mb_warn("use a larger light: DISK_RADIUS = %.3g rad is small; about 0.4 pi "
-			"(%.3g rad) preserves distance best (fig. 7b)", radius, 0.4 * PI);
+			"(%.3g rad) preserves distance best (fig. 7b)",
+			radius, 0.4 * MB_PI);
 		said++;
-	} else if (radius > 0.6 * PI) {
+	} else if (radius > 0.6 * MB_PI) {
 		mb_warn("use a smaller light: DISK_RADIUS = %.3g rad is wide; about 0.4 pi "
-			"(%.3g rad) preserves distance best (fig. 7b)", radius, 0.4 * PI);
+			"(%.3g rad) preserves distance best (fig. 7b)",
+			radius, 0.4 * MB_PI);
 		said++;
 	}
 	if (!said)
 		mb_warn("take more key photos%s, or light with a medium-sized source "
-			"(about 0.4 pi, fig. 7b)", n > 0 ? "" : " (N is not recorded)");
+			"(about 0.4 pi, fig. 7b)",
+			n > 0 ? "" : " (N is not recorded)");
 }
 
 int
@@ -263,14 +264,15 @@ main(int argc, char **argv)
 	if (mt->hdr.count >= 0 && (size_t)mt->hdr.count != n)
 		mb_die("%s: %zu records, header says %lld", mt->name, n, (long long)mt->hdr.count);
 	if (rt->hdr.count >= 0 && (size_t)rt->hdr.count != rt->n)
-		mb_die("%s: %zu records, header says %lld", rt->name, rt->n, (long long)rt->hdr.count);
+		mb_die("%s: %zu records, header says %lld", rt->name, rt->n,
+			(long long)rt->hdr.count);
 	lr = mbs_need_int(&mt->hdr, "LIGHT_RES", 1, MB_LIGHT_RES_MAX, mt->name);
 	mbs_need_reals(&mt->hdr, "VIEW", ctx.view, 3, mt->name);
 	/* enlarged references (issue 8) carry a frame; plain matching vectors
 	 * stand for the representatives themselves, one each, in order */
 	if (mbs_find_field(&mt->hdr, "frame") < 0 && n != rt->n)
-		mb_die("%s: %zu matching vectors for the %zu representatives of %s",
-			mt->name, n, rt->n, rt->name);
+		mb_die("%s: %zu matching vectors for the %zu representatives of %s", mt->name, n,
+			rt->n, rt->name);
 	if (n < 2)
 		mb_die("%s: %zu matching vectors; distances need at least 2", mt->name, n);
 	mb_match_items(&items, mt, rt);
@@ -288,8 +290,8 @@ main(int argc, char **argv)
 	mb_light_cells((int)lr, ctx.dirs);
 	ctx.footprint = mb_light_footprint((int)lr);
 	slice_size = 3 * ctx.ncells;
-	mb_bvtable_compute(&bv, rt, n, rep, frames, eval_item, &ctx,
-		ctx.bv.size + slice_size, 0, 0, o.threads);
+	mb_bvtable_compute(&bv, rt, n, rep, frames, eval_item, &ctx, ctx.bv.size + slice_size, 0, 0,
+		o.threads);
 	/* split: slices out, BRDF vectors compacted in place */
 	slices = mb_mallocarray(n, slice_size * sizeof(float));
 	for (size_t i = 0; i < n; i++) {
@@ -316,14 +318,15 @@ main(int argc, char **argv)
 		}
 	if (violations)
 		mb_warn("%zu pairs are farther apart as matching vectors than as slices "
-			"(up to %.3g x): %s was not made from %s at its VIEW", violations,
-			worst, mt->name, rt->name);
+			"(up to %.3g x): %s was not made from %s at its VIEW",
+			violations, worst, mt->name, rt->name);
 
 	size_t dups;
 	rbar = distinct_knn_radius(&bv, (size_t)o.k, &dups);
 	if (dups)
 		mb_warn("%zu representatives have an exact duplicate in BRDF space; "
-			"the local radius skips zero distances (mb-cull removes them)", dups);
+			"the local radius skips zero distances (mb-cull removes them)",
+			dups);
 	tau_g = tau_bar(&bv, match_d, slice_d, INFINITY, &used_g);
 	tau_l = tau_bar(&bv, match_d, slice_d, rbar, &used_l);
 	if (!used_g)

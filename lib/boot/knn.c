@@ -80,29 +80,29 @@
 #define SPLIT_CHOICES 5    /* dimensions of highest variance drawn from */
 
 /* the forest over principal components */
-#define LANES 16           /* floats summed at once; a projected point is whole chunks */
-#define RESIDUAL_LANE 15   /* the lane of the residual norm; components skip it */
-#define PCA_SAMPLES 8192   /* data vectors whose covariance gives the components */
-#define PCA_LEAF_SIZE 16   /* points of a leaf, at most LANES (scan_leaf) */
-#define PREFETCH_AHEAD 4   /* data rows fetched ahead of the one being read */
-#define KEY_DEPTH 12       /* tree levels that order a block of queries */
+#define LANES 16         /* floats summed at once; a projected point is whole chunks */
+#define RESIDUAL_LANE 15 /* the lane of the residual norm; components skip it */
+#define PCA_SAMPLES 8192 /* data vectors whose covariance gives the components */
+#define PCA_LEAF_SIZE 16 /* points of a leaf, at most LANES (scan_leaf) */
+#define PREFETCH_AHEAD 4 /* data rows fetched ahead of the one being read */
+#define KEY_DEPTH 12     /* tree levels that order a block of queries */
 _Static_assert(PCA_LEAF_SIZE <= LANES, "a leaf's first chunks are one block of LANES x LANES");
-#define ROW_BLOCK 1024     /* data rows hashed or projected by one job */
+#define ROW_BLOCK 1024          /* data rows hashed or projected by one job */
 #define PAIRS_AT_ONCE (1 << 17) /* full distances sorted and swept at once */
 #ifndef EXACT_GROUP
-#define EXACT_GROUP 64     /* queries whose full distances are taken together */
+#define EXACT_GROUP 64 /* queries whose full distances are taken together */
 #endif
 
 struct kd_node {
-	int dim;               /* split dimension, -1 for a leaf */
+	int dim; /* split dimension, -1 for a leaf */
 	float cut;
-	int32_t a, b;          /* children; for a leaf the range [a, b) of ind */
+	int32_t a, b; /* children; for a leaf the range [a, b) of ind */
 };
 
 struct kd_tree {
 	struct kd_node *nodes;
 	size_t nnodes, cap;
-	int32_t *ind;          /* permutation of the data rows, leaves contiguous */
+	int32_t *ind; /* permutation of the data rows, leaves contiguous */
 	int32_t root;
 	/* projected forest.  A leaf's points are scanned together: heads holds,
 	 * for each leaf, the first chunk of its points lane by lane (LANES x
@@ -116,16 +116,16 @@ struct kd_tree {
 
 /* The projected forest's part of an index. */
 struct pca {
-	int dims;              /* principal components kept */
-	int lanes;             /* floats of a projected point: dims + the residual, whole chunks */
-	int kernel_lanes;      /* lanes rounded up to what project_vector computes */
-	double energy;         /* fraction of the variance the components keep */
-	float *centre;         /* dim: the sample mean */
-	float *basis;          /* dim x kernel_lanes: lane l of component p, 0 elsewhere */
-	size_t npoints;        /* distinct vectors indexed */
-	int32_t *row;          /* point -> its data row, the lowest of its duplicates */
-	int32_t *dup_next;     /* row -> the next row equal to it, or -1; NULL: no duplicates */
-	int candidates;        /* 0: mb_knn_default_candidates(k) */
+	int dims;          /* principal components kept */
+	int lanes;         /* floats of a projected point: dims + the residual, whole chunks */
+	int kernel_lanes;  /* lanes rounded up to what project_vector computes */
+	double energy;     /* fraction of the variance the components keep */
+	float *centre;     /* dim: the sample mean */
+	float *basis;      /* dim x kernel_lanes: lane l of component p, 0 elsewhere */
+	size_t npoints;    /* distinct vectors indexed */
+	int32_t *row;      /* point -> its data row, the lowest of its duplicates */
+	int32_t *dup_next; /* row -> the next row equal to it, or -1; NULL: no duplicates */
+	int candidates;    /* 0: mb_knn_default_candidates(k) */
 };
 
 struct mb_knn {
@@ -136,9 +136,9 @@ struct mb_knn {
 	flann_index_t flann;
 	struct FLANNParameters params;
 	struct kd_tree *trees;
-	double *mean;      /* exact search: data mean */
-	float *norm2;      /* exact search: squared norms of the centred rows */
-	struct pca *pca;   /* projected forest, else NULL */
+	double *mean;    /* exact search: data mean */
+	float *norm2;    /* exact search: squared norms of the centred rows */
+	struct pca *pca; /* projected forest, else NULL */
 };
 
 /* ---- vector kernels ----
@@ -154,13 +154,14 @@ typedef double dlanes8 __attribute__((vector_size(8 * sizeof(double))));
 typedef double dlanes4 __attribute__((vector_size(4 * sizeof(double))));
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define KERNEL __attribute__((target_clones("avx512f", "fma", "default"), \
-	optimize("fp-contract=fast")))
+#define KERNEL \
+	__attribute__((target_clones("avx512f", "fma", "default"), optimize("fp-contract=fast")))
 #else
 #define KERNEL
 #endif
 
-static inline float sum16(lanes16 v)
+static inline float
+sum16(lanes16 v)
 {
 	lanes8 lo, hi;
 	memcpy(&lo, &v, sizeof lo);
@@ -175,9 +176,10 @@ static inline float sum16(lanes16 v)
 
 /* |a - b|^2 in double over dim elements; four partial sums, so that the
  * additions do not wait on each other. */
-KERNEL static double exact_distance2(const float *a, const float *b, int dim)
+KERNEL static double
+exact_distance2(const float *a, const float *b, int dim)
 {
-	dlanes8 acc0 = {0}, acc1 = {0}, acc2 = {0}, acc3 = {0};
+	dlanes8 acc0 = { 0 }, acc1 = { 0 }, acc2 = { 0 }, acc3 = { 0 };
 	int j = 0;
 	for (; j + 32 <= dim; j += 32) {
 		lanes8 x0, x1, x2, x3, y0, y1, y2, y3;
@@ -189,10 +191,14 @@ KERNEL static double exact_distance2(const float *a, const float *b, int dim)
 		memcpy(&y1, b + j + 8, sizeof y1);
 		memcpy(&y2, b + j + 16, sizeof y2);
 		memcpy(&y3, b + j + 24, sizeof y3);
-		dlanes8 d0 = __builtin_convertvector(x0, dlanes8) - __builtin_convertvector(y0, dlanes8);
-		dlanes8 d1 = __builtin_convertvector(x1, dlanes8) - __builtin_convertvector(y1, dlanes8);
-		dlanes8 d2 = __builtin_convertvector(x2, dlanes8) - __builtin_convertvector(y2, dlanes8);
-		dlanes8 d3 = __builtin_convertvector(x3, dlanes8) - __builtin_convertvector(y3, dlanes8);
+		dlanes8 d0 = __builtin_convertvector(x0, dlanes8) -
+			__builtin_convertvector(y0, dlanes8);
+		dlanes8 d1 = __builtin_convertvector(x1, dlanes8) -
+			__builtin_convertvector(y1, dlanes8);
+		dlanes8 d2 = __builtin_convertvector(x2, dlanes8) -
+			__builtin_convertvector(y2, dlanes8);
+		dlanes8 d3 = __builtin_convertvector(x3, dlanes8) -
+			__builtin_convertvector(y3, dlanes8);
 		acc0 += d0 * d0;
 		acc1 += d1 * d1;
 		acc2 += d2 * d2;
@@ -202,7 +208,8 @@ KERNEL static double exact_distance2(const float *a, const float *b, int dim)
 		lanes8 x, y;
 		memcpy(&x, a + j, sizeof x);
 		memcpy(&y, b + j, sizeof y);
-		dlanes8 d = __builtin_convertvector(x, dlanes8) - __builtin_convertvector(y, dlanes8);
+		dlanes8 d = __builtin_convertvector(x, dlanes8) -
+			__builtin_convertvector(y, dlanes8);
 		acc0 += d * d;
 	}
 	dlanes8 sum = (acc0 + acc1) + (acc2 + acc3);
@@ -221,7 +228,8 @@ KERNEL static double exact_distance2(const float *a, const float *b, int dim)
 /* The squared distance of two projected points of nchunks x LANES floats,
  * summed a chunk at a time and abandoned (returning a partial sum >= limit)
  * once it reaches limit.  Inlined into the kernel that scans a leaf. */
-static inline float bound_distance2(const float *a, const float *b, int nchunks, float limit)
+static inline float
+bound_distance2(const float *a, const float *b, int nchunks, float limit)
 {
 	float s = 0;
 	for (int c = 0; c < nchunks; c++) {
@@ -238,9 +246,10 @@ static inline float bound_distance2(const float *a, const float *b, int nchunks,
 
 /* |x - centre|^2 in single precision, 16 partial sums (work: dim floats, the
  * centred vector). */
-KERNEL static double centre_vector(const float *x, const float *centre, int dim, float *work)
+KERNEL static double
+centre_vector(const float *x, const float *centre, int dim, float *work)
 {
-	lanes16 acc = {0};
+	lanes16 acc = { 0 };
 	int j = 0;
 	for (; j + LANES <= dim; j += LANES) {
 		lanes16 a, c;
@@ -262,12 +271,12 @@ KERNEL static double centre_vector(const float *x, const float *centre, int dim,
  * basis (dim x kernel_lanes), each basis chunk loaded once for the four.
  * Every vector has its own sums, taken in the order of j: its point does not
  * depend on the other three. */
-KERNEL static void project_centred4(const float *work, const float *basis, int dim,
-	int kernel_lanes, float *out)
+KERNEL static void
+project_centred4(const float *work, const float *basis, int dim, int kernel_lanes, float *out)
 {
 	const float *w0 = work, *w1 = w0 + dim, *w2 = w1 + dim, *w3 = w2 + dim;
 	for (int c0 = 0; c0 < kernel_lanes; c0 += 4 * LANES) {
-		lanes16 a[4][4] = {{{0}}};
+		lanes16 a[4][4] = { { { 0 } } };
 		const float *b = basis + c0;
 		for (int j = 0; j < dim; j++, b += kernel_lanes) {
 			lanes16 v0, v1, v2, v3;
@@ -275,16 +284,29 @@ KERNEL static void project_centred4(const float *work, const float *basis, int d
 			memcpy(&v1, b + LANES, sizeof v1);
 			memcpy(&v2, b + 2 * LANES, sizeof v2);
 			memcpy(&v3, b + 3 * LANES, sizeof v3);
-			lanes16 s0 = w0[j] - (lanes16){0}, s1 = w1[j] - (lanes16){0},
-				s2 = w2[j] - (lanes16){0}, s3 = w3[j] - (lanes16){0};
-			a[0][0] += s0 * v0; a[0][1] += s0 * v1; a[0][2] += s0 * v2; a[0][3] += s0 * v3;
-			a[1][0] += s1 * v0; a[1][1] += s1 * v1; a[1][2] += s1 * v2; a[1][3] += s1 * v3;
-			a[2][0] += s2 * v0; a[2][1] += s2 * v1; a[2][2] += s2 * v2; a[2][3] += s2 * v3;
-			a[3][0] += s3 * v0; a[3][1] += s3 * v1; a[3][2] += s3 * v2; a[3][3] += s3 * v3;
+			lanes16 s0 = w0[j] - (lanes16){ 0 }, s1 = w1[j] - (lanes16){ 0 },
+				s2 = w2[j] - (lanes16){ 0 }, s3 = w3[j] - (lanes16){ 0 };
+			a[0][0] += s0 * v0;
+			a[0][1] += s0 * v1;
+			a[0][2] += s0 * v2;
+			a[0][3] += s0 * v3;
+			a[1][0] += s1 * v0;
+			a[1][1] += s1 * v1;
+			a[1][2] += s1 * v2;
+			a[1][3] += s1 * v3;
+			a[2][0] += s2 * v0;
+			a[2][1] += s2 * v1;
+			a[2][2] += s2 * v2;
+			a[2][3] += s2 * v3;
+			a[3][0] += s3 * v0;
+			a[3][1] += s3 * v1;
+			a[3][2] += s3 * v2;
+			a[3][3] += s3 * v3;
 		}
 		for (int q = 0; q < 4; q++)
 			for (int c = 0; c < 4; c++)
-				memcpy(out + (size_t)q * (size_t)kernel_lanes + (size_t)(c0 + c * LANES),
+				memcpy(out + (size_t)q * (size_t)kernel_lanes +
+						(size_t)(c0 + c * LANES),
 					&a[q][c], sizeof a[q][c]);
 	}
 }
@@ -293,7 +315,8 @@ static void build_pca_forest(struct mb_knn *idx, const struct mb_knn_projection 
 
 /* ---- kd-forest construction ---- */
 
-static int32_t new_node(struct kd_tree *t)
+static int32_t
+new_node(struct kd_tree *t)
 {
 	if (t->nnodes == t->cap) {
 		t->cap = t->cap ? 2 * t->cap : 256;
@@ -304,7 +327,8 @@ static int32_t new_node(struct kd_tree *t)
 
 /* One of the SPLIT_CHOICES coordinates of highest variance among n, drawn
  * from rng. */
-static int pick_split(const double *var, int n, struct mb_rng *rng)
+static int
+pick_split(const double *var, int n, struct mb_rng *rng)
 {
 	int top[SPLIT_CHOICES], ntop = 0;
 	for (int j = 0; j < n; j++) {
@@ -323,8 +347,9 @@ static int pick_split(const double *var, int n, struct mb_rng *rng)
 /* Partitions ind[begin, end) into the rows whose element col (rows of
  * stride floats) is below cut, then the others; the boundary, or the middle
  * when one side is empty (all sampled values equal: split anywhere). */
-static int32_t split_at(int32_t *ind, int32_t begin, int32_t end, const float *rows,
-	size_t stride, size_t col, float cut)
+static int32_t
+split_at(int32_t *ind, int32_t begin, int32_t end, const float *rows, size_t stride, size_t col,
+	float cut)
 {
 	int32_t lo = begin, hi = end - 1;
 	while (lo <= hi) {
@@ -339,8 +364,9 @@ static int32_t split_at(int32_t *ind, int32_t begin, int32_t end, const float *r
 	return lo == begin || lo == end ? begin + (end - begin) / 2 : lo;
 }
 
-static int32_t divide(const struct mb_knn *idx, struct kd_tree *t, struct mb_rng *rng,
-	double *mean, double *var, int32_t begin, int32_t end)
+static int32_t
+divide(const struct mb_knn *idx, struct kd_tree *t, struct mb_rng *rng, double *mean, double *var,
+	int32_t begin, int32_t end)
 {
 	int dim = idx->dim;
 	int32_t self = new_node(t), count = end - begin;
@@ -372,7 +398,8 @@ static int32_t divide(const struct mb_knn *idx, struct kd_tree *t, struct mb_rng
 	return self;
 }
 
-static void build_forest(struct mb_knn *idx)
+static void
+build_forest(struct mb_knn *idx)
 {
 	int nt = idx->opts.trees < 1 ? 1 : idx->opts.trees;
 	idx->opts.trees = nt;
@@ -399,13 +426,15 @@ static void build_forest(struct mb_knn *idx)
 	free(var);
 }
 
-struct mb_knn *mb_knn_build(const float *data, size_t m, int dim, const struct mb_knn_opts *o)
+struct mb_knn *
+mb_knn_build(const float *data, size_t m, int dim, const struct mb_knn_opts *o)
 {
 	return mb_knn_build_projected(data, m, dim, o, NULL);
 }
 
-struct mb_knn *mb_knn_build_projected(const float *data, size_t m, int dim,
-	const struct mb_knn_opts *o, const struct mb_knn_projection *p)
+struct mb_knn *
+mb_knn_build_projected(const float *data, size_t m, int dim, const struct mb_knn_opts *o,
+	const struct mb_knn_projection *p)
 {
 	if (m == 0)
 		mb_die("mb_knn_build: no data vectors");
@@ -463,7 +492,8 @@ struct mb_knn *mb_knn_build_projected(const float *data, size_t m, int dim,
 	return idx;
 }
 
-void mb_knn_free(struct mb_knn *idx)
+void
+mb_knn_free(struct mb_knn *idx)
 {
 	if (!idx)
 		return;
@@ -493,7 +523,8 @@ struct candidate {
 	int32_t index;
 };
 
-static int by_distance(const void *pa, const void *pb)
+static int
+by_distance(const void *pa, const void *pb)
 {
 	const struct candidate *a = pa, *b = pb;
 	if (a->dist != b->dist)
@@ -503,16 +534,17 @@ static int by_distance(const void *pa, const void *pb)
 
 /* Recomputes the distances of n candidate indices, drops invalid and repeated
  * ones, sorts and writes the first k (padded with -1). */
-static void finish_query(const struct mb_knn *idx, const float *q, const int32_t *ind, int n,
-	int k, struct candidate *c, int32_t *nbr, float *dist)
+static void
+finish_query(const struct mb_knn *idx, const float *q, const int32_t *ind, int n, int k,
+	struct candidate *c, int32_t *nbr, float *dist)
 {
 	int nc = 0;
 	for (int i = 0; i < n; i++) {
 		if (ind[i] < 0 || (size_t)ind[i] >= idx->m)
 			continue;
 		c[nc].index = ind[i];
-		c[nc].dist = sqrt(exact_distance2(q, idx->data + (size_t)ind[i] * (size_t)idx->dim,
-			idx->dim));
+		c[nc].dist = sqrt(exact_distance2(
+			q, idx->data + (size_t)ind[i] * (size_t)idx->dim, idx->dim));
 		nc++;
 	}
 	qsort(c, (size_t)nc, sizeof *c, by_distance);
@@ -536,14 +568,15 @@ struct exact_job {
 	const struct mb_knn *idx;
 	const float *queries;
 	size_t nq;
-	int k, keep;            /* asked for, kept while scanning */
+	int k, keep; /* asked for, kept while scanning */
 	int32_t *nbr;
 	float *dist;
 	int nthreads, thread;
 };
 
 /* Inserts (d, i) into the ascending list of at most keep entries. */
-static void keep_best(float *cd, int32_t *ci, int *count, int keep, float d, int32_t i)
+static void
+keep_best(float *cd, int32_t *ci, int *count, int keep, float d, int32_t i)
 {
 	int n = *count;
 	if (n == keep) {
@@ -562,7 +595,8 @@ static void keep_best(float *cd, int32_t *ci, int *count, int keep, float d, int
 	*count = n + 1;
 }
 
-static void *exact_worker(void *arg)
+static void *
+exact_worker(void *arg)
 {
 	struct exact_job *job = arg;
 	const struct mb_knn *idx = job->idx;
@@ -583,7 +617,8 @@ static void *exact_worker(void *arg)
 		for (int i = 0; i < nb; i++) {
 			double s = 0;
 			for (int j = 0; j < dim; j++) {
-				float c = (float)(job->queries[(q0 + (size_t)i) * ud + (size_t)j] - idx->mean[j]);
+				float c = (float)(job->queries[(q0 + (size_t)i) * ud + (size_t)j] -
+					idx->mean[j]);
 				qc[(size_t)i * ud + (size_t)j] = c;
 				s += (double)c * c;
 			}
@@ -595,7 +630,9 @@ static void *exact_worker(void *arg)
 			for (int r = 0; r < nr; r++)
 				for (int j = 0; j < dim; j++)
 					chunk[(size_t)r * ud + (size_t)j] =
-						(float)(idx->data[(c0 + (size_t)r) * ud + (size_t)j] - idx->mean[j]);
+						(float)(idx->data[(c0 + (size_t)r) * ud +
+								(size_t)j] -
+							idx->mean[j]);
 			mb_sgemm(0, 1, nb, nr, dim, 1.0f, qc, dim, chunk, dim, 0.0f, prod, nr);
 			for (int i = 0; i < nb; i++) {
 				const float *pr = prod + (size_t)i * (size_t)nr;
@@ -604,14 +641,16 @@ static void *exact_worker(void *arg)
 				for (int r = 0; r < nr; r++) {
 					float d2 = qn[i] + idx->norm2[c0 + (size_t)r] - 2 * pr[r];
 					if (count[i] < keep || d2 < d[keep - 1])
-						keep_best(d, ix, &count[i], keep, d2, (int32_t)(c0 + (size_t)r));
+						keep_best(d, ix, &count[i], keep, d2,
+							(int32_t)(c0 + (size_t)r));
 				}
 			}
 		}
 		for (int i = 0; i < nb; i++) {
 			size_t q = q0 + (size_t)i;
-			finish_query(idx, job->queries + q * ud, ci + (size_t)i * (size_t)keep, count[i],
-				job->k, cand, job->nbr + q * (size_t)job->k, job->dist + q * (size_t)job->k);
+			finish_query(idx, job->queries + q * ud, ci + (size_t)i * (size_t)keep,
+				count[i], job->k, cand, job->nbr + q * (size_t)job->k,
+				job->dist + q * (size_t)job->k);
 		}
 	}
 	free(qc);
@@ -626,8 +665,9 @@ static void *exact_worker(void *arg)
 }
 
 /* Runs worker over the sub-blocks of the queries on the index's threads. */
-static void run_threads(void *(*worker)(void *), const struct mb_knn *idx, const float *queries,
-	size_t nq, int k, int32_t *nbr, float *dist)
+static void
+run_threads(void *(*worker)(void *), const struct mb_knn *idx, const float *queries, size_t nq,
+	int k, int32_t *nbr, float *dist)
 {
 	int nthreads = idx->opts.threads;
 	size_t nsub = (nq + SUB_QUERIES - 1) / SUB_QUERIES;
@@ -641,7 +681,8 @@ static void run_threads(void *(*worker)(void *), const struct mb_knn *idx, const
 	struct exact_job *jobs = mb_calloc((size_t)nthreads, sizeof *jobs);
 	pthread_t *tid = mb_calloc((size_t)nthreads, sizeof *tid);
 	for (int t = 0; t < nthreads; t++) {
-		jobs[t] = (struct exact_job){ idx, queries, nq, k, (int)keep, nbr, dist, nthreads, t };
+		jobs[t] = (struct exact_job){ idx, queries, nq, k, (int)keep, nbr, dist, nthreads,
+			t };
 		if (t > 0 && pthread_create(&tid[t], NULL, worker, &jobs[t]))
 			mb_die("cannot start a search thread:");
 	}
@@ -654,10 +695,11 @@ static void run_threads(void *(*worker)(void *), const struct mb_knn *idx, const
 
 /* ---- kd-forest search ---- */
 
-static float distance2f(const float *a, const float *b, int dim)
+static float
+distance2f(const float *a, const float *b, int dim)
 {
 	/* eight partial sums: independent chains the compiler can pipeline */
-	float acc[8] = {0};
+	float acc[8] = { 0 };
 	int j = 0;
 	for (; j + 8 <= dim; j += 8)
 		for (int l = 0; l < 8; l++) {
@@ -693,7 +735,8 @@ struct forest_state {
 	int keep, count, checks;
 };
 
-static void heap_push(struct branch_heap *h, float bound, int32_t tree, int32_t node)
+static void
+heap_push(struct branch_heap *h, float bound, int32_t tree, int32_t node)
 {
 	if (h->n == h->cap) {
 		h->cap = h->cap ? 2 * h->cap : 256;
@@ -707,7 +750,8 @@ static void heap_push(struct branch_heap *h, float bound, int32_t tree, int32_t 
 	h->b[i] = (struct branch){ bound, tree, node };
 }
 
-static struct branch heap_pop(struct branch_heap *h)
+static struct branch
+heap_pop(struct branch_heap *h)
 {
 	struct branch top = h->b[0], last = h->b[--h->n];
 	size_t i = 0, n = h->n;
@@ -730,8 +774,9 @@ static struct branch heap_pop(struct branch_heap *h)
 /* Descends tree t from node to the leaf of q, queueing the far side of every
  * split whose bound is below worst (the worst candidate kept, which no
  * descent changes: candidates are only taken at the leaf). */
-static const struct kd_node *to_leaf(const struct kd_tree *t, struct branch_heap *h,
-	const float *q, int32_t tree, int32_t node, float bound, float worst)
+static const struct kd_node *
+to_leaf(const struct kd_tree *t, struct branch_heap *h, const float *q, int32_t tree, int32_t node,
+	float bound, float worst)
 {
 	const struct kd_node *nd = &t->nodes[node];
 	while (nd->dim >= 0) {
@@ -747,7 +792,8 @@ static const struct kd_node *to_leaf(const struct kd_tree *t, struct branch_heap
 
 /* Descends from node to a leaf and examines the leaf's vectors not seen
  * before in this query. */
-static void descend(struct forest_state *s, int32_t tree, int32_t node, float bound)
+static void
+descend(struct forest_state *s, int32_t tree, int32_t node, float bound)
 {
 	const struct kd_tree *t = &s->idx->trees[tree];
 	const struct kd_node *nd = to_leaf(t, &s->heap, s->q, tree, node, bound,
@@ -765,7 +811,8 @@ static void descend(struct forest_state *s, int32_t tree, int32_t node, float bo
 	}
 }
 
-static void *forest_worker(void *arg)
+static void *
+forest_worker(void *arg)
 {
 	struct exact_job *job = arg;
 	const struct mb_knn *idx = job->idx;
@@ -777,9 +824,10 @@ static void *forest_worker(void *arg)
 	size_t nsub = (job->nq + SUB_QUERIES - 1) / SUB_QUERIES, ud = (size_t)idx->dim;
 	int max_checks = idx->opts.checks;
 	for (size_t sb = (size_t)job->thread; sb < nsub; sb += (size_t)job->nthreads) {
-		size_t q0 = sb * SUB_QUERIES, q1 = q0 + SUB_QUERIES < job->nq ? q0 + SUB_QUERIES : job->nq;
+		size_t q0 = sb * SUB_QUERIES,
+		       q1 = q0 + SUB_QUERIES < job->nq ? q0 + SUB_QUERIES : job->nq;
 		for (size_t q = q0; q < q1; q++) {
-			if (++s.query_id == 0) {   /* wrapped: forget every stamp */
+			if (++s.query_id == 0) { /* wrapped: forget every stamp */
 				memset(s.stamp, 0, idx->m * sizeof *s.stamp);
 				s.query_id = 1;
 			}
@@ -791,7 +839,7 @@ static void *forest_worker(void *arg)
 			while (s.heap.n && s.checks < max_checks) {
 				struct branch b = heap_pop(&s.heap);
 				if (s.count == s.keep && !(b.bound < s.rd[s.keep - 1]))
-					break;   /* the queue is ordered: nothing nearer remains */
+					break; /* the queue is ordered: nothing nearer remains */
 				descend(&s, b.tree, b.node, b.bound);
 			}
 			finish_query(idx, s.q, s.ri, s.count, job->k, cand,
@@ -808,14 +856,16 @@ static void *forest_worker(void *arg)
 
 /* ---- the forest over principal components ---- */
 
-int mb_knn_default_candidates(int k)
+int
+mb_knn_default_candidates(int k)
 {
 	int extra = k / 2 > 2 ? k / 2 : 2;
 	return k > INT32_MAX / 2 ? k : k + extra;
 }
 
 /* The lane of principal component p in a projected point. */
-static int component_lane(int p)
+static int
+component_lane(int p)
 {
 	return p < RESIDUAL_LANE ? p : p + 1;
 }
@@ -829,7 +879,8 @@ struct job_pool {
 	int nthreads, thread;
 };
 
-static void *pool_worker(void *p)
+static void *
+pool_worker(void *p)
 {
 	struct job_pool *w = p;
 	for (size_t j = (size_t)w->thread; j < w->njobs; j += (size_t)w->nthreads)
@@ -837,7 +888,8 @@ static void *pool_worker(void *p)
 	return NULL;
 }
 
-static void run_jobs(int nthreads, size_t njobs, void (*fn)(void *, size_t), void *arg)
+static void
+run_jobs(int nthreads, size_t njobs, void (*fn)(void *, size_t), void *arg)
 {
 	if ((size_t)nthreads > njobs)
 		nthreads = (int)njobs;
@@ -858,10 +910,11 @@ static void run_jobs(int nthreads, size_t njobs, void (*fn)(void *, size_t), voi
 }
 
 /* Stable LSD radix sort of a[0..n) by the high 32 bits (below 2^bits). */
-static void radix_sort_high(uint64_t *a, uint64_t *tmp, size_t n, int bits)
+static void
+radix_sort_high(uint64_t *a, uint64_t *tmp, size_t n, int bits)
 {
 	for (int shift = 0; shift < bits; shift += 11) {
-		size_t count[2049] = {0};
+		size_t count[2049] = { 0 };
 		for (size_t i = 0; i < n; i++)
 			count[((a[i] >> 32 >> shift) & 2047) + 1]++;
 		for (int b = 0; b < 2048; b++)
@@ -872,7 +925,8 @@ static void radix_sort_high(uint64_t *a, uint64_t *tmp, size_t n, int bits)
 	}
 }
 
-static int bits_for(size_t n)
+static int
+bits_for(size_t n)
 {
 	int bits = 1;
 	while (bits < 63 && ((size_t)1 << bits) < n)
@@ -882,7 +936,8 @@ static int bits_for(size_t n)
 
 /* The components: eigenvectors of the covariance of an evenly spaced sample,
  * as many as keep `energy` of its variance. */
-static void principal_components(struct mb_knn *idx, double energy)
+static void
+principal_components(struct mb_knn *idx, double energy)
 {
 	struct pca *pc = idx->pca;
 	int dim = idx->dim;
@@ -903,12 +958,14 @@ static void principal_components(struct mb_knn *idx, double energy)
 			centred[s * ud + j] = v[j] - pc->centre[j];
 	}
 	float *cov = mb_mallocarray(ud, ud * sizeof *cov);
-	mb_sgemm(1, 0, dim, dim, (int)ns, 1.0f / (float)ns, centred, dim, centred, dim, 0.0f, cov, dim);
+	mb_sgemm(1, 0, dim, dim, (int)ns, 1.0f / (float)ns, centred, dim, centred, dim, 0.0f, cov,
+		dim);
 	free(centred);
 	double *covd = mb_mallocarray(ud, ud * sizeof *covd);
 	for (size_t i = 0; i < ud; i++)
-		for (size_t j = 0; j < ud; j++)   /* symmetric up to rounding: make it so */
-			covd[i * ud + j] = 0.5 * ((double)cov[i * ud + j] + (double)cov[j * ud + i]);
+		for (size_t j = 0; j < ud; j++) /* symmetric up to rounding: make it so */
+			covd[i * ud + j] = 0.5 *
+				((double)cov[i * ud + j] + (double)cov[j * ud + i]);
 	free(cov);
 	double *u = mb_mallocarray(ud, ud * sizeof *u), *sv = mb_mallocarray(ud, sizeof *sv);
 	if (mb_svd(dim, dim, covd, u, sv, NULL))
@@ -921,13 +978,13 @@ static void principal_components(struct mb_knn *idx, double energy)
 		kept += sv[d++];
 	pc->dims = d;
 	pc->energy = total > 0 ? kept / total : 1;
-	int used = component_lane(d - 1) + 1 > RESIDUAL_LANE + 1 ? component_lane(d - 1) + 1 :
-		RESIDUAL_LANE + 1;
+	int used = component_lane(d - 1) + 1 > RESIDUAL_LANE + 1 ? component_lane(d - 1) + 1
+								 : RESIDUAL_LANE + 1;
 	pc->lanes = (used + LANES - 1) / LANES * LANES;
 	pc->kernel_lanes = (pc->lanes + 4 * LANES - 1) / (4 * LANES) * (4 * LANES);
 	pc->basis = mb_calloc(ud, (size_t)pc->kernel_lanes * sizeof *pc->basis);
 	for (size_t j = 0; j < ud; j++)
-		for (int p = 0; p < d; p++)   /* u's column p is component p */
+		for (int p = 0; p < d; p++) /* u's column p is component p */
 			pc->basis[j * (size_t)pc->kernel_lanes + (size_t)component_lane(p)] =
 				(float)u[j * ud + (size_t)p];
 	free(mean);
@@ -938,7 +995,8 @@ static void principal_components(struct mb_knn *idx, double energy)
 
 /* The point of a projection (kernel_out) whose centred vector had squared
  * norm n2: the components, and the residual norm in its lane. */
-static void finish_point(const struct pca *pc, double n2, float *kernel_out, float *point)
+static void
+finish_point(const struct pca *pc, double n2, float *kernel_out, float *point)
 {
 	double p2 = 0;
 	for (int l = 0; l < pc->lanes; l++)
@@ -950,8 +1008,9 @@ static void finish_point(const struct pca *pc, double n2, float *kernel_out, flo
 /* The points of the vectors x[0..4) (the projection, and the residual norm
  * in its lane) into point[0..4) (rows of pc->lanes); work holds 4 x dim
  * floats and kernel_out 4 x kernel_lanes. */
-static void project_points4(const struct pca *pc, const float *const x[4], int dim,
-	float *work, float *kernel_out, float *point)
+static void
+project_points4(const struct pca *pc, const float *const x[4], int dim, float *work,
+	float *kernel_out, float *point)
 {
 	double n2[4];
 	for (int q = 0; q < 4; q++)
@@ -971,7 +1030,8 @@ struct row_hash {
 
 typedef uint32_t words16 __attribute__((vector_size(16 * sizeof(uint32_t))));
 
-KERNEL static uint64_t hash_row(const float *v, int dim)
+KERNEL static uint64_t
+hash_row(const float *v, int dim)
 {
 	words16 h = { 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16 };
 	int j = 0;
@@ -996,19 +1056,22 @@ KERNEL static uint64_t hash_row(const float *v, int dim)
 struct row_job {
 	const struct mb_knn *idx;
 	struct row_hash *hashes;
-	float *points;             /* projection jobs: npoints x lanes */
+	float *points; /* projection jobs: npoints x lanes */
 };
 
-static void hash_job(void *arg, size_t job)
+static void
+hash_job(void *arg, size_t job)
 {
 	struct row_job *w = arg;
 	size_t r0 = job * ROW_BLOCK, r1 = r0 + ROW_BLOCK < w->idx->m ? r0 + ROW_BLOCK : w->idx->m;
 	for (size_t r = r0; r < r1; r++)
-		w->hashes[r] = (struct row_hash){ hash_row(w->idx->data + r * (size_t)w->idx->dim,
-			w->idx->dim), (int32_t)r };
+		w->hashes[r] = (struct row_hash){
+			hash_row(w->idx->data + r * (size_t)w->idx->dim, w->idx->dim), (int32_t)r
+		};
 }
 
-static int by_hash(const void *pa, const void *pb)
+static int
+by_hash(const void *pa, const void *pb)
 {
 	const struct row_hash *a = pa, *b = pb;
 	if (a->hash != b->hash)
@@ -1018,7 +1081,8 @@ static int by_hash(const void *pa, const void *pb)
 
 /* pc->row (the lowest row of every distinct vector, ascending) and
  * pc->dup_next. */
-static void find_duplicates(struct mb_knn *idx)
+static void
+find_duplicates(struct mb_knn *idx)
 {
 	struct pca *pc = idx->pca;
 	size_t m = idx->m, ud = (size_t)idx->dim;
@@ -1026,18 +1090,20 @@ static void find_duplicates(struct mb_knn *idx)
 	struct row_job w = { idx, h, NULL };
 	run_jobs(idx->opts.threads, (m + ROW_BLOCK - 1) / ROW_BLOCK, hash_job, &w);
 	qsort(h, m, sizeof *h, by_hash);
-	int32_t *leader = mb_mallocarray(m, sizeof *leader), *last = mb_mallocarray(m, sizeof *last);
+	int32_t *leader = mb_mallocarray(m, sizeof *leader),
+		*last = mb_mallocarray(m, sizeof *last);
 	for (size_t i = 0; i < m; i++)
 		leader[i] = -1;
 	size_t nleaders = 0, nrun = 0, ndup = 0;
-	int32_t *run = mb_mallocarray(m, sizeof *run);   /* leaders of the current hash */
+	int32_t *run = mb_mallocarray(m, sizeof *run); /* leaders of the current hash */
 	for (size_t i = 0; i < m; i++) {
 		if (i == 0 || h[i].hash != h[i - 1].hash)
 			nrun = 0;
 		int32_t r = h[i].row;
 		size_t j = 0;
-		while (j < nrun && memcmp(idx->data + (size_t)run[j] * ud, idx->data + (size_t)r * ud,
-			ud * sizeof(float)) != 0)
+		while (j < nrun &&
+			memcmp(idx->data + (size_t)run[j] * ud, idx->data + (size_t)r * ud,
+				ud * sizeof(float)) != 0)
 			j++;
 		if (j < nrun) {
 			leader[r] = run[j];
@@ -1076,8 +1142,9 @@ static void find_duplicates(struct mb_knn *idx)
  * is NULL), into points (pc->lanes each, from p0's), four at a time: a short
  * last group repeats its last vector and keeps only its own points, so every
  * point comes from the one kernel whatever its place. */
-static void project_rows(const struct pca *pc, const float *data, int dim, const int32_t *row,
-	size_t p0, size_t p1, float *points)
+static void
+project_rows(const struct pca *pc, const float *data, int dim, const int32_t *row, size_t p0,
+	size_t p1, float *points)
 {
 	size_t ud = (size_t)dim, ul = (size_t)pc->lanes;
 	float *work = mb_mallocarray(4 * ud, sizeof *work);
@@ -1100,27 +1167,30 @@ static void project_rows(const struct pca *pc, const float *data, int dim, const
 	free(spare);
 }
 
-static void project_job(void *arg, size_t job)
+static void
+project_job(void *arg, size_t job)
 {
 	struct row_job *w = arg;
 	const struct mb_knn *idx = w->idx;
 	const struct pca *pc = idx->pca;
-	size_t p0 = job * ROW_BLOCK, p1 = p0 + ROW_BLOCK < pc->npoints ? p0 + ROW_BLOCK : pc->npoints;
+	size_t p0 = job * ROW_BLOCK,
+	       p1 = p0 + ROW_BLOCK < pc->npoints ? p0 + ROW_BLOCK : pc->npoints;
 	project_rows(pc, idx->data, idx->dim, pc->row, p0, p1, w->points + p0 * (size_t)pc->lanes);
 }
 
 /* Like divide(), on projected points: ind holds point numbers. */
-static int32_t divide_points(const struct pca *pc, const float *points, struct kd_tree *t,
-	struct mb_rng *rng, int32_t begin, int32_t end)
+static int32_t
+divide_points(const struct pca *pc, const float *points, struct kd_tree *t, struct mb_rng *rng,
+	int32_t begin, int32_t end)
 {
 	int32_t self = new_node(t), count = end - begin;
-	if (count <= PCA_LEAF_SIZE) {   /* leaves are numbered in order: dim -1, -2, ... */
+	if (count <= PCA_LEAF_SIZE) { /* leaves are numbered in order: dim -1, -2, ... */
 		t->nodes[self] = (struct kd_node){ -1 - (int)t->nleaves++, 0, begin, end };
 		return self;
 	}
 	int nd = pc->dims;
 	int ns = count < SPLIT_SAMPLE ? count : SPLIT_SAMPLE;
-	double mean[MB_KNN_PCA_MAX_DIMS] = {0}, var[MB_KNN_PCA_MAX_DIMS] = {0};
+	double mean[MB_KNN_PCA_MAX_DIMS] = { 0 }, var[MB_KNN_PCA_MAX_DIMS] = { 0 };
 	size_t ul = (size_t)pc->lanes;
 	for (int i = 0; i < ns; i++) {
 		const float *v = points + (size_t)t->ind[begin + i] * ul;
@@ -1147,7 +1217,8 @@ static int32_t divide_points(const struct pca *pc, const float *points, struct k
 
 /* Rows in place: row i becomes old row perm[i] (perm a permutation),
  * following its cycles with one row of scratch. */
-static void permute_rows(float *rows, size_t n, size_t width, const int32_t *perm)
+static void
+permute_rows(float *rows, size_t n, size_t width, const int32_t *perm)
 {
 	unsigned char *done = mb_calloc(n, 1);
 	float *held = mb_mallocarray(width, sizeof *held);
@@ -1172,7 +1243,8 @@ static void permute_rows(float *rows, size_t n, size_t width, const int32_t *per
 	free(held);
 }
 
-static void build_pca_forest(struct mb_knn *idx, const struct mb_knn_projection *p)
+static void
+build_pca_forest(struct mb_knn *idx, const struct mb_knn_projection *p)
 {
 	idx->pca = mb_calloc(1, sizeof *idx->pca);
 	struct pca *pc = idx->pca;
@@ -1208,7 +1280,9 @@ static void build_pca_forest(struct mb_knn *idx, const struct mb_knn_projection 
 				continue;
 			float *h = t->heads + (size_t)(-1 - nd->dim) * LANES * LANES;
 			for (int s = 0; s < LANES; s++) {
-				const float *p = nd->a + s < nd->b ? points + (size_t)t->ind[nd->a + s] * ul : NULL;
+				const float *p = nd->a + s < nd->b
+					? points + (size_t)t->ind[nd->a + s] * ul
+					: NULL;
 				for (int j = 0; j < LANES; j++)
 					h[j * LANES + s] = p ? p[j] : INFINITY;
 			}
@@ -1217,7 +1291,8 @@ static void build_pca_forest(struct mb_knn *idx, const struct mb_knn_projection 
 			if (ut) {
 				t->tail = mb_bigarray(np, ut * sizeof *t->tail);
 				for (size_t i = 0; i < np; i++)
-					memcpy(t->tail + i * ut, points + (size_t)t->ind[i] * ul + LANES,
+					memcpy(t->tail + i * ut,
+						points + (size_t)t->ind[i] * ul + LANES,
 						ut * sizeof *points);
 			}
 			continue;
@@ -1235,7 +1310,8 @@ static void build_pca_forest(struct mb_knn *idx, const struct mb_knn_projection 
 	}
 }
 
-int mb_knn_dims(const struct mb_knn *idx, double *energy_kept)
+int
+mb_knn_dims(const struct mb_knn *idx, double *energy_kept)
 {
 	if (energy_kept)
 		*energy_kept = idx->pca ? idx->pca->energy : 1;
@@ -1249,14 +1325,15 @@ struct pca_search {
 	const float *queries;
 	size_t nq;
 	int k, ncand;
-	float *points;             /* nq x lanes */
-	uint64_t *order;           /* leaf position << 32 | query, sorted */
+	float *points;   /* nq x lanes */
+	uint64_t *order; /* leaf position << 32 | query, sorted */
 	int32_t *nbr;
 	float *dist;
 	int nthreads;
 };
 
-static void project_queries_job(void *arg, size_t job)
+static void
+project_queries_job(void *arg, size_t job)
 {
 	struct pca_search *s = arg;
 	const struct mb_knn *idx = s->idx;
@@ -1280,15 +1357,16 @@ static void project_queries_job(void *arg, size_t job)
 
 struct pca_state {
 	const struct mb_knn *idx;
-	const float *q;            /* the query's projected point */
+	const float *q; /* the query's projected point */
 	struct branch_heap heap;
-	float *cd;                 /* candidates' bounds, ascending */
-	int32_t *cp;               /* their point numbers */
+	float *cd;   /* candidates' bounds, ascending */
+	int32_t *cp; /* their point numbers */
 	int count, keep, checks, nchunks;
 	uint32_t *stamp, query_id; /* several trees: points seen in this query */
 };
 
-static inline void keep_candidate(struct pca_state *s, float d, int32_t point)
+static inline void
+keep_candidate(struct pca_state *s, float d, int32_t point)
 {
 	int n = s->count;
 	if (n == s->keep)
@@ -1308,10 +1386,11 @@ static inline void keep_candidate(struct pca_state *s, float d, int32_t point)
  * search goes, so one call per leaf; the bounds of all its points after the
  * first chunk at once, the rest of a point's only while it stays below the
  * worst candidate kept. */
-KERNEL static void scan_leaf(struct pca_state *s, const struct kd_tree *t, const struct kd_node *leaf)
+KERNEL static void
+scan_leaf(struct pca_state *s, const struct kd_tree *t, const struct kd_node *leaf)
 {
 	const float *h = t->heads + (size_t)(-1 - leaf->dim) * LANES * LANES;
-	lanes16 acc = {0};
+	lanes16 acc = { 0 };
 	for (int j = 0; j < LANES; j++) {
 		lanes16 v;
 		memcpy(&v, h + j * LANES, sizeof v);
@@ -1330,21 +1409,25 @@ KERNEL static void scan_leaf(struct pca_state *s, const struct kd_tree *t, const
 		float limit = s->count < s->keep ? INFINITY : s->cd[s->keep - 1];
 		float d = acc[i - leaf->a];
 		if (d < limit && t->tail)
-			d += bound_distance2(s->q + LANES, t->tail + (size_t)i * ut, s->nchunks - 1, limit - d);
+			d += bound_distance2(
+				s->q + LANES, t->tail + (size_t)i * ut, s->nchunks - 1, limit - d);
 		if (d < limit)
 			keep_candidate(s, d, point);
 	}
 }
 
-static void pca_descend(struct pca_state *s, int32_t tree, int32_t node, float bound)
+static void
+pca_descend(struct pca_state *s, int32_t tree, int32_t node, float bound)
 {
 	const struct kd_tree *t = &s->idx->trees[tree];
-	scan_leaf(s, t, to_leaf(t, &s->heap, s->q, tree, node, bound,
-		s->count < s->keep ? INFINITY : s->cd[s->keep - 1]));
+	scan_leaf(s, t,
+		to_leaf(t, &s->heap, s->q, tree, node, bound,
+			s->count < s->keep ? INFINITY : s->cd[s->keep - 1]));
 }
 
 /* One query's best-bin-first search: its candidates in st->cd, st->cp. */
-static void pca_search_one(struct pca_state *st, const float *point)
+static void
+pca_search_one(struct pca_state *st, const float *point)
 {
 	const struct mb_knn *idx = st->idx;
 	st->q = point;
@@ -1356,14 +1439,15 @@ static void pca_search_one(struct pca_state *st, const float *point)
 	while (st->heap.n && st->checks < idx->opts.checks) {
 		struct branch b = heap_pop(&st->heap);
 		if (st->count == st->keep && !(b.bound < st->cd[st->keep - 1]))
-			break;   /* the queue is ordered: nothing nearer remains */
+			break; /* the queue is ordered: nothing nearer remains */
 		pca_descend(st, b.tree, b.node, b.bound);
 	}
 }
 
 /* A query's answer from its candidates' rows and squared distances: with
  * their duplicates (the same distance), sorted, the first k. */
-static void assemble(const struct pca *pc, const int32_t *rows, const double *d2, int n, int k,
+static void
+assemble(const struct pca *pc, const int32_t *rows, const double *d2, int n, int k,
 	struct candidate **c, size_t *cap, int32_t *nbr, float *dist)
 {
 	size_t total = 0;
@@ -1380,7 +1464,7 @@ static void assemble(const struct pca *pc, const int32_t *rows, const double *d2
 	if (total > 64) {
 		qsort(a, total, sizeof *a, by_distance);
 	} else {
-		for (size_t i = 1; i < total; i++) {   /* in bound order: nearly sorted */
+		for (size_t i = 1; i < total; i++) { /* in bound order: nearly sorted */
 			struct candidate x = a[i];
 			size_t j = i;
 			while (j > 0 && by_distance(&a[j - 1], &x) > 0) {
@@ -1400,7 +1484,8 @@ static void assemble(const struct pca *pc, const int32_t *rows, const double *d2
  * queries at a time: the searches, then all the chunk's full distances in
  * increasing order of data row (a sweep through the data, prefetched, rather
  * than reads from anywhere), then the answers. */
-static void pca_search_range(struct pca_search *s, size_t o0, size_t o1)
+static void
+pca_search_range(struct pca_search *s, size_t o0, size_t o1)
 {
 	const struct mb_knn *idx = s->idx;
 	const struct pca *pc = idx->pca;
@@ -1434,28 +1519,30 @@ static void pca_search_range(struct pca_search *s, size_t o0, size_t o1)
 			}
 		}
 		/* a group of queries at a time, whose rows stay in cache */
-		for (size_t g0 = 0; g0 < npairs; ) {
+		for (size_t g0 = 0; g0 < npairs;) {
 			size_t g1 = g0, group = (size_t)(uint32_t)pairs[g0] / nc / EXACT_GROUP;
-			while (g1 < npairs && (size_t)(uint32_t)pairs[g1] / nc / EXACT_GROUP == group)
+			while (g1 < npairs &&
+				(size_t)(uint32_t)pairs[g1] / nc / EXACT_GROUP == group)
 				g1++;
 			radix_sort_high(pairs + g0, tmp, g1 - g0, bits);
 			for (size_t i = g0; i < g1; i++) {
 				if (i + PREFETCH_AHEAD < g1) {
-					const char *ahead =
-						(const char *)(idx->data + (pairs[i + PREFETCH_AHEAD] >> 32) * ud);
+					const char *ahead = (const char *)(idx->data +
+						(pairs[i + PREFETCH_AHEAD] >> 32) * ud);
 					for (size_t b = 0; b < ud * sizeof(float); b += 64)
 						__builtin_prefetch(ahead + b);
 				}
-				size_t at = (size_t)(uint32_t)pairs[i], q = (size_t)(uint32_t)s->order[c0 + at / nc];
-				d2[at] = exact_distance2(s->queries + q * ud, idx->data + (pairs[i] >> 32) * ud,
-					idx->dim);
+				size_t at = (size_t)(uint32_t)pairs[i],
+				       q = (size_t)(uint32_t)s->order[c0 + at / nc];
+				d2[at] = exact_distance2(s->queries + q * ud,
+					idx->data + (pairs[i] >> 32) * ud, idx->dim);
 			}
 			g0 = g1;
 		}
 		for (size_t o = c0; o < c1; o++) {
 			size_t q = (size_t)(uint32_t)s->order[o], slot = o - c0;
-			assemble(pc, rows + slot * nc, d2 + slot * nc, ncands[slot], s->k, &c, &ccap,
-				s->nbr + q * uk, s->dist + q * uk);
+			assemble(pc, rows + slot * nc, d2 + slot * nc, ncands[slot], s->k, &c,
+				&ccap, s->nbr + q * uk, s->dist + q * uk);
 		}
 	}
 	free(c);
@@ -1470,7 +1557,8 @@ static void pca_search_range(struct pca_search *s, size_t o0, size_t o1)
 	free(d2);
 }
 
-static void pca_search_job(void *arg, size_t job)
+static void
+pca_search_job(void *arg, size_t job)
 {
 	struct pca_search *s = arg;
 	/* contiguous shares of the sorted order: neighbouring searches together */
@@ -1480,8 +1568,9 @@ static void pca_search_job(void *arg, size_t job)
 		pca_search_range(s, o0, o1);
 }
 
-static void pca_search(const struct mb_knn *idx, const float *queries, size_t nq, int k,
-	int32_t *nbr, float *dist)
+static void
+pca_search(
+	const struct mb_knn *idx, const float *queries, size_t nq, int k, int32_t *nbr, float *dist)
 {
 	const struct pca *pc = idx->pca;
 	int ncand = pc->candidates > 0 ? pc->candidates : mb_knn_default_candidates(k);
@@ -1489,7 +1578,8 @@ static void pca_search(const struct mb_knn *idx, const float *queries, size_t nq
 		ncand = k;
 	if ((size_t)ncand > pc->npoints)
 		ncand = (int)pc->npoints;
-	struct pca_search s = { idx, queries, nq, k, ncand, NULL, NULL, nbr, dist, idx->opts.threads };
+	struct pca_search s = { idx, queries, nq, k, ncand, NULL, NULL, nbr, dist,
+		idx->opts.threads };
 	s.points = mb_mallocarray(nq, (size_t)pc->lanes * sizeof *s.points);
 	s.order = mb_mallocarray(nq, sizeof *s.order);
 	run_jobs(idx->opts.threads, (nq + SUB_QUERIES - 1) / SUB_QUERIES, project_queries_job, &s);
@@ -1505,8 +1595,9 @@ static void pca_search(const struct mb_knn *idx, const float *queries, size_t nq
 
 /* ---- FLANN search ---- */
 
-static void flann_search(const struct mb_knn *idx, const float *queries, size_t nq, int k,
-	int32_t *nbr, float *dist)
+static void
+flann_search(
+	const struct mb_knn *idx, const float *queries, size_t nq, int k, int32_t *nbr, float *dist)
 {
 	int nn = (size_t)k < idx->m ? k : (int)idx->m;
 	size_t nres = nq * (size_t)nn;
@@ -1515,8 +1606,8 @@ static void flann_search(const struct mb_knn *idx, const float *queries, size_t 
 	for (size_t i = 0; i < nres; i++)
 		ind[i] = -1;
 	struct FLANNParameters p = idx->params;
-	if (flann_find_nearest_neighbors_index_float(idx->flann, (float *)queries, (int)nq, ind, d2,
-		nn, &p) < 0)
+	if (flann_find_nearest_neighbors_index_float(
+		    idx->flann, (float *)queries, (int)nq, ind, d2, nn, &p) < 0)
 		mb_die("mb_knn_search: FLANN search failed");
 	struct candidate *cand = mb_mallocarray((size_t)nn, sizeof *cand);
 	int32_t *ind32 = mb_mallocarray((size_t)nn, sizeof *ind32);
@@ -1532,8 +1623,9 @@ static void flann_search(const struct mb_knn *idx, const float *queries, size_t 
 	free(d2);
 }
 
-void mb_knn_search(const struct mb_knn *idx, const float *queries, size_t nq, int k,
-	int32_t *nbr, float *dist)
+void
+mb_knn_search(
+	const struct mb_knn *idx, const float *queries, size_t nq, int k, int32_t *nbr, float *dist)
 {
 	if (k < 1)
 		mb_die("mb_knn_search: k = %d", k);
@@ -1546,10 +1638,12 @@ void mb_knn_search(const struct mb_knn *idx, const float *queries, size_t nq, in
 	else if (idx->pca)
 		pca_search(idx, queries, nq, k, nbr, dist);
 	else
-		run_threads(idx->trees ? forest_worker : exact_worker, idx, queries, nq, k, nbr, dist);
+		run_threads(
+			idx->trees ? forest_worker : exact_worker, idx, queries, nq, k, nbr, dist);
 }
 
-double mb_knn_self_mean(const struct mb_knn *idx, int k, size_t max_samples)
+double
+mb_knn_self_mean(const struct mb_knn *idx, int k, size_t max_samples)
 {
 	size_t m = idx->m, ns = m < max_samples ? m : max_samples;
 	if (m < 2 || ns == 0 || k < 1)
@@ -1575,7 +1669,7 @@ double mb_knn_self_mean(const struct mb_knn *idx, int k, size_t max_samples)
 		for (int i = 0; i < kk && self < 0; i++)
 			if (nb[i] >= 0 && (size_t)nb[i] == who[s])
 				self = i;
-		int want = kk - 1, taken = 0;  /* drop self, or the farthest if self was missed */
+		int want = kk - 1, taken = 0; /* drop self, or the farthest if self was missed */
 		for (int i = 0; i < kk && taken < want; i++) {
 			if (i == self || nb[i] < 0)
 				continue;
@@ -1591,7 +1685,8 @@ double mb_knn_self_mean(const struct mb_knn *idx, int k, size_t max_samples)
 	return n ? sum / (double)n : 0;
 }
 
-int mb_knn_remove_outliers(int k, int32_t *nbr, float *dist, double limit)
+int
+mb_knn_remove_outliers(int k, int32_t *nbr, float *dist, double limit)
 {
 	if (!(limit > 0))
 		return 0;

@@ -43,10 +43,17 @@
 #include "core/mb-core.h"
 
 static const char *const method_names[MB_LLE_NMETHODS] = {
-	"lle", "convex", "nearest", "global", "nnls", "nonneg", "soft",
+	"lle",
+	"convex",
+	"nearest",
+	"global",
+	"nnls",
+	"nonneg",
+	"soft",
 };
 
-int mb_lle_method_parse(const char *name)
+int
+mb_lle_method_parse(const char *name)
 {
 	for (int i = 0; i < MB_LLE_NMETHODS; i++)
 		if (strcmp(name, method_names[i]) == 0)
@@ -54,7 +61,8 @@ int mb_lle_method_parse(const char *name)
 	return -1;
 }
 
-const char *mb_lle_method_name(enum mb_lle_method m)
+const char *
+mb_lle_method_name(enum mb_lle_method m)
 {
 	return (int)m >= 0 && m < MB_LLE_NMETHODS ? method_names[m] : "?";
 }
@@ -63,11 +71,24 @@ const char *mb_lle_method_name(enum mb_lle_method m)
  * key, then the key) rounded up to GRAM_TILE, each of dim doubles rounded up
  * to 8, zero-padded */
 enum { GRAM_TILE = 4 };
-static size_t gram_stride(int dim) { return ((size_t)dim + 7) / 8 * 8; }
-static size_t gram_nrows(int n) { return ((size_t)n + GRAM_TILE) / GRAM_TILE * GRAM_TILE; }
-static size_t gram_rows_size(int dim, int n) { return gram_nrows(n) * gram_stride(dim); }
+static size_t
+gram_stride(int dim)
+{
+	return ((size_t)dim + 7) / 8 * 8;
+}
+static size_t
+gram_nrows(int n)
+{
+	return ((size_t)n + GRAM_TILE) / GRAM_TILE * GRAM_TILE;
+}
+static size_t
+gram_rows_size(int dim, int n)
+{
+	return gram_nrows(n) * gram_stride(dim);
+}
 
-size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n)
+size_t
+mb_lle_work_size(enum mb_lle_method m, int dim, int n)
 {
 	size_t d = (size_t)dim, nn = (size_t)n;
 	switch (m) {
@@ -82,14 +103,13 @@ size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n)
 		return (d + nn + 2) * nn + d + nn + 2 + mb_nnls_work_size(dim + n + 2, n) +
 			gram_rows_size(dim, n) + nn + (nn + 1) * (nn + 1);
 	case MB_LLE_GLOBAL:
-	case MB_LLE_NNLS:
-		return d + mb_nnls_work_size(dim, n);
-	default:
-		return 1;
+	case MB_LLE_NNLS: return d + mb_nnls_work_size(dim, n);
+	default: return 1;
 	}
 }
 
-double *mb_lle_global_matrix(int dim, int n, const float *const *cand)
+double *
+mb_lle_global_matrix(int dim, int n, const float *const *cand)
 {
 	double *a = mb_mallocarray((size_t)dim * (size_t)n, sizeof *a);
 	for (int p = 0; p < n; p++)
@@ -98,7 +118,8 @@ double *mb_lle_global_matrix(int dim, int n, const float *const *cand)
 	return a;
 }
 
-static double dist2(const float *a, const float *b, int dim)
+static double
+dist2(const float *a, const float *b, int dim)
 {
 	double s = 0;
 	for (int i = 0; i < dim; i++) {
@@ -108,14 +129,15 @@ static double dist2(const float *a, const float *b, int dim)
 	return s;
 }
 
-static void nearest(int dim, int n, const float *key, const float *const *cand, double *w)
+static void
+nearest(int dim, int n, const float *key, const float *const *cand, double *w)
 {
 	int best = 0;
 	double bd = INFINITY;
 	for (int p = 0; p < n; p++) {
 		double d = dist2(key, cand[p], dim);
 		w[p] = 0;
-		if (d < bd) {  /* the first of equals: the nearer slot from mb-knn */
+		if (d < bd) { /* the first of equals: the nearer slot from mb-knn */
 			bd = d;
 			best = p;
 		}
@@ -137,17 +159,19 @@ static void nearest(int dim, int n, const float *key, const float *const *cand, 
  */
 typedef double v8d __attribute__((vector_size(64)));
 
-__attribute__((target_clones("avx512f", "arch=haswell", "default"), optimize("fp-contract=fast")))
-static void gram(const double *a, size_t nr, size_t stride, size_t n1, double *c)
+__attribute__((target_clones("avx512f", "arch=haswell", "default"),
+	optimize("fp-contract=fast"))) static void
+gram(const double *a, size_t nr, size_t stride, size_t n1, double *c)
 {
 	for (size_t j0 = 0; j0 < nr; j0 += 4)
 		for (size_t i0 = 0; i0 <= j0; i0 += 4) {
 			const double *a0 = a + i0 * stride, *b0 = a + j0 * stride;
 			const double *a1 = a0 + stride, *a2 = a1 + stride, *a3 = a2 + stride;
 			const double *b1 = b0 + stride, *b2 = b1 + stride, *b3 = b2 + stride;
-			v8d s00 = {0}, s01 = {0}, s02 = {0}, s03 = {0}, s10 = {0}, s11 = {0},
-				s12 = {0}, s13 = {0}, s20 = {0}, s21 = {0}, s22 = {0}, s23 = {0},
-				s30 = {0}, s31 = {0}, s32 = {0}, s33 = {0};
+			v8d s00 = { 0 }, s01 = { 0 }, s02 = { 0 }, s03 = { 0 }, s10 = { 0 },
+			    s11 = { 0 }, s12 = { 0 }, s13 = { 0 }, s20 = { 0 }, s21 = { 0 },
+			    s22 = { 0 }, s23 = { 0 }, s30 = { 0 }, s31 = { 0 }, s32 = { 0 },
+			    s33 = { 0 };
 			for (size_t e = 0; e < stride; e += 8) {
 				v8d x0, x1, x2, x3, y0, y1, y2, y3;
 				memcpy(&x0, a0 + e, sizeof x0);
@@ -158,14 +182,26 @@ static void gram(const double *a, size_t nr, size_t stride, size_t n1, double *c
 				memcpy(&y1, b1 + e, sizeof y1);
 				memcpy(&y2, b2 + e, sizeof y2);
 				memcpy(&y3, b3 + e, sizeof y3);
-				s00 += x0 * y0; s01 += x1 * y0; s02 += x2 * y0; s03 += x3 * y0;
-				s10 += x0 * y1; s11 += x1 * y1; s12 += x2 * y1; s13 += x3 * y1;
-				s20 += x0 * y2; s21 += x1 * y2; s22 += x2 * y2; s23 += x3 * y2;
-				s30 += x0 * y3; s31 += x1 * y3; s32 += x2 * y3; s33 += x3 * y3;
+				s00 += x0 * y0;
+				s01 += x1 * y0;
+				s02 += x2 * y0;
+				s03 += x3 * y0;
+				s10 += x0 * y1;
+				s11 += x1 * y1;
+				s12 += x2 * y1;
+				s13 += x3 * y1;
+				s20 += x0 * y2;
+				s21 += x1 * y2;
+				s22 += x2 * y2;
+				s23 += x3 * y2;
+				s30 += x0 * y3;
+				s31 += x1 * y3;
+				s32 += x2 * y3;
+				s33 += x3 * y3;
 			}
 			/* sum q of row j0 + q with row i0 + r */
-			v8d sum[4][4] = {{s00, s01, s02, s03}, {s10, s11, s12, s13},
-				{s20, s21, s22, s23}, {s30, s31, s32, s33}};
+			v8d sum[4][4] = { { s00, s01, s02, s03 }, { s10, s11, s12, s13 },
+				{ s20, s21, s22, s23 }, { s30, s31, s32, s33 } };
 			for (size_t q = 0; q < 4; q++)
 				for (size_t r = 0; r < 4; r++) {
 					size_t i = i0 + r, jj = j0 + q;
@@ -182,8 +218,8 @@ typedef float v8f __attribute__((vector_size(32)));
 
 /* row = c - key in double, 8 at a time (the same values as one at a time:
  * each is one exact conversion and one rounded subtraction). */
-__attribute__((target_clones("avx512f", "arch=haswell", "default")))
-static void diff_row(double *row, const float *c, const float *key, size_t d)
+__attribute__((target_clones("avx512f", "arch=haswell", "default"))) static void
+diff_row(double *row, const float *c, const float *key, size_t d)
 {
 	size_t i = 0;
 	for (; i + 8 <= d; i += 8) {
@@ -205,8 +241,9 @@ static void diff_row(double *row, const float *c, const float *key, size_t d)
  * products small where neighbours are close.  dm (gram_rows_size doubles)
  * and c ((n+1)^2) are scratch; *rho gets the candidates' mean squared norm
  * and dist[p] the key's distance to candidate p. */
-static void reduce_rows(int dim, int n, const float *key, const float *const *cand,
-	double *g, double *x, double *dm, double *c, double *rho, double *dist)
+static void
+reduce_rows(int dim, int n, const float *key, const float *const *cand, double *g, double *x,
+	double *dm, double *c, double *rho, double *dist)
 {
 	size_t d = (size_t)dim, n1 = (size_t)n + 1, st = gram_stride(dim), nr = gram_nrows(n);
 	/* every element written once: the rows, their padding, the pad rows */
@@ -251,8 +288,9 @@ static void reduce_rows(int dim, int n, const float *key, const float *const *ca
 }
 
 /* Eq. 11-12, then negative weights clamped and the rest renormalised. */
-static int lle_weights(int dim, int n, const float *key, const float *const *cand, double eps,
-	double *w, double *work)
+static int
+lle_weights(int dim, int n, const float *key, const float *const *cand, double eps, double *w,
+	double *work)
 {
 	size_t nn = (size_t)n;
 	double *c = work, *cinv = c + nn * nn, *gx = cinv + nn * nn, *u = gx + nn, *rs = u + nn;
@@ -301,9 +339,9 @@ static int lle_weights(int dim, int n, const float *key, const float *const *can
 	return 0;
 }
 
-int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
-	const float *const *cand, const double *a, const struct mb_lle_params *par,
-	double *w, double *work)
+int
+mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key, const float *const *cand,
+	const double *a, const struct mb_lle_params *par, double *w, double *work)
 {
 	double eps = par->eps, locality = par->locality;
 	if (n < 1)
@@ -314,11 +352,8 @@ int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
 	if (m == MB_LLE_SOFT && par->sum_weight >= MB_LLE_SUM_HARD)
 		m = MB_LLE_CONVEX;
 	switch (m) {
-	case MB_LLE_NEAREST:
-		nearest(dim, n, key, cand, w);
-		return 0;
-	case MB_LLE_LLE:
-		return lle_weights(dim, n, key, cand, eps, w, work);
+	case MB_LLE_NEAREST: nearest(dim, n, key, cand, w); return 0;
+	case MB_LLE_LLE: return lle_weights(dim, n, key, cand, eps, w, work);
 	case MB_LLE_CONVEX:
 	case MB_LLE_NONNEG:
 	case MB_LLE_SOFT: {
@@ -376,7 +411,6 @@ int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
 		free(own);
 		return rc;
 	}
-	default:
-		return -1;
+	default: return -1;
 	}
 }

@@ -6,7 +6,8 @@
 #include "stream/mbs.h"
 #include "boot/mb-match.h"
 
-float *mb_match_load(const char *path, struct mbs_table **table, int *dim)
+float *
+mb_match_load(const char *path, struct mbs_table **table, int *dim)
 {
 	struct mbs_reader *r = mbs_open(path);
 	const struct mbs_field *f = mbs_need_field(&r->hdr, "match", 0, r->name);
@@ -43,8 +44,8 @@ float *mb_match_load(const char *path, struct mbs_table **table, int *dim)
 	return v;
 }
 
-void mb_match_items(struct mb_match_items *it, const struct mbs_table *mt,
-	const struct mbs_table *rt)
+void
+mb_match_items(struct mb_match_items *it, const struct mbs_table *mt, const struct mbs_table *rt)
 {
 	const struct mbs_field *repf = mbs_need_field(&mt->hdr, "rep", 1, mt->name);
 	const struct mbs_field *matchf = mbs_need_field(&mt->hdr, "match", 0, mt->name);
@@ -52,7 +53,8 @@ void mb_match_items(struct mb_match_items *it, const struct mbs_table *mt,
 	if (mbs_get(&mt->hdr, "DIM")) {
 		long long dimkey = mbs_need_int(&mt->hdr, "DIM", 1, MBS_MAX_ELEMS, mt->name);
 		if ((size_t)dimkey != dim)
-			mb_die("%s: DIM=%lld but field 'match' has %zu elements", mt->name, dimkey, dim);
+			mb_die("%s: DIM=%lld but field 'match' has %zu elements", mt->name, dimkey,
+				dim);
 	}
 	int framef = mbs_find_field(&mt->hdr, "frame");
 	const struct mbs_field *ff = framef >= 0 ? &mt->hdr.fields[framef] : NULL;
@@ -68,18 +70,21 @@ void mb_match_items(struct mb_match_items *it, const struct mbs_table *mt,
 		int64_t r;
 		mbs_get_i64(repf, rec, &r);
 		if (r < 0 || (uint64_t)r >= rt->n)
-			mb_die("%s: record %zu: rep %lld is not one of the %zu representatives of %s",
+			mb_die("%s: record %zu: rep %lld is not one of the %zu representatives of "
+			       "%s",
 				mt->name, i + 1, (long long)r, rt->n, rt->name);
 		it->rep[i] = (size_t)r;
 		if (mbs_nonfinite(matchf, rec) || (ff && mbs_nonfinite(ff, rec)))
-			mb_die("%s: record %zu: NaN or infinity in a matching vector", mt->name, i + 1);
+			mb_die("%s: record %zu: NaN or infinity in a matching vector", mt->name,
+				i + 1);
 		mbs_get_f32(matchf, rec, it->vec + i * dim);
 		if (ff)
 			mbs_get_f64(ff, rec, it->frames + 9 * i);
 	}
 }
 
-void mb_match_items_free(struct mb_match_items *it)
+void
+mb_match_items_free(struct mb_match_items *it)
 {
 	free(it->vec);
 	free(it->rep);

@@ -22,7 +22,8 @@
  * (§3.4), is searched for the MB_KNN_K_LOCAL nearest. */
 #define MB_KNN_K_ALL 512
 #define MB_KNN_K_LOCAL 64
-static inline int mb_knn_default_k(size_t m)
+static inline int
+mb_knn_default_k(size_t m)
 {
 	return m <= MB_KNN_K_ALL ? (int)m : MB_KNN_K_LOCAL;
 }
@@ -32,9 +33,9 @@ static inline int mb_knn_default_k(size_t m)
 #define MB_KNN_EXACT_DEFAULT_ELEMS (1L << 21)
 
 enum mb_knn_search {
-	MB_KNN_EXACT,   /* blocked brute force */
-	MB_KNN_FOREST,  /* our randomised kd-trees, seeded: reproducible */
-	MB_KNN_FLANN    /* FLANN's randomised kd-trees: not reproducible (FLANN
+	MB_KNN_EXACT,  /* blocked brute force */
+	MB_KNN_FOREST, /* our randomised kd-trees, seeded: reproducible */
+	MB_KNN_FLANN   /* FLANN's randomised kd-trees: not reproducible (FLANN
 	                   1.9 shuffles from std::random_device), for comparison */
 };
 
@@ -48,10 +49,10 @@ enum mb_knn_search {
 
 struct mb_knn_opts {
 	enum mb_knn_search search;
-	int trees;      /* randomised kd-trees */
-	int checks;     /* data vectors examined per query (FLANN's "checks") */
-	int threads;    /* worker threads for searching */
-	uint64_t seed;  /* random seed of the trees */
+	int trees;     /* randomised kd-trees */
+	int checks;    /* data vectors examined per query (FLANN's "checks") */
+	int threads;   /* worker threads for searching */
+	uint64_t seed; /* random seed of the trees */
 };
 
 /* MB_KNN_FOREST over principal components (mb_knn_build_projected). */
@@ -74,8 +75,7 @@ struct mb_knn;
 /* An index over the m x dim row-major vectors `data`, which must outlive it
  * (it is not copied).  Dies on m = 0 or a FLANN failure.  A forest is
  * unprojected. */
-struct mb_knn *mb_knn_build(const float *data, size_t m, int dim,
-	const struct mb_knn_opts *o);
+struct mb_knn *mb_knn_build(const float *data, size_t m, int dim, const struct mb_knn_opts *o);
 /* The same with a projection for MB_KNN_FOREST (NULL: none; ignored by the
  * other searches).  The principal components come from single-precision
  * matrix products and LAPACK: set mb_blas_threads(1) first for results
@@ -93,8 +93,8 @@ int mb_knn_dims(const struct mb_knn *idx, double *energy_kept);
  * from the data whatever the search, ties broken by the lower index.  Slots
  * beyond m get nbr -1, dist -1.  The result of a query depends only on the
  * query and the index, never on nq, the block it came in or the thread count. */
-void mb_knn_search(const struct mb_knn *idx, const float *queries, size_t nq,
-	int k, int32_t *nbr, float *dist);
+void mb_knn_search(const struct mb_knn *idx, const float *queries, size_t nq, int k, int32_t *nbr,
+	float *dist);
 
 /* The mean distance of data vectors to their k nearest others (self
  * excluded), over at most max_samples vectors evenly spaced through the data
@@ -109,13 +109,13 @@ int mb_knn_remove_outliers(int k, int32_t *nbr, float *dist, double limit);
 /* ---- lle.c ---- */
 
 enum mb_lle_method {
-	MB_LLE_LLE,      /* eq. 11-12 with clamping, as in the paper */
-	MB_LLE_CONVEX,   /* min ||key - sum w_p v_p||, w >= 0, sum w = 1 */
-	MB_LLE_NEAREST,  /* w = 1 on the nearest */
-	MB_LLE_GLOBAL,   /* CONVEX over all M vectors */
-	MB_LLE_NNLS,     /* w >= 0 only, over all M vectors */
-	MB_LLE_NONNEG,   /* w >= 0 only, over the k neighbours */
-	MB_LLE_SOFT,     /* w >= 0 and a penalty on (sum w - 1)^2 */
+	MB_LLE_LLE,     /* eq. 11-12 with clamping, as in the paper */
+	MB_LLE_CONVEX,  /* min ||key - sum w_p v_p||, w >= 0, sum w = 1 */
+	MB_LLE_NEAREST, /* w = 1 on the nearest */
+	MB_LLE_GLOBAL,  /* CONVEX over all M vectors */
+	MB_LLE_NNLS,    /* w >= 0 only, over all M vectors */
+	MB_LLE_NONNEG,  /* w >= 0 only, over the k neighbours */
+	MB_LLE_SOFT,    /* w >= 0 and a penalty on (sum w - 1)^2 */
 	MB_LLE_NMETHODS
 };
 
@@ -145,9 +145,8 @@ size_t mb_lle_work_size(enum mb_lle_method m, int dim, int n);
  * matrix of candidates in double (the same for every key, built once with
  * mb_lle_global_matrix) and cand is then unused.
  */
-int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key,
-	const float *const *cand, const double *a, const struct mb_lle_params *par,
-	double *w, double *work);
+int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key, const float *const *cand,
+	const double *a, const struct mb_lle_params *par, double *w, double *work);
 /* The dim x n matrix whose column p is cand[p]. */
 double *mb_lle_global_matrix(int dim, int n, const float *const *cand);
 

@@ -26,12 +26,12 @@ float *mb_match_load(const char *path, struct mbs_table **table, int *dim);
  */
 struct mb_match_items {
 	size_t n, dim;
-	float *vec;      /* n x dim */
-	size_t *rep;     /* n */
-	double *frames;  /* 9 n, or NULL */
+	float *vec;     /* n x dim */
+	size_t *rep;    /* n */
+	double *frames; /* 9 n, or NULL */
 };
-void mb_match_items(struct mb_match_items *it, const struct mbs_table *match,
-	const struct mbs_table *reps);
+void mb_match_items(
+	struct mb_match_items *it, const struct mbs_table *match, const struct mbs_table *reps);
 void mb_match_items_free(struct mb_match_items *it);
 
 #endif

@@ -19,7 +19,7 @@ struct mbs_table;
 struct mb_brdf;
 struct mb_lightset;
 
-#define MB_LIGHT_RES_MAX 256   /* NI = 65536 cells at most */
+#define MB_LIGHT_RES_MAX 256 /* NI = 65536 cells at most */
 
 /* 3 r^2 unit directions, the cell centres in storage order. */
 void mb_light_cells(int r, double *dirs);
@@ -41,11 +41,11 @@ void mb_key_matrix(int r, size_t n, const float *radiance, int c, double *R);
 struct mb_proj {
 	int n, light_res, ni, dim;
 	int rank[3], off[3];
-	double view[3];          /* o*, unit */
+	double view[3]; /* o*, unit */
 	double *sigma[3], *u[3], *vt[3];
 	/* derived: */
-	double *keymap[3];       /* rank x N: Lambda^-1 U^T (eq. 9), row-major */
-	float *vt32[3];          /* rank x NI: V (eq. 10), single precision */
+	double *keymap[3]; /* rank x N: Lambda^-1 U^T (eq. 9), row-major */
+	float *vt32[3];    /* rank x NI: V (eq. 10), single precision */
 };
 /* Reads a loaded svd.mbs table; dies "name: ..." on any inconsistency. */
 void mb_proj_load(struct mb_proj *p, const struct mbs_table *t);
@@ -57,8 +57,8 @@ void mb_proj_free(struct mb_proj *p);
  * work: scratch of mb_proj_ukey_work_size(p, m) doubles.
  */
 size_t mb_proj_ukey_work_size(const struct mb_proj *p, size_t m);
-void mb_proj_ukeys(const struct mb_proj *p, size_t m, const float *keys,
-	float *ukeys, double *work);
+void
+mb_proj_ukeys(const struct mb_proj *p, size_t m, const float *keys, float *ukeys, double *work);
 
 /*
  * The lights of the BRDF slice at p->view (o*) over the cells, each value

@@ -46,26 +46,25 @@ void mb_reps_get(const struct mb_reps *r, size_t i, struct mb_brdf *b);
 struct mb_svbrdf_fields {
 	int k;
 	const struct mbs_field *rep, *w;
-	int free_sum;   /* LLE=nnls, nonneg or soft: non-negative fits whose
+	int free_sum;                  /* LLE=nnls, nonneg or soft: non-negative fits whose
 	                 * weights need not sum to 1 (but must be >= 0) */
-	const struct mbs_field *frame;   /* f32[9k], or NULL: every slot unframed */
-	const struct mbs_field *normal, *tangent;  /* f32[3] each, or NULL */
+	const struct mbs_field *frame; /* f32[9k], or NULL: every slot unframed */
+	const struct mbs_field *normal, *tangent; /* f32[3] each, or NULL */
 };
 /* 1 when the header's LLE key names a method whose weights need not sum to
  * 1 (nnls, the Lawrence et al. style global fit). */
 int mb_weights_free_sum(const struct mbs_header *h);
 /* Dies "src: ..." when rep or w is missing, their sizes differ, or the
  * stream is not spatial. */
-void mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h,
-	const char *src);
+void mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h, const char *src);
 /*
  * Reads a texel's slots and checks them against a table of n entries:
  * index in [-1, n), -1 with weight 0, weights finite, summing to 1 within
  * MB_SVBRDF_WSUM_TOL (with free_sum: non-negative instead).  Returns NULL or a static message for the caller to
  * prefix with file and record.
  */
-const char *mb_svbrdf_get(const struct mb_svbrdf_fields *f, const void *rec, size_t n,
-	int *rep, float *w);
+const char *
+mb_svbrdf_get(const struct mb_svbrdf_fields *f, const void *rec, size_t n, int *rep, float *w);
 /* The frames of a texel's slots (9 doubles each, row-major, world = R
  * local), as stored; identity for every slot when the stream has none.
  * Returns NULL or a static message: a frame not finite or not a rotation
@@ -81,7 +80,6 @@ const char *mb_weights_check(int k, const int *idx, const float *w, size_t n, in
  * NULL (an empty slot), accumulated in double in slot order, so the result
  * does not depend on how the work was split.
  */
-void mb_svbrdf_mix(int k, const float *const *vec, const float *w, size_t dim,
-	float *out);
+void mb_svbrdf_mix(int k, const float *const *vec, const float *w, size_t dim, float *out);
 
 #endif

@@ -12,9 +12,8 @@
 #include "brdf/mb-brdf.h"
 #include "boot/mb-proj.h"
 
-#define PI 3.14159265358979323846
 
-static const char channel_name[3] = {'R', 'G', 'B'};
+static const char channel_name[3] = { 'R', 'G', 'B' };
 
 void
 mb_light_cells(int r, double *dirs)
@@ -27,7 +26,7 @@ mb_light_cells(int r, double *dirs)
 double
 mb_light_footprint(int r)
 {
-	return 2 * PI / ((double)r * r);
+	return 2 * MB_PI / ((double)r * r);
 }
 
 void
@@ -104,14 +103,17 @@ mb_proj_load(struct mb_proj *p, const struct mbs_table *t)
 				channel_name[c]);
 		for (int m = 0; m < rank; m++)
 			if (!(p->sigma[c][m] > 0) || (m > 0 && p->sigma[c][m] > p->sigma[c][m - 1]))
-				mb_die("%s: record %d (channel %c): singular value %d is not positive "
-					"and descending", src, c + 1, channel_name[c], m + 1);
+				mb_die("%s: record %d (channel %c): singular value %d is not "
+				       "positive "
+				       "and descending",
+					src, c + 1, channel_name[c], m + 1);
 		/* eq. 9 as one matrix: row m of Lambda^-1 U^T is column m of U over
 		 * sigma_m */
 		p->keymap[c] = mb_mallocarray((size_t)rank * n + 1, sizeof(double));
 		for (int m = 0; m < rank; m++)
 			for (size_t j = 0; j < n; j++)
-				p->keymap[c][(size_t)m * n + j] = p->u[c][j * n + (size_t)m] / p->sigma[c][m];
+				p->keymap[c][(size_t)m * n + j] = p->u[c][j * n + (size_t)m] /
+					p->sigma[c][m];
 		p->vt32[c] = mb_mallocarray((size_t)rank * ni + 1, sizeof(float));
 		for (size_t q = 0; q < (size_t)rank * ni; q++)
 			p->vt32[c][q] = (float)p->vt[c][q];
@@ -140,8 +142,7 @@ mb_proj_ukey_work_size(const struct mb_proj *p, size_t m)
 }
 
 void
-mb_proj_ukeys(const struct mb_proj *p, size_t m, const float *keys, float *ukeys,
-	double *work)
+mb_proj_ukeys(const struct mb_proj *p, size_t m, const float *keys, float *ukeys, double *work)
 {
 	size_t n = (size_t)p->n, dim = (size_t)p->dim;
 	double *kc = work, *uc = work + m * n;
@@ -184,7 +185,7 @@ mb_proj_match(const struct mb_proj *p, size_t m, const float *slices, float *mat
 	for (int c = 0; c < 3; c++) {
 		if (p->rank[c] == 0)
 			continue;
-		mb_sgemm(0, 1, (int)m, p->rank[c], p->ni, 1.0f, slices + (size_t)c * m * ni,
-			p->ni, p->vt32[c], p->ni, 0.0f, match + p->off[c], p->dim);
+		mb_sgemm(0, 1, (int)m, p->rank[c], p->ni, 1.0f, slices + (size_t)c * m * ni, p->ni,
+			p->vt32[c], p->ni, 0.0f, match + p->off[c], p->dim);
 	}
 }

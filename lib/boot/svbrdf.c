@@ -41,8 +41,7 @@ mb_reps_get(const struct mb_reps *r, size_t i, struct mb_brdf *b)
 }
 
 void
-mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h,
-	const char *src)
+mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h, const char *src)
 {
 	if (!h->width || !h->height)
 		mb_die("%s: not a spatial stream (no WIDTH and HEIGHT)", src);
@@ -52,10 +51,12 @@ mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h,
 		mb_die("%s: %zu representative slots a texel; at most 1024", src, f->rep->count);
 	f->k = (int)f->rep->count;
 	f->free_sum = mb_weights_free_sum(h);
-	f->frame = mbs_find_field(h, "frame") >= 0 ?
-		mbs_need_field(h, "frame", 9 * (size_t)f->k, src) : NULL;
+	f->frame = mbs_find_field(h, "frame") >= 0
+		? mbs_need_field(h, "frame", 9 * (size_t)f->k, src)
+		: NULL;
 	f->normal = mbs_find_field(h, "normal") >= 0 ? mbs_need_field(h, "normal", 3, src) : NULL;
-	f->tangent = mbs_find_field(h, "tangent") >= 0 ? mbs_need_field(h, "tangent", 3, src) : NULL;
+	f->tangent = mbs_find_field(h, "tangent") >= 0 ? mbs_need_field(h, "tangent", 3, src)
+						       : NULL;
 }
 
 const char *
@@ -82,7 +83,7 @@ mb_frame_check(const double R[9])
 const char *
 mb_svbrdf_frames(const struct mb_svbrdf_fields *f, const void *rec, double *frames)
 {
-	static const double id[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+	static const double id[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
 	const char *msg;
 
 	if (!f->frame) {
@@ -101,8 +102,7 @@ int
 mb_weights_free_sum(const struct mbs_header *h)
 {
 	const char *m = mbs_get(h, "LLE");
-	return m && (strcmp(m, "nnls") == 0 || strcmp(m, "nonneg") == 0 ||
-		strcmp(m, "soft") == 0);
+	return m && (strcmp(m, "nnls") == 0 || strcmp(m, "nonneg") == 0 || strcmp(m, "soft") == 0);
 }
 
 const char *

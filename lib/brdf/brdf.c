@@ -10,7 +10,6 @@
 #include "stream/mbs.h"
 #include "brdf/mb-brdf.h"
 
-#define PI 3.14159265358979323846
 
 void
 mb_brdf_init(struct mb_brdf *b, int ndf_res)
@@ -49,16 +48,16 @@ mb_brdf_free(struct mb_brdf *b)
 #define GROUP 4
 
 struct group {
-	double axis[3], mindot, sinr;  /* the cone */
-	double m[3];                   /* its blocks' total moment */
-	int first, count;              /* its blocks with mass in the moment list */
+	double axis[3], mindot, sinr; /* the cone */
+	double m[3];                  /* its blocks' total moment */
+	int first, count;             /* its blocks with mass in the moment list */
 };
 
 /* adds D_c w h_c of cell (i,j) to its block's moment and widens its group's
  * cone; blk[i] = i / bs, grp[i] = i / (bs GROUP) */
 static inline void
-add_cell(double *mom, struct group *gr, int g, int gg, const int *blk, const int *grp,
-	int i, int j, double dw, const double h[3])
+add_cell(double *mom, struct group *gr, int g, int gg, const int *blk, const int *grp, int i, int j,
+	double dw, const double h[3])
 {
 	double *m = mom + 3 * ((size_t)blk[j] * g + blk[i]);
 	struct group *q = gr + (size_t)grp[j] * gg + grp[i];
@@ -83,7 +82,7 @@ area_table(struct mb_brdf *b)
 	int *blk = mb_mallocarray((size_t)2 * n, sizeof(int)), *grp = blk + n;
 	struct group *gr = mb_calloc((size_t)ngr, sizeof *gr);
 	const float *d = t->lev[0];
-	double w = 2 * PI / ((double)n * n);
+	double w = 2 * MB_PI / ((double)n * n);
 	int used = 0;
 
 	for (int i = 0; i < n; i++) {
@@ -112,7 +111,8 @@ area_table(struct mb_brdf *b)
 					if (dv != 0)
 						add_cell(mom, gr, g, gg, blk, grp, i, j, dv * w, p);
 				} else if (i != i0 && i != i1 - 1) {
-					double dv = d[(size_t)i * n + j], h[3] = { p[1], p[0], p[2] };
+					double dv = d[(size_t)i * n + j],
+					       h[3] = { p[1], p[0], p[2] };
 					if (dv != 0)
 						add_cell(mom, gr, g, gg, blk, grp, j, i, dv * w, h);
 				}
@@ -136,7 +136,8 @@ area_table(struct mb_brdf *b)
 		gr[q].count = used - gr[q].first;
 		/* a cone of half-angle r with cos r = mindot: k.h > 0 for all of
 		 * it iff k.axis > sin r (r < pi/2); a small margin for rounding */
-		gr[q].sinr = gr[q].mindot > 0 ? sqrt(1 - fmin(1, gr[q].mindot * gr[q].mindot)) + 1e-9
+		gr[q].sinr = gr[q].mindot > 0
+			? sqrt(1 - fmin(1, gr[q].mindot * gr[q].mindot)) + 1e-9
 			: 2;
 	}
 	free(b->area);
@@ -159,7 +160,8 @@ area_table(struct mb_brdf *b)
 					/* 2 max(x, 0) = x + |x|, exactly and without a
 					 * branch the horizon makes unpredictable */
 					for (int e = 0; e < p->count; e++, m += 3) {
-						double x = dir[0] * m[0] + dir[1] * m[1] + dir[2] * m[2];
+						double x = dir[0] * m[0] + dir[1] * m[1] +
+							dir[2] * m[2];
 						a2 += x + fabs(x);
 					}
 				}
@@ -181,8 +183,8 @@ mb_brdf_prepare(struct mb_brdf *b)
 }
 
 void
-mb_brdf_analytic(struct mb_brdf *b, int ndf_res, const struct mb_ndf_param *p,
-	const float rho_d[3], const float c_s[3], double eta)
+mb_brdf_analytic(struct mb_brdf *b, int ndf_res, const struct mb_ndf_param *p, const float rho_d[3],
+	const float c_s[3], double eta)
 {
 	mb_brdf_init(b, ndf_res);
 	for (int c = 0; c < 3; c++) {
@@ -241,7 +243,7 @@ mb_fresnel(double eta, double c)
 	c = fabs(c);
 	g2 = eta * eta - 1 + c * c;
 	if (g2 <= 0)
-		return 1;           /* total internal reflection (eta < 1 only) */
+		return 1; /* total internal reflection (eta < 1 only) */
 	g = sqrt(g2);
 	/* 0.5 a^2 (1 + q^2) with a = (g - c)/(g + c), q = num/den, in one
 	 * division */
@@ -265,9 +267,15 @@ min_rotation(double m[9], const double n[3])
 		return;
 	}
 	f = 1 / (1 + c);
-	m[0] = 1 - n[0] * n[0] * f;  m[1] = -n[0] * n[1] * f;      m[2] = n[0];
-	m[3] = -n[0] * n[1] * f;     m[4] = 1 - n[1] * n[1] * f;   m[5] = n[1];
-	m[6] = -n[0];                m[7] = -n[1];                 m[8] = c;
+	m[0] = 1 - n[0] * n[0] * f;
+	m[1] = -n[0] * n[1] * f;
+	m[2] = n[0];
+	m[3] = -n[0] * n[1] * f;
+	m[4] = 1 - n[1] * n[1] * f;
+	m[5] = n[1];
+	m[6] = -n[0];
+	m[7] = -n[1];
+	m[8] = c;
 }
 
 void
@@ -320,7 +328,9 @@ void
 mb_frame_to_local(const double *R, const double w[3], double l[3])
 {
 	if (!R) {
-		l[0] = w[0]; l[1] = w[1]; l[2] = w[2];
+		l[0] = w[0];
+		l[1] = w[1];
+		l[2] = w[2];
 		return;
 	}
 	for (int c = 0; c < 3; c++)
@@ -336,27 +346,29 @@ mb_brdf_projected(const struct mb_brdf *b, const double k[3])
 }
 
 double
-mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3],
-	double ao, double ai, double footprint)
+mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3], double ao,
+	double ai, double footprint)
 {
 	double h[3] = { o[0] + i[0], o[1] + i[1], o[2] + i[2] };
 	double len = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]), oh, d;
 
 	if (!(ao > 0) || !(ai > 0) || len < 1e-12)
 		return 0;
-	h[0] /= len; h[1] /= len; h[2] /= len;
+	h[0] /= len;
+	h[1] /= len;
+	h[2] /= len;
 	oh = o[0] * h[0] + o[1] * h[1] + o[2] * h[2];
 	if (oh <= 0)
 		return 0;
 	d = mb_ndf_eval(&b->ndf, h, footprint > 0 ? footprint / (4 * oh) : 0);
 	if (d == 0)
 		return 0;
-	return d * mb_fresnel(b->eta, oh) / (PI * ao * ai);
+	return d * mb_fresnel(b->eta, oh) / (MB_PI * ao * ai);
 }
 
 void
-mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3],
-	const double i[3], double footprint, double rgb[3])
+mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3], const double i[3],
+	double footprint, double rgb[3])
 {
 	double lo[3], li[3], s;
 
@@ -366,15 +378,15 @@ mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3],
 		rgb[0] = rgb[1] = rgb[2] = 0;
 		return;
 	}
-	s = mb_brdf_specular(b, lo, li, mb_brdf_projected(b, lo), mb_brdf_projected(b, li),
-		footprint);
+	s = mb_brdf_specular(
+		b, lo, li, mb_brdf_projected(b, lo), mb_brdf_projected(b, li), footprint);
 	for (int c = 0; c < 3; c++)
 		rgb[c] = b->rho_d[c] + b->c_s[c] * s;
 }
 
 void
-mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double o[3],
-	size_t n, const double *dirs, double footprint, float *rgb)
+mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double o[3], size_t n,
+	const double *dirs, double footprint, float *rgb)
 {
 	double lo[3], ao;
 
@@ -406,7 +418,7 @@ mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double o[3],
  * on the instruction set.  The table reads are per lane.
  */
 #define LANES 4
-#define CHUNK 128           /* a multiple of LANES */
+#define CHUNK 128 /* a multiple of LANES */
 /* A 32-byte vector returned by value changes the ABI without AVX: these
  * helpers are static and inlined, there is no ABI to keep.  (They take
  * vectors by pointer or as macros: GCC's note on passing them by value
@@ -436,7 +448,11 @@ vload(const double *p)
 /* m ? a : b, lane by lane (m all ones or all zeros); the larger of a, b */
 #define VSEL(m, a, b) ((vd)(((vl)(a) & (m)) | ((vl)(b) & ~(m))))
 #define VMAX(a, b) VSEL((a) > (b), (a), (b))
-#define VSTORE(p, v) do { vd v_ = (v); memcpy((p), &v_, sizeof v_); } while (0)
+#define VSTORE(p, v)                         \
+	do {                                 \
+		vd v_ = (v);                 \
+		memcpy((p), &v_, sizeof v_); \
+	} while (0)
 
 static inline __attribute__((always_inline)) vi
 isel(vi m, vi a, vi b)
@@ -445,8 +461,8 @@ isel(vi m, vi a, vi b)
 }
 
 void
-mb_lightset_init(struct mb_lightset *s, const double o[3], size_t n, const double *dirs,
-	double footprint)
+mb_lightset_init(
+	struct mb_lightset *s, const double o[3], size_t n, const double *dirs, double footprint)
 {
 	size_t np = (n + LANES - 1) / LANES * LANES + LANES;
 
@@ -486,7 +502,9 @@ mb_lightset_init(struct mb_lightset *s, const double o[3], size_t n, const doubl
 		len = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]);
 		oh = 0;
 		if (len >= 1e-12) {
-			h[0] /= len; h[1] /= len; h[2] /= len;
+			h[0] /= len;
+			h[1] /= len;
+			h[2] /= len;
 			oh = o[0] * h[0] + o[1] * h[1] + o[2] * h[2];
 		}
 		s->oh[k] = oh > 0 ? oh : 0;
@@ -515,10 +533,11 @@ static void
 lightset_levels(struct mb_lightset *s, const struct mb_ndf *t)
 {
 	for (size_t k = 0; k < s->n; k++) {
-		double fp = s->footprint > 0 && s->oh[k] > 0 ? s->footprint / (4 * s->oh[k]) : 0, lev = 0;
+		double fp = s->footprint > 0 && s->oh[k] > 0 ? s->footprint / (4 * s->oh[k]) : 0,
+		       lev = 0;
 		int l0 = 0;
 		if (fp > 0 && t->nlev > 1)
-			lev = log2(t->res * sqrt(fp / (2 * PI)));
+			lev = log2(t->res * sqrt(fp / (2 * MB_PI)));
 		if (!(lev > 0) || t->nlev == 1)
 			lev = 0;
 		else if (lev >= t->nlev - 1) {
@@ -539,7 +558,7 @@ lightset_levels(struct mb_lightset *s, const struct mb_ndf *t)
 static inline double
 eighths(double x, double y)
 {
-	double a = atan2(y, x) * (4 / PI);
+	double a = atan2(y, x) * (4 / MB_PI);
 	return a < -1 ? a + 8 : a;
 }
 
@@ -687,9 +706,12 @@ vlerp(vf f00, vf f01, vf f10, vf f11, const double *wx, const double *wy)
 {
 	vd fx = vload(wx), fy = vload(wy);
 
-	return (1 - fy) * ((1 - fx) * __builtin_convertvector(f00, vd) +
-		fx * __builtin_convertvector(f01, vd)) +
-		fy * ((1 - fx) * __builtin_convertvector(f10, vd) + fx * __builtin_convertvector(f11, vd));
+	return (1 - fy) *
+		((1 - fx) * __builtin_convertvector(f00, vd) +
+			fx * __builtin_convertvector(f01, vd)) +
+		fy *
+		((1 - fx) * __builtin_convertvector(f10, vd) +
+			fx * __builtin_convertvector(f11, vd));
 }
 
 /*
@@ -722,15 +744,17 @@ lanes(struct mb_lightset *s, const struct mb_brdf *b, double p, double pao, floa
 			vpolar(s->ri + q, s->si + q, p, &u, &v);
 			varea_cell(b->area_res, &u, &v, oa + e, wa + e, wa + CHUNK + e);
 			vpolar(s->rh + q, s->sh + q, p, &u, &v);
-			vndf_cell(n0, &u, &v, o0 + e, o0 + CHUNK + e, o0 + 2 * CHUNK + e, o0 + 3 * CHUNK + e,
-				w0 + e, w0 + CHUNK + e);
-			vndf_cell(n1, &u, &v, o1 + e, o1 + CHUNK + e, o1 + 2 * CHUNK + e, o1 + 3 * CHUNK + e,
-				w1 + e, w1 + CHUNK + e);
+			vndf_cell(n0, &u, &v, o0 + e, o0 + CHUNK + e, o0 + 2 * CHUNK + e,
+				o0 + 3 * CHUNK + e, w0 + e, w0 + CHUNK + e);
+			vndf_cell(n1, &u, &v, o1 + e, o1 + CHUNK + e, o1 + 2 * CHUNK + e,
+				o1 + 3 * CHUNK + e, w1 + e, w1 + CHUNK + e);
 		}
 		for (size_t e = 0; e < m; e += LANES) {
 			size_t q = q0 + e;
-			const int *c = oa + e, *c00 = o0 + e, *c01 = c00 + CHUNK, *c10 = c01 + CHUNK;
-			const int *c11 = c10 + CHUNK, *e00 = o1 + e, *e01 = e00 + CHUNK, *e10 = e01 + CHUNK;
+			const int *c = oa + e, *c00 = o0 + e, *c01 = c00 + CHUNK,
+				  *c10 = c01 + CHUNK;
+			const int *c11 = c10 + CHUNK, *e00 = o1 + e, *e01 = e00 + CHUNK,
+				  *e10 = e01 + CHUNK;
 			const int *e11 = e10 + CHUNK;
 			const float *d0[LANES], *d1[LANES];
 			vd ai, d, f = vload(s->qlf + q);
@@ -741,20 +765,30 @@ lanes(struct mb_lightset *s, const struct mb_brdf *b, double p, double pao, floa
 			ai = vlerp((vf){ a[c[0]], a[c[1]], a[c[2]], a[c[3]] },
 				(vf){ a[c[0] + 1], a[c[1] + 1], a[c[2] + 1], a[c[3] + 1] },
 				(vf){ a[c[0] + ka], a[c[1] + ka], a[c[2] + ka], a[c[3] + ka] },
-				(vf){ a[c[0] + ka + 1], a[c[1] + ka + 1], a[c[2] + ka + 1], a[c[3] + ka + 1] },
+				(vf){ a[c[0] + ka + 1], a[c[1] + ka + 1], a[c[2] + ka + 1],
+					a[c[3] + ka + 1] },
 				wa + e, wa + CHUNK + e);
 			ai = VMAX(ai, vload(s->zi + q));
-			d = vlerp((vf){ d0[0][c00[0]], d0[1][c00[1]], d0[2][c00[2]], d0[3][c00[3]] },
+			d = vlerp(
+				(vf){ d0[0][c00[0]], d0[1][c00[1]], d0[2][c00[2]], d0[3][c00[3]] },
 				(vf){ d0[0][c01[0]], d0[1][c01[1]], d0[2][c01[2]], d0[3][c01[3]] },
 				(vf){ d0[0][c10[0]], d0[1][c10[1]], d0[2][c10[2]], d0[3][c10[3]] },
 				(vf){ d0[0][c11[0]], d0[1][c11[1]], d0[2][c11[2]], d0[3][c11[3]] },
 				w0 + e, w0 + CHUNK + e);
-			d = (1 - f) * d + f * vlerp((vf){ d1[0][e00[0]], d1[1][e00[1]], d1[2][e00[2]], d1[3][e00[3]] },
-				(vf){ d1[0][e01[0]], d1[1][e01[1]], d1[2][e01[2]], d1[3][e01[3]] },
-				(vf){ d1[0][e10[0]], d1[1][e10[1]], d1[2][e10[2]], d1[3][e10[3]] },
-				(vf){ d1[0][e11[0]], d1[1][e11[1]], d1[2][e11[2]], d1[3][e11[3]] },
-				w1 + e, w1 + CHUNK + e);
-			VSTORE(sp + q, VSEL(vload(s->rh + q) >= 0, d * vload(s->qfr + q) / (pao * ai), SPLAT(0)));
+			d = (1 - f) * d +
+				f *
+					vlerp((vf){ d1[0][e00[0]], d1[1][e00[1]], d1[2][e00[2]],
+						      d1[3][e00[3]] },
+						(vf){ d1[0][e01[0]], d1[1][e01[1]], d1[2][e01[2]],
+							d1[3][e01[3]] },
+						(vf){ d1[0][e10[0]], d1[1][e10[1]], d1[2][e10[2]],
+							d1[3][e10[3]] },
+						(vf){ d1[0][e11[0]], d1[1][e11[1]], d1[2][e11[2]],
+							d1[3][e11[3]] },
+						w1 + e, w1 + CHUNK + e);
+			VSTORE(sp + q,
+				VSEL(vload(s->rh + q) >= 0, d * vload(s->qfr + q) / (pao * ai),
+					SPLAT(0)));
 		}
 	}
 	for (int c = 0; c < 3; c++) {
@@ -788,8 +822,8 @@ lanes_simd(struct mb_lightset *s, const struct mb_brdf *b, double p, double pao,
 #endif
 
 void
-mb_lightset_eval(struct mb_lightset *s, const struct mb_brdf *b, const double *R,
-	float *out, size_t stride)
+mb_lightset_eval(
+	struct mb_lightset *s, const struct mb_brdf *b, const double *R, float *out, size_t stride)
 {
 	static const double id[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
 	const struct mb_ndf *t = &b->ndf;
@@ -837,7 +871,7 @@ mb_lightset_eval(struct mb_lightset *s, const struct mb_brdf *b, const double *R
 			dev = fmax(dev, fabs(bt[r] - (-sn * s->t0[r] + c * s->b0[r])));
 		}
 		if (dev <= MB_LIGHTSET_RIGID)
-			p = phi * (4 / PI);
+			p = phi * (4 / MB_PI);
 		else
 			own = 1;
 	}
@@ -863,9 +897,9 @@ mb_lightset_eval(struct mb_lightset *s, const struct mb_brdf *b, const double *R
 		lightset_lanes(s);
 
 	if (s->simd)
-		lanes_simd(s, b, p, PI * ao, out, stride);
+		lanes_simd(s, b, p, MB_PI * ao, out, stride);
 	else
-		lanes_generic(s, b, p, PI * ao, out, stride);
+		lanes_generic(s, b, p, MB_PI * ao, out, stride);
 }
 
 /* ---- records ---- */
@@ -935,8 +969,8 @@ void
 mb_brdf_put(const struct mb_brdf *b, const struct mb_brdf_fields *f, void *rec)
 {
 	if (b->ndf.res != f->ndf_res)
-		mb_die("representative with %dx%d NDF in a stream of NDF_RES=%d",
-			b->ndf.res, b->ndf.res, f->ndf_res);
+		mb_die("representative with %dx%d NDF in a stream of NDF_RES=%d", b->ndf.res,
+			b->ndf.res, f->ndf_res);
 	mbs_put_f32(f->rho_d, rec, b->rho_d);
 	mbs_put_f32(f->c_s, rec, b->c_s);
 	mbs_put_f32(f->eta, rec, &b->eta);

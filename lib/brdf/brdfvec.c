@@ -24,7 +24,6 @@
 #include "core/mb-core.h"
 #include "brdf/mb-brdf.h"
 
-#define PI 3.14159265358979323846
 
 size_t
 mb_brdfvec_size(int no, int ni)
@@ -80,7 +79,7 @@ mb_brdfvec_init(struct mb_brdfvec *v, int no, int ni)
 	v->size = mb_brdfvec_size(no, ni);
 	v->views = grid_centres(no, 1);
 	v->lights = grid_centres(ni, 1);
-	v->footprint = 2 * PI / ((double)ni * ni);
+	v->footprint = 2 * MB_PI / ((double)ni * ni);
 	nv = (size_t)no * no;
 	nsl = (size_t)ni * ni * ns;
 	sub = grid_centres(ni, MB_BRDFVEC_SUB);
@@ -102,8 +101,8 @@ mb_brdfvec_init(struct mb_brdfvec *v, int no, int ni)
 			p[0] = h[0];
 			p[1] = h[1];
 			p[2] = h[2];
-			p[3] = oh > 0 ? oh : 0;     /* 0: no specular term */
-			p[4] = oh > 0 ? 0.5 * log2(v->footprint / (8 * PI * oh)) : 0;
+			p[3] = oh > 0 ? oh : 0; /* 0: no specular term */
+			p[4] = oh > 0 ? 0.5 * log2(v->footprint / (8 * MB_PI * oh)) : 0;
 		}
 	}
 }
@@ -124,8 +123,7 @@ mb_brdfvec_free(struct mb_brdfvec *v)
  * of h, an NDF lookup and a Fresnel term per pair.
  */
 void
-mb_brdfvec_fill(const struct mb_brdfvec *v, const struct mb_brdf *b, const double *R,
-	float *out)
+mb_brdfvec_fill(const struct mb_brdfvec *v, const struct mb_brdf *b, const double *R, float *out)
 {
 	const int ns = MB_BRDFVEC_SUB * MB_BRDFVEC_SUB;
 	size_t nl = (size_t)v->ni * v->ni, nv = (size_t)v->no * v->no, nsl = nl * ns;
@@ -143,7 +141,7 @@ mb_brdfvec_fill(const struct mb_brdfvec *v, const struct mb_brdf *b, const doubl
 		double l[3], ai;
 		mb_frame_to_local(R, v->sublights + 3 * k, l);
 		ai = l[2] > 0 ? mb_brdf_projected(b, l) : 0;
-		inv_ai[k] = ai > 0 ? 1 / (PI * ai) : 0;
+		inv_ai[k] = ai > 0 ? 1 / (MB_PI * ai) : 0;
 	}
 	for (size_t a = 0; a < nv; a++) {
 		const double *o = v->views + 3 * a, *pa = plan + PAIR * a * nsl;

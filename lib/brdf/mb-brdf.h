@@ -57,7 +57,7 @@
 struct mbs_header;
 struct mbs_field;
 
-/* ---- sc.c: the Shirley-Chiu concentric equal-area map ---- */
+/* ---- shirley-chiu.c: the Shirley-Chiu concentric equal-area map ---- */
 
 /* unit square -> unit disk and back (concentric map, continuous, exact) */
 void mb_sc_square_to_disk(double u, double v, double *x, double *y);
@@ -88,8 +88,8 @@ void mb_sc_from_polar(double r, double s, double *u, double *v);
 /* ---- ndf.c: tabulated normal distribution functions ---- */
 
 #define MB_NDF_RES_DEFAULT 400
-#define MB_NDF_RES_MAX     2048
-#define MB_NDF_MAXLEV      16
+#define MB_NDF_RES_MAX 2048
+#define MB_NDF_MAXLEV 16
 
 /*
  * A tabulated NDF: level 0 is the R x R table of cell averages of D (what a
@@ -100,23 +100,23 @@ void mb_sc_from_polar(double r, double s, double *u, double *v);
  * wider box.  400 gives 400, 200, 100, 50, 25.
  */
 struct mb_ndf {
-	int res;                      /* R */
-	int nlev;                     /* levels present, level 0 included */
-	int lres[MB_NDF_MAXLEV];      /* resolution of each level */
-	float *lev[MB_NDF_MAXLEV];    /* lev[0]: the table itself */
+	int res;                   /* R */
+	int nlev;                  /* levels present, level 0 included */
+	int lres[MB_NDF_MAXLEV];   /* resolution of each level */
+	float *lev[MB_NDF_MAXLEV]; /* lev[0]: the table itself */
 };
 
 /* Analytic NDFs, for virtual materials (mb-synth) and tests. */
 enum mb_ndf_kind {
-	MB_NDF_GGX,       /* anisotropic GGX (Trowbridge-Reitz) */
-	MB_NDF_BECKMANN,  /* anisotropic Beckmann */
-	MB_NDF_SATIN      /* two GGX lobes tilted by +-tilt about the lobe y axis */
+	MB_NDF_GGX,      /* anisotropic GGX (Trowbridge-Reitz) */
+	MB_NDF_BECKMANN, /* anisotropic Beckmann */
+	MB_NDF_SATIN     /* two GGX lobes tilted by +-tilt about the lobe y axis */
 };
 struct mb_ndf_param {
 	enum mb_ndf_kind kind;
-	double ax, ay;   /* roughness (slope-space widths) along the lobe x and y axes */
-	double angle;    /* radians: the lobe x axis is the tangent rotated by angle about n */
-	double tilt;     /* radians, satin only: each lobe's axis is tilted by +-tilt
+	double ax, ay; /* roughness (slope-space widths) along the lobe x and y axes */
+	double angle;  /* radians: the lobe x axis is the tangent rotated by angle about n */
+	double tilt;   /* radians, satin only: each lobe's axis is tilted by +-tilt
 	                  * toward the lobe x axis, like warp threads floating over
 	                  * the weft; 0 makes the satin a single GGX lobe */
 };
@@ -163,16 +163,16 @@ double mb_ndf_eval_level(const struct mb_ndf *t, const double h[3], double lev);
 
 /* ---- brdf.c: the representative ---- */
 
-#define MB_AREA_RES 64   /* A(k) is tabulated at (64+1)^2 Shirley-Chiu nodes */
+#define MB_AREA_RES 64 /* A(k) is tabulated at (64+1)^2 Shirley-Chiu nodes */
 
 struct mb_brdf {
-	float rho_d[3];      /* diffuse, BRDF units, >= 0 */
-	float c_s[3];        /* specular coefficient of eq. 21, >= 0 */
-	float eta;           /* relative index of refraction, (1,3]; 0: F = 1 */
+	float rho_d[3]; /* diffuse, BRDF units, >= 0 */
+	float c_s[3];   /* specular coefficient of eq. 21, >= 0 */
+	float eta;      /* relative index of refraction, (1,3]; 0: F = 1 */
 	struct mb_ndf ndf;
 	/* derived by mb_brdf_prepare from ndf level 0: */
-	int area_res;        /* K: A(k) at nodes u = i/K, v = j/K, 0 <= i,j <= K */
-	float *area;         /* (K+1)^2 values, row-major like the NDF */
+	int area_res; /* K: A(k) at nodes u = i/K, v = j/K, 0 <= i,j <= K */
+	float *area;  /* (K+1)^2 values, row-major like the NDF */
 };
 
 /* A representative with an all-zero NDF of resolution res, rho_d = 0,
@@ -221,15 +221,15 @@ void mb_frame_to_local(const double *R, const double w[3], double l[3]);
  * a box of footprint / (4 o.h) in h-space (dw_i = 4 (o.h) dw_h), so narrow
  * lobes are averaged, not aliased.
  */
-void mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3],
-	const double i[3], double footprint, double rgb[3]);
+void mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3], const double i[3],
+	double footprint, double rgb[3]);
 /*
  * The same for one view o and n light directions dirs[3*k..3*k+2] (unit,
  * sample coordinates), RGB into rgb[3*k..3*k+2].  The work that depends only
  * on o is done once; this is the inner loop of mb-proj.
  */
-void mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double o[3],
-	size_t n, const double *dirs, double footprint, float *rgb);
+void mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double o[3], size_t n,
+	const double *dirs, double footprint, float *rgb);
 
 /*
  * One view, a fixed set of lights, many representatives under many frames:
@@ -263,10 +263,10 @@ void mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double 
 #define MB_LIGHTSET_RIGID 1e-6
 
 struct mb_lightset {
-	size_t n;                 /* lights */
-	double o[3], footprint;   /* as for mb_brdf_eval_lights */
-	double *dirs, *half;      /* 3 n each: i_k, h_k */
-	double *oh;               /* n: o.h_k, 0 where there is no half vector */
+	size_t n;               /* lights */
+	double o[3], footprint; /* as for mb_brdf_eval_lights */
+	double *dirs, *half;    /* 3 n each: i_k, h_k */
+	double *oh;             /* n: o.h_k, 0 where there is no half vector */
 	/* cache: per light, the pyramid level (integer part and fraction) for
 	 * tables of (lev_res, lev_nlev), and F(o.h_k) for fresnel_eta */
 	int lev_res, lev_nlev, have_fresnel;
@@ -291,13 +291,13 @@ struct mb_lightset {
 	double *lane_w;
 };
 /* dirs: n unit light directions (sample coordinates), copied */
-void mb_lightset_init(struct mb_lightset *s, const double o[3], size_t n, const double *dirs,
-	double footprint);
+void mb_lightset_init(
+	struct mb_lightset *s, const double o[3], size_t n, const double *dirs, double footprint);
 void mb_lightset_free(struct mb_lightset *s);
 /* b under frame R (NULL: none) at every light: channel c of light k into
  * out[c stride + k] (mb_brdf_eval_lights has rgb[3 k + c]) */
-void mb_lightset_eval(struct mb_lightset *s, const struct mb_brdf *b, const double *R,
-	float *out, size_t stride);
+void mb_lightset_eval(
+	struct mb_lightset *s, const struct mb_brdf *b, const double *R, float *out, size_t stride);
 
 /*
  * The pieces, for loops that hoist work out (local directions, unit):
@@ -306,8 +306,8 @@ void mb_lightset_eval(struct mb_lightset *s, const struct mb_brdf *b, const doub
  * c_s, given ao, ai from mb_brdf_projected (0 if either is 0).
  */
 double mb_brdf_projected(const struct mb_brdf *b, const double k[3]);
-double mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3],
-	double ao, double ai, double footprint);
+double mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3], double ao,
+	double ai, double footprint);
 
 /* ---- brdf.c: representatives in mb streams (formats/mbrep.5) ---- */
 
@@ -322,8 +322,7 @@ void mb_brdf_add_fields(struct mbs_header *h, int ndf_res);
 /* Finds the fields in a header (after mb_brdf_add_fields or a parsed header);
  * dies "src: ..." on a missing or malformed NDF_RES or field.  The pointers
  * are into h->fields: valid until h's field list changes. */
-void mb_brdf_find_fields(struct mb_brdf_fields *f, const struct mbs_header *h,
-	const char *src);
+void mb_brdf_find_fields(struct mb_brdf_fields *f, const struct mbs_header *h, const char *src);
 /*
  * Fills b (initialised at any resolution, or all zero: it is re-initialised
  * when the resolution differs) from
@@ -338,9 +337,9 @@ void mb_brdf_put(const struct mb_brdf *b, const struct mb_brdf_fields *f, void *
 
 /* ---- brdfvec.c: the BRDF vector ---- */
 
-#define MB_BRDFVEC_NO 8    /* default: 8 x 8 views */
-#define MB_BRDFVEC_NI 16   /* default: 16 x 16 lights */
-#define MB_BRDFVEC_SUB 2   /* sub-samples per light cell side */
+#define MB_BRDFVEC_NO 8  /* default: 8 x 8 views */
+#define MB_BRDFVEC_NI 16 /* default: 16 x 16 lights */
+#define MB_BRDFVEC_SUB 2 /* sub-samples per light cell side */
 
 /*
  * The BRDF vector (formats/mbrep.5, BRDF VECTOR): views o_a at the centres of
@@ -354,18 +353,18 @@ void mb_brdf_put(const struct mb_brdf *b, const struct mb_brdf_fields *f, void *
  */
 struct mb_brdfvec {
 	int no, ni;
-	size_t size;          /* 3 no^2 ni^2 floats */
-	double *views;        /* 3 no^2 */
-	double *lights;       /* 3 ni^2: light cell centres */
-	double *sublights;    /* 3 ni^2 SUB^2: sub-cell centres, cell-major */
-	double footprint;     /* 2 pi / ni^2 */
-	double *plan;         /* per (view, sub-cell) pair: h, o.h, level offset (brdfvec.c) */
+	size_t size;       /* 3 no^2 ni^2 floats */
+	double *views;     /* 3 no^2 */
+	double *lights;    /* 3 ni^2: light cell centres */
+	double *sublights; /* 3 ni^2 SUB^2: sub-cell centres, cell-major */
+	double footprint;  /* 2 pi / ni^2 */
+	double *plan;      /* per (view, sub-cell) pair: h, o.h, level offset (brdfvec.c) */
 };
 size_t mb_brdfvec_size(int no, int ni);
-void mb_brdfvec_init(struct mb_brdfvec *v, int no, int ni);   /* 1 <= no, ni <= 64 */
+void mb_brdfvec_init(struct mb_brdfvec *v, int no, int ni); /* 1 <= no, ni <= 64 */
 void mb_brdfvec_free(struct mb_brdfvec *v);
-void mb_brdfvec_fill(const struct mb_brdfvec *v, const struct mb_brdf *b,
-	const double *R, float *out);
+void
+mb_brdfvec_fill(const struct mb_brdfvec *v, const struct mb_brdf *b, const double *R, float *out);
 /* ||a - b||^2 / ||b||^2 (the paper's Fig. 10 metric); 0 if both are 0,
  * infinity if only b is */
 double mb_brdfvec_relerr(const float *a, const float *b, size_t n);

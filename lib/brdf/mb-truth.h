@@ -20,11 +20,11 @@ struct mbs_field;
 #define MB_TRUTH_RES_DEFAULT 100
 
 struct mb_truth {
-	float rho_d[3];            /* diffuse, BRDF units (1/sr), >= 0 */
-	float c_s[3];              /* specular coefficient, >= 0 */
-	float eta;                 /* (1, 3], or 0 for F = 1 */
-	struct mb_ndf_param ndf;   /* the analytic NDF */
-	int material;              /* base material the texel mostly belongs to, >= 0 */
+	float rho_d[3];          /* diffuse, BRDF units (1/sr), >= 0 */
+	float c_s[3];            /* specular coefficient, >= 0 */
+	float eta;               /* (1, 3], or 0 for F = 1 */
+	struct mb_ndf_param ndf; /* the analytic NDF */
+	int material;            /* base material the texel mostly belongs to, >= 0 */
 	/*
 	 * The texel's shading frame (paper eq. 13): the analytic BRDF above is
 	 * defined in a local frame whose z is `normal` (unit, in sample
@@ -42,7 +42,7 @@ struct mb_truth {
 /* The fields of a truth record in one stream's layout. */
 struct mb_truth_fields {
 	const struct mbs_field *rho_d, *c_s, *eta, *ndf, *material;
-	const struct mbs_field *normal;   /* NULL in streams older than issue 8: +z */
+	const struct mbs_field *normal; /* NULL in streams older than issue 8: +z */
 };
 
 /* Appends rho_d f32[3], c_s f32[3], eta f32, ndf f32[5], material i32,
@@ -51,8 +51,7 @@ struct mb_truth_fields {
 void mb_truth_add_fields(struct mbs_header *h);
 /* Finds them; dies "src: no field ..." when one is missing or malformed
  * (normal may be absent: every texel is then flat, normal +z). */
-void mb_truth_find_fields(struct mb_truth_fields *f, const struct mbs_header *h,
-	const char *src);
+void mb_truth_find_fields(struct mb_truth_fields *f, const struct mbs_header *h, const char *src);
 /* Reads a record into t.  Returns NULL, or a static message for the caller
  * to prefix with file and record (mbs_die_record): a value not finite,
  * rho_d or c_s negative, eta outside (1, 3] and not 0, an unknown NDF kind,

@@ -11,7 +11,6 @@
 #include "core/mb-core.h"
 #include "brdf/mb-brdf.h"
 
-#define PI 3.14159265358979323846
 
 /* ---- analytic NDFs ---- */
 
@@ -22,10 +21,10 @@
  */
 struct lobe {
 	enum mb_ndf_kind kind;
-	double c, s;            /* cos, sin of the lobe angle */
-	double iax2, iay2;      /* 1/ax^2, 1/ay^2 */
-	double norm;            /* 1/(pi ax ay), or half of it for the satin */
-	double ct, st;          /* satin: cos, sin of the tilt */
+	double c, s;       /* cos, sin of the lobe angle */
+	double iax2, iay2; /* 1/ax^2, 1/ay^2 */
+	double norm;       /* 1/(pi ax ay), or half of it for the satin */
+	double ct, st;     /* satin: cos, sin of the tilt */
 };
 
 static void
@@ -36,7 +35,7 @@ lobe_prepare(struct lobe *l, const struct mb_ndf_param *p)
 	l->s = sin(p->angle);
 	l->iax2 = 1 / (p->ax * p->ax);
 	l->iay2 = 1 / (p->ay * p->ay);
-	l->norm = 1 / (PI * p->ax * p->ay);
+	l->norm = 1 / (MB_PI * p->ax * p->ay);
 	l->ct = cos(p->tilt);
 	l->st = sin(p->tilt);
 	if (p->kind == MB_NDF_SATIN)
@@ -62,8 +61,7 @@ lobe_eval(const struct lobe *l, const double h[3])
 	if (z <= 0)
 		return 0;
 	switch (l->kind) {
-	case MB_NDF_GGX:
-		return lobe_ggx(l, x, y, z);
+	case MB_NDF_GGX: return lobe_ggx(l, x, y, z);
 	case MB_NDF_BECKMANN:
 		z2 = z * z;
 		return l->norm * exp(-(x * x * l->iax2 + y * y * l->iay2) / z2) / (z2 * z2);
@@ -102,7 +100,7 @@ param_number(const char **s, double min, double max, double *out)
 	if (**s == ',') {
 		(*s)++;
 		if (**s == '\0')
-			return -1;      /* a trailing comma promises another number */
+			return -1; /* a trailing comma promises another number */
 	} else if (**s != '\0')
 		return -1;
 	*out = x;
@@ -112,8 +110,13 @@ param_number(const char **s, double min, double max, double *out)
 const char *
 mb_ndf_param_parse(const char *s, struct mb_ndf_param *p)
 {
-	static const struct { const char *name; enum mb_ndf_kind kind; } kinds[] = {
-		{ "ggx:", MB_NDF_GGX }, { "beckmann:", MB_NDF_BECKMANN }, { "satin:", MB_NDF_SATIN },
+	static const struct {
+		const char *name;
+		enum mb_ndf_kind kind;
+	} kinds[] = {
+		{ "ggx:", MB_NDF_GGX },
+		{ "beckmann:", MB_NDF_BECKMANN },
+		{ "satin:", MB_NDF_SATIN },
 	};
 	size_t k;
 	double deg;
@@ -134,13 +137,13 @@ mb_ndf_param_parse(const char *s, struct mb_ndf_param *p)
 			return "bad roughness (expected a number in [1e-4, 2])";
 		if (*s == '\0' || param_number(&s, 0, 60, &deg) < 0)
 			return "bad satin tilt (expected degrees in [0, 60])";
-		p->tilt = deg * PI / 180;
+		p->tilt = deg * MB_PI / 180;
 	} else if (*s != '\0' && param_number(&s, 1e-4, 2, &p->ay) < 0)
 		return "bad roughness (expected a number in [1e-4, 2])";
 	if (*s != '\0') {
 		if (param_number(&s, -360, 360, &deg) < 0)
 			return "bad angle (expected degrees in [-360, 360])";
-		p->angle = deg * PI / 180;
+		p->angle = deg * MB_PI / 180;
 	}
 	if (*s != '\0')
 		return "too many NDF parameters";
@@ -188,8 +191,12 @@ mb_ndf_mass(const struct mb_ndf *t, int level)
 
 	for (int i = 0; i < n; i++)
 		for (int si = 0; si < 2; si++) {
-			double a = 2 * ((i + (si ? 0.5 + 0.28867513459481288225
-				: 0.5 - 0.28867513459481288225)) / n) - 1;
+			double a = 2 *
+					((i +
+						 (si ? 0.5 + 0.28867513459481288225
+						     : 0.5 - 0.28867513459481288225)) /
+						n) -
+				1;
 			g2[2 * i + si] = a * a;
 		}
 	for (int j = 0; j < n; j++) {
@@ -197,14 +204,14 @@ mb_ndf_mass(const struct mb_ndf *t, int level)
 		double b0 = g2[2 * j], b1 = g2[2 * j + 1], rs = 0;
 		for (int i = 0; i < n; i++) {
 			double a0 = g2[2 * i], a1 = g2[2 * i + 1];
-			double m = (a0 > b0 ? a0 : b0) + (a0 > b1 ? a0 : b1) +
-				(a1 > b0 ? a1 : b0) + (a1 > b1 ? a1 : b1);
+			double m = (a0 > b0 ? a0 : b0) + (a0 > b1 ? a0 : b1) + (a1 > b0 ? a1 : b0) +
+				(a1 > b1 ? a1 : b1);
 			rs += r[i] * (1 - m / 4);
 		}
 		sum += rs;
 	}
 	free(g2);
-	return sum * 2 * PI / ((double)n * n);
+	return sum * 2 * MB_PI / ((double)n * n);
 }
 
 static int
@@ -286,8 +293,8 @@ cell_mean(const struct lobe *l, int i, int j, int n, int s)
  * axes (for the near-lobe test) folded into near[]: 1 where a centre lies
  * within `cap` of an axis */
 static void
-centres(const struct lobe *l, int n, const double axes[][3], int naxes, double capcos,
-	float *d, unsigned char *near)
+centres(const struct lobe *l, int n, const double axes[][3], int naxes, double capcos, float *d,
+	unsigned char *near)
 {
 	double *row = mb_mallocarray((size_t)3 * n, sizeof(double));
 
@@ -299,21 +306,25 @@ centres(const struct lobe *l, int n, const double axes[][3], int naxes, double c
 				double h[3], *q = row + 3 * (i - i0);
 				size_t cell;
 				if (pass == 0) {
-					h[0] = q[0]; h[1] = q[1];
+					h[0] = q[0];
+					h[1] = q[1];
 					cell = (size_t)j * n + i;
 				} else {
 					/* the transposed table: the side wedges, the
 					 * diagonals being done already */
 					if (i == i0 || i == i1 - 1)
 						continue;
-					h[0] = q[1]; h[1] = q[0];
+					h[0] = q[1];
+					h[1] = q[0];
 					cell = (size_t)i * n + j;
 				}
 				h[2] = q[2];
 				d[cell] = (float)lobe_eval(l, h);
 				near[cell] = 0;
 				for (int k = 0; k < naxes; k++)
-					if (h[0] * axes[k][0] + h[1] * axes[k][1] + h[2] * axes[k][2] >= capcos)
+					if (h[0] * axes[k][0] + h[1] * axes[k][1] +
+							h[2] * axes[k][2] >=
+						capcos)
 						near[cell] = 1;
 			}
 		}
@@ -384,7 +395,8 @@ mb_ndf_tabulate(struct mb_ndf *t, const struct mb_ndf_param *p, int super)
 			}
 			naxes = 2;
 		}
-		centres(&l, n, (const double (*)[3])axes, naxes, cap < PI ? cos(cap) : -2, c, near);
+		centres(&l, n, (const double(*)[3])axes, naxes, cap < MB_PI ? cos(cap) : -2, c,
+			near);
 		for (int j = 0; j < n; j++)
 			for (int i = 0; i < n; i++) {
 				size_t q = (size_t)j * n + i;
@@ -418,10 +430,22 @@ lookup(const struct mb_ndf *t, int level, double u, double v)
 
 	/* the outer half cell repeats the border: beyond it lies the lower
 	 * hemisphere, not the opposite edge */
-	if (i0 < 0) { i0 = 0; fx = 0; }
-	if (j0 < 0) { j0 = 0; fy = 0; }
-	if (i0 > n - 1) { i0 = n - 1; fx = 0; }
-	if (j0 > n - 1) { j0 = n - 1; fy = 0; }
+	if (i0 < 0) {
+		i0 = 0;
+		fx = 0;
+	}
+	if (j0 < 0) {
+		j0 = 0;
+		fy = 0;
+	}
+	if (i0 > n - 1) {
+		i0 = n - 1;
+		fx = 0;
+	}
+	if (j0 > n - 1) {
+		j0 = n - 1;
+		fy = 0;
+	}
 	i1 = i0 + 1 < n ? i0 + 1 : i0;
 	j1 = j0 + 1 < n ? j0 + 1 : j0;
 	r0 = d + (size_t)j0 * n;
@@ -460,5 +484,5 @@ mb_ndf_eval(const struct mb_ndf *t, const double h[3], double footprint)
 	/* level l has cells of 2 pi 4^l / R^2 sr: l = log2(R sqrt(footprint / 2 pi)) */
 	if (!(footprint > 0) || t->nlev == 1)
 		return mb_ndf_eval_level(t, h, 0);
-	return mb_ndf_eval_level(t, h, log2(t->res * sqrt(footprint / (2 * PI))));
+	return mb_ndf_eval_level(t, h, log2(t->res * sqrt(footprint / (2 * MB_PI))));
 }

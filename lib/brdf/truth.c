@@ -10,7 +10,6 @@
 #include "brdf/mb-brdf.h"
 #include "brdf/mb-truth.h"
 
-#define PI 3.14159265358979323846
 
 void
 mb_truth_add_fields(struct mbs_header *h)
@@ -37,7 +36,7 @@ mb_truth_find_fields(struct mb_truth_fields *f, const struct mbs_header *h, cons
 void
 mb_truth_set_normal(struct mb_truth *t, const double n[3])
 {
-	double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]), u[3] = {0, 0, 1};
+	double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]), u[3] = { 0, 0, 1 };
 
 	if (len > 0)
 		for (int k = 0; k < 3; k++)
@@ -68,7 +67,7 @@ mb_truth_tangent(const struct mb_truth *t, double tan[3])
 const char *
 mb_truth_get(struct mb_truth *t, const struct mb_truth_fields *f, const void *rec)
 {
-	float p[5], nf[3] = {0, 0, 1};
+	float p[5], nf[3] = { 0, 0, 1 };
 	int64_t m;
 
 	mbs_get_f32(f->rho_d, rec, t->rho_d);
@@ -91,13 +90,14 @@ mb_truth_get(struct mb_truth *t, const struct mb_truth_fields *f, const void *re
 		return "unknown NDF kind (expected 0, 1 or 2)";
 	if (!(p[1] >= 1e-4f && p[1] <= 2 && p[2] >= 1e-4f && p[2] <= 2))
 		return "NDF roughness outside [1e-4, 2]";
-	if (!(p[4] >= 0 && p[4] <= PI / 3 + 1e-6))
+	if (!(p[4] >= 0 && p[4] <= MB_PI / 3 + 1e-6))
 		return "satin tilt outside [0, pi/3]";
 	if (m < 0 || m > INT32_MAX)
 		return "material is negative";
 	if (f->normal) {
 		mbs_get_f32(f->normal, rec, nf);
-		double len = sqrt((double)nf[0] * nf[0] + (double)nf[1] * nf[1] + (double)nf[2] * nf[2]);
+		double len = sqrt(
+			(double)nf[0] * nf[0] + (double)nf[1] * nf[1] + (double)nf[2] * nf[2]);
 		if (!isfinite(len) || !(fabs(len - 1) <= 1e-3))
 			return "normal is not a finite unit vector";
 		if (!(nf[2] > 0))
@@ -118,8 +118,8 @@ mb_truth_get(struct mb_truth *t, const struct mb_truth_fields *f, const void *re
 void
 mb_truth_put(const struct mb_truth *t, const struct mb_truth_fields *f, void *rec)
 {
-	float p[5] = { (float)t->ndf.kind, (float)t->ndf.ax, (float)t->ndf.ay,
-		(float)t->ndf.angle, (float)t->ndf.tilt };
+	float p[5] = { (float)t->ndf.kind, (float)t->ndf.ax, (float)t->ndf.ay, (float)t->ndf.angle,
+		(float)t->ndf.tilt };
 	int64_t m = t->material;
 
 	mbs_put_f32(f->rho_d, rec, t->rho_d);

@@ -14,7 +14,8 @@ static void remove_tmpfiles(void);
  * output is deliberately not flushed (a failed tool must not push a partial
  * record down the pipe), and nothing else at-exit runs: a tool that dies
  * has nothing left worth doing. */
-static _Noreturn void fail_exit(int status)
+static _Noreturn void
+fail_exit(int status)
 {
 	remove_tmpfiles();
 	_exit(status);
@@ -25,7 +26,8 @@ static const char *progname = "mb";
 static const char *usage_line = "";
 static char *cmdline;
 
-void mb_init(int argc, char **argv, const char *usage)
+void
+mb_init(int argc, char **argv, const char *usage)
 {
 	if (argc > 0 && argv[0]) {
 		const char *slash = strrchr(argv[0], '/');
@@ -61,10 +63,19 @@ void mb_init(int argc, char **argv, const char *usage)
 	}
 }
 
-const char *mb_progname(void) { return progname; }
-const char *mb_cmdline(void) { return cmdline ? cmdline : progname; }
+const char *
+mb_progname(void)
+{
+	return progname;
+}
+const char *
+mb_cmdline(void)
+{
+	return cmdline ? cmdline : progname;
+}
 
-static void vmessage(const char *prefix, const char *fmt, va_list ap)
+static void
+vmessage(const char *prefix, const char *fmt, va_list ap)
 {
 	int saved = errno;
 	fprintf(stderr, "%s: %s", progname, prefix);
@@ -75,7 +86,8 @@ static void vmessage(const char *prefix, const char *fmt, va_list ap)
 	fputc('\n', stderr);
 }
 
-void mb_die(const char *fmt, ...)
+void
+mb_die(const char *fmt, ...)
 {
 	va_list ap;
 	va_start(ap, fmt);
@@ -84,7 +96,8 @@ void mb_die(const char *fmt, ...)
 	fail_exit(1);
 }
 
-void mb_warn(const char *fmt, ...)
+void
+mb_warn(const char *fmt, ...)
 {
 	va_list ap;
 	va_start(ap, fmt);
@@ -92,13 +105,15 @@ void mb_warn(const char *fmt, ...)
 	va_end(ap);
 }
 
-void mb_usage(void)
+void
+mb_usage(void)
 {
 	fprintf(stderr, "usage: %s\n", usage_line);
 	fail_exit(2);
 }
 
-void mb_usage_error(const char *fmt, ...)
+void
+mb_usage_error(const char *fmt, ...)
 {
 	va_list ap;
 	va_start(ap, fmt);
@@ -107,7 +122,8 @@ void mb_usage_error(const char *fmt, ...)
 	mb_usage();
 }
 
-void mb_close_stdout(void)
+void
+mb_close_stdout(void)
 {
 	/* fclose reports what fflush could not: a full disk shows up late. */
 	if (fflush(stdout) != 0 || ferror(stdout)) {
@@ -126,7 +142,8 @@ void mb_close_stdout(void)
 static char *tmpfiles[MAX_TMPFILES];
 static int tmp_atexit_done;
 
-static void remove_tmpfiles(void)
+static void
+remove_tmpfiles(void)
 {
 	for (int i = 0; i < MAX_TMPFILES; i++)
 		if (tmpfiles[i]) {
@@ -136,7 +153,8 @@ static void remove_tmpfiles(void)
 		}
 }
 
-void mb_tmpfile_register(const char *path)
+void
+mb_tmpfile_register(const char *path)
 {
 	if (!tmp_atexit_done) {
 		atexit(remove_tmpfiles);
@@ -150,7 +168,8 @@ void mb_tmpfile_register(const char *path)
 	mb_die("more than %d output files open", MAX_TMPFILES);
 }
 
-void mb_tmpfile_release(const char *path)
+void
+mb_tmpfile_release(const char *path)
 {
 	for (int i = 0; i < MAX_TMPFILES; i++)
 		if (tmpfiles[i] && strcmp(tmpfiles[i], path) == 0) {
@@ -159,7 +178,8 @@ void mb_tmpfile_release(const char *path)
 		}
 }
 
-char *mb_tmpfile_name(const char *path)
+char *
+mb_tmpfile_name(const char *path)
 {
 	size_t n = strlen(path) + 32;
 	char *tmp = mb_malloc(n);
@@ -171,9 +191,11 @@ char *mb_tmpfile_name(const char *path)
 /* Shell quoting for history lines: bare when the word is made of safe
  * characters, single quotes otherwise, $'...' when it holds control
  * characters (a history line must stay one line). */
-char *mb_quote(const char *w)
+char *
+mb_quote(const char *w)
 {
-	static const char safe[] = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_./:=,+-@%^";
+	static const char safe[] =
+		"abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_./:=,+-@%^";
 	size_t n = strlen(w);
 	int plain = n > 0, ctrl = 0;
 	for (size_t i = 0; i < n; i++) {

@@ -4,7 +4,8 @@
 
 #include "core/mb-core.h"
 
-char **mb_read_list(const char *path, int *n, const char *what)
+char **
+mb_read_list(const char *path, int *n, const char *what)
 {
 	FILE *fp = strcmp(path, "-") == 0 ? stdin : fopen(path, "r");
 	char line[4096], **v = NULL;

@@ -8,6 +8,9 @@
 #include <stdint.h>
 #include <stdio.h>
 
+/* the one pi of mb */
+#define MB_PI 3.14159265358979323846
+
 /* err.c.  mb_init records the program name (basename of argv[0]) and the
  * quoted command line that every tool appends to its output header.  It also
  * answers --help (prints usage, exit 0) and --version when they are argv[1]. */
@@ -78,11 +81,13 @@ void mb_run_blocks(const struct mb_blocks *b, int threads);
 char **mb_read_list(const char *path, int *n, const char *what);
 
 /* rng.c: deterministic random numbers (xoshiro256**, seeded by splitmix64). */
-struct mb_rng { uint64_t s[4]; };
+struct mb_rng {
+	uint64_t s[4];
+};
 void mb_rng_seed(struct mb_rng *r, uint64_t seed);
 uint64_t mb_rng_u64(struct mb_rng *r);
-double mb_rng_uniform(struct mb_rng *r);          /* [0, 1) */
-double mb_rng_normal(struct mb_rng *r);           /* N(0, 1) */
+double mb_rng_uniform(struct mb_rng *r);             /* [0, 1) */
+double mb_rng_normal(struct mb_rng *r);              /* N(0, 1) */
 uint64_t mb_rng_below(struct mb_rng *r, uint64_t n); /* [0, n), unbiased */
 
 #endif

@@ -5,7 +5,8 @@
 
 #include "core/mb-core.h"
 
-int mb_mul_overflow(size_t x, size_t y, size_t *out)
+int
+mb_mul_overflow(size_t x, size_t y, size_t *out)
 {
 	if (y != 0 && x > (size_t)-1 / y)
 		return -1;
@@ -13,7 +14,8 @@ int mb_mul_overflow(size_t x, size_t y, size_t *out)
 	return 0;
 }
 
-void *mb_malloc(size_t n)
+void *
+mb_malloc(size_t n)
 {
 	void *p = malloc(n ? n : 1);
 	if (!p)
@@ -21,7 +23,8 @@ void *mb_malloc(size_t n)
 	return p;
 }
 
-void *mb_calloc(size_t count, size_t size)
+void *
+mb_calloc(size_t count, size_t size)
 {
 	void *p = calloc(count ? count : 1, size ? size : 1);
 	if (!p)
@@ -29,7 +32,8 @@ void *mb_calloc(size_t count, size_t size)
 	return p;
 }
 
-void *mb_mallocarray(size_t count, size_t size)
+void *
+mb_mallocarray(size_t count, size_t size)
 {
 	size_t n;
 	if (mb_mul_overflow(count, size, &n))
@@ -37,7 +41,8 @@ void *mb_mallocarray(size_t count, size_t size)
 	return mb_malloc(n);
 }
 
-void *mb_realloc(void *p, size_t n)
+void *
+mb_realloc(void *p, size_t n)
 {
 	void *q = realloc(p, n ? n : 1);
 	if (!q)
@@ -45,7 +50,8 @@ void *mb_realloc(void *p, size_t n)
 	return q;
 }
 
-void *mb_reallocarray(void *p, size_t count, size_t size)
+void *
+mb_reallocarray(void *p, size_t count, size_t size)
 {
 	size_t n;
 	if (mb_mul_overflow(count, size, &n))
@@ -53,7 +59,8 @@ void *mb_reallocarray(void *p, size_t count, size_t size)
 	return mb_realloc(p, n);
 }
 
-char *mb_strdup(const char *s)
+char *
+mb_strdup(const char *s)
 {
 	size_t n = strlen(s) + 1;
 	return memcpy(mb_malloc(n), s, n);
@@ -66,7 +73,8 @@ char *mb_strdup(const char *s)
  * block is freed with free(). */
 #define HUGE_PAGE ((size_t)2 << 20)
 
-void *mb_bigarray(size_t count, size_t size)
+void *
+mb_bigarray(size_t count, size_t size)
 {
 	size_t n;
 	void *p;

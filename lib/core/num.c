@@ -6,7 +6,8 @@
 
 #include "core/mb-core.h"
 
-int mb_str_int(const char *s, long long min, long long max, long long *out)
+int
+mb_str_int(const char *s, long long min, long long max, long long *out)
 {
 	if (!s || !*s)
 		return -1;
@@ -19,7 +20,8 @@ int mb_str_int(const char *s, long long min, long long max, long long *out)
 	return 0;
 }
 
-int mb_str_real(const char *s, double min, double max, double *out)
+int
+mb_str_real(const char *s, double min, double max, double *out)
 {
 	if (!s || !*s)
 		return -1;
@@ -34,15 +36,18 @@ int mb_str_real(const char *s, double min, double max, double *out)
 	return 0;
 }
 
-long long mb_opt_int(const char *s, long long min, long long max, const char *what)
+long long
+mb_opt_int(const char *s, long long min, long long max, const char *what)
 {
 	long long v;
 	if (mb_str_int(s, min, max, &v))
-		mb_usage_error("%s: '%s' is not an integer in [%lld, %lld]", what, s ? s : "", min, max);
+		mb_usage_error(
+			"%s: '%s' is not an integer in [%lld, %lld]", what, s ? s : "", min, max);
 	return v;
 }
 
-double mb_opt_real(const char *s, double min, double max, const char *what)
+double
+mb_opt_real(const char *s, double min, double max, const char *what)
 {
 	double v;
 	if (mb_str_real(s, min, max, &v))
@@ -50,7 +55,8 @@ double mb_opt_real(const char *s, double min, double max, const char *what)
 	return v;
 }
 
-int mb_opt_reals(const char *s, double *out, int max_n, double min, double max, const char *what)
+int
+mb_opt_reals(const char *s, double *out, int max_n, double min, double max, const char *what)
 {
 	char *copy = mb_strdup(s ? s : ""), *save = NULL;
 	int n = 0;

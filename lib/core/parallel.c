@@ -11,7 +11,8 @@ struct pool {
 	pthread_mutex_t lock;
 };
 
-static void *worker(void *arg)
+static void *
+worker(void *arg)
 {
 	struct pool *p = arg;
 	const struct mb_blocks *b = p->b;
@@ -29,7 +30,8 @@ static void *worker(void *arg)
 	return NULL;
 }
 
-void mb_run_blocks(const struct mb_blocks *b, int threads)
+void
+mb_run_blocks(const struct mb_blocks *b, int threads)
 {
 	pthread_t tid[64];
 	struct pool p = { b, 0, PTHREAD_MUTEX_INITIALIZER };

@@ -11,19 +11,20 @@
 #include "core/mb-progress.h"
 #include "core/mb-core.h"
 
-#define REDRAW_NS   250000000LL   /* at most four lines a second */
-#define DELAY_NS   1000000000LL   /* nothing for runs shorter than a second */
+#define REDRAW_NS 250000000LL /* at most four lines a second */
+#define DELAY_NS 1000000000LL /* nothing for runs shorter than a second */
 
 struct mb_progress {
 	const char *what;
 	int64_t total;
 	int64_t start_ns;
 	atomic_llong done;
-	atomic_llong next_ns;   /* earliest time of the next redraw */
-	atomic_int drawn;       /* a line is on the terminal */
+	atomic_llong next_ns; /* earliest time of the next redraw */
+	atomic_int drawn;     /* a line is on the terminal */
 };
 
-static int64_t now_ns(void)
+static int64_t
+now_ns(void)
 {
 	struct timespec ts;
 	clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -33,7 +34,8 @@ static int64_t now_ns(void)
 /* make passes its one-letter flags as the first word of MAKEFLAGS ("s",
  * "ks", or "-s" when a user sets it by hand); a first word starting with a
  * blank or "--" holds none. */
-static int make_silent(void)
+static int
+make_silent(void)
 {
 	const char *f = getenv("MAKEFLAGS");
 	if (!f || !*f || *f == ' ')
@@ -49,7 +51,8 @@ static int make_silent(void)
 	return 0;
 }
 
-int mb_progress_wanted(void)
+int
+mb_progress_wanted(void)
 {
 	const char *force = getenv("MB_PROGRESS");
 	if (force && *force)
@@ -57,7 +60,8 @@ int mb_progress_wanted(void)
 	return isatty(2) && !make_silent();
 }
 
-struct mb_progress *mb_progress_new(const char *what, int64_t total)
+struct mb_progress *
+mb_progress_new(const char *what, int64_t total)
 {
 	if (!mb_progress_wanted())
 		return NULL;
@@ -74,7 +78,8 @@ struct mb_progress *mb_progress_new(const char *what, int64_t total)
 }
 
 /* 8100 -> "8.1k", 2500000 -> "2.5M" */
-static void human(char *buf, size_t n, double v)
+static void
+human(char *buf, size_t n, double v)
 {
 	if (v >= 1e6)
 		snprintf(buf, n, "%.1fM", v / 1e6);
@@ -86,7 +91,8 @@ static void human(char *buf, size_t n, double v)
 		snprintf(buf, n, "%.0f", v);
 }
 
-static void draw(struct mb_progress *p, int64_t done, int64_t t)
+static void
+draw(struct mb_progress *p, int64_t done, int64_t t)
 {
 	double secs = (double)(t - p->start_ns) * 1e-9;
 	double rate = secs > 0 ? (double)done / secs : 0;
@@ -108,8 +114,8 @@ static void draw(struct mb_progress *p, int64_t done, int64_t t)
 		snprintf(line, sizeof line, "%s: %lld/%lld %s, %s/s, %s left", mb_progname(),
 			(long long)done, (long long)p->total, p->what, r, left);
 	} else {
-		snprintf(line, sizeof line, "%s: %lld %s, %s/s", mb_progname(),
-			(long long)done, p->what, r);
+		snprintf(line, sizeof line, "%s: %lld %s, %s/s", mb_progname(), (long long)done,
+			p->what, r);
 	}
 	/* one write, so that the line is not torn by another thread's output */
 	char out[200];
@@ -119,7 +125,8 @@ static void draw(struct mb_progress *p, int64_t done, int64_t t)
 	atomic_store(&p->drawn, 1);
 }
 
-void mb_progress_step(struct mb_progress *p, int64_t n)
+void
+mb_progress_step(struct mb_progress *p, int64_t n)
 {
 	if (!p)
 		return;
@@ -129,11 +136,12 @@ void mb_progress_step(struct mb_progress *p, int64_t n)
 	if (t < next)
 		return;
 	if (!atomic_compare_exchange_strong(&p->next_ns, &next, t + REDRAW_NS))
-		return;   /* another thread draws this time */
+		return; /* another thread draws this time */
 	draw(p, done, t);
 }
 
-void mb_progress_end(struct mb_progress *p)
+void
+mb_progress_end(struct mb_progress *p)
 {
 	if (!p)
 		return;

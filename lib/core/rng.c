@@ -4,7 +4,8 @@
 
 #include "core/mb-core.h"
 
-static uint64_t splitmix64(uint64_t *x)
+static uint64_t
+splitmix64(uint64_t *x)
 {
 	uint64_t z = (*x += 0x9e3779b97f4a7c15ULL);
 	z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
@@ -12,15 +13,21 @@ static uint64_t splitmix64(uint64_t *x)
 	return z ^ (z >> 31);
 }
 
-void mb_rng_seed(struct mb_rng *r, uint64_t seed)
+void
+mb_rng_seed(struct mb_rng *r, uint64_t seed)
 {
 	for (int i = 0; i < 4; i++)
 		r->s[i] = splitmix64(&seed);
 }
 
-static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+static uint64_t
+rotl(uint64_t x, int k)
+{
+	return (x << k) | (x >> (64 - k));
+}
 
-uint64_t mb_rng_u64(struct mb_rng *r)
+uint64_t
+mb_rng_u64(struct mb_rng *r)
 {
 	uint64_t *s = r->s;
 	uint64_t result = rotl(s[1] * 5, 7) * 9, t = s[1] << 17;
@@ -33,19 +40,22 @@ uint64_t mb_rng_u64(struct mb_rng *r)
 	return result;
 }
 
-double mb_rng_uniform(struct mb_rng *r)
+double
+mb_rng_uniform(struct mb_rng *r)
 {
 	return (double)(mb_rng_u64(r) >> 11) * 0x1.0p-53;
 }
 
-double mb_rng_normal(struct mb_rng *r)
+double
+mb_rng_normal(struct mb_rng *r)
 {
 	/* Box-Muller, one value per call: simple and deterministic. */
 	double u = 1.0 - mb_rng_uniform(r), v = mb_rng_uniform(r);
-	return sqrt(-2.0 * log(u)) * cos(2.0 * M_PI * v);
+	return sqrt(-2.0 * log(u)) * cos(2.0 * MB_PI * v);
 }
 
-uint64_t mb_rng_below(struct mb_rng *r, uint64_t n)
+uint64_t
+mb_rng_below(struct mb_rng *r, uint64_t n)
 {
 	if (n <= 1)
 		return 0;

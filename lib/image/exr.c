@@ -26,10 +26,11 @@
 struct stream {
 	int fd;
 	const char *path;
-	char msg[256];   /* the first error the library reported */
+	char msg[256]; /* the first error the library reported */
 };
 
-static void on_error(exr_const_context_t ctxt, exr_result_t code, const char *msg)
+static void
+on_error(exr_const_context_t ctxt, exr_result_t code, const char *msg)
 {
 	void *user = NULL;
 	if (exr_get_user_data(ctxt, &user) != EXR_ERR_SUCCESS || !user)
@@ -43,8 +44,9 @@ static void on_error(exr_const_context_t ctxt, exr_result_t code, const char *ms
 			*p = ' ';
 }
 
-static int64_t stream_read(exr_const_context_t ctxt, void *user, void *buf, uint64_t size,
-	uint64_t offset, exr_stream_error_func_ptr_t error_cb)
+static int64_t
+stream_read(exr_const_context_t ctxt, void *user, void *buf, uint64_t size, uint64_t offset,
+	exr_stream_error_func_ptr_t error_cb)
 {
 	struct stream *s = user;
 	uint64_t done = 0;
@@ -63,7 +65,8 @@ static int64_t stream_read(exr_const_context_t ctxt, void *user, void *buf, uint
 	return (int64_t)done;
 }
 
-static int64_t stream_size(exr_const_context_t ctxt, void *user)
+static int64_t
+stream_size(exr_const_context_t ctxt, void *user)
 {
 	(void)ctxt;
 	struct stream *s = user;
@@ -73,17 +76,20 @@ static int64_t stream_size(exr_const_context_t ctxt, void *user)
 	return (int64_t)st.st_size;
 }
 
-static int64_t stream_write(exr_const_context_t ctxt, void *user, const void *buf, uint64_t size,
-	uint64_t offset, exr_stream_error_func_ptr_t error_cb)
+static int64_t
+stream_write(exr_const_context_t ctxt, void *user, const void *buf, uint64_t size, uint64_t offset,
+	exr_stream_error_func_ptr_t error_cb)
 {
 	struct stream *s = user;
 	uint64_t done = 0;
 	while (done < size) {
-		ssize_t n = pwrite(s->fd, (const char *)buf + done, size - done, (off_t)(offset + done));
+		ssize_t n = pwrite(
+			s->fd, (const char *)buf + done, size - done, (off_t)(offset + done));
 		if (n < 0 && errno == EINTR)
 			continue;
 		if (n <= 0) {
-			error_cb(ctxt, EXR_ERR_WRITE_IO, "write error: %s", n < 0 ? strerror(errno) : "no space");
+			error_cb(ctxt, EXR_ERR_WRITE_IO, "write error: %s",
+				n < 0 ? strerror(errno) : "no space");
 			return -1;
 		}
 		done += (uint64_t)n;
@@ -91,7 +97,8 @@ static int64_t stream_write(exr_const_context_t ctxt, void *user, const void *bu
 	return (int64_t)done;
 }
 
-static exr_context_initializer_t initializer(struct stream *s, int writing)
+static exr_context_initializer_t
+initializer(struct stream *s, int writing)
 {
 	exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
 	init.error_handler_fn = on_error;
@@ -121,7 +128,8 @@ struct reader {
 	struct mb_image *img;
 };
 
-static _Noreturn void read_fail(struct reader *r, exr_result_t rc, const char *what)
+static _Noreturn void
+read_fail(struct reader *r, exr_result_t rc, const char *what)
 {
 	char msg[320];
 	if (rc != EXR_ERR_SUCCESS)
@@ -141,7 +149,8 @@ static _Noreturn void read_fail(struct reader *r, exr_result_t rc, const char *w
 }
 
 /* Decodes one chunk into the image; x0, y0 its pixel origin in the image. */
-static void decode_chunk(struct reader *r, const exr_chunk_info_t *cinfo, int x0, int y0)
+static void
+decode_chunk(struct reader *r, const exr_chunk_info_t *cinfo, int x0, int y0)
 {
 	exr_result_t rc;
 	struct mb_image *img = r->img;
@@ -158,7 +167,7 @@ static void decode_chunk(struct reader *r, const exr_chunk_info_t *cinfo, int x0
 	if (r->decode.channel_count != img->channels)
 		read_fail(r, EXR_ERR_SUCCESS, "chunk channel count differs from the header");
 	if (x0 < 0 || y0 < 0 || cinfo->width < 0 || cinfo->height < 0 ||
-	    x0 + cinfo->width > img->width || y0 + cinfo->height > img->height)
+		x0 + cinfo->width > img->width || y0 + cinfo->height > img->height)
 		read_fail(r, EXR_ERR_SUCCESS, "chunk outside the data window");
 	size_t stride = (size_t)img->channels * sizeof(float);
 	for (int c = 0; c < r->decode.channel_count; c++) {
@@ -166,7 +175,9 @@ static void decode_chunk(struct reader *r, const exr_chunk_info_t *cinfo, int x0
 		/* chunk channels come in channel-list order, as do ours */
 		if (strcmp(ch->channel_name, img->names[c]) != 0)
 			read_fail(r, EXR_ERR_SUCCESS, "chunk channels differ from the header");
-		float *dst = img->pixels + ((size_t)y0 * (size_t)img->width + (size_t)x0) * (size_t)img->channels + (size_t)c;
+		float *dst = img->pixels +
+			((size_t)y0 * (size_t)img->width + (size_t)x0) * (size_t)img->channels +
+			(size_t)c;
 		ch->decode_to_ptr = (uint8_t *)dst;
 		ch->user_pixel_stride = (int32_t)stride;
 		ch->user_line_stride = (int32_t)(stride * (size_t)img->width);
@@ -183,7 +194,8 @@ static void decode_chunk(struct reader *r, const exr_chunk_info_t *cinfo, int x0
 		read_fail(r, rc, "corrupt or truncated pixel data");
 }
 
-void mb_exr_load(const char *path, struct mb_image *img)
+void
+mb_exr_load(const char *path, struct mb_image *img)
 {
 	struct reader r;
 	memset(&r, 0, sizeof r);
@@ -205,13 +217,15 @@ void mb_exr_load(const char *path, struct mb_image *img)
 	exr_attr_box2i_t dw;
 	if ((rc = exr_get_data_window(r.ctx, 0, &dw)) != EXR_ERR_SUCCESS)
 		read_fail(&r, rc, "");
-	long long width = (long long)dw.max.x - dw.min.x + 1, height = (long long)dw.max.y - dw.min.y + 1;
+	long long width = (long long)dw.max.x - dw.min.x + 1,
+		  height = (long long)dw.max.y - dw.min.y + 1;
 	const exr_attr_chlist_t *chlist;
 	if ((rc = exr_get_channels(r.ctx, 0, &chlist)) != EXR_ERR_SUCCESS)
 		read_fail(&r, rc, "");
 	int nch = chlist->num_channels;
 	if (width < 1 || height < 1 || width > MB_IMAGE_MAX_DIM || height > MB_IMAGE_MAX_DIM ||
-	    (size_t)width * (size_t)height > MB_IMAGE_MAX_PIXELS || nch < 1 || nch > MB_IMAGE_MAX_CHANNELS) {
+		(size_t)width * (size_t)height > MB_IMAGE_MAX_PIXELS || nch < 1 ||
+		nch > MB_IMAGE_MAX_CHANNELS) {
 		exr_finish(&r.ctx);
 		close(r.s.fd);
 		mb_image_check_size(path, width, height, nch);
@@ -221,8 +235,9 @@ void mb_exr_load(const char *path, struct mb_image *img)
 		const exr_attr_chlist_entry_t *e = &chlist->entries[c];
 		if (e->x_sampling != 1 || e->y_sampling != 1) {
 			char msg[128];
-			snprintf(msg, sizeof msg, "channel %.40s is subsampled (%d x %d), not supported",
-				e->name.str, e->x_sampling, e->y_sampling);
+			snprintf(msg, sizeof msg,
+				"channel %.40s is subsampled (%d x %d), not supported", e->name.str,
+				e->x_sampling, e->y_sampling);
 			read_fail(&r, EXR_ERR_SUCCESS, msg);
 		}
 		if (e->pixel_type != EXR_PIXEL_HALF)
@@ -238,9 +253,11 @@ void mb_exr_load(const char *path, struct mb_image *img)
 	const char *extra;
 	exr_get_library_version(&major, &minor, &patch, &extra);
 	if ((comp == EXR_COMPRESSION_B44 || comp == EXR_COMPRESSION_B44A) && !all_half &&
-	    major * 100 + minor <= 301)
-		read_fail(&r, EXR_ERR_SUCCESS, "B44 compression with float or uint channels is "
-			"misread by this OpenEXR Core library; convert the file to another compression");
+		major * 100 + minor <= 301)
+		read_fail(&r, EXR_ERR_SUCCESS,
+			"B44 compression with float or uint channels is "
+			"misread by this OpenEXR Core library; convert the file to another "
+			"compression");
 	/* names from the channel list, which the library keeps sorted */
 	const char **names = mb_calloc((size_t)nch, sizeof *names);
 	for (int c = 0; c < nch; c++)
@@ -270,7 +287,8 @@ void mb_exr_load(const char *path, struct mb_image *img)
 		uint32_t tw, th;
 		exr_tile_level_mode_t level;
 		exr_tile_round_mode_t round;
-		if ((rc = exr_get_tile_descriptor(r.ctx, 0, &tw, &th, &level, &round)) != EXR_ERR_SUCCESS)
+		if ((rc = exr_get_tile_descriptor(r.ctx, 0, &tw, &th, &level, &round)) !=
+			EXR_ERR_SUCCESS)
 			read_fail(&r, rc, "");
 		if (tw < 1 || th < 1)
 			read_fail(&r, EXR_ERR_SUCCESS, "bad tile size");
@@ -279,7 +297,8 @@ void mb_exr_load(const char *path, struct mb_image *img)
 		for (long long ty = 0; ty < nty; ty++)
 			for (long long tx = 0; tx < ntx; tx++) {
 				exr_chunk_info_t cinfo;
-				rc = exr_read_tile_chunk_info(r.ctx, 0, (int)tx, (int)ty, 0, 0, &cinfo);
+				rc = exr_read_tile_chunk_info(
+					r.ctx, 0, (int)tx, (int)ty, 0, 0, &cinfo);
 				if (rc != EXR_ERR_SUCCESS)
 					read_fail(&r, rc, "corrupt or truncated file");
 				decode_chunk(&r, &cinfo, (int)(tx * tw), (int)(ty * th));
@@ -301,14 +320,15 @@ struct mb_image_backend {
 	int have_encode;
 	int width, height, channels;
 	int tiled, tile, uint_out;
-	int lines;        /* rows per chunk (scanline) or tile height */
-	int *column;      /* file channel i is column column[i] of the caller's rows */
-	float *block;     /* one chunk of rows (or one row of tiles), caller's layout */
-	int block_rows;   /* rows held in block */
-	int y;            /* first row of block */
+	int lines;      /* rows per chunk (scanline) or tile height */
+	int *column;    /* file channel i is column column[i] of the caller's rows */
+	float *block;   /* one chunk of rows (or one row of tiles), caller's layout */
+	int block_rows; /* rows held in block */
+	int y;          /* first row of block */
 };
 
-static _Noreturn void write_fail(struct mb_image_backend *b, exr_result_t rc, const char *what)
+static _Noreturn void
+write_fail(struct mb_image_backend *b, exr_result_t rc, const char *what)
 {
 	char msg[320];
 	snprintf(msg, sizeof msg, "%s: %s", what,
@@ -319,25 +339,29 @@ static _Noreturn void write_fail(struct mb_image_backend *b, exr_result_t rc, co
 	mb_die("%s: %s", path, msg);
 }
 
-static int valid_name(const char *name)
+static int
+valid_name(const char *name)
 {
 	size_t n = strlen(name);
 	return n > 0 && n < 256;
 }
 
-struct mb_image_backend *mb_exr_open(const char *tmp, const char *path, int width,
-	int height, int channels, const char *const *names, const struct mb_image_opts *opts)
+struct mb_image_backend *
+mb_exr_open(const char *tmp, const char *path, int width, int height, int channels,
+	const char *const *names, const struct mb_image_opts *opts)
 {
 	for (int c = 0; c < channels; c++) {
 		if (!valid_name(names[c]))
-			mb_die("%s: channel name '%.40s' must have 1 to 255 characters", path, names[c]);
+			mb_die("%s: channel name '%.40s' must have 1 to 255 characters", path,
+				names[c]);
 		for (int d = 0; d < c; d++)
 			if (strcmp(names[c], names[d]) == 0)
 				mb_die("%s: channel name '%s' given twice", path, names[c]);
 	}
 	exr_compression_t comp;
 	switch (opts->compression) {
-	case 0: case 1: comp = EXR_COMPRESSION_ZIP; break;
+	case 0:
+	case 1: comp = EXR_COMPRESSION_ZIP; break;
 	case 2: comp = EXR_COMPRESSION_PIZ; break;
 	case MB_IMAGE_NO_COMPRESSION: comp = EXR_COMPRESSION_NONE; break;
 	default: mb_die("%s: unknown EXR compression %d", path, opts->compression);
@@ -348,7 +372,8 @@ struct mb_image_backend *mb_exr_open(const char *tmp, const char *path, int widt
 	else if (opts->bits == 16)
 		type = EXR_PIXEL_HALF;
 	else if (opts->bits != 0 && opts->bits != 32)
-		mb_die("%s: EXR samples are 16 (half) or 32 (float) bits, not %d", path, opts->bits);
+		mb_die("%s: EXR samples are 16 (half) or 32 (float) bits, not %d", path,
+			opts->bits);
 
 	struct mb_image_backend *b = mb_calloc(1, sizeof *b);
 	b->tmp = mb_strdup(tmp);
@@ -431,13 +456,15 @@ struct mb_image_backend *mb_exr_open(const char *tmp, const char *path, int widt
 		if (b->column[i] < 0)
 			write_fail(b, EXR_ERR_UNKNOWN, "channel list");
 	}
-	b->block = mb_mallocarray((size_t)b->lines * (size_t)width, (size_t)channels * sizeof(float));
+	b->block = mb_mallocarray(
+		(size_t)b->lines * (size_t)width, (size_t)channels * sizeof(float));
 	return b;
 }
 
 /* Encodes and writes one chunk whose pixels start at data, rows of the
  * block's full width. */
-static void encode_chunk(struct mb_image_backend *b, const exr_chunk_info_t *cinfo, const void *data)
+static void
+encode_chunk(struct mb_image_backend *b, const exr_chunk_info_t *cinfo, const void *data)
 {
 	exr_result_t rc;
 	if (!b->have_encode) {
@@ -467,7 +494,8 @@ static void encode_chunk(struct mb_image_backend *b, const exr_chunk_info_t *cin
 		write_fail(b, rc, "cannot write pixels");
 }
 
-static void flush_block(struct mb_image_backend *b)
+static void
+flush_block(struct mb_image_backend *b)
 {
 	exr_result_t rc;
 	exr_chunk_info_t cinfo;
@@ -484,7 +512,8 @@ static void flush_block(struct mb_image_backend *b)
 			rc = exr_write_tile_chunk_info(b->ctx, 0, tx, ty, 0, 0, &cinfo);
 			if (rc != EXR_ERR_SUCCESS)
 				write_fail(b, rc, "cannot write tiles");
-			const float *origin = b->block + (size_t)tx * (size_t)b->tile * (size_t)b->channels;
+			const float *origin = b->block +
+				(size_t)tx * (size_t)b->tile * (size_t)b->channels;
 			encode_chunk(b, &cinfo, origin);
 		}
 	}
@@ -492,7 +521,8 @@ static void flush_block(struct mb_image_backend *b)
 	b->block_rows = 0;
 }
 
-void mb_exr_rows(struct mb_image_backend *b, const float *rows, int nrows)
+void
+mb_exr_rows(struct mb_image_backend *b, const float *rows, int nrows)
 {
 	size_t row_floats = (size_t)b->width * (size_t)b->channels;
 	for (int r = 0; r < nrows; r++) {
@@ -503,7 +533,9 @@ void mb_exr_rows(struct mb_image_backend *b, const float *rows, int nrows)
 			uint32_t *u = (uint32_t *)(void *)dst;
 			for (size_t i = 0; i < row_floats; i++) {
 				double v = src[i];
-				u[i] = !(v > 0) ? 0 : v >= 4294967295.0 ? UINT32_MAX : (uint32_t)lround(v);
+				u[i] = !(v > 0)             ? 0
+					: v >= 4294967295.0 ? UINT32_MAX
+							    : (uint32_t)lround(v);
 			}
 		} else {
 			memcpy(dst, src, row_floats * sizeof *dst);
@@ -514,7 +546,8 @@ void mb_exr_rows(struct mb_image_backend *b, const float *rows, int nrows)
 	}
 }
 
-void mb_exr_close(struct mb_image_backend *b, int finish)
+void
+mb_exr_close(struct mb_image_backend *b, int finish)
 {
 	if (b->have_encode)
 		exr_encoding_destroy(b->ctx, &b->encode);
@@ -527,7 +560,9 @@ void mb_exr_close(struct mb_image_backend *b, int finish)
 	if (finish && (rc != EXR_ERR_SUCCESS || closed != 0)) {
 		unlink(b->tmp);
 		mb_die("%s: cannot finish the file: %s", b->path,
-			b->s.msg[0] ? b->s.msg : rc != EXR_ERR_SUCCESS ? exr_get_default_error_message(rc) : strerror(errno));
+			b->s.msg[0]                     ? b->s.msg
+				: rc != EXR_ERR_SUCCESS ? exr_get_default_error_message(rc)
+							: strerror(errno));
 	}
 	free(b->column);
 	free(b->block);

@@ -10,7 +10,8 @@
 #include "core/mb-core.h"
 #include "image/mb-image.h"
 
-enum mb_image_format mb_image_format_by_name(const char *path)
+enum mb_image_format
+mb_image_format_by_name(const char *path)
 {
 	const char *dot = strrchr(path, '.');
 	if (!dot || strchr(dot, '/'))
@@ -20,12 +21,14 @@ enum mb_image_format mb_image_format_by_name(const char *path)
 		return MB_IMG_EXR;
 	if (strcasecmp(dot, "tif") == 0 || strcasecmp(dot, "tiff") == 0)
 		return MB_IMG_TIFF;
-	if (strcasecmp(dot, "hdr") == 0 || strcasecmp(dot, "pic") == 0 || strcasecmp(dot, "rgbe") == 0)
+	if (strcasecmp(dot, "hdr") == 0 || strcasecmp(dot, "pic") == 0 ||
+		strcasecmp(dot, "rgbe") == 0)
 		return MB_IMG_RGBE;
 	return MB_IMG_UNKNOWN;
 }
 
-enum mb_image_format mb_image_format_of(const char *path)
+enum mb_image_format
+mb_image_format_of(const char *path)
 {
 	unsigned char magic[10];
 	size_t n = 0;
@@ -38,27 +41,31 @@ enum mb_image_format mb_image_format_of(const char *path)
 		return MB_IMG_EXR;
 	if (n >= 4 && (memcmp(magic, "II*\0", 4) == 0 || memcmp(magic, "MM\0*", 4) == 0))
 		return MB_IMG_TIFF;
-	if ((n >= 10 && memcmp(magic, "#?RADIANCE", 10) == 0) || (n >= 6 && memcmp(magic, "#?RGBE", 6) == 0))
+	if ((n >= 10 && memcmp(magic, "#?RADIANCE", 10) == 0) ||
+		(n >= 6 && memcmp(magic, "#?RGBE", 6) == 0))
 		return MB_IMG_RGBE;
 	return mb_image_format_by_name(path);
 }
 
-void mb_image_check_size(const char *path, long long width, long long height, long long channels)
+void
+mb_image_check_size(const char *path, long long width, long long height, long long channels)
 {
 	if (width < 1 || height < 1)
 		mb_die("%s: image size %lld x %lld is empty or negative", path, width, height);
 	if (width > MB_IMAGE_MAX_DIM || height > MB_IMAGE_MAX_DIM)
-		mb_die("%s: image size %lld x %lld exceeds the limit of %d a side", path,
-			width, height, MB_IMAGE_MAX_DIM);
+		mb_die("%s: image size %lld x %lld exceeds the limit of %d a side", path, width,
+			height, MB_IMAGE_MAX_DIM);
 	/* both sides are below 2^18 here, so the product cannot overflow */
 	if ((size_t)width * (size_t)height > MB_IMAGE_MAX_PIXELS)
-		mb_die("%s: image size %lld x %lld exceeds the limit of %zu pixels", path,
-			width, height, MB_IMAGE_MAX_PIXELS);
+		mb_die("%s: image size %lld x %lld exceeds the limit of %zu pixels", path, width,
+			height, MB_IMAGE_MAX_PIXELS);
 	if (channels < 1 || channels > MB_IMAGE_MAX_CHANNELS)
-		mb_die("%s: %lld channels (1 to %d are supported)", path, channels, MB_IMAGE_MAX_CHANNELS);
+		mb_die("%s: %lld channels (1 to %d are supported)", path, channels,
+			MB_IMAGE_MAX_CHANNELS);
 }
 
-static const char *default_name(int channels, int i, char *buf, size_t size)
+static const char *
+default_name(int channels, int i, char *buf, size_t size)
 {
 	static const char *const y[] = { "Y" }, *const ya[] = { "Y", "A" };
 	static const char *const rgb[] = { "R", "G", "B" }, *const rgba[] = { "R", "G", "B", "A" };
@@ -72,8 +79,8 @@ static const char *default_name(int channels, int i, char *buf, size_t size)
 	return buf;
 }
 
-void mb_image_alloc(struct mb_image *img, int width, int height, int channels,
-	const char *const *names)
+void
+mb_image_alloc(struct mb_image *img, int width, int height, int channels, const char *const *names)
 {
 	mb_image_check_size("image", width, height, channels);
 	memset(img, 0, sizeof *img);
@@ -84,13 +91,15 @@ void mb_image_alloc(struct mb_image *img, int width, int height, int channels,
 	img->names = mb_calloc((size_t)channels, sizeof *img->names);
 	for (int i = 0; i < channels; i++) {
 		char buf[16];
-		img->names[i] = mb_strdup(names ? names[i] : default_name(channels, i, buf, sizeof buf));
+		img->names[i] = mb_strdup(
+			names ? names[i] : default_name(channels, i, buf, sizeof buf));
 	}
 	size_t n = (size_t)width * (size_t)height;
 	img->pixels = mb_mallocarray(n, (size_t)channels * sizeof *img->pixels);
 }
 
-void mb_image_free(struct mb_image *img)
+void
+mb_image_free(struct mb_image *img)
 {
 	if (img->names)
 		for (int i = 0; i < img->channels; i++)
@@ -100,7 +109,8 @@ void mb_image_free(struct mb_image *img)
 	memset(img, 0, sizeof *img);
 }
 
-void mb_image_load(const char *path, struct mb_image *img)
+void
+mb_image_load(const char *path, struct mb_image *img)
 {
 	memset(img, 0, sizeof *img);
 	FILE *f = fopen(path, "rb");
@@ -108,7 +118,7 @@ void mb_image_load(const char *path, struct mb_image *img)
 		mb_die("%s:", path);
 	fclose(f);
 	switch (mb_image_format_of(path)) {
-	case MB_IMG_EXR:  mb_exr_load(path, img); break;
+	case MB_IMG_EXR: mb_exr_load(path, img); break;
 	case MB_IMG_TIFF: mb_tiff_load(path, img); break;
 	case MB_IMG_RGBE: mb_rgbe_load(path, img); break;
 	default: mb_die("%s: not an OpenEXR, TIFF or Radiance RGBE image", path);
@@ -123,15 +133,16 @@ struct mb_image_writer {
 	struct mb_image_backend *backend;
 };
 
-struct mb_image_writer *mb_image_writer_open(const char *path, enum mb_image_format fmt,
-	int width, int height, int channels, const char *const *names,
-	const struct mb_image_opts *opts)
+struct mb_image_writer *
+mb_image_writer_open(const char *path, enum mb_image_format fmt, int width, int height,
+	int channels, const char *const *names, const struct mb_image_opts *opts)
 {
 	static const struct mb_image_opts defaults;
 	if (fmt == MB_IMG_UNKNOWN)
 		fmt = mb_image_format_by_name(path);
 	if (fmt == MB_IMG_UNKNOWN)
-		mb_die("%s: unknown image format (the name should end in .exr, .tif or .hdr)", path);
+		mb_die("%s: unknown image format (the name should end in .exr, .tif or .hdr)",
+			path);
 	mb_image_check_size(path, width, height, channels);
 	if (!opts)
 		opts = &defaults;
@@ -154,9 +165,15 @@ struct mb_image_writer *mb_image_writer_open(const char *path, enum mb_image_for
 	w->height = height;
 	w->channels = channels;
 	switch (fmt) {
-	case MB_IMG_EXR:  w->backend = mb_exr_open(w->tmp, path, width, height, channels, use_names, opts); break;
-	case MB_IMG_TIFF: w->backend = mb_tiff_open(w->tmp, path, width, height, channels, use_names, opts); break;
-	default:          w->backend = mb_rgbe_open(w->tmp, path, width, height, channels, use_names, opts); break;
+	case MB_IMG_EXR:
+		w->backend = mb_exr_open(w->tmp, path, width, height, channels, use_names, opts);
+		break;
+	case MB_IMG_TIFF:
+		w->backend = mb_tiff_open(w->tmp, path, width, height, channels, use_names, opts);
+		break;
+	default:
+		w->backend = mb_rgbe_open(w->tmp, path, width, height, channels, use_names, opts);
+		break;
 	}
 	if (made) {
 		for (int i = 0; i < channels; i++)
@@ -166,7 +183,8 @@ struct mb_image_writer *mb_image_writer_open(const char *path, enum mb_image_for
 	return w;
 }
 
-static void writer_free(struct mb_image_writer *w)
+static void
+writer_free(struct mb_image_writer *w)
 {
 	free(w->path);
 	free(w->tmp);
@@ -174,14 +192,15 @@ static void writer_free(struct mb_image_writer *w)
 }
 
 /* Abandons the file and dies with "path: message". */
-static _Noreturn void writer_fail(struct mb_image_writer *w, const char *what, int a, int b)
+static _Noreturn void
+writer_fail(struct mb_image_writer *w, const char *what, int a, int b)
 {
 	char msg[256];
 	snprintf(msg, sizeof msg, what, a, b);
 	switch (w->fmt) {
-	case MB_IMG_EXR:  mb_exr_close(w->backend, 0); break;
+	case MB_IMG_EXR: mb_exr_close(w->backend, 0); break;
 	case MB_IMG_TIFF: mb_tiff_close(w->backend, 0); break;
-	default:          mb_rgbe_close(w->backend, 0); break;
+	default: mb_rgbe_close(w->backend, 0); break;
 	}
 	unlink(w->tmp);
 	char path[4096];
@@ -190,29 +209,32 @@ static _Noreturn void writer_fail(struct mb_image_writer *w, const char *what, i
 	mb_die("%s: %s", path, msg);
 }
 
-void mb_image_writer_rows(struct mb_image_writer *w, const float *rows, int nrows)
+void
+mb_image_writer_rows(struct mb_image_writer *w, const float *rows, int nrows)
 {
 	if (nrows < 0 || nrows > w->height - w->rows_done)
-		writer_fail(w, "%d rows given when %d remain to be written", nrows, w->height - w->rows_done);
+		writer_fail(w, "%d rows given when %d remain to be written", nrows,
+			w->height - w->rows_done);
 	if (nrows == 0)
 		return;
 	switch (w->fmt) {
-	case MB_IMG_EXR:  mb_exr_rows(w->backend, rows, nrows); break;
+	case MB_IMG_EXR: mb_exr_rows(w->backend, rows, nrows); break;
 	case MB_IMG_TIFF: mb_tiff_rows(w->backend, rows, nrows); break;
-	default:          mb_rgbe_rows(w->backend, rows, nrows); break;
+	default: mb_rgbe_rows(w->backend, rows, nrows); break;
 	}
 	w->rows_done += nrows;
 }
 
-void mb_image_writer_close(struct mb_image_writer *w)
+void
+mb_image_writer_close(struct mb_image_writer *w)
 {
 	if (w->rows_done != w->height)
 		writer_fail(w, "image closed after %d of its %d rows; nothing written",
 			w->rows_done, w->height);
 	switch (w->fmt) {
-	case MB_IMG_EXR:  mb_exr_close(w->backend, 1); break;
+	case MB_IMG_EXR: mb_exr_close(w->backend, 1); break;
 	case MB_IMG_TIFF: mb_tiff_close(w->backend, 1); break;
-	default:          mb_rgbe_close(w->backend, 1); break;
+	default: mb_rgbe_close(w->backend, 1); break;
 	}
 	if (rename(w->tmp, w->path) != 0)
 		mb_die("%s: cannot rename %s into place:", w->path, w->tmp);
@@ -220,7 +242,8 @@ void mb_image_writer_close(struct mb_image_writer *w)
 	writer_free(w);
 }
 
-void mb_image_save(const char *path, const struct mb_image *img, const struct mb_image_opts *opts)
+void
+mb_image_save(const char *path, const struct mb_image *img, const struct mb_image_opts *opts)
 {
 	struct mb_image_writer *w = mb_image_writer_open(path, MB_IMG_UNKNOWN, img->width,
 		img->height, img->channels, (const char *const *)img->names, opts);
@@ -228,9 +251,10 @@ void mb_image_save(const char *path, const struct mb_image *img, const struct mb
 	mb_image_writer_close(w);
 }
 
-void mb_image_equirect(const struct mb_image *img, const int *ch, const double d[3], double rgb[3])
+void
+mb_image_equirect(const struct mb_image *img, const int *ch, const double d[3], double rgb[3])
 {
-	const double pi = 3.14159265358979323846;
+	const double pi = MB_PI;
 	double phi = atan2(d[1], d[0]), th = acos(fmax(-1, fmin(1, d[2])));
 	int w = img->width, h = img->height, nc = img->channels;
 	if (phi < 0)
@@ -245,8 +269,10 @@ void mb_image_equirect(const struct mb_image *img, const int *ch, const double d
 	for (int c = 0; c < 3; c++) {
 		int k = ch ? ch[c] : nc >= 3 ? c : 0;
 		const float *p = img->pixels;
-		double v00 = p[((size_t)y0 * w + x0) * nc + k], v10 = p[((size_t)y0 * w + x1) * nc + k];
-		double v01 = p[((size_t)y1 * w + x0) * nc + k], v11 = p[((size_t)y1 * w + x1) * nc + k];
+		double v00 = p[((size_t)y0 * w + x0) * nc + k],
+		       v10 = p[((size_t)y0 * w + x1) * nc + k];
+		double v01 = p[((size_t)y1 * w + x0) * nc + k],
+		       v11 = p[((size_t)y1 * w + x1) * nc + k];
 		rgb[c] = (1 - fy) * ((1 - fx) * v00 + fx * v10) + fy * ((1 - fx) * v01 + fx * v11);
 	}
 }

@@ -14,30 +14,30 @@
 #include <stdint.h>
 
 #define MB_IMAGE_MAX_CHANNELS 64
-#define MB_IMAGE_MAX_DIM      (1 << 18)
-#define MB_IMAGE_MAX_PIXELS   ((size_t)1 << 30)
+#define MB_IMAGE_MAX_DIM (1 << 18)
+#define MB_IMAGE_MAX_PIXELS ((size_t)1 << 30)
 
 enum mb_image_format { MB_IMG_UNKNOWN, MB_IMG_EXR, MB_IMG_TIFF, MB_IMG_RGBE };
 
 struct mb_image {
 	int width, height, channels;
-	char **names;    /* channels names ("R", "G", "B", "key.0", ...) */
-	float *pixels;   /* width * height * channels */
+	char **names;  /* channels names ("R", "G", "B", "key.0", ...) */
+	float *pixels; /* width * height * channels */
 	/* TIFF only, when present in the file: EXIF ExposureTime in seconds, else 0 */
 	double exposure_time;
-	int bits;        /* bits per sample in the file read (8, 16, 32; 16 for EXR half) */
+	int bits; /* bits per sample in the file read (8, 16, 32; 16 for EXR half) */
 };
 
 #define MB_IMAGE_NO_COMPRESSION (-1)
 
 /* Options of a writer; zero-initialised means the defaults. */
 struct mb_image_opts {
-	int bits;         /* TIFF: 8, 16 or 32 (float); EXR: 16 (half) or 32 (float); default 32 (8 for TIFF previews if set) */
+	int bits; /* TIFF: 8, 16 or 32 (float); EXR: 16 (half) or 32 (float); default 32 (8 for TIFF previews if set) */
 	/* EXR: 1 zip, 2 piz; TIFF: 1 deflate; 0 (zeroed) is the default, zip or
 	 * deflate; MB_IMAGE_NO_COMPRESSION stores raw. */
 	int compression;
-	int tiled;        /* EXR only: write tiles of 64x64 (for tests of the tiled reader) */
-	int uint_channels;/* EXR only: write as UINT channels (values rounded); for tests */
+	int tiled;            /* EXR only: write tiles of 64x64 (for tests of the tiled reader) */
+	int uint_channels;    /* EXR only: write as UINT channels (values rounded); for tests */
 	double exposure_time; /* TIFF only: EXIF ExposureTime in seconds; 0 = none */
 };
 
@@ -57,8 +57,8 @@ void mb_image_load(const char *path, struct mb_image *img);
 void mb_image_free(struct mb_image *img);
 /* Allocates pixels and names for a width x height x channels image.  Names
  * may be NULL (then Y / Y A / R G B / R G B A / c0 c1 ... by count). */
-void mb_image_alloc(struct mb_image *img, int width, int height, int channels,
-	const char *const *names);
+void
+mb_image_alloc(struct mb_image *img, int width, int height, int channels, const char *const *names);
 
 /* Bilinear lookup of an equirectangular (latitude-longitude) map in the
  * direction d: +z up (the top row is the zenith), azimuth from +x, wrapping
@@ -71,9 +71,8 @@ void mb_image_equirect(const struct mb_image *img, const int *ch, const double d
  * writes channels sorted by name as the format requires, the rows given keep
  * the caller's order.  TIFF takes 1 to 4 channels, RGBE 3 (or 1, as grey). */
 struct mb_image_writer;
-struct mb_image_writer *mb_image_writer_open(const char *path, enum mb_image_format fmt,
-	int width, int height, int channels, const char *const *names,
-	const struct mb_image_opts *opts);
+struct mb_image_writer *mb_image_writer_open(const char *path, enum mb_image_format fmt, int width,
+	int height, int channels, const char *const *names, const struct mb_image_opts *opts);
 /* Writes nrows rows (width * channels floats each), continuing where the
  * last call stopped. */
 void mb_image_writer_rows(struct mb_image_writer *w, const float *rows, int nrows);
@@ -94,12 +93,12 @@ struct mb_image_backend;
 void mb_exr_load(const char *path, struct mb_image *img);
 void mb_tiff_load(const char *path, struct mb_image *img);
 void mb_rgbe_load(const char *path, struct mb_image *img);
-struct mb_image_backend *mb_exr_open(const char *tmp, const char *path, int width,
-	int height, int channels, const char *const *names, const struct mb_image_opts *opts);
-struct mb_image_backend *mb_tiff_open(const char *tmp, const char *path, int width,
-	int height, int channels, const char *const *names, const struct mb_image_opts *opts);
-struct mb_image_backend *mb_rgbe_open(const char *tmp, const char *path, int width,
-	int height, int channels, const char *const *names, const struct mb_image_opts *opts);
+struct mb_image_backend *mb_exr_open(const char *tmp, const char *path, int width, int height,
+	int channels, const char *const *names, const struct mb_image_opts *opts);
+struct mb_image_backend *mb_tiff_open(const char *tmp, const char *path, int width, int height,
+	int channels, const char *const *names, const struct mb_image_opts *opts);
+struct mb_image_backend *mb_rgbe_open(const char *tmp, const char *path, int width, int height,
+	int channels, const char *const *names, const struct mb_image_opts *opts);
 void mb_exr_rows(struct mb_image_backend *b, const float *rows, int nrows);
 void mb_tiff_rows(struct mb_image_backend *b, const float *rows, int nrows);
 void mb_rgbe_rows(struct mb_image_backend *b, const float *rows, int nrows);

@@ -23,7 +23,8 @@
 #define RLE_MAX_WIDTH 0x7fff
 #define HEADER_MAX (1 << 16)
 
-static void rgbe_to_float(const unsigned char *p, float *out)
+static void
+rgbe_to_float(const unsigned char *p, float *out)
 {
 	if (p[3] == 0) {
 		out[0] = out[1] = out[2] = 0.0f;
@@ -34,11 +35,12 @@ static void rgbe_to_float(const unsigned char *p, float *out)
 		out[i] = (float)((p[i] + 0.5) * scale);
 }
 
-static void float_to_rgbe(const float *in, unsigned char *p)
+static void
+float_to_rgbe(const float *in, unsigned char *p)
 {
 	double v[3];
 	for (int i = 0; i < 3; i++)
-		v[i] = in[i] > 0 ? in[i] : 0.0;   /* negative and NaN become 0 */
+		v[i] = in[i] > 0 ? in[i] : 0.0; /* negative and NaN become 0 */
 	double max = v[0] > v[1] ? v[0] : v[1];
 	if (v[2] > max)
 		max = v[2];
@@ -47,8 +49,8 @@ static void float_to_rgbe(const float *in, unsigned char *p)
 		return;
 	}
 	int e;
-	double frac = frexp(max, &e);  /* max = frac * 2^e, frac in [0.5, 1) */
-	if (e > 127) {                 /* beyond the largest value: clamp */
+	double frac = frexp(max, &e); /* max = frac * 2^e, frac in [0.5, 1) */
+	if (e > 127) {                /* beyond the largest value: clamp */
 		p[0] = p[1] = p[2] = 255;
 		p[3] = 255;
 		return;
@@ -62,7 +64,8 @@ static void float_to_rgbe(const float *in, unsigned char *p)
 }
 
 /* reads one header line (without the newline) into buf; -1 at end of file */
-static int read_line(FILE *f, char *buf, size_t size, size_t *total, const char *path)
+static int
+read_line(FILE *f, char *buf, size_t size, size_t *total, const char *path)
 {
 	size_t n = 0;
 	int c;
@@ -78,7 +81,8 @@ static int read_line(FILE *f, char *buf, size_t size, size_t *total, const char 
 	return 0;
 }
 
-static _Noreturn void truncated(FILE *f, const char *path, int row, int height)
+static _Noreturn void
+truncated(FILE *f, const char *path, int row, int height)
 {
 	int err = ferror(f);
 	fclose(f);
@@ -90,8 +94,9 @@ static _Noreturn void truncated(FILE *f, const char *path, int row, int height)
 /* Flat scanline whose first pixel was already read, with Radiance's old
  * run-length scheme: a pixel 1 1 1 n repeats the previous one n << shift
  * times, successive such pixels making a longer count. */
-static void read_flat(FILE *f, unsigned char *line, int width, int have_first,
-	const char *path, int row, int height)
+static void
+read_flat(FILE *f, unsigned char *line, int width, int have_first, const char *path, int row,
+	int height)
 {
 	int x = have_first ? 1 : 0, shift = 0;
 	while (x < width) {
@@ -118,7 +123,8 @@ static void read_flat(FILE *f, unsigned char *line, int width, int have_first,
 	}
 }
 
-static void read_rle(FILE *f, unsigned char *line, int width, const char *path, int row, int height)
+static void
+read_rle(FILE *f, unsigned char *line, int width, const char *path, int row, int height)
 {
 	for (int comp = 0; comp < 4; comp++) {
 		int x = 0;
@@ -153,7 +159,8 @@ static void read_rle(FILE *f, unsigned char *line, int width, const char *path, 
 	}
 }
 
-void mb_rgbe_load(const char *path, struct mb_image *img)
+void
+mb_rgbe_load(const char *path, struct mb_image *img)
 {
 	FILE *f = fopen(path, "rb");
 	if (!f)
@@ -161,7 +168,7 @@ void mb_rgbe_load(const char *path, struct mb_image *img)
 	char line[512];
 	size_t total = 0;
 	if (read_line(f, line, sizeof line, &total, path) < 0 ||
-	    (strcmp(line, "#?RADIANCE") != 0 && strcmp(line, "#?RGBE") != 0)) {
+		(strcmp(line, "#?RADIANCE") != 0 && strcmp(line, "#?RGBE") != 0)) {
 		fclose(f);
 		mb_die("%s: not a Radiance RGBE picture (no #?RADIANCE line)", path);
 	}
@@ -178,7 +185,9 @@ void mb_rgbe_load(const char *path, struct mb_image *img)
 			size_t n = strcspn(fmt, " \t\r");
 			if (strncmp(fmt, "32-bit_rle_xyze", 15) == 0 && n == 15) {
 				fclose(f);
-				mb_die("%s: XYZE pictures are not supported (only FORMAT=32-bit_rle_rgbe)", path);
+				mb_die("%s: XYZE pictures are not supported (only "
+				       "FORMAT=32-bit_rle_rgbe)",
+					path);
 			}
 			if (!(n == 15 && strncmp(fmt, "32-bit_rle_rgbe", 15) == 0)) {
 				fclose(f);
@@ -194,7 +203,7 @@ void mb_rgbe_load(const char *path, struct mb_image *img)
 				fclose(f);
 				mb_die("%s: bad EXPOSURE '%s'", path, line + 9);
 			}
-			exposure *= e;  /* successive EXPOSURE keys multiply */
+			exposure *= e; /* successive EXPOSURE keys multiply */
 		}
 	}
 	if (read_line(f, line, sizeof line, &total, path) < 0) {
@@ -205,7 +214,8 @@ void mb_rgbe_load(const char *path, struct mb_image *img)
 	char tail;
 	if (sscanf(line, "-Y %lld +X %lld %c", &height, &width, &tail) != 2) {
 		fclose(f);
-		mb_die("%s: resolution line '%.60s' not supported (only -Y height +X width)", path, line);
+		mb_die("%s: resolution line '%.60s' not supported (only -Y height +X width)", path,
+			line);
 	}
 	mb_image_check_size(path, width, height, 3);
 	mb_image_alloc(img, (int)width, (int)height, 3, NULL);
@@ -247,7 +257,8 @@ struct mb_image_backend {
 	unsigned char *scan, *packed;
 };
 
-static _Noreturn void write_failed(struct mb_image_backend *b)
+static _Noreturn void
+write_failed(struct mb_image_backend *b)
 {
 	int saved = errno;
 	fclose(b->f);
@@ -256,12 +267,14 @@ static _Noreturn void write_failed(struct mb_image_backend *b)
 	mb_die("%s: write error:", b->path);
 }
 
-struct mb_image_backend *mb_rgbe_open(const char *tmp, const char *path, int width,
-	int height, int channels, const char *const *names, const struct mb_image_opts *opts)
+struct mb_image_backend *
+mb_rgbe_open(const char *tmp, const char *path, int width, int height, int channels,
+	const char *const *names, const struct mb_image_opts *opts)
 {
-	(void)names, (void)opts;  /* RGBE has neither channel names nor options */
+	(void)names, (void)opts; /* RGBE has neither channel names nor options */
 	if (channels != 1 && channels != 3)
-		mb_die("%s: RGBE pictures hold 3 channels (or 1, written as grey), not %d", path, channels);
+		mb_die("%s: RGBE pictures hold 3 channels (or 1, written as grey), not %d", path,
+			channels);
 	struct mb_image_backend *b = mb_calloc(1, sizeof *b);
 	b->tmp = mb_strdup(tmp);
 	b->path = mb_strdup(path);
@@ -283,7 +296,8 @@ struct mb_image_backend *mb_rgbe_open(const char *tmp, const char *path, int wid
  * least MINRUN equal bytes become (128 + n, byte), the rest literal blocks of
  * at most 128 bytes. */
 #define MINRUN 4
-static size_t encode_component(const unsigned char *scan, int width, int comp, unsigned char *out)
+static size_t
+encode_component(const unsigned char *scan, int width, int comp, unsigned char *out)
 {
 	size_t n = 0;
 	int x = 0;
@@ -293,7 +307,8 @@ static size_t encode_component(const unsigned char *scan, int width, int comp, u
 		while (run_start < width) {
 			run_len = 1;
 			while (run_start + run_len < width && run_len < 127 &&
-			       scan[4 * (run_start + run_len) + comp] == scan[4 * run_start + comp])
+				scan[4 * (run_start + run_len) + comp] ==
+					scan[4 * run_start + comp])
 				run_len++;
 			if (run_len >= MINRUN)
 				break;
@@ -317,7 +332,8 @@ static size_t encode_component(const unsigned char *scan, int width, int comp, u
 	return n;
 }
 
-void mb_rgbe_rows(struct mb_image_backend *b, const float *rows, int nrows)
+void
+mb_rgbe_rows(struct mb_image_backend *b, const float *rows, int nrows)
 {
 	int w = b->width;
 	for (int y = 0; y < nrows; y++) {
@@ -335,7 +351,8 @@ void mb_rgbe_rows(struct mb_image_backend *b, const float *rows, int nrows)
 				write_failed(b);
 			continue;
 		}
-		unsigned char lead[4] = { 2, 2, (unsigned char)(w >> 8), (unsigned char)(w & 0xff) };
+		unsigned char lead[4] = { 2, 2, (unsigned char)(w >> 8),
+			(unsigned char)(w & 0xff) };
 		if (fwrite(lead, 1, 4, b->f) != 4)
 			write_failed(b);
 		for (int comp = 0; comp < 4; comp++) {
@@ -346,7 +363,8 @@ void mb_rgbe_rows(struct mb_image_backend *b, const float *rows, int nrows)
 	}
 }
 
-void mb_rgbe_close(struct mb_image_backend *b, int finish)
+void
+mb_rgbe_close(struct mb_image_backend *b, int finish)
 {
 	if (finish) {
 		if (fflush(b->f) != 0 || ferror(b->f))

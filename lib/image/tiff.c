@@ -20,10 +20,11 @@
 
 struct handler_data {
 	const char *path;
-	const char *tmp;   /* removed on error while writing */
+	const char *tmp; /* removed on error while writing */
 };
 
-static int on_error(TIFF *tif, void *user, const char *module, const char *fmt, va_list ap)
+static int
+on_error(TIFF *tif, void *user, const char *module, const char *fmt, va_list ap)
 {
 	(void)tif, (void)module;
 	struct handler_data *h = user;
@@ -37,13 +38,15 @@ static int on_error(TIFF *tif, void *user, const char *module, const char *fmt, 
 	mb_die("%s: TIFF: %s", h->path, msg);
 }
 
-static int on_warning(TIFF *tif, void *user, const char *module, const char *fmt, va_list ap)
+static int
+on_warning(TIFF *tif, void *user, const char *module, const char *fmt, va_list ap)
 {
 	(void)tif, (void)user, (void)module, (void)fmt, (void)ap;
-	return 1;  /* handled: libtiff's warnings are noise for us */
+	return 1; /* handled: libtiff's warnings are noise for us */
 }
 
-static TIFF *open_tiff(const char *name, const char *mode, struct handler_data *h)
+static TIFF *
+open_tiff(const char *name, const char *mode, struct handler_data *h)
 {
 	TIFFOpenOptions *o = TIFFOpenOptionsAlloc();
 	if (!o)
@@ -59,7 +62,8 @@ static TIFF *open_tiff(const char *name, const char *mode, struct handler_data *
 
 /* ---- reading ---- */
 
-static float sample_value(const unsigned char *buf, size_t i, int bits)
+static float
+sample_value(const unsigned char *buf, size_t i, int bits)
 {
 	switch (bits) {
 	case 8: return buf[i] * (1.0f / 255.0f);
@@ -76,13 +80,16 @@ static float sample_value(const unsigned char *buf, size_t i, int bits)
 	}
 }
 
-void mb_tiff_load(const char *path, struct mb_image *img)
+void
+mb_tiff_load(const char *path, struct mb_image *img)
 {
 	struct handler_data h = { path, NULL };
 	TIFF *tif = open_tiff(path, "r", &h);
 	uint32_t width = 0, height = 0;
-	uint16_t spp = 1, bits = 1, format = SAMPLEFORMAT_UINT, planar = PLANARCONFIG_CONTIG, photo = 0;
-	if (!TIFFGetField(tif, TIFFTAG_IMAGEWIDTH, &width) || !TIFFGetField(tif, TIFFTAG_IMAGELENGTH, &height))
+	uint16_t spp = 1, bits = 1, format = SAMPLEFORMAT_UINT, planar = PLANARCONFIG_CONTIG,
+		 photo = 0;
+	if (!TIFFGetField(tif, TIFFTAG_IMAGEWIDTH, &width) ||
+		!TIFFGetField(tif, TIFFTAG_IMAGELENGTH, &height))
 		mb_die("%s: TIFF without image size", path);
 	TIFFGetFieldDefaulted(tif, TIFFTAG_SAMPLESPERPIXEL, &spp);
 	TIFFGetFieldDefaulted(tif, TIFFTAG_BITSPERSAMPLE, &bits);
@@ -94,12 +101,15 @@ void mb_tiff_load(const char *path, struct mb_image *img)
 	if (spp > 4)
 		mb_die("%s: %u samples per pixel (1 to 4 are supported)", path, spp);
 	if (!((format == SAMPLEFORMAT_UINT && (bits == 8 || bits == 16)) ||
-	      (format == SAMPLEFORMAT_IEEEFP && bits == 32)))
+		    (format == SAMPLEFORMAT_IEEEFP && bits == 32)))
 		mb_die("%s: %u-bit %s samples are not supported (8/16-bit unsigned, 32-bit float)",
-			path, bits, format == SAMPLEFORMAT_IEEEFP ? "float" :
-			format == SAMPLEFORMAT_INT ? "signed" : "unsigned");
+			path, bits,
+			format == SAMPLEFORMAT_IEEEFP        ? "float"
+				: format == SAMPLEFORMAT_INT ? "signed"
+							     : "unsigned");
 	if (photo != PHOTOMETRIC_MINISBLACK && photo != PHOTOMETRIC_RGB)
-		mb_die("%s: photometric interpretation %u is not supported (grey or RGB)", path, photo);
+		mb_die("%s: photometric interpretation %u is not supported (grey or RGB)", path,
+			photo);
 	if (planar != PLANARCONFIG_CONTIG && planar != PLANARCONFIG_SEPARATE)
 		mb_die("%s: bad planar configuration %u", path, planar);
 
@@ -111,8 +121,8 @@ void mb_tiff_load(const char *path, struct mb_image *img)
 
 	if (TIFFIsTiled(tif)) {
 		uint32_t tw = 0, th = 0;
-		if (!TIFFGetField(tif, TIFFTAG_TILEWIDTH, &tw) || !TIFFGetField(tif, TIFFTAG_TILELENGTH, &th) ||
-		    tw == 0 || th == 0)
+		if (!TIFFGetField(tif, TIFFTAG_TILEWIDTH, &tw) ||
+			!TIFFGetField(tif, TIFFTAG_TILELENGTH, &th) || tw == 0 || th == 0)
 			mb_die("%s: tiled TIFF without tile size", path);
 		tmsize_t size = TIFFTileSize(tif);
 		if (size <= 0 || (size_t)size < (size_t)tw * th * per_pixel * bps)
@@ -122,18 +132,25 @@ void mb_tiff_load(const char *path, struct mb_image *img)
 			for (uint32_t ty = 0; ty < height; ty += th)
 				for (uint32_t tx = 0; tx < width; tx += tw) {
 					if (TIFFReadTile(tif, buf, tx, ty, 0, (uint16_t)plane) < 0)
-						mb_die("%s: cannot read the tile at %u, %u", path, tx, ty);
+						mb_die("%s: cannot read the tile at %u, %u", path,
+							tx, ty);
 					uint32_t w = width - tx < tw ? width - tx : tw;
 					uint32_t hgt = height - ty < th ? height - ty : th;
 					for (uint32_t y = 0; y < hgt; y++)
 						for (uint32_t x = 0; x < w; x++) {
-							float *px = img->pixels + ((size_t)(ty + y) * width + tx + x) * nch;
-							size_t src = ((size_t)y * tw + x) * per_pixel;
+							float *px = img->pixels +
+								((size_t)(ty + y) * width + tx +
+									x) *
+									nch;
+							size_t src = ((size_t)y * tw + x) *
+								per_pixel;
 							if (planes > 1)
-								px[plane] = sample_value(buf, src, bits);
+								px[plane] = sample_value(
+									buf, src, bits);
 							else
 								for (size_t c = 0; c < nch; c++)
-									px[c] = sample_value(buf, src + c, bits);
+									px[c] = sample_value(
+										buf, src + c, bits);
 						}
 				}
 		free(buf);
@@ -150,10 +167,12 @@ void mb_tiff_load(const char *path, struct mb_image *img)
 				float *row = img->pixels + (size_t)y * width * nch;
 				for (uint32_t x = 0; x < width; x++)
 					if (planes > 1)
-						row[x * nch + (size_t)plane] = sample_value(buf, x, bits);
+						row[x * nch + (size_t)plane] = sample_value(
+							buf, x, bits);
 					else
 						for (size_t c = 0; c < nch; c++)
-							row[x * nch + c] = sample_value(buf, x * nch + c, bits);
+							row[x * nch + c] = sample_value(
+								buf, x * nch + c, bits);
 			}
 		free(buf);
 	}
@@ -191,16 +210,18 @@ struct mb_image_backend {
 	unsigned char *row;
 };
 
-struct mb_image_backend *mb_tiff_open(const char *tmp, const char *path, int width,
-	int height, int channels, const char *const *names, const struct mb_image_opts *opts)
+struct mb_image_backend *
+mb_tiff_open(const char *tmp, const char *path, int width, int height, int channels,
+	const char *const *names, const struct mb_image_opts *opts)
 {
-	(void)names;  /* TIFF samples are unnamed */
+	(void)names; /* TIFF samples are unnamed */
 	if (channels > 4)
 		mb_die("%s: TIFF images are written with 1 to 4 channels, not %d", path, channels);
 	int bits = opts->bits ? opts->bits : 32;
 	if (bits != 8 && bits != 16 && bits != 32)
 		mb_die("%s: TIFF samples are 8, 16 or 32 (float) bits, not %d", path, bits);
-	if (opts->compression != 0 && opts->compression != 1 && opts->compression != MB_IMAGE_NO_COMPRESSION)
+	if (opts->compression != 0 && opts->compression != 1 &&
+		opts->compression != MB_IMAGE_NO_COMPRESSION)
 		mb_die("%s: unknown TIFF compression %d", path, opts->compression);
 	struct mb_image_backend *b = mb_calloc(1, sizeof *b);
 	b->tmp = mb_strdup(tmp);
@@ -217,9 +238,11 @@ struct mb_image_backend *mb_tiff_open(const char *tmp, const char *path, int wid
 	TIFFSetField(tif, TIFFTAG_IMAGELENGTH, (uint32_t)height);
 	TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, (uint16_t)channels);
 	TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, (uint16_t)bits);
-	TIFFSetField(tif, TIFFTAG_SAMPLEFORMAT, (uint16_t)(bits == 32 ? SAMPLEFORMAT_IEEEFP : SAMPLEFORMAT_UINT));
+	TIFFSetField(tif, TIFFTAG_SAMPLEFORMAT,
+		(uint16_t)(bits == 32 ? SAMPLEFORMAT_IEEEFP : SAMPLEFORMAT_UINT));
 	TIFFSetField(tif, TIFFTAG_PLANARCONFIG, (uint16_t)PLANARCONFIG_CONTIG);
-	TIFFSetField(tif, TIFFTAG_PHOTOMETRIC, (uint16_t)(channels >= 3 ? PHOTOMETRIC_RGB : PHOTOMETRIC_MINISBLACK));
+	TIFFSetField(tif, TIFFTAG_PHOTOMETRIC,
+		(uint16_t)(channels >= 3 ? PHOTOMETRIC_RGB : PHOTOMETRIC_MINISBLACK));
 	TIFFSetField(tif, TIFFTAG_ORIENTATION, (uint16_t)ORIENTATION_TOPLEFT);
 	if (channels == 2 || channels == 4) {
 		uint16_t extra = EXTRASAMPLE_UNASSALPHA;
@@ -228,18 +251,20 @@ struct mb_image_backend *mb_tiff_open(const char *tmp, const char *path, int wid
 	if (opts->compression != MB_IMAGE_NO_COMPRESSION) {
 		TIFFSetField(tif, TIFFTAG_COMPRESSION, (uint16_t)COMPRESSION_ADOBE_DEFLATE);
 		/* differencing makes smooth images compress: bytewise for floats */
-		TIFFSetField(tif, TIFFTAG_PREDICTOR, (uint16_t)(bits == 32 ? PREDICTOR_FLOATINGPOINT : PREDICTOR_HORIZONTAL));
+		TIFFSetField(tif, TIFFTAG_PREDICTOR,
+			(uint16_t)(bits == 32 ? PREDICTOR_FLOATINGPOINT : PREDICTOR_HORIZONTAL));
 	} else {
 		TIFFSetField(tif, TIFFTAG_COMPRESSION, (uint16_t)COMPRESSION_NONE);
 	}
 	TIFFSetField(tif, TIFFTAG_ROWSPERSTRIP, TIFFDefaultStripSize(tif, 0));
 	TIFFSetField(tif, TIFFTAG_SOFTWARE, "mb " MB_VERSION);
 	if (b->exposure_time > 0)
-		TIFFSetField(tif, TIFFTAG_EXIFIFD, (toff_t)0);  /* placed now, filled in at close */
+		TIFFSetField(tif, TIFFTAG_EXIFIFD, (toff_t)0); /* placed now, filled in at close */
 	return b;
 }
 
-void mb_tiff_rows(struct mb_image_backend *b, const float *rows, int nrows)
+void
+mb_tiff_rows(struct mb_image_backend *b, const float *rows, int nrows)
 {
 	size_t n = (size_t)b->width * (size_t)b->channels;
 	for (int r = 0; r < nrows; r++) {
@@ -249,7 +274,7 @@ void mb_tiff_rows(struct mb_image_backend *b, const float *rows, int nrows)
 		} else {
 			double max = b->bits == 8 ? 255.0 : 65535.0;
 			for (size_t i = 0; i < n; i++) {
-				double v = src[i] > 0 ? src[i] : 0.0;  /* NaN too */
+				double v = src[i] > 0 ? src[i] : 0.0; /* NaN too */
 				v = v >= 1.0 ? max : floor(v * max + 0.5);
 				if (b->bits == 8) {
 					b->row[i] = (unsigned char)v;
@@ -267,22 +292,24 @@ void mb_tiff_rows(struct mb_image_backend *b, const float *rows, int nrows)
 	}
 }
 
-static void write_exif(struct mb_image_backend *b)
+static void
+write_exif(struct mb_image_backend *b)
 {
 	TIFF *tif = b->tif;
 	uint64_t offset = 0;
 	/* libtiff's way: finish the image directory, write the EXIF one as a
 	 * custom directory, then go back and point the image's EXIFIFD at it */
 	if (!TIFFWriteDirectory(tif) || TIFFCreateEXIFDirectory(tif) != 0 ||
-	    !TIFFSetField(tif, EXIFTAG_EXPOSURETIME, b->exposure_time) ||
-	    !TIFFWriteCustomDirectory(tif, &offset) || !TIFFSetDirectory(tif, 0) ||
-	    !TIFFSetField(tif, TIFFTAG_EXIFIFD, (toff_t)offset) || !TIFFWriteDirectory(tif)) {
+		!TIFFSetField(tif, EXIFTAG_EXPOSURETIME, b->exposure_time) ||
+		!TIFFWriteCustomDirectory(tif, &offset) || !TIFFSetDirectory(tif, 0) ||
+		!TIFFSetField(tif, TIFFTAG_EXIFIFD, (toff_t)offset) || !TIFFWriteDirectory(tif)) {
 		unlink(b->tmp);
 		mb_die("%s: cannot write the EXIF directory", b->path);
 	}
 }
 
-void mb_tiff_close(struct mb_image_backend *b, int finish)
+void
+mb_tiff_close(struct mb_image_backend *b, int finish)
 {
 	if (finish && b->exposure_time > 0)
 		write_exif(b);

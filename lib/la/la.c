@@ -21,7 +21,8 @@
 #include "la/mb-la.h"
 #include "core/mb-core.h"
 
-static int all_finite(size_t count, const double *v)
+static int
+all_finite(size_t count, const double *v)
 {
 	for (size_t i = 0; i < count; i++)
 		if (!isfinite(v[i]))
@@ -29,7 +30,8 @@ static int all_finite(size_t count, const double *v)
 	return 1;
 }
 
-int mb_svd(int m, int n, const double *a, double *u, double *s, double *vt)
+int
+mb_svd(int m, int n, const double *a, double *u, double *s, double *vt)
 {
 	if (m < 0 || n < 0)
 		mb_die("mb_svd: bad matrix shape %d x %d", m, n);
@@ -57,16 +59,15 @@ int mb_svd(int m, int n, const double *a, double *u, double *s, double *vt)
 	}
 	double dummy[1];
 	memcpy(copy, a, count * sizeof *copy);
-	lapack_int info = LAPACKE_dgesdd(LAPACK_COL_MAJOR, want_vectors ? 'S' : 'N',
-		n, m, copy, n, s, want_vectors ? lap_u : dummy, n,
-		want_vectors ? lap_vt : dummy, r);
+	lapack_int info = LAPACKE_dgesdd(LAPACK_COL_MAJOR, want_vectors ? 'S' : 'N', n, m, copy, n,
+		s, want_vectors ? lap_u : dummy, n, want_vectors ? lap_vt : dummy, r);
 	if (info > 0) {
 		/* Divide and conquer failed to converge (rare); the QR-iteration
 		 * driver is slower but succeeds on some matrices that defeat it. */
 		double *superb = mb_mallocarray((size_t)r, sizeof *superb);
 		memcpy(copy, a, count * sizeof *copy);
-		info = LAPACKE_dgesvd(LAPACK_COL_MAJOR, vt ? 'S' : 'N', u ? 'S' : 'N',
-			n, m, copy, n, s, vt ? vt : dummy, n, u ? u : dummy, r, superb);
+		info = LAPACKE_dgesvd(LAPACK_COL_MAJOR, vt ? 'S' : 'N', u ? 'S' : 'N', n, m, copy,
+			n, s, vt ? vt : dummy, n, u ? u : dummy, r, superb);
 		free(superb);
 	}
 	free(spare);
@@ -100,7 +101,8 @@ enum { PINV_STACK_MAX = 64 };
  * cyclic Jacobi rotations: on return a's diagonal holds the eigenvalues and
  * row i of qt the i-th eigenvector.  Returns 0, or -1 if it did not converge
  * (never seen; the caller then falls back to LAPACK). */
-static int jacobi_eigen(int n, double *a, double *qt)
+static int
+jacobi_eigen(int n, double *a, double *qt)
 {
 	double norm2 = 0;
 	for (int i = 0; i < n * n; i++)
@@ -171,31 +173,42 @@ static int jacobi_eigen(int n, double *a, double *qt)
 /* The same through LAPACK's dsyevd (column-major, which for a symmetric
  * matrix is the same storage): on return eig holds the eigenvalues and row i
  * of a the i-th eigenvector.  work is lwork doubles, iwork liwork ints. */
-static int lapack_eigen(int n, double *a, double *eig, double *work, int lwork,
-	lapack_int *iwork, int liwork)
+static int
+lapack_eigen(int n, double *a, double *eig, double *work, int lwork, lapack_int *iwork, int liwork)
 {
-	lapack_int info = LAPACKE_dsyevd_work(LAPACK_COL_MAJOR, 'V', 'U', n, a, n,
-		eig, work, lwork, iwork, liwork);
+	lapack_int info = LAPACKE_dsyevd_work(
+		LAPACK_COL_MAJOR, 'V', 'U', n, a, n, eig, work, lwork, iwork, liwork);
 	if (info < 0)
 		mb_die("mb_pinv_sym: LAPACK rejected argument %d", (int)-info);
 	return info == 0 ? 0 : -1;
 }
 
-static int lapack_lwork(int n) { return 1 + 6 * n + 2 * n * n; }
-static int lapack_liwork(int n) { return 3 + 5 * n; }
+static int
+lapack_lwork(int n)
+{
+	return 1 + 6 * n + 2 * n * n;
+}
+static int
+lapack_liwork(int n)
+{
+	return 3 + 5 * n;
+}
 
-size_t mb_pinv_sym_work_size(int n)
+size_t
+mb_pinv_sym_work_size(int n)
 {
 	size_t nn = (size_t)n * (size_t)n;
 	/* matrix copy, eigenvectors or eigenvalues, and LAPACK's workspace
 	 * (its integer workspace rounded up to doubles) */
 	return 2 * nn + (size_t)n + (size_t)lapack_lwork(n) +
-		((size_t)lapack_liwork(n) * sizeof(lapack_int) + sizeof(double) - 1) / sizeof(double);
+		((size_t)lapack_liwork(n) * sizeof(lapack_int) + sizeof(double) - 1) /
+		sizeof(double);
 }
 
 /* ainv = sum over kept i of q_i q_i^T / eig_i, q_i row i of qt. */
-static int assemble_pinv(int n, const double *eig, size_t eig_stride,
-	const double *qt, double *ainv, double rel_eps)
+static int
+assemble_pinv(
+	int n, const double *eig, size_t eig_stride, const double *qt, double *ainv, double rel_eps)
 {
 	double largest = 0;
 	for (int i = 0; i < n; i++)
@@ -225,7 +238,8 @@ static int assemble_pinv(int n, const double *eig, size_t eig_stride,
 	return rank;
 }
 
-int mb_pinv_sym_work(int n, const double *a, double *ainv, double rel_eps, double *work)
+int
+mb_pinv_sym_work(int n, const double *a, double *ainv, double rel_eps, double *work)
 {
 	if (n < 0)
 		mb_die("mb_pinv_sym: bad matrix order %d", n);
@@ -250,7 +264,8 @@ int mb_pinv_sym_work(int n, const double *a, double *ainv, double rel_eps, doubl
 			return assemble_pinv(n, sym, (size_t)n + 1, second, ainv, rel_eps);
 		for (int i = 0; i < n; i++) /* restore for LAPACK */
 			for (int j = i; j < n; j++)
-				sym[i * n + j] = sym[j * n + i] = 0.5 * (a[i * n + j] + a[j * n + i]);
+				sym[i * n + j] = sym[j * n + i] = 0.5 *
+					(a[i * n + j] + a[j * n + i]);
 	}
 	double *eig = second, *lwork = second + nn;
 	lapack_int *iwork = (lapack_int *)(lwork + lapack_lwork(n));
@@ -259,12 +274,15 @@ int mb_pinv_sym_work(int n, const double *a, double *ainv, double rel_eps, doubl
 	return assemble_pinv(n, eig, 1, sym, ainv, rel_eps);
 }
 
-int mb_pinv_sym(int n, const double *a, double *ainv, double rel_eps)
+int
+mb_pinv_sym(int n, const double *a, double *ainv, double rel_eps)
 {
 	/* stack workspace for the per-texel sizes; sized for PINV_STACK_MAX */
-	enum { STACK_DOUBLES = 2 * PINV_STACK_MAX * PINV_STACK_MAX + PINV_STACK_MAX +
-		1 + 6 * PINV_STACK_MAX + 2 * PINV_STACK_MAX * PINV_STACK_MAX +
-		3 + 5 * PINV_STACK_MAX + 1 };
+	enum {
+		STACK_DOUBLES = 2 * PINV_STACK_MAX * PINV_STACK_MAX + PINV_STACK_MAX + 1 +
+			6 * PINV_STACK_MAX + 2 * PINV_STACK_MAX * PINV_STACK_MAX + 3 +
+			5 * PINV_STACK_MAX + 1
+	};
 	if (n >= 0 && n <= PINV_STACK_MAX && mb_pinv_sym_work_size(n) <= STACK_DOUBLES) {
 		double stack[STACK_DOUBLES];
 		return mb_pinv_sym_work(n, a, ainv, rel_eps, stack);
@@ -277,23 +295,24 @@ int mb_pinv_sym(int n, const double *a, double *ainv, double rel_eps)
 	return rank;
 }
 
-void mb_sgemm(int trans_a, int trans_b, int m, int n, int k, float alpha,
-	const float *a, int lda, const float *b, int ldb, float beta, float *c, int ldc)
+void
+mb_sgemm(int trans_a, int trans_b, int m, int n, int k, float alpha, const float *a, int lda,
+	const float *b, int ldb, float beta, float *c, int ldc)
 {
 	cblas_sgemm(CblasRowMajor, trans_a ? CblasTrans : CblasNoTrans,
-		trans_b ? CblasTrans : CblasNoTrans, m, n, k, alpha, a, lda, b, ldb,
-		beta, c, ldc);
+		trans_b ? CblasTrans : CblasNoTrans, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
 }
 
-void mb_dgemm(int trans_a, int trans_b, int m, int n, int k, double alpha,
-	const double *a, int lda, const double *b, int ldb, double beta, double *c, int ldc)
+void
+mb_dgemm(int trans_a, int trans_b, int m, int n, int k, double alpha, const double *a, int lda,
+	const double *b, int ldb, double beta, double *c, int ldc)
 {
 	cblas_dgemm(CblasRowMajor, trans_a ? CblasTrans : CblasNoTrans,
-		trans_b ? CblasTrans : CblasNoTrans, m, n, k, alpha, a, lda, b, ldb,
-		beta, c, ldc);
+		trans_b ? CblasTrans : CblasNoTrans, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
 }
 
-void mb_blas_threads(int n)
+void
+mb_blas_threads(int n)
 {
 	openblas_set_num_threads(n < 1 ? 1 : n);
 }

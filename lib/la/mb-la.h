@@ -25,10 +25,10 @@ int mb_pinv_sym_work(int n, const double *a, double *ainv, double rel_eps, doubl
 
 /* C = alpha op(A) op(B) + beta C in single precision (cblas_sgemm,
  * row-major); trans_a / trans_b are 0 or 1. */
-void mb_sgemm(int trans_a, int trans_b, int m, int n, int k, float alpha,
-	const float *a, int lda, const float *b, int ldb, float beta, float *c, int ldc);
-void mb_dgemm(int trans_a, int trans_b, int m, int n, int k, double alpha,
-	const double *a, int lda, const double *b, int ldb, double beta, double *c, int ldc);
+void mb_sgemm(int trans_a, int trans_b, int m, int n, int k, float alpha, const float *a, int lda,
+	const float *b, int ldb, float beta, float *c, int ldc);
+void mb_dgemm(int trans_a, int trans_b, int m, int n, int k, double alpha, const double *a, int lda,
+	const double *b, int ldb, double beta, double *c, int ldc);
 
 /* Solves min ||A x - b||^2 subject to x >= 0 (Lawson-Hanson active set), A
  * m x n row-major.  If sum_to_one, also sum(x) = 1, solved exactly as an
@@ -38,8 +38,8 @@ void mb_dgemm(int trans_a, int trans_b, int m, int n, int k, double alpha,
  * or infinity, or if n = 0 with sum_to_one.  work: NULL, or scratch of
  * mb_nnls_work_size(m, n) doubles. */
 size_t mb_nnls_work_size(int m, int n);
-int mb_nnls(int m, int n, const double *a, const double *b, double *x,
-	int sum_to_one, double *work);
+int
+mb_nnls(int m, int n, const double *a, const double *b, double *x, int sum_to_one, double *work);
 
 /* Sets the number of threads OpenBLAS may use (1 keeps results independent of
  * the machine's core count where a tool needs that). */

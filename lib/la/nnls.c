@@ -54,33 +54,39 @@
 #define DEPENDENT_REL 1e-11
 
 struct nnls {
-	int m, n, ld;        /* ld: leading dimension of r_fac, the most columns P may hold */
+	int m, n, ld; /* ld: leading dimension of r_fac, the most columns P may hold */
 	int constrained;
-	double rho;          /* weight of the augmented row (0 when unconstrained) */
+	double rho; /* weight of the augmented row (0 when unconstrained) */
 	const double *b;
-	double *at;          /* A^T, n x m: column j of A contiguous */
-	double *atb;         /* augmented A^T b */
-	double *norm2;       /* augmented squared column norms */
-	double *w;           /* dual */
-	double *r_fac;       /* R, upper triangular, ld x ld row-major */
+	double *at;                  /* A^T, n x m: column j of A contiguous */
+	double *atb;                 /* augmented A^T b */
+	double *norm2;               /* augmented squared column norms */
+	double *w;                   /* dual */
+	double *r_fac;               /* R, upper triangular, ld x ld row-major */
 	double *z, *u, *v, *g, *res; /* by position in P; res has m entries */
-	int *pidx;           /* position in P -> column */
-	int *state;          /* column -> OUT, IN_P or REJECTED */
+	int *pidx;                   /* position in P -> column */
+	int *state;                  /* column -> OUT, IN_P or REJECTED */
 	int p;
 };
 
 enum { OUT, IN_P, REJECTED };
 
-static int min_int(int a, int b) { return a < b ? a : b; }
+static int
+min_int(int a, int b)
+{
+	return a < b ? a : b;
+}
 
-static int max_passive(int m, int n)
+static int
+max_passive(int m, int n)
 {
 	/* |P| <= rank of the augmented A, at most m + 1, and at least 1 */
 	int k = min_int(n, m + 1);
 	return k < 1 ? 1 : k;
 }
 
-size_t mb_nnls_work_size(int m, int n)
+size_t
+mb_nnls_work_size(int m, int n)
 {
 	if (m < 0 || n < 0)
 		return 0;
@@ -90,7 +96,8 @@ size_t mb_nnls_work_size(int m, int n)
 		(ints * sizeof(int) + sizeof(double) - 1) / sizeof(double);
 }
 
-static void carve(struct nnls *s, double *work)
+static void
+carve(struct nnls *s, double *work)
 {
 	size_t mm = (size_t)s->m, nn = (size_t)s->n, ld = (size_t)s->ld;
 	s->at = work;
@@ -107,7 +114,8 @@ static void carve(struct nnls *s, double *work)
 	s->state = s->pidx + ld;
 }
 
-static double dot(int len, const double *x, const double *y)
+static double
+dot(int len, const double *x, const double *y)
 {
 	double sum = 0;
 	for (int i = 0; i < len; i++)
@@ -118,7 +126,8 @@ static double dot(int len, const double *x, const double *y)
 #define R(s, i, j) ((s)->r_fac[(size_t)(i) * (size_t)(s)->ld + (size_t)(j)])
 
 /* out = G^-1 in on P, through R^T R = G (out may be in) */
-static void chol_solve(const struct nnls *s, const double *in, double *out)
+static void
+chol_solve(const struct nnls *s, const double *in, double *out)
 {
 	int p = s->p;
 	for (int i = 0; i < p; i++) {
@@ -137,7 +146,8 @@ static void chol_solve(const struct nnls *s, const double *in, double *out)
 
 /* Admits column t to P, extending R; returns -1 (P unchanged) if t is
  * numerically dependent on P. */
-static int add_column(struct nnls *s, int t)
+static int
+add_column(struct nnls *s, int t)
 {
 	int p = s->p, m = s->m;
 	if (p >= s->ld)
@@ -162,7 +172,8 @@ static int add_column(struct nnls *s, int t)
 }
 
 /* Removes position k from P, re-triangularising R with Givens rotations. */
-static void remove_position(struct nnls *s, int k)
+static void
+remove_position(struct nnls *s, int k)
 {
 	int p = s->p;
 	s->state[s->pidx[k]] = OUT;
@@ -190,7 +201,8 @@ static void remove_position(struct nnls *s, int k)
 }
 
 /* res = b - A_P z; returns the augmented row's 1 - sum(z) */
-static double residual(const struct nnls *s, const double *z)
+static double
+residual(const struct nnls *s, const double *z)
 {
 	int m = s->m;
 	memcpy(s->res, s->b, (size_t)m * sizeof *s->res);
@@ -207,7 +219,8 @@ static double residual(const struct nnls *s, const double *z)
 
 /* Least squares on P (with sum(z) = 1 when constrained) into s->z, one
  * refinement step included; returns lambda (0 when unconstrained). */
-static double solve_passive(struct nnls *s)
+static double
+solve_passive(struct nnls *s)
 {
 	int p = s->p;
 	double *z = s->z, *u = s->u, *v = s->v, *g = s->g;
@@ -233,8 +246,8 @@ static double solve_passive(struct nnls *s)
 	 * h = 1 - 1^T z, then the same solve for the correction */
 	double extra = residual(s, z);
 	for (int k = 0; k < p; k++)
-		g[k] = dot(s->m, s->at + (size_t)s->pidx[k] * s->m, s->res) +
-			s->rho * extra - lambda;
+		g[k] = dot(s->m, s->at + (size_t)s->pidx[k] * s->m, s->res) + s->rho * extra -
+			lambda;
 	chol_solve(s, g, g);
 	if (s->constrained) {
 		double sum_g = 0;
@@ -251,7 +264,8 @@ static double solve_passive(struct nnls *s)
 	return lambda;
 }
 
-static int active_set(struct nnls *s, double *x)
+static int
+active_set(struct nnls *s, double *x)
 {
 	int m = s->m, n = s->n;
 	int max_iter = 3 * n + 30;
@@ -283,14 +297,13 @@ static int active_set(struct nnls *s, double *x)
 		}
 		double extra = residual(s, s->z);
 		if (m > 0)
-			cblas_dgemv(CblasRowMajor, CblasNoTrans, n, m, 1.0, s->at, m,
-				s->res, 1, 0.0, s->w, 1);
+			cblas_dgemv(CblasRowMajor, CblasNoTrans, n, m, 1.0, s->at, m, s->res, 1,
+				0.0, s->w, 1);
 		else
 			memset(s->w, 0, (size_t)n * sizeof *s->w);
 		/* w is a sum of m + |P| products of size ~ colmax * (|b| +
 		 * colmax |x|_1); below this it is rounding, not a direction */
-		double tol = 10.0 * (m + n + 1) * DBL_EPSILON * colmax *
-			(bnorm + colmax * xsum);
+		double tol = 10.0 * (m + n + 1) * DBL_EPSILON * colmax * (bnorm + colmax * xsum);
 		int t = -1;
 		double wmax = tol;
 		for (int j = 0; j < n; j++) {
@@ -369,8 +382,8 @@ static int active_set(struct nnls *s, double *x)
 	return 0;
 }
 
-int mb_nnls(int m, int n, const double *a, const double *b, double *x,
-	int sum_to_one, double *work)
+int
+mb_nnls(int m, int n, const double *a, const double *b, double *x, int sum_to_one, double *work)
 {
 	if (m < 0 || n < 0)
 		mb_die("mb_nnls: bad matrix shape %d x %d", m, n);
@@ -386,8 +399,12 @@ int mb_nnls(int m, int n, const double *a, const double *b, double *x,
 	double *own = NULL;
 	if (work == NULL)
 		work = own = mb_mallocarray(mb_nnls_work_size(m, n), sizeof *work);
-	struct nnls s = { .m = m, .n = n, .ld = max_passive(m, n),
-		.constrained = sum_to_one != 0, .b = b, .p = 0 };
+	struct nnls s = { .m = m,
+		.n = n,
+		.ld = max_passive(m, n),
+		.constrained = sum_to_one != 0,
+		.b = b,
+		.p = 0 };
 	carve(&s, work);
 	double total2 = 0;
 	for (int i = 0; i < m; i++)

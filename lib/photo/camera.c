@@ -12,8 +12,7 @@
 #include "photo/mb-camera.h"
 
 void
-mb_camera_intrinsics(struct mb_camera *c, int width, int height, double focal_mm,
-	double sensor_mm)
+mb_camera_intrinsics(struct mb_camera *c, int width, int height, double focal_mm, double sensor_mm)
 {
 	c->width = width;
 	c->height = height;
@@ -34,7 +33,8 @@ mat3_mul(const double A[9], const double B[9], double C[9])
 {
 	for (int r = 0; r < 3; r++)
 		for (int k = 0; k < 3; k++)
-			C[3 * r + k] = A[3 * r] * B[k] + A[3 * r + 1] * B[3 + k] + A[3 * r + 2] * B[6 + k];
+			C[3 * r + k] = A[3 * r] * B[k] + A[3 * r + 1] * B[3 + k] +
+				A[3 * r + 2] * B[6 + k];
 }
 
 void
@@ -43,7 +43,8 @@ mb_camera_update(struct mb_camera *c)
 	/* H = K [r1 r2 t] A, A: (u, v, 1) -> (x, y, 1) */
 	double K[9] = { c->fx, 0, c->cx, 0, c->fy, c->cy, 0, 0, 1 };
 	double P[9], KP[9];
-	double A[9] = { c->sample[0], 0, -0.5 * c->sample[0], 0, c->sample[1], -0.5 * c->sample[1], 0, 0, 1 };
+	double A[9] = { c->sample[0], 0, -0.5 * c->sample[0], 0, c->sample[1], -0.5 * c->sample[1],
+		0, 0, 1 };
 	for (int r = 0; r < 3; r++) {
 		P[3 * r] = c->R[3 * r];
 		P[3 * r + 1] = c->R[3 * r + 1];
@@ -199,13 +200,13 @@ solve8(double A[8][9])
 static int
 inv3(const double M[9], double out[9])
 {
-	double a = M[0], b = M[1], c = M[2], d = M[3], e = M[4], f = M[5], g = M[6], h = M[7], i = M[8];
+	double a = M[0], b = M[1], c = M[2], d = M[3], e = M[4], f = M[5], g = M[6], h = M[7],
+	       i = M[8];
 	double det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g);
 	if (!(fabs(det) > 0) || !isfinite(det))
 		return -1;
-	double r[9] = { e * i - f * h, c * h - b * i, b * f - c * e,
-		f * g - d * i, a * i - c * g, c * d - a * f,
-		d * h - e * g, b * g - a * h, a * e - b * d };
+	double r[9] = { e * i - f * h, c * h - b * i, b * f - c * e, f * g - d * i, a * i - c * g,
+		c * d - a * f, d * h - e * g, b * g - a * h, a * e - b * d };
 	for (int k = 0; k < 9; k++)
 		out[k] = r[k] / det;
 	return 0;
@@ -299,7 +300,8 @@ refine_pose(struct mb_camera *c, const double corners[8])
 	for (int it = 0; it < 100 && cost > 1e-24; it++) {
 		double J[8][6], A[6][7], dist = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
 		for (int p = 0; p < 6; p++) {
-			double R2[9], t2[3], r2[8], h = p < 3 ? 1e-7 : 1e-7 * dist, w[3] = { 0, 0, 0 };
+			double R2[9], t2[3], r2[8], h = p < 3 ? 1e-7 : 1e-7 * dist,
+						    w[3] = { 0, 0, 0 };
 			memcpy(R2, R, sizeof R2);
 			memcpy(t2, t, sizeof t2);
 			if (p < 3) {
@@ -387,7 +389,8 @@ mb_camera_pose(struct mb_camera *c, const double corners[8])
 	static const double unit[8] = { 0, 0, 1, 0, 1, 1, 0, 1 };
 	double H[9], Ki[9], Ai[9], M[9], tmp[9], R0[9], U[9], S[3], Vt[9];
 	double K[9] = { c->fx, 0, c->cx, 0, c->fy, c->cy, 0, 0, 1 };
-	double A[9] = { c->sample[0], 0, -0.5 * c->sample[0], 0, c->sample[1], -0.5 * c->sample[1], 0, 0, 1 };
+	double A[9] = { c->sample[0], 0, -0.5 * c->sample[0], 0, c->sample[1], -0.5 * c->sample[1],
+		0, 0, 1 };
 	const char *err;
 	int sign = 0;
 
@@ -400,7 +403,8 @@ mb_camera_pose(struct mb_camera *c, const double corners[8])
 		return "degenerate: three of the four corners are collinear";
 	/* a convex quadrilateral: the turn at every corner has the same sign */
 	for (int k = 0; k < 4; k++) {
-		double t = cross3(corners + 2 * k, corners + 2 * ((k + 1) % 4), corners + 2 * ((k + 2) % 4));
+		double t = cross3(
+			corners + 2 * k, corners + 2 * ((k + 1) % 4), corners + 2 * ((k + 2) % 4));
 		int sg = t > 0 ? 1 : t < 0 ? -1 : 0;
 		if (sg == 0 || (sign && sg != sign))
 			return "degenerate: the corners do not form a convex quadrilateral";
@@ -494,7 +498,8 @@ mb_camera_load(const char *path, struct mb_camera *c)
 			mb_die("%s: line %d: too long", path, lineno);
 		if (lineno == 1) {
 			if (strcmp(line, "#?MBCAMERA 1") != 0)
-				mb_die("%s: not a camera calibration file (no #?MBCAMERA 1 line)", path);
+				mb_die("%s: not a camera calibration file (no #?MBCAMERA 1 line)",
+					path);
 			continue;
 		}
 		if (line[0] == '#' || line[0] == '\0')
@@ -502,12 +507,16 @@ mb_camera_load(const char *path, struct mb_camera *c)
 		if (!(eq = strchr(line, '=')))
 			mb_die("%s: line %d: not KEY=value", path, lineno);
 		*eq++ = '\0';
-#define NEED(n) do { if (parse_reals(eq, v, n) != 0) \
-	mb_die("%s: line %d: %s needs %d finite numbers", path, lineno, line, n); } while (0)
+#define NEED(n)                                                                                   \
+	do {                                                                                      \
+		if (parse_reals(eq, v, n) != 0)                                                   \
+			mb_die("%s: line %d: %s needs %d finite numbers", path, lineno, line, n); \
+	} while (0)
 		if (strcmp(line, "IMAGE") == 0) {
 			NEED(2);
-			if (!(v[0] >= 1 && v[0] <= MB_IMAGE_MAX_DIM && v[1] >= 1 && v[1] <= MB_IMAGE_MAX_DIM) ||
-			    v[0] != floor(v[0]) || v[1] != floor(v[1]))
+			if (!(v[0] >= 1 && v[0] <= MB_IMAGE_MAX_DIM && v[1] >= 1 &&
+				    v[1] <= MB_IMAGE_MAX_DIM) ||
+				v[0] != floor(v[0]) || v[1] != floor(v[1]))
 				mb_die("%s: line %d: bad image size", path, lineno);
 			c->width = (int)v[0];
 			c->height = (int)v[1];
@@ -556,8 +565,12 @@ mb_camera_load(const char *path, struct mb_camera *c)
 	if (lineno == 0)
 		mb_die("%s: empty file", path);
 	if (have != ALL)
-		mb_die("%s: missing %s", path, !(have & IMAGE) ? "IMAGE" : !(have & KK) ? "K" :
-			!(have & RR) ? "R" : !(have & TT) ? "T" : "SAMPLE");
+		mb_die("%s: missing %s", path,
+			!(have & IMAGE)        ? "IMAGE"
+				: !(have & KK) ? "K"
+				: !(have & RR) ? "R"
+				: !(have & TT) ? "T"
+					       : "SAMPLE");
 	/* R must be a rotation */
 	for (int a = 0; a < 3; a++)
 		for (int b = 0; b < 3; b++) {
@@ -586,14 +599,14 @@ mb_camera_save(const char *path, const struct mb_camera *c, const char *comment)
 		fprintf(fp, "# %s\n", comment);
 	fprintf(fp, "IMAGE=%d,%d\n", c->width, c->height);
 	fprintf(fp, "K=%.17g,%.17g,%.17g,%.17g\n", c->fx, c->fy, c->cx, c->cy);
-	fprintf(fp, "R=%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
-		R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8]);
+	fprintf(fp, "R=%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", R[0], R[1], R[2],
+		R[3], R[4], R[5], R[6], R[7], R[8]);
 	fprintf(fp, "T=%.17g,%.17g,%.17g\n", c->t[0], c->t[1], c->t[2]);
 	fprintf(fp, "SAMPLE=%.17g,%.17g\n", c->sample[0], c->sample[1]);
 	fprintf(fp, "VIEW=%.9g,%.9g,%.9g\n", c->view[0], c->view[1], c->view[2]);
 	fprintf(fp, "DISTANCE=%.9g\n", c->distance);
-	fprintf(fp, "HOMOGRAPHY=%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
-		H[0], H[1], H[2], H[3], H[4], H[5], H[6], H[7], H[8]);
+	fprintf(fp, "HOMOGRAPHY=%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", H[0],
+		H[1], H[2], H[3], H[4], H[5], H[6], H[7], H[8]);
 	if (c->has_corners)
 		fprintf(fp, "CORNERS=%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n", c->corners[0],
 			c->corners[1], c->corners[2], c->corners[3], c->corners[4], c->corners[5],

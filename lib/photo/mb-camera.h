@@ -18,16 +18,16 @@
 #define MB_CAMERA_H
 
 struct mb_camera {
-	int width, height;        /* image size, pixels */
-	double fx, fy, cx, cy;    /* intrinsics, pixels */
-	double R[9];              /* sample -> camera rotation, row-major */
-	double t[3];              /* sample origin in the camera frame, metres */
-	double sample[2];         /* SW, SH: the sample's size, metres */
+	int width, height;     /* image size, pixels */
+	double fx, fy, cx, cy; /* intrinsics, pixels */
+	double R[9];           /* sample -> camera rotation, row-major */
+	double t[3];           /* sample origin in the camera frame, metres */
+	double sample[2];      /* SW, SH: the sample's size, metres */
 	/* derived by mb_camera_update: */
-	double H[9];              /* (u, v, 1) -> pixel, homogeneous, H[8] = 1 */
-	double centre[3];         /* camera centre in the sample frame */
-	double view[3];           /* o*: unit, sample centre -> camera */
-	double distance;          /* |centre| */
+	double H[9];      /* (u, v, 1) -> pixel, homogeneous, H[8] = 1 */
+	double centre[3]; /* camera centre in the sample frame */
+	double view[3];   /* o*: unit, sample centre -> camera */
+	double distance;  /* |centre| */
 	/* optional: the mirror ball's image circle (centre, radius, pixels) */
 	int has_ball;
 	double ball[3];
@@ -38,8 +38,8 @@ struct mb_camera {
 
 /* Intrinsics from a focal length and a sensor width (mm), square pixels,
  * principal point at the image centre. */
-void mb_camera_intrinsics(struct mb_camera *c, int width, int height,
-	double focal_mm, double sensor_mm);
+void
+mb_camera_intrinsics(struct mb_camera *c, int width, int height, double focal_mm, double sensor_mm);
 /* Derives H, centre, view and distance from the pose. */
 void mb_camera_update(struct mb_camera *c);
 

@@ -15,7 +15,7 @@
 /* ---- frame streams ---- */
 
 void
-mb_frames_header(struct mbs_header *h, int width, int height, int bits)
+mb_framestream_header(struct mbs_header *h, int width, int height, int bits)
 {
 	mbs_set(h, "FRAME_WIDTH", "%d", width);
 	mbs_set(h, "FRAME_HEIGHT", "%d", height);
@@ -29,7 +29,7 @@ mb_frames_header(struct mbs_header *h, int width, int height, int bits)
 }
 
 void
-mb_frames_find(struct mb_frames *f, const struct mbs_header *h, const char *src)
+mb_framestream_find(struct mb_framestream *f, const struct mbs_header *h, const char *src)
 {
 	f->width = (int)mbs_need_int(h, "FRAME_WIDTH", 1, 16384, src);
 	f->height = (int)mbs_need_int(h, "FRAME_HEIGHT", 1, 16384, src);
@@ -93,7 +93,8 @@ mb_response_load(const char *path, struct mb_response *r)
 		}
 		if (!strncmp(line, "LEVELS=", 7)) {
 			if (mb_str_int(line + 7, 2, MB_RESPONSE_MAX_LEVELS, &v))
-				mb_die("%s: line %d: LEVELS must be in [2, %d]", path, lineno, MB_RESPONSE_MAX_LEVELS);
+				mb_die("%s: line %d: LEVELS must be in [2, %d]", path, lineno,
+					MB_RESPONSE_MAX_LEVELS);
 			levels = (int)v;
 			continue;
 		}
@@ -115,7 +116,8 @@ mb_response_load(const char *path, struct mb_response *r)
 	if (!bits || !levels)
 		mb_die("%s: no BITS or LEVELS", path);
 	if (levels != levels_of(bits))
-		mb_die("%s: LEVELS=%d does not suit BITS=%d (expected %d)", path, levels, bits, levels_of(bits));
+		mb_die("%s: LEVELS=%d does not suit BITS=%d (expected %d)", path, levels, bits,
+			levels_of(bits));
 	if (k != levels)
 		mb_die("%s: %d of %d levels", path, k, levels);
 	r->bits = bits;
@@ -150,8 +152,8 @@ hat(int k, int levels)
 }
 
 int
-mb_response_recover(struct mb_response *r, int bits, size_t nsamp, int nexp,
-	const uint16_t *z, const double *t, double lambda)
+mb_response_recover(struct mb_response *r, int bits, size_t nsamp, int nexp, const uint16_t *z,
+	const double *t, double lambda)
 {
 	int L = levels_of(bits), shift = bits > 8 ? bits - 8 : 0;
 	if (nexp < 2 || nsamp < 2)
@@ -230,11 +232,14 @@ mb_merger_init(struct mb_merger *m, const struct mb_response *r, double low, dou
 			m->x[z] = (float)(z / top);
 		} else {
 			double p = (z + 0.5) / s - 0.5;
-			if (p < 0) p = 0;
-			if (p > r->levels - 1) p = r->levels - 1;
+			if (p < 0)
+				p = 0;
+			if (p > r->levels - 1)
+				p = r->levels - 1;
 			int k = (int)floor(p);
 			double f = p - k;
-			double g = k + 1 < r->levels ? (1 - f) * r->g[k] + f * r->g[k + 1] : r->g[k];
+			double g = k + 1 < r->levels ? (1 - f) * r->g[k] + f * r->g[k + 1]
+						     : r->g[k];
 			m->x[z] = (float)exp(g);
 		}
 		/* a hat between the noise floor and saturation, zero outside */
@@ -254,20 +259,23 @@ mb_merger_free(struct mb_merger *m)
 }
 
 void
-mb_merge(const struct mb_merger *m, int nexp, const uint16_t *const *frames,
-	const double *t, size_t npix, float *radiance, uint8_t *flags)
+mb_merge(const struct mb_merger *m, int nexp, const uint16_t *const *frames, const double *t,
+	size_t npix, float *radiance, uint8_t *flags)
 {
 	int jshort = 0, jlong = 0;
 	for (int j = 1; j < nexp; j++) {
-		if (t[j] < t[jshort]) jshort = j;
-		if (t[j] > t[jlong]) jlong = j;
+		if (t[j] < t[jshort])
+			jshort = j;
+		if (t[j] > t[jlong])
+			jlong = j;
 	}
 	uint16_t zmax = (uint16_t)((1u << m->bits) - 1);
 	for (size_t p = 0; p < npix; p++) {
 		double num = 0, den = 0;
 		for (int j = 0; j < nexp; j++) {
 			uint16_t z = frames[j][p];
-			if (z > zmax) z = zmax;
+			if (z > zmax)
+				z = zmax;
 			double w = m->w[z];
 			num += w * m->x[z];
 			den += w * t[j];
@@ -278,13 +286,15 @@ mb_merge(const struct mb_merger *m, int nexp, const uint16_t *const *frames,
 			e = num / den;
 		} else {
 			uint16_t zs = frames[jshort][p];
-			if (zs > zmax) zs = zmax;
+			if (zs > zmax)
+				zs = zmax;
 			if (zs >= m->hi) {
 				flag = MB_HDR_SATURATED;
 				e = m->x[zs] / t[jshort];
 			} else {
 				uint16_t zl = frames[jlong][p];
-				if (zl > zmax) zl = zmax;
+				if (zl > zmax)
+					zl = zmax;
 				flag = MB_HDR_DARK;
 				e = m->x[zl] / t[jlong];
 			}

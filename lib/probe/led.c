@@ -18,8 +18,8 @@
 #include "probe/mb-capture.h"
 
 struct mb_leds {
-	int fd;              /* serial, or -1 */
-	char *cmd;           /* hook, or NULL */
+	int fd;    /* serial, or -1 */
+	char *cmd; /* hook, or NULL */
 	char *name;
 	double timeout;
 	int count;
@@ -45,7 +45,7 @@ read_line(struct mb_leds *l, double deadline, char *line, size_t n)
 			return 1;
 		}
 		if (l->have == sizeof l->buf)
-			l->have = 0;   /* a line too long to be ours: drop it */
+			l->have = 0; /* a line too long to be ours: drop it */
 		double left = deadline - mb_monotonic();
 		if (left <= 0)
 			return 0;
@@ -91,7 +91,8 @@ transact(struct mb_leds *l, const char *cmd, char *reply, size_t rn, char *err, 
 	for (;;) {
 		int rc = read_line(l, deadline, line, sizeof line);
 		if (rc == 0) {
-			snprintf(err, errlen, "%s: no acknowledgement of '%s' within %g s", l->name, cmd, l->timeout);
+			snprintf(err, errlen, "%s: no acknowledgement of '%s' within %g s", l->name,
+				cmd, l->timeout);
 			return -1;
 		}
 		if (rc < 0) {
@@ -138,7 +139,8 @@ mb_leds_open_serial(const char *device, double timeout)
 	if (transact(l, "?", reply, sizeof reply, err, sizeof err))
 		mb_die("%s", err);
 	int version = 0, count = 0;
-	if (sscanf(reply, "MBLED %d %d", &version, &count) != 2 || version != 1 || count < 1 || count > 64)
+	if (sscanf(reply, "MBLED %d %d", &version, &count) != 2 || version != 1 || count < 1 ||
+		count > 64)
 		mb_die("%s: not an mb LED controller (it answers '%s')", device, reply);
 	l->count = count;
 	return l;
@@ -194,8 +196,8 @@ run_hook(struct mb_leds *l, const char *a1, const char *a2, char *err, size_t er
 		if (mb_monotonic() > deadline) {
 			kill(pid, SIGKILL);
 			waitpid(pid, &status, 0);
-			snprintf(err, errlen, "--led-cmd: '%s %s' did not finish within %g s", a1, a2 ? a2 : "",
-				l->timeout);
+			snprintf(err, errlen, "--led-cmd: '%s %s' did not finish within %g s", a1,
+				a2 ? a2 : "", l->timeout);
 			return -1;
 		}
 		struct timespec ts = { 0, 200000 };

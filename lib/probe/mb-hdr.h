@@ -13,16 +13,16 @@ struct mbs_header;
 struct mbs_field;
 
 /* ---- frame streams: one record per kept camera frame ---- */
-struct mb_frames {
+struct mb_framestream {
 	int width, height, bits;
 	size_t npix;
 	const struct mbs_field *point, *led, *exposure, *timestamp, *sequence, *pixels;
 };
 /* FRAME_WIDTH, FRAME_HEIGHT, BITS and the fields point i32, led i32,
  * exposure f64, timestamp f64, sequence u32, pixels u16[w*h]. */
-void mb_frames_header(struct mbs_header *h, int width, int height, int bits);
+void mb_framestream_header(struct mbs_header *h, int width, int height, int bits);
 /* Finds them in a parsed header; dies "src: ..." when absent or malformed. */
-void mb_frames_find(struct mb_frames *f, const struct mbs_header *h, const char *src);
+void mb_framestream_find(struct mb_framestream *f, const struct mbs_header *h, const char *src);
 
 /* ---- response curves ---- */
 #define MB_RESPONSE_MAX_LEVELS 256
@@ -33,7 +33,7 @@ void mb_frames_find(struct mb_frames *f, const struct mbs_header *h, const char 
  */
 struct mb_response {
 	int bits, levels;
-	int linear;                   /* 1: the identity; g unused */
+	int linear; /* 1: the identity; g unused */
 	double g[MB_RESPONSE_MAX_LEVELS];
 };
 void mb_response_linear(struct mb_response *r, int bits);
@@ -49,16 +49,16 @@ void mb_response_save(const char *path, const struct mb_response *r);
  * has the g of a linear camera (full scale = relative exposure 1).  Returns 0 or -1 (the
  * system was singular: too few samples or one exposure only).
  */
-int mb_response_recover(struct mb_response *r, int bits, size_t nsamp, int nexp,
-	const uint16_t *z, const double *t, double lambda);
+int mb_response_recover(struct mb_response *r, int bits, size_t nsamp, int nexp, const uint16_t *z,
+	const double *t, double lambda);
 
 /* ---- merging ---- */
 enum { MB_HDR_OK = 0, MB_HDR_SATURATED = 1, MB_HDR_DARK = 2 };
 struct mb_merger {
 	int bits;
-	float *x;    /* 2^bits: relative exposure of each sample value */
-	float *w;    /* 2^bits: weight of each sample value */
-	uint16_t lo, hi;   /* below lo: noise floor; at or above hi: saturated */
+	float *x;        /* 2^bits: relative exposure of each sample value */
+	float *w;        /* 2^bits: weight of each sample value */
+	uint16_t lo, hi; /* below lo: noise floor; at or above hi: saturated */
 };
 /* low and high are fractions of full scale (noise floor, saturation). */
 void mb_merger_init(struct mb_merger *m, const struct mb_response *r, double low, double high);
@@ -70,7 +70,7 @@ void mb_merger_free(struct mb_merger *m);
  * exposure's estimate, flagged MB_HDR_SATURATED if it is saturated, else the
  * longest's, flagged MB_HDR_DARK.  flags may be NULL.
  */
-void mb_merge(const struct mb_merger *m, int nexp, const uint16_t *const *frames,
-	const double *t, size_t npix, float *radiance, uint8_t *flags);
+void mb_merge(const struct mb_merger *m, int nexp, const uint16_t *const *frames, const double *t,
+	size_t npix, float *radiance, uint8_t *flags);
 
 #endif

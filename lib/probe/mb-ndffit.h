@@ -6,7 +6,7 @@
  *
  * The slices of one point are the n_l reflectance images rho(o(u), i_l) of
  * formats/mbslice.5 on the S x S crop of the condenser disc; the view o(u) of
- * every crop pixel comes from the device (mb-condenser.h).  man/mb-ndf.1
+ * every crop pixel comes from the device (mb-device.h).  man/mb-ndf.1
  * gives the algorithm and the choices made where the paper is silent.
  */
 #ifndef MB_NDFFIT_H
@@ -19,15 +19,15 @@
 struct mb_device;
 
 struct mb_ndffit_opts {
-	int res;              /* NDF resolution (MB_NDF_RES_DEFAULT) */
-	int iters;            /* NDF/shadowing rounds before eta (3) */
-	double eta;           /* > 1: fixed index of refraction; 0: optimised */
-	double eta0;          /* where the optimisation starts (1.33) */
-	double eta_none;      /* what is kept when the data do not determine eta (1.5) */
-	int box;              /* half-width of the minimum filter's box (2: 5x5) */
-	double prior;         /* bilinear weight at which a cell counts as covered (0.5) */
-	double max_residual;  /* a fit whose relative residual exceeds this fails (0.25) */
-	double eta_gain;      /* the fitted eta is kept only if it lowers the residual
+	int res;             /* NDF resolution (MB_NDF_RES_DEFAULT) */
+	int iters;           /* NDF/shadowing rounds before eta (3) */
+	double eta;          /* > 1: fixed index of refraction; 0: optimised */
+	double eta0;         /* where the optimisation starts (1.33) */
+	double eta_none;     /* what is kept when the data do not determine eta (1.5) */
+	int box;             /* half-width of the minimum filter's box (2: 5x5) */
+	double prior;        /* bilinear weight at which a cell counts as covered (0.5) */
+	double max_residual; /* a fit whose relative residual exceeds this fails (0.25) */
+	double eta_gain;     /* the fitted eta is kept only if it lowers the residual
 	                       * near the lobe by this fraction (0.005); else eta_none */
 };
 void mb_ndffit_defaults(struct mb_ndffit_opts *o);
@@ -43,19 +43,19 @@ struct mb_ndffit_slice {
 
 /* What the fit found besides the representative. */
 struct mb_ndffit_info {
-	double residual;      /* sum (rho - model)^2 / sum rho^2 over the samples used */
-	double eta_gain;      /* what the best eta gained over eta0 near the lobe */
-	double covered;       /* fraction of the NDF's cells the data cover */
-	long samples;         /* samples used */
-	double lobe[3];       /* the fill lobe: GGX ax, ay, angle (radians) */
-	int lobe_kind;        /* MB_NDF_GGX or MB_NDF_BECKMANN */
+	double residual; /* sum (rho - model)^2 / sum rho^2 over the samples used */
+	double eta_gain; /* what the best eta gained over eta0 near the lobe */
+	double covered;  /* fraction of the NDF's cells the data cover */
+	long samples;    /* samples used */
+	double lobe[3];  /* the fill lobe: GGX ax, ay, angle (radians) */
+	int lobe_kind;   /* MB_NDF_GGX or MB_NDF_BECKMANN */
 };
 
 struct mb_ndffit;
 /* A fitter for slices of S x S pixels whose top-left pixel is frame pixel
  * (x0, y0) of device d (copied). */
-struct mb_ndffit *mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0,
-	const struct mb_ndffit_opts *o);
+struct mb_ndffit *
+mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_ndffit_opts *o);
 void mb_ndffit_free(struct mb_ndffit *f);
 /*
  * Fits one point from its n slices of `channels` (1 or 3) channels into b

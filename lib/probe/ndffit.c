@@ -24,15 +24,14 @@
 #include "core/mb-core.h"
 #include "stream/mbs.h"
 #include "brdf/mb-brdf.h"
-#include "probe/mb-condenser.h"
+#include "probe/mb-device.h"
 #include "probe/mb-ndffit.h"
 
-#define PI 3.14159265358979323846
 #define ETA_LO 1.05
-#define ETA_HI 2.5      /* the dielectrics: diamond is 2.42 */
-#define ETA_SIGNAL 0.01 /* ... in the cells above 1% of the peak */
+#define ETA_HI 2.5        /* the dielectrics: diamond is 2.42 */
+#define ETA_SIGNAL 0.01   /* ... in the cells above 1% of the peak */
 #define DIFFUSE_ONLY 1e-6 /* specular energy below this share: diffuse */
-#define COARSE 50        /* the fill lobe is fitted on about 50 x 50 cells */
+#define COARSE 50         /* the fill lobe is fitted on about 50 x 50 cells */
 
 void
 mb_ndffit_defaults(struct mb_ndffit_opts *o)
@@ -55,14 +54,14 @@ struct ledcache {
 	double dir[3];
 	int n;
 	int *pix;
-	int *idx;        /* 4 per sample */
-	float *w;        /* 4 per sample */
+	int *idx; /* 4 per sample */
+	float *w; /* 4 per sample */
 	float *oh;
 };
 
 struct etasample {
-	float y, oh, q;     /* q = 1 / (pi P(o) P(i)) */
-	int cell;           /* compact index */
+	float y, oh, q; /* q = 1 / (pi P(o) P(i)) */
+	int cell;       /* compact index */
 };
 
 struct etaset {
@@ -76,18 +75,18 @@ struct etaset {
 struct mb_ndffit {
 	struct mb_ndffit_opts o;
 	int S, R, nin;
-	int *inside;              /* crop pixels inside the disc */
-	double *view;             /* 3 per crop pixel */
-	double *cellh;            /* 3 per table cell: its centre direction */
+	int *inside;   /* crop pixels inside the disc */
+	double *view;  /* 3 per crop pixel */
+	double *cellh; /* 3 per table cell: its centre direction */
 	int ncache;
 	struct ledcache cache[MB_DEVICE_MAX_LEDS];
 	/* per point */
-	double *num, *den, *den2, *fill;   /* sum w y a, sum w, sum w a^2 */
-	float *ohcell;            /* per cell: the least o.h of the samples reaching it */
-	float *po;                /* P(o) per crop pixel */
-	float *ys[MB_DEVICE_MAX_LEDS]; /* specular sum per sample; NAN unused */
-	int cb, cg;               /* coarse block size and grid */
-	double *cd, *cw, *ch;     /* coarse data, weight, centre direction */
+	double *num, *den, *den2, *fill; /* sum w y a, sum w, sum w a^2 */
+	float *ohcell;                   /* per cell: the least o.h of the samples reaching it */
+	float *po;                       /* P(o) per crop pixel */
+	float *ys[MB_DEVICE_MAX_LEDS];   /* specular sum per sample; NAN unused */
+	int cb, cg;                      /* coarse block size and grid */
+	double *cd, *cw, *ch;            /* coarse data, weight, centre direction */
 	double lobe[3];
 	int lobe_kind;
 	/* scratch, made once: the minimum filter's summed-area tables, a
@@ -107,15 +106,31 @@ bilinear(int R, double u, double v, int idx[4], float w[4])
 	double x = u * R - 0.5, y = v * R - 0.5;
 	int i0 = (int)floor(x), j0 = (int)floor(y);
 	double fx = x - i0, fy = y - j0;
-	if (i0 < 0) { i0 = 0; fx = 0; }
-	if (j0 < 0) { j0 = 0; fy = 0; }
-	if (i0 > R - 1) { i0 = R - 1; fx = 0; }
-	if (j0 > R - 1) { j0 = R - 1; fy = 0; }
+	if (i0 < 0) {
+		i0 = 0;
+		fx = 0;
+	}
+	if (j0 < 0) {
+		j0 = 0;
+		fy = 0;
+	}
+	if (i0 > R - 1) {
+		i0 = R - 1;
+		fx = 0;
+	}
+	if (j0 > R - 1) {
+		j0 = R - 1;
+		fy = 0;
+	}
 	int i1 = i0 + 1 < R ? i0 + 1 : i0, j1 = j0 + 1 < R ? j0 + 1 : j0;
-	idx[0] = j0 * R + i0; w[0] = (float)((1 - fx) * (1 - fy));
-	idx[1] = j0 * R + i1; w[1] = (float)(fx * (1 - fy));
-	idx[2] = j1 * R + i0; w[2] = (float)((1 - fx) * fy);
-	idx[3] = j1 * R + i1; w[3] = (float)(fx * fy);
+	idx[0] = j0 * R + i0;
+	w[0] = (float)((1 - fx) * (1 - fy));
+	idx[1] = j0 * R + i1;
+	w[1] = (float)(fx * (1 - fy));
+	idx[2] = j1 * R + i0;
+	w[2] = (float)((1 - fx) * fy);
+	idx[3] = j1 * R + i1;
+	w[3] = (float)(fx * fy);
 }
 
 static struct ledcache *
@@ -123,7 +138,7 @@ led_samples(struct mb_ndffit *f, const double dir[3])
 {
 	for (int k = 0; k < f->ncache; k++)
 		if (f->cache[k].dir[0] == dir[0] && f->cache[k].dir[1] == dir[1] &&
-		    f->cache[k].dir[2] == dir[2])
+			f->cache[k].dir[2] == dir[2])
 			return &f->cache[k];
 	if (f->ncache == MB_DEVICE_MAX_LEDS)
 		return NULL;
@@ -174,7 +189,8 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 	f->cellh = mb_mallocarray(3 * R2, sizeof *f->cellh);
 	for (int j = 0; j < f->R; j++)
 		for (int i = 0; i < f->R; i++)
-			mb_sc_to_dir((i + 0.5) / f->R, (j + 0.5) / f->R, f->cellh + 3 * ((size_t)j * f->R + i));
+			mb_sc_to_dir((i + 0.5) / f->R, (j + 0.5) / f->R,
+				f->cellh + 3 * ((size_t)j * f->R + i));
 	f->num = mb_mallocarray(R2, sizeof *f->num);
 	f->den = mb_mallocarray(R2, sizeof *f->den);
 	f->den2 = mb_mallocarray(R2, sizeof *f->den2);
@@ -197,7 +213,8 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 	f->ch = mb_mallocarray(3 * G2, sizeof *f->ch);
 	for (int j = 0; j < f->cg; j++)
 		for (int i = 0; i < f->cg; i++) {
-			double u = fmin(1, (i + 0.5) * f->cb / f->R), v = fmin(1, (j + 0.5) * f->cb / f->R);
+			double u = fmin(1, (i + 0.5) * f->cb / f->R),
+			       v = fmin(1, (j + 0.5) * f->cb / f->R);
 			mb_sc_to_dir(u, v, f->ch + 3 * ((size_t)j * f->cg + i));
 		}
 	return f;
@@ -243,8 +260,8 @@ mb_ndffit_free(struct mb_ndffit *f)
 /* min over the crop of the mean of channel c over a (2b+1)^2 box of usable
  * pixels (boxes at least half usable); HUGE_VAL if there is none */
 static double
-box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, int c,
-	double *sum, int *cnt)
+box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, int c, double *sum,
+	int *cnt)
 {
 	int S = f->S, b = f->o.box, S1 = S + 1;
 	/* summed-area tables of value and count */
@@ -278,7 +295,8 @@ box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, int c
 			if (n < need)
 				continue;
 			double v = (sum[(size_t)j1 * S1 + i1] - sum[(size_t)j0 * S1 + i1] -
-				sum[(size_t)j1 * S1 + i0] + sum[(size_t)j0 * S1 + i0]) / n;
+					   sum[(size_t)j1 * S1 + i0] + sum[(size_t)j0 * S1 + i0]) /
+				n;
 			if (v < best)
 				best = v;
 		}
@@ -304,7 +322,7 @@ lobe_set(struct lobe *l, int kind, const double p[3])
 	l->ay = exp(p[1]);
 	l->ca = cos(p[2]);
 	l->sa = sin(p[2]);
-	l->norm = 1 / (PI * l->ax * l->ay);
+	l->norm = 1 / (MB_PI * l->ax * l->ay);
 }
 
 static double
@@ -362,9 +380,13 @@ lobe_search(const struct mb_ndffit *f, int kind, double p[3], int maxeval)
 		/* order: best first */
 		for (int a = 1; a < 4; a++)
 			for (int b = a; b > 0 && fx[b] < fx[b - 1]; b--) {
-				double t = fx[b]; fx[b] = fx[b - 1]; fx[b - 1] = t;
+				double t = fx[b];
+				fx[b] = fx[b - 1];
+				fx[b - 1] = t;
 				for (int q = 0; q < 3; q++) {
-					t = x[b][q]; x[b][q] = x[b - 1][q]; x[b - 1][q] = t;
+					t = x[b][q];
+					x[b][q] = x[b - 1][q];
+					x[b - 1][q] = t;
 				}
 			}
 		if (fx[3] - fx[0] <= 1e-9 * fabs(fx[0]))
@@ -382,17 +404,24 @@ lobe_search(const struct mb_ndffit *f, int kind, double p[3], int maxeval)
 				e[q] = c[q] + 2 * (c[q] - x[3][q]);
 			double fe = lobe_cost(f, kind, e, &sc);
 			ev++;
-			if (fe < fr) { memcpy(x[3], e, sizeof e); fx[3] = fe; }
-			else { memcpy(x[3], r, sizeof r); fx[3] = fr; }
+			if (fe < fr) {
+				memcpy(x[3], e, sizeof e);
+				fx[3] = fe;
+			} else {
+				memcpy(x[3], r, sizeof r);
+				fx[3] = fr;
+			}
 		} else if (fr < fx[2]) {
-			memcpy(x[3], r, sizeof r); fx[3] = fr;
+			memcpy(x[3], r, sizeof r);
+			fx[3] = fr;
 		} else {
 			for (int q = 0; q < 3; q++)
 				k[q] = c[q] + 0.5 * (x[3][q] - c[q]);
 			double fk = lobe_cost(f, kind, k, &sc);
 			ev++;
 			if (fk < fx[3]) {
-				memcpy(x[3], k, sizeof k); fx[3] = fk;
+				memcpy(x[3], k, sizeof k);
+				fx[3] = fk;
 			} else {
 				for (int v = 1; v < 4; v++) {
 					for (int q = 0; q < 3; q++)
@@ -446,8 +475,11 @@ fit_fill(struct mb_ndffit *f, int first)
 		 * alpha^2 / 2 along each axis) */
 		double p[3] = { log(0.2), log(0.2), 0 };
 		if (m0 > 0) {
-			mxx /= m0; myy /= m0; mxy /= m0;
-			double tr = mxx + myy, dt = sqrt(fmax(0, (mxx - myy) * (mxx - myy) / 4 + mxy * mxy));
+			mxx /= m0;
+			myy /= m0;
+			mxy /= m0;
+			double tr = mxx + myy,
+			       dt = sqrt(fmax(0, (mxx - myy) * (mxx - myy) / 4 + mxy * mxy));
 			double l1 = tr / 2 + dt, l2 = fmax(tr / 2 - dt, 0);
 			p[0] = log(fmin(1.5, fmax(0.005, sqrt(2 * l1))));
 			p[1] = log(fmin(1.5, fmax(0.005, sqrt(2 * l2))));
@@ -478,7 +510,7 @@ fit_fill(struct mb_ndffit *f, int first)
 struct point {
 	int n;
 	struct ledcache *led[MB_DEVICE_MAX_LEDS];
-	double pi[MB_DEVICE_MAX_LEDS];    /* P(i_l) */
+	double pi[MB_DEVICE_MAX_LEDS]; /* P(i_l) */
 };
 
 /* num, den, den2 := the bilinear sums of the samples
@@ -497,7 +529,8 @@ splat(struct mb_ndffit *f, const struct point *pt, double eta)
 		for (int s = 0; s < c->n; s++) {
 			if (isnan(y[s]))
 				continue;
-			double a = mb_fresnel(eta, c->oh[s]) / (PI * f->po[c->pix[s]] * pt->pi[l]);
+			double a = mb_fresnel(eta, c->oh[s]) /
+				(MB_PI * f->po[c->pix[s]] * pt->pi[l]);
 			double ya = y[s] * a, aa = a * a;
 			const int *id = c->idx + 4 * s;
 			const float *w = c->w + 4 * s;
@@ -604,7 +637,7 @@ eta_collect(struct mb_ndffit *f, const struct point *pt)
 			struct etasample *x = &e->s[e->n++];
 			x->y = y[s];
 			x->oh = c->oh[s];
-			x->q = (float)(1 / (PI * f->po[c->pix[s]] * pt->pi[l]));
+			x->q = (float)(1 / (MB_PI * f->po[c->pix[s]] * pt->pi[l]));
 			x->cell = cell;
 			e->syy += (double)y[s] * y[s];
 		}
@@ -638,11 +671,15 @@ eta_search(const struct etaset *e)
 	double fb = eta_cost(e, b), fc = eta_cost(e, c);
 	while (d - a > 0.002) {
 		if (fb <= fc) {
-			d = c; c = b; fc = fb;
+			d = c;
+			c = b;
+			fc = fb;
 			b = d - g * (d - a);
 			fb = eta_cost(e, b);
 		} else {
-			a = b; b = c; fb = fc;
+			a = b;
+			b = c;
+			fb = fc;
 			c = a + g * (d - a);
 			fc = eta_cost(e, c);
 		}
@@ -660,7 +697,7 @@ model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const flo
 	const int *id = c->idx + 4 * k;
 	const float *w = c->w + 4 * k;
 	double d = w[0] * t[id[0]] + w[1] * t[id[1]] + w[2] * t[id[2]] + w[3] * t[id[3]];
-	return d * mb_fresnel(eta, c->oh[k]) / (PI * f->po[c->pix[k]] * pt->pi[l]);
+	return d * mb_fresnel(eta, c->oh[k]) / (MB_PI * f->po[c->pix[k]] * pt->pi[l]);
 }
 
 /* Over the used samples with the model m of table t: without c_s, the sums
@@ -775,7 +812,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 		/* no specular to speak of: a diffuse (or black) BRDF, c_s = 0 and
 		 * the cosine NDF so that the record stays valid */
 		for (size_t c = 0; c < R2; c++)
-			b->ndf.lev[0][c] = (float)(1 / PI);
+			b->ndf.lev[0][c] = (float)(1 / MB_PI);
 		mb_ndf_normalize(&b->ndf);
 		mb_brdf_prepare(b);
 		for (int c = 0; c < 3; c++)
@@ -819,7 +856,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 		 * the cell, degrees */
 		cov[c] = 0;
 		if (f->den[c] >= f->o.prior && f->ohcell[c] <= 1) {
-			double td = acos(fmax(0, f->ohcell[c])) * 180 / PI;
+			double td = acos(fmax(0, f->ohcell[c])) * 180 / MB_PI;
 			cov[c] = (uint8_t)(1 + fmin(89, floor(td + 0.5)));
 			ncov++;
 		}

@@ -35,18 +35,23 @@ xioctl(int fd, unsigned long req, void *arg)
 }
 
 uint32_t
-mb_cam_fourcc(const char *name)
+mb_v4l2_fourcc(const char *name)
 {
-	if (!strcmp(name, "GREY")) return V4L2_PIX_FMT_GREY;
-	if (!strcmp(name, "Y16")) return V4L2_PIX_FMT_Y16;
-	if (!strcmp(name, "YUYV")) return V4L2_PIX_FMT_YUYV;
-	if (!strcmp(name, "SBGGR8")) return V4L2_PIX_FMT_SBGGR8;
-	if (!strcmp(name, "SBGGR16")) return V4L2_PIX_FMT_SBGGR16;
+	if (!strcmp(name, "GREY"))
+		return V4L2_PIX_FMT_GREY;
+	if (!strcmp(name, "Y16"))
+		return V4L2_PIX_FMT_Y16;
+	if (!strcmp(name, "YUYV"))
+		return V4L2_PIX_FMT_YUYV;
+	if (!strcmp(name, "SBGGR8"))
+		return V4L2_PIX_FMT_SBGGR8;
+	if (!strcmp(name, "SBGGR16"))
+		return V4L2_PIX_FMT_SBGGR16;
 	return 0;
 }
 
 void
-mb_cam_open(struct mb_cam *c, const char *path, uint32_t fourcc, int width, int height)
+mb_v4l2_open(struct mb_v4l2 *c, const char *path, uint32_t fourcc, int width, int height)
 {
 	memset(c, 0, sizeof *c);
 	c->path = path;
@@ -57,7 +62,8 @@ mb_cam_open(struct mb_cam *c, const char *path, uint32_t fourcc, int width, int 
 	memset(&cap, 0, sizeof cap);
 	if (xioctl(c->fd, VIDIOC_QUERYCAP, &cap))
 		mb_die("%s: not a V4L2 device (VIDIOC_QUERYCAP):", path);
-	uint32_t caps = cap.capabilities & V4L2_CAP_DEVICE_CAPS ? cap.device_caps : cap.capabilities;
+	uint32_t caps = cap.capabilities & V4L2_CAP_DEVICE_CAPS ? cap.device_caps
+								: cap.capabilities;
 	if (!(caps & V4L2_CAP_VIDEO_CAPTURE))
 		mb_die("%s: not a video capture device", path);
 	if (!(caps & V4L2_CAP_STREAMING))
@@ -79,20 +85,24 @@ mb_cam_open(struct mb_cam *c, const char *path, uint32_t fourcc, int width, int 
 	if (xioctl(c->fd, VIDIOC_S_FMT, &f))
 		mb_die("%s: VIDIOC_S_FMT:", path);
 	if (f.fmt.pix.pixelformat != fourcc)
-		mb_die("%s: the device does not offer the pixel format %.4s", path, (const char *)&fourcc);
-	if (width > 0 && (f.fmt.pix.width != (uint32_t)width || f.fmt.pix.height != (uint32_t)height))
-		mb_die("%s: the device gives %ux%u, not %dx%d", path, f.fmt.pix.width, f.fmt.pix.height,
-			width, height);
+		mb_die("%s: the device does not offer the pixel format %.4s", path,
+			(const char *)&fourcc);
+	if (width > 0 &&
+		(f.fmt.pix.width != (uint32_t)width || f.fmt.pix.height != (uint32_t)height))
+		mb_die("%s: the device gives %ux%u, not %dx%d", path, f.fmt.pix.width,
+			f.fmt.pix.height, width, height);
 	c->fourcc = fourcc;
 	c->width = (int)f.fmt.pix.width;
 	c->height = (int)f.fmt.pix.height;
 	c->bytesperline = (int)f.fmt.pix.bytesperline;
 	c->sizeimage = f.fmt.pix.sizeimage;
 	int bpp = fourcc == V4L2_PIX_FMT_Y16 || fourcc == V4L2_PIX_FMT_YUYV ||
-		fourcc == V4L2_PIX_FMT_SBGGR16 ? 2 : 1;
+			fourcc == V4L2_PIX_FMT_SBGGR16
+		? 2
+		: 1;
 	if (c->bytesperline < c->width * bpp || c->sizeimage < (size_t)c->bytesperline * c->height)
-		mb_die("%s: inconsistent format (bytesperline %d, sizeimage %zu)", path, c->bytesperline,
-			c->sizeimage);
+		mb_die("%s: inconsistent format (bytesperline %d, sizeimage %zu)", path,
+			c->bytesperline, c->sizeimage);
 
 	struct v4l2_streamparm p;
 	memset(&p, 0, sizeof p);
@@ -114,11 +124,13 @@ mb_cam_open(struct mb_cam *c, const char *path, uint32_t fourcc, int width, int 
 }
 
 double
-mb_cam_set_exposure(struct mb_cam *c, double seconds)
+mb_v4l2_set_exposure(struct mb_v4l2 *c, double seconds)
 {
 	long units = lround(seconds * 1e4);
-	if (units < c->exp_min) units = c->exp_min;
-	if (units > c->exp_max) units = c->exp_max;
+	if (units < c->exp_min)
+		units = c->exp_min;
+	if (units > c->exp_max)
+		units = c->exp_max;
 	struct v4l2_control ctl = { V4L2_CID_EXPOSURE_ABSOLUTE, (int32_t)units };
 	if (xioctl(c->fd, VIDIOC_S_CTRL, &ctl))
 		mb_die("%s: cannot set the exposure:", c->path);
@@ -126,7 +138,7 @@ mb_cam_set_exposure(struct mb_cam *c, double seconds)
 }
 
 void
-mb_cam_set_gain(struct mb_cam *c, int gain)
+mb_v4l2_set_gain(struct mb_v4l2 *c, int gain)
 {
 	struct v4l2_control ctl = { V4L2_CID_GAIN, gain };
 	if (xioctl(c->fd, VIDIOC_S_CTRL, &ctl))
@@ -134,25 +146,25 @@ mb_cam_set_gain(struct mb_cam *c, int gain)
 }
 
 int
-mb_cam_get_gain(struct mb_cam *c)
+mb_v4l2_get_gain(struct mb_v4l2 *c)
 {
 	struct v4l2_control ctl = { V4L2_CID_GAIN, 0 };
 	return xioctl(c->fd, VIDIOC_G_CTRL, &ctl) ? -1 : ctl.value;
 }
 
 void
-mb_cam_start(struct mb_cam *c)
+mb_v4l2_start(struct mb_v4l2 *c)
 {
 	struct v4l2_requestbuffers rb;
 	memset(&rb, 0, sizeof rb);
-	rb.count = MB_CAM_BUFFERS;
+	rb.count = MB_V4L2_BUFFERS;
 	rb.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
 	rb.memory = V4L2_MEMORY_MMAP;
 	if (xioctl(c->fd, VIDIOC_REQBUFS, &rb))
 		mb_die("%s: VIDIOC_REQBUFS:", c->path);
 	if (rb.count < 2)
 		mb_die("%s: only %u buffers", c->path, rb.count);
-	c->nbuf = rb.count > MB_CAM_BUFFERS ? MB_CAM_BUFFERS : (int)rb.count;
+	c->nbuf = rb.count > MB_V4L2_BUFFERS ? MB_V4L2_BUFFERS : (int)rb.count;
 	for (int k = 0; k < c->nbuf; k++) {
 		struct v4l2_buffer b;
 		memset(&b, 0, sizeof b);
@@ -162,7 +174,8 @@ mb_cam_start(struct mb_cam *c)
 		if (xioctl(c->fd, VIDIOC_QUERYBUF, &b))
 			mb_die("%s: VIDIOC_QUERYBUF:", c->path);
 		c->len[k] = b.length;
-		c->mem[k] = mmap(NULL, b.length, PROT_READ | PROT_WRITE, MAP_SHARED, c->fd, b.m.offset);
+		c->mem[k] = mmap(
+			NULL, b.length, PROT_READ | PROT_WRITE, MAP_SHARED, c->fd, b.m.offset);
 		if (c->mem[k] == MAP_FAILED)
 			mb_die("%s: mmap:", c->path);
 		if (xioctl(c->fd, VIDIOC_QBUF, &b))
@@ -175,13 +188,13 @@ mb_cam_start(struct mb_cam *c)
 }
 
 void
-mb_cam_stop(struct mb_cam *c)
+mb_v4l2_stop(struct mb_v4l2 *c)
 {
 	if (c->fd < 0)
 		return;
 	if (c->streaming) {
 		int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-		xioctl(c->fd, VIDIOC_STREAMOFF, &type);   /* best effort: it may have vanished */
+		xioctl(c->fd, VIDIOC_STREAMOFF, &type); /* best effort: it may have vanished */
 		c->streaming = 0;
 	}
 	for (int k = 0; k < c->nbuf; k++)
@@ -193,7 +206,7 @@ mb_cam_stop(struct mb_cam *c)
 }
 
 int
-mb_cam_dequeue(struct mb_cam *c, double timeout, int extra_fd, struct mb_cam_frame *f)
+mb_v4l2_dequeue(struct mb_v4l2 *c, double timeout, int extra_fd, struct mb_v4l2_frame *f)
 {
 	double deadline = mb_monotonic() + timeout;
 	for (;;) {
@@ -211,8 +224,10 @@ mb_cam_dequeue(struct mb_cam *c, double timeout, int extra_fd, struct mb_cam_fra
 			f->bytes = b.bytesused;
 			f->sequence = b.sequence;
 			double ts = b.timestamp.tv_sec + b.timestamp.tv_usec * 1e-6;
-			int mono = (b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
-			int soe = (b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) == V4L2_BUF_FLAG_TSTAMP_SRC_SOE;
+			int mono = (b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) ==
+				V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
+			int soe = (b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) ==
+				V4L2_BUF_FLAG_TSTAMP_SRC_SOE;
 			if (!mono) {
 				/* no usable clock: assume the frame began one period
 				 * before it was handed over (conservative) */
@@ -259,7 +274,7 @@ mb_cam_dequeue(struct mb_cam *c, double timeout, int extra_fd, struct mb_cam_fra
 }
 
 void
-mb_cam_requeue(struct mb_cam *c, const struct mb_cam_frame *f)
+mb_v4l2_requeue(struct mb_v4l2 *c, const struct mb_v4l2_frame *f)
 {
 	struct v4l2_buffer b;
 	memset(&b, 0, sizeof b);

@@ -33,7 +33,6 @@
 #include "sim/mb-sim.h"
 #include "brdf/mb-truth.h"
 
-#define PI 3.14159265358979323846
 
 static const char usage[] =
 	"mb-synth photos [-VX] -t truth.mbs [-N lights] [-s seed] [-l light_res] "
@@ -58,7 +57,11 @@ mix(uint64_t z)
 	return z ^ (z >> 31);
 }
 
-static double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+static double
+dot3(const double *a, const double *b)
+{
+	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 
 static void
 normalize3(double *a)
@@ -80,11 +83,11 @@ cross(const double *a, const double *b, double *c)
 
 struct scene {
 	/* sample */
-	int tw, th;                 /* texels */
+	int tw, th; /* texels */
 	struct mb_truth *texel;
 	int truth_res;
 	struct mbs_header truth_hdr;
-	double sw, sh, mark;        /* metres */
+	double sw, sh, mark; /* metres */
 	/* ball */
 	double ball[3], rb, r0;
 	/* camera */
@@ -92,15 +95,15 @@ struct scene {
 	/* lights */
 	int res, n;
 	size_t cells;
-	double *dirs;               /* 3 cells */
-	struct mb_image env;        /* scaled to env_factor */
+	double *dirs;        /* 3 cells */
+	struct mb_image env; /* scaled to env_factor */
 	int have_env;
 	double env_factor, env_mean, floor_rad;
-	double *centre, *ang;       /* disk directions (3 n) and angular radii (n) */
-	double *pos;                /* 3 n: lamp positions, metres */
+	double *centre, *ang; /* disk directions (3 n) and angular radii (n) */
+	double *pos;          /* 3 n: lamp positions, metres */
 	double disk_rad, disk_edge, disk_nominal;
-	float *radiance;            /* n x 3 cells: cell means */
-	double *irr;                /* 3 n: irradiance on the table */
+	float *radiance; /* n x 3 cells: cell means */
+	double *irr;     /* 3 n: irradiance on the table */
 	/* keys */
 	float *key_star, *key_view; /* texels x 3n */
 };
@@ -181,7 +184,7 @@ load_truth(struct scene *s, const char *path)
 static void
 setup_camera(struct scene *s, const struct popts *o)
 {
-	double th = o->view_deg * PI / 180, C[3], f[3], r[3], dn[3], up[3] = { 0, 0, 1 };
+	double th = o->view_deg * MB_PI / 180, C[3], f[3], r[3], dn[3], up[3] = { 0, 0, 1 };
 	double ylo = -s->sh / 2 - s->mark, yhi = s->ball[1] + s->rb;
 	double look[3] = { 0, 0.5 * (ylo + yhi), 0 };
 	struct mb_camera *c = &s->cam;
@@ -214,10 +217,12 @@ setup_camera(struct scene *s, const struct popts *o)
 		mb_camera_project(c, X, px);
 		c->corners[2 * k] = px[0];
 		c->corners[2 * k + 1] = px[1];
-		double M[3] = { (u - 0.5) * (s->sw + 2 * s->mark), (v - 0.5) * (s->sh + 2 * s->mark), 0 };
-		if (mb_camera_project(c, M, px) || px[0] < 1 || px[1] < 1 ||
-		    px[0] > c->width - 1 || px[1] > c->height - 1)
-			mb_die("the sample does not fit in a %dx%d image (-f, -c, -S)", c->width, c->height);
+		double M[3] = { (u - 0.5) * (s->sw + 2 * s->mark),
+			(v - 0.5) * (s->sh + 2 * s->mark), 0 };
+		if (mb_camera_project(c, M, px) || px[0] < 1 || px[1] < 1 || px[0] > c->width - 1 ||
+			px[1] > c->height - 1)
+			mb_die("the sample does not fit in a %dx%d image (-f, -c, -S)", c->width,
+				c->height);
 	}
 	c->has_corners = 1;
 	/* the ball's image circle: its centre's projection and f tan(asin(rb / dist)) */
@@ -232,7 +237,7 @@ setup_camera(struct scene *s, const struct popts *o)
 	c->ball[2] = c->fx * tan(beta);
 	c->has_ball = 1;
 	if (px[0] - 1.2 * c->ball[2] < 0 || px[1] - 1.2 * c->ball[2] < 0 ||
-	    px[0] + 1.2 * c->ball[2] > c->width || px[1] + 1.2 * c->ball[2] > c->height)
+		px[0] + 1.2 * c->ball[2] > c->width || px[1] + 1.2 * c->ball[2] > c->height)
 		mb_die("the ball does not fit in a %dx%d image (-f, -c, -b)", c->width, c->height);
 }
 
@@ -243,7 +248,8 @@ static void
 setup_lights(struct scene *s, const struct popts *o, uint64_t seed)
 {
 	const double g = 1.32471795724474602596, a1 = 1 / g, a2 = 1 / (g * g);
-	double m[3] = { -s->cam.view[0], -s->cam.view[1], s->cam.view[2] }, e1[3], e2[3], z[3] = { 0, 0, 1 };
+	double m[3] = { -s->cam.view[0], -s->cam.view[1], s->cam.view[2] }, e1[3], e2[3],
+	       z[3] = { 0, 0, 1 };
 	double half = 1.2 * o->plane_dist, jit = 0.3 / sqrt((double)o->nlights), u0, v0;
 	struct mb_rng rng;
 	int got = 0, sup = light_super(o->light_res);
@@ -263,7 +269,7 @@ setup_lights(struct scene *s, const struct popts *o, uint64_t seed)
 	s->centre = mb_mallocarray(3 * (size_t)s->n, sizeof *s->centre);
 	s->pos = mb_mallocarray(3 * (size_t)s->n, sizeof *s->pos);
 	s->ang = mb_mallocarray((size_t)s->n, sizeof *s->ang);
-	s->disk_edge = 1.0 * PI / 180;
+	s->disk_edge = 1.0 * MB_PI / 180;
 	s->disk_nominal = atan(o->disk_radius / o->plane_dist);
 	/* a white Lambertian texel under the lamp at the zenith, at the nominal
 	 * distance, reads 1 */
@@ -272,7 +278,8 @@ setup_lights(struct scene *s, const struct popts *o, uint64_t seed)
 	u0 = mb_rng_uniform(&rng);
 	v0 = mb_rng_uniform(&rng);
 	for (long k = 0; got < s->n; k++) {
-		double a = u0 + k * a1, b = v0 + k * a2, *p = s->pos + 3 * got, *c = s->centre + 3 * got;
+		double a = u0 + k * a1, b = v0 + k * a2, *p = s->pos + 3 * got,
+		       *c = s->centre + 3 * got;
 		a = a - floor(a) + jit * (2 * mb_rng_uniform(&rng) - 1);
 		b = b - floor(b) + jit * (2 * mb_rng_uniform(&rng) - 1);
 		if (a < 0 || a > 1 || b < 0 || b > 1)
@@ -284,7 +291,7 @@ setup_lights(struct scene *s, const struct popts *o, uint64_t seed)
 		double len = sqrt(dot3(p, p));
 		for (int q = 0; q < 3; q++)
 			c[q] = p[q] / len;
-		if (c[2] < sin(10 * PI / 180))
+		if (c[2] < sin(10 * MB_PI / 180))
 			continue;
 		s->ang[got] = atan(o->disk_radius / len);
 		got++;
@@ -300,7 +307,8 @@ setup_lights(struct scene *s, const struct popts *o, uint64_t seed)
 				for (int b = 0; b < sup; b++)
 					for (int a = 0; a < sup; a++) {
 						double d[3], rgb[3];
-						mb_sc_to_dir((ci + (a + 0.5) / sup) / s->res, (cj + (b + 0.5) / sup) / s->res, d);
+						mb_sc_to_dir((ci + (a + 0.5) / sup) / s->res,
+							(cj + (b + 0.5) / sup) / s->res, d);
 						radiance_at(s, j, d, rgb);
 						for (int q = 0; q < 3; q++)
 							acc[q] += rgb[q];
@@ -308,7 +316,8 @@ setup_lights(struct scene *s, const struct popts *o, uint64_t seed)
 				for (int q = 0; q < 3; q++) {
 					double v = acc[q] / ((double)sup * sup);
 					s->radiance[3 * s->cells * j + 3 * k + q] = (float)v;
-					s->irr[3 * j + q] += s->dirs[3 * k + 2] * v * mb_light_footprint(s->res);
+					s->irr[3 * j + q] += s->dirs[3 * k + 2] * v *
+						mb_light_footprint(s->res);
 				}
 			}
 	free(sub);
@@ -334,7 +343,8 @@ setup_env(struct scene *s, const struct popts *o)
 			for (int b = 0; b < sup; b++)
 				for (int a = 0; a < sup; a++) {
 					double d[3], rgb[3];
-					mb_sc_to_dir((i + (a + 0.5) / sup) / r, (j + (b + 0.5) / sup) / r, d);
+					mb_sc_to_dir((i + (a + 0.5) / sup) / r,
+						(j + (b + 0.5) / sup) / r, d);
 					mb_image_equirect(&s->env, NULL, d, rgb);
 					lum += 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2];
 				}
@@ -349,11 +359,11 @@ setup_env(struct scene *s, const struct popts *o)
 
 /* ---- keys: each texel's BRDF slice once, then a product with the lights ---- */
 
-#define KB 32   /* texels per block */
+#define KB 32 /* texels per block */
 
 struct keys_ctx {
 	struct scene *s;
-	const float *lm;   /* 3 x n x cells: cos L footprint */
+	const float *lm; /* 3 x n x cells: cos L footprint */
 };
 
 static void
@@ -373,7 +383,8 @@ keys_block(void *arg, int block, void *scratch)
 	for (size_t q = 0; q < cnt; q++) {
 		size_t t = t0 + q;
 		int i = (int)(t % s->tw), j = (int)(t / s->tw);
-		double P[3] = { ((i + 0.5) / s->tw - 0.5) * s->sw, ((j + 0.5) / s->th - 0.5) * s->sh, 0 };
+		double P[3] = { ((i + 0.5) / s->tw - 0.5) * s->sw,
+			((j + 0.5) / s->th - 0.5) * s->sh, 0 };
 		double ov[3];
 		struct mb_brdf b;
 		for (int c = 0; c < 3; c++)
@@ -381,7 +392,8 @@ keys_block(void *arg, int block, void *scratch)
 		normalize3(ov);
 		mb_truth_brdf(&s->texel[t], s->truth_res, &b);
 		for (int pass = 0; pass < 2; pass++) {
-			mb_brdf_eval_lights(&b, NULL, pass ? ov : s->cam.view, cells, s->dirs, fp, rgb);
+			mb_brdf_eval_lights(
+				&b, NULL, pass ? ov : s->cam.view, cells, s->dirs, fp, rgb);
 			for (int c = 0; c < 3; c++) {
 				float *dst = sl + (((size_t)pass * 3 + c) * KB + q) * cells;
 				for (size_t e = 0; e < cells; e++)
@@ -393,8 +405,9 @@ keys_block(void *arg, int block, void *scratch)
 	for (int pass = 0; pass < 2; pass++) {
 		float *out = pass ? s->key_view : s->key_star;
 		for (int c = 0; c < 3; c++) {
-			mb_sgemm(0, 1, (int)cnt, n, (int)cells, 1, sl + ((size_t)pass * 3 + c) * KB * cells,
-				(int)cells, k->lm + (size_t)c * n * cells, (int)cells, 0, prod, n);
+			mb_sgemm(0, 1, (int)cnt, n, (int)cells, 1,
+				sl + ((size_t)pass * 3 + c) * KB * cells, (int)cells,
+				k->lm + (size_t)c * n * cells, (int)cells, 0, prod, n);
 			for (size_t q = 0; q < cnt; q++)
 				for (int l = 0; l < n; l++)
 					out[(t0 + q) * 3 * n + 3 * l + c] = prod[q * n + l];
@@ -413,7 +426,9 @@ make_keys(struct scene *s, int threads)
 	double fp = mb_light_footprint(s->res);
 	float *lm = mb_mallocarray(3 * (size_t)n * cells, sizeof *lm);
 	struct keys_ctx ctx = { s, lm };
-	struct mb_blocks job = { .nblocks = (int)((nt + KB - 1) / KB), .run = keys_block, .ctx = &ctx };
+	struct mb_blocks job = {
+		.nblocks = (int)((nt + KB - 1) / KB), .run = keys_block, .ctx = &ctx
+	};
 
 	for (int c = 0; c < 3; c++)
 		for (int j = 0; j < n; j++)
@@ -431,12 +446,12 @@ make_keys(struct scene *s, int threads)
 
 /* ---- photos ---- */
 
-#define ROWS 8   /* image rows per block */
+#define ROWS 8 /* image rows per block */
 
 struct photo_ctx {
 	const struct scene *s;
 	int j, super;
-	float *hdr;        /* width x height x 3 */
+	float *hdr; /* width x height x 3 */
 };
 
 static double
@@ -480,9 +495,12 @@ trace(const struct scene *s, int j, const double C[3], const double d[3], double
 		double u = x / s->sw + 0.5, v = y / s->sh + 0.5;
 		if (u >= 0 && u < 1 && v >= 0 && v < 1) {
 			int i = (int)(u * s->tw), jj = (int)(v * s->th);
-			if (i >= s->tw) i = s->tw - 1;
-			if (jj >= s->th) jj = s->th - 1;
-			const float *key = s->key_view + ((size_t)jj * s->tw + i) * 3 * s->n + 3 * j;
+			if (i >= s->tw)
+				i = s->tw - 1;
+			if (jj >= s->th)
+				jj = s->th - 1;
+			const float *key = s->key_view + ((size_t)jj * s->tw + i) * 3 * s->n +
+				3 * j;
 			for (int k = 0; k < 3; k++)
 				rgb[k] = key[k];
 			return;
@@ -491,7 +509,7 @@ trace(const struct scene *s, int j, const double C[3], const double d[3], double
 		double ax = fabs(x) - s->sw / 2, ay = fabs(y) - s->sh / 2;
 		double alb = ax >= 0 && ax < s->mark && ay >= 0 && ay < s->mark ? 0.8 : 0.05;
 		for (int k = 0; k < 3; k++)
-			rgb[k] = alb / PI * s->irr[3 * j + k];
+			rgb[k] = alb / MB_PI * s->irr[3 * j + k];
 		return;
 	}
 	radiance_at(s, j, d, rgb);
@@ -510,7 +528,8 @@ photo_block(void *arg, int block, void *scratch)
 			double acc[3] = { 0, 0, 0 };
 			for (int b = 0; b < ss; b++)
 				for (int a = 0; a < ss; a++) {
-					double px[2] = { x + (a + 0.5) / ss, y + (b + 0.5) / ss }, dc[3], d[3], rgb[3];
+					double px[2] = { x + (a + 0.5) / ss, y + (b + 0.5) / ss },
+					       dc[3], d[3], rgb[3];
 					mb_camera_ray_c(c, px, dc);
 					mb_camera_to_sample(c, dc, d);
 					trace(s, p->j, c->centre, d, rgb);
@@ -518,13 +537,22 @@ photo_block(void *arg, int block, void *scratch)
 						acc[k] += rgb[k];
 				}
 			for (int k = 0; k < 3; k++)
-				p->hdr[((size_t)y * c->width + x) * 3 + k] = (float)(acc[k] / (ss * ss));
+				p->hdr[((size_t)y * c->width + x) * 3 + k] = (float)(acc[k] /
+					(ss * ss));
 		}
 }
 
 /* the camera's response: z / zmax = f(X) = X^(1/2.2), X relative exposure */
-static double response_f(double x) { return pow(x, 1 / 2.2); }
-static double response_finv(double z) { return pow(z, 2.2); }
+static double
+response_f(double x)
+{
+	return pow(x, 1 / 2.2);
+}
+static double
+response_finv(double z)
+{
+	return pow(z, 2.2);
+}
 
 static void
 write_response(const char *path, int bits)
@@ -556,9 +584,12 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 {
 	const struct mb_camera *c = &s->cam;
 	size_t npix = (size_t)c->width * c->height;
-	float *hdr = mb_mallocarray(3 * npix, sizeof *hdr), *ldr = mb_mallocarray(3 * npix, sizeof *ldr);
+	float *hdr = mb_mallocarray(3 * npix, sizeof *hdr),
+	      *ldr = mb_mallocarray(3 * npix, sizeof *ldr);
 	struct photo_ctx ctx = { s, 0, o->super, hdr };
-	struct mb_blocks job = { .nblocks = (c->height + ROWS - 1) / ROWS, .run = photo_block, .ctx = &ctx };
+	struct mb_blocks job = {
+		.nblocks = (c->height + ROWS - 1) / ROWS, .run = photo_block, .ctx = &ctx
+	};
 	double lmax = s->disk_rad + s->floor_rad, top = (double)((1 << o->bits) - 1);
 	char name[64], *list = path_in(o->dir, "photos.txt"), *ltmp = mb_tmpfile_name(list);
 	FILE *lf = fopen(ltmp, "w");
@@ -601,7 +632,8 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 			snprintf(name, sizeof name, "photo-%03d-%d.tif", j, e);
 			char *p = path_in(o->dir, name);
 			struct mb_image_writer *w = mb_image_writer_open(p, MB_IMG_TIFF, c->width,
-				c->height, 3, NULL, &(struct mb_image_opts){ .bits = o->bits, .exposure_time = t });
+				c->height, 3, NULL,
+				&(struct mb_image_opts){ .bits = o->bits, .exposure_time = t });
 			mb_image_writer_rows(w, ldr, c->height);
 			mb_image_writer_close(w);
 			free(p);
@@ -712,7 +744,7 @@ mb_synth_photos(int argc, char **argv)
 	int c;
 	double t0;
 
-	argv[0] = (char *)"mb-synth photos";   /* messages and history name the mode */
+	argv[0] = (char *)"mb-synth photos"; /* messages and history name the mode */
 	mb_init(argc, argv, usage);
 	memset(&o, 0, sizeof o);
 	o.seed = 1;
@@ -735,7 +767,8 @@ mb_synth_photos(int argc, char **argv)
 	o.bits = 8;
 	o.super = 3;
 	o.threads = 2;
-	while ((c = getopt(argc, argv, "VXt:N:s:l:e:E:d:D:v:c:S:f:x:W:H:b:a:B:k:q:A:n:j:o:")) != -1) {
+	while ((c = getopt(argc, argv, "VXt:N:s:l:e:E:d:D:v:c:S:f:x:W:H:b:a:B:k:q:A:n:j:o:")) !=
+		-1) {
 		switch (c) {
 		case 'V': o.verbose = 1; break;
 		case 'X': o.hdr = 1; break;
@@ -807,7 +840,8 @@ mb_synth_photos(int argc, char **argv)
 	mb_camera_save(cp, &s.cam, "the true camera of mb-synth photos");
 	free(cp);
 	if (o.verbose)
-		fprintf(stderr, "%s: %d photos of %dx%d, %d brackets from %g s, o* %.6f,%.6f,%.6f\n",
+		fprintf(stderr,
+			"%s: %d photos of %dx%d, %d brackets from %g s, o* %.6f,%.6f,%.6f\n",
 			mb_progname(), s.n, o.width, o.height, o.brackets, t0, s.cam.view[0],
 			s.cam.view[1], s.cam.view[2]);
 	free(s.texel);

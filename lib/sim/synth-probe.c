@@ -4,7 +4,7 @@
  *
  * Each point is a texel of a truth.mbs, drawn at random (-n, -s) or listed
  * (-p x,y ...).  For every point, LED and exposure the probe's camera frame
- * is rendered through lib/probe/condenser.c's optics, LEDs and sensor (shot and
+ * is rendered through lib/probe/device.c's optics, LEDs and sensor (shot and
  * read noise, quantisation, saturation, the top LED's hole) and written as
  * one record of a frame stream (formats/mbframe.5): the scene that the V4L2
  * emulator (tests/preload/v4l2emu.c) serves.  Beside it: the matching device
@@ -31,7 +31,7 @@
 #include "stream/mbs.h"
 #include "la/mb-la.h"
 #include "brdf/mb-brdf.h"
-#include "probe/mb-condenser.h"
+#include "probe/mb-device.h"
 #include "probe/mb-hdr.h"
 #include "sim/mb-sim.h"
 #include "brdf/mb-truth.h"
@@ -48,7 +48,7 @@ struct probe_opts {
 	int npoints, bits, noiseless, nexp, nlisted, mono;
 	uint64_t seed;
 	double exposures[MAX_EXP];
-	int *listed;                  /* 2 nlisted texel coordinates */
+	int *listed; /* 2 nlisted texel coordinates */
 };
 
 static uint64_t
@@ -64,8 +64,8 @@ mix(uint64_t z)
  * radiance of mb_condenser_radiance, which assumes a flat BRDF); colour: the
  * channel of the pixel's filter */
 static void
-radiance(const struct mb_device *d, const struct mb_brdf *b, const double *frame,
-	int led, int colour, float *out)
+radiance(const struct mb_device *d, const struct mb_brdf *b, const double *frame, int led,
+	int colour, float *out)
 {
 	const struct mb_led *e = &d->led[led];
 	double scale = e->intensity * e->dir[2];
@@ -77,17 +77,19 @@ radiance(const struct mb_device *d, const struct mb_brdf *b, const double *frame
 				*v = 0;
 				continue;
 			}
-			mb_brdf_eval(b, frame, o, e->dir, mb_device_pixel_solid_angle(d, i + 0.5, j + 0.5), rgb);
-			*v = (float)(scale * (colour ? mb_device_filtered(d, led, rgb, mb_bayer_bggr(i, j)) :
-				mb_device_mono(d, led, rgb)));
+			mb_brdf_eval(b, frame, o, e->dir,
+				mb_device_pixel_solid_angle(d, i + 0.5, j + 0.5), rgb);
+			*v = (float)(scale *
+				(colour ? mb_device_filtered(d, led, rgb, mb_bayer_bggr(i, j))
+					: mb_device_mono(d, led, rgb)));
 		}
 }
 
 /* the true reflectance over the crop (0 outside the disc): mono, or RGB
  * with the channels innermost */
 static void
-reflectance(const struct mb_device *d, const struct mb_brdf *b, const double *frame,
-	int led, int colour, float *out)
+reflectance(const struct mb_device *d, const struct mb_brdf *b, const double *frame, int led,
+	int colour, float *out)
 {
 	int S = d->crop, x0, y0;
 	mb_device_crop_origin(d, &x0, &y0);
@@ -98,7 +100,8 @@ reflectance(const struct mb_device *d, const struct mb_brdf *b, const double *fr
 			int in = mb_device_view(d, x0 + i + 0.5, y0 + j + 0.5, o) == 0;
 			if (in)
 				mb_brdf_eval(b, frame, o, d->led[led].dir,
-					mb_device_pixel_solid_angle(d, x0 + i + 0.5, y0 + j + 0.5), rgb);
+					mb_device_pixel_solid_angle(d, x0 + i + 0.5, y0 + j + 0.5),
+					rgb);
 			if (colour)
 				for (int c = 0; c < 3; c++)
 					out[3 * p + c] = (float)rgb[c];
@@ -112,7 +115,8 @@ static void
 add_listed(struct probe_opts *o, const char *arg)
 {
 	double v[2];
-	if (mb_opt_reals(arg, v, 2, 0, 1e9, "-p") != 2 || v[0] != floor(v[0]) || v[1] != floor(v[1]))
+	if (mb_opt_reals(arg, v, 2, 0, 1e9, "-p") != 2 || v[0] != floor(v[0]) ||
+		v[1] != floor(v[1]))
 		mb_usage_error("-p: expected a texel x,y, got '%s'", arg);
 	if (o->nlisted == MAX_POINTS)
 		mb_usage_error("-p: more than %d points", MAX_POINTS);
@@ -127,8 +131,9 @@ add_listed(struct probe_opts *o, const char *arg)
 int
 mb_synth_probe(int argc, char **argv)
 {
-	struct probe_opts o = { .npoints = 4, .bits = 12, .seed = 1, .nexp = 2,
-		.exposures = { 0.004, 0.0005 } };
+	struct probe_opts o = {
+		.npoints = 4, .bits = 12, .seed = 1, .nexp = 2, .exposures = { 0.004, 0.0005 }
+	};
 	int c;
 
 	mb_init(argc, argv, usage);
@@ -195,8 +200,8 @@ mb_synth_probe(int argc, char **argv)
 			pt[2 * p] = o.listed[2 * p];
 			pt[2 * p + 1] = o.listed[2 * p + 1];
 			if (pt[2 * p] >= tw || pt[2 * p + 1] >= th)
-				mb_usage_error("-p: texel %d,%d outside the %dx%d truth",
-					pt[2 * p], pt[2 * p + 1], tw, th);
+				mb_usage_error("-p: texel %d,%d outside the %dx%d truth", pt[2 * p],
+					pt[2 * p + 1], tw, th);
 		} else {
 			uint64_t t = mb_rng_below(&rng, ntex);
 			pt[2 * p] = (int)(t % (uint64_t)tw);
@@ -212,7 +217,7 @@ mb_synth_probe(int argc, char **argv)
 	struct mb_sensor sens;
 	mb_sensor_default(&sens);
 	sens.bits = o.bits;
-	sens.read_noise = 1.0 / ((1 << o.bits) - 1);   /* 1 DN */
+	sens.read_noise = 1.0 / ((1 << o.bits) - 1); /* 1 DN */
 	if (o.noiseless)
 		sens.full_well = 0, sens.read_noise = 0;
 	size_t npix = (size_t)d.width * d.height, S2 = (size_t)d.crop * d.crop;
@@ -222,22 +227,23 @@ mb_synth_probe(int argc, char **argv)
 	struct mbs_header h;
 	mbs_header_init(&h);
 	mbs_history(&h, mb_cmdline());
-	mb_frames_header(&h, d.width, d.height, o.bits);
+	mb_framestream_header(&h, d.width, d.height, o.bits);
 	mbs_set(&h, "PIXEL_FORMAT", "scene");
 	if (colour)
 		mbs_set(&h, "BAYER", "BGGR");
 	mbs_set(&h, "LEDS", "%d", d.nleds);
 	char buf[MAX_EXP * 24] = "";
 	for (int e = 0; e < o.nexp; e++)
-		snprintf(buf + strlen(buf), sizeof buf - strlen(buf), "%s%.9g", e ? "," : "", o.exposures[e]);
+		snprintf(buf + strlen(buf), sizeof buf - strlen(buf), "%s%.9g", e ? "," : "",
+			o.exposures[e]);
 	mbs_set(&h, "EXPOSURES", "%s", buf);
 	mbs_set(&h, "POINTS", "%d", np);
 	mbs_set(&h, "SEED", "%llu", (unsigned long long)o.seed);
 	mbs_nest(&h, o.truth, &truth_hdr);
 	h.count = (int64_t)np * d.nleds * o.nexp;
 	struct mbs_writer *w = mbs_create(o.scene, &h);
-	struct mb_frames f;
-	mb_frames_find(&f, &h, o.scene);
+	struct mb_framestream f;
+	mb_framestream_find(&f, &h, o.scene);
 
 	/* the truth of each point and LED, on request */
 	struct mbs_header rh;
@@ -286,8 +292,10 @@ mb_synth_probe(int argc, char **argv)
 			}
 			for (int e = 0; e < o.nexp; e++) {
 				struct mb_rng nr;
-				mb_rng_seed(&nr, mix(mix(mix(o.seed + 0x6e6f697365ULL) + (uint64_t)p) +
-					(uint64_t)l) + (uint64_t)e);
+				mb_rng_seed(&nr,
+					mix(mix(mix(o.seed + 0x6e6f697365ULL) + (uint64_t)p) +
+						(uint64_t)l) +
+						(uint64_t)e);
 				mb_sensor_expose(&sens, rad, npix, o.exposures[e], &nr, pix);
 				int64_t iv = p;
 				mbs_put_i64(f.point, rec, &iv);
@@ -300,8 +308,10 @@ mb_synth_probe(int argc, char **argv)
 				seq++;
 				for (size_t q = 0; q < npix; q++) {
 					/* u16 little-endian (formats/mbframe.5) */
-					rec[f.pixels->offset + 2 * q] = (unsigned char)(pix[q] & 0xff);
-					rec[f.pixels->offset + 2 * q + 1] = (unsigned char)(pix[q] >> 8);
+					rec[f.pixels->offset + 2 * q] = (unsigned char)(pix[q] &
+						0xff);
+					rec[f.pixels->offset + 2 * q + 1] =
+						(unsigned char)(pix[q] >> 8);
 				}
 				mbs_write(w, rec);
 			}

@@ -13,7 +13,8 @@
 #define HOST_LE 1
 #endif
 
-static uint64_t load_le(const unsigned char *p, size_t n)
+static uint64_t
+load_le(const unsigned char *p, size_t n)
 {
 	uint64_t v = 0;
 	for (size_t i = 0; i < n; i++)
@@ -21,49 +22,71 @@ static uint64_t load_le(const unsigned char *p, size_t n)
 	return v;
 }
 
-static void store_le(unsigned char *p, uint64_t v, size_t n)
+static void
+store_le(unsigned char *p, uint64_t v, size_t n)
 {
 	for (size_t i = 0; i < n; i++)
 		p[i] = (unsigned char)(v >> (8 * i));
 }
 
-static double element(const struct mbs_field *f, const unsigned char *base, size_t i)
+static double
+element(const struct mbs_field *f, const unsigned char *base, size_t i)
 {
 	size_t sz = mbs_type_size(f->type);
 	uint64_t bits = load_le(base + i * sz, sz);
 	switch (f->type) {
-	case MBS_U8: case MBS_U16: case MBS_U32: return (double)bits;
+	case MBS_U8:
+	case MBS_U16:
+	case MBS_U32: return (double)bits;
 	case MBS_I32: return (double)(int32_t)(uint32_t)bits;
-	case MBS_F32: { uint32_t b = (uint32_t)bits; float x; memcpy(&x, &b, 4); return x; }
-	case MBS_F64: { double x; memcpy(&x, &bits, 8); return x; }
+	case MBS_F32: {
+		uint32_t b = (uint32_t)bits;
+		float x;
+		memcpy(&x, &b, 4);
+		return x;
+	}
+	case MBS_F64: {
+		double x;
+		memcpy(&x, &bits, 8);
+		return x;
+	}
 	default: return 0;
 	}
 }
 
-static int64_t element_int(const struct mbs_field *f, const unsigned char *base, size_t i)
+static int64_t
+element_int(const struct mbs_field *f, const unsigned char *base, size_t i)
 {
 	size_t sz = mbs_type_size(f->type);
 	uint64_t bits = load_le(base + i * sz, sz);
 	switch (f->type) {
-	case MBS_U8: case MBS_U16: case MBS_U32: return (int64_t)bits;
+	case MBS_U8:
+	case MBS_U16:
+	case MBS_U32: return (int64_t)bits;
 	case MBS_I32: return (int32_t)(uint32_t)bits;
 	default: {
 		double x = element(f, base, i);
-		if (isnan(x)) return 0;
-		if (x >= 9.2e18) return INT64_MAX;
-		if (x <= -9.2e18) return INT64_MIN;
+		if (isnan(x))
+			return 0;
+		if (x >= 9.2e18)
+			return INT64_MAX;
+		if (x <= -9.2e18)
+			return INT64_MIN;
 		return (int64_t)llround(x);
 	}
 	}
 }
 
-static double clampd(double x, double lo, double hi)
+static double
+clampd(double x, double lo, double hi)
 {
-	if (isnan(x)) return 0;
+	if (isnan(x))
+		return 0;
 	return x < lo ? lo : x > hi ? hi : x;
 }
 
-static void set_element(const struct mbs_field *f, unsigned char *base, size_t i, double x)
+static void
+set_element(const struct mbs_field *f, unsigned char *base, size_t i, double x)
 {
 	size_t sz = mbs_type_size(f->type);
 	uint64_t bits;
@@ -71,15 +94,24 @@ static void set_element(const struct mbs_field *f, unsigned char *base, size_t i
 	case MBS_U8: bits = (uint64_t)llround(clampd(x, 0, 255)); break;
 	case MBS_U16: bits = (uint64_t)llround(clampd(x, 0, 65535)); break;
 	case MBS_U32: bits = (uint64_t)llround(clampd(x, 0, 4294967295.0)); break;
-	case MBS_I32: bits = (uint32_t)(int32_t)llround(clampd(x, -2147483648.0, 2147483647.0)); break;
-	case MBS_F32: { float y = (float)x; uint32_t b; memcpy(&b, &y, 4); bits = b; break; }
+	case MBS_I32:
+		bits = (uint32_t)(int32_t)llround(clampd(x, -2147483648.0, 2147483647.0));
+		break;
+	case MBS_F32: {
+		float y = (float)x;
+		uint32_t b;
+		memcpy(&b, &y, 4);
+		bits = b;
+		break;
+	}
 	case MBS_F64: memcpy(&bits, &x, 8); break;
 	default: return;
 	}
 	store_le(base + i * sz, bits, sz);
 }
 
-void mbs_get_f32(const struct mbs_field *f, const void *rec, float *dst)
+void
+mbs_get_f32(const struct mbs_field *f, const void *rec, float *dst)
 {
 	const unsigned char *base = (const unsigned char *)rec + f->offset;
 	if (HOST_LE && f->type == MBS_F32) {
@@ -90,7 +122,8 @@ void mbs_get_f32(const struct mbs_field *f, const void *rec, float *dst)
 		dst[i] = (float)element(f, base, i);
 }
 
-void mbs_get_f64(const struct mbs_field *f, const void *rec, double *dst)
+void
+mbs_get_f64(const struct mbs_field *f, const void *rec, double *dst)
 {
 	const unsigned char *base = (const unsigned char *)rec + f->offset;
 	if (HOST_LE && f->type == MBS_F64) {
@@ -101,14 +134,16 @@ void mbs_get_f64(const struct mbs_field *f, const void *rec, double *dst)
 		dst[i] = element(f, base, i);
 }
 
-void mbs_get_i64(const struct mbs_field *f, const void *rec, int64_t *dst)
+void
+mbs_get_i64(const struct mbs_field *f, const void *rec, int64_t *dst)
 {
 	const unsigned char *base = (const unsigned char *)rec + f->offset;
 	for (size_t i = 0; i < f->count; i++)
 		dst[i] = element_int(f, base, i);
 }
 
-void mbs_put_f32(const struct mbs_field *f, void *rec, const float *src)
+void
+mbs_put_f32(const struct mbs_field *f, void *rec, const float *src)
 {
 	unsigned char *base = (unsigned char *)rec + f->offset;
 	if (HOST_LE && f->type == MBS_F32) {
@@ -119,7 +154,8 @@ void mbs_put_f32(const struct mbs_field *f, void *rec, const float *src)
 		set_element(f, base, i, src[i]);
 }
 
-void mbs_put_f64(const struct mbs_field *f, void *rec, const double *src)
+void
+mbs_put_f64(const struct mbs_field *f, void *rec, const double *src)
 {
 	unsigned char *base = (unsigned char *)rec + f->offset;
 	if (HOST_LE && f->type == MBS_F64) {
@@ -130,18 +166,38 @@ void mbs_put_f64(const struct mbs_field *f, void *rec, const double *src)
 		set_element(f, base, i, src[i]);
 }
 
-void mbs_put_i64(const struct mbs_field *f, void *rec, const int64_t *src)
+void
+mbs_put_i64(const struct mbs_field *f, void *rec, const int64_t *src)
 {
 	unsigned char *base = (unsigned char *)rec + f->offset;
 	size_t sz = mbs_type_size(f->type);
 	for (size_t i = 0; i < f->count; i++) {
 		int64_t v = src[i];
 		switch (f->type) {
-		case MBS_U8: store_le(base + i, (uint64_t)(v < 0 ? 0 : v > 255 ? 255 : v), 1); break;
-		case MBS_U16: store_le(base + 2 * i, (uint64_t)(v < 0 ? 0 : v > 65535 ? 65535 : v), 2); break;
-		case MBS_U32: store_le(base + 4 * i, (uint64_t)(v < 0 ? 0 : v > 4294967295LL ? 4294967295LL : v), 4); break;
-		case MBS_I32: store_le(base + 4 * i, (uint32_t)(int32_t)(v < INT32_MIN ? INT32_MIN : v > INT32_MAX ? INT32_MAX : v), 4); break;
-		default: set_element(f, base, i, (double)v); (void)sz; break;
+		case MBS_U8:
+			store_le(base + i, (uint64_t)(v < 0 ? 0 : v > 255 ? 255 : v), 1);
+			break;
+		case MBS_U16:
+			store_le(base + 2 * i, (uint64_t)(v < 0 ? 0 : v > 65535 ? 65535 : v), 2);
+			break;
+		case MBS_U32:
+			store_le(base + 4 * i,
+				(uint64_t)(v < 0                   ? 0
+						: v > 4294967295LL ? 4294967295LL
+								   : v),
+				4);
+			break;
+		case MBS_I32:
+			store_le(base + 4 * i,
+				(uint32_t)(int32_t)(v < INT32_MIN ? INT32_MIN
+						: v > INT32_MAX   ? INT32_MAX
+								  : v),
+				4);
+			break;
+		default:
+			set_element(f, base, i, (double)v);
+			(void)sz;
+			break;
 		}
 	}
 }
@@ -152,10 +208,11 @@ void mbs_put_i64(const struct mbs_field *f, void *rec, const int64_t *src)
  * count only where it failed. */
 typedef float floats4 __attribute__((vector_size(4 * sizeof(float))));
 
-static size_t count_nonfinite_f32(const unsigned char *v, size_t n)
+static size_t
+count_nonfinite_f32(const unsigned char *v, size_t n)
 {
 	/* four vectors of four: registers on every x86-64, no spills */
-	floats4 a0 = {0}, a1 = {0}, a2 = {0}, a3 = {0};
+	floats4 a0 = { 0 }, a1 = { 0 }, a2 = { 0 }, a3 = { 0 };
 	size_t i = 0, count = 0;
 	for (; i + 16 <= n; i += 16) {
 		floats4 x0, x1, x2, x3;
@@ -180,7 +237,8 @@ static size_t count_nonfinite_f32(const unsigned char *v, size_t n)
 	return count;
 }
 
-size_t mbs_nonfinite(const struct mbs_field *f, const void *rec)
+size_t
+mbs_nonfinite(const struct mbs_field *f, const void *rec)
 {
 	if (f->type != MBS_F32 && f->type != MBS_F64)
 		return 0;

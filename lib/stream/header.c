@@ -10,15 +10,31 @@
 #include "core/mb-core.h"
 #include "stream/mbs.h"
 
-static const struct { const char *name; size_t size; } types[MBS_NTYPES] = {
-	[MBS_U8] = {"u8", 1}, [MBS_U16] = {"u16", 2}, [MBS_I32] = {"i32", 4},
-	[MBS_U32] = {"u32", 4}, [MBS_F32] = {"f32", 4}, [MBS_F64] = {"f64", 8},
+static const struct {
+	const char *name;
+	size_t size;
+} types[MBS_NTYPES] = {
+	[MBS_U8] = { "u8", 1 },
+	[MBS_U16] = { "u16", 2 },
+	[MBS_I32] = { "i32", 4 },
+	[MBS_U32] = { "u32", 4 },
+	[MBS_F32] = { "f32", 4 },
+	[MBS_F64] = { "f64", 8 },
 };
 
-size_t mbs_type_size(enum mbs_type t) { return types[t].size; }
-const char *mbs_type_name(enum mbs_type t) { return types[t].name; }
+size_t
+mbs_type_size(enum mbs_type t)
+{
+	return types[t].size;
+}
+const char *
+mbs_type_name(enum mbs_type t)
+{
+	return types[t].name;
+}
 
-int mbs_type_parse(const char *s, enum mbs_type *t)
+int
+mbs_type_parse(const char *s, enum mbs_type *t)
 {
 	for (int i = 0; i < MBS_NTYPES; i++)
 		if (strcmp(s, types[i].name) == 0) {
@@ -28,13 +44,15 @@ int mbs_type_parse(const char *s, enum mbs_type *t)
 	return -1;
 }
 
-void mbs_header_init(struct mbs_header *h)
+void
+mbs_header_init(struct mbs_header *h)
 {
 	memset(h, 0, sizeof *h);
 	h->count = -1;
 }
 
-void mbs_header_free(struct mbs_header *h)
+void
+mbs_header_free(struct mbs_header *h)
 {
 	for (size_t i = 0; i < h->nlines; i++)
 		free(h->lines[i]);
@@ -43,7 +61,8 @@ void mbs_header_free(struct mbs_header *h)
 	mbs_header_init(h);
 }
 
-void mbs_header_copy(struct mbs_header *dst, const struct mbs_header *src)
+void
+mbs_header_copy(struct mbs_header *dst, const struct mbs_header *src)
 {
 	mbs_header_init(dst);
 	dst->nlines = dst->lines_cap = src->nlines;
@@ -59,7 +78,8 @@ void mbs_header_copy(struct mbs_header *dst, const struct mbs_header *src)
 	dst->height = src->height;
 }
 
-void mbs_header_derive(struct mbs_header *dst, const struct mbs_header *src)
+void
+mbs_header_derive(struct mbs_header *dst, const struct mbs_header *src)
 {
 	mbs_header_copy(dst, src);
 	mbs_history(dst, mb_cmdline());
@@ -67,7 +87,8 @@ void mbs_header_derive(struct mbs_header *dst, const struct mbs_header *src)
 
 /* Length of the key at the start of a line ([A-Z][A-Z0-9_]* followed by
  * '='), or 0 when the line is history. */
-static size_t key_length(const char *line)
+static size_t
+key_length(const char *line)
 {
 	if (!isupper((unsigned char)line[0]))
 		return 0;
@@ -77,16 +98,18 @@ static size_t key_length(const char *line)
 	return line[n] == '=' ? n : 0;
 }
 
-static int is_structural(const char *key, size_t n)
+static int
+is_structural(const char *key, size_t n)
 {
-	static const char *const names[] = {"WIDTH", "HEIGHT", "COUNT", "FIELD"};
+	static const char *const names[] = { "WIDTH", "HEIGHT", "COUNT", "FIELD" };
 	for (size_t i = 0; i < sizeof names / sizeof *names; i++)
 		if (strlen(names[i]) == n && memcmp(names[i], key, n) == 0)
 			return 1;
 	return 0;
 }
 
-static long find_key(const struct mbs_header *h, const char *key)
+static long
+find_key(const struct mbs_header *h, const char *key)
 {
 	size_t n = strlen(key);
 	for (size_t i = 0; i < h->nlines; i++)
@@ -95,7 +118,8 @@ static long find_key(const struct mbs_header *h, const char *key)
 	return -1;
 }
 
-static void push_line(struct mbs_header *h, char *line)
+static void
+push_line(struct mbs_header *h, char *line)
 {
 	if (h->nlines == h->lines_cap) {
 		h->lines_cap = h->lines_cap ? 2 * h->lines_cap : 16;
@@ -104,13 +128,15 @@ static void push_line(struct mbs_header *h, char *line)
 	h->lines[h->nlines++] = line;
 }
 
-const char *mbs_get(const struct mbs_header *h, const char *key)
+const char *
+mbs_get(const struct mbs_header *h, const char *key)
 {
 	long i = find_key(h, key);
 	return i < 0 ? NULL : h->lines[i] + strlen(key) + 1;
 }
 
-static void check_key_name(const char *key)
+static void
+check_key_name(const char *key)
 {
 	size_t n = strlen(key);
 	char probe[MBS_MAX_NAME + 2];
@@ -123,7 +149,8 @@ static void check_key_name(const char *key)
 		mb_die("internal error: '%s' cannot be set as a header key", key);
 }
 
-void mbs_set(struct mbs_header *h, const char *key, const char *fmt, ...)
+void
+mbs_set(struct mbs_header *h, const char *key, const char *fmt, ...)
 {
 	check_key_name(key);
 	char value[4096];
@@ -145,7 +172,8 @@ void mbs_set(struct mbs_header *h, const char *key, const char *fmt, ...)
 	}
 }
 
-void mbs_unset(struct mbs_header *h, const char *key)
+void
+mbs_unset(struct mbs_header *h, const char *key)
 {
 	long i = find_key(h, key);
 	if (i < 0)
@@ -155,8 +183,9 @@ void mbs_unset(struct mbs_header *h, const char *key)
 	h->nlines--;
 }
 
-long long mbs_need_int(const struct mbs_header *h, const char *key,
-	long long min, long long max, const char *src)
+long long
+mbs_need_int(
+	const struct mbs_header *h, const char *key, long long min, long long max, const char *src)
 {
 	const char *v = mbs_get(h, key);
 	long long x;
@@ -167,8 +196,8 @@ long long mbs_need_int(const struct mbs_header *h, const char *key,
 	return x;
 }
 
-double mbs_need_real(const struct mbs_header *h, const char *key,
-	double min, double max, const char *src)
+double
+mbs_need_real(const struct mbs_header *h, const char *key, double min, double max, const char *src)
 {
 	const char *v = mbs_get(h, key);
 	double x;
@@ -179,8 +208,8 @@ double mbs_need_real(const struct mbs_header *h, const char *key,
 	return x;
 }
 
-void mbs_need_reals(const struct mbs_header *h, const char *key, double *out,
-	int n, const char *src)
+void
+mbs_need_reals(const struct mbs_header *h, const char *key, double *out, int n, const char *src)
 {
 	const char *v = mbs_get(h, key);
 	if (!v)
@@ -195,14 +224,16 @@ void mbs_need_reals(const struct mbs_header *h, const char *key, double *out,
 	free(copy);
 }
 
-void mbs_history(struct mbs_header *h, const char *line)
+void
+mbs_history(struct mbs_header *h, const char *line)
 {
 	if (!line[0] || key_length(line) || strchr(line, '\n'))
 		mb_die("internal error: bad history line '%s'", line);
 	push_line(h, mb_strdup(line));
 }
 
-static void push_nested(struct mbs_header *h, const char *name, const char *text)
+static void
+push_nested(struct mbs_header *h, const char *name, const char *text)
 {
 	size_t n = strlen(name) + strlen(text) + 4;
 	char *line = mb_malloc(n);
@@ -210,7 +241,8 @@ static void push_nested(struct mbs_header *h, const char *name, const char *text
 	push_line(h, line);
 }
 
-void mbs_nest(struct mbs_header *h, const char *name, const struct mbs_header *t)
+void
+mbs_nest(struct mbs_header *h, const char *name, const struct mbs_header *t)
 {
 	char buf[256];
 	for (size_t i = 0; i < t->nlines; i++)
@@ -232,7 +264,8 @@ void mbs_nest(struct mbs_header *h, const char *name, const struct mbs_header *t
 	}
 }
 
-static int valid_field_name(const char *s)
+static int
+valid_field_name(const char *s)
 {
 	size_t n = strlen(s);
 	if (n == 0 || n > MBS_MAX_NAME || !(islower((unsigned char)s[0]) || s[0] == '_'))
@@ -243,7 +276,8 @@ static int valid_field_name(const char *s)
 	return 1;
 }
 
-static void relayout(struct mbs_header *h)
+static void
+relayout(struct mbs_header *h)
 {
 	size_t off = 0;
 	for (size_t i = 0; i < h->nfields; i++) {
@@ -254,8 +288,8 @@ static void relayout(struct mbs_header *h)
 }
 
 /* The checks shared by parsing and building: returns a message or NULL. */
-static const char *field_problem(const struct mbs_header *h, const char *name,
-	enum mbs_type t, size_t count)
+static const char *
+field_problem(const struct mbs_header *h, const char *name, enum mbs_type t, size_t count)
 {
 	if (!valid_field_name(name))
 		return "bad field name";
@@ -270,7 +304,8 @@ static const char *field_problem(const struct mbs_header *h, const char *name,
 	return NULL;
 }
 
-static int add_field_unchecked(struct mbs_header *h, const char *name, enum mbs_type t, size_t count)
+static int
+add_field_unchecked(struct mbs_header *h, const char *name, enum mbs_type t, size_t count)
 {
 	if (h->nfields == h->fields_cap) {
 		h->fields_cap = h->fields_cap ? 2 * h->fields_cap : 8;
@@ -287,7 +322,8 @@ static int add_field_unchecked(struct mbs_header *h, const char *name, enum mbs_
 	return (int)h->nfields++;
 }
 
-int mbs_add_field(struct mbs_header *h, const char *name, enum mbs_type t, size_t count)
+int
+mbs_add_field(struct mbs_header *h, const char *name, enum mbs_type t, size_t count)
 {
 	const char *why = field_problem(h, name, t, count);
 	if (why)
@@ -295,7 +331,8 @@ int mbs_add_field(struct mbs_header *h, const char *name, enum mbs_type t, size_
 	return add_field_unchecked(h, name, t, count);
 }
 
-int mbs_find_field(const struct mbs_header *h, const char *name)
+int
+mbs_find_field(const struct mbs_header *h, const char *name)
 {
 	for (size_t i = 0; i < h->nfields; i++)
 		if (strcmp(h->fields[i].name, name) == 0)
@@ -303,8 +340,8 @@ int mbs_find_field(const struct mbs_header *h, const char *name)
 	return -1;
 }
 
-const struct mbs_field *mbs_need_field(const struct mbs_header *h,
-	const char *name, size_t count, const char *src)
+const struct mbs_field *
+mbs_need_field(const struct mbs_header *h, const char *name, size_t count, const char *src)
 {
 	int i = mbs_find_field(h, name);
 	if (i < 0)
@@ -315,7 +352,8 @@ const struct mbs_field *mbs_need_field(const struct mbs_header *h,
 	return &h->fields[i];
 }
 
-void mbs_remove_field(struct mbs_header *h, int index)
+void
+mbs_remove_field(struct mbs_header *h, int index)
 {
 	memmove(h->fields + index, h->fields + index + 1,
 		(h->nfields - (size_t)index - 1) * sizeof *h->fields);
@@ -323,7 +361,8 @@ void mbs_remove_field(struct mbs_header *h, int index)
 	relayout(h);
 }
 
-void mbs_rename_field(struct mbs_header *h, int index, const char *name)
+void
+mbs_rename_field(struct mbs_header *h, int index, const char *name)
 {
 	int other = mbs_find_field(h, name);
 	if (!valid_field_name(name))
@@ -338,7 +377,8 @@ void mbs_rename_field(struct mbs_header *h, int index, const char *name)
 /* Reads one line into buf (newline stripped).  Returns its length, -1 at end
  * of file before any byte, -2 for a line too long, -3 for a NUL byte or end
  * of file inside the line. */
-static long read_line(FILE *fp, char *buf, size_t cap)
+static long
+read_line(FILE *fp, char *buf, size_t cap)
 {
 	size_t n = 0;
 	int c;
@@ -358,7 +398,8 @@ static long read_line(FILE *fp, char *buf, size_t cap)
 
 static int parse_fail(struct mbs_header *h, char *err, size_t errlen, const char *fmt, ...)
 	__attribute__((format(printf, 4, 5)));
-static int parse_fail(struct mbs_header *h, char *err, size_t errlen, const char *fmt, ...)
+static int
+parse_fail(struct mbs_header *h, char *err, size_t errlen, const char *fmt, ...)
 {
 	va_list ap;
 	va_start(ap, fmt);
@@ -369,7 +410,8 @@ static int parse_fail(struct mbs_header *h, char *err, size_t errlen, const char
 }
 
 /* FIELD=name type[count] */
-static const char *parse_field(struct mbs_header *h, const char *v)
+static const char *
+parse_field(struct mbs_header *h, const char *v)
 {
 	char name[MBS_MAX_NAME + 2], type[8];
 	const char *sp = strchr(v, ' ');
@@ -404,7 +446,8 @@ static const char *parse_field(struct mbs_header *h, const char *v)
 	return NULL;
 }
 
-int mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
+int
+mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
 {
 	char *buf = mb_malloc(MBS_MAX_LINE);
 	long len;
@@ -427,24 +470,29 @@ int mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
 	}
 	if (v > MBS_VERSION) {
 		free(buf);
-		return parse_fail(h, err, errlen, "stream version %lld is newer than this reader (%d)", v, MBS_VERSION);
+		return parse_fail(h, err, errlen,
+			"stream version %lld is newer than this reader (%d)", v, MBS_VERSION);
 	}
 	for (size_t lineno = 2;; lineno++) {
 		len = read_line(fp, buf, MBS_MAX_LINE);
 		if (len == -1 || len == -3) {
 			free(buf);
-			return parse_fail(h, err, errlen, len == -1 ? "header ends before its blank line"
-				: "header line %zu: truncated or contains a NUL byte", lineno);
+			return parse_fail(h, err, errlen,
+				len == -1 ? "header ends before its blank line"
+					  : "header line %zu: truncated or contains a NUL byte",
+				lineno);
 		}
 		if (len == -2) {
 			free(buf);
-			return parse_fail(h, err, errlen, "header line %zu longer than %d bytes", lineno, MBS_MAX_LINE - 2);
+			return parse_fail(h, err, errlen, "header line %zu longer than %d bytes",
+				lineno, MBS_MAX_LINE - 2);
 		}
 		if (len == 0)
 			break;
 		if (lineno > MBS_MAX_LINES) {
 			free(buf);
-			return parse_fail(h, err, errlen, "header has more than %d lines", MBS_MAX_LINES);
+			return parse_fail(
+				h, err, errlen, "header has more than %d lines", MBS_MAX_LINES);
 		}
 		size_t kl = key_length(buf);
 		const char *val = buf + kl + 1, *why = NULL;
@@ -486,7 +534,8 @@ int mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
 			char head[48];
 			snprintf(head, sizeof head, "%.40s%s", buf, strlen(buf) > 40 ? "..." : "");
 			free(buf);
-			return parse_fail(h, err, errlen, "header line %zu (%s): %s", lineno, head, why);
+			return parse_fail(
+				h, err, errlen, "header line %zu (%s): %s", lineno, head, why);
 		}
 	}
 	free(buf);
@@ -497,14 +546,16 @@ int mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
 	if (have_w) {
 		long long wh = (long long)h->width * h->height;
 		if (count >= 0 && count != wh)
-			return parse_fail(h, err, errlen, "COUNT=%lld but WIDTH x HEIGHT = %lld", count, wh);
+			return parse_fail(
+				h, err, errlen, "COUNT=%lld but WIDTH x HEIGHT = %lld", count, wh);
 		count = wh;
 	}
 	h->count = count;
 	return 0;
 }
 
-int mbs_write_header(FILE *fp, const struct mbs_header *h)
+int
+mbs_write_header(FILE *fp, const struct mbs_header *h)
 {
 	fprintf(fp, "%s %d\n", MBS_MAGIC, MBS_VERSION);
 	for (size_t i = 0; i < h->nlines; i++)

@@ -10,26 +10,26 @@
 #include <stdint.h>
 #include <stdio.h>
 
-#define MBS_MAGIC        "#?MBS"
-#define MBS_VERSION      1
+#define MBS_MAGIC "#?MBS"
+#define MBS_VERSION 1
 /* Limits every reader enforces (formats/mbs.5, LIMITS). */
-#define MBS_MAX_LINE     65536      /* bytes in one header line, newline included */
-#define MBS_MAX_LINES    16384      /* lines in one header */
-#define MBS_MAX_FIELDS   256        /* fields in one record */
-#define MBS_MAX_NAME     63         /* bytes in a field or key name */
-#define MBS_MAX_ELEMS    (1L << 26) /* elements in one field */
-#define MBS_MAX_RECORD   (1L << 28) /* bytes in one record (256 MiB) */
-#define MBS_MAX_COUNT    (1LL << 40)/* declared records in one stream */
-#define MBS_MAX_DIM      (1L << 20) /* WIDTH or HEIGHT */
+#define MBS_MAX_LINE 65536        /* bytes in one header line, newline included */
+#define MBS_MAX_LINES 16384       /* lines in one header */
+#define MBS_MAX_FIELDS 256        /* fields in one record */
+#define MBS_MAX_NAME 63           /* bytes in a field or key name */
+#define MBS_MAX_ELEMS (1L << 26)  /* elements in one field */
+#define MBS_MAX_RECORD (1L << 28) /* bytes in one record (256 MiB) */
+#define MBS_MAX_COUNT (1LL << 40) /* declared records in one stream */
+#define MBS_MAX_DIM (1L << 20)    /* WIDTH or HEIGHT */
 
 enum mbs_type { MBS_U8, MBS_U16, MBS_I32, MBS_U32, MBS_F32, MBS_F64, MBS_NTYPES };
 
 struct mbs_field {
 	char name[MBS_MAX_NAME + 1];
 	enum mbs_type type;
-	size_t count;   /* elements */
-	size_t offset;  /* bytes from the start of the record */
-	size_t size;    /* bytes: count * mbs_type_size(type) */
+	size_t count;  /* elements */
+	size_t offset; /* bytes from the start of the record */
+	size_t size;   /* bytes: count * mbs_type_size(type) */
 };
 
 /*
@@ -44,13 +44,13 @@ struct mbs_header {
 	struct mbs_field *fields;
 	size_t nfields, fields_cap;
 	size_t record_size;
-	int64_t count;        /* records; -1: open-ended, runs to end of input */
-	long width, height;   /* 0 unless a spatial stream */
+	int64_t count;      /* records; -1: open-ended, runs to end of input */
+	long width, height; /* 0 unless a spatial stream */
 };
 
 size_t mbs_type_size(enum mbs_type t);
 const char *mbs_type_name(enum mbs_type t);
-int mbs_type_parse(const char *s, enum mbs_type *t);   /* 0 ok, -1 unknown */
+int mbs_type_parse(const char *s, enum mbs_type *t); /* 0 ok, -1 unknown */
 
 void mbs_header_init(struct mbs_header *h);
 void mbs_header_free(struct mbs_header *h);
@@ -67,13 +67,13 @@ void mbs_set(struct mbs_header *h, const char *key, const char *fmt, ...)
 	__attribute__((format(printf, 3, 4)));
 void mbs_unset(struct mbs_header *h, const char *key);
 /* A key that must be present and a number in range; dies naming `src`. */
-long long mbs_need_int(const struct mbs_header *h, const char *key,
-	long long min, long long max, const char *src);
-double mbs_need_real(const struct mbs_header *h, const char *key,
-	double min, double max, const char *src);
+long long mbs_need_int(
+	const struct mbs_header *h, const char *key, long long min, long long max, const char *src);
+double
+mbs_need_real(const struct mbs_header *h, const char *key, double min, double max, const char *src);
 /* A comma-separated list of exactly n reals. */
-void mbs_need_reals(const struct mbs_header *h, const char *key, double *out,
-	int n, const char *src);
+void
+mbs_need_reals(const struct mbs_header *h, const char *key, double *out, int n, const char *src);
 
 /* History.  mbs_history appends one line (must not look like KEY=value and
  * must not be empty).  mbs_nest appends every line of a table's header (its
@@ -85,11 +85,11 @@ void mbs_nest(struct mbs_header *h, const char *name, const struct mbs_header *t
 /* Fields.  mbs_add_field appends a field at the end of the record and
  * returns its index; it dies on a duplicate name or a broken limit. */
 int mbs_add_field(struct mbs_header *h, const char *name, enum mbs_type t, size_t count);
-int mbs_find_field(const struct mbs_header *h, const char *name);  /* -1 absent */
+int mbs_find_field(const struct mbs_header *h, const char *name); /* -1 absent */
 /* The named field, which must exist with `count` elements (0: any); dies
  * "src: no field 'name'" or "src: field 'name' has 3 elements, expected 150". */
-const struct mbs_field *mbs_need_field(const struct mbs_header *h,
-	const char *name, size_t count, const char *src);
+const struct mbs_field *
+mbs_need_field(const struct mbs_header *h, const char *name, size_t count, const char *src);
 void mbs_remove_field(struct mbs_header *h, int index);
 void mbs_rename_field(struct mbs_header *h, int index, const char *name);
 
@@ -115,13 +115,13 @@ size_t mbs_nonfinite(const struct mbs_field *f, const void *rec);
 /* ---- reading ---- */
 struct mbs_reader {
 	FILE *fp;
-	char *name;             /* for messages: the path, or "stdin" */
-	struct mbs_header hdr;  /* header of the current stream */
-	unsigned char *rec;     /* the current record (hdr.record_size bytes) */
-	int64_t index;          /* records read from the current stream */
-	int nstream;            /* streams opened so far, 1 for the first */
-	int at_end;             /* the current stream has ended */
-	char *iobuf;            /* a file's stdio buffer, NULL for stdin */
+	char *name;            /* for messages: the path, or "stdin" */
+	struct mbs_header hdr; /* header of the current stream */
+	unsigned char *rec;    /* the current record (hdr.record_size bytes) */
+	int64_t index;         /* records read from the current stream */
+	int nstream;           /* streams opened so far, 1 for the first */
+	int at_end;            /* the current stream has ended */
+	char *iobuf;           /* a file's stdio buffer, NULL for stdin */
 };
 
 /* Opens path ("-" or NULL: stdin) and reads the first header; dies on error. */
@@ -151,22 +151,25 @@ _Noreturn void mbs_die_record(const struct mbs_reader *r, const char *fmt, ...)
 struct mbs_table {
 	char *name;
 	struct mbs_header hdr;
-	size_t n;                /* records */
-	unsigned char *data;     /* n * hdr.record_size bytes */
+	size_t n;            /* records */
+	unsigned char *data; /* n * hdr.record_size bytes */
 };
 struct mbs_table *mbs_load_table(const char *path);
 void mbs_free_table(struct mbs_table *t);
-static inline const void *mbs_table_record(const struct mbs_table *t, size_t i)
-{ return t->data + i * t->hdr.record_size; }
+static inline const void *
+mbs_table_record(const struct mbs_table *t, size_t i)
+{
+	return t->data + i * t->hdr.record_size;
+}
 
 /* ---- writing ---- */
 struct mbs_writer {
 	FILE *fp;
-	char *path;        /* final path, NULL for stdout */
-	char *tmp;         /* the file written until mbs_finish renames it */
+	char *path; /* final path, NULL for stdout */
+	char *tmp;  /* the file written until mbs_finish renames it */
 	struct mbs_header hdr;
 	int64_t written;
-	char *iobuf;       /* a file's stdio buffer, NULL for stdout */
+	char *iobuf; /* a file's stdio buffer, NULL for stdout */
 };
 /* Writes the header to path ("-" or NULL: stdout).  A named file is written
  * under a temporary name and renamed into place by mbs_finish, so a failed

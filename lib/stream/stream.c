@@ -20,7 +20,8 @@
  * (the default limit for a user, /proc/sys/fs/pipe-max-size); a refusal only
  * costs speed.  stdin's and stdout's buffers are set before their first use
  * and kept for the run; a file's are freed when it is closed. */
-static char *big_buffer(FILE *fp)
+static char *
+big_buffer(FILE *fp)
 {
 	char *buf = mb_malloc(IOBUF);
 	setvbuf(fp, buf, _IOFBF, IOBUF);
@@ -32,7 +33,8 @@ static char *big_buffer(FILE *fp)
 
 static char *stdin_buf, *stdout_buf;
 
-static void read_header_or_die(struct mbs_reader *r, int first)
+static void
+read_header_or_die(struct mbs_reader *r, int first)
 {
 	char err[512];
 	int rc = mbs_parse_header(r->fp, &r->hdr, err, sizeof err);
@@ -56,7 +58,8 @@ static void read_header_or_die(struct mbs_reader *r, int first)
 	r->rec = mb_malloc(r->hdr.record_size);
 }
 
-struct mbs_reader *mbs_open(const char *path)
+struct mbs_reader *
+mbs_open(const char *path)
 {
 	struct mbs_reader *r = mb_calloc(1, sizeof *r);
 	if (!path || strcmp(path, "-") == 0) {
@@ -75,7 +78,8 @@ struct mbs_reader *mbs_open(const char *path)
 	return r;
 }
 
-void mbs_die_record(const struct mbs_reader *r, const char *fmt, ...)
+void
+mbs_die_record(const struct mbs_reader *r, const char *fmt, ...)
 {
 	char msg[512];
 	va_list ap;
@@ -88,7 +92,8 @@ void mbs_die_record(const struct mbs_reader *r, const char *fmt, ...)
 	mb_die("%s: record %lld: %s", r->name, (long long)r->index, msg);
 }
 
-const void *mbs_read(struct mbs_reader *r)
+const void *
+mbs_read(struct mbs_reader *r)
 {
 	if (r->at_end)
 		return NULL;
@@ -108,15 +113,16 @@ const void *mbs_read(struct mbs_reader *r)
 		return NULL;
 	}
 	if (got == 0)
-		mb_die("%s: stream ends after %lld of %lld records", r->name,
-			(long long)r->index, (long long)r->hdr.count);
+		mb_die("%s: stream ends after %lld of %lld records", r->name, (long long)r->index,
+			(long long)r->hdr.count);
 	if (r->hdr.count >= 0)
 		mb_die("%s: record %lld of %lld truncated", r->name, (long long)r->index + 1,
 			(long long)r->hdr.count);
 	mb_die("%s: record %lld truncated", r->name, (long long)r->index + 1);
 }
 
-size_t mbs_read_records(struct mbs_reader *r, void *buf, size_t max)
+size_t
+mbs_read_records(struct mbs_reader *r, void *buf, size_t max)
 {
 	size_t rs = r->hdr.record_size, want = max, got, bytes;
 	if (r->at_end || max == 0)
@@ -146,18 +152,19 @@ size_t mbs_read_records(struct mbs_reader *r, void *buf, size_t max)
 	r->index += (int64_t)got;
 	if (bytes % rs) {
 		if (r->hdr.count >= 0)
-			mb_die("%s: record %lld of %lld truncated", r->name, (long long)r->index + 1,
-				(long long)r->hdr.count);
+			mb_die("%s: record %lld of %lld truncated", r->name,
+				(long long)r->index + 1, (long long)r->hdr.count);
 		mb_die("%s: record %lld truncated", r->name, (long long)r->index + 1);
 	}
 	if (r->hdr.count >= 0)
-		mb_die("%s: stream ends after %lld of %lld records", r->name,
-			(long long)r->index, (long long)r->hdr.count);
+		mb_die("%s: stream ends after %lld of %lld records", r->name, (long long)r->index,
+			(long long)r->hdr.count);
 	r->at_end = 1;
 	return got;
 }
 
-int mbs_next_stream(struct mbs_reader *r)
+int
+mbs_next_stream(struct mbs_reader *r)
 {
 	while (mbs_read(r))
 		;
@@ -169,7 +176,8 @@ int mbs_next_stream(struct mbs_reader *r)
 	return !r->at_end;
 }
 
-void mbs_close(struct mbs_reader *r)
+void
+mbs_close(struct mbs_reader *r)
 {
 	if (!r)
 		return;
@@ -182,7 +190,8 @@ void mbs_close(struct mbs_reader *r)
 	free(r);
 }
 
-int64_t mbs_count_present(const struct mbs_reader *r)
+int64_t
+mbs_count_present(const struct mbs_reader *r)
 {
 	struct stat st;
 	off_t at;
@@ -197,7 +206,8 @@ int64_t mbs_count_present(const struct mbs_reader *r)
 	return c;
 }
 
-struct mbs_table *mbs_load_table(const char *path)
+struct mbs_table *
+mbs_load_table(const char *path)
 {
 	struct mbs_reader *r = mbs_open(path);
 	struct mbs_table *t = mb_calloc(1, sizeof *t);
@@ -233,7 +243,8 @@ struct mbs_table *mbs_load_table(const char *path)
 	return t;
 }
 
-void mbs_free_table(struct mbs_table *t)
+void
+mbs_free_table(struct mbs_table *t)
 {
 	if (!t)
 		return;
@@ -243,7 +254,8 @@ void mbs_free_table(struct mbs_table *t)
 	free(t);
 }
 
-struct mbs_writer *mbs_create(const char *path, const struct mbs_header *h)
+struct mbs_writer *
+mbs_create(const char *path, const struct mbs_header *h)
 {
 	struct mbs_writer *w = mb_calloc(1, sizeof *w);
 	if (!path || strcmp(path, "-") == 0) {
@@ -266,23 +278,27 @@ struct mbs_writer *mbs_create(const char *path, const struct mbs_header *h)
 	return w;
 }
 
-void mbs_write(struct mbs_writer *w, const void *rec)
+void
+mbs_write(struct mbs_writer *w, const void *rec)
 {
 	if (w->hdr.count >= 0 && w->written >= w->hdr.count)
-		mb_die("internal error: more records than the declared COUNT=%lld", (long long)w->hdr.count);
+		mb_die("internal error: more records than the declared COUNT=%lld",
+			(long long)w->hdr.count);
 	if (fwrite(rec, 1, w->hdr.record_size, w->fp) != w->hdr.record_size)
 		mb_die("%s: write error:", w->path ? w->path : "stdout");
 	w->written++;
 }
 
-static void check_complete(struct mbs_writer *w)
+static void
+check_complete(struct mbs_writer *w)
 {
 	if (w->hdr.count >= 0 && w->written != w->hdr.count)
 		mb_die("%s: wrote %lld of %lld records", w->path ? w->path : "stdout",
 			(long long)w->written, (long long)w->hdr.count);
 }
 
-void mbs_end_stream(struct mbs_writer *w)
+void
+mbs_end_stream(struct mbs_writer *w)
 {
 	check_complete(w);
 	if (fflush(w->fp))
@@ -293,7 +309,8 @@ void mbs_end_stream(struct mbs_writer *w)
 	free(w);
 }
 
-void mbs_finish(struct mbs_writer *w)
+void
+mbs_finish(struct mbs_writer *w)
 {
 	check_complete(w);
 	if (w->fp == stdout) {

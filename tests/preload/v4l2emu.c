@@ -62,7 +62,7 @@
 #define MAX_EVENTS 64
 #define MAX_DROPS 64
 #define MAX_EXP 16
-#define EXP_MAX_UNITS_DEFAULT 74   /* 7.4 ms: one period at 135 Hz */
+#define EXP_MAX_UNITS_DEFAULT 74 /* 7.4 ms: one period at 135 Hz */
 
 /* ---- the real functions ---- */
 static int (*real_open)(const char *, int, ...);
@@ -76,8 +76,14 @@ static int (*real_ppoll)(struct pollfd *, nfds_t, const struct timespec *, const
 static pthread_once_t once = PTHREAD_ONCE_INIT;
 static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
 
-struct event { double t; int value; };
-struct history { struct event e[MAX_EVENTS]; int n; };
+struct event {
+	double t;
+	int value;
+};
+struct history {
+	struct event e[MAX_EVENTS];
+	int n;
+};
 
 struct buffer {
 	void *mem;
@@ -90,7 +96,7 @@ static const uint32_t formats[] = { V4L2_PIX_FMT_GREY, V4L2_PIX_FMT_Y16, V4L2_PI
 	V4L2_PIX_FMT_SBGGR8, V4L2_PIX_FMT_SBGGR16 };
 static const char *const format_names[] = { "8-bit Greyscale", "16-bit Greyscale", "YUYV 4:2:2",
 	"8-bit Bayer BGBG/GRGR", "16-bit Bayer BGBG/GRGR" };
-#define FIRST_BAYER 3   /* formats[FIRST_BAYER..] are the raw mosaics */
+#define FIRST_BAYER 3 /* formats[FIRST_BAYER..] are the raw mosaics */
 #define NFORMATS 5
 
 static struct {
@@ -103,7 +109,7 @@ static struct {
 	struct buffer buf[MAX_BUFS];
 	int nbuf, streaming, mapped;
 	double t0;
-	long long next;           /* next frame to complete */
+	long long next;             /* next frame to complete */
 	long long qorder[MAX_BUFS]; /* queue order, by a counter */
 	long long qcount, dcount;
 	long long drops[MAX_DROPS];
@@ -115,9 +121,9 @@ static struct {
 	int scene_ok, s_points, s_leds, s_bits, s_bayer;
 	unsigned char *s_data;
 	size_t s_size;
-	const unsigned char **s_frame;  /* [point][led][k] */
-	double *s_exp;                  /* [point][led][k] exposure of each */
-	int *s_nexp;                    /* [point][led] */
+	const unsigned char **s_frame; /* [point][led][k] */
+	double *s_exp;                 /* [point][led][k] exposure of each */
+	int *s_nexp;                   /* [point][led] */
 	FILE *log;
 } E;
 
@@ -182,14 +188,20 @@ load_scene(const char *path)
 		if (nl == line)
 			break;
 		char buf[256];
-		size_t len = (size_t)(nl - line) < sizeof buf - 1 ? (size_t)(nl - line) : sizeof buf - 1;
+		size_t len = (size_t)(nl - line) < sizeof buf - 1 ? (size_t)(nl - line)
+								  : sizeof buf - 1;
 		memcpy(buf, line, len);
 		buf[len] = 0;
-		if (!strncmp(buf, "FRAME_WIDTH=", 12)) E.width = atoi(buf + 12);
-		else if (!strncmp(buf, "FRAME_HEIGHT=", 13)) E.height = atoi(buf + 13);
-		else if (!strncmp(buf, "BITS=", 5)) E.s_bits = atoi(buf + 5);
-		else if (!strcmp(buf, "BAYER=BGGR")) E.s_bayer = 1;
-		else if (!strncmp(buf, "COUNT=", 6)) count = atoll(buf + 6);
+		if (!strncmp(buf, "FRAME_WIDTH=", 12))
+			E.width = atoi(buf + 12);
+		else if (!strncmp(buf, "FRAME_HEIGHT=", 13))
+			E.height = atoi(buf + 13);
+		else if (!strncmp(buf, "BITS=", 5))
+			E.s_bits = atoi(buf + 5);
+		else if (!strcmp(buf, "BAYER=BGGR"))
+			E.s_bayer = 1;
+		else if (!strncmp(buf, "COUNT=", 6))
+			count = atoll(buf + 6);
 		else if (!strncmp(buf, "FIELD=", 6)) {
 			char name[64], type[16];
 			size_t n = 1;
@@ -198,20 +210,26 @@ load_scene(const char *path)
 			char *br = strchr(buf + 6, '[');
 			if (br)
 				n = strtoull(br + 1, NULL, 10);
-			size_t es = type[0] == 'u' && type[1] == '8' ? 1 : !strcmp(type, "u16") ? 2 :
-				!strcmp(type, "f64") ? 8 : 4;
-			if (!strcmp(name, "point")) o_point = off, have |= 1;
-			if (!strcmp(name, "led")) o_led = off, have |= 2;
-			if (!strcmp(name, "exposure")) o_exp = off, have |= 4;
-			if (!strcmp(name, "pixels")) o_pix = off, have |= 8;
+			size_t es = type[0] == 'u' && type[1] == '8' ? 1
+				: !strcmp(type, "u16")               ? 2
+				: !strcmp(type, "f64")               ? 8
+								     : 4;
+			if (!strcmp(name, "point"))
+				o_point = off, have |= 1;
+			if (!strcmp(name, "led"))
+				o_led = off, have |= 2;
+			if (!strcmp(name, "exposure"))
+				o_exp = off, have |= 4;
+			if (!strcmp(name, "pixels"))
+				o_pix = off, have |= 8;
 			off += n * es;
 		}
 		line = nl + 1;
 	}
 	rsize = off;
 	const unsigned char *rec0 = (const unsigned char *)line + 1;
-	if (have != 15 || count <= 0 || E.width <= 0 || E.height <= 0 || E.s_bits < 8 || E.s_bits > 16 ||
-	    rec0 + count * rsize > E.s_data + E.s_size)
+	if (have != 15 || count <= 0 || E.width <= 0 || E.height <= 0 || E.s_bits < 8 ||
+		E.s_bits > 16 || rec0 + count * rsize > E.s_data + E.s_size)
 		return -1;
 	int np = 0, nl = 0;
 	for (long long r = 0; r < count; r++) {
@@ -221,8 +239,10 @@ load_scene(const char *path)
 		memcpy(&led, rec + o_led, 4);
 		if (pt < 0 || led < 0 || pt > 100000 || led > 31)
 			return -1;
-		if (pt + 1 > np) np = pt + 1;
-		if (led + 1 > nl) nl = led + 1;
+		if (pt + 1 > np)
+			np = pt + 1;
+		if (led + 1 > nl)
+			nl = led + 1;
 	}
 	E.s_points = np;
 	E.s_leds = nl;
@@ -339,7 +359,9 @@ is_emu_fd(int fd)
 
 /* ---- the LED controller's published state ---- */
 
-struct ledstate { struct history led, mark; };
+struct ledstate {
+	struct history led, mark;
+};
 
 static void
 read_ledstate(struct ledstate *s)
@@ -397,7 +419,9 @@ static size_t
 bytesperline(void)
 {
 	uint32_t f = formats[E.format];
-	return (size_t)E.width * (f == V4L2_PIX_FMT_Y16 || f == V4L2_PIX_FMT_YUYV || f == V4L2_PIX_FMT_SBGGR16 ? 2 : 1);
+	return (size_t)E.width *
+		(f == V4L2_PIX_FMT_Y16 || f == V4L2_PIX_FMT_YUYV || f == V4L2_PIX_FMT_SBGGR16 ? 2
+											      : 1);
 }
 
 static size_t
@@ -445,8 +469,8 @@ render(uint16_t *out, int point, int led, int exposure_units)
 	/* test pattern: a ramp, brighter with exposure, gain and the LED */
 	for (int j = 0; j < E.height; j++)
 		for (int i = 0; i < E.width; i++) {
-			double v = (led < 0 ? 0.02 : 0.2 + 0.1 * led) * (i + j) / (E.width + E.height) *
-				exposure_units / 10.0 * g;
+			double v = (led < 0 ? 0.02 : 0.2 + 0.1 * led) * (i + j) /
+				(E.width + E.height) * exposure_units / 10.0 * g;
 			out[(size_t)j * E.width + i] = (uint16_t)(v >= 1 ? 65535 : v * 65535 + 0.5);
 		}
 }
@@ -498,7 +522,8 @@ fill(struct buffer *b, long long n)
 	b->info.field = V4L2_FIELD_NONE;
 	b->info.timestamp.tv_sec = (time_t)floor(s);
 	b->info.timestamp.tv_usec = (suseconds_t)((s - floor(s)) * 1e6);
-	b->info.flags = V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC | V4L2_BUF_FLAG_TSTAMP_SRC_SOE | V4L2_BUF_FLAG_DONE;
+	b->info.flags = V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC | V4L2_BUF_FLAG_TSTAMP_SRC_SOE |
+		V4L2_BUF_FLAG_DONE;
 }
 
 static int
@@ -539,7 +564,7 @@ advance(void)
 			if (E.buf[k].queued && (oldest < 0 || E.qorder[k] < E.qorder[oldest]))
 				oldest = k;
 		if (oldest < 0)
-			continue;   /* no buffer: the frame is lost */
+			continue; /* no buffer: the frame is lost */
 		fill(&E.buf[oldest], n);
 		E.buf[oldest].queued = 0;
 		E.buf[oldest].done = 1;
@@ -558,7 +583,11 @@ have_done(void)
 
 /* ---- controls ---- */
 
-struct ctrl { uint32_t id; const char *name; int type, min, max, step, def; };
+struct ctrl {
+	uint32_t id;
+	const char *name;
+	int type, min, max, step, def;
+};
 
 static int
 ctrl_list(struct ctrl *c)
@@ -566,8 +595,8 @@ ctrl_list(struct ctrl *c)
 	c[0] = (struct ctrl){ V4L2_CID_GAIN, "Gain", V4L2_CTRL_TYPE_INTEGER, 16, 64, 1, 16 };
 	c[1] = (struct ctrl){ V4L2_CID_EXPOSURE_AUTO, "Auto Exposure", V4L2_CTRL_TYPE_MENU,
 		V4L2_EXPOSURE_AUTO, V4L2_EXPOSURE_APERTURE_PRIORITY, 1, V4L2_EXPOSURE_MANUAL };
-	c[2] = (struct ctrl){ V4L2_CID_EXPOSURE_ABSOLUTE, "Exposure Time, Absolute", V4L2_CTRL_TYPE_INTEGER,
-		1, E.exp_max, 1, E.exp_max / 2 };
+	c[2] = (struct ctrl){ V4L2_CID_EXPOSURE_ABSOLUTE, "Exposure Time, Absolute",
+		V4L2_CTRL_TYPE_INTEGER, 1, E.exp_max, 1, E.exp_max / 2 };
 	return 3;
 }
 
@@ -599,14 +628,19 @@ set_ctrl(uint32_t id, int v, int apply)
 	const struct ctrl *c = find_ctrl(id, 0);
 	if (!c)
 		return EINVAL;
-	if (id == V4L2_CID_EXPOSURE_AUTO && v != V4L2_EXPOSURE_MANUAL && v != V4L2_EXPOSURE_APERTURE_PRIORITY)
+	if (id == V4L2_CID_EXPOSURE_AUTO && v != V4L2_EXPOSURE_MANUAL &&
+		v != V4L2_EXPOSURE_APERTURE_PRIORITY)
 		return EINVAL;
-	if (v < c->min) v = c->min;
-	if (v > c->max) v = c->max;
+	if (v < c->min)
+		v = c->min;
+	if (v > c->max)
+		v = c->max;
 	if (!apply)
 		return 0;
-	if (id == V4L2_CID_GAIN) E.gain = v;
-	if (id == V4L2_CID_EXPOSURE_AUTO) E.exposure_auto = v;
+	if (id == V4L2_CID_GAIN)
+		E.gain = v;
+	if (id == V4L2_CID_EXPOSURE_AUTO)
+		E.exposure_auto = v;
 	if (id == V4L2_CID_EXPOSURE_ABSOLUTE && v != E.exposure) {
 		E.exposure = v;
 		if (E.exph.n == MAX_EVENTS) {
@@ -661,14 +695,16 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 	}
 	case VIDIOC_ENUM_FMT: {
 		struct v4l2_fmtdesc *d = arg;
-		if (d->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || d->index >= (uint32_t)(NFORMATS - first_format()))
+		if (d->type != V4L2_BUF_TYPE_VIDEO_CAPTURE ||
+			d->index >= (uint32_t)(NFORMATS - first_format()))
 			return EINVAL;
 		uint32_t idx = d->index, type = d->type;
 		memset(d, 0, sizeof *d);
 		d->index = idx;
 		d->type = type;
 		d->pixelformat = formats[first_format() + idx];
-		snprintf((char *)d->description, sizeof d->description, "%s", format_names[first_format() + idx]);
+		snprintf((char *)d->description, sizeof d->description, "%s",
+			format_names[first_format() + idx]);
 		return 0;
 	}
 	case VIDIOC_ENUM_FRAMESIZES: {
@@ -685,7 +721,8 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 	}
 	case VIDIOC_ENUM_FRAMEINTERVALS: {
 		struct v4l2_frmivalenum *v = arg;
-		if (v->index > 0 || v->width != (uint32_t)E.width || v->height != (uint32_t)E.height)
+		if (v->index > 0 || v->width != (uint32_t)E.width ||
+			v->height != (uint32_t)E.height)
 			return EINVAL;
 		v->type = V4L2_FRMIVAL_TYPE_DISCRETE;
 		v->discrete.numerator = 1000;
@@ -738,15 +775,13 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 		in->type = V4L2_INPUT_TYPE_CAMERA;
 		return 0;
 	}
-	case VIDIOC_G_INPUT:
-		*(int *)arg = 0;
-		return 0;
-	case VIDIOC_S_INPUT:
-		return *(int *)arg == 0 ? 0 : EINVAL;
+	case VIDIOC_G_INPUT: *(int *)arg = 0; return 0;
+	case VIDIOC_S_INPUT: return *(int *)arg == 0 ? 0 : EINVAL;
 	case VIDIOC_QUERYCTRL: {
 		struct v4l2_queryctrl *q = arg;
 		int next = (q->id & V4L2_CTRL_FLAG_NEXT_CTRL) != 0;
-		const struct ctrl *c = find_ctrl(q->id & ~(V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND), next);
+		const struct ctrl *c = find_ctrl(
+			q->id & ~(V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND), next);
 		if (!c)
 			return EINVAL;
 		memset(q, 0, sizeof *q);
@@ -762,7 +797,8 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 	case VIDIOC_QUERY_EXT_CTRL: {
 		struct v4l2_query_ext_ctrl *q = arg;
 		int next = (q->id & (V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND)) != 0;
-		const struct ctrl *c = find_ctrl(q->id & ~(V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND), next);
+		const struct ctrl *c = find_ctrl(
+			q->id & ~(V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND), next);
 		if (!c)
 			return EINVAL;
 		memset(q, 0, sizeof *q);
@@ -782,8 +818,9 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 		struct v4l2_querymenu *m = arg;
 		if (m->id != V4L2_CID_EXPOSURE_AUTO)
 			return EINVAL;
-		const char *name = m->index == V4L2_EXPOSURE_MANUAL ? "Manual Mode" :
-			m->index == V4L2_EXPOSURE_APERTURE_PRIORITY ? "Aperture Priority Mode" : NULL;
+		const char *name = m->index == V4L2_EXPOSURE_MANUAL   ? "Manual Mode"
+			: m->index == V4L2_EXPOSURE_APERTURE_PRIORITY ? "Aperture Priority Mode"
+								      : NULL;
 		if (!name)
 			return EINVAL;
 		snprintf((char *)m->name, sizeof m->name, "%s", name);
@@ -830,17 +867,21 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 		if (E.streaming)
 			return EBUSY;
 		uint32_t n = r->count;
-		if (n > MAX_BUFS) n = MAX_BUFS;
-		if (n > 0 && n < 2) n = 2;
+		if (n > MAX_BUFS)
+			n = MAX_BUFS;
+		if (n > 0 && n < 2)
+			n = 2;
 		for (int k = 0; k < E.nbuf; k++)
 			if (E.buf[k].mem)
 				real_munmap(E.buf[k].mem, E.buf[k].len);
 		memset(E.buf, 0, sizeof E.buf);
 		E.nbuf = (int)n;
-		size_t page = (size_t)sysconf(_SC_PAGESIZE), len = (sizeimage() + page - 1) / page * page;
+		size_t page = (size_t)sysconf(_SC_PAGESIZE),
+		       len = (sizeimage() + page - 1) / page * page;
 		for (int k = 0; k < E.nbuf; k++) {
 			struct buffer *b = &E.buf[k];
-			b->mem = real_mmap(NULL, len, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+			b->mem = real_mmap(NULL, len, PROT_READ | PROT_WRITE,
+				MAP_SHARED | MAP_ANONYMOUS, -1, 0);
 			if (b->mem == MAP_FAILED)
 				return ENOMEM;
 			b->len = len;
@@ -861,7 +902,7 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 		if (b->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || b->memory != V4L2_MEMORY_MMAP)
 			return EINVAL;
 		if (req == VIDIOC_DQBUF)
-			return EAGAIN;   /* handled by the caller, which may block */
+			return EAGAIN; /* handled by the caller, which may block */
 		if (b->index >= (uint32_t)E.nbuf)
 			return EINVAL;
 		struct buffer *x = &E.buf[b->index];
@@ -873,8 +914,9 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 			E.qorder[b->index] = E.qcount++;
 		}
 		*b = x->info;
-		b->flags = (x->queued ? V4L2_BUF_FLAG_QUEUED : 0) | (x->done ? V4L2_BUF_FLAG_DONE : 0) |
-			V4L2_BUF_FLAG_MAPPED | V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC | V4L2_BUF_FLAG_TSTAMP_SRC_SOE;
+		b->flags = (x->queued ? V4L2_BUF_FLAG_QUEUED : 0) |
+			(x->done ? V4L2_BUF_FLAG_DONE : 0) | V4L2_BUF_FLAG_MAPPED |
+			V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC | V4L2_BUF_FLAG_TSTAMP_SRC_SOE;
 		return 0;
 	}
 	case VIDIOC_STREAMON:
@@ -938,7 +980,7 @@ emu_dqbuf(int fd, struct v4l2_buffer *b)
 		if (fcntl(fd, F_GETFL) & O_NONBLOCK)
 			return EAGAIN;
 		if (wait == HUGE_VAL)
-			wait = 3600;   /* a stalled camera: a blocking read hangs, as real ones do */
+			wait = 3600; /* a stalled camera: a blocking read hangs, as real ones do */
 		if (wait > 0) {
 			struct timespec ts = { (time_t)wait, (long)((wait - floor(wait)) * 1e9) };
 			if (real_ppoll(NULL, 0, &ts, NULL) < 0 && errno == EINTR)
@@ -1069,7 +1111,11 @@ stat(const char *path, struct stat *st)
 	return real_stat(path, st);
 }
 
-int stat64(const char *path, struct stat64 *st) { return stat(path, (struct stat *)st); }
+int
+stat64(const char *path, struct stat64 *st)
+{
+	return stat(path, (struct stat *)st);
+}
 
 int
 lstat(const char *path, struct stat *st)
@@ -1084,7 +1130,11 @@ lstat(const char *path, struct stat *st)
 	return real_lstat(path, st);
 }
 
-int lstat64(const char *path, struct stat64 *st) { return lstat(path, (struct stat *)st); }
+int
+lstat64(const char *path, struct stat64 *st)
+{
+	return lstat(path, (struct stat *)st);
+}
 
 int
 fstatat(int dirfd, const char *path, struct stat *st, int flags)
@@ -1099,7 +1149,11 @@ fstatat(int dirfd, const char *path, struct stat *st, int flags)
 	return real_fstatat(dirfd, path, st, flags);
 }
 
-int fstatat64(int dirfd, const char *path, struct stat64 *st, int flags) { return fstatat(dirfd, path, (struct stat *)st, flags); }
+int
+fstatat64(int dirfd, const char *path, struct stat64 *st, int flags)
+{
+	return fstatat(dirfd, path, (struct stat *)st, flags);
+}
 
 int
 fstat(int fd, struct stat *st)
@@ -1117,7 +1171,11 @@ fstat(int fd, struct stat *st)
 	return real_fstat(fd, st);
 }
 
-int fstat64(int fd, struct stat64 *st) { return fstat(fd, (struct stat *)st); }
+int
+fstat64(int fd, struct stat64 *st)
+{
+	return fstat(fd, (struct stat *)st);
+}
 
 /* v4l2-ctl learns the device's kind from sysfs (through an ifstream, so
  * fopen); the emulated device is a video node */
@@ -1133,7 +1191,7 @@ uevent_file(void)
 	if (fd < 0)
 		return NULL;
 	if (write(fd, uevent_text, sizeof uevent_text - 1) != (ssize_t)(sizeof uevent_text - 1) ||
-	    lseek(fd, 0, SEEK_SET) != 0) {
+		lseek(fd, 0, SEEK_SET) != 0) {
 		real_close(fd);
 		return NULL;
 	}
@@ -1231,7 +1289,8 @@ mmap(void *addr, size_t len, int prot, int flags, int fd, off_t off)
 	return real_mmap(addr, len, prot, flags, fd, off);
 }
 
-void *mmap64(void *addr, size_t len, int prot, int flags, int fd, off_t off) __attribute__((alias("mmap")));
+void *mmap64(void *addr, size_t len, int prot, int flags, int fd, off_t off)
+	__attribute__((alias("mmap")));
 
 int
 munmap(void *addr, size_t len)
@@ -1351,7 +1410,8 @@ ppoll(struct pollfd *fds, nfds_t n, const struct timespec *ts, const sigset_t *m
 }
 
 static int
-emu_select(int nfds, fd_set *r, fd_set *w, fd_set *x, const struct timespec *ts, const sigset_t *mask)
+emu_select(
+	int nfds, fd_set *r, fd_set *w, fd_set *x, const struct timespec *ts, const sigset_t *mask)
 {
 	struct pollfd pf[FD_SETSIZE];
 	nfds_t n = 0;
@@ -1359,18 +1419,24 @@ emu_select(int nfds, fd_set *r, fd_set *w, fd_set *x, const struct timespec *ts,
 		nfds = FD_SETSIZE;
 	for (int fd = 0; fd < nfds; fd++) {
 		short ev = 0;
-		if (r && FD_ISSET(fd, r)) ev |= POLLIN;
-		if (w && FD_ISSET(fd, w)) ev |= POLLOUT;
-		if (x && FD_ISSET(fd, x)) ev |= POLLPRI;
+		if (r && FD_ISSET(fd, r))
+			ev |= POLLIN;
+		if (w && FD_ISSET(fd, w))
+			ev |= POLLOUT;
+		if (x && FD_ISSET(fd, x))
+			ev |= POLLPRI;
 		if (ev)
 			pf[n++] = (struct pollfd){ fd, ev, 0 };
 	}
 	int rc = emu_poll(pf, n, ts, mask);
 	if (rc < 0)
 		return rc;
-	if (r) FD_ZERO(r);
-	if (w) FD_ZERO(w);
-	if (x) FD_ZERO(x);
+	if (r)
+		FD_ZERO(r);
+	if (w)
+		FD_ZERO(w);
+	if (x)
+		FD_ZERO(x);
 	int count = 0;
 	for (nfds_t k = 0; k < n; k++) {
 		short re = pf[k].revents;
@@ -1378,9 +1444,12 @@ emu_select(int nfds, fd_set *r, fd_set *w, fd_set *x, const struct timespec *ts,
 			errno = EBADF;
 			return -1;
 		}
-		if (r && (pf[k].events & POLLIN) && (re & (POLLIN | POLLHUP | POLLERR))) FD_SET(pf[k].fd, r), count++;
-		if (w && (pf[k].events & POLLOUT) && (re & (POLLOUT | POLLERR))) FD_SET(pf[k].fd, w), count++;
-		if (x && (pf[k].events & POLLPRI) && (re & POLLPRI)) FD_SET(pf[k].fd, x), count++;
+		if (r && (pf[k].events & POLLIN) && (re & (POLLIN | POLLHUP | POLLERR)))
+			FD_SET(pf[k].fd, r), count++;
+		if (w && (pf[k].events & POLLOUT) && (re & (POLLOUT | POLLERR)))
+			FD_SET(pf[k].fd, w), count++;
+		if (x && (pf[k].events & POLLPRI) && (re & POLLPRI))
+			FD_SET(pf[k].fd, x), count++;
 	}
 	return count;
 }

@@ -1,5 +1,5 @@
 /*
- * t-brdf - unit checks of the BRDF model library (lib/brdf/sc.c, ndf.c, brdf.c,
+ * t-brdf - unit checks of the BRDF model library (lib/brdf/shirley-chiu.c, ndf.c, brdf.c,
  * brdfvec.c), driven by tests/brdf.test.  Each subcommand prints figures as
  * "name value" lines; the script holds the limits and their reasons.
  *
@@ -23,7 +23,6 @@
 
 #include "mb.h"
 
-#define PI 3.14159265358979323846
 
 static double
 dot(const double a[3], const double b[3])
@@ -94,7 +93,7 @@ cmd_sc(void)
 	mb_rng_seed(&rng, 1);
 	for (int k = 0; k < 100000; k++) {
 		double d[3], e[3], u, v;
-		sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), d);
+		sph(acos(mb_rng_uniform(&rng)), 2 * MB_PI * mb_rng_uniform(&rng), d);
 		mb_sc_from_dir(d, &u, &v);
 		mb_sc_to_dir(u, v, e);
 		double dd[3] = { d[0] - e[0], d[1] - e[1], d[2] - e[2] };
@@ -109,17 +108,33 @@ cmd_sc(void)
 				double c[3], p[3], q[3], area = 0;
 				mb_sc_to_dir((i + 0.5) / m, (j + 0.5) / m, c);
 				for (int s = 0; s < 4 * e; s++) {
-					double t0 = (double)s / e, t1 = (double)(s + 1) / e, uv[2][2];
+					double t0 = (double)s / e, t1 = (double)(s + 1) / e,
+					       uv[2][2];
 					for (int w = 0; w < 2; w++) {
 						double t = w ? t1 : t0, uu, vv;
 						int side = (int)t;
 						double f = t - side;
-						if (side == 4) { side = 3; f = 1; }
+						if (side == 4) {
+							side = 3;
+							f = 1;
+						}
 						switch (side) {
-						case 0: uu = i + f; vv = j; break;
-						case 1: uu = i + 1; vv = j + f; break;
-						case 2: uu = i + 1 - f; vv = j + 1; break;
-						default: uu = i; vv = j + 1 - f; break;
+						case 0:
+							uu = i + f;
+							vv = j;
+							break;
+						case 1:
+							uu = i + 1;
+							vv = j + f;
+							break;
+						case 2:
+							uu = i + 1 - f;
+							vv = j + 1;
+							break;
+						default:
+							uu = i;
+							vv = j + 1 - f;
+							break;
 						}
 						uv[w][0] = uu / m;
 						uv[w][1] = vv / m;
@@ -128,7 +143,7 @@ cmd_sc(void)
 					mb_sc_to_dir(uv[1][0], uv[1][1], q);
 					area += triangle_solid_angle(c, p, q);
 				}
-				maxarea = fmax(maxarea, fabs(area / (2 * PI / (m * m)) - 1));
+				maxarea = fmax(maxarea, fabs(area / (2 * MB_PI / (m * m)) - 1));
 			}
 	printf("sc_norm_err %.3g\n", maxnorm);
 	printf("sc_roundtrip_square %.3g\n", maxrt);
@@ -153,7 +168,7 @@ lookup_mass(const struct mb_ndf *t, double cap)
 				continue;
 			sum += mb_ndf_lookup(t, 0, u, v) * h[2];
 		}
-	return sum * 2 * PI / ((double)n * s * n * s);
+	return sum * 2 * MB_PI / ((double)n * s * n * s);
 }
 
 static void
@@ -192,10 +207,10 @@ cmd_ndf(void)
 	/* mass conservation and cap mass, down to near-mirror lobes */
 	for (int kind = 0; kind < 2; kind++)
 		for (size_t k = 0; k < sizeof alphas / sizeof alphas[0]; k++) {
-			struct mb_ndf_param p = { kind ? MB_NDF_BECKMANN : MB_NDF_GGX,
-				alphas[k], alphas[k], 0, 0 };
+			struct mb_ndf_param p = { kind ? MB_NDF_BECKMANN : MB_NDF_GGX, alphas[k],
+				alphas[k], 0, 0 };
 			mb_ndf_tabulate(&t, &p, 0);
-			maxmass = fmax(maxmass, fabs(lookup_mass(&t, PI) - 1));
+			maxmass = fmax(maxmass, fabs(lookup_mass(&t, MB_PI) - 1));
 			for (int l = 1; l < t.nlev; l++)
 				maxmass_pyr = fmax(maxmass_pyr, fabs(mb_ndf_mass(&t, l) - 1));
 			if (kind == 0) {
@@ -208,26 +223,28 @@ cmd_ndf(void)
 		}
 	/* a tilted anisotropic narrow lobe: the satin's two peaks sit at +-tilt
 	 * along the lobe x axis (here turned by 30 degrees) */
-	struct mb_ndf_param sat = { MB_NDF_SATIN, 0.02, 0.08, 30 * PI / 180, 25 * PI / 180 };
+	struct mb_ndf_param sat = { MB_NDF_SATIN, 0.02, 0.08, 30 * MB_PI / 180, 25 * MB_PI / 180 };
 	mb_ndf_tabulate(&t, &sat, 0);
 	double best = 0, bestth = 0, sym = 0;
 	for (int s = -900; s <= 900; s++) {
-		double th = s * PI / 1800, h[3], g[3];
-		sph(fabs(th), th < 0 ? sat.angle + PI : sat.angle, h);
-		sph(fabs(th), th < 0 ? sat.angle : sat.angle + PI, g);
+		double th = s * MB_PI / 1800, h[3], g[3];
+		sph(fabs(th), th < 0 ? sat.angle + MB_PI : sat.angle, h);
+		sph(fabs(th), th < 0 ? sat.angle : sat.angle + MB_PI, g);
 		double d = mb_ndf_eval(&t, h, 0), e = mb_ndf_eval(&t, g, 0);
-		if (d > best) { best = d; bestth = fabs(th); }
+		if (d > best) {
+			best = d;
+			bestth = fabs(th);
+		}
 		sym = fmax(sym, fabs(d - e) / fmax(d, 1e-12) * (d > 1e-3 * best));
 	}
 	/* the text form mb-synth uses for base materials */
 	struct mb_ndf_param q;
 	int parse_ok = !mb_ndf_param_parse("ggx:0.1", &q) && q.ay == 0.1 && q.kind == MB_NDF_GGX &&
 		!mb_ndf_param_parse("beckmann:0.1,0.3,90", &q) && q.ay == 0.3 &&
-		fabs(q.angle - PI / 2) < 1e-12 &&
-		!mb_ndf_param_parse("satin:0.05,0.2,25", &q) && fabs(q.tilt - 25 * PI / 180) < 1e-12 &&
-		mb_ndf_param_parse("ggx:0", &q) && mb_ndf_param_parse("ggx:0.1,", &q) &&
-		mb_ndf_param_parse("satin:0.1", &q) && mb_ndf_param_parse("phong:1", &q) &&
-		mb_ndf_param_parse("ggx:0.1,0.1,0,4", &q);
+		fabs(q.angle - MB_PI / 2) < 1e-12 && !mb_ndf_param_parse("satin:0.05,0.2,25", &q) &&
+		fabs(q.tilt - 25 * MB_PI / 180) < 1e-12 && mb_ndf_param_parse("ggx:0", &q) &&
+		mb_ndf_param_parse("ggx:0.1,", &q) && mb_ndf_param_parse("satin:0.1", &q) &&
+		mb_ndf_param_parse("phong:1", &q) && mb_ndf_param_parse("ggx:0.1,0.1,0,4", &q);
 	printf("ndf_param_parse_ok %d\n", parse_ok);
 	printf("ndf_rough_relerr %.3g\n", maxrel);
 	printf("ndf_rough_relerr_offdiag %.3g\n", maxrel_off);
@@ -235,7 +252,7 @@ cmd_ndf(void)
 	printf("ndf_pyramid_mass_err %.3g\n", maxmass_pyr);
 	printf("ndf_cap_mass_err %.3g\n", maxcap);
 	printf("ndf_levels %d\n", t.nlev);
-	printf("satin_peak_err_deg %.3g\n", fabs(bestth - sat.tilt) * 180 / PI);
+	printf("satin_peak_err_deg %.3g\n", fabs(bestth - sat.tilt) * 180 / MB_PI);
 	printf("satin_asym %.3g\n", sym);
 	mb_ndf_free(&t);
 }
@@ -251,7 +268,7 @@ static double
 smith_beckmann(double a, double th)
 {
 	double c = 1 / (a * tan(th));
-	double lambda = (erf(c) - 1) / 2 + exp(-c * c) / (2 * c * sqrt(PI));
+	double lambda = (erf(c) - 1) / 2 + exp(-c * c) / (2 * c * sqrt(MB_PI));
 	return 1 / (1 + lambda);
 }
 
@@ -272,10 +289,11 @@ cmd_shadow(void)
 			for (int deg = 1; deg <= 80; deg++)
 				for (int az = 0; az < 8; az++) {
 					double k[3];
-					sph(deg * PI / 180, az * PI / 4 + 0.1, k);
-					double want = kind ? smith_beckmann(a, deg * PI / 180)
-						: smith_ggx(a, deg * PI / 180);
-					maxsmith = fmax(maxsmith, fabs(mb_brdf_shadow(&b, k) - want) / want);
+					sph(deg * MB_PI / 180, az * MB_PI / 4 + 0.1, k);
+					double want = kind ? smith_beckmann(a, deg * MB_PI / 180)
+							   : smith_ggx(a, deg * MB_PI / 180);
+					maxsmith = fmax(maxsmith,
+						fabs(mb_brdf_shadow(&b, k) - want) / want);
 				}
 			mb_brdf_free(&b);
 		}
@@ -291,7 +309,7 @@ cmd_shadow(void)
 			double prev = 2;
 			for (int s = 0; s <= 900; s++) {
 				double k[3];
-				sph(s * PI / 1800 * 0.9999, az * PI / 8, k);
+				sph(s * MB_PI / 1800 * 0.9999, az * MB_PI / 8, k);
 				double v = mb_brdf_shadow(&b, k);
 				maxs = fmax(maxs, v);
 				incr = fmax(incr, v - prev);
@@ -324,13 +342,14 @@ albedo(const struct mb_brdf *b, const double o[3])
 			mb_brdf_eval(b, NULL, o, d, 0, rgb);
 			sum += rgb[1] * d[2];
 		}
-	return sum * 2 * PI / ((double)n * n);
+	return sum * 2 * MB_PI / ((double)n * n);
 }
 
 static void
 cmd_model(void)
 {
-	static const float zero[3] = { 0, 0, 0 }, cs[3] = { 0.5f, 1, 2 }, rd[3] = { 0.1f, 0.2f, 0.05f };
+	static const float zero[3] = { 0, 0, 0 }, cs[3] = { 0.5f, 1, 2 },
+			   rd[3] = { 0.1f, 0.2f, 0.05f };
 	struct mb_ndf_param p = { MB_NDF_GGX, 0.15, 0.4, 0.7, 0 };
 	struct mb_brdf b;
 	struct mb_rng rng;
@@ -340,16 +359,17 @@ cmd_model(void)
 	mb_brdf_analytic(&b, MB_NDF_RES_DEFAULT, &p, rd, cs, 1.5);
 	for (int k = 0; k < 20000; k++) {
 		double o[3], i[3], a[3], c[3];
-		sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), o);
-		sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), i);
+		sph(acos(mb_rng_uniform(&rng)), 2 * MB_PI * mb_rng_uniform(&rng), o);
+		sph(acos(mb_rng_uniform(&rng)), 2 * MB_PI * mb_rng_uniform(&rng), i);
 		double fp = k % 2 ? 0.01 : 0;
 		mb_brdf_eval(&b, NULL, o, i, fp, a);
 		mb_brdf_eval(&b, NULL, i, o, fp, c);
 		for (int ch = 0; ch < 3; ch++)
 			recip = fmax(recip, fabs(a[ch] - c[ch]) / a[ch]);
 		/* the channels differ only by rho_d and c_s */
-		chan = fmax(chan, fabs((a[2] - rd[2]) / cs[2] - (a[0] - rd[0]) / cs[0]) /
-			fmax((a[0] - rd[0]) / cs[0], 1e-30));
+		chan = fmax(chan,
+			fabs((a[2] - rd[2]) / cs[2] - (a[0] - rd[0]) / cs[0]) /
+				fmax((a[0] - rd[0]) / cs[0], 1e-30));
 		i[2] = -i[2];
 		mb_brdf_eval(&b, NULL, o, i, 0, c);
 		below = fmax(below, fabs(c[0]) + fabs(c[1]) + fabs(c[2]));
@@ -374,7 +394,7 @@ cmd_model(void)
 
 	/* Fresnel: eta = 1.5 at normal incidence is ((eta-1)/(eta+1))^2 = 0.04,
 	 * 1 at grazing; the mean of the s and p formulas at 45 degrees */
-	double c45 = cos(PI / 4), s45 = sin(PI / 4), ct = sqrt(1 - s45 * s45 / 2.25);
+	double c45 = cos(MB_PI / 4), s45 = sin(MB_PI / 4), ct = sqrt(1 - s45 * s45 / 2.25);
 	double rs = (c45 - 1.5 * ct) / (c45 + 1.5 * ct), rp = (ct - 1.5 * c45) / (ct + 1.5 * c45);
 	printf("fresnel_normal_err %.3g\n", fabs(mb_fresnel(1.5, 1) - 0.04));
 	printf("fresnel_45_err %.3g\n", fabs(mb_fresnel(1.5, c45) - 0.5 * (rs * rs + rp * rp)));
@@ -389,8 +409,8 @@ cmd_model(void)
 		mb_brdf_analytic(&b, MB_NDF_RES_DEFAULT, &g, zero, one, 0);
 		for (int deg = 0; deg <= 75; deg += 15) {
 			double o[3];
-			sph(deg * PI / 180, 0.3, o);
-			double a = albedo(&b, o) / (4 / PI);
+			sph(deg * MB_PI / 180, 0.3, o);
+			double a = albedo(&b, o) / (4 / MB_PI);
 			worst = fmax(worst, a);
 			if (deg == 0 && q == 1)
 				normal_ratio = a;
@@ -398,8 +418,8 @@ cmd_model(void)
 		b.eta = 1.5f;
 		for (int deg = 0; deg <= 75; deg += 25) {
 			double o[3];
-			sph(deg * PI / 180, 0.3, o);
-			worst_f = fmax(worst_f, albedo(&b, o) / (4 / PI));
+			sph(deg * MB_PI / 180, 0.3, o);
+			worst_f = fmax(worst_f, albedo(&b, o) / (4 / MB_PI));
 		}
 		mb_brdf_free(&b);
 	}
@@ -410,9 +430,10 @@ cmd_model(void)
 	double ref = 0, a = 0.3;
 	int steps = 20000;
 	for (int s = 0; s < steps; s++) {
-		double th = (s + 0.5) / steps * PI / 4, c = cos(th), t2 = tan(th) * tan(th);
-		double d = 1 / (PI * a * a * c * c * c * c * (1 + t2 / (a * a)) * (1 + t2 / (a * a)));
-		ref += d * smith_ggx(a, 2 * th) * c * sin(th) * 2 * PI * (PI / 4 / steps);
+		double th = (s + 0.5) / steps * MB_PI / 4, c = cos(th), t2 = tan(th) * tan(th);
+		double d = 1 /
+			(MB_PI * a * a * c * c * c * c * (1 + t2 / (a * a)) * (1 + t2 / (a * a)));
+		ref += d * smith_ggx(a, 2 * th) * c * sin(th) * 2 * MB_PI * (MB_PI / 4 / steps);
 	}
 	printf("albedo_normal_a03 %.4g\n", normal_ratio);
 	printf("albedo_normal_a03_relerr %.3g\n", fabs(normal_ratio - ref) / ref);
@@ -435,8 +456,8 @@ cmd_frame(void)
 	mb_frame_make(R, n0, 0);
 	for (int k = 0; k < 5000; k++) {
 		double o[3], i[3], a[3], c[3];
-		sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), o);
-		sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), i);
+		sph(acos(mb_rng_uniform(&rng)), 2 * MB_PI * mb_rng_uniform(&rng), o);
+		sph(acos(mb_rng_uniform(&rng)), 2 * MB_PI * mb_rng_uniform(&rng), i);
 		mb_brdf_eval(&b, NULL, o, i, 0, a);
 		mb_brdf_eval(&b, R, o, i, 0, c);
 		for (int ch = 0; ch < 3; ch++)
@@ -444,12 +465,12 @@ cmd_frame(void)
 	}
 	/* b_R(R i, R o) = b(i, o) */
 	double n1[3];
-	sph(35 * PI / 180, 2.0, n1);
+	sph(35 * MB_PI / 180, 2.0, n1);
 	mb_frame_make(R, n1, 0.8);
 	for (int k = 0; k < 5000; k++) {
 		double o[3], i[3], ro[3] = { 0 }, ri[3] = { 0 }, a[3], c[3];
-		sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), o);
-		sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), i);
+		sph(acos(mb_rng_uniform(&rng)), 2 * MB_PI * mb_rng_uniform(&rng), o);
+		sph(acos(mb_rng_uniform(&rng)), 2 * MB_PI * mb_rng_uniform(&rng), i);
 		for (int r = 0; r < 3; r++)
 			for (int c2 = 0; c2 < 3; c2++) {
 				ro[r] += R[3 * r + c2] * o[c2];
@@ -470,12 +491,12 @@ cmd_frame(void)
 	/* a tilted normal (60 degrees toward +x): world directions above the
 	 * sample but below the tilted normal's horizon give exactly 0 */
 	double n2[3];
-	sph(PI / 3, 0, n2);
+	sph(MB_PI / 3, 0, n2);
 	mb_frame_make(R, n2, 0);
 	for (int k = 0; k < 5000; k++) {
 		double o[3], i[3], c[3];
-		sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), i);
-		sph(0.4, 0.5, o);       /* above both horizons */
+		sph(acos(mb_rng_uniform(&rng)), 2 * MB_PI * mb_rng_uniform(&rng), i);
+		sph(0.4, 0.5, o); /* above both horizons */
 		mb_brdf_eval(&b, R, o, i, 0, c);
 		if (dot(i, n2) <= 0)
 			zeroed = fmax(zeroed, c[0] + c[1] + c[2]);
@@ -490,8 +511,8 @@ cmd_frame(void)
 	mb_frame_make(R, n0, 1.1);
 	for (int k = 0; k < 5000; k++) {
 		double o[3], i[3], a[3], c[3];
-		sph(acos(mb_rng_uniform(&rng)) * 0.95, 2 * PI * mb_rng_uniform(&rng), o);
-		sph(acos(mb_rng_uniform(&rng)) * 0.95, 2 * PI * mb_rng_uniform(&rng), i);
+		sph(acos(mb_rng_uniform(&rng)) * 0.95, 2 * MB_PI * mb_rng_uniform(&rng), o);
+		sph(acos(mb_rng_uniform(&rng)) * 0.95, 2 * MB_PI * mb_rng_uniform(&rng), i);
 		mb_brdf_eval(&b, R, o, i, 0, a);
 		mb_brdf_eval(&b2, NULL, o, i, 0, c);
 		aniso = fmax(aniso, fabs(a[1] - c[1]) / c[1]);
@@ -518,7 +539,8 @@ norm2(const float *a, size_t n)
 static void
 cmd_vec(void)
 {
-	static const float zero[3] = { 0, 0, 0 }, one[3] = { 1, 1, 1 }, rd[3] = { 0.1f, 0.1f, 0.1f };
+	static const float zero[3] = { 0, 0, 0 }, one[3] = { 1, 1, 1 },
+			   rd[3] = { 0.1f, 0.1f, 0.1f };
 	struct mb_brdfvec v;
 	struct mb_brdf a, b, c;
 	double R[9], n0[3] = { 0, 0, 1 };
@@ -527,7 +549,8 @@ cmd_vec(void)
 	float *va = mb_mallocarray(v.size, sizeof(float));
 	float *vb = mb_mallocarray(v.size, sizeof(float));
 	float *vc = mb_mallocarray(v.size, sizeof(float));
-	struct mb_ndf_param p1 = { MB_NDF_GGX, 0.1, 0.1, 0, 0 }, p2 = { MB_NDF_GGX, 0.2, 0.2, 0, 0 };
+	struct mb_ndf_param p1 = { MB_NDF_GGX, 0.1, 0.1, 0, 0 },
+			    p2 = { MB_NDF_GGX, 0.2, 0.2, 0, 0 };
 	mb_brdf_analytic(&a, MB_NDF_RES_DEFAULT, &p1, rd, one, 1.5);
 	mb_brdf_analytic(&b, MB_NDF_RES_DEFAULT, &p2, rd, one, 1.5);
 	mb_brdfvec_fill(&v, &a, NULL, va);
@@ -544,7 +567,7 @@ cmd_vec(void)
 	{
 		double nt[3], worst = 0;
 		int bad = 0;
-		sph(PI / 3, 0.7, nt);
+		sph(MB_PI / 3, 0.7, nt);
 		mb_frame_make(R, nt, 0.4);
 		mb_brdfvec_fill(&v, &a, R, vc);
 		for (size_t q = 0; q < v.size; q++)
@@ -561,15 +584,17 @@ cmd_vec(void)
 					mb_frame_to_local(R, v.sublights + 3 * (k * ns + e), li);
 					if (lo[2] <= 0 || li[2] <= 0)
 						continue;
-					mb_brdf_eval(&a, R, v.views + 3 * q, v.sublights + 3 * (k * ns + e),
-						v.footprint, rgb);
+					mb_brdf_eval(&a, R, v.views + 3 * q,
+						v.sublights + 3 * (k * ns + e), v.footprint, rgb);
 					for (int c = 0; c < 3; c++)
 						ref[c] += rgb[c] / ns;
 				}
 				for (int c = 0; c < 3; c++) {
-					double want = ref[c] * v.views[3 * q + 2] * v.lights[3 * k + 2];
+					double want = ref[c] * v.views[3 * q + 2] *
+						v.lights[3 * k + 2];
 					double got = vc[3 * (q * nl + k) + c];
-					worst = fmax(worst, fabs(got - want) / fmax(fabs(want), 1e-6));
+					worst = fmax(
+						worst, fabs(got - want) / fmax(fabs(want), 1e-6));
 				}
 			}
 		printf("vec_frame_nonfinite %d\n", bad);
@@ -579,7 +604,8 @@ cmd_vec(void)
 	mb_brdf_free(&b);
 
 	/* near-mirror lobes, specular only, F = 1: alpha 0.002 against 0.01 */
-	struct mb_ndf_param m1 = { MB_NDF_GGX, 0.002, 0.002, 0, 0 }, m2 = { MB_NDF_GGX, 0.01, 0.01, 0, 0 };
+	struct mb_ndf_param m1 = { MB_NDF_GGX, 0.002, 0.002, 0, 0 },
+			    m2 = { MB_NDF_GGX, 0.01, 0.01, 0, 0 };
 	mb_brdf_analytic(&a, MB_NDF_RES_DEFAULT, &m1, zero, one, 0);
 	mb_brdf_analytic(&b, MB_NDF_RES_DEFAULT, &m2, zero, one, 0);
 	mb_brdfvec_fill(&v, &a, NULL, va);
@@ -599,7 +625,7 @@ cmd_vec(void)
 		double s = 0;
 		for (size_t k = 0; k < nl; k++)
 			s += va[3 * (q * nl + k) + 1];
-		s *= v.footprint / o[2] / (4 / PI);
+		s *= v.footprint / o[2] / (4 / MB_PI);
 		worst = fmax(worst, fabs(s - 1));
 	}
 	printf("mirror_energy_err %.4g\n", worst);
@@ -677,8 +703,8 @@ cmd_speed(void)
 	mb_brdf_analytic(&b, MB_NDF_RES_DEFAULT, &p, rd, one, 1.5);
 	mb_rng_seed(&rng, 3);
 	for (size_t k = 0; k < n; k++)
-		sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), dirs + 3 * k);
-	sph(PI / 4, 0, o);
+		sph(acos(mb_rng_uniform(&rng)), 2 * MB_PI * mb_rng_uniform(&rng), dirs + 3 * k);
+	sph(MB_PI / 4, 0, o);
 	sph(0.3, 1, nn);
 	mb_frame_make(R, nn, 0.5);
 	best = 1e30;
@@ -781,7 +807,8 @@ cmd_read(const char *path)
 
 	stream_reps(orig);
 	mb_brdfvec_init(&v, 4, 8);
-	float *va = mb_mallocarray(v.size, sizeof(float)), *vb = mb_mallocarray(v.size, sizeof(float));
+	float *va = mb_mallocarray(v.size, sizeof(float)),
+	      *vb = mb_mallocarray(v.size, sizeof(float));
 	mb_brdf_find_fields(&f, &r->hdr, r->name);
 	mb_brdf_init(&b, 1);
 	while ((rec = mbs_read(r))) {
@@ -797,7 +824,8 @@ cmd_read(const char *path)
 	}
 	printf("read_records %d\n", k);
 	printf("read_relerr %.3g\n", worst);
-	printf("read_key %s\n", mbs_get(&r->hdr, "UNRELATED") ? mbs_get(&r->hdr, "UNRELATED") : "missing");
+	printf("read_key %s\n",
+		mbs_get(&r->hdr, "UNRELATED") ? mbs_get(&r->hdr, "UNRELATED") : "missing");
 	mbs_close(r);
 	free(va);
 	free(vb);
@@ -811,8 +839,8 @@ cmd_read(const char *path)
 
 /* the slice of mb_brdf_eval_lights, channel-planar like mb_lightset_eval */
 static void
-slice_ref(const struct mb_brdf *b, const double *R, const double o[3], size_t n,
-	const double *dirs, double fp, float *rgb, float *out)
+slice_ref(const struct mb_brdf *b, const double *R, const double o[3], size_t n, const double *dirs,
+	double fp, float *rgb, float *out)
 {
 	mb_brdf_eval_lights(b, R, o, n, dirs, fp, rgb);
 	for (int c = 0; c < 3; c++)
@@ -856,7 +884,8 @@ cmd_lightset(void)
 	size_t n = (size_t)res * res;
 	double *dirs = mb_mallocarray(3 * n, sizeof(double));
 	float *rgb = mb_mallocarray(3 * n, sizeof(float));
-	float *ref = mb_mallocarray(3 * n, sizeof(float)), *got = mb_mallocarray(3 * n, sizeof(float));
+	float *ref = mb_mallocarray(3 * n, sizeof(float)),
+	      *got = mb_mallocarray(3 * n, sizeof(float));
 	float *gen = mb_mallocarray(3 * n, sizeof(float));
 	double polar = 0, rigid_peak = 0, rigid_value = 0, exact_peak = 0, exact_value = 0;
 	double loose_peak = 0, loose_value = 0, below = 0, simd_diff = 0, order_diff = 0;
@@ -870,13 +899,13 @@ cmd_lightset(void)
 	for (int k = 0; k < 200000; k++) {
 		double d[3], u, v, u2, v2, a, s;
 		if (k < 1000)
-			sph(acos(mb_rng_uniform(&rng)), (k % 8) * PI / 4, d);
+			sph(acos(mb_rng_uniform(&rng)), (k % 8) * MB_PI / 4, d);
 		else if (k == 1000)
 			sph(0, 0, d);
 		else
-			sph(acos(mb_rng_uniform(&rng)), 2 * PI * mb_rng_uniform(&rng), d);
+			sph(acos(mb_rng_uniform(&rng)), 2 * MB_PI * mb_rng_uniform(&rng), d);
 		mb_sc_from_dir(d, &u, &v);
-		a = atan2(d[1], d[0]) * 4 / PI;
+		a = atan2(d[1], d[0]) * 4 / MB_PI;
 		s = a < -1 ? a + 8 : a;
 		mb_sc_from_polar(sqrt(1 - d[2]), s, &u2, &v2);
 		polar = fmax(polar, fmax(fabs(u - u2), fabs(v - v2)));
@@ -885,63 +914,84 @@ cmd_lightset(void)
 
 	for (int j = 0; j < res; j++)
 		for (int i = 0; i < res; i++)
-			mb_sc_to_dir((i + 0.5) / res, (j + 0.5) / res, dirs + 3 * ((size_t)j * res + i));
+			mb_sc_to_dir(
+				(i + 0.5) / res, (j + 0.5) / res, dirs + 3 * ((size_t)j * res + i));
 	mb_brdf_analytic(&b[0], 64, &aniso, rd, cs, 1.5);
 	mb_brdf_analytic(&b[1], 100, &satin, rd, cs, 1.8);
-	mb_brdf_analytic(&b[2], 63, &beck, rd, cs, 1.3);   /* odd: no pyramid */
+	mb_brdf_analytic(&b[2], 63, &beck, rd, cs, 1.3); /* odd: no pyramid */
 	mb_brdf_analytic(&b[3], 400, &rough, rd, cs, 2.5);
 	for (int view = 0; view < 3; view++)
 		for (int fpi = 0; fpi < 2; fpi++) {
 			static const double theta[3] = { 0, 45, 70 };
-			double o[3], fp = fpi ? 2 * PI / n : 0;
+			double o[3], fp = fpi ? 2 * MB_PI / n : 0;
 			struct mb_lightset ls;
-			sph(theta[view] * PI / 180, 0.3 * view, o);
+			sph(theta[view] * MB_PI / 180, 0.3 * view, o);
 			mb_lightset_init(&ls, o, n, dirs, fp);
 			for (int bi = 0; bi < 4; bi++)
 				/* normals up to 80 degrees, each with a few tangent
 				 * turns (as mb-enlarge makes them) */
 				for (int q = 0; q < 12; q++) {
-					double nn[3], th = q ? acos(1 - mb_rng_uniform(&rng) * (1 - cos(80 * PI / 180))) : 0;
-					sph(th, 2 * PI * mb_rng_uniform(&rng), nn);
+					double nn[3],
+						th = q
+						? acos(1 -
+							  mb_rng_uniform(&rng) *
+								  (1 - cos(80 * MB_PI / 180)))
+						: 0;
+					sph(th, 2 * MB_PI * mb_rng_uniform(&rng), nn);
 					for (int t = 0; t < 6; t++) {
 						double R[9], Rf[9], Rl[9];
-						double phi = 2 * PI * mb_rng_uniform(&rng) - PI;
+						double phi = 2 * MB_PI * mb_rng_uniform(&rng) -
+							MB_PI;
 						mb_frame_make(R, nn, phi);
 						/* stored as float, as references are */
 						for (int e = 0; e < 9; e++)
 							Rf[e] = (float)R[e];
 						slice_ref(&b[bi], Rf, o, n, dirs, fp, rgb, ref);
 						mb_lightset_eval(&ls, &b[bi], Rf, got, n);
-						slice_diff(got, ref, 3 * n, &rigid_peak, &rigid_value);
+						slice_diff(
+							got, ref, 3 * n, &rigid_peak, &rigid_value);
 						/* the yardstick: what rounding the frame to
 						 * float does to mb_brdf_eval_lights itself */
 						slice_ref(&b[bi], R, o, n, dirs, fp, rgb, gen);
-						slice_diff(ref, gen, 3 * n, &round_peak, &round_value);
+						slice_diff(
+							ref, gen, 3 * n, &round_peak, &round_value);
 						for (size_t k = 0; k < n; k++)
-							if (dot(dirs + 3 * k, nn) <= 0 || (o[0] * R[2] + o[1] * R[5] + o[2] * R[8]) <= 0)
+							if (dot(dirs + 3 * k, nn) <= 0 ||
+								(o[0] * R[2] + o[1] * R[5] +
+									o[2] * R[8]) <= 0)
 								for (int c = 0; c < 3; c++)
-									below = fmax(below, fabs(got[c * n + k]));
+									below = fmax(below,
+										fabs(got[c * n +
+											k]));
 						/* the same frame in full precision */
 						slice_ref(&b[bi], R, o, n, dirs, fp, rgb, ref);
 						mb_lightset_eval(&ls, &b[bi], R, got, n);
-						slice_diff(got, ref, 3 * n, &exact_peak, &exact_value);
+						slice_diff(
+							got, ref, 3 * n, &exact_peak, &exact_value);
 						/* the generic lanes give the same values */
 						if (ls.simd) {
 							ls.simd = 0;
 							mb_lightset_eval(&ls, &b[bi], R, gen, n);
 							ls.simd = 1;
 							for (size_t k = 0; k < 3 * n; k++)
-								simd_diff = fmax(simd_diff, fabs((double)gen[k] - got[k]));
+								simd_diff = fmax(simd_diff,
+									fabs((double)gen[k] -
+										got[k]));
 						}
 						/* a frame 5e-5 off a rotation (mb_frame_check
 						 * allows 1e-4): its own basis */
 						for (int e = 0; e < 9; e++)
-							Rl[e] = R[e] + 5e-5 * (2 * mb_rng_uniform(&rng) - 1);
+							Rl[e] = R[e] +
+								5e-5 *
+									(2 * mb_rng_uniform(&rng) -
+										1);
 						slice_ref(&b[bi], Rl, o, n, dirs, fp, rgb, ref);
 						mb_lightset_eval(&ls, &b[bi], Rl, got, n);
-						slice_diff(got, ref, 3 * n, &loose_peak, &loose_value);
+						slice_diff(
+							got, ref, 3 * n, &loose_peak, &loose_value);
 						slice_ref(&b[bi], R, o, n, dirs, fp, rgb, gen);
-						slice_diff(ref, gen, 3 * n, &lround_peak, &lround_value);
+						slice_diff(ref, gen, 3 * n, &lround_peak,
+							&lround_value);
 						frames++;
 					}
 				}
@@ -959,7 +1009,8 @@ cmd_lightset(void)
 					mb_lightset_eval(&l2, &b[(k + 1) % 4], NULL, gen, n);
 					mb_lightset_eval(&l2, &b[k % 4], R, gen, n);
 					for (size_t e = 0; e < 3 * n; e++)
-						order_diff = fmax(order_diff, fabs((double)gen[e] - got[e]));
+						order_diff = fmax(
+							order_diff, fabs((double)gen[e] - got[e]));
 				}
 				mb_lightset_free(&l2);
 			}
@@ -991,7 +1042,8 @@ cmd_lightset(void)
 int
 main(int argc, char **argv)
 {
-	mb_init(argc, argv, "t-brdf sc|ndf|shadow|model|frame|vec|lightset|speed|write FILE [fault]|read FILE");
+	mb_init(argc, argv,
+		"t-brdf sc|ndf|shadow|model|frame|vec|lightset|speed|write FILE [fault]|read FILE");
 	if (argc < 2)
 		mb_usage();
 	if (strcmp(argv[1], "sc") == 0)

@@ -27,15 +27,13 @@
 
 #include "mb.h"
 
-#define PI 3.14159265358979323846
 
 static const char usage[] = "t-bv reps FAMILY M NDF_RES [seed] | lights cells|disk ... | "
-	"match lights.mbs reps.mbs | tags FILE";
+			    "match lights.mbs reps.mbs | tags FILE";
 
 static void
-put_rep(struct mbs_writer *w, const struct mb_brdf_fields *f, int tagf,
-	const struct mbs_header *h, unsigned char *rec, double ax, double ay,
-	double rho, int ndf_res, int tag)
+put_rep(struct mbs_writer *w, const struct mb_brdf_fields *f, int tagf, const struct mbs_header *h,
+	unsigned char *rec, double ax, double ay, double rho, int ndf_res, int tag)
 {
 	struct mb_ndf_param p = { MB_NDF_GGX, ax, ay, 0.3, 0 };
 	float rd[3] = { (float)rho, (float)(0.8 * rho), (float)(0.6 * rho) };
@@ -123,7 +121,7 @@ cmd_lights(int argc, char **argv)
 	n = (int)mb_opt_int(argv[1], 1, 100000, "N");
 	r = (int)mb_opt_int(argv[2], 1, 64, "LIGHT_RES");
 	if (disk)
-		radius = mb_opt_real(argv[3], 1e-3, PI, "RADIUS");
+		radius = mb_opt_real(argv[3], 1e-3, MB_PI, "RADIUS");
 	if (argc > 3 + disk)
 		seed = (uint64_t)mb_opt_int(argv[3 + disk], 0, 1 << 30, "seed");
 	nc = r * r;
@@ -132,7 +130,7 @@ cmd_lights(int argc, char **argv)
 	mbs_header_init(&h);
 	mbs_history(&h, mb_cmdline());
 	mbs_set(&h, "LIGHT_RES", "%d", r);
-	mbs_set(&h, "VIEW", "%.9g,%.9g,%.9g", sin(PI / 4), 0.0, cos(PI / 4));
+	mbs_set(&h, "VIEW", "%.9g,%.9g,%.9g", sin(MB_PI / 4), 0.0, cos(MB_PI / 4));
 	mbs_set(&h, "N", "%d", n);
 	if (disk)
 		mbs_set(&h, "DISK_RADIUS", "%.9g", radius);
@@ -169,11 +167,13 @@ cmd_lights(int argc, char **argv)
 							mb_sc_to_dir((ci + (si + .5) / sub) / r,
 								(cj + (sj + .5) / sub) / r, d);
 							if (d[0] * centre[0] + d[1] * centre[1] +
-								d[2] * centre[2] >= cos(radius))
+									d[2] * centre[2] >=
+								cos(radius))
 								in++;
 						}
 					for (int c = 0; c < 3; c++)
-						rad[3 * (cj * r + ci) + c] = (float)in / (sub * sub);
+						rad[3 * (cj * r + ci) + c] = (float)in /
+							(sub * sub);
 				}
 		}
 		mbs_write(w, rad);
@@ -190,7 +190,7 @@ cmd_match(char **argv)
 	struct mbs_table *lt = mbs_load_table(argv[0]), *rt = mbs_load_table(argv[1]);
 	int r = (int)mbs_need_int(&lt->hdr, "LIGHT_RES", 1, 64, lt->name);
 	int ni = r * r, n = (int)lt->n, rank[3], dim = 0;
-	double o[3], foot = 2 * PI / ni;
+	double o[3], foot = 2 * MB_PI / ni;
 	const struct mbs_field *rf = mbs_need_field(&lt->hdr, "radiance", (size_t)3 * ni, lt->name);
 	double *dirs = mb_mallocarray((size_t)3 * ni, sizeof(double));
 	double *vt[3], *s = mb_mallocarray((size_t)(n < ni ? n : ni), sizeof(double));
@@ -297,7 +297,7 @@ main(int argc, char **argv)
 		cmd_match(argv + 2);
 	else if (argc == 3 && strcmp(argv[1], "tags") == 0) {
 		cmd_tags(argv[2]);
-		mb_close_stdout();   /* the other commands closed it in mbs_finish */
+		mb_close_stdout(); /* the other commands closed it in mbs_finish */
 	} else
 		mb_usage();
 	return 0;

@@ -1,5 +1,5 @@
 /*
- * t-condenser - test driver for lib/probe/condenser.c and lib/probe/hdr.c, and the
+ * t-condenser - test driver for lib/probe/device.c and lib/probe/hdr.c, and the
  * generator of the scenes the V4L2 emulator serves.
  *
  *   t-condenser map                      optics and calibration file checks
@@ -22,12 +22,12 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "probe/mb-condenser.h"
+#include "probe/mb-device.h"
 #include "probe/mb-hdr.h"
 
-#define PI 3.14159265358979323846
 
-static const char usage[] = "t-condenser map | response bits gamma | scene [-p points] "
+static const char usage[] =
+	"t-condenser map | response bits gamma | scene [-p points] "
 	"[-e times] [-s seed] [-b bits] [-x sharp] [-n] -o scene -c device -t truth | "
 	"hdr-err truth hdr | refl-err truth slices | brackets prefix n bits gamma | img-err a b";
 
@@ -51,7 +51,8 @@ cmd_map(void)
 	mb_device_view(&d, d.cx, d.cy, o);
 	check(fabs(o[2] - 1) < 1e-12, "centre looks along the axis", o[2]);
 	mb_device_view(&d, d.cx + d.radius, d.cy, o);
-	check(fabs(acos(o[2]) - 48 * PI / 180) < 1e-9, "rim at 48 degrees", acos(o[2]) * 180 / PI);
+	check(fabs(acos(o[2]) - 48 * MB_PI / 180) < 1e-9, "rim at 48 degrees",
+		acos(o[2]) * 180 / MB_PI);
 	check(o[0] > 0.7, "rim to the right looks toward +x", o[0]);
 	mb_device_view(&d, d.cx, d.cy - 60, o);
 	check(o[1] > 0.3 && fabs(o[0]) < 1e-12, "up in the image is +y", o[1]);
@@ -63,25 +64,29 @@ cmd_map(void)
 			for (int i = 0; i < d.width; i += 5) {
 				if (mb_device_view(&d, i + 0.5, j + 0.5, o))
 					continue;
-				check(fabs(o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - 1) < 1e-12, "unit view", 0);
+				check(fabs(o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - 1) < 1e-12,
+					"unit view", 0);
 				if (mb_device_pixel(&d, o, &x, &y)) {
 					check(0, "view maps back", i);
 					continue;
 				}
 				double e = hypot(x - i - 0.5, y - j - 0.5);
-				if (e > worst) worst = e;
+				if (e > worst)
+					worst = e;
 			}
 	}
 	check(worst < 1e-9, "pixel -> view -> pixel", worst);
 	/* the sine condition: half the radius is sin(theta) = sin(48)/2 */
 	d.distortion = 0;
 	mb_device_view(&d, d.cx + d.radius / 2, d.cy, o);
-	check(fabs(sqrt(1 - o[2] * o[2]) - sin(48 * PI / 180) / 2) < 1e-12, "sine mapping", o[2]);
+	check(fabs(sqrt(1 - o[2] * o[2]) - sin(48 * MB_PI / 180) / 2) < 1e-12, "sine mapping",
+		o[2]);
 	/* the LEDs: top one 10 deg off the axis, side ones 20 deg above the
 	 * horizon; the hole sits where the top LED images, 8 pixels wide */
-	check(fabs(acos(d.led[0].dir[2]) * 180 / PI - 10) < 1e-9, "top LED at 10 deg", 0);
+	check(fabs(acos(d.led[0].dir[2]) * 180 / MB_PI - 10) < 1e-9, "top LED at 10 deg", 0);
 	for (int l = 1; l < 6; l++)
-		check(fabs(asin(d.led[l].dir[2]) * 180 / PI - 20) < 1e-9, "side LED at 20 deg elevation", l);
+		check(fabs(asin(d.led[l].dir[2]) * 180 / MB_PI - 20) < 1e-9,
+			"side LED at 20 deg elevation", l);
 	check(mb_device_in_hole(&d, (int)d.hole_x, (int)d.hole_y), "hole centre is in the hole", 0);
 	check(!mb_device_in_hole(&d, (int)d.cx, (int)d.cy), "axis is not in the hole", 0);
 	int x0, y0;
@@ -93,7 +98,8 @@ cmd_map(void)
 	mb_device_load("dev.cal", &e);
 	check(e.nleds == 6 && e.width == 320 && e.crop == 240, "file: sizes", e.nleds);
 	check(fabs(e.hole_x - d.hole_x) < 1e-12 && fabs(e.led[3].phi - d.led[3].phi) < 1e-12 &&
-		e.led[0].intensity == d.led[0].intensity, "file: values", 0);
+			e.led[0].intensity == d.led[0].intensity,
+		"file: values", 0);
 	printf("map_roundtrip_px %.3g\n", worst);
 }
 
@@ -109,7 +115,7 @@ cmd_response(int bits, double gamma)
 	uint16_t *z = mb_mallocarray(ns * nexp, sizeof *z);
 	double *t = mb_mallocarray(ns * nexp, sizeof *t);
 	for (size_t i = 0; i < ns; i++) {
-		double E = exp(log(1e-3) + mb_rng_uniform(&rng) * log(1e3));   /* 1e-3 .. 1 */
+		double E = exp(log(1e-3) + mb_rng_uniform(&rng) * log(1e3)); /* 1e-3 .. 1 */
 		for (int j = 0; j < nexp; j++) {
 			double tj = pow(4, j - 2);
 			double v = pow(fmin(E * tj, 1), 1 / gamma);
@@ -143,7 +149,8 @@ cmd_response(int bits, double gamma)
 	mb_response_save("resp.txt", &r);
 	struct mb_response q;
 	mb_response_load("resp.txt", &q);
-	check(q.levels == r.levels && fabs(q.g[10] - r.g[10]) < 1e-6, "response file round trip", 0);
+	check(q.levels == r.levels && fabs(q.g[10] - r.g[10]) < 1e-6, "response file round trip",
+		0);
 	free(z);
 	free(t);
 }
@@ -167,7 +174,7 @@ point_brdf(const struct scene_opts *o, int p, struct mb_brdf *b)
 	double base = 0.04 + 0.08 * mb_rng_uniform(&rng);
 	np.ax = 0.25 + 0.2 * mb_rng_uniform(&rng);
 	np.ay = np.ax * (0.7 + 0.3 * mb_rng_uniform(&rng));
-	np.angle = PI * mb_rng_uniform(&rng);
+	np.angle = MB_PI * mb_rng_uniform(&rng);
 	double cs = 0.2 + 0.4 * mb_rng_uniform(&rng);
 	if (p == o->sharp) {
 		np.ax = np.ay = 0.1;
@@ -200,18 +207,19 @@ cmd_scene(const struct scene_opts *o)
 	struct mbs_header h;
 	mbs_header_init(&h);
 	mbs_history(&h, mb_cmdline());
-	mb_frames_header(&h, d.width, d.height, o->bits);
+	mb_framestream_header(&h, d.width, d.height, o->bits);
 	mbs_set(&h, "PIXEL_FORMAT", "scene");
 	mbs_set(&h, "LEDS", "%d", d.nleds);
 	char buf[512] = "";
 	for (int j = 0; j < o->nexp; j++)
-		snprintf(buf + strlen(buf), sizeof buf - strlen(buf), "%s%.9g", j ? "," : "", o->exposures[j]);
+		snprintf(buf + strlen(buf), sizeof buf - strlen(buf), "%s%.9g", j ? "," : "",
+			o->exposures[j]);
 	mbs_set(&h, "EXPOSURES", "%s", buf);
 	mbs_set(&h, "POINTS", "%d", o->points);
 	h.count = (int64_t)o->points * d.nleds * o->nexp;
 	struct mbs_writer *w = mbs_create(o->scene, &h);
-	struct mb_frames f;
-	mb_frames_find(&f, &h, o->scene);
+	struct mb_framestream f;
+	mb_framestream_find(&f, &h, o->scene);
 
 	struct mbs_header th;
 	mbs_header_init(&th);
@@ -241,9 +249,12 @@ cmd_scene(const struct scene_opts *o)
 					double v[3], rgb[3];
 					float *out = &rho[(size_t)j * S + i];
 					*out = 0;
-					if (mb_device_view(&d, x0 + i + 0.5, y0 + j + 0.5, v) == 0) {
+					if (mb_device_view(&d, x0 + i + 0.5, y0 + j + 0.5, v) ==
+						0) {
 						mb_brdf_eval(&b, NULL, v, d.led[l].dir,
-							mb_device_pixel_solid_angle(&d, x0 + i + 0.5, y0 + j + 0.5), rgb);
+							mb_device_pixel_solid_angle(
+								&d, x0 + i + 0.5, y0 + j + 0.5),
+							rgb);
 						*out = (float)mb_device_mono(&d, l, rgb);
 					}
 				}
@@ -269,8 +280,10 @@ cmd_scene(const struct scene_opts *o)
 				seq++;
 				for (size_t q = 0; q < npix; q++) {
 					/* u16 little-endian */
-					rec[f.pixels->offset + 2 * q] = (unsigned char)(pix[q] & 0xff);
-					rec[f.pixels->offset + 2 * q + 1] = (unsigned char)(pix[q] >> 8);
+					rec[f.pixels->offset + 2 * q] = (unsigned char)(pix[q] &
+						0xff);
+					rec[f.pixels->offset + 2 * q + 1] =
+						(unsigned char)(pix[q] >> 8);
 				}
 				mbs_write(w, rec);
 			}
@@ -301,10 +314,14 @@ cmd_err(const char *truth, const char *test, int refl)
 	struct mbs_reader *r = mbs_open(test);
 	const struct mbs_field *p = mbs_need_field(&r->hdr, "point", 1, r->name);
 	const struct mbs_field *l = mbs_need_field(&r->hdr, "led", 1, r->name);
-	const struct mbs_field *v = mbs_need_field(&r->hdr, refl ? "rho" : "radiance", tv->count, r->name);
+	const struct mbs_field *v = mbs_need_field(
+		&r->hdr, refl ? "rho" : "radiance", tv->count, r->name);
 	/* CHANNELS=3 slices: rho RGB innermost, one valid per pixel */
-	int nch = refl && mbs_get(&r->hdr, "CHANNELS") ? (int)mbs_need_int(&r->hdr, "CHANNELS", 1, 3, r->name) : 1;
-	const struct mbs_field *fl = mbs_need_field(&r->hdr, refl ? "valid" : "flags", tv->count / nch, r->name);
+	int nch = refl && mbs_get(&r->hdr, "CHANNELS")
+		? (int)mbs_need_int(&r->hdr, "CHANNELS", 1, 3, r->name)
+		: 1;
+	const struct mbs_field *fl = mbs_need_field(
+		&r->hdr, refl ? "valid" : "flags", tv->count / nch, r->name);
 	size_t n = tv->count;
 	float *a = mb_mallocarray(n, sizeof *a), *b = mb_mallocarray(n, sizeof *b);
 	double *g = mb_mallocarray(n / nch, sizeof *g);
@@ -336,7 +353,8 @@ cmd_err(const char *truth, const char *test, int refl)
 			}
 		}
 		if (!trec)
-			mb_die("%s: point %lld LED %lld not in the truth", test, (long long)pi, (long long)li);
+			mb_die("%s: point %lld LED %lld not in the truth", test, (long long)pi,
+				(long long)li);
 		mbs_get_f32(v, rec, a);
 		mbs_get_f32(tv, trec, b);
 		mbs_get_f64(fl, rec, g);
@@ -381,7 +399,8 @@ cmd_err(const char *truth, const char *test, int refl)
 		printf("refl_rel_l2 %.5f\n", t2 > 0 ? sqrt(e / t2) : 0);
 		printf("refl_peak_rel_l2 %.5f\n", pt > 0 ? sqrt(pe / pt) : 0);
 		for (int c = 0; c < nch && nch == 3; c++)
-			printf("refl_rel_l2_%c %.5f\n", "rgb"[c], st[c] > 0 ? sqrt(se[c] / st[c]) : 0);
+			printf("refl_rel_l2_%c %.5f\n", "rgb"[c],
+				st[c] > 0 ? sqrt(se[c] / st[c]) : 0);
 	}
 	mbs_close(r);
 	mbs_free_table(t);
@@ -402,8 +421,9 @@ cmd_brackets(const char *prefix, int n, int bits, double gamma, int W)
 	for (int j = 0; j < H; j++)
 		for (int i = 0; i < W; i++)
 			for (int c = 0; c < 3; c++)
-				truth.pixels[(j * W + i) * 3 + c] =
-					(float)(1e-3 * pow(1e4, (double)i / (W - 1)) * (0.6 + 0.4 * (j + c) / (H + 2)));
+				truth.pixels[(j * W + i) * 3 + c] = (float)(1e-3 *
+					pow(1e4, (double)i / (W - 1)) *
+					(0.6 + 0.4 * (j + c) / (H + 2)));
 	char path[4096];
 	snprintf(path, sizeof path, "%s-true.exr", prefix);
 	mb_image_save(path, &truth, NULL);
@@ -489,16 +509,23 @@ main(int argc, char **argv)
 	if (!strcmp(cmd, "map")) {
 		cmd_map();
 	} else if (!strcmp(cmd, "response") && argc == 4) {
-		cmd_response((int)mb_opt_int(argv[2], 4, 16, "bits"), mb_opt_real(argv[3], 0.3, 4, "gamma"));
+		cmd_response((int)mb_opt_int(argv[2], 4, 16, "bits"),
+			mb_opt_real(argv[3], 0.3, 4, "gamma"));
 	} else if (!strcmp(cmd, "scene")) {
-		struct scene_opts o = { .points = 4, .bits = 12, .sharp = -1, .seed = 1, .nexp = 2,
+		struct scene_opts o = { .points = 4,
+			.bits = 12,
+			.sharp = -1,
+			.seed = 1,
+			.nexp = 2,
 			.exposures = { 0.004, 0.0005 } };
 		int c;
 		optind = 2;
 		while ((c = getopt(argc, argv, "p:e:s:b:x:no:c:t:")) != -1) {
 			switch (c) {
 			case 'p': o.points = (int)mb_opt_int(optarg, 1, 10000, "-p"); break;
-			case 'e': o.nexp = mb_opt_reals(optarg, o.exposures, 16, 1e-6, 1, "-e"); break;
+			case 'e':
+				o.nexp = mb_opt_reals(optarg, o.exposures, 16, 1e-6, 1, "-e");
+				break;
 			case 's': o.seed = (uint64_t)mb_opt_int(optarg, 0, 1LL << 40, "-s"); break;
 			case 'b': o.bits = (int)mb_opt_int(optarg, 8, 12, "-b"); break;
 			case 'x': o.sharp = (int)mb_opt_int(optarg, 0, 10000, "-x"); break;
@@ -513,8 +540,10 @@ main(int argc, char **argv)
 			mb_usage();
 		cmd_scene(&o);
 	} else if (!strcmp(cmd, "brackets") && (argc == 6 || argc == 7)) {
-		cmd_brackets(argv[2], (int)mb_opt_int(argv[3], 2, 16, "n"), (int)mb_opt_int(argv[4], 8, 16, "bits"),
-			mb_opt_real(argv[5], 0.3, 4, "gamma"), argc == 7 ? (int)mb_opt_int(argv[6], 8, 8192, "width") : 64);
+		cmd_brackets(argv[2], (int)mb_opt_int(argv[3], 2, 16, "n"),
+			(int)mb_opt_int(argv[4], 8, 16, "bits"),
+			mb_opt_real(argv[5], 0.3, 4, "gamma"),
+			argc == 7 ? (int)mb_opt_int(argv[6], 8, 8192, "width") : 64);
 	} else if (!strcmp(cmd, "img-err") && argc == 4) {
 		cmd_img_err(argv[2], argv[3], 0);
 	} else if (!strcmp(cmd, "img-err-scaled") && argc == 4) {

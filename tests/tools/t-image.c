@@ -24,9 +24,12 @@
 
 #include "mb.h"
 
-static const char usage[] = "t-image gen|verify|compare|info|dump|stats|tiff-tiled|tiff-separate|early|huge-exr|huge-tiff ...";
+static const char usage[] =
+	"t-image "
+	"gen|verify|compare|info|dump|stats|tiff-tiled|tiff-separate|early|huge-exr|huge-tiff ...";
 
-static double hash01(int x, int y, int c)
+static double
+hash01(int x, int y, int c)
 {
 	uint64_t z = (uint64_t)x + ((uint64_t)y << 20) + ((uint64_t)c << 40) + 0x9e3779b97f4a7c15u;
 	z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9u;
@@ -35,13 +38,14 @@ static double hash01(int x, int y, int c)
 	return (double)(z >> 40) / (double)(1 << 24);
 }
 
-static double pattern(const char *name, int x, int y, int c)
+static double
+pattern(const char *name, int x, int y, int c)
 {
 	double u = hash01(x, y, c), v = hash01(x, y, c + 64);
 	if (strcmp(name, "unit") == 0)
 		return u;
 	if (strcmp(name, "hdr") == 0)
-		return exp(9.2 * (u - 0.5));        /* 0.01 to 100 */
+		return exp(9.2 * (u - 0.5)); /* 0.01 to 100 */
 	if (strcmp(name, "float") == 0)
 		return (u - 0.25) * exp(11.5 * (v - 0.5));
 	if (strcmp(name, "int") == 0)
@@ -49,7 +53,8 @@ static double pattern(const char *name, int x, int y, int c)
 	mb_die("unknown pattern '%s'", name);
 }
 
-static void gen(int argc, char **argv)
+static void
+gen(int argc, char **argv)
 {
 	if (argc < 6)
 		mb_usage();
@@ -58,26 +63,38 @@ static void gen(int argc, char **argv)
 	int h = (int)mb_opt_int(argv[4], 1, 100000, "H");
 	int c = (int)mb_opt_int(argv[5], 1, MB_IMAGE_MAX_CHANNELS, "C");
 	const char *pat = "float";
-	int rows_at_once = 7;   /* not a divisor of the chunk sizes, on purpose */
+	int rows_at_once = 7; /* not a divisor of the chunk sizes, on purpose */
 	struct mb_image_opts o = { 0 };
 	char *names[MB_IMAGE_MAX_CHANNELS];
 	int have_names = 0;
 	for (int i = 6; i < argc; i++) {
 		const char *a = argv[i], *val = i + 1 < argc ? argv[i + 1] : NULL;
-		if (strcmp(a, "-t") == 0) { o.tiled = 1; continue; }
-		if (strcmp(a, "-u") == 0) { o.uint_channels = 1; continue; }
+		if (strcmp(a, "-t") == 0) {
+			o.tiled = 1;
+			continue;
+		}
+		if (strcmp(a, "-u") == 0) {
+			o.uint_channels = 1;
+			continue;
+		}
 		if (!val)
 			mb_usage();
 		i++;
-		if (strcmp(a, "-p") == 0) pat = val;
-		else if (strcmp(a, "-b") == 0) o.bits = (int)mb_opt_int(val, 8, 32, "-b");
-		else if (strcmp(a, "-z") == 0) o.compression = (int)mb_opt_int(val, -1, 9, "-z");
-		else if (strcmp(a, "-e") == 0) o.exposure_time = mb_opt_real(val, 0, 1e6, "-e");
-		else if (strcmp(a, "-r") == 0) rows_at_once = (int)mb_opt_int(val, 1, 100000, "-r");
+		if (strcmp(a, "-p") == 0)
+			pat = val;
+		else if (strcmp(a, "-b") == 0)
+			o.bits = (int)mb_opt_int(val, 8, 32, "-b");
+		else if (strcmp(a, "-z") == 0)
+			o.compression = (int)mb_opt_int(val, -1, 9, "-z");
+		else if (strcmp(a, "-e") == 0)
+			o.exposure_time = mb_opt_real(val, 0, 1e6, "-e");
+		else if (strcmp(a, "-r") == 0)
+			rows_at_once = (int)mb_opt_int(val, 1, 100000, "-r");
 		else if (strcmp(a, "-n") == 0) {
 			char *copy = mb_strdup(val), *save = NULL;
 			int n = 0;
-			for (char *t = strtok_r(copy, ",", &save); t && n < MB_IMAGE_MAX_CHANNELS; t = strtok_r(NULL, ",", &save))
+			for (char *t = strtok_r(copy, ",", &save); t && n < MB_IMAGE_MAX_CHANNELS;
+				t = strtok_r(NULL, ",", &save))
 				names[n++] = mb_strdup(t);
 			free(copy);
 			if (n != c)
@@ -86,15 +103,16 @@ static void gen(int argc, char **argv)
 		} else
 			mb_usage();
 	}
-	struct mb_image_writer *wr = mb_image_writer_open(path, MB_IMG_UNKNOWN, w, h, c,
-		have_names ? (const char *const *)names : NULL, &o);
+	struct mb_image_writer *wr = mb_image_writer_open(
+		path, MB_IMG_UNKNOWN, w, h, c, have_names ? (const char *const *)names : NULL, &o);
 	float *block = mb_mallocarray((size_t)rows_at_once * (size_t)w, (size_t)c * sizeof(float));
 	for (int y0 = 0; y0 < h; y0 += rows_at_once) {
 		int n = h - y0 < rows_at_once ? h - y0 : rows_at_once;
 		for (int y = 0; y < n; y++)
 			for (int x = 0; x < w; x++)
 				for (int k = 0; k < c; k++)
-					block[((size_t)y * w + x) * c + k] = (float)pattern(pat, x, y0 + y, k);
+					block[((size_t)y * w + x) * c + k] = (float)pattern(
+						pat, x, y0 + y, k);
 		mb_image_writer_rows(wr, block, n);
 	}
 	mb_image_writer_close(wr);
@@ -115,12 +133,13 @@ struct figures {
 	long long bad, pixels;
 };
 
-static void account(struct figures *f, const float *a, const double *ref, int c, double rel, double abs_tol)
+static void
+account(struct figures *f, const float *a, const double *ref, int c, double rel, double abs_tol)
 {
 	double pixmax = 0, pixdiff = 0;
 	for (int k = 0; k < c; k++) {
 		double d = fabs(a[k] - ref[k]);
-		if (!(d <= rel * fabs(ref[k]) + abs_tol))   /* NaN counts as bad */
+		if (!(d <= rel * fabs(ref[k]) + abs_tol)) /* NaN counts as bad */
 			f->bad++;
 		if (d > f->max_abs || isnan(d))
 			f->max_abs = d;
@@ -140,15 +159,18 @@ static void account(struct figures *f, const float *a, const double *ref, int c,
 	f->pixels++;
 }
 
-static void print_figures(const struct figures *f)
+static void
+print_figures(const struct figures *f)
 {
-	printf("max_abs %.9g\nmax_rel %.9g\nmax_relpix %.9g\nmean_relpix %.9g\nmin_signed %.9g\nbad %lld\n",
-		f->max_abs, f->max_rel, f->max_relpix, f->pixels ? f->sum_relpix / (double)f->pixels : 0,
-		f->min_signed, f->bad);
+	printf("max_abs %.9g\nmax_rel %.9g\nmax_relpix %.9g\nmean_relpix %.9g\nmin_signed "
+	       "%.9g\nbad %lld\n",
+		f->max_abs, f->max_rel, f->max_relpix,
+		f->pixels ? f->sum_relpix / (double)f->pixels : 0, f->min_signed, f->bad);
 }
 
 /* The writer's default names, as image.c gives them */
-static const char *default_name(int c, int k, char *buf, size_t size)
+static const char *
+default_name(int c, int k, char *buf, size_t size)
 {
 	static const char *const rgba = "RGBA";
 	if (c == 1 || c == 2) {
@@ -161,15 +183,21 @@ static const char *default_name(int c, int k, char *buf, size_t size)
 	return buf;
 }
 
-static void tolerances(int argc, char **argv, int first, const char **pat, double *rel,
-	double *abs_tol, const char **names)
+static void
+tolerances(int argc, char **argv, int first, const char **pat, double *rel, double *abs_tol,
+	const char **names)
 {
 	for (int i = first; i + 1 < argc; i += 2) {
-		if (strcmp(argv[i], "-p") == 0) *pat = argv[i + 1];
-		else if (strcmp(argv[i], "-rel") == 0) *rel = mb_opt_real(argv[i + 1], 0, 1e9, "-rel");
-		else if (strcmp(argv[i], "-abs") == 0) *abs_tol = mb_opt_real(argv[i + 1], 0, 1e9, "-abs");
-		else if (strcmp(argv[i], "-n") == 0 && names) *names = argv[i + 1];
-		else mb_usage();
+		if (strcmp(argv[i], "-p") == 0)
+			*pat = argv[i + 1];
+		else if (strcmp(argv[i], "-rel") == 0)
+			*rel = mb_opt_real(argv[i + 1], 0, 1e9, "-rel");
+		else if (strcmp(argv[i], "-abs") == 0)
+			*abs_tol = mb_opt_real(argv[i + 1], 0, 1e9, "-abs");
+		else if (strcmp(argv[i], "-n") == 0 && names)
+			*names = argv[i + 1];
+		else
+			mb_usage();
 	}
 	if ((argc - first) % 2)
 		mb_usage();
@@ -178,13 +206,15 @@ static void tolerances(int argc, char **argv, int first, const char **pat, doubl
 /* The generator's index of each channel of img: the pattern follows the
  * order given to the writer (-n, else the default names), the file may have
  * reordered them (EXR sorts by name). */
-static void gen_index(const struct mb_image *img, const char *names, int *index)
+static void
+gen_index(const struct mb_image *img, const char *names, int *index)
 {
 	char *list[MB_IMAGE_MAX_CHANNELS];
 	int n = 0;
 	char *copy = names ? mb_strdup(names) : NULL, *save = NULL;
 	if (copy) {
-		for (char *t = strtok_r(copy, ",", &save); t && n < MB_IMAGE_MAX_CHANNELS; t = strtok_r(NULL, ",", &save))
+		for (char *t = strtok_r(copy, ",", &save); t && n < MB_IMAGE_MAX_CHANNELS;
+			t = strtok_r(NULL, ",", &save))
 			list[n++] = mb_strdup(t);
 	} else {
 		for (n = 0; n < img->channels; n++) {
@@ -205,7 +235,8 @@ static void gen_index(const struct mb_image *img, const char *names, int *index)
 	free(copy);
 }
 
-static void verify(int argc, char **argv)
+static void
+verify(int argc, char **argv)
 {
 	if (argc < 3)
 		mb_usage();
@@ -221,7 +252,7 @@ static void verify(int argc, char **argv)
 	for (int y = 0; y < img.height; y++)
 		for (int x = 0; x < img.width; x++) {
 			for (int k = 0; k < img.channels; k++)
-				ref[k] = (float)pattern(pat, x, y, index[k]);  /* as written */
+				ref[k] = (float)pattern(pat, x, y, index[k]); /* as written */
 			account(&f, img.pixels + ((size_t)y * img.width + x) * img.channels, ref,
 				img.channels, rel, abs_tol);
 		}
@@ -229,7 +260,8 @@ static void verify(int argc, char **argv)
 	mb_image_free(&img);
 }
 
-static void compare(int argc, char **argv)
+static void
+compare(int argc, char **argv)
 {
 	if (argc < 4)
 		mb_usage();
@@ -283,7 +315,8 @@ static void compare(int argc, char **argv)
 	mb_image_free(&b);
 }
 
-static void info(const char *path)
+static void
+info(const char *path)
 {
 	static const char *const fmt[] = { "unknown", "exr", "tiff", "rgbe" };
 	printf("format %s\n", fmt[mb_image_format_of(path)]);
@@ -298,14 +331,16 @@ static void info(const char *path)
 
 /* order: the channels to print, by name, comma-separated (NULL: all, in
  * the image's order) */
-static void dump(const char *path, const char *order)
+static void
+dump(const char *path, const char *order)
 {
 	struct mb_image img;
 	mb_image_load(path, &img);
 	int col[MB_IMAGE_MAX_CHANNELS], n = 0;
 	if (order) {
 		char *copy = mb_strdup(order), *save = NULL;
-		for (char *t = strtok_r(copy, ",", &save); t && n < MB_IMAGE_MAX_CHANNELS; t = strtok_r(NULL, ",", &save)) {
+		for (char *t = strtok_r(copy, ",", &save); t && n < MB_IMAGE_MAX_CHANNELS;
+			t = strtok_r(NULL, ",", &save)) {
 			col[n] = -1;
 			for (int k = 0; k < img.channels; k++)
 				if (strcmp(img.names[k], t) == 0)
@@ -322,13 +357,16 @@ static void dump(const char *path, const char *order)
 		for (int x = 0; x < img.width; x++) {
 			printf("%d %d", x, y);
 			for (int k = 0; k < n; k++)
-				printf(" %.9g", img.pixels[((size_t)y * img.width + x) * img.channels + col[k]]);
+				printf(" %.9g",
+					img.pixels[((size_t)y * img.width + x) * img.channels +
+						col[k]]);
 			putchar('\n');
 		}
 	mb_image_free(&img);
 }
 
-static void stats(const char *path)
+static void
+stats(const char *path)
 {
 	struct mb_image img;
 	mb_image_load(path, &img);
@@ -348,7 +386,8 @@ static void stats(const char *path)
 
 /* The reference pattern for TIFFs written here: unit, quantised as our
  * writer does for integers; float for 32 bits. */
-static void put_sample(unsigned char *buf, size_t i, int bits, int x, int y, int c)
+static void
+put_sample(unsigned char *buf, size_t i, int bits, int x, int y, int c)
 {
 	if (bits == 32) {
 		float v = (float)pattern("float", x, y, c);
@@ -361,7 +400,8 @@ static void put_sample(unsigned char *buf, size_t i, int bits, int x, int y, int
 	}
 }
 
-static TIFF *tiff_start(const char *path, int w, int h, int c, int bits, int planar)
+static TIFF *
+tiff_start(const char *path, int w, int h, int c, int bits, int planar)
 {
 	TIFF *tif = TIFFOpen(path, "w");
 	if (!tif)
@@ -370,9 +410,11 @@ static TIFF *tiff_start(const char *path, int w, int h, int c, int bits, int pla
 	TIFFSetField(tif, TIFFTAG_IMAGELENGTH, (uint32_t)h);
 	TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, (uint16_t)c);
 	TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, (uint16_t)bits);
-	TIFFSetField(tif, TIFFTAG_SAMPLEFORMAT, (uint16_t)(bits == 32 ? SAMPLEFORMAT_IEEEFP : SAMPLEFORMAT_UINT));
+	TIFFSetField(tif, TIFFTAG_SAMPLEFORMAT,
+		(uint16_t)(bits == 32 ? SAMPLEFORMAT_IEEEFP : SAMPLEFORMAT_UINT));
 	TIFFSetField(tif, TIFFTAG_PLANARCONFIG, (uint16_t)planar);
-	TIFFSetField(tif, TIFFTAG_PHOTOMETRIC, (uint16_t)(c >= 3 ? PHOTOMETRIC_RGB : PHOTOMETRIC_MINISBLACK));
+	TIFFSetField(tif, TIFFTAG_PHOTOMETRIC,
+		(uint16_t)(c >= 3 ? PHOTOMETRIC_RGB : PHOTOMETRIC_MINISBLACK));
 	if (c == 2 || c == 4) {
 		uint16_t extra = EXTRASAMPLE_UNASSALPHA;
 		TIFFSetField(tif, TIFFTAG_EXTRASAMPLES, (uint16_t)1, &extra);
@@ -381,7 +423,8 @@ static TIFF *tiff_start(const char *path, int w, int h, int c, int bits, int pla
 	return tif;
 }
 
-static void tiff_tiled(const char *path, int w, int h, int c, int bits)
+static void
+tiff_tiled(const char *path, int w, int h, int c, int bits)
 {
 	TIFF *tif = tiff_start(path, w, h, c, bits, PLANARCONFIG_CONTIG);
 	const int t = 16;
@@ -393,7 +436,8 @@ static void tiff_tiled(const char *path, int w, int h, int c, int bits)
 			for (int y = 0; y < t; y++)
 				for (int x = 0; x < t; x++)
 					for (int k = 0; k < c; k++)
-						put_sample(buf, ((size_t)y * t + x) * c + k, bits, tx + x, ty + y, k);
+						put_sample(buf, ((size_t)y * t + x) * c + k, bits,
+							tx + x, ty + y, k);
 			if (TIFFWriteTile(tif, buf, (uint32_t)tx, (uint32_t)ty, 0, 0) < 0)
 				mb_die("%s: TIFFWriteTile failed", path);
 		}
@@ -401,7 +445,8 @@ static void tiff_tiled(const char *path, int w, int h, int c, int bits)
 	TIFFClose(tif);
 }
 
-static void tiff_separate(const char *path, int w, int h, int c, int bits)
+static void
+tiff_separate(const char *path, int w, int h, int c, int bits)
 {
 	TIFF *tif = tiff_start(path, w, h, c, bits, PLANARCONFIG_SEPARATE);
 	TIFFSetField(tif, TIFFTAG_ROWSPERSTRIP, (uint32_t)5);
@@ -417,16 +462,19 @@ static void tiff_separate(const char *path, int w, int h, int c, int bits)
 	TIFFClose(tif);
 }
 
-static void early(const char *path)
+static void
+early(const char *path)
 {
 	float row[10 * 3] = { 0 };
-	struct mb_image_writer *w = mb_image_writer_open(path, MB_IMG_UNKNOWN, 10, 10, 3, NULL, NULL);
+	struct mb_image_writer *w = mb_image_writer_open(
+		path, MB_IMG_UNKNOWN, 10, 10, 3, NULL, NULL);
 	for (int y = 0; y < 3; y++)
 		mb_image_writer_rows(w, row, 1);
-	mb_image_writer_close(w);   /* dies */
+	mb_image_writer_close(w); /* dies */
 }
 
-static unsigned char *slurp(const char *path, size_t *n)
+static unsigned char *
+slurp(const char *path, size_t *n)
 {
 	FILE *f = fopen(path, "rb");
 	if (!f)
@@ -438,7 +486,8 @@ static unsigned char *slurp(const char *path, size_t *n)
 	return buf;
 }
 
-static void spit(const char *path, const unsigned char *buf, size_t n)
+static void
+spit(const char *path, const unsigned char *buf, size_t n)
 {
 	FILE *f = fopen(path, "wb");
 	if (!f || fwrite(buf, 1, n, f) != n || fclose(f) != 0)
@@ -447,7 +496,8 @@ static void spit(const char *path, const unsigned char *buf, size_t n)
 
 /* A small valid EXR, then its dataWindow attribute (name, type "box2i", size
  * 16, then xmin ymin xmax ymax) made 10^7 pixels a side. */
-static void huge_exr(const char *path)
+static void
+huge_exr(const char *path)
 {
 	float row[4 * 3] = { 0 };
 	struct mb_image_writer *w = mb_image_writer_open(path, MB_IMG_EXR, 4, 1, 3, NULL, NULL);
@@ -459,27 +509,49 @@ static void huge_exr(const char *path)
 	unsigned char *p = memmem(buf, n, key, sizeof key);
 	if (!p || p + sizeof key + 4 + 16 > buf + n)
 		mb_die("%s: no dataWindow", path);
-	p += sizeof key + 4;   /* past the name, type and size */
+	p += sizeof key + 4; /* past the name, type and size */
 	int32_t box[4] = { 0, 0, 9999999, 9999999 };
-	memcpy(p, box, sizeof box);   /* little-endian host, as EXR */
+	memcpy(p, box, sizeof box); /* little-endian host, as EXR */
 	spit(path, buf, n);
 	free(buf);
 }
 
-static void put16(unsigned char *p, unsigned v) { p[0] = v & 0xff; p[1] = v >> 8; }
-static void put32(unsigned char *p, uint32_t v) { put16(p, v & 0xffff); put16(p + 2, v >> 16); }
+static void
+put16(unsigned char *p, unsigned v)
+{
+	p[0] = v & 0xff;
+	p[1] = v >> 8;
+}
+static void
+put32(unsigned char *p, uint32_t v)
+{
+	put16(p, v & 0xffff);
+	put16(p + 2, v >> 16);
+}
 
 /* A hand-made little-endian TIFF: one IFD claiming w x h 8-bit grey pixels
  * in one strip of 16 bytes (10^7 x 10^7 by default; small sizes make a file
  * whose pixel data is cut short). */
-static void huge_tiff(const char *path, uint32_t w, uint32_t h)
+static void
+huge_tiff(const char *path, uint32_t w, uint32_t h)
 {
 	unsigned char buf[256] = { 0 };
 	memcpy(buf, "II*\0", 4);
 	put32(buf + 4, 8);
-	static const struct { unsigned tag, type; uint32_t value; } e[] = {   /* 0: from w, h */
-		{ 256, 4, 0 }, { 257, 4, 0 }, { 258, 3, 8 }, { 259, 3, 1 },
-		{ 262, 3, 1 }, { 273, 4, 200 }, { 277, 3, 1 }, { 278, 4, 0 }, { 279, 4, 16 },
+	static const struct {
+		unsigned tag, type;
+		uint32_t value;
+	} e[] = {
+		/* 0: from w, h */
+		{ 256, 4, 0 },
+		{ 257, 4, 0 },
+		{ 258, 3, 8 },
+		{ 259, 3, 1 },
+		{ 262, 3, 1 },
+		{ 273, 4, 200 },
+		{ 277, 3, 1 },
+		{ 278, 4, 0 },
+		{ 279, 4, 16 },
 	};
 	int n = (int)(sizeof e / sizeof e[0]);
 	put16(buf + 8, (unsigned)n);
@@ -501,7 +573,8 @@ static void huge_tiff(const char *path, uint32_t w, uint32_t h)
 	spit(path, buf, 216);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
 	mb_init(argc, argv, usage);
 	if (argc < 3)
@@ -519,9 +592,12 @@ int main(int argc, char **argv)
 		dump(path, argc > 3 ? argv[3] : NULL);
 	else if (strcmp(cmd, "stats") == 0)
 		stats(path);
-	else if ((strcmp(cmd, "tiff-tiled") == 0 || strcmp(cmd, "tiff-separate") == 0) && argc == 7) {
-		int w = (int)mb_opt_int(argv[3], 1, 10000, "W"), h = (int)mb_opt_int(argv[4], 1, 10000, "H");
-		int c = (int)mb_opt_int(argv[5], 1, 4, "C"), bits = (int)mb_opt_int(argv[6], 8, 32, "BITS");
+	else if ((strcmp(cmd, "tiff-tiled") == 0 || strcmp(cmd, "tiff-separate") == 0) &&
+		argc == 7) {
+		int w = (int)mb_opt_int(argv[3], 1, 10000, "W"),
+		    h = (int)mb_opt_int(argv[4], 1, 10000, "H");
+		int c = (int)mb_opt_int(argv[5], 1, 4, "C"),
+		    bits = (int)mb_opt_int(argv[6], 8, 32, "BITS");
 		if (bits != 8 && bits != 16 && bits != 32)
 			mb_usage();
 		if (cmd[5] == 't')
@@ -533,7 +609,8 @@ int main(int argc, char **argv)
 	else if (strcmp(cmd, "huge-exr") == 0)
 		huge_exr(path);
 	else if (strcmp(cmd, "huge-tiff") == 0)
-		huge_tiff(path, argc > 4 ? (uint32_t)mb_opt_int(argv[3], 1, 10000000, "W") : 10000000,
+		huge_tiff(path,
+			argc > 4 ? (uint32_t)mb_opt_int(argv[3], 1, 10000000, "W") : 10000000,
 			argc > 4 ? (uint32_t)mb_opt_int(argv[4], 1, 10000000, "H") : 10000000);
 	else
 		mb_usage();

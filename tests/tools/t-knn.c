@@ -25,8 +25,9 @@
 #define MANIFOLD_PARAMS 3
 
 /* The same frequencies for table and keys: drawn from their own fixed seed. */
-static void manifold_vector(const double *phase, const double *freq, int dim, const double *u,
-	double noise, struct mb_rng *rng, float *v)
+static void
+manifold_vector(const double *phase, const double *freq, int dim, const double *u, double noise,
+	struct mb_rng *rng, float *v)
 {
 	for (int j = 0; j < dim; j++) {
 		double s = phase[j];
@@ -36,7 +37,8 @@ static void manifold_vector(const double *phase, const double *freq, int dim, co
 	}
 }
 
-static void generate(int keys, long n, int dim, unsigned long seed, const char *kind)
+static void
+generate(int keys, long n, int dim, unsigned long seed, const char *kind)
 {
 	int manifold = kind && strcmp(kind, "manifold") == 0;
 	struct mbs_header h;
@@ -63,7 +65,7 @@ static void generate(int keys, long n, int dim, unsigned long seed, const char *
 	double *phase = mb_mallocarray((size_t)dim, sizeof *phase);
 	double *freq = mb_mallocarray((size_t)dim * MANIFOLD_PARAMS, sizeof *freq);
 	for (int j = 0; j < dim; j++) {
-		phase[j] = 2 * M_PI * mb_rng_uniform(&shape);
+		phase[j] = 2 * MB_PI * mb_rng_uniform(&shape);
 		for (int p = 0; p < MANIFOLD_PARAMS; p++)
 			freq[j * MANIFOLD_PARAMS + p] = 3 * mb_rng_normal(&shape);
 	}
@@ -96,7 +98,8 @@ static void generate(int keys, long n, int dim, unsigned long seed, const char *
 	mbs_header_free(&h);
 }
 
-static float *load_vectors(const char *path, size_t *m, int *dim)
+static float *
+load_vectors(const char *path, size_t *m, int *dim)
 {
 	struct mbs_table *t = mbs_load_table(path);
 	const struct mbs_field *f = mbs_need_field(&t->hdr, "match", 0, path);
@@ -109,7 +112,8 @@ static float *load_vectors(const char *path, size_t *m, int *dim)
 	return v;
 }
 
-static double dist(const float *a, const float *b, int dim)
+static double
+dist(const float *a, const float *b, int dim)
 {
 	double s = 0;
 	for (int j = 0; j < dim; j++)
@@ -118,7 +122,8 @@ static double dist(const float *a, const float *b, int dim)
 }
 
 /* Plain scan: the k nearest by double distance, ties by lower index. */
-static void brute(const char *path)
+static void
+brute(const char *path)
 {
 	size_t m;
 	int dim;
@@ -163,10 +168,16 @@ static void brute(const char *path)
 	}
 	printf("mismatches %ld\nmax_dist_error %.3g\n", mismatches, worst_dist);
 	mbs_close(r);
-	free(v); free(q); free(gd); free(got); free(bd); free(bi);
+	free(v);
+	free(q);
+	free(gd);
+	free(got);
+	free(bd);
+	free(bi);
 }
 
-static void recall(const char *exact_path)
+static void
+recall(const char *exact_path)
 {
 	struct mbs_table *e = mbs_load_table(exact_path);
 	struct mbs_reader *r = mbs_open("-");
@@ -194,12 +205,14 @@ static void recall(const char *exact_path)
 	printf("recall %.4f\n", total ? (double)found / (double)total : 0.0);
 	mbs_close(r);
 	mbs_free_table(e);
-	free(a); free(x);
+	free(a);
+	free(x);
 }
 
 /* Solves the n x n system a x = b by Gaussian elimination with partial
  * pivoting (a, b destroyed); returns -1 if singular. */
-static int solve(int n, double *a, double *b, double *x)
+static int
+solve(int n, double *a, double *b, double *x)
 {
 	for (int c = 0; c < n; c++) {
 		int p = c;
@@ -209,9 +222,13 @@ static int solve(int n, double *a, double *b, double *x)
 		if (fabs(a[p * n + c]) < 1e-13)
 			return -1;
 		for (int j = 0; j < n; j++) {
-			double t = a[c * n + j]; a[c * n + j] = a[p * n + j]; a[p * n + j] = t;
+			double t = a[c * n + j];
+			a[c * n + j] = a[p * n + j];
+			a[p * n + j] = t;
 		}
-		double t = b[c]; b[c] = b[p]; b[p] = t;
+		double t = b[c];
+		b[c] = b[p];
+		b[p] = t;
 		for (int i = c + 1; i < n; i++) {
 			double f = a[i * n + c] / a[c * n + c];
 			for (int j = c; j < n; j++)
@@ -228,7 +245,8 @@ static int solve(int n, double *a, double *b, double *x)
 	return 0;
 }
 
-static double objective(int dim, int n, const float *key, const float *const *g, const double *w)
+static double
+objective(int dim, int n, const float *key, const float *const *g, const double *w)
 {
 	double s = 0;
 	for (int i = 0; i < dim; i++) {
@@ -243,7 +261,8 @@ static double objective(int dim, int n, const float *key, const float *const *g,
 /* The minimum over every subset S of the equality-constrained least squares
  * solution on S, kept when it is non-negative: the optimum of a convex
  * quadratic on the simplex lies in the relative interior of one face. */
-static void convex(const char *path, const char *keys)
+static void
+convex(const char *path, const char *keys)
 {
 	size_t m;
 	int dim;
@@ -255,10 +274,12 @@ static void convex(const char *path, const char *keys)
 	int k = (int)nf->count;
 	if (k > 12)
 		mb_die("convex: k = %d is too many faces to enumerate", k);
-	float *q = mb_mallocarray((size_t)dim, sizeof *q), *wg = mb_mallocarray((size_t)k, sizeof *wg);
+	float *q = mb_mallocarray((size_t)dim, sizeof *q),
+	      *wg = mb_mallocarray((size_t)k, sizeof *wg);
 	int64_t *nb = mb_mallocarray((size_t)k, sizeof *nb);
 	const float **g = mb_mallocarray((size_t)k, sizeof *g);
-	double *best = mb_mallocarray((size_t)k, sizeof *best), *wd = mb_mallocarray((size_t)k, sizeof *wd);
+	double *best = mb_mallocarray((size_t)k, sizeof *best),
+	       *wd = mb_mallocarray((size_t)k, sizeof *wd);
 	double kkt[14 * 14], rhs[14], sol[14], trial[12];
 	double max_dw = 0, max_dobj = 0;
 	const void *rec;
@@ -327,19 +348,28 @@ static void convex(const char *path, const char *keys)
 	printf("convex_dw %.3g\nconvex_dobj %.3g\n", max_dw, max_dobj);
 	mbs_close(r);
 	mbs_close(kr);
-	free(v); free(q); free(wg); free(nb); free(g); free(best); free(wd);
+	free(v);
+	free(q);
+	free(wg);
+	free(nb);
+	free(g);
+	free(best);
+	free(wd);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
 	mb_init(argc, argv, "t-knn table|keys|brute|recall|convex args");
 	if (argc >= 5 && (strcmp(argv[1], "table") == 0 || strcmp(argv[1], "keys") == 0)) {
 		long long n, dim, seed;
-		if (mb_str_int(argv[2], 1, 1LL << 30, &n) || mb_str_int(argv[3], 1, 1 << 16, &dim) ||
+		if (mb_str_int(argv[2], 1, 1LL << 30, &n) ||
+			mb_str_int(argv[3], 1, 1 << 16, &dim) ||
 			mb_str_int(argv[4], 0, 1LL << 40, &seed))
 			mb_usage();
-		generate(argv[1][0] == 'k', (long)n, (int)dim, (unsigned long)seed, argc > 5 ? argv[5] : NULL);
-		return 0;   /* mbs_finish closed stdout */
+		generate(argv[1][0] == 'k', (long)n, (int)dim, (unsigned long)seed,
+			argc > 5 ? argv[5] : NULL);
+		return 0; /* mbs_finish closed stdout */
 	} else if (argc == 3 && strcmp(argv[1], "brute") == 0) {
 		brute(argv[2]);
 	} else if (argc == 3 && strcmp(argv[1], "recall") == 0) {

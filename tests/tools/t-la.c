@@ -21,7 +21,8 @@
 
 static struct mb_rng rng;
 
-static double *random_matrix(int m, int n)
+static double *
+random_matrix(int m, int n)
 {
 	double *a = mb_mallocarray((size_t)m * n + 1, sizeof *a);
 	for (size_t i = 0; i < (size_t)m * n; i++)
@@ -30,7 +31,8 @@ static double *random_matrix(int m, int n)
 }
 
 /* m x n of rank r: (m x r)(r x n) */
-static double *low_rank_matrix(int m, int n, int r)
+static double *
+low_rank_matrix(int m, int n, int r)
 {
 	double *l = random_matrix(m, r), *rt = random_matrix(r, n);
 	double *a = mb_calloc((size_t)m * n + 1, sizeof *a);
@@ -43,7 +45,8 @@ static double *low_rank_matrix(int m, int n, int r)
 	return a;
 }
 
-static double frob(size_t count, const double *a)
+static double
+frob(size_t count, const double *a)
 {
 	double s = 0;
 	for (size_t i = 0; i < count; i++)
@@ -52,7 +55,8 @@ static double frob(size_t count, const double *a)
 }
 
 /* ||X X^T - I||_max for the r x len rows of x (row stride len) */
-static double orthonormality_rows(int r, int len, const double *x)
+static double
+orthonormality_rows(int r, int len, const double *x)
 {
 	double worst = 0;
 	for (int i = 0; i < r; i++)
@@ -68,7 +72,8 @@ static double orthonormality_rows(int r, int len, const double *x)
 }
 
 /* ||X^T X - I||_max for the columns of the rows x r matrix x */
-static double orthonormality_cols(int rows, int r, const double *x)
+static double
+orthonormality_cols(int rows, int r, const double *x)
 {
 	double worst = 0;
 	for (int i = 0; i < r; i++)
@@ -90,12 +95,24 @@ static double orthonormality_cols(int rows, int r, const double *x)
  * any real mistake (a transposed factor, swapped U and V, a wrong leading
  * dimension) gives errors of order 1.
  */
-static void test_svd(void)
+static void
+test_svd(void)
 {
-	static const int shapes[][3] = { /* m, n, rank (0: full) */
-		{ 1, 1, 0 }, { 1, 7, 0 }, { 7, 1, 0 }, { 5, 5, 0 }, { 30, 8, 0 },
-		{ 8, 30, 0 }, { 60, 60, 0 }, { 123, 17, 0 }, { 17, 123, 0 },
-		{ 40, 25, 7 }, { 12, 30, 3 }, { 50, 50, 1 }, { 33, 20, 19 },
+	static const int shapes[][3] = {
+		/* m, n, rank (0: full) */
+		{ 1, 1, 0 },
+		{ 1, 7, 0 },
+		{ 7, 1, 0 },
+		{ 5, 5, 0 },
+		{ 30, 8, 0 },
+		{ 8, 30, 0 },
+		{ 60, 60, 0 },
+		{ 123, 17, 0 },
+		{ 17, 123, 0 },
+		{ 40, 25, 7 },
+		{ 12, 30, 3 },
+		{ 50, 50, 1 },
+		{ 33, 20, 19 },
 	};
 	double worst_rec = 0, worst_orth = 0;
 	for (size_t c = 0; c < sizeof shapes / sizeof shapes[0]; c++) {
@@ -144,7 +161,8 @@ static void test_svd(void)
 			/* the exact zeros come out at rounding level, ~1e-15 s[0] */
 			for (int k = rank; k < r; k++)
 				if (!(s[k] <= 1e-12 * s[0]))
-					mb_die("svd %dx%d rank %d: s[%d] = %g not ~0", m, n, rank, k, s[k]);
+					mb_die("svd %dx%d rank %d: s[%d] = %g not ~0", m, n, rank,
+						k, s[k]);
 			if (!(s[rank - 1] > 1e-6 * s[0]))
 				mb_die("svd %dx%d rank %d: s[%d] too small", m, n, rank, rank - 1);
 		}
@@ -154,16 +172,23 @@ static void test_svd(void)
 			mb_die("svd %dx%d values only: did not converge", m, n);
 		for (int k = 0; k < r; k++)
 			if (!(fabs(s2[k] - s[k]) <= 1e-12 * s[0]))
-				mb_die("svd %dx%d: values-only s[%d] %g vs %g", m, n, k, s2[k], s[k]);
+				mb_die("svd %dx%d: values-only s[%d] %g vs %g", m, n, k, s2[k],
+					s[k]);
 		if (mb_svd(m, n, a, u2, s2, NULL) != 0)
 			mb_die("svd %dx%d U only: did not converge", m, n);
 		for (size_t i = 0; i < (size_t)m * r; i++)
 			if (u2[i] != u[i])
 				mb_die("svd %dx%d: U-only call gives a different U", m, n);
 		if (mb_svd(m, n, a, NULL, s2, u2 /* as vt */) != 0 ||
-		    memcmp(u2, vt, (size_t)r * n * sizeof *vt) != 0)
+			memcmp(u2, vt, (size_t)r * n * sizeof *vt) != 0)
 			mb_die("svd %dx%d: V-only call gives a different V", m, n);
-		free(a); free(u); free(vt); free(s); free(s2); free(u2); free(a_copy);
+		free(a);
+		free(u);
+		free(vt);
+		free(s);
+		free(s2);
+		free(u2);
+		free(a_copy);
 	}
 	double bad[4] = { 1, NAN, 2, 3 }, s[2];
 	if (mb_svd(2, 2, bad, NULL, s, NULL) != -1)
@@ -181,7 +206,8 @@ static void test_svd(void)
  * 1e-9 relative is the bound.  Sizes straddle the Jacobi / LAPACK switch
  * (n <= 7 / n >= 8) and the stack / heap switch (64).
  */
-static double penrose_error(int n, const double *x, const double *y, const double *target)
+static double
+penrose_error(int n, const double *x, const double *y, const double *target)
 {
 	/* ||x y x - target||_F / ||target||_F */
 	double *xy = mb_calloc((size_t)n * n, sizeof *xy), err = 0;
@@ -200,11 +226,24 @@ static double penrose_error(int n, const double *x, const double *y, const doubl
 	return sqrt(err) / frob((size_t)n * n, target);
 }
 
-static void test_pinv(void)
+static void
+test_pinv(void)
 {
-	static const int cases[][2] = { /* n, rank */
-		{ 1, 1 }, { 2, 1 }, { 4, 2 }, { 4, 4 }, { 10, 6 }, { 20, 20 }, { 20, 13 },
-		{ 32, 31 }, { 33, 30 }, { 50, 20 }, { 64, 64 }, { 64, 10 }, { 70, 40 },
+	static const int cases[][2] = {
+		/* n, rank */
+		{ 1, 1 },
+		{ 2, 1 },
+		{ 4, 2 },
+		{ 4, 4 },
+		{ 10, 6 },
+		{ 20, 20 },
+		{ 20, 13 },
+		{ 32, 31 },
+		{ 33, 30 },
+		{ 50, 20 },
+		{ 64, 64 },
+		{ 64, 10 },
+		{ 70, 40 },
 	};
 	double worst = 0;
 	for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
@@ -224,7 +263,8 @@ static void test_pinv(void)
 			mb_die("pinv n=%d: rank %d, expected %d", n, rank, r);
 		double e1 = penrose_error(n, a, ainv, a), e2 = penrose_error(n, ainv, a, ainv);
 		if (!(e1 <= 1e-9) || !(e2 <= 1e-9))
-			mb_die("pinv n=%d rank %d: A A+ A error %g, A+ A A+ error %g", n, r, e1, e2);
+			mb_die("pinv n=%d rank %d: A A+ A error %g, A+ A A+ error %g", n, r, e1,
+				e2);
 		if (e1 > worst)
 			worst = e1;
 		if (e2 > worst)
@@ -234,13 +274,17 @@ static void test_pinv(void)
 				if (ainv[i * n + j] != ainv[j * n + i])
 					mb_die("pinv n=%d: result not symmetric", n);
 		if (mb_pinv_sym_work(n, a, ainv2, 1e-10, work) != r ||
-		    memcmp(ainv, ainv2, (size_t)n * n * sizeof *ainv) != 0)
+			memcmp(ainv, ainv2, (size_t)n * n * sizeof *ainv) != 0)
 			mb_die("pinv n=%d: workspace variant differs", n);
 		/* a huge rel_eps keeps only the largest eigenvalue (the rest are
 		 * well below it for a Gaussian B) */
 		if (r > 1 && mb_pinv_sym(n, a, ainv2, 0.999) != 1)
 			mb_die("pinv n=%d: rel_eps 0.999 did not leave rank 1", n);
-		free(a); free(b); free(ainv); free(ainv2); free(work);
+		free(a);
+		free(b);
+		free(ainv);
+		free(ainv2);
+		free(work);
 	}
 	double zero[9] = { 0 }, out[9], bad[4] = { 1, 0, 0, INFINITY };
 	if (mb_pinv_sym(3, zero, out, 1e-10) != 0)
@@ -252,8 +296,8 @@ static void test_pinv(void)
 		mb_die("pinv: infinite input not turned into NaN");
 	/* a known case: diag(4, 1e-14) with rel_eps 1e-10 -> diag(1/4, 0) */
 	double d[4] = { 4, 0, 0, 1e-14 };
-	if (mb_pinv_sym(2, d, out, 1e-10) != 1 || fabs(out[0] - 0.25) > 1e-15 ||
-	    out[1] != 0 || out[2] != 0 || out[3] != 0)
+	if (mb_pinv_sym(2, d, out, 1e-10) != 1 || fabs(out[0] - 0.25) > 1e-15 || out[1] != 0 ||
+		out[2] != 0 || out[3] != 0)
 		mb_die("pinv: diag(4, 1e-14) gave rank-2 or wrong values");
 	printf("pinv_penrose_max %.3g\n", worst);
 }
@@ -266,74 +310,106 @@ static void test_pinv(void)
  * kernels satisfy it; a wrong transpose or leading dimension misses it by
  * orders of magnitude.
  */
-static void test_gemm(void)
+static void
+test_gemm(void)
 {
 	static const int shapes[][3] = {
-		{ 1, 1, 1 }, { 3, 5, 7 }, { 17, 13, 31 }, { 64, 1, 9 }, { 1, 40, 3 }, { 33, 65, 129 },
+		{ 1, 1, 1 },
+		{ 3, 5, 7 },
+		{ 17, 13, 31 },
+		{ 64, 1, 9 },
+		{ 1, 40, 3 },
+		{ 33, 65, 129 },
 	};
 	double worst = 0;
 	for (size_t c = 0; c < sizeof shapes / sizeof shapes[0]; c++)
 		for (int ta = 0; ta < 2; ta++)
 			for (int tb = 0; tb < 2; tb++)
 				for (int prec = 0; prec < 2; prec++) {
-	int m = shapes[c][0], n = shapes[c][1], k = shapes[c][2];
-	/* stored shapes of op(A) = m x k, op(B) = k x n, padded rows */
-	int ar = ta ? k : m, ac = ta ? m : k, br = tb ? n : k, bc = tb ? k : n;
-	int lda = ac + 3, ldb = bc + 1, ldc = n + 2;
-	double alpha = 0.7, beta = -1.3;
-	double *a = random_matrix(ar, lda), *b = random_matrix(br, ldb);
-	double *c0 = random_matrix(m, ldc);
-	double *cd = mb_mallocarray((size_t)m * ldc, sizeof *cd);
-	float *af = mb_mallocarray((size_t)ar * lda, sizeof *af);
-	float *bf = mb_mallocarray((size_t)br * ldb, sizeof *bf);
-	float *cf = mb_mallocarray((size_t)m * ldc, sizeof *cf);
-	/* round inputs to float so both precisions see the same numbers */
-	for (int i = 0; i < ar * lda; i++)
-		a[i] = af[i] = (float)a[i];
-	for (int i = 0; i < br * ldb; i++)
-		b[i] = bf[i] = (float)b[i];
-	for (int i = 0; i < m * ldc; i++)
-		cd[i] = c0[i] = cf[i] = (float)c0[i];
-	double u = prec ? DBL_EPSILON / 2 : FLT_EPSILON / 2;
-	if (prec)
-		mb_dgemm(ta, tb, m, n, k, alpha, a, lda, b, ldb, beta, cd, ldc);
-	else
-		mb_sgemm(ta, tb, m, n, k, (float)alpha, af, lda, bf, ldb, (float)beta, cf, ldc);
-	for (int i = 0; i < m; i++) {
-		for (int j = 0; j < ldc; j++) {
-			double got = prec ? cd[i * ldc + j] : cf[i * ldc + j];
-			if (j >= n) { /* padding must be untouched */
-				if (got != c0[i * ldc + j])
-					mb_die("gemm: wrote into the padding of C");
-				continue;
-			}
-			long double sum = 0, mag = 0;
-			for (int l = 0; l < k; l++) {
-				double x = ta ? a[l * lda + i] : a[i * lda + l];
-				double y = tb ? b[j * ldb + l] : b[l * ldb + j];
-				sum += (long double)x * y;
-				mag += fabsl((long double)x * y);
-			}
-			long double want = (long double)(prec ? alpha : (float)alpha) * sum +
-				(long double)(prec ? beta : (float)beta) * c0[i * ldc + j];
-			double bound = (k + 3) * u * (double)(fabs(alpha) * mag +
-				fabs(beta * c0[i * ldc + j]));
-			double err = fabs((double)(got - want));
-			if (!(err <= bound))
-				mb_die("%cgemm %dx%dx%d ta=%d tb=%d: C[%d][%d] off by %g (bound %g)",
-					prec ? 'd' : 's', m, n, k, ta, tb, i, j, err, bound);
-			if (bound > 0 && err / bound > worst)
-				worst = err / bound;
-		}
-	}
-	free(a); free(b); free(c0); free(cd); free(af); free(bf); free(cf);
+					int m = shapes[c][0], n = shapes[c][1], k = shapes[c][2];
+					/* stored shapes of op(A) = m x k, op(B) = k x n, padded rows */
+					int ar = ta ? k : m, ac = ta ? m : k, br = tb ? n : k,
+					    bc = tb ? k : n;
+					int lda = ac + 3, ldb = bc + 1, ldc = n + 2;
+					double alpha = 0.7, beta = -1.3;
+					double *a = random_matrix(ar, lda),
+					       *b = random_matrix(br, ldb);
+					double *c0 = random_matrix(m, ldc);
+					double *cd = mb_mallocarray((size_t)m * ldc, sizeof *cd);
+					float *af = mb_mallocarray((size_t)ar * lda, sizeof *af);
+					float *bf = mb_mallocarray((size_t)br * ldb, sizeof *bf);
+					float *cf = mb_mallocarray((size_t)m * ldc, sizeof *cf);
+					/* round inputs to float so both precisions see the same numbers */
+					for (int i = 0; i < ar * lda; i++)
+						a[i] = af[i] = (float)a[i];
+					for (int i = 0; i < br * ldb; i++)
+						b[i] = bf[i] = (float)b[i];
+					for (int i = 0; i < m * ldc; i++)
+						cd[i] = c0[i] = cf[i] = (float)c0[i];
+					double u = prec ? DBL_EPSILON / 2 : FLT_EPSILON / 2;
+					if (prec)
+						mb_dgemm(ta, tb, m, n, k, alpha, a, lda, b, ldb,
+							beta, cd, ldc);
+					else
+						mb_sgemm(ta, tb, m, n, k, (float)alpha, af, lda, bf,
+							ldb, (float)beta, cf, ldc);
+					for (int i = 0; i < m; i++) {
+						for (int j = 0; j < ldc; j++) {
+							double got = prec ? cd[i * ldc + j]
+									  : cf[i * ldc + j];
+							if (j >=
+								n) { /* padding must be untouched */
+								if (got != c0[i * ldc + j])
+									mb_die("gemm: wrote into "
+									       "the padding of C");
+								continue;
+							}
+							long double sum = 0, mag = 0;
+							for (int l = 0; l < k; l++) {
+								double x = ta ? a[l * lda + i]
+									      : a[i * lda + l];
+								double y = tb ? b[j * ldb + l]
+									      : b[l * ldb + j];
+								sum += (long double)x * y;
+								mag += fabsl((long double)x * y);
+							}
+							long double want =
+								(long double)(prec ? alpha
+										   : (float)alpha) *
+									sum +
+								(long double)(prec ? beta
+										   : (float)beta) *
+									c0[i * ldc + j];
+							double bound = (k + 3) * u *
+								(double)(fabs(alpha) * mag +
+									fabs(beta *
+										c0[i * ldc + j]));
+							double err = fabs((double)(got - want));
+							if (!(err <= bound))
+								mb_die("%cgemm %dx%dx%d ta=%d "
+								       "tb=%d: C[%d][%d] off by %g "
+								       "(bound %g)",
+									prec ? 'd' : 's', m, n, k,
+									ta, tb, i, j, err, bound);
+							if (bound > 0 && err / bound > worst)
+								worst = err / bound;
+						}
+					}
+					free(a);
+					free(b);
+					free(c0);
+					free(cd);
+					free(af);
+					free(bf);
+					free(cf);
 				}
 	printf("gemm_error_over_bound_max %.3g\n", worst);
 }
 
 /* ---- NNLS ---- */
 
-static double objective(int m, int n, const double *a, const double *b, const double *x)
+static double
+objective(int m, int n, const double *a, const double *b, const double *x)
 {
 	double s = 0;
 	for (int i = 0; i < m; i++) {
@@ -351,8 +427,8 @@ static double objective(int m, int n, const double *a, const double *b, const do
  * system, in long double: an independent and more precise route than the
  * library's.  Returns -1 if that system is singular (dependent columns).
  */
-static int subset_ls(int m, int n, const double *a, const double *b, unsigned mask,
-	int constrained, double *x)
+static int
+subset_ls(int m, int n, const double *a, const double *b, unsigned mask, int constrained, double *x)
 {
 	int idx[32], p = 0;
 	for (int j = 0; j < n; j++)
@@ -417,8 +493,8 @@ static int subset_ls(int m, int n, const double *a, const double *b, unsigned ma
 /* Brute force: the optimum has some support S on which it is the
  * (constrained) least squares solution with all weights positive, so the
  * best such candidate over all 2^n supports is the answer. */
-static double brute_force(int m, int n, const double *a, const double *b, int constrained,
-	double *best_x)
+static double
+brute_force(int m, int n, const double *a, const double *b, int constrained, double *best_x)
 {
 	double best = INFINITY, *z = mb_mallocarray((size_t)n, sizeof *z);
 	for (unsigned mask = constrained ? 1 : 0; mask < 1u << n; mask++) {
@@ -442,7 +518,8 @@ static double brute_force(int m, int n, const double *a, const double *b, int co
 
 /* Does the unconstrained (or only sum-constrained) least squares solution
  * have a negative weight?  Then the bound constraint matters. */
-static int bounds_matter(int m, int n, const double *a, const double *b, int constrained)
+static int
+bounds_matter(int m, int n, const double *a, const double *b, int constrained)
 {
 	double z[32];
 	if (subset_ls(m, n, a, b, (1u << n) - 1, constrained, z) != 0)
@@ -463,15 +540,16 @@ static int bounds_matter(int m, int n, const double *a, const double *b, int con
  * 1e-9 relative.  Objectives must never beat brute force by more than
  * rounding either, which would mean an infeasible x.
  */
-static void test_nnls_brute(int constrained)
+static void
+test_nnls_brute(int constrained)
 {
 	int problems = 0, narrow = 0, mattered = 0, wide = 0;
 	double worst_x = 0, worst_f = 0;
 	for (int n = 1; n <= 8; n++)
 		for (int trial = 0; trial < 40; trial++) {
 			int m_min = constrained ? (n > 1 ? n - 1 : 1) : n;
-			int m = trial < 30 ? m_min + (int)mb_rng_below(&rng, 7) :
-				1 + (int)mb_rng_below(&rng, (uint64_t)n); /* wide */
+			int m = trial < 30 ? m_min + (int)mb_rng_below(&rng, 7)
+					   : 1 + (int)mb_rng_below(&rng, (uint64_t)n); /* wide */
 			double *a = random_matrix(m, n), *b = random_matrix(m, 1);
 			/* shift some problems so b lies partly inside the cone */
 			if (trial % 3 == 0)
@@ -479,7 +557,9 @@ static void test_nnls_brute(int constrained)
 					for (int j = 0; j < n; j++)
 						b[i] += 0.3 * a[i * n + j];
 			double x[8], xb[8];
-			double *work = trial % 2 ? mb_mallocarray(mb_nnls_work_size(m, n), sizeof *work) : NULL;
+			double *work = trial % 2
+				? mb_mallocarray(mb_nnls_work_size(m, n), sizeof *work)
+				: NULL;
 			if (mb_nnls(m, n, a, b, x, constrained, work) != 0)
 				mb_die("nnls %dx%d: did not converge", m, n);
 			double fb = brute_force(m, n, a, b, constrained, xb);
@@ -494,7 +574,8 @@ static void test_nnls_brute(int constrained)
 				mb_die("nnls %dx%d: sum(x) = %.17g", m, n, sum);
 			double df = (f - fb) / (1 + fb);
 			if (!(df <= 1e-9) || !(df >= -1e-9))
-				mb_die("nnls %dx%d: objective %.17g, brute force %.17g", m, n, f, fb);
+				mb_die("nnls %dx%d: objective %.17g, brute force %.17g", m, n, f,
+					fb);
 			if (fabs(df) > worst_f)
 				worst_f = fabs(df);
 			int unique = constrained ? m >= n - 1 : m >= n;
@@ -502,7 +583,8 @@ static void test_nnls_brute(int constrained)
 				for (int j = 0; j < n; j++) {
 					double d = fabs(x[j] - xb[j]);
 					if (!(d <= 1e-8))
-						mb_die("nnls %dx%d: x[%d] = %.17g, brute force %.17g",
+						mb_die("nnls %dx%d: x[%d] = %.17g, brute force "
+						       "%.17g",
 							m, n, j, x[j], xb[j]);
 					if (d > worst_x)
 						worst_x = d;
@@ -515,18 +597,22 @@ static void test_nnls_brute(int constrained)
 				narrow++;
 				mattered += bounds_matter(m, n, a, b, constrained);
 			}
-			free(a); free(b); free(work);
+			free(a);
+			free(b);
+			free(work);
 		}
 	/* the test means something only if the bounds were often active */
 	if (mattered < narrow / 4)
 		mb_die("nnls: only %d of %d problems had active bounds", mattered, narrow);
 	const char *tag = constrained ? "nnls_simplex" : "nnls";
-	printf("%s_problems %d\n%s_bounds_active %d\n%s_wide %d\n", tag, problems, tag, mattered, tag, wide);
+	printf("%s_problems %d\n%s_bounds_active %d\n%s_wide %d\n", tag, problems, tag, mattered,
+		tag, wide);
 	printf("%s_x_error_max %.3g\n%s_objective_error_max %.3g\n", tag, worst_x, tag, worst_f);
 }
 
 /* Hand-made cases where the answer is known exactly. */
-static void test_nnls_known(void)
+static void
+test_nnls_known(void)
 {
 	double x[3];
 	/* A = I, b = (1, -1): least squares says (1, -1), NNLS (1, 0). */
@@ -541,7 +627,7 @@ static void test_nnls_known(void)
 	/* b = (0.2, 0.3, 0.5) = I x exactly: the simplex answer is b itself. */
 	double i3[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 }, b3[3] = { 0.2, 0.3, 0.5 };
 	if (mb_nnls(3, 3, i3, b3, x, 1, NULL) != 0 || fabs(x[0] - 0.2) > 1e-15 ||
-	    fabs(x[1] - 0.3) > 1e-15 || fabs(x[2] - 0.5) > 1e-15)
+		fabs(x[1] - 0.3) > 1e-15 || fabs(x[2] - 0.5) > 1e-15)
 		mb_die("nnls simplex: interior point not recovered");
 	/* duplicate columns and more columns than rows: the simplex problem
 	 * min |x1 + x2 + 2 x3 - 1.5| over the simplex has optimum 0 */
@@ -569,82 +655,97 @@ static void test_nnls_known(void)
  * max w_j is below ~1e-12 of |A| |b|; the check allows 1e-8 of it, so it
  * tests the stopping logic rather than rounding.
  */
-static void test_nnls_kkt(void)
+static void
+test_nnls_kkt(void)
 {
 	static const int sizes[][2] = {
-		{ 50, 10 }, { 200, 20 }, { 50, 300 }, { 20, 50 }, { 200, 50 }, { 3, 40 },
+		{ 50, 10 },
+		{ 200, 20 },
+		{ 50, 300 },
+		{ 20, 50 },
+		{ 200, 50 },
+		{ 3, 40 },
 	};
 	double worst = 0;
 	for (size_t c = 0; c < sizeof sizes / sizeof sizes[0]; c++)
 		for (int constrained = 0; constrained < 2; constrained++)
 			for (int kind = 0; kind < 3; kind++) {
-		int m = sizes[c][0], n = sizes[c][1];
-		double *a = random_matrix(m, n), *b = random_matrix(m, 1);
-		if (kind == 1) /* positive data like BRDF samples: correlated columns */
-			for (int i = 0; i < m * n; i++)
-				a[i] = fabs(a[i]) + 2;
-		if (kind == 2) { /* b inside the cone (or the simplex's image) */
-			double *xt = random_matrix(n, 1), s = 0;
-			for (int j = 0; j < n; j++) {
-				xt[j] = j % 3 ? 0 : fabs(xt[j]);
-				s += xt[j];
-			}
-			for (int i = 0; i < m; i++) {
-				b[i] = 0;
-				for (int j = 0; j < n; j++)
-					b[i] += a[i * n + j] * xt[j] / s;
-			}
-			free(xt);
-		}
-		double *x = mb_mallocarray((size_t)n, sizeof *x), *r = mb_mallocarray((size_t)m, sizeof *r);
-		if (mb_nnls(m, n, a, b, x, constrained, NULL) != 0)
-			mb_die("nnls %dx%d: did not converge", m, n);
-		double sum = 0;
-		for (int j = 0; j < n; j++) {
-			if (!(x[j] >= 0))
-				mb_die("nnls %dx%d: negative x", m, n);
-			sum += x[j];
-		}
-		if (constrained && !(fabs(sum - 1) <= 1e-9))
-			mb_die("nnls %dx%d: sum %.17g", m, n, sum);
-		for (int i = 0; i < m; i++) {
-			r[i] = b[i];
-			for (int j = 0; j < n; j++)
-				r[i] -= a[i * n + j] * x[j];
-		}
-		double lambda = 0;
-		int support = 0;
-		if (constrained) {
-			for (int j = 0; j < n; j++)
-				if (x[j] > 0) {
-					for (int i = 0; i < m; i++)
-						lambda += a[i * n + j] * r[i];
-					support++;
+				int m = sizes[c][0], n = sizes[c][1];
+				double *a = random_matrix(m, n), *b = random_matrix(m, 1);
+				if (kind ==
+					1) /* positive data like BRDF samples: correlated columns */
+					for (int i = 0; i < m * n; i++)
+						a[i] = fabs(a[i]) + 2;
+				if (kind == 2) { /* b inside the cone (or the simplex's image) */
+					double *xt = random_matrix(n, 1), s = 0;
+					for (int j = 0; j < n; j++) {
+						xt[j] = j % 3 ? 0 : fabs(xt[j]);
+						s += xt[j];
+					}
+					for (int i = 0; i < m; i++) {
+						b[i] = 0;
+						for (int j = 0; j < n; j++)
+							b[i] += a[i * n + j] * xt[j] / s;
+					}
+					free(xt);
 				}
-			lambda /= support;
-		}
-		double scale = frob((size_t)m * n, a) * (frob((size_t)m, b) + 1), viol = 0;
-		for (int j = 0; j < n; j++) {
-			double w = -lambda;
-			for (int i = 0; i < m; i++)
-				w += a[i * n + j] * r[i];
-			double v = x[j] > 0 ? fabs(w) : w;
-			if (v > viol)
-				viol = v;
-		}
-		if (!(viol <= 1e-8 * scale))
-			mb_die("nnls %dx%d %s kind %d: KKT violated by %g (scale %g)", m, n,
-				constrained ? "simplex" : "plain", kind, viol, scale);
-		if (viol / scale > worst)
-			worst = viol / scale;
-		free(a); free(b); free(x); free(r);
-	}
+				double *x = mb_mallocarray((size_t)n, sizeof *x),
+				       *r = mb_mallocarray((size_t)m, sizeof *r);
+				if (mb_nnls(m, n, a, b, x, constrained, NULL) != 0)
+					mb_die("nnls %dx%d: did not converge", m, n);
+				double sum = 0;
+				for (int j = 0; j < n; j++) {
+					if (!(x[j] >= 0))
+						mb_die("nnls %dx%d: negative x", m, n);
+					sum += x[j];
+				}
+				if (constrained && !(fabs(sum - 1) <= 1e-9))
+					mb_die("nnls %dx%d: sum %.17g", m, n, sum);
+				for (int i = 0; i < m; i++) {
+					r[i] = b[i];
+					for (int j = 0; j < n; j++)
+						r[i] -= a[i * n + j] * x[j];
+				}
+				double lambda = 0;
+				int support = 0;
+				if (constrained) {
+					for (int j = 0; j < n; j++)
+						if (x[j] > 0) {
+							for (int i = 0; i < m; i++)
+								lambda += a[i * n + j] * r[i];
+							support++;
+						}
+					lambda /= support;
+				}
+				double scale = frob((size_t)m * n, a) * (frob((size_t)m, b) + 1),
+				       viol = 0;
+				for (int j = 0; j < n; j++) {
+					double w = -lambda;
+					for (int i = 0; i < m; i++)
+						w += a[i * n + j] * r[i];
+					double v = x[j] > 0 ? fabs(w) : w;
+					if (v > viol)
+						viol = v;
+				}
+				if (!(viol <= 1e-8 * scale))
+					mb_die("nnls %dx%d %s kind %d: KKT violated by %g (scale "
+					       "%g)",
+						m, n, constrained ? "simplex" : "plain", kind, viol,
+						scale);
+				if (viol / scale > worst)
+					worst = viol / scale;
+				free(a);
+				free(b);
+				free(x);
+				free(r);
+			}
 	printf("nnls_kkt_violation_max %.3g\n", worst);
 }
 
 /* ---- timings ---- */
 
-static double now(void)
+static double
+now(void)
 {
 	struct timespec t;
 	clock_gettime(CLOCK_MONOTONIC, &t);
@@ -653,13 +754,13 @@ static double now(void)
 
 /* baseline: the pseudo-inverse through LAPACK's dsyevd with preallocated
  * workspace, as mb_pinv_sym does above its Jacobi range */
-static int pinv_dsyevd(int n, const double *a, double *ainv, double rel_eps, double *work,
-	lapack_int *iwork)
+static int
+pinv_dsyevd(int n, const double *a, double *ainv, double rel_eps, double *work, lapack_int *iwork)
 {
 	double *q = work, *eig = work + n * n, *lw = eig + n;
 	memcpy(q, a, (size_t)n * n * sizeof *q);
-	if (LAPACKE_dsyevd_work(LAPACK_COL_MAJOR, 'V', 'U', n, q, n, eig, lw,
-		1 + 6 * n + 2 * n * n, iwork, 3 + 5 * n) != 0)
+	if (LAPACKE_dsyevd_work(LAPACK_COL_MAJOR, 'V', 'U', n, q, n, eig, lw, 1 + 6 * n + 2 * n * n,
+		    iwork, 3 + 5 * n) != 0)
 		return -1;
 	double big = fabs(eig[n - 1]) > fabs(eig[0]) ? fabs(eig[n - 1]) : fabs(eig[0]);
 	int rank = 0;
@@ -675,7 +776,8 @@ static int pinv_dsyevd(int n, const double *a, double *ainv, double rel_eps, dou
 	return rank;
 }
 
-static void bench(void)
+static void
+bench(void)
 {
 	static const int ns[] = { 4, 6, 8, 10, 12, 20, 32, 50 };
 	for (size_t c = 0; c < sizeof ns / sizeof ns[0]; c++) {
@@ -699,11 +801,15 @@ static void bench(void)
 			sink += pinv_dsyevd(n, a, ainv, 1e-10, work, iwork) + ainv[0];
 		}
 		double t2 = now();
-		printf("pinv_ns_n%d %.0f\npinv_dsyevd_ns_n%d %.0f\n", n, 1e9 * (t1 - t0) / reps,
-			n, 1e9 * (t2 - t1) / reps);
+		printf("pinv_ns_n%d %.0f\npinv_dsyevd_ns_n%d %.0f\n", n, 1e9 * (t1 - t0) / reps, n,
+			1e9 * (t2 - t1) / reps);
 		if (sink == 42.4242)
 			printf("!\n");
-		free(a); free(b); free(ainv); free(work); free(iwork);
+		free(a);
+		free(b);
+		free(ainv);
+		free(work);
+		free(iwork);
 	}
 	static const int sizes[][2] = { { 50, 10 }, { 200, 20 }, { 50, 300 } };
 	for (size_t c = 0; c < sizeof sizes / sizeof sizes[0]; c++)
@@ -724,13 +830,18 @@ static void bench(void)
 			int support = 0;
 			for (int j = 0; j < n; j++)
 				support += x[j] > 0;
-			printf("nnls%s_us_m%d_n%d %.2f (support %d)\n", constrained ? "_simplex" : "",
-				m, n, 1e6 * (t1 - t0) / reps, support);
-			free(a); free(b); free(x); free(work);
+			printf("nnls%s_us_m%d_n%d %.2f (support %d)\n",
+				constrained ? "_simplex" : "", m, n, 1e6 * (t1 - t0) / reps,
+				support);
+			free(a);
+			free(b);
+			free(x);
+			free(work);
 		}
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
 	mb_init(argc, argv, "t-la svd|pinv|gemm|nnls|nnls-simplex|nnls-kkt|bench");
 	if (argc != 2)

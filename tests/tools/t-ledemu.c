@@ -26,13 +26,19 @@
 #include "mb.h"
 #include "probe/mb-capture.h"
 
-static const char usage[] = "t-ledemu -s state -p link [-n leds] [-r rise_ms] [-m ok|silent|refuse|banner] | "
+static const char usage[] =
+	"t-ledemu -s state -p link [-n leds] [-r rise_ms] [-m ok|silent|refuse|banner] | "
 	"t-ledemu -s state on N | off | mark N";
 
 #define KEEP 48
 
 static volatile sig_atomic_t stop;
-static void on_term(int sig) { (void)sig; stop = 1; }
+static void
+on_term(int sig)
+{
+	(void)sig;
+	stop = 1;
+}
 
 static void
 add_event(const char *state, char kind, double t, long v)
@@ -198,7 +204,8 @@ main(int argc, char **argv)
 		add_event(state, 'L', mb_monotonic() + rise, -1);
 	} else if (n == 2 && (!strcmp(argv[optind], "on") || !strcmp(argv[optind], "mark"))) {
 		long v = (long)mb_opt_int(argv[optind + 1], 0, 1L << 40, "N");
-		add_event(state, argv[optind][0] == 'o' ? 'L' : 'M', mb_monotonic() + (argv[optind][0] == 'o' ? rise : 0), v);
+		add_event(state, argv[optind][0] == 'o' ? 'L' : 'M',
+			mb_monotonic() + (argv[optind][0] == 'o' ? rise : 0), v);
 	} else {
 		mb_usage();
 	}

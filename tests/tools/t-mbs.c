@@ -9,9 +9,16 @@
 #include "mb.h"
 
 static int failures;
-#define CHECK(c) do { if (!(c)) { fprintf(stderr, "t-mbs: %s:%d: %s\n", __FILE__, __LINE__, #c); failures++; } } while (0)
+#define CHECK(c)                                                                       \
+	do {                                                                           \
+		if (!(c)) {                                                            \
+			fprintf(stderr, "t-mbs: %s:%d: %s\n", __FILE__, __LINE__, #c); \
+			failures++;                                                    \
+		}                                                                      \
+	} while (0)
 
-static void conversions(void)
+static void
+conversions(void)
 {
 	struct mbs_header h;
 	mbs_header_init(&h);
@@ -23,18 +30,18 @@ static void conversions(void)
 	CHECK(h.fields[c].offset == 11);
 	unsigned char *rec = mb_calloc(1, h.record_size);
 	/* integers round to nearest and saturate; NaN becomes 0 */
-	float in[3] = {-5.0f, 127.6f, 300.0f}, out[3];
+	float in[3] = { -5.0f, 127.6f, 300.0f }, out[3];
 	mbs_put_f32(&h.fields[a], rec, in);
 	CHECK(rec[0] == 0 && rec[1] == 128 && rec[2] == 255);
 	mbs_get_f32(&h.fields[a], rec, out);
 	CHECK(out[0] == 0 && out[1] == 128 && out[2] == 255);
-	int64_t iv[2] = {-2147483649LL, 7}, io[2];
+	int64_t iv[2] = { -2147483649LL, 7 }, io[2];
 	mbs_put_i64(&h.fields[b], rec, iv);
 	mbs_get_i64(&h.fields[b], rec, io);
 	CHECK(io[0] == INT32_MIN && io[1] == 7);
 	/* little-endian on the wire, whatever the host */
 	CHECK(rec[7] == 7 && rec[8] == 0 && rec[10] == 0);
-	double dv[2] = {1e300, -0.1}, dout[2];
+	double dv[2] = { 1e300, -0.1 }, dout[2];
 	mbs_put_f64(&h.fields[c], rec, dv);
 	mbs_get_f64(&h.fields[c], rec, dout);
 	CHECK(dout[0] == 1e300 && dout[1] == -0.1);
@@ -50,30 +57,39 @@ static void conversions(void)
 	mbs_header_free(&h);
 }
 
-static void quoting(void)
+static void
+quoting(void)
 {
-	static const struct { const char *in, *out; } cases[] = {
-		{"plain", "plain"}, {"a b", "'a b'"}, {"", "''"}, {"it's", "'it'\\''s'"},
-		{"k=10,a.mbs", "k=10,a.mbs"}, {"two\nlines", "$'two\\012lines'"},
+	static const struct {
+		const char *in, *out;
+	} cases[] = {
+		{ "plain", "plain" },
+		{ "a b", "'a b'" },
+		{ "", "''" },
+		{ "it's", "'it'\\''s'" },
+		{ "k=10,a.mbs", "k=10,a.mbs" },
+		{ "two\nlines", "$'two\\012lines'" },
 	};
 	for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
 		char *q = mb_quote(cases[i].in);
 		if (strcmp(q, cases[i].out)) {
-			fprintf(stderr, "t-mbs: quote(%s) = %s, expected %s\n", cases[i].in, q, cases[i].out);
+			fprintf(stderr, "t-mbs: quote(%s) = %s, expected %s\n", cases[i].in, q,
+				cases[i].out);
 			failures++;
 		}
 		free(q);
 	}
 }
 
-static void keys_and_nesting(void)
+static void
+keys_and_nesting(void)
 {
 	struct mbs_header h, t, d;
 	mbs_header_init(&h);
 	mbs_header_init(&t);
 	mbs_set(&h, "N", "%d", 50);
 	mbs_history(&h, "mb-synth -s 3");
-	mbs_set(&h, "N", "%d", 60);   /* replaced in place, not appended */
+	mbs_set(&h, "N", "%d", 60); /* replaced in place, not appended */
 	CHECK(h.nlines == 2 && strcmp(mbs_get(&h, "N"), "60") == 0);
 	CHECK(strcmp(h.lines[0], "N=60") == 0);
 	mbs_unset(&h, "N");
@@ -110,7 +126,8 @@ static void keys_and_nesting(void)
 
 /* A writer that dies before mbs_finish leaves no file under the target name
  * (and its temporary file is removed at exit). */
-static void unfinished_writer(const char *path)
+static void
+unfinished_writer(const char *path)
 {
 	struct mbs_header h;
 	mbs_header_init(&h);
@@ -119,10 +136,11 @@ static void unfinished_writer(const char *path)
 	struct mbs_writer *w = mbs_create(path, &h);
 	float x = 1;
 	mbs_write(w, &x);
-	mbs_finish(w);   /* dies: 1 of 2 records */
+	mbs_finish(w); /* dies: 1 of 2 records */
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
 	mb_init(argc, argv, "t-mbs [unfinished path]");
 	if (argc == 3 && strcmp(argv[1], "unfinished") == 0) {

@@ -78,11 +78,15 @@ main(int argc, char **argv)
 						h[q] /= len;
 					mb_sc_from_dir(h, &u, &w);
 					int ci = (int)(u * R), cj = (int)(w * R);
-					if (ci > R - 1) ci = R - 1;
-					if (cj > R - 1) cj = R - 1;
+					if (ci > R - 1)
+						ci = R - 1;
+					if (cj > R - 1)
+						cj = R - 1;
 					int m = cov[(size_t)cj * R + ci];
-					double td = acos(fmin(1, o[0] * h[0] + o[1] * h[1] + o[2] * h[2])) * 180 /
-						3.14159265358979323846;
+					double td =
+						acos(fmin(1,
+							o[0] * h[0] + o[1] * h[1] + o[2] * h[2])) *
+						180 / MB_PI;
 					in = m && td <= m - 1 + 2;
 				}
 				for (int c = 0; c < 3; c++) {
@@ -99,8 +103,10 @@ main(int argc, char **argv)
 		double mn = HUGE_VAL, mx = -HUGE_VAL;
 		for (size_t c = 0; c < (size_t)R * R; c++) {
 			double x = rep.ndf.lev[0][c];
-			if (x < mn) mn = x;
-			if (x > mx) mx = x;
+			if (x < mn)
+				mn = x;
+			if (x > mx)
+				mx = x;
 		}
 		printf("%lld %.6g %.6g %.4f %.4f %.6g %.6g\n", (long long)p, sc > 0 ? dc / sc : 0,
 			sf > 0 ? df / sf : 0, rep.eta, t.eta, mn, mx);

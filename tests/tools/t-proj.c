@@ -37,18 +37,21 @@
 #include "mb.h"
 #include "boot/mb-proj.h"
 
-#define PI 3.14159265358979323846
 
-static const char usage[] = "t-proj lights|reps|keys|check-svd|compare|poke|bench-sgemm|bench-slice|ukeys|refmatch args...";
+static const char usage[] =
+	"t-proj lights|reps|keys|check-svd|compare|poke|bench-sgemm|bench-slice|ukeys|refmatch "
+	"args...";
 
-static double now(void)
+static double
+now(void)
 {
 	struct timespec ts;
 	clock_gettime(CLOCK_MONOTONIC, &ts);
 	return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
-static long long arg_int(const char *s, long long min, long long max)
+static long long
+arg_int(const char *s, long long min, long long max)
 {
 	long long v;
 	if (mb_str_int(s, min, max, &v))
@@ -56,7 +59,8 @@ static long long arg_int(const char *s, long long min, long long max)
 	return v;
 }
 
-static void cell_dirs(int r, double *dirs)
+static void
+cell_dirs(int r, double *dirs)
 {
 	for (int j = 0; j < r; j++)
 		for (int i = 0; i < r; i++)
@@ -65,7 +69,8 @@ static void cell_dirs(int r, double *dirs)
 
 /* ---- inputs ---- */
 
-static void cmd_lights(int argc, char **argv)
+static void
+cmd_lights(int argc, char **argv)
 {
 	if (argc < 4)
 		mb_usage();
@@ -75,13 +80,13 @@ static void cmd_lights(int argc, char **argv)
 	mb_rng_seed(&rng, (uint64_t)arg_int(argv[3], 0, 1LL << 62));
 	int ndup = argc > 4 ? (int)arg_int(argv[4], 0, n / 2) : 0;
 	size_t len = 3 * (size_t)r * r;
-	static const double gain[3] = {1, 0.8, 0.6};
+	static const double gain[3] = { 1, 0.8, 0.6 };
 
 	struct mbs_header h;
 	mbs_header_init(&h);
 	mbs_history(&h, mb_cmdline());
 	mbs_set(&h, "LIGHT_RES", "%d", r);
-	mbs_set(&h, "VIEW", "%.9g,%.9g,%.9g", sin(PI / 4), 0.0, cos(PI / 4));
+	mbs_set(&h, "VIEW", "%.9g,%.9g,%.9g", sin(MB_PI / 4), 0.0, cos(MB_PI / 4));
 	mbs_set(&h, "LIGHTS_NOTE", "kept");
 	h.count = n;
 	int fe = mbs_add_field(&h, "exposure", MBS_F32, 1);
@@ -109,7 +114,8 @@ static void cmd_lights(int argc, char **argv)
 	mbs_header_free(&h);
 }
 
-static void cmd_reps(int argc, char **argv)
+static void
+cmd_reps(int argc, char **argv)
 {
 	if (argc < 4)
 		mb_usage();
@@ -130,10 +136,9 @@ static void cmd_reps(int argc, char **argv)
 	mb_brdf_find_fields(&bf, &h, "t-proj");
 	unsigned char *recs = mb_calloc((size_t)distinct, h.record_size);
 	for (long long p = 0; p < distinct; p++) {
-		struct mb_ndf_param np = {
-			p % 2 ? MB_NDF_BECKMANN : MB_NDF_GGX,
+		struct mb_ndf_param np = { p % 2 ? MB_NDF_BECKMANN : MB_NDF_GGX,
 			0.08 + 0.4 * mb_rng_uniform(&rng), 0.08 + 0.4 * mb_rng_uniform(&rng),
-			PI * mb_rng_uniform(&rng), 0};
+			MB_PI * mb_rng_uniform(&rng), 0 };
 		float rho_d[3], c_s[3];
 		for (int c = 0; c < 3; c++) {
 			rho_d[c] = (float)(0.02 + 0.3 * mb_rng_uniform(&rng));
@@ -157,7 +162,8 @@ static void cmd_reps(int argc, char **argv)
 }
 
 /* lights as n x 3 r^2 floats */
-static float *load_lights(const char *path, int *r, size_t *n, struct mbs_table **tp)
+static float *
+load_lights(const char *path, int *r, size_t *n, struct mbs_table **tp)
 {
 	struct mbs_table *t = mbs_load_table(path);
 	*r = (int)mbs_need_int(&t->hdr, "LIGHT_RES", 1, 64, path);
@@ -171,7 +177,8 @@ static float *load_lights(const char *path, int *r, size_t *n, struct mbs_table 
 	return l;
 }
 
-static void cmd_keys(int argc, char **argv)
+static void
+cmd_keys(int argc, char **argv)
 {
 	if (argc < 3)
 		mb_usage();
@@ -180,7 +187,7 @@ static void cmd_keys(int argc, char **argv)
 	struct mbs_table *lt;
 	float *lights = load_lights(argv[1], &r, &n, &lt);
 	size_t ni = (size_t)r * r;
-	double view[3], w = 2 * PI / (double)ni;
+	double view[3], w = 2 * MB_PI / (double)ni;
 	mbs_need_reals(&lt->hdr, "VIEW", view, 3, argv[1]);
 	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
 	cell_dirs(r, dirs);
@@ -213,7 +220,8 @@ static void cmd_keys(int argc, char **argv)
 			for (int c = 0; c < 3; c++) {
 				double s = 0;
 				for (size_t k = 0; k < ni; k++)
-					s += rgb[3 * k + c] * dirs[3 * k + 2] * lights[j * 3 * ni + 3 * k + c] * w;
+					s += rgb[3 * k + c] * dirs[3 * k + 2] *
+						lights[j * 3 * ni + 3 * k + c] * w;
 				key[3 * j + c] = (float)s;
 			}
 		int64_t texel = (int64_t)p;
@@ -235,7 +243,8 @@ static void cmd_keys(int argc, char **argv)
 
 /* ---- checks ---- */
 
-static void cmd_check_svd(int argc, char **argv)
+static void
+cmd_check_svd(int argc, char **argv)
 {
 	if (argc < 3)
 		mb_usage();
@@ -244,7 +253,7 @@ static void cmd_check_svd(int argc, char **argv)
 	struct mbs_table *lt;
 	float *lights = load_lights(argv[1], &r, &n, &lt);
 	size_t ni = (size_t)r * r;
-	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs), w = 2 * PI / (double)ni;
+	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs), w = 2 * MB_PI / (double)ni;
 	cell_dirs(r, dirs);
 	struct mbs_table *st = mbs_load_table(argv[2]);
 	struct mb_proj p;
@@ -257,9 +266,11 @@ static void cmd_check_svd(int argc, char **argv)
 		double err2 = 0, norm2 = 0;
 		for (size_t j = 0; j < n; j++)
 			for (size_t q = 0; q < ni; q++) {
-				double want = dirs[3 * q + 2] * lights[j * 3 * ni + 3 * q + c] * w, got = 0;
+				double want = dirs[3 * q + 2] * lights[j * 3 * ni + 3 * q + c] * w,
+				       got = 0;
 				for (size_t m = 0; m < k; m++)
-					got += p.u[c][j * n + m] * p.sigma[c][m] * p.vt[c][m * ni + q];
+					got += p.u[c][j * n + m] * p.sigma[c][m] *
+						p.vt[c][m * ni + q];
 				err2 += (got - want) * (got - want);
 				norm2 += want * want;
 			}
@@ -289,7 +300,8 @@ static void cmd_check_svd(int argc, char **argv)
 	free(dirs);
 }
 
-static void cmd_compare(int argc, char **argv)
+static void
+cmd_compare(int argc, char **argv)
 {
 	if (argc < 5)
 		mb_usage();
@@ -298,7 +310,8 @@ static void cmd_compare(int argc, char **argv)
 	const struct mbs_field *fb = mbs_need_field(&b->hdr, argv[4], fa->count, argv[3]);
 	if (a->n != b->n)
 		mb_die("%zu records against %zu", a->n, b->n);
-	double *va = mb_mallocarray(fa->count, sizeof *va), *vb = mb_mallocarray(fa->count, sizeof *vb);
+	double *va = mb_mallocarray(fa->count, sizeof *va),
+	       *vb = mb_mallocarray(fa->count, sizeof *vb);
 	double worst = 0;
 	for (size_t i = 0; i < a->n; i++) {
 		double d2 = 0, n2 = 0;
@@ -319,7 +332,8 @@ static void cmd_compare(int argc, char **argv)
 	mbs_free_table(b);
 }
 
-static void cmd_poke(int argc, char **argv)
+static void
+cmd_poke(int argc, char **argv)
 {
 	if (argc < 5)
 		mb_usage();
@@ -349,13 +363,15 @@ static void cmd_poke(int argc, char **argv)
 
 /* ---- timing ---- */
 
-static void cmd_bench_sgemm(int argc, char **argv)
+static void
+cmd_bench_sgemm(int argc, char **argv)
 {
 	if (argc < 4)
 		mb_usage();
 	int m = (int)arg_int(argv[1], 1, 1 << 20), ni = (int)arg_int(argv[2], 1, 1 << 16);
 	int dim = (int)arg_int(argv[3], 1, 1 << 16);
-	float *a = mb_mallocarray((size_t)m * ni, sizeof *a), *b = mb_mallocarray((size_t)dim * ni, sizeof *b);
+	float *a = mb_mallocarray((size_t)m * ni, sizeof *a),
+	      *b = mb_mallocarray((size_t)dim * ni, sizeof *b);
 	float *c = mb_mallocarray((size_t)m * dim, sizeof *c);
 	for (size_t q = 0; q < (size_t)m * ni; q++)
 		a[q] = (float)(q % 7) * 0.1f;
@@ -376,7 +392,8 @@ static void cmd_bench_sgemm(int argc, char **argv)
 	free(c);
 }
 
-static void cmd_bench_slice(int argc, char **argv)
+static void
+cmd_bench_slice(int argc, char **argv)
 {
 	if (argc < 3)
 		mb_usage();
@@ -418,7 +435,8 @@ static void cmd_bench_slice(int argc, char **argv)
  * over the map (neighbouring texels pick neighbouring references, as real
  * samples do), weights 0.7 / 0.3, plus 1% Gaussian noise.
  */
-static void cmd_ukeys(int argc, char **argv)
+static void
+cmd_ukeys(int argc, char **argv)
 {
 	if (argc != 5)
 		mb_usage();
@@ -444,17 +462,23 @@ static void cmd_ukeys(int argc, char **argv)
 	for (long y = 0; y < H; y++)
 		for (long x = 0; x < W; x++) {
 			double u = (double)x / W, v = (double)y / H;
-			double f = 0.5 + 0.25 * sin(6.1 * u + 2.3 * v) + 0.25 * sin(3.7 * v - 1.1 * u);
-			size_t i = (size_t)(f * (double)(n - 1)), j = (i + 1 + (size_t)(7 * v * u * 10)) % n;
+			double f = 0.5 + 0.25 * sin(6.1 * u + 2.3 * v) +
+				0.25 * sin(3.7 * v - 1.1 * u);
+			size_t i = (size_t)(f * (double)(n - 1)),
+			       j = (i + 1 + (size_t)(7 * v * u * 10)) % n;
 			mbs_get_f32(mf, mbs_table_record(t, i), a);
 			mbs_get_f32(mf, mbs_table_record(t, j), b);
 			for (size_t e = 0; e < dim; e++)
-				k[e] = (float)(0.7 * a[e] + 0.3 * b[e] + 0.01 * fabs(a[e]) * mb_rng_normal(&rng));
+				k[e] = (float)(0.7 * a[e] + 0.3 * b[e] +
+					0.01 * fabs(a[e]) * mb_rng_normal(&rng));
 			mbs_put_f32(uf, rec, k);
 			mbs_write(w, rec);
 		}
 	mbs_finish(w);
-	free(a); free(b); free(k); free(rec);
+	free(a);
+	free(b);
+	free(k);
+	free(rec);
 	mbs_header_free(&h);
 	mbs_free_table(t);
 }
@@ -465,7 +489,8 @@ static void cmd_ukeys(int argc, char **argv)
  * each slice from mb_brdf_eval_lights under the reference's frame, V b in
  * double precision.
  */
-static void cmd_refmatch(int argc, char **argv)
+static void
+cmd_refmatch(int argc, char **argv)
 {
 	if (argc < 4)
 		mb_usage();
@@ -500,7 +525,7 @@ static void cmd_refmatch(int argc, char **argv)
 			mb_die("%s: record %zu: no such representative", argv[3], q + 1);
 		for (int e = 0; e < 9; e++)
 			R[e] = f[e];
-		mb_brdf_eval_lights(&base[r], R, p.view, ni, dirs, 2 * PI / (double)ni, rgb);
+		mb_brdf_eval_lights(&base[r], R, p.view, ni, dirs, 2 * MB_PI / (double)ni, rgb);
 		for (int c = 0; c < 3; c++)
 			for (int m = 0; m < p.rank[c]; m++) {
 				double sum = 0;
@@ -514,7 +539,11 @@ static void cmd_refmatch(int argc, char **argv)
 	mbs_finish(w);
 	for (size_t i = 0; i < reps.n; i++)
 		mb_brdf_free(&base[i]);
-	free(base); free(rgb); free(mv); free(rec); free(dirs);
+	free(base);
+	free(rgb);
+	free(mv);
+	free(rec);
+	free(dirs);
 	mbs_header_free(&h);
 	mb_reps_free(&reps);
 	mb_proj_free(&p);
@@ -522,13 +551,23 @@ static void cmd_refmatch(int argc, char **argv)
 	mbs_free_table(st);
 }
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
-	static const struct { const char *name; void (*fn)(int, char **); } cmds[] = {
-		{"lights", cmd_lights}, {"reps", cmd_reps}, {"keys", cmd_keys},
-		{"check-svd", cmd_check_svd}, {"compare", cmd_compare}, {"poke", cmd_poke},
-		{"bench-sgemm", cmd_bench_sgemm}, {"bench-slice", cmd_bench_slice},
-		{"ukeys", cmd_ukeys}, {"refmatch", cmd_refmatch},
+	static const struct {
+		const char *name;
+		void (*fn)(int, char **);
+	} cmds[] = {
+		{ "lights", cmd_lights },
+		{ "reps", cmd_reps },
+		{ "keys", cmd_keys },
+		{ "check-svd", cmd_check_svd },
+		{ "compare", cmd_compare },
+		{ "poke", cmd_poke },
+		{ "bench-sgemm", cmd_bench_sgemm },
+		{ "bench-slice", cmd_bench_slice },
+		{ "ukeys", cmd_ukeys },
+		{ "refmatch", cmd_refmatch },
 	};
 	mb_init(argc, argv, usage);
 	if (argc < 2)

@@ -16,7 +16,8 @@
 #include "mb.h"
 #include "brdf/mb-truth.h"
 
-int main(int argc, char **argv)
+int
+main(int argc, char **argv)
 {
 	mb_init(argc, argv, "t-svbrdf ndf_res 'rho[3] c_s[3] eta kind ax ay angle tilt' ...");
 	if (argc < 3)
@@ -39,11 +40,10 @@ int main(int argc, char **argv)
 			if (end == p)
 				mb_usage_error("'%s': expected 12 numbers", argv[a]);
 		}
-		struct mb_truth t = {
-			{ (float)v[0], (float)v[1], (float)v[2] },
-			{ (float)v[3], (float)v[4], (float)v[5] },
-			(float)v[6],
-			{ (enum mb_ndf_kind)(int)v[7], v[8], v[9], v[10], v[11] }, 0, {0, 0, 1}, {0}, 0 };
+		struct mb_truth t = { { (float)v[0], (float)v[1], (float)v[2] },
+			{ (float)v[3], (float)v[4], (float)v[5] }, (float)v[6],
+			{ (enum mb_ndf_kind)(int)v[7], v[8], v[9], v[10], v[11] }, 0, { 0, 0, 1 },
+			{ 0 }, 0 };
 		struct mb_brdf b;
 		mb_truth_brdf(&t, res, &b);
 		mb_brdf_put(&b, &f, rec);

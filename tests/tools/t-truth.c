@@ -22,7 +22,6 @@
 #include "mb.h"
 #include "brdf/mb-truth.h"
 
-#define PI 3.14159265358979323846
 
 static char *
 join(const char *dir, const char *name)
@@ -46,15 +45,18 @@ load_truth(const struct mbs_table *t, size_t k, struct mb_truth *out)
 static int
 keys_check(const char *dir)
 {
-	char *tp = join(dir, "truth.mbs"), *lp = join(dir, "lights.mbs"), *kp = join(dir, "keys.mbs");
-	struct mbs_table *truth = mbs_load_table(tp), *lights = mbs_load_table(lp), *keys = mbs_load_table(kp);
+	char *tp = join(dir, "truth.mbs"), *lp = join(dir, "lights.mbs"),
+	     *kp = join(dir, "keys.mbs");
+	struct mbs_table *truth = mbs_load_table(tp), *lights = mbs_load_table(lp),
+			 *keys = mbs_load_table(kp);
 	int r = (int)mbs_need_int(&lights->hdr, "LIGHT_RES", 1, 256, lp);
 	int n = (int)lights->n, tres = mb_truth_res(&truth->hdr, tp);
 	size_t cells = (size_t)r * r, ntex = truth->n;
 	const struct mbs_field *fr = mbs_need_field(&lights->hdr, "radiance", 3 * cells, lp);
 	const struct mbs_field *fk = mbs_need_field(&keys->hdr, "key", 3 * (size_t)n, kp);
-	double view[3], worst = 0, footprint = 2 * PI / (double)cells;
-	float *rad = mb_mallocarray(3 * cells * n, sizeof(float)), *key = mb_mallocarray(3 * (size_t)n, sizeof(float));
+	double view[3], worst = 0, footprint = 2 * MB_PI / (double)cells;
+	float *rad = mb_mallocarray(3 * cells * n, sizeof(float)),
+	      *key = mb_mallocarray(3 * (size_t)n, sizeof(float));
 	size_t picks[] = { 0, ntex / 3, ntex / 2 + 1, (2 * ntex) / 3 + 5, ntex - 1 };
 
 	mbs_need_reals(&lights->hdr, "VIEW", view, 3, lp);
@@ -77,7 +79,8 @@ keys_check(const char *dir)
 				mb_brdf_eval(&b, NULL, view, d, footprint, rgb);
 				for (int j = 0; j < n; j++)
 					for (int c = 0; c < 3; c++)
-						sum[3 * j + c] += rgb[c] * d[2] * rad[3 * cells * j + 3 * q + c] * footprint;
+						sum[3 * j + c] += rgb[c] * d[2] *
+							rad[3 * cells * j + 3 * q + c] * footprint;
 			}
 		mbs_get_f32(fk, mbs_table_record(keys, x), key);
 		for (int q = 0; q < 3 * n; q++) {
@@ -89,8 +92,14 @@ keys_check(const char *dir)
 		free(sum);
 	}
 	printf("max_relerr %.3g\n", worst);
-	free(rad); free(key); free(tp); free(lp); free(kp);
-	mbs_free_table(truth); mbs_free_table(lights); mbs_free_table(keys);
+	free(rad);
+	free(key);
+	free(tp);
+	free(lp);
+	free(kp);
+	mbs_free_table(truth);
+	mbs_free_table(lights);
+	mbs_free_table(keys);
 	return 0;
 }
 
@@ -110,7 +119,7 @@ diffuse_check(const char *dir)
 		load_truth(truth, x, &t);
 		mbs_get_f32(fk, mbs_table_record(keys, x), key);
 		for (int q = 0; q < 3 * n; q++) {
-			double want = t.rho_d[q % 3] * PI * e, err = fabs(key[q] / want - 1);
+			double want = t.rho_d[q % 3] * MB_PI * e, err = fabs(key[q] / want - 1);
 			if (err > worst)
 				worst = err;
 		}
@@ -119,11 +128,14 @@ diffuse_check(const char *dir)
 		for (int i = 0; i < r; i++) {
 			double d[3];
 			mb_sc_to_dir((i + 0.5) / r, (j + 0.5) / r, d);
-			cosum += d[2] * 2 * PI / ((double)r * r);
+			cosum += d[2] * 2 * MB_PI / ((double)r * r);
 		}
-	printf("max_diffuse_err %.9g\ncosine_err %.9g\n", worst, fabs(cosum / PI - 1));
-	free(key); free(tp); free(kp);
-	mbs_free_table(truth); mbs_free_table(keys);
+	printf("max_diffuse_err %.9g\ncosine_err %.9g\n", worst, fabs(cosum / MB_PI - 1));
+	free(key);
+	free(tp);
+	free(kp);
+	mbs_free_table(truth);
+	mbs_free_table(keys);
 	return 0;
 }
 
@@ -132,8 +144,8 @@ power_check(const char *path)
 {
 	struct mbs_table *t = mbs_load_table(path);
 	int r = (int)mbs_need_int(&t->hdr, "LIGHT_RES", 1, 256, path);
-	double rad = mbs_need_real(&t->hdr, "DISK_RADIUS", 0, PI, path);
-	double edge = mbs_need_real(&t->hdr, "DISK_EDGE", 0, PI, path);
+	double rad = mbs_need_real(&t->hdr, "DISK_RADIUS", 0, MB_PI, path);
+	double edge = mbs_need_real(&t->hdr, "DISK_EDGE", 0, MB_PI, path);
 	double l0 = mbs_need_real(&t->hdr, "DISK_RADIANCE", 0, 1e12, path), worst = 0;
 	size_t cells = (size_t)r * r;
 	const struct mbs_field *fr = mbs_need_field(&t->hdr, "radiance", 3 * cells, path);
@@ -142,14 +154,14 @@ power_check(const char *path)
 	int checked = 0;
 
 	for (size_t j = 0; j < t->n; j++) {
-		double sum[3] = { 0, 0, 0 }, want = l0 * 2 * PI * (1 - cos(rad));
+		double sum[3] = { 0, 0, 0 }, want = l0 * 2 * MB_PI * (1 - cos(rad));
 		mbs_get_f32(fc, mbs_table_record(t, j), c);
 		if (asin(c[2]) < rad + edge)
-			continue;   /* the horizon cuts this disk */
+			continue; /* the horizon cuts this disk */
 		mbs_get_f32(fr, mbs_table_record(t, j), v);
 		for (size_t q = 0; q < cells; q++)
 			for (int ch = 0; ch < 3; ch++)
-				sum[ch] += v[3 * q + ch] * 2 * PI / (double)cells;
+				sum[ch] += v[3 * q + ch] * 2 * MB_PI / (double)cells;
 		for (int ch = 0; ch < 3; ch++)
 			if (fabs(sum[ch] / want - 1) > worst)
 				worst = fabs(sum[ch] / want - 1);
@@ -185,6 +197,7 @@ main(int argc, char **argv)
 		return power_check(argv[2]);
 	if (argc == 6 && strcmp(argv[1], "env") == 0)
 		return make_env(argv[2], (int)mb_opt_int(argv[3], 1, 4096, "W"),
-			(int)mb_opt_int(argv[4], 1, 4096, "H"), mb_opt_real(argv[5], 0, 1e9, "VALUE"));
+			(int)mb_opt_int(argv[4], 1, 4096, "H"),
+			mb_opt_real(argv[5], 0, 1e9, "VALUE"));
 	mb_usage();
 }

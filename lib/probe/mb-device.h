@@ -1,5 +1,5 @@
 /*
- * mb-condenser.h - the hand-held condenser-lens probe of phase 1 (paper
+ * mb-device.h - the hand-held condenser-lens probe of phase 1 (paper
  * sec. 4.1): its optics (pixel <-> view direction), its LEDs, the occluding
  * hole, the device calibration file (formats/mbdevice.5), and a renderer of
  * what its camera sees at a surface point of a known BRDF.
@@ -30,20 +30,20 @@ struct mbs_header;
 #define MB_DEVICE_MAX_LEDS 16
 
 struct mb_led {
-	double theta, phi;    /* direction toward the LED, radians (sample frame) */
-	double dir[3];        /* the same as a unit vector (derived) */
-	double intensity;     /* L_l of eq. 18, radiance units per BRDF unit */
-	double colour[3];     /* relative RGB power, as the colour checker saw it */
+	double theta, phi; /* direction toward the LED, radians (sample frame) */
+	double dir[3];     /* the same as a unit vector (derived) */
+	double intensity;  /* L_l of eq. 18, radiance units per BRDF unit */
+	double colour[3];  /* relative RGB power, as the colour checker saw it */
 };
 
 struct mb_device {
-	int width, height;            /* frame size, pixels */
-	double cx, cy, radius;        /* the condenser disc, pixels */
-	double theta_max;             /* acceptance angle, radians */
-	double distortion;            /* k of the radial mapping */
-	int crop;                     /* side of the square crop around the disc */
-	double hole_x, hole_y, hole_r;/* occlusion mask: a disc, pixels */
-	double ring;                  /* width of the ring around the hole that the
+	int width, height;             /* frame size, pixels */
+	double cx, cy, radius;         /* the condenser disc, pixels */
+	double theta_max;              /* acceptance angle, radians */
+	double distortion;             /* k of the radial mapping */
+	int crop;                      /* side of the square crop around the disc */
+	double hole_x, hole_y, hole_r; /* occlusion mask: a disc, pixels */
+	double ring;                   /* width of the ring around the hole that the
 	                               * discard test looks at, pixels */
 	int nleds;
 	struct mb_led led[MB_DEVICE_MAX_LEDS];
@@ -106,21 +106,21 @@ double mb_device_filtered(const struct mb_device *d, int l, const double rgb[3],
  * dark).  The unit is the sensor's: full scale per second of exposure at
  * gain 1.
  */
-void mb_condenser_radiance(const struct mb_device *d, const struct mb_brdf *b,
-	int led, float *radiance);
+void
+mb_condenser_radiance(const struct mb_device *d, const struct mb_brdf *b, int led, float *radiance);
 
 struct mb_sensor {
-	int bits;            /* 8 or 12: quantisation of the output */
-	double full_well;    /* electrons at full scale (shot noise); 0: none */
-	double read_noise;   /* rms, in units of full scale; 0: none */
-	double gain;         /* linear gain */
+	int bits;          /* 8 or 12: quantisation of the output */
+	double full_well;  /* electrons at full scale (shot noise); 0: none */
+	double read_noise; /* rms, in units of full scale; 0: none */
+	double gain;       /* linear gain */
 };
 /* Sensor defaults: 12 bits, 10000 e-, read noise 1 DN of 12 bits, gain 1. */
 void mb_sensor_default(struct mb_sensor *s);
 /* A frame exposed for `exposure` seconds: value = G t gain, shot and read
  * noise drawn from rng, quantised to 2^bits - 1 levels and clipped (the
  * saturation).  n pixels. */
-void mb_sensor_expose(const struct mb_sensor *s, const float *radiance, size_t n,
-	double exposure, struct mb_rng *rng, uint16_t *out);
+void mb_sensor_expose(const struct mb_sensor *s, const float *radiance, size_t n, double exposure,
+	struct mb_rng *rng, uint16_t *out);
 
 #endif

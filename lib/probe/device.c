@@ -1,6 +1,6 @@
 /*
- * condenser.c - the phase 1 probe: optics, LEDs, hole, calibration file and
- * a renderer of its frames (mb-condenser.h, formats/mbdevice.5).
+ * device.c - the phase 1 probe: optics, LEDs, hole, calibration file and
+ * a renderer of its frames (mb-device.h, formats/mbdevice.5).
  */
 #include <ctype.h>
 #include <errno.h>
@@ -12,14 +12,13 @@
 #include "core/mb-core.h"
 #include "stream/mbs.h"
 #include "brdf/mb-brdf.h"
-#include "probe/mb-condenser.h"
+#include "probe/mb-device.h"
 
-#define PI 3.14159265358979323846
-#define DEG (PI / 180)
+#define DEG (MB_PI / 180)
 
 static void
-led_set(struct mb_led *l, double theta_deg, double phi_deg, double intensity,
-	double r, double g, double b)
+led_set(struct mb_led *l, double theta_deg, double phi_deg, double intensity, double r, double g,
+	double b)
 {
 	l->theta = theta_deg * DEG;
 	l->phi = phi_deg * DEG;
@@ -70,7 +69,8 @@ mb_device_check(struct mb_device *d)
 		return "distortion outside (-1/3, 10)";
 	if (d->crop < 8 || d->crop > d->width || d->crop > d->height)
 		return "crop larger than the frame";
-	if (!(d->hole_r >= 0 && d->hole_r < d->radius) || !isfinite(d->hole_x) || !isfinite(d->hole_y))
+	if (!(d->hole_r >= 0 && d->hole_r < d->radius) || !isfinite(d->hole_x) ||
+		!isfinite(d->hole_y))
 		return "bad hole";
 	if (!(d->ring > 0 && d->ring < d->radius))
 		return "bad ring width";
@@ -78,7 +78,7 @@ mb_device_check(struct mb_device *d)
 		return "no LED, or too many";
 	for (int l = 0; l < d->nleds; l++) {
 		struct mb_led *e = &d->led[l];
-		if (!(e->theta >= 0 && e->theta < PI / 2) || !isfinite(e->phi))
+		if (!(e->theta >= 0 && e->theta < MB_PI / 2) || !isfinite(e->phi))
 			return "LED direction not in the upper hemisphere";
 		if (!(e->intensity > 0) || !isfinite(e->intensity))
 			return "LED intensity not positive";
@@ -134,7 +134,8 @@ mb_device_load(const char *path, struct mb_device *d)
 		size_t len = strlen(line);
 		if (len == sizeof line - 1 && line[len - 1] != '\n')
 			mb_die("%s: line %d: too long", path, lineno);
-		while (len && (line[len - 1] == '\n' || line[len - 1] == '\r' || line[len - 1] == ' '))
+		while (len &&
+			(line[len - 1] == '\n' || line[len - 1] == '\r' || line[len - 1] == ' '))
 			line[--len] = 0;
 		if (lineno == 1) {
 			if (strcmp(line, "#?MBDEVICE 1") != 0)
@@ -151,7 +152,7 @@ mb_device_load(const char *path, struct mb_device *d)
 		double v[7];
 		if (!strcmp(key, "FRAME")) {
 			if (parse_reals(val, v, 2) || v[0] != floor(v[0]) || v[1] != floor(v[1]) ||
-			    v[0] < 1 || v[1] < 1 || v[0] > 8192 || v[1] > 8192)
+				v[0] < 1 || v[1] < 1 || v[0] > 8192 || v[1] > 8192)
 				mb_die("%s: line %d: FRAME must be width,height", path, lineno);
 			d->width = (int)v[0], d->height = (int)v[1], seen |= S_FRAME;
 		} else if (!strcmp(key, "DISC")) {
@@ -167,7 +168,8 @@ mb_device_load(const char *path, struct mb_device *d)
 				mb_die("%s: line %d: DISTORTION must be a number", path, lineno);
 			d->distortion = v[0];
 		} else if (!strcmp(key, "CROP")) {
-			if (parse_reals(val, v, 1) || v[0] != floor(v[0]) || v[0] < 1 || v[0] > 8192)
+			if (parse_reals(val, v, 1) || v[0] != floor(v[0]) || v[0] < 1 ||
+				v[0] > 8192)
 				mb_die("%s: line %d: CROP must be a pixel count", path, lineno);
 			d->crop = (int)v[0];
 		} else if (!strcmp(key, "HOLE")) {
@@ -180,11 +182,14 @@ mb_device_load(const char *path, struct mb_device *d)
 			d->ring = v[0];
 		} else if (!strcmp(key, "LED")) {
 			if (parse_reals(val, v, 7))
-				mb_die("%s: line %d: LED must be index,theta,phi,intensity,r,g,b", path, lineno);
+				mb_die("%s: line %d: LED must be index,theta,phi,intensity,r,g,b",
+					path, lineno);
 			if (v[0] != nleds)
-				mb_die("%s: line %d: LED %g out of order (expected %d)", path, lineno, v[0], nleds);
+				mb_die("%s: line %d: LED %g out of order (expected %d)", path,
+					lineno, v[0], nleds);
 			if (nleds == MB_DEVICE_MAX_LEDS)
-				mb_die("%s: line %d: more than %d LEDs", path, lineno, MB_DEVICE_MAX_LEDS);
+				mb_die("%s: line %d: more than %d LEDs", path, lineno,
+					MB_DEVICE_MAX_LEDS);
 			led_set(&d->led[nleds++], v[1], v[2], v[3], v[4], v[5], v[6]);
 		} else {
 			/* unknown keys are a newer writer's; they are ignored */
@@ -196,8 +201,11 @@ mb_device_load(const char *path, struct mb_device *d)
 	if (lineno == 0)
 		mb_die("%s: empty file", path);
 	if (seen != (S_FRAME | S_DISC | S_ACC | S_HOLE))
-		mb_die("%s: missing %s", path, !(seen & S_FRAME) ? "FRAME" : !(seen & S_DISC) ? "DISC" :
-			!(seen & S_ACC) ? "ACCEPTANCE" : "HOLE");
+		mb_die("%s: missing %s", path,
+			!(seen & S_FRAME)          ? "FRAME"
+				: !(seen & S_DISC) ? "DISC"
+				: !(seen & S_ACC)  ? "ACCEPTANCE"
+						   : "HOLE");
 	if (!d->crop)
 		d->crop = (int)fmin(fmin(d->width, d->height), 2 * floor(d->radius));
 	d->nleds = nleds;
@@ -331,10 +339,14 @@ void
 mb_device_crop_origin(const struct mb_device *d, int *x0, int *y0)
 {
 	int x = (int)lround(d->cx - d->crop / 2.0), y = (int)lround(d->cy - d->crop / 2.0);
-	if (x < 0) x = 0;
-	if (y < 0) y = 0;
-	if (x + d->crop > d->width) x = d->width - d->crop;
-	if (y + d->crop > d->height) y = d->height - d->crop;
+	if (x < 0)
+		x = 0;
+	if (y < 0)
+		y = 0;
+	if (x + d->crop > d->width)
+		x = d->width - d->crop;
+	if (y + d->crop > d->height)
+		y = d->height - d->crop;
 	*x0 = x;
 	*y0 = y;
 }
@@ -366,11 +378,12 @@ mb_device_pixel_solid_angle(const struct mb_device *d, double x, double y)
 	double a[3], b[3], c[3], e[3];
 	/* the views through the midpoints of the pixel's four sides */
 	if (mb_device_view(d, x - 0.5, y, a) || mb_device_view(d, x + 0.5, y, b) ||
-	    mb_device_view(d, x, y - 0.5, c) || mb_device_view(d, x, y + 0.5, e))
+		mb_device_view(d, x, y - 0.5, c) || mb_device_view(d, x, y + 0.5, e))
 		return 0;
 	double u[3] = { b[0] - a[0], b[1] - a[1], b[2] - a[2] };
 	double v[3] = { e[0] - c[0], e[1] - c[1], e[2] - c[2] };
-	double w[3] = { u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0] };
+	double w[3] = { u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+		u[0] * v[1] - u[1] * v[0] };
 	return sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
 }
 
@@ -389,7 +402,8 @@ mb_condenser_radiance(const struct mb_device *d, const struct mb_brdf *b, int le
 				*out = 0;
 				continue;
 			}
-			mb_brdf_eval(b, NULL, o, e->dir, mb_device_pixel_solid_angle(d, i + 0.5, j + 0.5), rgb);
+			mb_brdf_eval(b, NULL, o, e->dir,
+				mb_device_pixel_solid_angle(d, i + 0.5, j + 0.5), rgb);
 			*out = (float)(scale * mb_device_mono(d, led, rgb));
 		}
 	}
@@ -405,8 +419,8 @@ mb_sensor_default(struct mb_sensor *s)
 }
 
 void
-mb_sensor_expose(const struct mb_sensor *s, const float *radiance, size_t n,
-	double exposure, struct mb_rng *rng, uint16_t *out)
+mb_sensor_expose(const struct mb_sensor *s, const float *radiance, size_t n, double exposure,
+	struct mb_rng *rng, uint16_t *out)
 {
 	double top = (double)((1 << s->bits) - 1);
 	for (size_t p = 0; p < n; p++) {

@@ -1,5 +1,5 @@
 /*
- * sc.c - the Shirley-Chiu concentric map (Shirley & Chiu 1997) between the
+ * shirley-chiu.c - the Shirley-Chiu concentric map (Shirley & Chiu 1997) between the
  * unit square and the upper hemisphere, equal-area in both steps: the
  * concentric square -> disk map has constant Jacobian pi/4 on [-1,1]^2, and
  * the lift z = 1 - r^2, (x,y) *= sqrt(2 - r^2) has constant Jacobian 2.
@@ -7,9 +7,10 @@
  */
 #include <math.h>
 
+#include "core/mb-core.h"
 #include "brdf/mb-brdf.h"
 
-#define QUARTER_PI 0.78539816339744830962
+#define QUARTER_PI (MB_PI / 4) /* exact: a power-of-two scale of the double nearest pi */
 
 void
 mb_sc_square_to_disk(double u, double v, double *x, double *y)
@@ -45,7 +46,7 @@ mb_sc_disk_to_square(double x, double y, double *u, double *v)
 	double r = sqrt(x * x + y * y), phi = atan2(y, x), a, b;
 
 	if (phi < -QUARTER_PI)
-		phi += 8 * QUARTER_PI;        /* phi in [-pi/4, 7pi/4) */
+		phi += 8 * QUARTER_PI; /* phi in [-pi/4, 7pi/4) */
 	if (phi < QUARTER_PI) {
 		a = r;
 		b = phi * a / QUARTER_PI;
@@ -168,7 +169,7 @@ mb_sc_wedge_row(int n, int j, int *i0, int *i1, double *d)
 
 	*i0 = lo;
 	*i1 = hi;
-	if (b == 0) {               /* the middle row of an odd table: the pole */
+	if (b == 0) { /* the middle row of an odd table: the pole */
 		d[0] = d[1] = 0;
 		d[2] = 1;
 		return;

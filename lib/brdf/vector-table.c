@@ -1,6 +1,6 @@
 /*
- * bvtable.c - one vector per item of a representative table (by default the
- * BRDF vector) and all pairwise distances between them (mb-bvtable.h).
+ * vector-table.c - one vector per item of a representative table (by default the
+ * BRDF vector) and all pairwise distances between them (mb-vector-table.h).
  *
  * Why threads and not BLAS for the distances: a Gram matrix (|a|^2 + |b|^2 -
  * 2 a.b) in single precision cancels catastrophically for the near-duplicates
@@ -19,12 +19,13 @@
 #include "core/mb-core.h"
 #include "stream/mbs.h"
 #include "brdf/mb-brdf.h"
-#include "brdf/mb-bvtable.h"
+#include "brdf/mb-vector-table.h"
 
-#define ITEMS_PER_GRAB 8     /* consecutive items a worker takes at once, so
+#define ITEMS_PER_GRAB \
+	8          /* consecutive items a worker takes at once, so
                               * that items sharing a base reuse its load */
-#define TILE 16              /* items per side of a distance tile */
-#define CHUNK 4096           /* floats of each vector per pass over a tile */
+#define TILE 16    /* items per side of a distance tile */
+#define CHUNK 4096 /* floats of each vector per pass over a tile */
 #define MAX_THREADS 256
 
 /* ---- vectors ---- */
@@ -37,14 +38,14 @@ struct fill_job {
 	const double *frames;
 	mb_bvtable_fn *fn;
 	const void *ctx;
-	struct mb_brdfvec bv;        /* when fn is NULL */
+	struct mb_brdfvec bv; /* when fn is NULL */
 	atomic_size_t next;
 	atomic_int stop;
 };
 
 struct fill_worker {
 	struct fill_job *job;
-	size_t bad;                  /* first item that failed, SIZE_MAX: none */
+	size_t bad; /* first item that failed, SIZE_MAX: none */
 	const char *msg;
 };
 
@@ -55,7 +56,7 @@ fill_thread(void *arg)
 	struct fill_job *j = w->job;
 	struct mb_bvtable *t = j->t;
 	struct mb_brdf b;
-	size_t loaded = SIZE_MAX;    /* record now held in b */
+	size_t loaded = SIZE_MAX; /* record now held in b */
 
 	mb_brdf_init(&b, j->fields.ndf_res);
 	while (!atomic_load(&j->stop)) {
@@ -69,8 +70,8 @@ fill_thread(void *arg)
 			float *out = t->vec + i * t->size;
 
 			if (r != loaded) {
-				const char *msg = mb_brdf_get(&b, &j->fields,
-					mbs_table_record(j->reps, r));
+				const char *msg = mb_brdf_get(
+					&b, &j->fields, mbs_table_record(j->reps, r));
 				if (msg) {
 					/* items are taken in increasing order, so
 					 * every earlier one was taken too: the
@@ -108,9 +109,8 @@ clamp_threads(int threads, size_t work)
 }
 
 void
-mb_bvtable_compute(struct mb_bvtable *t, const struct mbs_table *reps,
-	size_t n, const size_t *rep, const double *frames,
-	mb_bvtable_fn *fn, const void *ctx, size_t size, int no, int ni,
+mb_bvtable_compute(struct mb_bvtable *t, const struct mbs_table *reps, size_t n, const size_t *rep,
+	const double *frames, mb_bvtable_fn *fn, const void *ctx, size_t size, int no, int ni,
 	int threads)
 {
 	struct fill_job job;
@@ -125,8 +125,8 @@ mb_bvtable_compute(struct mb_bvtable *t, const struct mbs_table *reps,
 		n = reps->n;
 	for (size_t i = 0; rep && i < n; i++)
 		if (rep[i] >= reps->n)
-			mb_die("%s: item %zu refers to record %zu of %zu", reps->name,
-				i + 1, rep[i] + 1, reps->n);
+			mb_die("%s: item %zu refers to record %zu of %zu", reps->name, i + 1,
+				rep[i] + 1, reps->n);
 	mb_brdf_find_fields(&job.fields, &reps->hdr, reps->name);
 	if (!fn) {
 		mb_brdfvec_init(&job.bv, no > 0 ? no : MB_BRDFVEC_NO, ni > 0 ? ni : MB_BRDFVEC_NI);
@@ -170,8 +170,7 @@ mb_bvtable_compute(struct mb_bvtable *t, const struct mbs_table *reps,
 }
 
 void
-mb_bvtable_brdfvec(struct mb_bvtable *t, const struct mbs_table *reps,
-	int no, int ni, int threads)
+mb_bvtable_brdfvec(struct mb_bvtable *t, const struct mbs_table *reps, int no, int ni, int threads)
 {
 	mb_bvtable_compute(t, reps, reps->n, NULL, NULL, NULL, NULL, 0, no, ni, threads);
 }
@@ -193,8 +192,8 @@ sqdiff(const float *a, const float *b, size_t n)
 				float d = a[e + q] - b[e + q];
 				s[q] += d * d;
 			}
-		total += ((double)s[0] + s[1]) + ((double)s[2] + s[3]) +
-			((double)s[4] + s[5]) + ((double)s[6] + s[7]);
+		total += ((double)s[0] + s[1]) + ((double)s[2] + s[3]) + ((double)s[4] + s[5]) +
+			((double)s[6] + s[7]);
 		k += 256;
 	}
 	for (; k < n; k++) {
