@@ -36,6 +36,14 @@ void mb_tmpfile_register(const char *path);
 void mb_tmpfile_release(const char *path);
 /* "path.tmp.PID" (malloc'd), registered for removal at exit. */
 char *mb_tmpfile_name(const char *path);
+/* atomic.c: the temporary file tmp renamed to path and released (tmp freed);
+ * dies naming path when it cannot be. */
+void mb_tmpfile_commit(char *tmp, const char *path);
+/* A text file written whole or not at all: mb_atomic_open opens path's
+ * temporary file (*tmp, malloc'd) for writing; mb_atomic_commit checks every
+ * write, closes and renames it into place, dying naming path on failure. */
+FILE *mb_atomic_open(const char *path, char **tmp);
+void mb_atomic_commit(FILE *fp, char *tmp, const char *path);
 
 /* mem.c: allocation that dies on failure or on size overflow */
 void *mb_malloc(size_t n);

@@ -588,12 +588,10 @@ mb_camera_load(const char *path, struct mb_camera *c)
 void
 mb_camera_save(const char *path, const struct mb_camera *c, const char *comment)
 {
-	char *tmp = mb_tmpfile_name(path);
-	FILE *fp = fopen(tmp, "w");
+	char *tmp;
+	FILE *fp = mb_atomic_open(path, &tmp);
 	const double *R = c->R, *H = c->H;
 
-	if (!fp)
-		mb_die("%s:", path);
 	fprintf(fp, "#?MBCAMERA 1\n# camera calibration, formats/mbcamera.5\n");
 	if (comment)
 		fprintf(fp, "# %s\n", comment);
@@ -613,10 +611,5 @@ mb_camera_save(const char *path, const struct mb_camera *c, const char *comment)
 			c->corners[6], c->corners[7]);
 	if (c->has_ball)
 		fprintf(fp, "BALL=%.9g,%.9g,%.9g\n", c->ball[0], c->ball[1], c->ball[2]);
-	if (fflush(fp) || ferror(fp) || fclose(fp))
-		mb_die("%s: write error:", path);
-	if (rename(tmp, path))
-		mb_die("%s: cannot rename into place:", path);
-	mb_tmpfile_release(tmp);
-	free(tmp);
+	mb_atomic_commit(fp, tmp, path);
 }

@@ -217,10 +217,8 @@ mb_device_load(const char *path, struct mb_device *d)
 void
 mb_device_save(const char *path, const struct mb_device *d)
 {
-	char *tmp = mb_tmpfile_name(path);
-	FILE *fp = fopen(tmp, "w");
-	if (!fp)
-		mb_die("%s:", path);
+	char *tmp;
+	FILE *fp = mb_atomic_open(path, &tmp);
 	fprintf(fp, "#?MBDEVICE 1\n");
 	fprintf(fp, "# condenser probe calibration (formats/mbdevice.5)\n");
 	fprintf(fp, "FRAME=%d,%d\n", d->width, d->height);
@@ -236,12 +234,7 @@ mb_device_save(const char *path, const struct mb_device *d)
 		fprintf(fp, "LED=%d,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", l, e->theta / DEG,
 			e->phi / DEG, e->intensity, e->colour[0], e->colour[1], e->colour[2]);
 	}
-	if (fflush(fp) || ferror(fp) || fclose(fp))
-		mb_die("%s: write error:", path);
-	if (rename(tmp, path))
-		mb_die("%s: cannot rename into place:", path);
-	mb_tmpfile_release(tmp);
-	free(tmp);
+	mb_atomic_commit(fp, tmp, path);
 }
 
 void

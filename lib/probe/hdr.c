@@ -135,12 +135,7 @@ mb_response_save(const char *path, const struct mb_response *r)
 	fprintf(fp, "BITS=%d\nLEVELS=%d\n# level ln_relative_exposure\n", r->bits, r->levels);
 	for (int k = 0; k < r->levels; k++)
 		fprintf(fp, "%d %.9g\n", k, r->g[k]);
-	if (fflush(fp) || ferror(fp) || fclose(fp))
-		mb_die("%s: write error:", path);
-	if (rename(tmp, path))
-		mb_die("%s: cannot rename into place:", path);
-	mb_tmpfile_release(tmp);
-	free(tmp);
+	mb_atomic_commit(fp, tmp, path);
 }
 
 /* Debevec & Malik's hat over the levels */

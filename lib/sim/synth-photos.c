@@ -591,11 +591,9 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 		.nblocks = (c->height + ROWS - 1) / ROWS, .run = photo_block, .ctx = &ctx
 	};
 	double lmax = s->disk_rad + s->floor_rad, top = (double)((1 << o->bits) - 1);
-	char name[64], *list = path_in(o->dir, "photos.txt"), *ltmp = mb_tmpfile_name(list);
-	FILE *lf = fopen(ltmp, "w");
+	char name[64], *list = path_in(o->dir, "photos.txt"), *ltmp;
+	FILE *lf = mb_atomic_open(list, &ltmp);
 
-	if (!lf)
-		mb_die("%s:", list);
 	if (s->have_env) {
 		double m = 0;
 		for (size_t k = 0; k < (size_t)s->env.width * s->env.height * s->env.channels; k++)
@@ -643,12 +641,7 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 		if (o->verbose)
 			fprintf(stderr, "%s: photo %d/%d\n", mb_progname(), j + 1, s->n);
 	}
-	if (fflush(lf) || ferror(lf) || fclose(lf))
-		mb_die("%s: write error:", list);
-	if (rename(ltmp, list))
-		mb_die("%s: cannot rename into place:", list);
-	mb_tmpfile_release(ltmp);
-	free(ltmp);
+	mb_atomic_commit(lf, ltmp, list);
 	free(list);
 	free(hdr);
 	free(ldr);

@@ -319,12 +319,9 @@ mbs_finish(struct mbs_writer *w)
 		if (fflush(w->fp) || ferror(w->fp) || fclose(w->fp))
 			mb_die("%s: write error:", w->path);
 		free(w->iobuf);
-		if (rename(w->tmp, w->path))
-			mb_die("%s: cannot rename into place:", w->path);
-		mb_tmpfile_release(w->tmp);
+		mb_tmpfile_commit(w->tmp, w->path);
 	}
 	mbs_header_free(&w->hdr);
 	free(w->path);
-	free(w->tmp);
 	free(w);
 }
