@@ -48,7 +48,7 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'c': o->checks = (int)mb_opt_int(optarg, 1, 1 << 24, "-c"); break;
 		case 'e': o->fraction = mb_opt_real(optarg, 0, 100, "-e"); break;
 		case 'b': mb_bvtable_parse_res(optarg, &o->no, &o->ni); break;
-		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
 		case 'v': o->verbose = 1; break;
 		default: mb_usage();
 		}

@@ -52,7 +52,7 @@ parse_options(int argc, char **argv, struct options *o)
 		case 's': o->seed = mb_opt_int(optarg, 0, (1LL << 62), "-s"); break;
 		case 'f': o->energy = mb_opt_real(optarg, 1e-6, 1, "-f"); break;
 		case 'b': mb_bvtable_parse_res(optarg, &o->no, &o->ni); break;
-		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
 		case 'v': o->verbose = 1; break;
 		default: mb_usage();
 		}

@@ -526,7 +526,7 @@ main(int argc, char **argv)
 			o.ni = (int)v[1];
 			break;
 		case 'R': o.truth_res = (int)mb_opt_int(optarg, 1, MB_NDF_RES_MAX, "-R"); break;
-		case 'j': o.threads = (int)mb_opt_int(optarg, 1, 64, "-j"); break;
+		case 'j': o.threads = mb_opt_threads(optarg); break;
 		case 'i': o.images = 1; break;
 		default: mb_usage();
 		}

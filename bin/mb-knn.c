@@ -62,7 +62,7 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'c': o->checks = (int)mb_opt_int(optarg, 1, 1 << 24, "-c"); break;
 		case 'r': o->candidates = (int)mb_opt_int(optarg, 1, 1 << 20, "-r"); break;
 		case 'o': o->outlier = mb_opt_real(optarg, 0, 1e30, "-o"); break;
-		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
 		default: mb_usage();
 		}
 	}

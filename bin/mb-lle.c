@@ -49,7 +49,7 @@ parse_options(int argc, char **argv, struct options *o)
 			o->par.sum_weight = mb_opt_real(optarg, 0, MB_LLE_SUM_HARD, "-s");
 			ns = 1;
 			break;
-		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
 		default: mb_usage();
 		}
 	}

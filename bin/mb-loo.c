@@ -62,7 +62,7 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'o': o->outlier = mb_opt_real(optarg, 0, 1e30, "-o"); break;
 		case 'n': o->samples = mb_opt_int(optarg, 1, 1LL << 40, "-n"); break;
 		case 'b': mb_bvtable_parse_res(optarg, &o->no, &o->ni); break;
-		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
 		default: mb_usage();
 		}
 	for (int i = 0; i < o->nk; i++)

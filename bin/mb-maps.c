@@ -803,7 +803,7 @@ main(int argc, char **argv)
 	while ((c = getopt(argc, argv, "o:j:")) != -1) {
 		switch (c) {
 		case 'o': o.dir = optarg; break;
-		case 'j': o.threads = (int)mb_opt_int(optarg, 1, MAX_THREADS, "-j"); break;
+		case 'j': o.threads = mb_opt_threads(optarg); break;
 		default: mb_usage();
 		}
 	}

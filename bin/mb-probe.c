@@ -29,13 +29,6 @@ struct probe {
 	double ball[3]; /* image circle */
 };
 
-static double
-schlick(double r0, double c)
-{
-	double m = 1 - c;
-	return r0 + (1 - r0) * m * m * m * m * m;
-}
-
 /* bilinear read at continuous pixel position (pixel centres at i + 1/2) */
 static void
 bilinear(const struct mb_image *img, const int ch[3], double x, double y, double rgb[3])
@@ -244,7 +237,7 @@ main(int argc, char **argv)
 					sfr[q] = 0;
 					if (!envmap &&
 						ball_pixel(&pr, d, spx + 2 * q, &sfr[q]) == 0) {
-						sfr[q] = schlick(r0, sfr[q]);
+						sfr[q] = mb_fresnel_schlick(r0, sfr[q]);
 						got++;
 					}
 				}

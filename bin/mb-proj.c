@@ -985,7 +985,7 @@ main(int argc, char **argv)
 			o.tiles = (int)mb_opt_int(optarg, 1, 64, "-t");
 			tiles_given = 1;
 			break;
-		case 'j': o.threads = (int)mb_opt_int(optarg, 1, 64, "-j"); break;
+		case 'j': o.threads = mb_opt_threads(optarg); break;
 		default: mb_usage();
 		}
 	}

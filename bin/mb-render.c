@@ -654,7 +654,7 @@ main(int argc, char **argv)
 		case 'L': o.light_res = (int)mb_opt_int(optarg, 1, 256, "-L"); break;
 		case 'W': o.width = (int)mb_opt_int(optarg, 1, MB_IMAGE_MAX_DIM, "-W"); break;
 		case 'R': o.truth_res = (int)mb_opt_int(optarg, 1, MB_NDF_RES_MAX, "-R"); break;
-		case 'j': o.threads = (int)mb_opt_int(optarg, 1, 64, "-j"); break;
+		case 'j': o.threads = mb_opt_threads(optarg); break;
 		case 'o': o.out = optarg; break;
 		case 't': o.truth = optarg; break;
 		default: mb_usage();

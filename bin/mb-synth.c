@@ -1025,7 +1025,7 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'E': o->env_scale = mb_opt_real(optarg, 0, 1e6, "-E"); break;
 		case 'v': o->view_deg = mb_opt_real(optarg, 0, 89, "-v"); break;
 		case 'n': o->noise = mb_opt_real(optarg, 0, 10, "-n"); break;
-		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 64, "-j"); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
 		case 'w': parse_outputs(optarg, o->want); break;
 		case 'o': o->dir = optarg; break;
 		default: mb_usage();

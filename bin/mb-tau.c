@@ -48,7 +48,7 @@ parse_options(int argc, char **argv, struct options *o)
 		switch (c) {
 		case 'k': o->k = (long)mb_opt_int(optarg, 1, 1L << 30, "-k"); break;
 		case 'b': mb_bvtable_parse_res(optarg, &o->no, &o->ni); break;
-		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 256, "-j"); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
 		default: mb_usage();
 		}
 	if (argc - optind != 2)

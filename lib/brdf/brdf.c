@@ -253,6 +253,13 @@ mb_fresnel(double eta, double c)
 	return 0.5 * a * (den * den + q * q) / ((g + c) * (g + c) * den * den);
 }
 
+double
+mb_fresnel_schlick(double r0, double c)
+{
+	double m = 1 - c;
+	return r0 + (1 - r0) * m * m * m * m * m;
+}
+
 /* ---- frames ---- */
 
 /* the smallest rotation taking z to n (Rodrigues about z x n) */

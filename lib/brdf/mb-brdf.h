@@ -192,6 +192,8 @@ double mb_brdf_shadow(const struct mb_brdf *b, const double k[3]);
 /* unpolarised dielectric Fresnel reflectance, c = cosine of incidence;
  * eta <= 0 gives 1 */
 double mb_fresnel(double eta, double c);
+/* Schlick's approximation r0 + (1 - r0)(1 - c)^5, c = cosine of incidence */
+double mb_fresnel_schlick(double r0, double c);
 
 /*
  * Frames (paper eq. 13).  A frame is a 3x3 rotation R, row-major

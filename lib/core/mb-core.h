@@ -69,7 +69,7 @@ double mb_opt_real(const char *s, double min, double max, const char *what);
 int mb_opt_reals(const char *s, double *out, int max_n, double min, double max, const char *what);
 
 /* parallel.c: runs run(ctx, block, scratch) for blocks 0..nblocks-1 on up to
- * `threads` threads (64 at most); each thread makes its scratch with
+ * `threads` threads (MB_MAX_THREADS at most); each thread makes its scratch with
  * scratch_new(ctx) and frees it with scratch_free (either may be NULL).  A
  * block must write only its own part of the output, so that the result does
  * not depend on the thread count. */
@@ -81,6 +81,10 @@ struct mb_blocks {
 	void *ctx;
 };
 void mb_run_blocks(const struct mb_blocks *b, int threads);
+/* The -j of every tool: threads from 1 to MB_MAX_THREADS; more than the work
+ * can use is never an error (each tool uses what it can). */
+#define MB_MAX_THREADS 256
+int mb_opt_threads(const char *s);
 
 /* list.c: the lines of a list file ("-": stdin), blank lines and lines
  * starting with '#' skipped, surrounding blanks trimmed; dies naming the file

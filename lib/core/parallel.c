@@ -33,9 +33,9 @@ worker(void *arg)
 void
 mb_run_blocks(const struct mb_blocks *b, int threads)
 {
-	pthread_t tid[64];
+	pthread_t tid[MB_MAX_THREADS];
 	struct pool p = { b, 0, PTHREAD_MUTEX_INITIALIZER };
-	int n = threads < 64 ? threads : 64;
+	int n = threads < MB_MAX_THREADS ? threads : MB_MAX_THREADS;
 	if (n <= 1) {
 		worker(&p);
 		return;
@@ -46,4 +46,10 @@ mb_run_blocks(const struct mb_blocks *b, int threads)
 	for (int t = 0; t < n; t++)
 		pthread_join(tid[t], NULL);
 	pthread_mutex_destroy(&p.lock);
+}
+
+int
+mb_opt_threads(const char *s)
+{
+	return (int)mb_opt_int(s, 1, MB_MAX_THREADS, "-j");
 }

@@ -454,13 +454,6 @@ struct photo_ctx {
 	float *hdr; /* width x height x 3 */
 };
 
-static double
-schlick(double r0, double c)
-{
-	double m = 1 - c;
-	return r0 + (1 - r0) * m * m * m * m * m;
-}
-
 /* the radiance along one camera ray (sample-frame origin C, direction d) */
 static void
 trace(const struct scene *s, int j, const double C[3], const double d[3], double rgb[3])
@@ -485,7 +478,7 @@ trace(const struct scene *s, int j, const double C[3], const double d[3], double
 			r[k] = d[k] - 2 * dn * n[k];
 		normalize3(r);
 		radiance_at(s, j, r, rgb);
-		double f = schlick(s->r0, fmin(1, -dn));
+		double f = mb_fresnel_schlick(s->r0, fmin(1, -dn));
 		for (int k = 0; k < 3; k++)
 			rgb[k] *= f;
 		return;
