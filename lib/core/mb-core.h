@@ -55,6 +55,10 @@ void *mb_reallocarray(void *p, size_t count, size_t size);
  * freed with free(). */
 void *mb_bigarray(size_t count, size_t size);
 char *mb_strdup(const char *s);
+/* path.c: "dir/name" (malloc'd) */
+char *mb_path_join(const char *dir, const char *name);
+/* a folder that may be there already; dies "dir: reason" if it cannot be */
+void mb_path_mkdir(const char *dir);
 /* x*y with overflow detection: returns 0 and sets *out, or -1 on overflow */
 int mb_mul_overflow(size_t x, size_t y, size_t *out);
 

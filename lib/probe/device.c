@@ -1,6 +1,7 @@
 /*
- * device.c - the phase 1 probe: optics, LEDs, hole, calibration file and
- * a renderer of its frames (mb-device.h, formats/mbdevice.5).
+ * device.c - the phase 1 probe: optics, LEDs, hole and calibration file
+ * (mb-device.h, formats/mbdevice.5).  What its camera would see of a known
+ * BRDF is the simulator's (lib/sim/probe-frames.c, lib/sim/sensor.c).
  */
 #include <ctype.h>
 #include <errno.h>
@@ -11,7 +12,6 @@
 
 #include "core/mb-core.h"
 #include "stream/mbs.h"
-#include "brdf/mb-brdf.h"
 #include "probe/mb-device.h"
 
 #define DEG (MB_PI / 180)
@@ -344,89 +344,10 @@ mb_device_crop_origin(const struct mb_device *d, int *x0, int *y0)
 	*y0 = y;
 }
 
-double
-mb_device_mono(const struct mb_device *d, int l, const double rgb[3])
-{
-	const double *c = d->led[l].colour;
-	return (c[0] * rgb[0] + c[1] * rgb[1] + c[2] * rgb[2]) / (c[0] + c[1] + c[2]);
-}
-
 int
 mb_bayer_bggr(int i, int j)
 {
 	if (j & 1)
 		return i & 1 ? 0 : 1;
 	return i & 1 ? 1 : 2;
-}
-
-double
-mb_device_filtered(const struct mb_device *d, int l, const double rgb[3], int channel)
-{
-	return d->led[l].colour[channel] * rgb[channel];
-}
-
-double
-mb_device_pixel_solid_angle(const struct mb_device *d, double x, double y)
-{
-	double a[3], b[3], c[3], e[3];
-	/* the views through the midpoints of the pixel's four sides */
-	if (mb_device_view(d, x - 0.5, y, a) || mb_device_view(d, x + 0.5, y, b) ||
-		mb_device_view(d, x, y - 0.5, c) || mb_device_view(d, x, y + 0.5, e))
-		return 0;
-	double u[3] = { b[0] - a[0], b[1] - a[1], b[2] - a[2] };
-	double v[3] = { e[0] - c[0], e[1] - c[1], e[2] - c[2] };
-	double w[3] = { u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
-		u[0] * v[1] - u[1] * v[0] };
-	return sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-}
-
-/* ---- rendering ---- */
-
-void
-mb_condenser_radiance(const struct mb_device *d, const struct mb_brdf *b, int led, float *radiance)
-{
-	const struct mb_led *e = &d->led[led];
-	double scale = e->intensity * e->dir[2];
-	for (int j = 0; j < d->height; j++) {
-		for (int i = 0; i < d->width; i++) {
-			double o[3], rgb[3];
-			float *out = &radiance[(size_t)j * d->width + i];
-			if (mb_device_view(d, i + 0.5, j + 0.5, o) || mb_device_in_hole(d, i, j)) {
-				*out = 0;
-				continue;
-			}
-			mb_brdf_eval(b, NULL, o, e->dir,
-				mb_device_pixel_solid_angle(d, i + 0.5, j + 0.5), rgb);
-			*out = (float)(scale * mb_device_mono(d, led, rgb));
-		}
-	}
-}
-
-void
-mb_sensor_default(struct mb_sensor *s)
-{
-	s->bits = 12;
-	s->full_well = 10000;
-	s->read_noise = 1.0 / 4095;
-	s->gain = 1;
-}
-
-void
-mb_sensor_expose(const struct mb_sensor *s, const float *radiance, size_t n, double exposure,
-	struct mb_rng *rng, uint16_t *out)
-{
-	double top = (double)((1 << s->bits) - 1);
-	for (size_t p = 0; p < n; p++) {
-		double v = radiance[p] * exposure * s->gain;
-		if (s->full_well > 0 && v > 0) {
-			/* shot noise of the electrons collected (Gaussian limit of the
-			 * Poisson law), amplified with the signal */
-			double e = v / s->gain * s->full_well;
-			v += sqrt(e) / s->full_well * s->gain * mb_rng_normal(rng);
-		}
-		if (s->read_noise > 0)
-			v += s->read_noise * mb_rng_normal(rng);
-		double q = floor(v * top + 0.5);
-		out[p] = (uint16_t)(q < 0 ? 0 : q > top ? top : q);
-	}
 }

@@ -1,8 +1,9 @@
 /*
  * mb-device.h - the hand-held condenser-lens probe of phase 1 (paper
  * sec. 4.1): its optics (pixel <-> view direction), its LEDs, the occluding
- * hole, the device calibration file (formats/mbdevice.5), and a renderer of
- * what its camera sees at a surface point of a known BRDF.
+ * hole and the device calibration file (formats/mbdevice.5).  A renderer of
+ * what its camera sees at a surface point of a known BRDF is the simulator's
+ * (lib/sim/mb-sim.h): the tools that measure link none of it.
  *
  * Coordinates.  The probe's axis is the surface normal n = z.  A frame is
  * width x height pixels; pixel (i, j) covers [i, i+1] x [j, j+1], row j = 0
@@ -17,14 +18,9 @@
  * the Abbe sine condition of an aplanatic condenser (k = 0) with a cubic
  * distortion term k (> -1/3, so that the mapping stays monotonic).
  */
-#ifndef MB_CONDENSER_H
-#define MB_CONDENSER_H
+#ifndef MB_DEVICE_H
+#define MB_DEVICE_H
 
-#include <stdint.h>
-
-#include "brdf/mb-brdf.h"
-
-struct mb_rng;
 struct mbs_header;
 
 #define MB_DEVICE_MAX_LEDS 16
@@ -73,18 +69,8 @@ int mb_device_view(const struct mb_device *d, double x, double y, double o[3]);
 int mb_device_pixel(const struct mb_device *d, const double o[3], double *x, double *y);
 /* 1 if the centre of pixel (i, j) is occluded by the hole */
 int mb_device_in_hole(const struct mb_device *d, int i, int j);
-/* The solid angle of view directions that the pixel centred at (x, y) sees
- * (sr; 0 outside the disc): what a renderer of the camera passes to
- * mb_brdf_eval as footprint, so that a lobe narrower than a pixel is
- * integrated over it rather than hit or missed at its centre. */
-double mb_device_pixel_solid_angle(const struct mb_device *d, double x, double y);
 /* Top-left pixel of the crop (the disc's bounding square). */
 void mb_device_crop_origin(const struct mb_device *d, int *x0, int *y0);
-
-/* The mono sensor's view of an RGB BRDF value under LED l: the colour-
- * weighted mean sum_c colour_c rho_c / sum_c colour_c.  This is what eq. 18
- * recovers from a monochrome camera. */
-double mb_device_mono(const struct mb_device *d, int l, const double rgb[3]);
 
 /* The colour sensor: a raw Bayer mosaic in BGGR order, as the paper's
  * Firefly MV colour model delivers it.  Row 0 reads B G B G ..., row 1
@@ -92,35 +78,5 @@ double mb_device_mono(const struct mb_device *d, int l, const double rgb[3]);
  * (0 red, 1 green, 2 blue) only.  The phase is that of the whole frame,
  * whatever the crop. */
 int mb_bayer_bggr(int i, int j);
-/* What a pixel behind the filter of `channel` sees of an RGB BRDF value
- * under LED l: colour_channel rho_channel.  The colour checker calibrates
- * each LED through the camera, so colour[] holds the LED's spectrum and
- * the filters' response together, and eq. 18 per channel divides by
- * (n.i_l) L_l colour_c. */
-double mb_device_filtered(const struct mb_device *d, int l, const double rgb[3], int channel);
-
-/*
- * Rendering.  mb_condenser_radiance writes the radiance G_l(u) of eq. 18,
- * G = L_l (n.i_l) rho(o(u), i_l) (rho through mb_device_mono), for every
- * pixel of the frame: 0 outside the disc and in the hole (the LED housing is
- * dark).  The unit is the sensor's: full scale per second of exposure at
- * gain 1.
- */
-void
-mb_condenser_radiance(const struct mb_device *d, const struct mb_brdf *b, int led, float *radiance);
-
-struct mb_sensor {
-	int bits;          /* 8 or 12: quantisation of the output */
-	double full_well;  /* electrons at full scale (shot noise); 0: none */
-	double read_noise; /* rms, in units of full scale; 0: none */
-	double gain;       /* linear gain */
-};
-/* Sensor defaults: 12 bits, 10000 e-, read noise 1 DN of 12 bits, gain 1. */
-void mb_sensor_default(struct mb_sensor *s);
-/* A frame exposed for `exposure` seconds: value = G t gain, shot and read
- * noise drawn from rng, quantised to 2^bits - 1 levels and clipped (the
- * saturation).  n pixels. */
-void mb_sensor_expose(const struct mb_sensor *s, const float *radiance, size_t n, double exposure,
-	struct mb_rng *rng, uint16_t *out);
 
 #endif

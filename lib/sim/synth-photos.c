@@ -19,7 +19,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include "core/mb-core.h"
@@ -40,22 +39,13 @@ static const char usage[] =
 	"[-S size] [-f focal] [-x sensor] [-W width] [-H height] [-b radius] [-a r0] "
 	"[-B brackets] [-k stops] [-q bits] [-A super] [-n sigma] [-j threads] -o dir";
 
-struct popts {
+struct options {
 	const char *truth, *dir, *envmap;
 	uint64_t seed;
 	int nlights, light_res, width, height, brackets, bits, super, threads, hdr, verbose;
 	double env_scale, disk_radius, plane_dist, view_deg, cam_dist, size, focal, sensor;
 	double ball_radius, ball_r0, stops, noise;
 };
-
-static uint64_t
-mix(uint64_t z)
-{
-	z += 0x9e3779b97f4a7c15ULL;
-	z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-	z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-	return z ^ (z >> 31);
-}
 
 static double
 dot3(const double *a, const double *b)
@@ -109,17 +99,6 @@ struct scene {
 };
 
 
-static double
-disk_weight(double angle, double radius, double edge)
-{
-	double t = (angle - (radius - edge / 2)) / edge;
-	if (t <= 0)
-		return 1;
-	if (t >= 1)
-		return 0;
-	return 1 - t * t * (3 - 2 * t);
-}
-
 /* the radiance arriving from direction d (unit, sample frame) in photo j */
 static void
 radiance_at(const struct scene *s, int j, const double d[3], double rgb[3])
@@ -138,51 +117,24 @@ radiance_at(const struct scene *s, int j, const double d[3], double rgb[3])
 	const double *c = s->centre + 3 * j;
 	double cs = dot3(c, d);
 	if (cs > cos(s->ang[j] + s->disk_edge)) {
-		double w = disk_weight(acos(fmax(-1, fmin(1, cs))), s->ang[j], s->disk_edge);
+		double w = mb_sim_disk_weight(acos(fmax(-1, fmin(1, cs))), s->ang[j], s->disk_edge);
 		for (int q = 0; q < 3; q++)
 			rgb[q] += w * s->disk_rad;
 	}
 }
 
-static int
-light_super(int res)
-{
-	int s = (8 * 32 + res - 1) / res;
-	return s < 4 ? 4 : s > 32 ? 32 : s;
-}
-
 static void
 load_truth(struct scene *s, const char *path)
 {
-	struct mbs_reader *rd = mbs_open(path);
-	struct mb_truth_fields f;
-	const void *rec;
-	size_t k = 0;
-
-	if (rd->hdr.width <= 0 || rd->hdr.height <= 0)
-		mb_die("%s: not a spatial stream", path);
-	mb_truth_find_fields(&f, &rd->hdr, path);
-	s->truth_res = mb_truth_res(&rd->hdr, path);
-	s->tw = (int)rd->hdr.width;
-	s->th = (int)rd->hdr.height;
-	s->texel = mb_mallocarray((size_t)s->tw * s->th, sizeof *s->texel);
-	while ((rec = mbs_read(rd))) {
-		const char *err;
-		if (k >= (size_t)s->tw * s->th)
-			mbs_die_record(rd, "more records than WIDTH x HEIGHT");
-		if ((err = mb_truth_get(&s->texel[k], &f, rec)))
-			mbs_die_record(rd, "%s", err);
-		k++;
-	}
-	if (k != (size_t)s->tw * s->th)
-		mb_die("%s: %zu records, expected %d x %d", path, k, s->tw, s->th);
-	mbs_header_init(&s->truth_hdr);
-	mbs_header_copy(&s->truth_hdr, &rd->hdr);
-	mbs_close(rd);
+	struct mb_sim_sample smp;
+	s->truth_res = mb_sim_sample_load(&smp, path, &s->truth_hdr);
+	s->tw = smp.width;
+	s->th = smp.height;
+	s->texel = smp.texel;
 }
 
 static void
-setup_camera(struct scene *s, const struct popts *o)
+setup_camera(struct scene *s, const struct options *o)
 {
 	double th = o->view_deg * MB_PI / 180, C[3], f[3], r[3], dn[3], up[3] = { 0, 0, 1 };
 	double ylo = -s->sh / 2 - s->mark, yhi = s->ball[1] + s->rb;
@@ -245,14 +197,14 @@ setup_camera(struct scene *s, const struct popts *o)
  * normal mirrors o* about the sample normal, `dist` from the sample centre;
  * positions lower than 10 degrees above the horizon are skipped. */
 static void
-setup_lights(struct scene *s, const struct popts *o, uint64_t seed)
+setup_lights(struct scene *s, const struct options *o, uint64_t seed)
 {
 	const double g = 1.32471795724474602596, a1 = 1 / g, a2 = 1 / (g * g);
 	double m[3] = { -s->cam.view[0], -s->cam.view[1], s->cam.view[2] }, e1[3], e2[3],
 	       z[3] = { 0, 0, 1 };
 	double half = 1.2 * o->plane_dist, jit = 0.3 / sqrt((double)o->nlights), u0, v0;
 	struct mb_rng rng;
-	int got = 0, sup = light_super(o->light_res);
+	int got = 0, sup = mb_sim_light_super(o->light_res);
 	double *sub = mb_mallocarray(3 * (size_t)sup * sup, sizeof *sub);
 
 	normalize3(m);
@@ -304,15 +256,13 @@ setup_lights(struct scene *s, const struct popts *o, uint64_t seed)
 			for (int ci = 0; ci < s->res; ci++) {
 				size_t k = (size_t)cj * s->res + ci;
 				double acc[3] = { 0, 0, 0 };
-				for (int b = 0; b < sup; b++)
-					for (int a = 0; a < sup; a++) {
-						double d[3], rgb[3];
-						mb_sc_to_dir((ci + (a + 0.5) / sup) / s->res,
-							(cj + (b + 0.5) / sup) / s->res, d);
-						radiance_at(s, j, d, rgb);
-						for (int q = 0; q < 3; q++)
-							acc[q] += rgb[q];
-					}
+				mb_sim_cell_subdirs(s->res, sup, ci, cj, sub);
+				for (int e = 0; e < sup * sup; e++) {
+					double rgb[3];
+					radiance_at(s, j, sub + 3 * e, rgb);
+					for (int q = 0; q < 3; q++)
+						acc[q] += rgb[q];
+				}
 				for (int q = 0; q < 3; q++) {
 					double v = acc[q] / ((double)sup * sup);
 					s->radiance[3 * s->cells * j + 3 * k + q] = (float)v;
@@ -324,7 +274,7 @@ setup_lights(struct scene *s, const struct popts *o, uint64_t seed)
 }
 
 static void
-setup_env(struct scene *s, const struct popts *o)
+setup_env(struct scene *s, const struct options *o)
 {
 	int r = 32, sup = 8;
 	double lum = 0;
@@ -563,17 +513,8 @@ write_response(const char *path, int bits)
 	mb_response_save(path, &r);
 }
 
-static char *
-path_in(const char *dir, const char *name)
-{
-	size_t n = strlen(dir) + strlen(name) + 2;
-	char *p = mb_malloc(n);
-	snprintf(p, n, "%s/%s", dir, name);
-	return p;
-}
-
 static void
-write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double *t0_out)
+write_photos(const struct scene *s, const struct options *o, uint64_t seed, double *t0_out)
 {
 	const struct mb_camera *c = &s->cam;
 	size_t npix = (size_t)c->width * c->height;
@@ -584,7 +525,7 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 		.nblocks = (c->height + ROWS - 1) / ROWS, .run = photo_block, .ctx = &ctx
 	};
 	double lmax = s->disk_rad + s->floor_rad, top = (double)((1 << o->bits) - 1);
-	char name[64], *list = path_in(o->dir, "photos.txt"), *ltmp;
+	char name[64], *list = mb_path_join(o->dir, "photos.txt"), *ltmp;
 	FILE *lf = mb_atomic_open(list, &ltmp);
 
 	if (s->have_env) {
@@ -602,7 +543,7 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 		mb_run_blocks(&job, o->threads);
 		if (o->hdr) {
 			snprintf(name, sizeof name, "photo-%03d.exr", j);
-			char *p = path_in(o->dir, name);
+			char *p = mb_path_join(o->dir, name);
 			struct mb_image_writer *w = mb_image_writer_open(p, MB_IMG_EXR, c->width,
 				c->height, 3, NULL, &(struct mb_image_opts){ .bits = 32 });
 			mb_image_writer_rows(w, hdr, c->height);
@@ -612,7 +553,8 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 		for (int e = 0; e < o->brackets; e++) {
 			double t = t0 * exp2(o->stops * e);
 			struct mb_rng rng;
-			mb_rng_seed(&rng, mix(seed ^ mix((uint64_t)j * 64 + e)));
+			mb_rng_seed(&rng,
+				mb_sim_splitmix(seed ^ mb_sim_splitmix((uint64_t)j * 64 + e)));
 			for (size_t k = 0; k < 3 * npix; k++) {
 				double x = hdr[k] * t;
 				if (o->noise > 0)
@@ -621,7 +563,7 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 				ldr[k] = (float)(floor(response_f(x) * top + 0.5) / top);
 			}
 			snprintf(name, sizeof name, "photo-%03d-%d.tif", j, e);
-			char *p = path_in(o->dir, name);
+			char *p = mb_path_join(o->dir, name);
 			struct mb_image_writer *w = mb_image_writer_open(p, MB_IMG_TIFF, c->width,
 				c->height, 3, NULL,
 				&(struct mb_image_opts){ .bits = o->bits, .exposure_time = t });
@@ -643,7 +585,7 @@ write_photos(const struct scene *s, const struct popts *o, uint64_t seed, double
 /* ---- the ground-truth streams ---- */
 
 static void
-common_keys(struct mbs_header *h, const struct scene *s, const struct popts *o)
+common_keys(struct mbs_header *h, const struct scene *s, const struct options *o)
 {
 	static const char *const copy[] = { "MATERIAL", "SEED", "TRUTH_RES" };
 	mbs_history(h, mb_cmdline());
@@ -667,10 +609,10 @@ common_keys(struct mbs_header *h, const struct scene *s, const struct popts *o)
 }
 
 static void
-write_lights(const struct scene *s, const struct popts *o)
+write_lights(const struct scene *s, const struct options *o)
 {
 	struct mbs_header h;
-	char *path = path_in(o->dir, "lights.mbs");
+	char *path = mb_path_join(o->dir, "lights.mbs");
 	mbs_header_init(&h);
 	common_keys(&h, s, o);
 	h.count = s->n;
@@ -695,11 +637,11 @@ write_lights(const struct scene *s, const struct popts *o)
 }
 
 static void
-write_keys(const struct scene *s, const struct popts *o, const char *name, const float *keys,
+write_keys(const struct scene *s, const struct options *o, const char *name, const float *keys,
 	const char *what)
 {
 	struct mbs_header h;
-	char *path = path_in(o->dir, name);
+	char *path = mb_path_join(o->dir, name);
 	size_t nt = (size_t)s->tw * s->th, n3 = 3 * (size_t)s->n;
 	mbs_header_init(&h);
 	common_keys(&h, s, o);
@@ -722,77 +664,83 @@ write_keys(const struct scene *s, const struct popts *o, const char *name, const
 	mbs_header_free(&h);
 }
 
-int
-mb_synth_photos(int argc, char **argv)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
-	struct popts o;
-	struct scene s;
 	int c;
-	double t0;
 
 	argv[0] = (char *)"mb-synth photos"; /* messages and history name the mode */
 	mb_init(argc, argv, usage);
-	memset(&o, 0, sizeof o);
-	o.seed = 1;
-	o.nlights = 40;
-	o.light_res = 32;
-	o.env_scale = 0.25;
-	o.disk_radius = 0.5;
-	o.plane_dist = 1.5;
-	o.view_deg = 45;
-	o.cam_dist = 2.0;
-	o.size = 0.2;
-	o.focal = 100;
-	o.sensor = 22.5;
-	o.width = 1024;
-	o.height = 683;
-	o.ball_radius = 0.04;
-	o.ball_r0 = 0.6;
-	o.brackets = 3;
-	o.stops = 2;
-	o.bits = 8;
-	o.super = 3;
-	o.threads = 2;
+	*o = (struct options){ .seed = 1,
+		.nlights = 40,
+		.light_res = 32,
+		.env_scale = 0.25,
+		.disk_radius = 0.5,
+		.plane_dist = 1.5,
+		.view_deg = 45,
+		.cam_dist = 2.0,
+		.size = 0.2,
+		.focal = 100,
+		.sensor = 22.5,
+		.width = 1024,
+		.height = 683,
+		.ball_radius = 0.04,
+		.ball_r0 = 0.6,
+		.brackets = 3,
+		.stops = 2,
+		.bits = 8,
+		.super = 3,
+		.threads = 2 };
 	while ((c = getopt(argc, argv, "VXt:N:s:l:e:E:d:D:v:c:S:f:x:W:H:b:a:B:k:q:A:n:j:o:")) !=
 		-1) {
 		switch (c) {
-		case 'V': o.verbose = 1; break;
-		case 'X': o.hdr = 1; break;
-		case 't': o.truth = optarg; break;
-		case 'N': o.nlights = (int)mb_opt_int(optarg, 1, 10000, "-N"); break;
-		case 's': o.seed = (uint64_t)mb_opt_int(optarg, 0, INT64_MAX, "-s"); break;
-		case 'l': o.light_res = (int)mb_opt_int(optarg, 1, MB_LIGHT_RES_MAX, "-l"); break;
-		case 'e': o.envmap = optarg; break;
-		case 'E': o.env_scale = mb_opt_real(optarg, 0, 1e6, "-E"); break;
-		case 'd': o.disk_radius = mb_opt_real(optarg, 0, 10, "-d"); break;
-		case 'D': o.plane_dist = mb_opt_real(optarg, 0.1, 100, "-D"); break;
-		case 'v': o.view_deg = mb_opt_real(optarg, 0, 80, "-v"); break;
-		case 'c': o.cam_dist = mb_opt_real(optarg, 0.1, 100, "-c"); break;
-		case 'S': o.size = mb_opt_real(optarg, 1e-3, 10, "-S"); break;
-		case 'f': o.focal = mb_opt_real(optarg, 1, 10000, "-f"); break;
-		case 'x': o.sensor = mb_opt_real(optarg, 1, 1000, "-x"); break;
-		case 'W': o.width = (int)mb_opt_int(optarg, 16, 16384, "-W"); break;
-		case 'H': o.height = (int)mb_opt_int(optarg, 16, 16384, "-H"); break;
-		case 'b': o.ball_radius = mb_opt_real(optarg, 1e-3, 10, "-b"); break;
-		case 'a': o.ball_r0 = mb_opt_real(optarg, 0.01, 1, "-a"); break;
-		case 'B': o.brackets = (int)mb_opt_int(optarg, 1, 16, "-B"); break;
-		case 'k': o.stops = mb_opt_real(optarg, 0.25, 8, "-k"); break;
-		case 'q': o.bits = (int)mb_opt_int(optarg, 8, 16, "-q"); break;
-		case 'A': o.super = (int)mb_opt_int(optarg, 1, 16, "-A"); break;
-		case 'n': o.noise = mb_opt_real(optarg, 0, 1, "-n"); break;
-		case 'j': o.threads = (int)mb_opt_int(optarg, 1, 64, "-j"); break;
-		case 'o': o.dir = optarg; break;
+		case 'V': o->verbose = 1; break;
+		case 'X': o->hdr = 1; break;
+		case 't': o->truth = optarg; break;
+		case 'N': o->nlights = (int)mb_opt_int(optarg, 1, 10000, "-N"); break;
+		case 's': o->seed = (uint64_t)mb_opt_int(optarg, 0, INT64_MAX, "-s"); break;
+		case 'l': o->light_res = (int)mb_opt_int(optarg, 1, MB_LIGHT_RES_MAX, "-l"); break;
+		case 'e': o->envmap = optarg; break;
+		case 'E': o->env_scale = mb_opt_real(optarg, 0, 1e6, "-E"); break;
+		case 'd': o->disk_radius = mb_opt_real(optarg, 0, 10, "-d"); break;
+		case 'D': o->plane_dist = mb_opt_real(optarg, 0.1, 100, "-D"); break;
+		case 'v': o->view_deg = mb_opt_real(optarg, 0, 80, "-v"); break;
+		case 'c': o->cam_dist = mb_opt_real(optarg, 0.1, 100, "-c"); break;
+		case 'S': o->size = mb_opt_real(optarg, 1e-3, 10, "-S"); break;
+		case 'f': o->focal = mb_opt_real(optarg, 1, 10000, "-f"); break;
+		case 'x': o->sensor = mb_opt_real(optarg, 1, 1000, "-x"); break;
+		case 'W': o->width = (int)mb_opt_int(optarg, 16, 16384, "-W"); break;
+		case 'H': o->height = (int)mb_opt_int(optarg, 16, 16384, "-H"); break;
+		case 'b': o->ball_radius = mb_opt_real(optarg, 1e-3, 10, "-b"); break;
+		case 'a': o->ball_r0 = mb_opt_real(optarg, 0.01, 1, "-a"); break;
+		case 'B': o->brackets = (int)mb_opt_int(optarg, 1, 16, "-B"); break;
+		case 'k': o->stops = mb_opt_real(optarg, 0.25, 8, "-k"); break;
+		case 'q': o->bits = (int)mb_opt_int(optarg, 8, 16, "-q"); break;
+		case 'A': o->super = (int)mb_opt_int(optarg, 1, 16, "-A"); break;
+		case 'n': o->noise = mb_opt_real(optarg, 0, 1, "-n"); break;
+		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 64, "-j"); break;
+		case 'o': o->dir = optarg; break;
 		default: mb_usage();
 		}
 	}
 	if (optind != argc)
 		mb_usage_error("unexpected argument '%s'", argv[optind]);
-	if (!o.truth)
+	if (!o->truth)
 		mb_usage_error("no truth (-t truth.mbs)");
-	if (!o.dir)
+	if (!o->dir)
 		mb_usage_error("no output directory (-o)");
-	if (o.bits != 8 && o.bits != 16)
+	if (o->bits != 8 && o->bits != 16)
 		mb_usage_error("-q: bits must be 8 or 16");
+}
+
+int
+mb_synth_photos(int argc, char **argv)
+{
+	struct options o;
+	struct scene s;
+	double t0;
+
+	parse_options(argc, argv, &o);
 	mb_blas_threads(1);
 
 	memset(&s, 0, sizeof s);
@@ -806,23 +754,19 @@ mb_synth_photos(int argc, char **argv)
 	s.ball[1] = s.sh / 2 + s.mark + 0.02 + s.rb;
 	s.ball[2] = s.rb;
 	setup_camera(&s, &o);
-	if (mkdir(o.dir, 0777) != 0) {
-		struct stat st;
-		if (stat(o.dir, &st) != 0 || !S_ISDIR(st.st_mode))
-			mb_die("%s:", o.dir);
-	}
-	uint64_t seed = mix(o.seed ^ 0x70686f746f73ULL);
+	mb_path_mkdir(o.dir);
+	uint64_t seed = mb_sim_splitmix(o.seed ^ 0x70686f746f73ULL);
 	setup_env(&s, &o);
-	setup_lights(&s, &o, mix(seed + 1));
+	setup_lights(&s, &o, mb_sim_splitmix(seed + 1));
 	make_keys(&s, o.threads);
 	write_lights(&s, &o);
 	write_keys(&s, &o, "keys.mbs", s.key_star, "constant");
 	write_keys(&s, &o, "keys-view.mbs", s.key_view, "texel");
-	write_photos(&s, &o, mix(seed + 2), &t0);
-	char *rp = path_in(o.dir, "response.txt");
+	write_photos(&s, &o, mb_sim_splitmix(seed + 2), &t0);
+	char *rp = mb_path_join(o.dir, "response.txt");
 	write_response(rp, o.bits);
 	free(rp);
-	char *cp = path_in(o.dir, "camera.txt");
+	char *cp = mb_path_join(o.dir, "camera.txt");
 	mb_camera_save(cp, &s.cam, "the true camera of mb-synth photos");
 	free(cp);
 	if (o.verbose)

@@ -24,6 +24,7 @@
 #include "mb.h"
 #include "probe/mb-device.h"
 #include "probe/mb-hdr.h"
+#include "sim/mb-sim.h"
 
 
 static const char usage[] =
@@ -194,15 +195,14 @@ cmd_scene(const struct scene_opts *o)
 	struct mb_device d;
 	mb_device_default(&d);
 	mb_device_save(o->device, &d);
-	struct mb_sensor sens;
-	mb_sensor_default(&sens);
+	struct mb_sim_sensor sens;
+	mb_sim_sensor_default(&sens);
 	sens.bits = o->bits;
 	sens.read_noise = 1.0 / ((1 << o->bits) - 1);
 	if (o->noiseless)
 		sens.full_well = 0, sens.read_noise = 0;
 	size_t npix = (size_t)d.width * d.height;
-	int S = d.crop, x0, y0;
-	mb_device_crop_origin(&d, &x0, &y0);
+	int S = d.crop;
 
 	struct mbs_header h;
 	mbs_header_init(&h);
@@ -243,21 +243,8 @@ cmd_scene(const struct scene_opts *o)
 		struct mb_brdf b;
 		point_brdf(o, p, &b);
 		for (int l = 0; l < d.nleds; l++) {
-			mb_condenser_radiance(&d, &b, l, rad);
-			for (int j = 0; j < S; j++)
-				for (int i = 0; i < S; i++) {
-					double v[3], rgb[3];
-					float *out = &rho[(size_t)j * S + i];
-					*out = 0;
-					if (mb_device_view(&d, x0 + i + 0.5, y0 + j + 0.5, v) ==
-						0) {
-						mb_brdf_eval(&b, NULL, v, d.led[l].dir,
-							mb_device_pixel_solid_angle(
-								&d, x0 + i + 0.5, y0 + j + 0.5),
-							rgb);
-						*out = (float)mb_device_mono(&d, l, rgb);
-					}
-				}
+			mb_sim_probe_radiance(&d, &b, NULL, l, 0, rad);
+			mb_sim_probe_reflectance(&d, &b, NULL, l, 0, rho);
 			int64_t v64 = p;
 			mbs_put_i64(&th.fields[tp], trec, &v64);
 			v64 = l;
@@ -268,23 +255,8 @@ cmd_scene(const struct scene_opts *o)
 			for (int e = 0; e < o->nexp; e++) {
 				struct mb_rng rng;
 				mb_rng_seed(&rng, ((o->seed * 131 + p) * 17 + l) * 31 + e);
-				mb_sensor_expose(&sens, rad, npix, o->exposures[e], &rng, pix);
-				int64_t iv = p;
-				mbs_put_i64(f.point, rec, &iv);
-				iv = l;
-				mbs_put_i64(f.led, rec, &iv);
-				double t = o->exposures[e], zero = 0;
-				mbs_put_f64(f.exposure, rec, &t);
-				mbs_put_f64(f.timestamp, rec, &zero);
-				mbs_put_i64(f.sequence, rec, &seq);
-				seq++;
-				for (size_t q = 0; q < npix; q++) {
-					/* u16 little-endian */
-					rec[f.pixels->offset + 2 * q] = (unsigned char)(pix[q] &
-						0xff);
-					rec[f.pixels->offset + 2 * q + 1] =
-						(unsigned char)(pix[q] >> 8);
-				}
+				mb_sim_sensor_expose(&sens, rad, npix, o->exposures[e], &rng, pix);
+				mb_sim_frame_put(&f, rec, p, l, o->exposures[e], seq++, pix);
 				mbs_write(w, rec);
 			}
 		}

@@ -23,15 +23,6 @@
 #include "brdf/mb-truth.h"
 
 
-static char *
-join(const char *dir, const char *name)
-{
-	size_t n = strlen(dir) + strlen(name) + 2;
-	char *p = mb_malloc(n);
-	snprintf(p, n, "%s/%s", dir, name);
-	return p;
-}
-
 static void
 load_truth(const struct mbs_table *t, size_t k, struct mb_truth *out)
 {
@@ -45,8 +36,8 @@ load_truth(const struct mbs_table *t, size_t k, struct mb_truth *out)
 static int
 keys_check(const char *dir)
 {
-	char *tp = join(dir, "truth.mbs"), *lp = join(dir, "lights.mbs"),
-	     *kp = join(dir, "keys.mbs");
+	char *tp = mb_path_join(dir, "truth.mbs"), *lp = mb_path_join(dir, "lights.mbs"),
+	     *kp = mb_path_join(dir, "keys.mbs");
 	struct mbs_table *truth = mbs_load_table(tp), *lights = mbs_load_table(lp),
 			 *keys = mbs_load_table(kp);
 	int r = (int)mbs_need_int(&lights->hdr, "LIGHT_RES", 1, 256, lp);
@@ -106,7 +97,7 @@ keys_check(const char *dir)
 static int
 diffuse_check(const char *dir)
 {
-	char *tp = join(dir, "truth.mbs"), *kp = join(dir, "keys.mbs");
+	char *tp = mb_path_join(dir, "truth.mbs"), *kp = mb_path_join(dir, "keys.mbs");
 	struct mbs_table *truth = mbs_load_table(tp), *keys = mbs_load_table(kp);
 	int r = (int)mbs_need_int(&keys->hdr, "LIGHT_RES", 1, 256, kp);
 	int n = (int)mbs_need_int(&keys->hdr, "N", 1, 100000, kp);
