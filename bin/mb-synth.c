@@ -6,11 +6,9 @@
  * lib/sim's (mb-sim.h): here are the options, the output streams and the
  * table of the virtual devices' modes.
  */
-#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "mb.h"
@@ -36,14 +34,6 @@ struct options {
 	int verbose;
 };
 
-static double
-seconds(void)
-{
-	struct timespec t;
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return t.tv_sec + t.tv_nsec * 1e-9;
-}
-
 /* ---- output ---- */
 
 static void
@@ -57,12 +47,7 @@ common_keys(struct mbs_header *h, const struct options *o)
 static void
 light_keys(struct mbs_header *h, const struct mb_sim_lights *L, const struct options *o)
 {
-	mbs_set(h, "N", "%d", L->n);
-	mbs_set(h, "LIGHT_RES", "%d", L->res);
-	mbs_set(h, "VIEW", "%.9g,%.9g,%.9g", L->view[0], L->view[1], L->view[2]);
-	mbs_set(h, "DISK_RADIUS", "%.9g", L->radius);
-	mbs_set(h, "DISK_EDGE", "%.9g", L->edge);
-	mbs_set(h, "DISK_RADIANCE", "%.9g", L->disk_radiance);
+	mb_sim_light_header(h, L->n, L->res, L->view, L->radius, L->edge, L->disk_radiance);
 	if (o->envmap) {
 		mbs_set(h, "ENVMAP", "%s", o->envmap);
 		mbs_set(h, "ENV_SCALE", "%.9g", L->env_scale);
@@ -81,21 +66,13 @@ out_path(const struct options *o, int which)
 	return mb_path_join(o->dir, name);
 }
 
-/* Writes output `which` with header h (its fields set): h->count records,
- * record k filled by fill(ctx, k, rec) on a zeroed record buffer. */
+/* output `which` with header h (its fields set, freed here) */
 static void
-write_records(const struct options *o, int which, struct mbs_header *h,
-	void (*fill)(void *ctx, size_t k, unsigned char *rec), void *ctx)
+write_records(
+	const struct options *o, int which, struct mbs_header *h, mb_sim_fill_fn *fill, void *ctx)
 {
 	char *path = out_path(o, which);
-	unsigned char *rec = mb_calloc(1, h->record_size);
-	struct mbs_writer *w = mbs_create(path, h);
-	for (size_t k = 0; k < (size_t)h->count; k++) {
-		fill(ctx, k, rec);
-		mbs_write(w, rec);
-	}
-	mbs_finish(w);
-	free(rec);
+	mb_sim_write_records(path, h, fill, ctx);
 	free(path);
 	mbs_header_free(h);
 }
@@ -147,7 +124,7 @@ write_reps(const struct options *o, const struct mb_sim_sample *s, uint64_t seed
 	struct mbs_header h;
 	struct mb_brdf_fields f;
 	size_t ntex = (size_t)s->width * s->height, m = (size_t)o->reps;
-	double t0 = seconds();
+	double t0 = mb_monotonic();
 
 	if (m > ntex)
 		mb_die("-M %zu: more representatives than the %zu texels", m, ntex);
@@ -163,7 +140,7 @@ write_reps(const struct options *o, const struct mb_sim_sample *s, uint64_t seed
 	write_records(o, OUT_REPS, &h, reps_fill, &r);
 	if (o->verbose)
 		fprintf(stderr, "%s: reps: %zu at NDF_RES %d, %.1f ms each\n", mb_progname(), m,
-			o->ndf_res, m ? (seconds() - t0) * 1e3 / m : 0.0);
+			o->ndf_res, m ? (mb_monotonic() - t0) * 1e3 / m : 0.0);
 	free(r.recs);
 }
 
@@ -225,7 +202,7 @@ write_keys(const struct options *o, const struct mb_sim_sample *s, const struct 
 	struct mbs_header h;
 	struct keys_fill f;
 	size_t ntex = (size_t)s->width * s->height;
-	double t0 = seconds();
+	double t0 = mb_monotonic();
 
 	mbs_header_init(&h);
 	common_keys(&h, o);
@@ -250,7 +227,7 @@ write_keys(const struct options *o, const struct mb_sim_sample *s, const struct 
 			"%s: keys: %zu texels, TRUTH_RES %d, LIGHT_RES %d, N %d, "
 			"%d threads: %.3f ms per texel\n",
 			mb_progname(), ntex, o->truth_res, L->res, L->n, o->threads,
-			(seconds() - t0) * 1e3 / (double)ntex);
+			(mb_monotonic() - t0) * 1e3 / (double)ntex);
 	mb_sim_keys_free(&f.k);
 }
 

@@ -118,6 +118,36 @@ parse_reals(const char *s, double *v, int n)
 	return *s ? -1 : 0;
 }
 
+/* the keys of the file (formats/mbdevice.5): how many reals each holds and
+ * what they are, as the message of a malformed line says it */
+enum { K_FRAME, K_DISC, K_ACCEPTANCE, K_DISTORTION, K_CROP, K_HOLE, K_RING, K_LED, NKEYS };
+static const struct {
+	const char *key;
+	int n;
+	const char *form;
+} keys[NKEYS] = {
+	[K_FRAME] = { "FRAME", 2, "width,height" },
+	[K_DISC] = { "DISC", 3, "cx,cy,radius" },
+	[K_ACCEPTANCE] = { "ACCEPTANCE", 1, "degrees" },
+	[K_DISTORTION] = { "DISTORTION", 1, "a number" },
+	[K_CROP] = { "CROP", 1, "a pixel count" },
+	[K_HOLE] = { "HOLE", 3, "x,y,radius" },
+	[K_RING] = { "RING", 1, "pixels" },
+	[K_LED] = { "LED", 7, "index,theta,phi,intensity,r,g,b" },
+};
+
+/* the pixel counts: whole and in [1, 8192] */
+static int
+key_in_range(int k, const double *v)
+{
+	if (k == K_FRAME)
+		return v[0] == floor(v[0]) && v[1] == floor(v[1]) && v[0] >= 1 && v[1] >= 1 &&
+			v[0] <= 8192 && v[1] <= 8192;
+	if (k == K_CROP)
+		return v[0] == floor(v[0]) && v[0] >= 1 && v[0] <= 8192;
+	return 1;
+}
+
 void
 mb_device_load(const char *path, struct mb_device *d)
 {
@@ -148,42 +178,26 @@ mb_device_load(const char *path, struct mb_device *d)
 		if (!eq)
 			mb_die("%s: line %d: expected KEY=value", path, lineno);
 		*eq = 0;
-		const char *key = line, *val = eq + 1;
+		const char *key = line;
 		double v[7];
-		if (!strcmp(key, "FRAME")) {
-			if (parse_reals(val, v, 2) || v[0] != floor(v[0]) || v[1] != floor(v[1]) ||
-				v[0] < 1 || v[1] < 1 || v[0] > 8192 || v[1] > 8192)
-				mb_die("%s: line %d: FRAME must be width,height", path, lineno);
-			d->width = (int)v[0], d->height = (int)v[1], seen |= S_FRAME;
-		} else if (!strcmp(key, "DISC")) {
-			if (parse_reals(val, v, 3))
-				mb_die("%s: line %d: DISC must be cx,cy,radius", path, lineno);
-			d->cx = v[0], d->cy = v[1], d->radius = v[2], seen |= S_DISC;
-		} else if (!strcmp(key, "ACCEPTANCE")) {
-			if (parse_reals(val, v, 1))
-				mb_die("%s: line %d: ACCEPTANCE must be degrees", path, lineno);
-			d->theta_max = v[0] * DEG, seen |= S_ACC;
-		} else if (!strcmp(key, "DISTORTION")) {
-			if (parse_reals(val, v, 1))
-				mb_die("%s: line %d: DISTORTION must be a number", path, lineno);
-			d->distortion = v[0];
-		} else if (!strcmp(key, "CROP")) {
-			if (parse_reals(val, v, 1) || v[0] != floor(v[0]) || v[0] < 1 ||
-				v[0] > 8192)
-				mb_die("%s: line %d: CROP must be a pixel count", path, lineno);
-			d->crop = (int)v[0];
-		} else if (!strcmp(key, "HOLE")) {
-			if (parse_reals(val, v, 3))
-				mb_die("%s: line %d: HOLE must be x,y,radius", path, lineno);
+		int k = 0;
+		while (k < NKEYS && strcmp(key, keys[k].key) != 0)
+			k++;
+		if (k == NKEYS)
+			continue; /* unknown keys are a newer writer's; they are ignored */
+		if (parse_reals(eq + 1, v, keys[k].n) || !key_in_range(k, v))
+			mb_die("%s: line %d: %s must be %s", path, lineno, key, keys[k].form);
+		switch (k) {
+		case K_FRAME: d->width = (int)v[0], d->height = (int)v[1], seen |= S_FRAME; break;
+		case K_DISC: d->cx = v[0], d->cy = v[1], d->radius = v[2], seen |= S_DISC; break;
+		case K_ACCEPTANCE: d->theta_max = v[0] * DEG, seen |= S_ACC; break;
+		case K_DISTORTION: d->distortion = v[0]; break;
+		case K_CROP: d->crop = (int)v[0]; break;
+		case K_HOLE:
 			d->hole_x = v[0], d->hole_y = v[1], d->hole_r = v[2], seen |= S_HOLE;
-		} else if (!strcmp(key, "RING")) {
-			if (parse_reals(val, v, 1))
-				mb_die("%s: line %d: RING must be pixels", path, lineno);
-			d->ring = v[0];
-		} else if (!strcmp(key, "LED")) {
-			if (parse_reals(val, v, 7))
-				mb_die("%s: line %d: LED must be index,theta,phi,intensity,r,g,b",
-					path, lineno);
+			break;
+		case K_RING: d->ring = v[0]; break;
+		case K_LED:
 			if (v[0] != nleds)
 				mb_die("%s: line %d: LED %g out of order (expected %d)", path,
 					lineno, v[0], nleds);
@@ -191,8 +205,7 @@ mb_device_load(const char *path, struct mb_device *d)
 				mb_die("%s: line %d: more than %d LEDs", path, lineno,
 					MB_DEVICE_MAX_LEDS);
 			led_set(&d->led[nleds++], v[1], v[2], v[3], v[4], v[5], v[6]);
-		} else {
-			/* unknown keys are a newer writer's; they are ignored */
+			break;
 		}
 	}
 	if (ferror(fp))

@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "core/mb-core.h"
+#include "stream/mbs.h"
 #include "image/mb-image.h"
 #include "brdf/mb-brdf.h"
 #include "boot/mb-proj.h"
@@ -194,4 +195,16 @@ mb_sim_lights_free(struct mb_sim_lights *L)
 	free(L->dirs);
 	free(L->centre);
 	free(L->radiance);
+}
+
+void
+mb_sim_light_header(struct mbs_header *h, int n, int res, const double view[3], double radius,
+	double edge, double radiance)
+{
+	mbs_set(h, "N", "%d", n);
+	mbs_set(h, "LIGHT_RES", "%d", res);
+	mbs_set(h, "VIEW", "%.9g,%.9g,%.9g", view[0], view[1], view[2]);
+	mbs_set(h, "DISK_RADIUS", "%.9g", radius);
+	mbs_set(h, "DISK_EDGE", "%.9g", edge);
+	mbs_set(h, "DISK_RADIANCE", "%.9g", radiance);
 }

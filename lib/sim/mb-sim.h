@@ -12,6 +12,7 @@
  *	reps.c          representatives drawn from the sample
  *	probe-frames.c  what the condenser probe's camera sees (sec. 4.1)
  *	sensor.c        exposure, noise and quantisation of a camera sensor
+ *	write.c         the one loop that writes a stream of records
  *	synth-probe.c   mb-synth probe: frame streams of the probe
  *	synth-photos.c  mb-synth photos: the key photographs of phase 2
  *
@@ -51,6 +52,14 @@ struct mb_synth_mode {
 mb_synth_mode_fn mb_synth_photos;
 /* synth-probe.c: the condenser probe's frames at truth texels (man/mb-synth.1, PROBE) */
 mb_synth_mode_fn mb_synth_probe;
+
+/* ---- write.c ---- */
+
+/* fills record k (zeroed before the first record only) */
+typedef void mb_sim_fill_fn(void *ctx, size_t k, unsigned char *rec);
+/* Writes the h->count records of stream path (header h) as fill makes them. */
+void
+mb_sim_write_records(const char *path, const struct mbs_header *h, mb_sim_fill_fn *fill, void *ctx);
 
 /* ---- noise.c: pure functions of (seed, inputs) ---- */
 
@@ -124,6 +133,11 @@ struct mb_sim_lights {
  * light cell. */
 void mb_sim_lights_make(struct mb_sim_lights *L, const struct mb_sim_light_opts *o, uint64_t seed);
 void mb_sim_lights_free(struct mb_sim_lights *L);
+/* The keys of a light set (formats/mblight.5) that both the key simulator
+ * and the photo simulator write: N, LIGHT_RES, VIEW and the disk's
+ * DISK_RADIUS, DISK_EDGE, DISK_RADIANCE. */
+void mb_sim_light_header(struct mbs_header *h, int n, int res, const double view[3], double radius,
+	double edge, double radiance);
 /* The disk light's edge: 1 inside the disk of angular `radius`, 0 outside, a
  * smoothstep of full width `edge` between (angles in radians). */
 double mb_sim_disk_weight(double angle, double radius, double edge);

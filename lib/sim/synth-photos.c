@@ -592,12 +592,8 @@ common_keys(struct mbs_header *h, const struct scene *s, const struct options *o
 	for (size_t k = 0; k < sizeof copy / sizeof *copy; k++)
 		if (mbs_get(&s->truth_hdr, copy[k]))
 			mbs_set(h, copy[k], "%s", mbs_get(&s->truth_hdr, copy[k]));
-	mbs_set(h, "N", "%d", s->n);
-	mbs_set(h, "LIGHT_RES", "%d", s->res);
-	mbs_set(h, "VIEW", "%.9g,%.9g,%.9g", s->cam.view[0], s->cam.view[1], s->cam.view[2]);
-	mbs_set(h, "DISK_RADIUS", "%.9g", s->disk_nominal);
-	mbs_set(h, "DISK_EDGE", "%.9g", s->disk_edge);
-	mbs_set(h, "DISK_RADIANCE", "%.9g", s->disk_rad);
+	mb_sim_light_header(
+		h, s->n, s->res, s->cam.view, s->disk_nominal, s->disk_edge, s->disk_rad);
 	mbs_set(h, "LAMP_RADIUS", "%.9g", o->disk_radius);
 	mbs_set(h, "LAMP_PLANE", "%.9g", o->plane_dist);
 	if (o->envmap) {
@@ -606,6 +602,20 @@ common_keys(struct mbs_header *h, const struct scene *s, const struct options *o
 		mbs_set(h, "ENV_MEAN", "%.9g", s->env_mean);
 	}
 	mbs_nest(h, o->truth, &s->truth_hdr);
+}
+
+struct lights_fill {
+	const struct scene *s;
+	const struct mbs_field *radiance, *centre, *lamp;
+};
+
+static void
+lights_fill(void *ctx, size_t j, unsigned char *rec)
+{
+	const struct lights_fill *f = ctx;
+	mbs_put_f32(f->radiance, rec, f->s->radiance + 3 * f->s->cells * j);
+	mbs_put_f64(f->centre, rec, f->s->centre + 3 * j);
+	mbs_put_f64(f->lamp, rec, f->s->pos + 3 * j);
 }
 
 static void
@@ -619,21 +629,23 @@ write_lights(const struct scene *s, const struct options *o)
 	mbs_add_field(&h, "radiance", MBS_F32, 3 * s->cells);
 	mbs_add_field(&h, "centre", MBS_F32, 3);
 	mbs_add_field(&h, "lamp", MBS_F32, 3);
-	const struct mbs_field *fr = mbs_need_field(&h, "radiance", 0, path);
-	const struct mbs_field *fc = mbs_need_field(&h, "centre", 0, path);
-	const struct mbs_field *fl = mbs_need_field(&h, "lamp", 0, path);
-	unsigned char *rec = mb_calloc(1, h.record_size);
-	struct mbs_writer *w = mbs_create(path, &h);
-	for (int j = 0; j < s->n; j++) {
-		mbs_put_f32(fr, rec, s->radiance + 3 * s->cells * j);
-		mbs_put_f64(fc, rec, s->centre + 3 * j);
-		mbs_put_f64(fl, rec, s->pos + 3 * j);
-		mbs_write(w, rec);
-	}
-	mbs_finish(w);
-	free(rec);
+	struct lights_fill f = { s, mbs_need_field(&h, "radiance", 0, path),
+		mbs_need_field(&h, "centre", 0, path), mbs_need_field(&h, "lamp", 0, path) };
+	mb_sim_write_records(path, &h, lights_fill, &f);
 	free(path);
 	mbs_header_free(&h);
+}
+
+struct keys_fill {
+	const struct mbs_field *key;
+	const float *keys;
+};
+
+static void
+keys_fill(void *ctx, size_t t, unsigned char *rec)
+{
+	const struct keys_fill *f = ctx;
+	mbs_put_f32(f->key, rec, f->keys + t * f->key->count);
 }
 
 static void
@@ -642,24 +654,17 @@ write_keys(const struct scene *s, const struct options *o, const char *name, con
 {
 	struct mbs_header h;
 	char *path = mb_path_join(o->dir, name);
-	size_t nt = (size_t)s->tw * s->th, n3 = 3 * (size_t)s->n;
+	size_t n3 = 3 * (size_t)s->n;
 	mbs_header_init(&h);
 	common_keys(&h, s, o);
 	mbs_set(&h, "KEY_VIEW", "%s", what);
 	mbs_set(&h, "NOISE", "0");
 	h.width = s->tw;
 	h.height = s->th;
-	h.count = (int64_t)nt;
+	h.count = (int64_t)s->tw * s->th;
 	mbs_add_field(&h, "key", MBS_F32, n3);
-	const struct mbs_field *fk = mbs_need_field(&h, "key", n3, path);
-	unsigned char *rec = mb_calloc(1, h.record_size);
-	struct mbs_writer *w = mbs_create(path, &h);
-	for (size_t t = 0; t < nt; t++) {
-		mbs_put_f32(fk, rec, keys + t * n3);
-		mbs_write(w, rec);
-	}
-	mbs_finish(w);
-	free(rec);
+	struct keys_fill f = { mbs_need_field(&h, "key", n3, path), keys };
+	mb_sim_write_records(path, &h, keys_fill, &f);
 	free(path);
 	mbs_header_free(&h);
 }
