@@ -1,6 +1,7 @@
 /*
  * t-condenser - test driver for lib/probe/device.c and lib/probe/hdr.c, and the
- * generator of the scenes the V4L2 emulator serves.
+ * generator of the scenes the V4L2 emulator serves (rendered and exposed by
+ * lib/sim/probe-frames.c and lib/sim/sensor.c).
  *
  *   t-condenser map                      optics and calibration file checks
  *   t-condenser response BITS GAMMA      Debevec-Malik recovery of x^GAMMA
