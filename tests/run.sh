@@ -11,6 +11,11 @@
 #                            tests/out/NAME/status; exit 0 whatever it did
 #   run.sh --summary NAME... the closing line over the recorded outcomes,
 #                            exit 1 when any failed or none was recorded
+#
+# A test paced by the wall clock (the emulated camera runs at 135 Hz) says so
+# with a line "# mb-test: alone"; it runs while no other test does (an
+# exclusive lock on tests/out/.lock, the others take it shared), so that
+# `make -j2 check` never loads the machine under it.
 TOP=$(cd "$(dirname "$0")/.." && pwd)
 export TOP
 PATH="$TOP/bin:$TOP/tests/tools:$PATH"
@@ -34,8 +39,10 @@ one() {
 		echo "FAIL $1 (no such test: $t)"
 		return
 	fi
+	mode=-s
+	grep -q '^# mb-test: alone' "$t" && mode=-x
 	start=$(date +%s)
-	(cd "$dir" && sh "$t") >"$dir/log" 2>&1
+	(cd "$dir" && flock -o $mode "$out/.lock" sh "$t") >"$dir/log" 2>&1
 	rc=$?
 	secs=$(( $(date +%s) - start ))
 	case $rc in
