@@ -97,82 +97,14 @@ bad_frame(const float *R)
 }
 
 /*
- * Reading many records at a time.  One fread of several megabytes goes
- * straight from the kernel into buf (glibc bypasses the stream buffer for a
- * request larger than it), so each byte is copied once, not twice, and the
- * per-record call overhead is gone: the 2.1 GB of a paper-scale match.mbs
- * cost a third of the CPU time of record-at-a-time reading.  The records come
- * out exactly as mbs_read would give them, and an input that ends or fails
- * inside a chunk is reported on the next call, after the caller has seen
- * (and checked) the complete records before it, with mbs_read's messages.
+ * Reading many records at a time (mbs_read_chunk).  One fread of several
+ * megabytes goes straight from the kernel into buf (glibc bypasses the
+ * stream buffer for a request larger than it), so each byte is copied once,
+ * not twice, and the per-record call overhead is gone: the 2.1 GB of a
+ * paper-scale match.mbs cost a third of the CPU time of record-at-a-time
+ * reading.
  */
 #define BULK_BYTES (4 << 20)
-
-struct bulk_reader {
-	struct mbs_reader *r;
-	size_t chunk;   /* records a call reads at most */
-	int short_read; /* the last fread stopped early: report it next */
-	int partial;    /* ... inside a record */
-	int read_errno; /* ... on a read error (errno then) */
-};
-
-static void
-bulk_init(struct bulk_reader *b, struct mbs_reader *r)
-{
-	memset(b, 0, sizeof *b);
-	b->r = r;
-	b->chunk = BULK_BYTES / r->hdr.record_size;
-	if (b->chunk < 1)
-		b->chunk = 1;
-}
-
-/* Up to max (<= b->chunk) records into buf; r->index counts them.  0 at the
- * end of the stream. */
-static size_t
-bulk_read(struct bulk_reader *b, unsigned char *buf, size_t max)
-{
-	struct mbs_reader *r = b->r;
-	size_t rs = r->hdr.record_size;
-	if (r->at_end)
-		return 0;
-	if (b->short_read) {
-		if (b->read_errno) {
-			errno = b->read_errno;
-			mb_die("%s: read error:", r->name);
-		}
-		if (b->partial) {
-			if (r->hdr.count >= 0)
-				mb_die("%s: record %lld of %lld truncated", r->name,
-					(long long)r->index + 1, (long long)r->hdr.count);
-			mb_die("%s: record %lld truncated", r->name, (long long)r->index + 1);
-		}
-		if (r->hdr.count >= 0)
-			mb_die("%s: stream ends after %lld of %lld records", r->name,
-				(long long)r->index, (long long)r->hdr.count);
-		r->at_end = 1;
-		return 0;
-	}
-	if (r->hdr.count >= 0) {
-		int64_t left = r->hdr.count - r->index;
-		if (left <= 0) {
-			r->at_end = 1;
-			return 0;
-		}
-		if ((uint64_t)left < max)
-			max = (size_t)left;
-	}
-	size_t got = fread(buf, 1, max * rs, r->fp);
-	size_t n = got / rs;
-	r->index += (int64_t)n;
-	if (got < max * rs) {
-		b->short_read = 1;
-		b->partial = got % rs != 0;
-		b->read_errno = ferror(r->fp) ? (errno ? errno : EIO) : 0;
-		if (n == 0)
-			return bulk_read(b, buf, max);
-	}
-	return n;
-}
 
 /* Only rep (and frame) of each matching vector is needed: the table is read
  * as a stream, a chunk at a time, and the vectors dropped, so 864k
@@ -198,20 +130,23 @@ load_tables(struct maps *m, const struct mbs_table *reps, struct mbs_table *matc
 					i + 1);
 	}
 	struct mbs_reader *rd = mbs_open(match->name);
-	const struct mbs_field *rf = mbs_need_field(&rd->hdr, "rep", 1, rd->name);
-	const struct mbs_field *ff = mbs_find_field(&rd->hdr, "frame") >= 0
-		? mbs_need_field(&rd->hdr, "frame", 9, rd->name)
+	const struct mbs_header *mh = mbs_reader_header(rd);
+	const char *mname = mbs_reader_name(rd);
+	const struct mbs_field *rf = mbs_need_field(mh, "rep", 1, mname);
+	const struct mbs_field *ff = mbs_find_field(mh, "frame") >= 0
+		? mbs_need_field(mh, "frame", 9, mname)
 		: NULL;
 	int64_t present = mbs_count_present(rd);
-	size_t cap = present > 0 ? (size_t)present : 0, rs = rd->hdr.record_size, n;
-	struct bulk_reader b;
-	bulk_init(&b, rd);
-	unsigned char *buf = mb_mallocarray(b.chunk, rs);
+	size_t cap = present > 0 ? (size_t)present : 0, rs = mh->record_size, n;
+	size_t chunk = BULK_BYTES / rs;
+	if (chunk < 1)
+		chunk = 1;
+	unsigned char *buf = mb_mallocarray(chunk, rs);
 	m->ref = cap ? mb_bigarray(cap, sizeof *m->ref) : NULL;
 	m->framed = ff != NULL;
 	m->nmatch = 0;
-	while ((n = bulk_read(&b, buf, b.chunk))) {
-		int64_t first = rd->index - (int64_t)n;
+	while ((n = mbs_read_chunk(rd, buf, chunk))) {
+		int64_t first = mbs_reader_index(rd) - (int64_t)n;
 		if (m->nmatch + n > cap) {
 			cap = cap * 2 > m->nmatch + n ? cap * 2 : m->nmatch + n + 1024;
 			m->ref = mb_reallocarray(m->ref, cap, sizeof *m->ref);
@@ -223,14 +158,13 @@ load_tables(struct maps *m, const struct mbs_table *reps, struct mbs_table *matc
 			mbs_get_i64(rf, rec, &r);
 			if (r < 0 || (uint64_t)r >= m->nreps)
 				mb_die("%s: record %zu: rep %lld is not a record of %s (%zu)",
-					rd->name, i + 1, (long long)r, reps->name, m->nreps);
+					mname, i + 1, (long long)r, reps->name, m->nreps);
 			m->ref[i].rep = (int32_t)r;
 			if (ff) {
 				mbs_get_f32(ff, rec, m->ref[i].frame);
-				if (mbs_nonfinite(ff, rec) || bad_frame(m->ref[i].frame)) {
-					rd->index = first + (int64_t)j + 1;
-					mbs_die_record(rd, "frame is not a rotation");
-				}
+				if (mbs_nonfinite(ff, rec) || bad_frame(m->ref[i].frame))
+					mbs_die_record_at(rd, first + (int64_t)j + 1,
+						"frame is not a rotation");
 			} else {
 				memcpy(m->ref[i].frame, identity, sizeof identity);
 			}
@@ -238,10 +172,10 @@ load_tables(struct maps *m, const struct mbs_table *reps, struct mbs_table *matc
 	}
 	free(buf);
 	if (!m->nmatch)
-		mb_die("%s: no matching vectors", rd->name);
+		mb_die("%s: no matching vectors", mname);
 	/* the header is all the rest needs (it is nested in the output) */
 	mbs_header_free(&match->hdr);
-	mbs_header_copy(&match->hdr, &rd->hdr);
+	mbs_header_copy(&match->hdr, mh);
 	mbs_close(rd);
 }
 
@@ -253,13 +187,7 @@ output_header(struct maps *m, const struct mbs_header *in, const char *src, cons
 {
 	static const char *const dropped[] = { "key", "ukey", "rep", "rho_d", "c_s", "frame",
 		"normal", "tangent" };
-	if (!in->width || !in->height)
-		mb_die("%s: not a spatial stream (no WIDTH and HEIGHT)", src);
-	m->nbr = mbs_need_field(in, "nbr", 0, src);
-	m->w = mbs_need_field(in, "w", m->nbr->count, src);
-	if (m->nbr->count > 1024)
-		mb_die("%s: %zu neighbours a texel; at most 1024", src, m->nbr->count);
-	m->k = (int)m->nbr->count;
+	m->k = mb_slot_fields(in, "nbr", "neighbours", src, &m->nbr, &m->w);
 	mbs_header_derive(&m->out, in);
 	for (size_t d = 0; d < sizeof dropped / sizeof *dropped; d++) {
 		int f = mbs_find_field(&m->out, dropped[d]);
@@ -603,8 +531,8 @@ prefetch_refs(const struct maps *m, const unsigned char *rec)
 
 /* One texel: its svbrdf.mbs record and pixels, at x in the rows. */
 static void
-texel(const struct maps *m, struct mbs_reader *r, const char *match_name, int free_sum,
-	const unsigned char *rec, struct texel_scratch *sc, void *const *rows, long x)
+texel(const struct maps *m, const struct mbs_reader *r, int64_t index, const char *match_name,
+	int free_sum, const unsigned char *rec, struct texel_scratch *sc, void *const *rows, long x)
 {
 	float *const *row = (float *const *)rows;
 	unsigned char *orec = (unsigned char *)rows[OUT_SVBRDF] + (size_t)x * m->out.record_size;
@@ -617,7 +545,8 @@ texel(const struct maps *m, struct mbs_reader *r, const char *match_name, int fr
 							  : (int)sc->nbr64[s];
 	const char *msg = mb_weights_check(k, sc->nbr, sc->w, m->nmatch, free_sum);
 	if (msg)
-		mbs_die_record(r, "%s (nbr against %s's %zu records)", msg, match_name, m->nmatch);
+		mbs_die_record_at(
+			r, index, "%s (nbr against %s's %zu records)", msg, match_name, m->nmatch);
 	double rho[3] = { 0 }, cs[3] = { 0 };
 	float *wp = row[MAP_WEIGHTS] ? row[MAP_WEIGHTS] + (size_t)x * 2 * mk : NULL;
 	for (int s = 0; s < k; s++) {
@@ -639,7 +568,7 @@ texel(const struct maps *m, struct mbs_reader *r, const char *match_name, int fr
 		csf[c] = (float)cs[c];
 	}
 	for (int i = 0; i < m->npass; i++) {
-		const struct mbs_field *fi = &r->hdr.fields[m->pass_in[i]];
+		const struct mbs_field *fi = &mbs_reader_header(r)->fields[m->pass_in[i]];
 		memcpy(orec + m->out.fields[m->pass_out[i]].offset, rec + fi->offset, fi->size);
 	}
 	if (m->framed) {
@@ -681,15 +610,17 @@ run(const struct options *o)
 	mbs_header_init(&match->hdr);
 	load_tables(&m, reps, match);
 	struct mbs_reader *r = mbs_open("-");
-	output_header(&m, &r->hdr, r->name, o, reps, match);
-	long width = r->hdr.width, height = r->hdr.height;
-	int free_sum = mb_weights_free_sum(&r->hdr);
-	if (r->hdr.count >= 0 && r->hdr.count != (int64_t)width * height)
-		mb_die("%s: COUNT=%lld but WIDTH x HEIGHT = %ld", r->name, (long long)r->hdr.count,
+	const struct mbs_header *in = mbs_reader_header(r);
+	const char *name = mbs_reader_name(r);
+	output_header(&m, in, name, o, reps, match);
+	long width = in->width, height = in->height;
+	int free_sum = mb_weights_free_sum(in);
+	if (in->count >= 0 && in->count != (int64_t)width * height)
+		mb_die("%s: COUNT=%lld but WIDTH x HEIGHT = %ld", name, (long long)in->count,
 			width * height);
 	m.out.count = (int64_t)width * height;
 	if (width > MB_IMAGE_MAX_DIM || height > MB_IMAGE_MAX_DIM)
-		mb_die("%s: %ldx%ld texels is larger than an image may be", r->name, width, height);
+		mb_die("%s: %ldx%ld texels is larger than an image may be", name, width, height);
 
 	make_dir(o->dir);
 	char *svbrdf_path = join(o->dir, "svbrdf.mbs"), *reps_path = join(o->dir, "reps.mbs");
@@ -733,28 +664,28 @@ run(const struct options *o)
 		.w = mb_mallocarray((size_t)k + 1, sizeof(float)),
 		.fslots = m.framed ? mb_mallocarray(9 * (size_t)k + 1, sizeof(float)) : NULL,
 	};
-	struct bulk_reader b;
-	bulk_init(&b, r);
-	size_t rs = r->hdr.record_size;
-	unsigned char *buf = mb_mallocarray(b.chunk, rs);
+	size_t rs = in->record_size, chunk = BULK_BYTES / rs;
+	if (chunk < 1)
+		chunk = 1;
+	unsigned char *buf = mb_mallocarray(chunk, rs);
 	int64_t total = (int64_t)width * height, done = 0;
 	void *const *row = NULL;
 	struct mb_progress *pr = mb_progress_new("texels", total);
 	while (done < total) {
-		size_t want = (uint64_t)(total - done) < b.chunk ? (size_t)(total - done) : b.chunk;
-		size_t n = bulk_read(&b, buf, want);
+		size_t want = (uint64_t)(total - done) < chunk ? (size_t)(total - done) : chunk;
+		size_t n = mbs_read_chunk(r, buf, want);
 		if (!n)
-			mb_die("%s: stream ends after %lld of %ld texels", r->name,
-				(long long)r->index, width * height);
-		int64_t first = r->index - (int64_t)n;
+			mb_die("%s: stream ends after %lld of %ld texels", name,
+				(long long)mbs_reader_index(r), width * height);
+		int64_t first = mbs_reader_index(r) - (int64_t)n;
 		for (size_t j = 0; j < n; j++, done++) {
 			long y = (long)(done / width), x = (long)(done % width);
 			if (j + PREFETCH_AHEAD < n)
 				prefetch_refs(&m, buf + (j + PREFETCH_AHEAD) * rs);
 			if (x == 0)
 				row = row_slot(&wr, y);
-			r->index = first + (int64_t)j + 1; /* for mbs_die_record */
-			texel(&m, r, o->match, free_sum, buf + j * rs, &sc, row, x);
+			texel(&m, r, first + (int64_t)j + 1, o->match, free_sum, buf + j * rs, &sc,
+				row, x);
 			if (x == width - 1) {
 				row_done(&wr, y);
 				mb_progress_step(pr, width);
@@ -764,7 +695,7 @@ run(const struct options *o)
 	mb_progress_end(pr);
 	free(buf);
 	if (mbs_read(r))
-		mb_die("%s: more records than WIDTH x HEIGHT = %ld", r->name, width * height);
+		mb_die("%s: more records than WIDTH x HEIGHT = %ld", name, width * height);
 	stop_writers(&wr);
 	/* the table last: a failed run leaves no complete-looking directory */
 	copy_reps(reps, reps_path);

@@ -14,6 +14,7 @@
 #include "photo/mb-camera.h"
 #include "la/mb-la.h"
 #include "boot/mb-proj.h"
+#include "boot/mb-transport.h"
 
 static const char usage[] = "mb-proj [-r [-v x,y,z] | -C camera [-t tiles]] [-j threads] svd.mbs "
 			    "[keys.mbs | reps.mbs [refs.mbs]]";
@@ -40,59 +41,38 @@ struct options {
 enum { KEY_BLOCK = 1024, KEY_SUB = 64, REP_SUB = 16, REP_BLOCK_MAX = 256 };
 #define REP_BLOCK_BYTES (64u << 20) /* raw representative records held at once */
 
-/* ---- a fork-join pool over the sub-blocks of one block ---- */
+/* ---- the sub-blocks of one block on mb_run_blocks, each told its worker
+ * (the index of the per-thread buffers it uses) ---- */
 
-struct pool {
+struct indexed_job {
 	void (*task)(void *ctx, size_t sub, int worker);
 	void *ctx;
-	size_t nsub;
-	atomic_size_t next;
-};
-struct worker_arg {
-	struct pool *pool;
-	int id;
+	atomic_int workers;
+	int id[MB_MAX_THREADS];
 };
 
 static void *
-worker_main(void *v)
+take_worker(void *v)
 {
-	struct worker_arg *a = v;
-	size_t s;
-	while ((s = atomic_fetch_add(&a->pool->next, 1)) < a->pool->nsub)
-		a->pool->task(a->pool->ctx, s, a->id);
-	return NULL;
+	struct indexed_job *j = v;
+	int w = atomic_fetch_add(&j->workers, 1);
+	j->id[w] = w;
+	return &j->id[w];
+}
+
+static void
+run_indexed(void *v, int block, void *worker)
+{
+	struct indexed_job *j = v;
+	j->task(j->ctx, (size_t)block, *(int *)worker);
 }
 
 static void
 run_parallel(int threads, size_t nsub, void (*task)(void *, size_t, int), void *ctx)
 {
-	struct pool pool = { task, ctx, nsub, 0 };
-	pthread_t tid[64];
-	struct worker_arg arg[64];
-	int n = threads < (int)nsub ? threads : (int)nsub;
-
-	if (n <= 1) {
-		for (size_t s = 0; s < nsub; s++)
-			task(ctx, s, 0);
-		return;
-	}
-	for (int t = 0; t < n; t++) {
-		arg[t] = (struct worker_arg){ &pool, t };
-		if (pthread_create(&tid[t], NULL, worker_main, &arg[t]))
-			mb_die("cannot start a thread:");
-	}
-	for (int t = 0; t < n; t++)
-		pthread_join(tid[t], NULL);
-}
-
-/* "name: record I of N: why", as mbs_die_record words it */
-static _Noreturn void
-die_rep(const struct mbs_reader *rd, int64_t index, const char *why)
-{
-	if (rd->hdr.count >= 0)
-		mb_die("%s: record %lld of %lld: %s", rd->name, (long long)index + 1,
-			(long long)rd->hdr.count, why);
-	mb_die("%s: record %lld: %s", rd->name, (long long)index + 1, why);
+	struct indexed_job j = { task, ctx, 0, { 0 } };
+	struct mb_blocks b = { (int)nsub, run_indexed, take_worker, NULL, &j };
+	mb_run_blocks(&b, threads < (int)nsub ? threads : (int)nsub);
 }
 
 /* VIEW of a stream must be the svd's o* when the stream names one. */
@@ -110,257 +90,6 @@ check_view(
 				svdname);
 }
 
-/* ---- view transport: keys seen from each texel's own view, carried to o* ----
- *
- * The paper takes one view o* for every texel (sec. 4.2); a camera at a
- * finite distance sees texel x along its own o(x), a few degrees off o*
- * across a sample, which moves a sharp highlight within the key.  The key
- * of x is r = R b_x(o(x), .); the matching vectors are V b_p(o*, .).  With
- * -C, mb-proj projects a sample of the representatives at a grid of views
- * over the sample (the centres of tiles x tiles tiles) as well as at o*,
- * and fits, per grid view and channel, the linear map A that takes the
- * uniform matching vectors at that view to those at o* (ridge-regularised
- * least squares over the representatives, toward the identity).  A texel's uniform key
- * (eq. 9) is then multiplied by the map of its own position, interpolated
- * bilinearly between the grid views (extrapolated linearly at the borders):
- * keys and matching vectors meet at o*, and one matching table serves the
- * whole sample.  The map is linear because a texel's BRDF is a combination
- * of representatives (eq. 5) and so is its key.
- */
-enum { FIT_MAX = 1024 }; /* representatives the maps are fitted on */
-#define FIT_EPS 1e-9     /* relative cut-off of the fit's pseudo-inverse */
-/* the ridge, relative to the mean variance of the representatives' vectors:
- * on mb-synth's photo session 1e-6 let the photos' noise through the weakly
- * spanned directions (BRDF error 1.30 x that of BRDF-level keys), 1e-3 gave
- * 1.13 x, 1e-2 1.14 x */
-#define FIT_RIDGE 1e-3
-
-struct transport {
-	int tiles, width, height;
-	double centre[3], sample[2];
-	double *map;       /* tiles^2 blocks, each the channels' rank x rank maps */
-	size_t block;      /* doubles per grid view: sum of rank^2 */
-	double fit_err;    /* worst relative residual of the fits */
-	double spread_deg; /* largest angle of a texel's view from o* */
-};
-
-struct view_job {
-	const struct mb_proj *p; /* one per view, differing in view only */
-	int nviews;
-	const struct mb_reps *reps;
-	const size_t *pick; /* nfit representative indices */
-	size_t nfit;
-	struct mb_brdf **brdf;  /* one REP_SUB set a worker */
-	float **slices;         /* one a worker */
-	struct mb_lightset *ls; /* nviews a worker */
-	float *match;           /* nviews x nfit x DIM */
-};
-
-static void
-view_task(void *v, size_t sub, int worker)
-{
-	struct view_job *b = v;
-	size_t first = sub * REP_SUB, m = b->nfit - first < REP_SUB ? b->nfit - first : REP_SUB;
-	size_t ni = (size_t)b->p[0].ni, dim = (size_t)b->p[0].dim;
-	for (size_t i = 0; i < m; i++)
-		mb_reps_get(b->reps, b->pick[first + i], &b->brdf[worker][i]);
-	for (int w = 0; w < b->nviews; w++) {
-		for (size_t i = 0; i < m; i++)
-			mb_lightset_eval(&b->ls[(size_t)worker * b->nviews + w],
-				&b->brdf[worker][i], NULL, b->slices[worker] + i * ni, m * ni);
-		mb_proj_match(&b->p[w], m, b->slices[worker],
-			b->match + ((size_t)w * b->nfit + first) * dim);
-	}
-}
-
-/* the unit view of sample position (u, v) in [0,1]^2 */
-static void
-texel_view(const struct transport *t, double u, double v, double o[3])
-{
-	double x[3] = { (u - 0.5) * t->sample[0], (v - 0.5) * t->sample[1], 0 }, n = 0;
-	for (int k = 0; k < 3; k++) {
-		o[k] = t->centre[k] - x[k];
-		n += o[k] * o[k];
-	}
-	for (int k = 0; k < 3; k++)
-		o[k] /= sqrt(n);
-}
-
-static void
-make_transport(struct transport *t, const struct options *o, const struct mb_proj *p,
-	const char *repsname, int width, int height)
-{
-	struct mb_camera cam;
-	struct mb_reps reps;
-	int g = o->tiles, nviews = g * g + 1;
-	size_t ni = (size_t)p->ni, dim = (size_t)p->dim;
-
-	mb_camera_load(o->camera, &cam);
-	for (int k = 0; k < 3; k++)
-		if (!(fabs(cam.view[k] - p->view[k]) <= 1e-6))
-			mb_die("%s: its view %.9g,%.9g,%.9g is not o* of the svd", o->camera,
-				cam.view[0], cam.view[1], cam.view[2]);
-	memset(t, 0, sizeof *t);
-	t->tiles = g;
-	t->width = width;
-	t->height = height;
-	memcpy(t->centre, cam.centre, sizeof t->centre);
-	memcpy(t->sample, cam.sample, sizeof t->sample);
-	for (int c = 0; c < 3; c++)
-		t->block += (size_t)p->rank[c] * p->rank[c];
-
-	mb_reps_load(&reps, repsname);
-	size_t nfit = reps.n < FIT_MAX ? reps.n : FIT_MAX;
-	size_t *pick = mb_mallocarray(nfit, sizeof *pick);
-	for (size_t i = 0; i < nfit; i++) /* evenly spaced through the table */
-		pick[i] = i * reps.n / nfit;
-
-	/* view 0 is o*, view 1 + a + g b the centre of tile (a, b) */
-	struct mb_proj *pv = mb_mallocarray((size_t)nviews, sizeof *pv);
-	for (int w = 0; w < nviews; w++) {
-		pv[w] = *p;
-		if (w > 0)
-			texel_view(t, ((w - 1) % g + 0.5) / g, ((w - 1) / g + 0.5) / g, pv[w].view);
-	}
-	struct view_job b = { pv, nviews, &reps, pick, nfit, NULL, NULL, NULL, NULL };
-	b.brdf = mb_calloc((size_t)o->threads, sizeof *b.brdf);
-	b.slices = mb_calloc((size_t)o->threads, sizeof *b.slices);
-	b.ls = mb_calloc((size_t)o->threads * nviews, sizeof *b.ls);
-	for (int w = 0; w < o->threads; w++) {
-		b.brdf[w] = mb_calloc(REP_SUB, sizeof **b.brdf);
-		for (int i = 0; i < REP_SUB; i++)
-			mb_brdf_init(&b.brdf[w][i], reps.f.ndf_res);
-		b.slices[w] = mb_mallocarray((size_t)REP_SUB * 3, ni * sizeof(float));
-		for (int v = 0; v < nviews; v++)
-			mb_proj_lightset(&pv[v], &b.ls[(size_t)w * nviews + v]);
-	}
-	b.match = mb_mallocarray((size_t)nviews * nfit, dim * sizeof(float));
-	run_parallel(o->threads, (nfit + REP_SUB - 1) / REP_SUB, view_task, &b);
-
-	/* the maps: per grid view and channel A = (Y X^T) (X X^T)^+ */
-	t->map = mb_calloc((size_t)g * g, t->block * sizeof *t->map);
-	int rmax = 0;
-	for (int c = 0; c < 3; c++)
-		rmax = p->rank[c] > rmax ? p->rank[c] : rmax;
-	size_t rm = (size_t)rmax;
-	double *x = mb_mallocarray(nfit * rm, sizeof *x), *y = mb_mallocarray(nfit * rm, sizeof *y);
-	double *xx = mb_mallocarray(rm * rm, sizeof *xx), *yx = mb_mallocarray(rm * rm, sizeof *yx);
-	double *inv = mb_mallocarray(rm * rm, sizeof *inv),
-	       *ax = mb_mallocarray(nfit * rm, sizeof *ax);
-	for (int w = 1; w < nviews; w++) {
-		double *a = t->map + (size_t)(w - 1) * t->block;
-		for (int c = 0; c < 3; c++) {
-			int r = p->rank[c];
-			double res = 0, tot = 0;
-			if (r == 0)
-				continue;
-			for (size_t i = 0; i < nfit; i++)
-				for (int e = 0; e < r; e++) {
-					x[i * r + e] = b.match[((size_t)w * nfit + i) * dim +
-						p->off[c] + e];
-					y[i * r + e] = b.match[i * dim + p->off[c] + e];
-				}
-			/* A = I + D, D = (Y - X) X^T (X X^T + lambda I)^-1: a ridge
-			 * toward no change, so that directions the representatives
-			 * hardly span are left alone rather than amplified */
-			for (size_t k = 0; k < nfit * (size_t)r; k++)
-				ax[k] = y[k] - x[k];
-			mb_dgemm(1, 0, r, r, (int)nfit, 1, x, r, x, r, 0, xx, r);
-			mb_dgemm(1, 0, r, r, (int)nfit, 1, ax, r, x, r, 0, yx, r);
-			double tr = 0;
-			for (int e = 0; e < r; e++)
-				tr += xx[e * r + e];
-			for (int e = 0; e < r; e++)
-				xx[e * r + e] += FIT_RIDGE * tr / r;
-			if (mb_pinv_sym(r, xx, inv, FIT_EPS) <= 0)
-				mb_die("%s: the view transport's fit failed", repsname);
-			mb_dgemm(0, 0, r, r, r, 1, yx, r, inv, r, 0, a, r);
-			for (int e = 0; e < r; e++)
-				a[e * r + e] += 1;
-			/* residual of the fit: rows of X A^T against Y */
-			mb_dgemm(0, 1, (int)nfit, r, r, 1, x, r, a, r, 0, ax, r);
-			for (size_t k = 0; k < nfit * (size_t)r; k++) {
-				res += (ax[k] - y[k]) * (ax[k] - y[k]);
-				tot += y[k] * y[k];
-			}
-			if (tot > 0 && sqrt(res / tot) > t->fit_err)
-				t->fit_err = sqrt(res / tot);
-			a += (size_t)r * r;
-		}
-	}
-	for (int k = 0; k < 4; k++) {
-		double ov[3];
-		texel_view(t, k & 1, k >> 1, ov);
-		double d = ov[0] * p->view[0] + ov[1] * p->view[1] + ov[2] * p->view[2];
-		double ang = acos(fmax(-1, fmin(1, d))) * 180 / MB_PI;
-		if (ang > t->spread_deg)
-			t->spread_deg = ang;
-	}
-	free(x);
-	free(y);
-	free(xx);
-	free(yx);
-	free(inv);
-	free(ax);
-	for (int w = 0; w < o->threads; w++) {
-		for (int i = 0; i < REP_SUB; i++)
-			mb_brdf_free(&b.brdf[w][i]);
-		free(b.brdf[w]);
-		free(b.slices[w]);
-	}
-	for (size_t k = 0; k < (size_t)o->threads * nviews; k++)
-		mb_lightset_free(&b.ls[k]);
-	free(b.brdf);
-	free(b.slices);
-	free(b.ls);
-	free(b.match);
-	free(pv);
-	free(pick);
-	mb_reps_free(&reps);
-}
-
-/* ukey (DIM, at the texel's view) := the bilinear blend of the grid's maps
- * at texel index t, applied to it; work: 2 DIM + block doubles */
-static void
-transport_apply(
-	const struct transport *t, const struct mb_proj *p, size_t texel, float *ukey, double *work)
-{
-	int g = t->tiles;
-	double u = ((double)(texel % (size_t)t->width) + 0.5) / t->width * g - 0.5;
-	double v = ((double)(texel / (size_t)t->width) + 0.5) / t->height * g - 0.5;
-	int a0 = g > 1 ? (int)fmin(fmax(floor(u), 0), g - 2) : 0;
-	int b0 = g > 1 ? (int)fmin(fmax(floor(v), 0), g - 2) : 0;
-	double fu = g > 1 ? u - a0 : 0, fv = g > 1 ? v - b0 : 0;
-	double *m = work;
-	const double *corner[4];
-	double wt[4] = { (1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv };
-	int nc = g > 1 ? 4 : 1;
-	for (int k = 0; k < nc; k++)
-		corner[k] = t->map + (size_t)((b0 + (k >> 1)) * g + a0 + (k & 1)) * t->block;
-	if (nc == 1)
-		wt[0] = 1;
-	for (size_t e = 0; e < t->block; e++) {
-		double s = 0;
-		for (int k = 0; k < nc; k++)
-			s += wt[k] * corner[k][e];
-		m[e] = s;
-	}
-	double *in = m + t->block;
-	for (int e = 0; e < p->dim; e++)
-		in[e] = ukey[e];
-	const double *a = m;
-	for (int c = 0; c < 3; c++) {
-		int r = p->rank[c];
-		for (int i = 0; i < r; i++) {
-			double s = 0;
-			for (int j = 0; j < r; j++)
-				s += a[(size_t)i * r + j] * in[p->off[c] + j];
-			ukey[p->off[c] + i] = (float)s;
-		}
-		a += (size_t)r * r;
-	}
-}
-
 /* ---- uniform keys (eq. 9) ---- */
 
 struct key_block {
@@ -368,8 +97,8 @@ struct key_block {
 	size_t m;
 	float *keys, *ukeys;
 	double **work;
-	const struct transport *tr; /* NULL: keys at o* */
-	size_t base;                /* texel index of the block's first record */
+	const struct mb_transport *tr; /* NULL: keys at o* */
+	size_t base;                   /* texel index of the block's first record */
 	double **twork;
 };
 
@@ -382,7 +111,7 @@ key_task(void *v, size_t sub, int worker)
 		b->ukeys + first * (size_t)b->p->dim, b->work[worker]);
 	if (b->tr)
 		for (size_t i = 0; i < m; i++)
-			transport_apply(b->tr, b->p, b->base + first + i,
+			mb_transport_apply(b->tr, b->p, b->base + first + i,
 				b->ukeys + (first + i) * (size_t)b->p->dim, b->twork[worker]);
 }
 
@@ -390,9 +119,10 @@ static void
 project_keys(const struct options *o, const struct mb_proj *p, const struct mbs_table *svd)
 {
 	struct mbs_reader *rd = mbs_open(o->input);
+	const char *name = mbs_reader_name(rd);
 	size_t n3 = 3 * (size_t)p->n, dim = (size_t)p->dim;
 	struct key_block b = { p, 0, NULL, NULL, NULL, NULL, 0, NULL };
-	struct transport tr;
+	struct mb_transport tr;
 	int have_tr = 0;
 
 	b.keys = mb_mallocarray((size_t)KEY_BLOCK * n3, sizeof(float));
@@ -401,34 +131,33 @@ project_keys(const struct options *o, const struct mb_proj *p, const struct mbs_
 	for (int t = 0; t < o->threads; t++)
 		b.work[t] = mb_mallocarray(mb_proj_ukey_work_size(p, KEY_SUB), sizeof(double));
 	do {
-		const struct mbs_header *in = &rd->hdr;
-		long long n = mbs_need_int(in, "N", 1, 1 << 20, rd->name);
+		const struct mbs_header *in = mbs_reader_header(rd);
+		long long n = mbs_need_int(in, "N", 1, 1 << 20, name);
 		if (n != p->n)
-			mb_die("%s: N=%lld keys, but %s is for N=%d", rd->name, n, svd->name, p->n);
-		const struct mbs_field *kf = mbs_need_field(in, "key", n3, rd->name);
-		check_view(in, p, rd->name, svd->name);
+			mb_die("%s: N=%lld keys, but %s is for N=%d", name, n, svd->name, p->n);
+		const struct mbs_field *kf = mbs_need_field(in, "key", n3, name);
+		check_view(in, p, name, svd->name);
 		if (mbs_get(in, "LIGHT_RES") &&
-			mbs_need_int(in, "LIGHT_RES", 1, MB_LIGHT_RES_MAX, rd->name) !=
-				p->light_res)
-			mb_die("%s: LIGHT_RES=%s, but %s is for LIGHT_RES=%d", rd->name,
+			mbs_need_int(in, "LIGHT_RES", 1, MB_LIGHT_RES_MAX, name) != p->light_res)
+			mb_die("%s: LIGHT_RES=%s, but %s is for LIGHT_RES=%d", name,
 				mbs_get(in, "LIGHT_RES"), svd->name, p->light_res);
 		if (mbs_find_field(in, "ukey") >= 0)
-			mb_die("%s: already has a field 'ukey'", rd->name);
+			mb_die("%s: already has a field 'ukey'", name);
 		if (o->camera) {
 			if (in->width <= 0 || in->height <= 0)
 				mb_die("%s: not a spatial stream (-C needs each texel's position)",
-					rd->name);
+					name);
 			if (!have_tr) {
-				make_transport(
-					&tr, o, p, o->reps_file, (int)in->width, (int)in->height);
+				mb_transport_make(&tr, p, o->camera, o->reps_file, o->tiles,
+					(int)in->width, (int)in->height, o->threads);
 				have_tr = 1;
 				b.tr = &tr;
 				b.twork = mb_mallocarray((size_t)o->threads, sizeof *b.twork);
 				for (int t = 0; t < o->threads; t++)
 					b.twork[t] = mb_mallocarray(
-						tr.block + 2 * dim, sizeof(double));
+						mb_transport_work_size(&tr, p), sizeof(double));
 			} else if (in->width != tr.width || in->height != tr.height)
-				mb_die("%s: streams of different sizes (-C)", rd->name);
+				mb_die("%s: streams of different sizes (-C)", name);
 		}
 		b.base = 0;
 
@@ -466,7 +195,7 @@ project_keys(const struct options *o, const struct mb_proj *p, const struct mbs_
 			mb_progress_step(pr, (int64_t)b.m);
 			b.base += b.m;
 			if (have_tr && b.base > (size_t)tr.width * tr.height)
-				mb_die("%s: more records than WIDTH x HEIGHT", rd->name);
+				mb_die("%s: more records than WIDTH x HEIGHT", name);
 		}
 		mb_progress_end(pr);
 		mbs_end_stream(w);
@@ -480,7 +209,7 @@ project_keys(const struct options *o, const struct mb_proj *p, const struct mbs_
 		for (int t = 0; t < o->threads; t++)
 			free(b.twork[t]);
 		free(b.twork);
-		free(tr.map);
+		mb_transport_free(&tr);
 	}
 	free(b.keys);
 	free(b.ukeys);
@@ -574,14 +303,15 @@ static void
 project_reps(const struct options *o, const struct mb_proj *p, const struct mbs_table *svd)
 {
 	struct mbs_reader *rd = mbs_open(o->input);
-	const struct mbs_header *in = &rd->hdr;
+	const struct mbs_header *in = mbs_reader_header(rd);
+	const char *name = mbs_reader_name(rd);
 	struct mb_brdf_fields bf;
 	struct mbs_header out;
 	size_t ni = (size_t)p->ni, dim = (size_t)p->dim;
 
 	/* (a representative is a whole 4D BRDF: a VIEW of its own, if any, is
 	 * not o* and is not checked) */
-	mb_brdf_find_fields(&bf, in, rd->name);
+	mb_brdf_find_fields(&bf, in, name);
 	match_header(&out, in, svd, p);
 
 	/* which input field feeds each passed-through output field */
@@ -613,7 +343,7 @@ project_reps(const struct options *o, const struct mb_proj *p, const struct mbs_
 	}
 	unsigned char *orec = mb_calloc(1, out.record_size);
 	struct mbs_writer *w = mbs_create("-", &out);
-	struct mb_progress *pr = mb_progress_new("representatives", rd->hdr.count);
+	struct mb_progress *pr = mb_progress_new("representatives", in->count);
 	int64_t index = 0;
 	const void *rec = (const void *)1;
 	while (rec) {
@@ -625,12 +355,13 @@ project_reps(const struct options *o, const struct mb_proj *p, const struct mbs_
 			const unsigned char *r = raw + i * insize;
 			const float *mv = b.match + i * dim;
 			if (index > INT32_MAX)
-				mb_die("%s: more than %d representatives", rd->name, INT32_MAX);
+				mb_die("%s: more than %d representatives", name, INT32_MAX);
 			if (b.err[i])
-				die_rep(rd, index, b.err[i]);
+				mbs_die_record_at(rd, index + 1, "%s", b.err[i]);
 			for (size_t q = 0; q < dim; q++)
 				if (!isfinite(mv[q]))
-					die_rep(rd, index, "non-finite matching vector");
+					mbs_die_record_at(
+						rd, index + 1, "non-finite matching vector");
 			for (size_t f = 0; f < npass; f++)
 				memcpy(orec + out.fields[f].offset, r + src[f]->offset,
 					src[f]->size);
@@ -643,7 +374,7 @@ project_reps(const struct options *o, const struct mb_proj *p, const struct mbs_
 	}
 	mb_progress_end(pr);
 	if (mbs_next_stream(rd))
-		mb_die("%s: more than one stream (join them with mb-cat -j)", rd->name);
+		mb_die("%s: more than one stream (join them with mb-cat -j)", name);
 	mbs_finish(w);
 
 	for (int t = 0; t < o->threads; t++) {
@@ -746,7 +477,28 @@ by_base(const void *a, const void *b)
 	return x < y ? -1 : x > y;
 }
 
-/* the pool of run_parallel, started in the background */
+/* a pool over the sub-blocks of one block, started in the background */
+struct pool {
+	void (*task)(void *ctx, size_t sub, int worker);
+	void *ctx;
+	size_t nsub;
+	atomic_size_t next;
+};
+struct worker_arg {
+	struct pool *pool;
+	int id;
+};
+
+static void *
+worker_main(void *v)
+{
+	struct worker_arg *a = v;
+	size_t s;
+	while ((s = atomic_fetch_add(&a->pool->next, 1)) < a->pool->nsub)
+		a->pool->task(a->pool->ctx, s, a->id);
+	return NULL;
+}
+
 struct background {
 	struct pool pool;
 	pthread_t tid[64];
@@ -795,7 +547,7 @@ read_refs(struct ref_io *io, struct ref_block *b)
 {
 	const void *rec;
 	b->m = 0;
-	b->first = io->rd->index;
+	b->first = mbs_reader_index(io->rd);
 	while (b->m < REF_BLOCK && (rec = mbs_read(io->rd))) {
 		int64_t r;
 		float fr[9];
@@ -837,7 +589,7 @@ write_refs(struct ref_io *io, const struct ref_block *b)
 		const float *mv = b->match + b->pos[i] * io->dim;
 		for (size_t q = 0; q < io->dim; q++)
 			if (!isfinite(mv[q]))
-				die_rep(io->rd, b->first + (int64_t)i,
+				mbs_die_record_at(io->rd, b->first + (int64_t)i + 1,
 					"non-finite matching vector");
 		for (size_t f = 0; f < io->npass; f++)
 			memcpy(io->orec + io->out.fields[f].offset, r + io->src[f]->offset,
@@ -857,14 +609,14 @@ project_refs(const struct options *o, const struct mb_proj *p, const struct mbs_
 	io.p = p;
 	io.rd = mbs_open(strcmp(o->refs, "-") == 0 ? NULL : o->refs);
 	io.reps = &reps;
-	const struct mbs_header *in = &io.rd->hdr;
-	io.repf = mbs_need_field(in, "rep", 1, io.rd->name);
-	io.framef = mbs_need_field(in, "frame", 9, io.rd->name);
+	const struct mbs_header *in = mbs_reader_header(io.rd);
+	io.repf = mbs_need_field(in, "rep", 1, mbs_reader_name(io.rd));
+	io.framef = mbs_need_field(in, "frame", 9, mbs_reader_name(io.rd));
 	size_t ni = (size_t)p->ni, dim = (size_t)p->dim;
 	const char *nr = mbs_get(in, "NREPS");
 	long long nreps;
 	if (nr && (mb_str_int(nr, 0, (long long)1 << 40, &nreps) || (size_t)nreps != reps.n))
-		mb_die("%s: NREPS=%s but %s has %zu representatives", io.rd->name, nr,
+		mb_die("%s: NREPS=%s but %s has %zu representatives", mbs_reader_name(io.rd), nr,
 			reps.table->name, reps.n);
 
 	/* every base once */
@@ -914,7 +666,7 @@ project_refs(const struct options *o, const struct mb_proj *p, const struct mbs_
 	}
 	io.orec = mb_calloc(1, io.out.record_size);
 	io.w = mbs_create("-", &io.out);
-	io.pr = mb_progress_new("references", io.rd->hdr.count);
+	io.pr = mb_progress_new("references", in->count);
 	struct background bg;
 	struct ref_block *cur = &blk[0], *prev = &blk[1], *next = &blk[2];
 	read_refs(&io, cur);
@@ -933,7 +685,8 @@ project_refs(const struct options *o, const struct mb_proj *p, const struct mbs_
 	write_refs(&io, prev);
 	mb_progress_end(io.pr);
 	if (mbs_next_stream(io.rd))
-		mb_die("%s: more than one stream (join them with mb-cat -j)", io.rd->name);
+		mb_die("%s: more than one stream (join them with mb-cat -j)",
+			mbs_reader_name(io.rd));
 	mbs_finish(io.w);
 
 	for (int t = 0; t < o->threads; t++) {
@@ -961,75 +714,91 @@ project_refs(const struct options *o, const struct mb_proj *p, const struct mbs_
 	mb_reps_free(&reps);
 }
 
-int
-main(int argc, char **argv)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
-	struct options o = { .threads = 2, .tiles = 8 };
 	int ch, tiles_given = 0;
 
-	mb_init(argc, argv, usage);
-	/* records of several kilobytes: one write(2) per megabyte, not per record */
-	static char outbuf[1 << 20];
-	setvbuf(stdout, outbuf, _IOFBF, sizeof outbuf);
+	o->threads = 2;
+	o->tiles = 8;
 	while ((ch = getopt(argc, argv, "rv:C:t:j:")) != -1) {
 		switch (ch) {
-		case 'r': o.reps = 1; break;
+		case 'r': o->reps = 1; break;
 		case 'v':
-			if (mb_opt_reals(optarg, o.view, 3, -1, 1, "-v") != 3)
+			if (mb_opt_reals(optarg, o->view, 3, -1, 1, "-v") != 3)
 				mb_usage_error("-v: expected a direction x,y,z");
-			o.has_view = 1;
-			o.view_arg = optarg;
+			o->has_view = 1;
+			o->view_arg = optarg;
 			break;
-		case 'C': o.camera = optarg; break;
+		case 'C': o->camera = optarg; break;
 		case 't':
-			o.tiles = (int)mb_opt_int(optarg, 1, 64, "-t");
+			o->tiles = (int)mb_opt_int(optarg, 1, 64, "-t");
 			tiles_given = 1;
 			break;
-		case 'j': o.threads = mb_opt_threads(optarg); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
 		default: mb_usage();
 		}
 	}
 	if (optind >= argc)
 		mb_usage_error("no svd.mbs");
-	if (argc - optind > 3 || (!o.reps && argc - optind > 2))
+	if (argc - optind > 3 || (!o->reps && argc - optind > 2))
 		mb_usage_error("too many files");
-	o.svd = argv[optind];
-	o.input = optind + 1 < argc ? argv[optind + 1] : NULL;
-	o.refs = optind + 2 < argc ? argv[optind + 2] : NULL;
-	if (o.refs && strcmp(o.input, "-") == 0)
+	o->svd = argv[optind];
+	o->input = optind + 1 < argc ? argv[optind + 1] : NULL;
+	o->refs = optind + 2 < argc ? argv[optind + 2] : NULL;
+	if (o->refs && strcmp(o->input, "-") == 0)
 		mb_usage_error("reps.mbs must be a file when references are given");
-	if (o.has_view && !o.reps)
+	if (o->has_view && !o->reps)
 		mb_usage_error("-v needs -r (keys are measured, not projected, at a view)");
-	if (tiles_given && !o.camera)
+	if (tiles_given && !o->camera)
 		mb_usage_error("-t needs -C");
-	if (o.camera && o.reps)
+	if (o->camera && o->reps)
 		mb_usage_error("-C and -r conflict (-C carries keys to o*)");
-	if (o.camera) {
+	if (o->camera) {
 		/* mb-proj -C camera svd.mbs reps.mbs < keys.mbs */
-		if (!o.input)
+		if (!o->input)
 			mb_usage_error("-C needs reps.mbs after svd.mbs (the keys come on stdin)");
-		if (strcmp(o.input, "-") == 0)
+		if (strcmp(o->input, "-") == 0)
 			mb_usage_error("reps.mbs must be a file with -C");
-		o.reps_file = o.input;
-		o.input = NULL;
+		o->reps_file = o->input;
+		o->input = NULL;
 	}
-	if (strcmp(o.svd, "-") == 0)
+	if (strcmp(o->svd, "-") == 0)
 		mb_usage_error("svd.mbs must be a file (stdin carries the %s)",
-			o.reps ? "representatives" : "keys");
+			o->reps ? "representatives" : "keys");
+}
+
+/* o* of the svd, or the view of -v */
+static void
+set_proj_view(const struct options *o, struct mb_proj *p)
+{
+	if (!o->has_view)
+		return;
+	double n = sqrt(
+		o->view[0] * o->view[0] + o->view[1] * o->view[1] + o->view[2] * o->view[2]);
+	if (!(n > 0.5 && n < 1.5) || !(o->view[2] > 0))
+		mb_usage_error("-v: %s is not a direction above the horizon", o->view_arg);
+	for (int k = 0; k < 3; k++)
+		p->view[k] = o->view[k] / n;
+}
+
+int
+main(int argc, char **argv)
+{
+	struct options o = { 0 };
+
+	mb_init(argc, argv, usage);
+	/* records of several kilobytes: one write(2) per megabyte, not per record */
+	static char outbuf[1 << 20];
+	setvbuf(stdout, outbuf, _IOFBF, sizeof outbuf);
+	parse_options(argc, argv, &o);
 	/* each sub-block is one single-threaded BLAS call (see above) */
 	mb_blas_threads(1);
 
 	struct mbs_table *svd = mbs_load_table(o.svd);
 	struct mb_proj p;
 	mb_proj_load(&p, svd);
-	if (o.has_view) {
-		double n = sqrt(
-			o.view[0] * o.view[0] + o.view[1] * o.view[1] + o.view[2] * o.view[2]);
-		if (!(n > 0.5 && n < 1.5) || !(o.view[2] > 0))
-			mb_usage_error("-v: %s is not a direction above the horizon", o.view_arg);
-		for (int k = 0; k < 3; k++)
-			p.view[k] = o.view[k] / n;
-	}
+	set_proj_view(&o, &p);
 	if (o.refs)
 		project_refs(&o, &p, svd);
 	else if (o.reps)

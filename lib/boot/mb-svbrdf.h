@@ -54,6 +54,13 @@ struct mb_svbrdf_fields {
 /* 1 when the header's LLE key names a method whose weights need not sum to
  * 1 (nnls, the Lawrence et al. style global fit). */
 int mb_weights_free_sum(const struct mbs_header *h);
+/* The slots of a spatial stream of texels (an SVBRDF's rep, mb-lle's nbr):
+ * the index field `index` and its weights w f32, k of each (at most 1024);
+ * returns k.  Dies "src: ..." when either is missing, their sizes differ,
+ * k is too large ("src: 2000 <what> a texel; at most 1024") or the stream
+ * is not spatial. */
+int mb_slot_fields(const struct mbs_header *h, const char *index, const char *what, const char *src,
+	const struct mbs_field **fi, const struct mbs_field **fw);
 /* Dies "src: ..." when rep or w is missing, their sizes differ, or the
  * stream is not spatial. */
 void mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h, const char *src);

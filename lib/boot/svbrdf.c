@@ -40,16 +40,23 @@ mb_reps_get(const struct mb_reps *r, size_t i, struct mb_brdf *b)
 		mb_die("%s: record %zu: %s", r->table->name, i + 1, msg);
 }
 
-void
-mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h, const char *src)
+int
+mb_slot_fields(const struct mbs_header *h, const char *index, const char *what, const char *src,
+	const struct mbs_field **fi, const struct mbs_field **fw)
 {
 	if (!h->width || !h->height)
 		mb_die("%s: not a spatial stream (no WIDTH and HEIGHT)", src);
-	f->rep = mbs_need_field(h, "rep", 0, src);
-	f->w = mbs_need_field(h, "w", f->rep->count, src);
-	if (f->rep->count > 1024)
-		mb_die("%s: %zu representative slots a texel; at most 1024", src, f->rep->count);
-	f->k = (int)f->rep->count;
+	*fi = mbs_need_field(h, index, 0, src);
+	*fw = mbs_need_field(h, "w", (*fi)->count, src);
+	if ((*fi)->count > 1024)
+		mb_die("%s: %zu %s a texel; at most 1024", src, (*fi)->count, what);
+	return (int)(*fi)->count;
+}
+
+void
+mb_svbrdf_find_fields(struct mb_svbrdf_fields *f, const struct mbs_header *h, const char *src)
+{
+	f->k = mb_slot_fields(h, "rep", "representative slots", src, &f->rep, &f->w);
 	f->free_sum = mb_weights_free_sum(h);
 	f->frame = mbs_find_field(h, "frame") >= 0
 		? mbs_need_field(h, "frame", 9 * (size_t)f->k, src)

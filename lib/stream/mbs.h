@@ -112,7 +112,9 @@ void mbs_put_i64(const struct mbs_field *f, void *rec, const int64_t *src);
 /* Elements of a float field that are NaN or infinite (0 for integer fields). */
 size_t mbs_nonfinite(const struct mbs_field *f, const void *rec);
 
-/* ---- reading ---- */
+/* ---- reading ----
+ * A tool reads a reader only through the functions below (the struct is
+ * here for them and for the library's tables, not for tools to write). */
 struct mbs_reader {
 	FILE *fp;
 	char *name;            /* for messages: the path, or "stdin" */
@@ -122,6 +124,9 @@ struct mbs_reader {
 	int nstream;           /* streams opened so far, 1 for the first */
 	int at_end;            /* the current stream has ended */
 	char *iobuf;           /* a file's stdio buffer, NULL for stdin */
+	int pending;           /* mbs_read_chunk: a short read to report next */
+	int pending_partial;   /* ... it stopped inside a record */
+	int pending_errno;     /* ... on a read error (errno then), else 0 */
 };
 
 /* Opens path ("-" or NULL: stdin) and reads the first header; dies on error. */
@@ -137,7 +142,19 @@ int mbs_next_stream(struct mbs_reader *r);
  * bytes), in one read: the count read, 0 when the stream has ended.  Dies
  * like mbs_read on a short record or a stream shorter than its COUNT. */
 size_t mbs_read_records(struct mbs_reader *r, void *buf, size_t max);
+/*
+ * Like mbs_read_records, but an input that ends or fails inside the chunk
+ * is reported (with the same messages) on the next call, after the caller
+ * has seen, and checked, the complete records before it.  max records of
+ * the current stream at most; 0 when it has ended.
+ */
+size_t mbs_read_chunk(struct mbs_reader *r, void *buf, size_t max);
 void mbs_close(struct mbs_reader *r);
+/* The header of the current stream, the name for messages (the path, or
+ * "stdin"), and the records read from the current stream so far. */
+const struct mbs_header *mbs_reader_header(const struct mbs_reader *r);
+const char *mbs_reader_name(const struct mbs_reader *r);
+int64_t mbs_reader_index(const struct mbs_reader *r);
 /* The declared COUNT when the input is a regular file that holds at least
  * that many records after the current position, else -1: a count one may
  * allocate for before reading. */
@@ -145,6 +162,10 @@ int64_t mbs_count_present(const struct mbs_reader *r);
 /* Dies with "name: record I: message" (I counted from 1). */
 _Noreturn void mbs_die_record(const struct mbs_reader *r, const char *fmt, ...)
 	__attribute__((format(printf, 2, 3)));
+/* The same for record `index` (counted from 1) of the current stream, one
+ * read earlier than the last (in a block or a chunk). */
+_Noreturn void mbs_die_record_at(const struct mbs_reader *r, int64_t index, const char *fmt, ...)
+	__attribute__((format(printf, 3, 4)));
 
 /* A table: a whole stream held in memory, for tools that need random access
  * (matching vectors, representatives).  Only the first stream of the file. */

@@ -54,6 +54,7 @@ read_header_or_die(struct mbs_reader *r, int first)
 	r->nstream++;
 	r->index = 0;
 	r->at_end = 0;
+	r->pending = 0;
 	free(r->rec);
 	r->rec = mb_malloc(r->hdr.record_size);
 }
@@ -78,29 +79,88 @@ mbs_open(const char *path)
 	return r;
 }
 
+static _Noreturn void
+die_record(const struct mbs_reader *r, int64_t index, const char *fmt, va_list ap)
+{
+	char msg[512];
+	vsnprintf(msg, sizeof msg, fmt, ap);
+	if (r->hdr.count >= 0)
+		mb_die("%s: record %lld of %lld: %s", r->name, (long long)index,
+			(long long)r->hdr.count, msg);
+	mb_die("%s: record %lld: %s", r->name, (long long)index, msg);
+}
+
 void
 mbs_die_record(const struct mbs_reader *r, const char *fmt, ...)
 {
-	char msg[512];
 	va_list ap;
 	va_start(ap, fmt);
-	vsnprintf(msg, sizeof msg, fmt, ap);
-	va_end(ap);
-	if (r->hdr.count >= 0)
-		mb_die("%s: record %lld of %lld: %s", r->name, (long long)r->index,
-			(long long)r->hdr.count, msg);
-	mb_die("%s: record %lld: %s", r->name, (long long)r->index, msg);
+	die_record(r, r->index, fmt, ap);
+}
+
+void
+mbs_die_record_at(const struct mbs_reader *r, int64_t index, const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	die_record(r, index, fmt, ap);
+}
+
+const struct mbs_header *
+mbs_reader_header(const struct mbs_reader *r)
+{
+	return &r->hdr;
+}
+
+const char *
+mbs_reader_name(const struct mbs_reader *r)
+{
+	return r->name;
+}
+
+int64_t
+mbs_reader_index(const struct mbs_reader *r)
+{
+	return r->index;
+}
+
+/* A read that stopped short after r->index complete records: inside a
+ * record, or at a record boundary before the declared COUNT. */
+static _Noreturn void
+die_short(const struct mbs_reader *r, int partial)
+{
+	if (partial) {
+		if (r->hdr.count >= 0)
+			mb_die("%s: record %lld of %lld truncated", r->name,
+				(long long)r->index + 1, (long long)r->hdr.count);
+		mb_die("%s: record %lld truncated", r->name, (long long)r->index + 1);
+	}
+	mb_die("%s: stream ends after %lld of %lld records", r->name, (long long)r->index,
+		(long long)r->hdr.count);
+}
+
+/* want, capped at the records the current stream still declares; 0, and
+ * the stream ended, when it declares no more */
+static size_t
+records_left(struct mbs_reader *r, size_t want)
+{
+	if (r->hdr.count >= 0) {
+		int64_t left = r->hdr.count - r->index;
+		if (left <= 0) {
+			r->at_end = 1;
+			return 0;
+		}
+		if ((uint64_t)left < (uint64_t)want)
+			want = (size_t)left;
+	}
+	return want;
 }
 
 const void *
 mbs_read(struct mbs_reader *r)
 {
-	if (r->at_end)
+	if (r->at_end || records_left(r, 1) == 0)
 		return NULL;
-	if (r->hdr.count >= 0 && r->index >= r->hdr.count) {
-		r->at_end = 1;
-		return NULL;
-	}
 	size_t got = fread(r->rec, 1, r->hdr.record_size, r->fp);
 	if (got == r->hdr.record_size) {
 		r->index++;
@@ -112,30 +172,15 @@ mbs_read(struct mbs_reader *r)
 		r->at_end = 1;
 		return NULL;
 	}
-	if (got == 0)
-		mb_die("%s: stream ends after %lld of %lld records", r->name, (long long)r->index,
-			(long long)r->hdr.count);
-	if (r->hdr.count >= 0)
-		mb_die("%s: record %lld of %lld truncated", r->name, (long long)r->index + 1,
-			(long long)r->hdr.count);
-	mb_die("%s: record %lld truncated", r->name, (long long)r->index + 1);
+	die_short(r, got != 0);
 }
 
 size_t
 mbs_read_records(struct mbs_reader *r, void *buf, size_t max)
 {
-	size_t rs = r->hdr.record_size, want = max, got, bytes;
-	if (r->at_end || max == 0)
+	size_t rs = r->hdr.record_size, want, got, bytes;
+	if (r->at_end || max == 0 || (want = records_left(r, max)) == 0)
 		return 0;
-	if (r->hdr.count >= 0) {
-		int64_t left = r->hdr.count - r->index;
-		if (left <= 0) {
-			r->at_end = 1;
-			return 0;
-		}
-		if ((uint64_t)left < (uint64_t)want)
-			want = (size_t)left;
-	}
 	if (rs == 0) {
 		r->index += (int64_t)want;
 		return want;
@@ -150,16 +195,43 @@ mbs_read_records(struct mbs_reader *r, void *buf, size_t max)
 	if (ferror(r->fp))
 		mb_die("%s: read error:", r->name);
 	r->index += (int64_t)got;
-	if (bytes % rs) {
-		if (r->hdr.count >= 0)
-			mb_die("%s: record %lld of %lld truncated", r->name,
-				(long long)r->index + 1, (long long)r->hdr.count);
-		mb_die("%s: record %lld truncated", r->name, (long long)r->index + 1);
-	}
-	if (r->hdr.count >= 0)
-		mb_die("%s: stream ends after %lld of %lld records", r->name, (long long)r->index,
-			(long long)r->hdr.count);
+	if (bytes % rs || r->hdr.count >= 0)
+		die_short(r, bytes % rs != 0);
 	r->at_end = 1;
+	return got;
+}
+
+size_t
+mbs_read_chunk(struct mbs_reader *r, void *buf, size_t max)
+{
+	size_t rs = r->hdr.record_size, want;
+	if (r->at_end || max == 0)
+		return 0;
+	if (r->pending) {
+		if (r->pending_errno) {
+			errno = r->pending_errno;
+			mb_die("%s: read error:", r->name);
+		}
+		if (r->pending_partial || r->hdr.count >= 0)
+			die_short(r, r->pending_partial);
+		r->at_end = 1;
+		return 0;
+	}
+	if ((want = records_left(r, max)) == 0)
+		return 0;
+	if (rs == 0) {
+		r->index += (int64_t)want;
+		return want;
+	}
+	size_t bytes = fread(buf, 1, want * rs, r->fp), got = bytes / rs;
+	r->index += (int64_t)got;
+	if (bytes < want * rs) {
+		r->pending = 1;
+		r->pending_partial = bytes % rs != 0;
+		r->pending_errno = ferror(r->fp) ? (errno ? errno : EIO) : 0;
+		if (got == 0)
+			return mbs_read_chunk(r, buf, max);
+	}
 	return got;
 }
 
