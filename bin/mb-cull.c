@@ -5,7 +5,6 @@
  */
 #include <math.h>
 #include <stdio.h>
-#include <time.h>
 #include <stdlib.h>
 #include <unistd.h>
 
@@ -30,31 +29,31 @@ struct options {
 static void
 parse_options(int argc, char **argv, struct options *o)
 {
+	static const struct options defaults = { .fraction = 0.1,
+		.no = MB_BRDFVEC_NO,
+		.ni = MB_BRDFVEC_NI,
+		.threads = 2,
+		.k = 16,
+		.search = -1,
+		.checks = 256 };
 	int c;
 
-	o->fraction = 0.1;
-	o->no = MB_BRDFVEC_NO;
-	o->ni = MB_BRDFVEC_NI;
-	o->threads = 2;
-	o->verbose = 0;
-	o->k = 16;
-	o->search = -1;
-	o->checks = 256;
+	*o = defaults;
 	while ((c = getopt(argc, argv, "e:b:j:vk:xac:")) != -1)
 		switch (c) {
-		case 'k': o->k = (int)mb_opt_int(optarg, 1, 1024, "-k"); break;
-		case 'x': o->search = MB_KNN_EXACT; break;
-		case 'a': o->search = MB_KNN_FOREST; break;
-		case 'c': o->checks = (int)mb_opt_int(optarg, 1, 1 << 24, "-c"); break;
 		case 'e': o->fraction = mb_opt_real(optarg, 0, 100, "-e"); break;
 		case 'b': mb_bvtable_parse_res(optarg, &o->no, &o->ni); break;
 		case 'j': o->threads = mb_opt_threads(optarg); break;
 		case 'v': o->verbose = 1; break;
+		case 'k': o->k = (int)mb_opt_int(optarg, 1, 1024, "-k"); break;
+		case 'x': o->search = MB_KNN_EXACT; break;
+		case 'a': o->search = MB_KNN_FOREST; break;
+		case 'c': o->checks = (int)mb_opt_int(optarg, 1, 1 << 24, "-c"); break;
 		default: mb_usage();
 		}
-	if (argc - optind > 1)
+	if (optind < argc - 1)
 		mb_usage_error("one input at most");
-	o->input = optind < argc ? argv[optind] : "-";
+	o->input = optind == argc ? "-" : argv[optind];
 }
 
 /*
@@ -63,14 +62,6 @@ parse_options(int argc, char **argv, struct options *o)
  * The first of a cluster of near-duplicates therefore survives, and the
  * result depends only on the order and the distances.
  */
-static double
-seconds(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
 static size_t
 cull(const struct mb_bvtable *t, double eps, unsigned char *keep)
 {
@@ -106,7 +97,7 @@ cull_matches(const struct options *o, struct mbs_table *t)
 	const struct mbs_field *mf = mbs_need_field(&t->hdr, "match", 0, t->name);
 	size_t n = t->n, dim = mf->count;
 	int k = o->k + 1 < (int)n ? o->k + 1 : (int)n; /* + itself */
-	double t0 = seconds();
+	double t0 = mb_monotonic();
 
 	if (n == 0)
 		mb_die("%s: no matching vectors", t->name);
@@ -177,7 +168,7 @@ cull_matches(const struct options *o, struct mbs_table *t)
 		fprintf(stderr,
 			"%s: kept %zu of %zu matching vectors; eps %.6g = %g x mean "
 			"nearest-neighbour distance %.6g; %.3g s\n",
-			mb_progname(), nkept, n, eps, o->fraction, mean_nn, seconds() - t0);
+			mb_progname(), nkept, n, eps, o->fraction, mean_nn, mb_monotonic() - t0);
 	mbs_finish(w);
 	mbs_header_free(&h);
 	free(nbr);
@@ -210,11 +201,11 @@ main(int argc, char **argv)
 		mbs_free_table(reps);
 		return 0;
 	}
-	t0 = seconds();
+	t0 = mb_monotonic();
 	mb_bvtable_brdfvec(&bv, reps, o.no, o.ni, o.threads);
-	t1 = seconds();
+	t1 = mb_monotonic();
 	mb_bvtable_distances(&bv, o.threads);
-	t2 = seconds();
+	t2 = mb_monotonic();
 	mb_bvtable_drop_vectors(&bv);
 	mean_nn = mb_bvtable_mean_knn_dist(&bv, 1);
 	eps = o.fraction * mean_nn;

@@ -21,6 +21,9 @@ static const char usage[] = "mb-hdr [-r response] [-l low] [-s high] [-c respons
 struct options {
 	const char *response, *calibrate, *times, *list, *out;
 	double low, high, lambda;
+	int tiff; /* TIFF brackets, not a frame stream */
+	int nfiles;
+	char **files;
 };
 
 /* Samples for the response recovery: nexp values per candidate pixel. */
@@ -134,8 +137,9 @@ static void
 frames_mode(const struct options *o, const char *path)
 {
 	struct mbs_reader *rd = mbs_open(path);
+	const struct mbs_header *in = mbs_reader_header(rd);
 	struct mb_framestream f;
-	mb_framestream_find(&f, &rd->hdr, rd->name);
+	mb_framestream_find(&f, in, mbs_reader_name(rd));
 	struct mb_response resp;
 	load_response(o, f.bits, &resp);
 	struct mb_merger mg;
@@ -146,7 +150,7 @@ frames_mode(const struct options *o, const char *path)
 	int *pass_in = NULL, *pass_out = NULL, npass = 0;
 	const struct mbs_field *orad = NULL, *oflags = NULL;
 	if (!o->calibrate) {
-		mbs_header_derive(&oh, &rd->hdr);
+		mbs_header_derive(&oh, in);
 		for (const char *k = "exposure"; k; k = !strcmp(k, "exposure") ? "sequence"
 				: !strcmp(k, "sequence")                       ? "pixels"
 									       : NULL)
@@ -162,9 +166,9 @@ frames_mode(const struct options *o, const char *path)
 		pass_in = mb_mallocarray(oh.nfields, sizeof *pass_in);
 		pass_out = mb_mallocarray(oh.nfields, sizeof *pass_out);
 		for (size_t k = 0; k < oh.nfields; k++) {
-			int in = mbs_find_field(&rd->hdr, oh.fields[k].name);
-			if (in >= 0) {
-				pass_in[npass] = in;
+			int fi = mbs_find_field(in, oh.fields[k].name);
+			if (fi >= 0) {
+				pass_in[npass] = fi;
 				pass_out[npass++] = (int)k;
 			}
 		}
@@ -174,7 +178,7 @@ frames_mode(const struct options *o, const char *path)
 	struct group g = { 0 };
 	for (int j = 0; j < MAX_BRACKET; j++)
 		g.pix[j] = mb_mallocarray(f.npix, sizeof(uint16_t));
-	g.first = mb_malloc(rd->hdr.record_size);
+	g.first = mb_malloc(in->record_size);
 	unsigned char *orec = w ? mb_calloc(1, oh.record_size) : NULL;
 	float *rad = mb_mallocarray(f.npix, sizeof *rad);
 	uint8_t *flags = mb_malloc(f.npix);
@@ -198,7 +202,7 @@ frames_mode(const struct options *o, const char *path)
 				memset(orec, 0, oh.record_size);
 				for (int k = 0; k < npass; k++)
 					memcpy(orec + oh.fields[pass_out[k]].offset,
-						g.first + rd->hdr.fields[pass_in[k]].offset,
+						g.first + in->fields[pass_in[k]].offset,
 						oh.fields[pass_out[k]].size);
 				mbs_put_f32(orad, orec, rad);
 				memcpy(orec + oflags->offset, flags, f.npix);
@@ -219,7 +223,7 @@ frames_mode(const struct options *o, const char *path)
 		if (g.n == 0) {
 			g.point = (int)pt;
 			g.led = (int)led;
-			memcpy(g.first, rec, rd->hdr.record_size);
+			memcpy(g.first, rec, in->record_size);
 		}
 		g.t[g.n] = t;
 		mbs_get_f64(f.pixels, rec, tmp);
@@ -416,46 +420,58 @@ tiff_mode(const struct options *o, int n, char **names)
 	}
 }
 
-int
-main(int argc, char **argv)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
-	struct options o = { .low = 0.005, .high = 0.98, .lambda = 20 };
 	int c;
-	mb_init(argc, argv, usage);
+	o->low = 0.005;
+	o->high = 0.98;
+	o->lambda = 20;
 	while ((c = getopt(argc, argv, "r:l:s:c:L:e:E:o:")) != -1) {
 		switch (c) {
-		case 'r': o.response = optarg; break;
-		case 'l': o.low = mb_opt_real(optarg, 0, 0.5, "-l"); break;
-		case 's': o.high = mb_opt_real(optarg, 0.5, 1, "-s"); break;
-		case 'c': o.calibrate = optarg; break;
-		case 'L': o.lambda = mb_opt_real(optarg, 0, 1e6, "-L"); break;
-		case 'e': o.times = optarg; break;
-		case 'E': o.list = optarg; break;
-		case 'o': o.out = optarg; break;
+		case 'r': o->response = optarg; break;
+		case 'l': o->low = mb_opt_real(optarg, 0, 0.5, "-l"); break;
+		case 's': o->high = mb_opt_real(optarg, 0.5, 1, "-s"); break;
+		case 'c': o->calibrate = optarg; break;
+		case 'L': o->lambda = mb_opt_real(optarg, 0, 1e6, "-L"); break;
+		case 'e': o->times = optarg; break;
+		case 'E': o->list = optarg; break;
+		case 'o': o->out = optarg; break;
 		default: mb_usage();
 		}
 	}
-	int nfiles = argc - optind;
-	if (o.calibrate && o.response)
+	o->nfiles = argc - optind;
+	o->files = argv + optind;
+	if (o->calibrate && o->response)
 		mb_usage_error("-c and -r conflict");
-	if (o.times && o.list)
+	if (o->times && o->list)
 		mb_usage_error("-e and -E conflict");
-	int tiff = o.list || o.times || nfiles > 1 ||
-		(nfiles == 1 && strcmp(argv[optind], "-") &&
-			mb_image_format_of(argv[optind]) == MB_IMG_TIFF);
-	if (tiff) {
-		if (o.list && nfiles)
+	/* TIFF brackets, or a frame stream */
+	o->tiff = o->list || o->times || o->nfiles > 1 ||
+		(o->nfiles == 1 && strcmp(o->files[0], "-") &&
+			mb_image_format_of(o->files[0]) == MB_IMG_TIFF);
+	if (o->tiff) {
+		if (o->list && o->nfiles)
 			mb_usage_error("-E names the images; no file arguments");
-		if (!o.list && nfiles == 0)
+		if (!o->list && o->nfiles == 0)
 			mb_usage_error("no images");
-		if (o.out && o.calibrate)
+		if (o->out && o->calibrate)
 			mb_usage_error("-c writes a response, not an image (-o)");
-		tiff_mode(&o, nfiles, argv + optind);
-	} else {
-		if (o.out)
-			mb_usage_error("-o is for TIFF brackets; frame streams go to stdout");
-		frames_mode(&o, nfiles ? argv[optind] : "-");
+	} else if (o->out) {
+		mb_usage_error("-o is for TIFF brackets; frame streams go to stdout");
 	}
+}
+
+int
+main(int argc, char **argv)
+{
+	struct options o = { 0 };
+	mb_init(argc, argv, usage);
+	parse_options(argc, argv, &o);
+	if (o.tiff)
+		tiff_mode(&o, o.nfiles, o.files);
+	else
+		frames_mode(&o, o.nfiles ? o.files[0] : "-");
 	if (o.calibrate || o.out)
 		mb_close_stdout(); /* else mbs_finish closed it */
 	return 0;

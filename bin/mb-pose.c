@@ -40,105 +40,125 @@ view_spread(const struct mb_camera *c)
 	return worst;
 }
 
-int
-main(int argc, char **argv)
-{
-	struct mb_camera cam;
-	const char *out = NULL, *image = NULL, *known = NULL;
-	double focal = 0, sensor = 22.5, fpx = 0, size[2] = { 0, 0 }, dims[2] = { 0, 0 };
-	double pp[2], corners[8], ball[3];
-	int have_pp = 0, have_corners = 0, have_ball = 0, c;
-	const char *err;
+struct options {
+	const char *out, *image, *known;             /* -o -I -K */
+	double focal, sensor, fpx, size[2], dims[2]; /* -f -x -F -s -i */
+	double pp[2], corners[8], ball[3];           /* -p -c -b */
+	int have_pp, have_corners, have_ball;
+};
 
-	mb_init(argc, argv, usage);
+static void
+parse_options(int argc, char **argv, struct options *o)
+{
+	int c;
+	o->sensor = 22.5;
 	while ((c = getopt(argc, argv, "f:x:F:i:I:p:s:K:b:c:o:")) != -1) {
 		switch (c) {
-		case 'f': focal = mb_opt_real(optarg, 0.1, 1e5, "-f"); break;
-		case 'x': sensor = mb_opt_real(optarg, 0.1, 1e4, "-x"); break;
-		case 'F': fpx = mb_opt_real(optarg, 1, 1e7, "-F"); break;
+		case 'f': o->focal = mb_opt_real(optarg, 0.1, 1e5, "-f"); break;
+		case 'x': o->sensor = mb_opt_real(optarg, 0.1, 1e4, "-x"); break;
+		case 'F': o->fpx = mb_opt_real(optarg, 1, 1e7, "-F"); break;
 		case 'i':
-			if (mb_opt_reals(optarg, dims, 2, 1, MB_IMAGE_MAX_DIM, "-i") != 2 ||
-				dims[0] != floor(dims[0]) || dims[1] != floor(dims[1]))
+			if (mb_opt_reals(optarg, o->dims, 2, 1, MB_IMAGE_MAX_DIM, "-i") != 2 ||
+				o->dims[0] != floor(o->dims[0]) || o->dims[1] != floor(o->dims[1]))
 				mb_usage_error("-i: expected width,height in pixels");
 			break;
-		case 'I': image = optarg; break;
+		case 'I': o->image = optarg; break;
 		case 'p':
-			if (mb_opt_reals(optarg, pp, 2, -1e7, 1e7, "-p") != 2)
+			if (mb_opt_reals(optarg, o->pp, 2, -1e7, 1e7, "-p") != 2)
 				mb_usage_error("-p: expected cx,cy");
-			have_pp = 1;
+			o->have_pp = 1;
 			break;
 		case 's':
-			if (mb_opt_reals(optarg, size, 2, 1e-6, 1e6, "-s") != 2)
+			if (mb_opt_reals(optarg, o->size, 2, 1e-6, 1e6, "-s") != 2)
 				mb_usage_error("-s: expected width,height in metres");
 			break;
-		case 'K': known = optarg; break;
+		case 'K': o->known = optarg; break;
 		case 'b':
-			if (mb_opt_reals(optarg, ball, 3, -1e7, 1e7, "-b") != 3 || !(ball[2] > 0))
+			if (mb_opt_reals(optarg, o->ball, 3, -1e7, 1e7, "-b") != 3 ||
+				!(o->ball[2] > 0))
 				mb_usage_error("-b: expected cx,cy,r with r > 0");
-			have_ball = 1;
+			o->have_ball = 1;
 			break;
 		case 'c':
-			if (mb_opt_reals(optarg, corners, 8, -1e9, 1e9, "-c") != 8)
+			if (mb_opt_reals(optarg, o->corners, 8, -1e9, 1e9, "-c") != 8)
 				mb_usage_error(
 					"-c: expected 8 numbers, the four corners x,y in order");
-			have_corners = 1;
+			o->have_corners = 1;
 			break;
-		case 'o': out = optarg; break;
+		case 'o': o->out = optarg; break;
 		default: mb_usage();
 		}
 	}
 	if (optind != argc)
 		mb_usage_error("unexpected argument '%s'", argv[optind]);
-	if (!have_corners)
+	if (!o->have_corners)
 		mb_usage_error("no corners (-c)");
+}
 
-	memset(&cam, 0, sizeof cam);
-	if (known) {
-		/* intrinsics and sample size of an earlier calibration */
-		mb_camera_load(known, &cam);
-		if (size[0] > 0) {
-			cam.sample[0] = size[0];
-			cam.sample[1] = size[1];
+/* Intrinsics and sample size: of an earlier calibration (-K), else from
+ * the options. */
+static void
+intrinsics(struct options *o, struct mb_camera *cam)
+{
+	memset(cam, 0, sizeof *cam);
+	if (o->known) {
+		mb_camera_load(o->known, cam);
+		if (o->size[0] > 0) {
+			cam->sample[0] = o->size[0];
+			cam->sample[1] = o->size[1];
 		}
-		if (!have_ball && cam.has_ball) {
-			memcpy(ball, cam.ball, sizeof ball);
-			have_ball = 1;
+		if (!o->have_ball && cam->has_ball) {
+			memcpy(o->ball, cam->ball, sizeof o->ball);
+			o->have_ball = 1;
 		}
-		cam.has_ball = cam.has_corners = 0;
-	} else {
-		if (image) {
-			struct mb_image img;
-			mb_image_load(image, &img);
-			dims[0] = img.width;
-			dims[1] = img.height;
-			mb_image_free(&img);
-		}
-		if (!(dims[0] > 0))
-			mb_usage_error("no image size (-i or -I)");
-		if (!(focal > 0) && !(fpx > 0))
-			mb_usage_error("no focal length (-f or -F)");
-		mb_camera_intrinsics(&cam, (int)dims[0], (int)dims[1], focal > 0 ? focal : 1,
-			focal > 0 ? sensor : 1);
-		if (fpx > 0)
-			cam.fx = cam.fy = fpx;
-		cam.sample[0] = size[0] > 0 ? size[0] : 1;
-		cam.sample[1] = size[1] > 0 ? size[1] : 1;
+		cam->has_ball = cam->has_corners = 0;
+		return;
 	}
-	if (have_pp) {
-		cam.cx = pp[0];
-		cam.cy = pp[1];
+	if (o->image) {
+		struct mb_image img;
+		mb_image_load(o->image, &img);
+		o->dims[0] = img.width;
+		o->dims[1] = img.height;
+		mb_image_free(&img);
 	}
-	if ((err = mb_camera_pose(&cam, corners)))
+	if (!(o->dims[0] > 0))
+		mb_usage_error("no image size (-i or -I)");
+	if (!(o->focal > 0) && !(o->fpx > 0))
+		mb_usage_error("no focal length (-f or -F)");
+	mb_camera_intrinsics(cam, (int)o->dims[0], (int)o->dims[1], o->focal > 0 ? o->focal : 1,
+		o->focal > 0 ? o->sensor : 1);
+	if (o->fpx > 0)
+		cam->fx = cam->fy = o->fpx;
+	cam->sample[0] = o->size[0] > 0 ? o->size[0] : 1;
+	cam->sample[1] = o->size[1] > 0 ? o->size[1] : 1;
+}
+
+int
+main(int argc, char **argv)
+{
+	struct options o = { 0 };
+	struct mb_camera cam;
+	const char *err;
+
+	mb_init(argc, argv, usage);
+	parse_options(argc, argv, &o);
+	intrinsics(&o, &cam);
+	if (o.have_pp) {
+		cam.cx = o.pp[0];
+		cam.cy = o.pp[1];
+	}
+	if ((err = mb_camera_pose(&cam, o.corners)))
 		mb_die("-c: %s", err);
-	if (have_ball) {
-		if (ball[0] + ball[2] < 0 || ball[1] + ball[2] < 0 ||
-			ball[0] - ball[2] > cam.width || ball[1] - ball[2] > cam.height)
+	if (o.have_ball) {
+		const double *b = o.ball;
+		if (b[0] + b[2] < 0 || b[1] + b[2] < 0 || b[0] - b[2] > cam.width ||
+			b[1] - b[2] > cam.height)
 			mb_die("-b: the ball is not in the image");
-		memcpy(cam.ball, ball, sizeof ball);
+		memcpy(cam.ball, o.ball, sizeof o.ball);
 		cam.has_ball = 1;
 	}
-	if (out)
-		mb_camera_save(out, &cam, mb_cmdline());
+	if (o.out)
+		mb_camera_save(o.out, &cam, mb_cmdline());
 	printf("o_star %.9g,%.9g,%.9g\n", cam.view[0], cam.view[1], cam.view[2]);
 	printf("view_deg %.6f\n", acos(fmax(-1, fmin(1, cam.view[2]))) * 180 / MB_PI);
 	printf("azimuth_deg %.6f\n", atan2(cam.view[1], cam.view[0]) * 180 / MB_PI);

@@ -26,6 +26,8 @@ struct options {
 	const char *field; /* -f */
 	int count;         /* -n */
 	const char *out;   /* -o */
+	char **inputs;
+	int ninputs;
 };
 
 /* One picture of the layout: linear RGB, rows top to bottom. */
@@ -90,18 +92,19 @@ add_stream(struct panels *ps, const char *path, const struct options *o)
 	if (!o->field)
 		mb_usage_error("%s: a stream needs -f field", path);
 	struct mbs_reader *r = mbs_open(path);
-	const struct mbs_field *f = mbs_need_field(&r->hdr, o->field, 0, r->name);
+	const struct mbs_header *h = mbs_reader_header(r);
+	const char *name = mbs_reader_name(r);
+	const struct mbs_field *f = mbs_need_field(h, o->field, 0, name);
 	size_t n = f->count;
 	float *v = mb_mallocarray(n, sizeof(float));
 	const void *rec;
-	if ((n == 1 || n == 3) && r->hdr.width > 0 && r->hdr.height > 0) {
-		long W = r->hdr.width, H = r->hdr.height;
-		mb_image_check_size(r->name, W, H, 3);
+	if ((n == 1 || n == 3) && h->width > 0 && h->height > 0) {
+		long W = h->width, H = h->height;
+		mb_image_check_size(name, W, H, 3);
 		struct panel *p = new_panel(ps, (int)W, (int)H);
 		for (long i = 0; i < W * H; i++) {
 			if (!(rec = mbs_read(r)))
-				mb_die("%s: stream ends after %ld of %ld texels", r->name, i,
-					W * H);
+				mb_die("%s: stream ends after %ld of %ld texels", name, i, W * H);
 			mbs_get_f32(f, rec, v);
 			for (int c = 0; c < 3; c++)
 				p->rgb[3 * i + c] = v[n == 3 ? c : 0];
@@ -112,7 +115,7 @@ add_stream(struct panels *ps, const char *path, const struct options *o)
 			mb_die("%s: field '%s' has %zu elements: neither a square table nor one or "
 			       "three "
 			       "elements of a spatial stream",
-				r->name, o->field, n);
+				name, o->field, n);
 		int taken = 0;
 		while (taken < o->count && (rec = mbs_read(r))) {
 			struct panel *p = new_panel(ps, (int)side, (int)side);
@@ -122,7 +125,7 @@ add_stream(struct panels *ps, const char *path, const struct options *o)
 			taken++;
 		}
 		if (taken == 0)
-			mb_die("%s: no records", r->name);
+			mb_die("%s: no records", name);
 	}
 	free(v);
 	mbs_close(r);
@@ -311,63 +314,75 @@ layout(const struct panels *ps, const struct options *o)
 	free(col_w);
 }
 
+/* -t: the tone of the name */
+static enum tone
+parse_tone(const char *name)
+{
+	static const char *const names[] = {
+		[TONE_SRGB] = "srgb", [TONE_SIGNED] = "signed", [TONE_LOG] = "log"
+	};
+	for (int t = 0; t < 3; t++)
+		if (strcmp(name, names[t]) == 0)
+			return (enum tone)t;
+	mb_usage_error("-t: '%s' is not srgb, signed or log", name);
+}
+
+static void
+parse_options(int argc, char **argv, struct options *o)
+{
+	int c;
+	o->tone = TONE_SRGB;
+	o->decades = 4;
+	o->gap = 4;
+	o->count = 8;
+	while ((c = getopt(argc, argv, "e:at:d:w:c:g:f:n:o:")) != -1) {
+		switch (c) {
+		case 'e':
+			o->stops = mb_opt_real(optarg, -64, 64, "-e");
+			o->have_stops = 1;
+			break;
+		case 'a': o->autoexp = 1; break;
+		case 't': o->tone = parse_tone(optarg); break;
+		case 'd': o->decades = mb_opt_real(optarg, 0.1, 30, "-d"); break;
+		case 'w': o->width = (int)mb_opt_int(optarg, 1, 16384, "-w"); break;
+		case 'c': o->columns = (int)mb_opt_int(optarg, 1, 1024, "-c"); break;
+		case 'g': o->gap = (int)mb_opt_int(optarg, 0, 256, "-g"); break;
+		case 'f': o->field = optarg; break;
+		case 'n': o->count = (int)mb_opt_int(optarg, 1, 4096, "-n"); break;
+		case 'o': o->out = optarg; break;
+		default: mb_usage();
+		}
+	}
+	if (!o->out)
+		mb_usage_error("-o out.tif is required");
+	enum mb_image_format fmt = mb_image_format_by_name(o->out);
+	if (fmt != MB_IMG_TIFF && fmt != MB_IMG_EXR)
+		mb_usage_error(
+			"-o %s: the output is a TIFF (.tif, .tiff) or an OpenEXR file (.exr)",
+			o->out);
+	if (optind == argc)
+		mb_usage_error("no input");
+	if (o->autoexp && o->have_stops)
+		mb_usage_error("-a and -e exclude each other");
+	if ((o->autoexp || o->have_stops) && o->tone != TONE_SRGB)
+		mb_usage_error("-a and -e apply to -t srgb only");
+	o->inputs = argv + optind;
+	o->ninputs = argc - optind;
+}
+
 int
 main(int argc, char **argv)
 {
 	struct options o = { 0 };
-	int c;
-	o.tone = TONE_SRGB;
-	o.decades = 4;
-	o.gap = 4;
-	o.count = 8;
 	mb_init(argc, argv, usage);
-	while ((c = getopt(argc, argv, "e:at:d:w:c:g:f:n:o:")) != -1) {
-		switch (c) {
-		case 'e':
-			o.stops = mb_opt_real(optarg, -64, 64, "-e");
-			o.have_stops = 1;
-			break;
-		case 'a': o.autoexp = 1; break;
-		case 't':
-			if (strcmp(optarg, "srgb") == 0)
-				o.tone = TONE_SRGB;
-			else if (strcmp(optarg, "signed") == 0)
-				o.tone = TONE_SIGNED;
-			else if (strcmp(optarg, "log") == 0)
-				o.tone = TONE_LOG;
-			else
-				mb_usage_error("-t: '%s' is not srgb, signed or log", optarg);
-			break;
-		case 'd': o.decades = mb_opt_real(optarg, 0.1, 30, "-d"); break;
-		case 'w': o.width = (int)mb_opt_int(optarg, 1, 16384, "-w"); break;
-		case 'c': o.columns = (int)mb_opt_int(optarg, 1, 1024, "-c"); break;
-		case 'g': o.gap = (int)mb_opt_int(optarg, 0, 256, "-g"); break;
-		case 'f': o.field = optarg; break;
-		case 'n': o.count = (int)mb_opt_int(optarg, 1, 4096, "-n"); break;
-		case 'o': o.out = optarg; break;
-		default: mb_usage();
-		}
-	}
-	if (!o.out)
-		mb_usage_error("-o out.tif is required");
-	enum mb_image_format fmt = mb_image_format_by_name(o.out);
-	if (fmt != MB_IMG_TIFF && fmt != MB_IMG_EXR)
-		mb_usage_error(
-			"-o %s: the output is a TIFF (.tif, .tiff) or an OpenEXR file (.exr)",
-			o.out);
-	if (optind == argc)
-		mb_usage_error("no input");
-	if (o.autoexp && o.have_stops)
-		mb_usage_error("-a and -e exclude each other");
-	if ((o.autoexp || o.have_stops) && o.tone != TONE_SRGB)
-		mb_usage_error("-a and -e apply to -t srgb only");
+	parse_options(argc, argv, &o);
 
 	struct panels ps = { 0 };
-	for (int i = optind; i < argc; i++) {
-		if (is_stream(argv[i]))
-			add_stream(&ps, argv[i], &o);
+	for (int i = 0; i < o.ninputs; i++) {
+		if (is_stream(o.inputs[i]))
+			add_stream(&ps, o.inputs[i], &o);
 		else
-			add_image(&ps, argv[i]);
+			add_image(&ps, o.inputs[i]);
 	}
 	for (size_t i = 0; i < ps.n; i++)
 		resample(&ps.p[i], o.width);

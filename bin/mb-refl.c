@@ -27,6 +27,7 @@
 
 #include "mb.h"
 #include "probe/mb-device.h"
+#include "probe/mb-demosaic.h"
 
 static const char usage[] = "mb-refl -c device.cal [-t ratio] [-d edge|bilinear] [-v] [hdr.mbs]";
 
@@ -36,6 +37,7 @@ enum { D_EDGE, D_BILINEAR };
 
 struct options {
 	const char *device;
+	const char *input; /* "-": stdin */
 	double ratio;
 	int verbose, demosaic;
 };
@@ -75,97 +77,8 @@ struct refl {
 
 /* ---- colour: the BGGR mosaic ---- */
 
-static int
-usable(const struct refl *r, int i, int j)
-{
-	const struct mb_device *d = &r->dev;
-	return i >= 0 && j >= 0 && i < d->width && j < d->height &&
-		r->good[(size_t)j * d->width + i];
-}
-
-/* Green where the filter is red or blue.  Edge-aware (Hamilton-Adams): of
- * the horizontal and the vertical pair of green neighbours, the one along
- * which the mosaic varies less (green difference plus the Laplacian of the
- * pixel's own channel), corrected by a quarter of that Laplacian; where
- * the 5-pixel cross is not all usable, and with -d bilinear, the mean of
- * the usable green neighbours. */
-static void
-green_at(struct refl *r, int i, int j)
-{
-	int W = r->dev.width;
-	size_t p = (size_t)j * W + i;
-	const float *m = r->mosaic;
-	const uint8_t *fl = r->fl;
-	if (r->o->demosaic == D_EDGE && usable(r, i - 2, j) && usable(r, i - 1, j) &&
-		usable(r, i + 1, j) && usable(r, i + 2, j) && usable(r, i, j - 2) &&
-		usable(r, i, j - 1) && usable(r, i, j + 1) && usable(r, i, j + 2)) {
-		double x = m[p];
-		double lh = 2 * x - m[p - 2] - m[p + 2], lv = 2 * x - m[p - 2 * W] - m[p + 2 * W];
-		double dh = fabs(m[p - 1] - m[p + 1]) + fabs(lh);
-		double dv = fabs(m[p - W] - m[p + W]) + fabs(lv);
-		double gh = (m[p - 1] + m[p + 1]) / 2 + lh / 4;
-		double gv = (m[p - W] + m[p + W]) / 2 + lv / 4;
-		double g = dh < dv ? gh : dv < dh ? gv : (gh + gv) / 2;
-		r->rgb[3 * p + 1] = (float)(g > 0 ? g : 0);
-		r->tainted[p] |= fl[p - 2] | fl[p - 1] | fl[p + 1] | fl[p + 2] | fl[p - 2 * W] |
-			fl[p - W] | fl[p + W] | fl[p + 2 * W];
-		return;
-	}
-	const int di[4] = { -1, 1, 0, 0 }, dj[4] = { 0, 0, -1, 1 };
-	double sum = 0;
-	int n = 0;
-	for (int k = 0; k < 4; k++)
-		if (usable(r, i + di[k], j + dj[k])) {
-			size_t q = (size_t)(j + dj[k]) * W + i + di[k];
-			sum += m[q];
-			r->tainted[p] |= fl[q];
-			n++;
-		}
-	if (n)
-		r->rgb[3 * p + 1] = (float)(sum / n);
-	else
-		r->lacking[p] = 1;
-}
-
-/* Red or blue (channel c) where the filter is another: from the usable
- * samples of c in the 3x3 window (two or four of them), else in the 5x5;
- * edge-aware, the pixel's green plus their mean colour difference c - G
- * (constant for a coloured diffuse term under a neutral lobe), bilinear,
- * their mean. */
-static void
-chroma_at(struct refl *r, int i, int j, int c)
-{
-	int W = r->dev.width, edge = r->o->demosaic == D_EDGE;
-	size_t p = (size_t)j * W + i;
-	for (int w = 1; w <= 2; w++) {
-		double sum = 0;
-		int n = 0;
-		uint8_t t = 0;
-		for (int dj = -w; dj <= w; dj++)
-			for (int di = -w; di <= w; di++) {
-				int qi = i + di, qj = j + dj;
-				if (!usable(r, qi, qj) || mb_bayer_bggr(qi, qj) != c)
-					continue;
-				size_t q = (size_t)qj * W + qi;
-				if (edge && r->lacking[q])
-					continue;
-				sum += edge ? r->mosaic[q] - r->rgb[3 * q + 1] : r->mosaic[q];
-				t |= r->fl[q] | (edge ? r->tainted[q] : 0);
-				n++;
-			}
-		if (n) {
-			double v = (edge ? r->rgb[3 * p + 1] : 0) + sum / n;
-			r->rgb[3 * p + c] = (float)(v > 0 ? v : 0);
-			r->tainted[p] |= t;
-			return;
-		}
-	}
-	r->lacking[p] = 1;
-}
-
-/* r->rad (and r->fl) of LED led into r->rgb: every channel at every usable
- * pixel, or the pixel marked lacking.  Which pixels lack a channel depends
- * on the mask alone. */
+/* r->rad (and r->fl) of LED led into r->rgb: the white-balanced mosaic,
+ * demosaiced */
 static void
 demosaic(struct refl *r, int led)
 {
@@ -178,27 +91,12 @@ demosaic(struct refl *r, int led)
 	for (int j = 0; j < H; j++)
 		for (int i = 0; i < W; i++) {
 			size_t p = (size_t)j * W + i;
-			int c = mb_bayer_bggr(i, j);
-			r->mosaic[p] = r->good[p] ? (float)(r->rad[p] / denom[c]) : 0;
-			r->rgb[3 * p] = r->rgb[3 * p + 1] = r->rgb[3 * p + 2] = 0;
-			r->rgb[3 * p + c] = r->mosaic[p];
-			r->tainted[p] = r->fl[p];
-			r->lacking[p] = 0;
+			r->mosaic[p] = r->good[p] ? (float)(r->rad[p] / denom[mb_bayer_bggr(i, j)])
+						  : 0;
 		}
-	for (int j = 0; j < H; j++)
-		for (int i = 0; i < W; i++)
-			if (r->good[(size_t)j * W + i] && mb_bayer_bggr(i, j) != 1)
-				green_at(r, i, j);
-	for (int j = 0; j < H; j++)
-		for (int i = 0; i < W; i++) {
-			size_t p = (size_t)j * W + i;
-			if (!r->good[p] || r->lacking[p])
-				continue;
-			int own = mb_bayer_bggr(i, j);
-			for (int c = 0; c <= 2; c += 2)
-				if (c != own)
-					chroma_at(r, i, j, c);
-		}
+	struct mb_demosaic dm = { W, H, r->o->demosaic == D_EDGE, r->good, r->mosaic, r->fl, r->rgb,
+		r->tainted, r->lacking };
+	mb_demosaic_bggr(&dm);
 }
 
 /* one slice's radiance and flags, demosaiced when a mosaic */
@@ -372,7 +270,7 @@ write_slice(struct refl *r, const unsigned char *in, int led)
 	memset(r->orec, 0, r->oh.record_size);
 	for (int k = 0; k < r->npass; k++)
 		memcpy(r->orec + r->oh.fields[r->pass_out[k]].offset,
-			in + r->rd->hdr.fields[r->pass_in[k]].offset,
+			in + mbs_reader_header(r->rd)->fields[r->pass_in[k]].offset,
 			r->oh.fields[r->pass_out[k]].size);
 	float light[3] = { (float)e->dir[0], (float)e->dir[1], (float)e->dir[2] };
 	mbs_put_f32(r->olight, r->orec, light);
@@ -412,25 +310,25 @@ setup(struct refl *r, const char *path)
 {
 	mb_device_load(r->o->device, &r->dev);
 	r->rd = mbs_open(path);
-	const struct mbs_header *h = &r->rd->hdr;
-	long fw = (long)mbs_need_int(h, "FRAME_WIDTH", 1, 16384, r->rd->name);
-	long fh = (long)mbs_need_int(h, "FRAME_HEIGHT", 1, 16384, r->rd->name);
+	const struct mbs_header *h = mbs_reader_header(r->rd);
+	const char *name = mbs_reader_name(r->rd);
+	long fw = (long)mbs_need_int(h, "FRAME_WIDTH", 1, 16384, name);
+	long fh = (long)mbs_need_int(h, "FRAME_HEIGHT", 1, 16384, name);
 	if (fw != r->dev.width || fh != r->dev.height)
-		mb_die("%s: frames of %ldx%ld, the device has %dx%d", r->rd->name, fw, fh,
-			r->dev.width, r->dev.height);
+		mb_die("%s: frames of %ldx%ld, the device has %dx%d", name, fw, fh, r->dev.width,
+			r->dev.height);
 	r->npix = (size_t)fw * fh;
-	r->point = mbs_need_field(h, "point", 1, r->rd->name);
-	r->led = mbs_need_field(h, "led", 1, r->rd->name);
-	r->radiance = mbs_need_field(h, "radiance", r->npix, r->rd->name);
-	r->flags = mbs_find_field(h, "flags") >= 0
-		? mbs_need_field(h, "flags", r->npix, r->rd->name)
-		: NULL;
+	r->point = mbs_need_field(h, "point", 1, name);
+	r->led = mbs_need_field(h, "led", 1, name);
+	r->radiance = mbs_need_field(h, "radiance", r->npix, name);
+	r->flags = mbs_find_field(h, "flags") >= 0 ? mbs_need_field(h, "flags", r->npix, name)
+						   : NULL;
 	r->S = r->dev.crop;
 	mb_device_crop_origin(&r->dev, &r->x0, &r->y0);
 	const char *bayer = mbs_get(h, "BAYER");
 	if (bayer) {
 		if (strcmp(bayer, "BGGR"))
-			mb_die("%s: BAYER=%s: only BGGR mosaics are known", r->rd->name, bayer);
+			mb_die("%s: BAYER=%s: only BGGR mosaics are known", name, bayer);
 		r->colour = 1;
 		for (int l = 0; l < r->dev.nleds; l++)
 			for (int c = 0; c < 3; c++)
@@ -518,85 +416,98 @@ setup(struct refl *r, const char *path)
 	r->w = mbs_create(NULL, &r->oh);
 }
 
-int
-main(int argc, char **argv)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
-	struct options o = { .ratio = 2, .demosaic = D_BILINEAR };
 	int c;
-	mb_init(argc, argv, usage);
+	o->ratio = 2;
+	o->demosaic = D_BILINEAR;
 	while ((c = getopt(argc, argv, "c:t:d:v")) != -1) {
 		switch (c) {
-		case 'c': o.device = optarg; break;
-		case 't': o.ratio = mb_opt_real(optarg, 1, 1e9, "-t"); break;
+		case 'c': o->device = optarg; break;
+		case 't': o->ratio = mb_opt_real(optarg, 1, 1e9, "-t"); break;
 		case 'd':
 			if (!strcmp(optarg, "edge"))
-				o.demosaic = D_EDGE;
+				o->demosaic = D_EDGE;
 			else if (!strcmp(optarg, "bilinear"))
-				o.demosaic = D_BILINEAR;
+				o->demosaic = D_BILINEAR;
 			else
 				mb_usage_error(
 					"-d: unknown demosaicing '%s' (edge, bilinear)", optarg);
 			break;
-		case 'v': o.verbose = 1; break;
+		case 'v': o->verbose = 1; break;
 		default: mb_usage();
 		}
 	}
-	if (!o.device)
+	if (!o->device)
 		mb_usage_error("-c device.cal is required");
 	if (argc - optind > 1)
 		mb_usage();
-	struct refl r = { .o = &o };
-	setup(&r, optind < argc ? argv[optind] : "-");
+	o->input = optind < argc ? argv[optind] : "-";
+}
 
+/* The slices of each point (one record an LED, consecutive), checked, each
+ * point's made into its output record. */
+static void
+read_points(struct refl *r)
+{
 	struct slice sl[MB_DEVICE_MAX_LEDS];
+	size_t rs = mbs_reader_header(r->rd)->record_size;
 	for (int k = 0; k < MB_DEVICE_MAX_LEDS; k++)
-		sl[k].in = mb_malloc(r.rd->hdr.record_size);
+		sl[k].in = mb_malloc(rs);
 	int n = 0;
 	long long cur = 0;
 	const unsigned char *rec;
-	while ((rec = mbs_read(r.rd))) {
+	while ((rec = mbs_read(r->rd))) {
 		int64_t pt, led;
-		mbs_get_i64(r.point, rec, &pt);
-		mbs_get_i64(r.led, rec, &led);
-		if (led < 0 || led >= r.dev.nleds)
+		mbs_get_i64(r->point, rec, &pt);
+		mbs_get_i64(r->led, rec, &led);
+		if (led < 0 || led >= r->dev.nleds)
 			mbs_die_record(
-				r.rd, "LED %lld, the device has %d", (long long)led, r.dev.nleds);
-		if (mbs_nonfinite(r.radiance, rec))
-			mbs_die_record(r.rd, "radiance not finite");
+				r->rd, "LED %lld, the device has %d", (long long)led, r->dev.nleds);
+		if (mbs_nonfinite(r->radiance, rec))
+			mbs_die_record(r->rd, "radiance not finite");
 		if (n && pt != cur) {
-			finish_point(&r, sl, n, cur);
+			finish_point(r, sl, n, cur);
 			n = 0;
 		}
 		for (int k = 0; k < n; k++)
 			if (sl[k].led == led)
-				mbs_die_record(r.rd, "LED %lld twice for point %lld",
+				mbs_die_record(r->rd, "LED %lld twice for point %lld",
 					(long long)led, (long long)pt);
 		cur = pt;
-		memcpy(sl[n].in, rec, r.rd->hdr.record_size);
+		memcpy(sl[n].in, rec, rs);
 		sl[n++].led = (int)led;
 	}
-	finish_point(&r, sl, n, cur);
+	finish_point(r, sl, n, cur);
+	for (int k = 0; k < MB_DEVICE_MAX_LEDS; k++)
+		free(sl[k].in);
+}
+
+static void
+free_refl(struct refl *r)
+{
+	void *owned[] = { r->pass_in, r->pass_out, r->rad, r->fl, r->rho, r->valid, r->hole,
+		r->orec, r->good, r->tainted, r->lacking, r->mosaic, r->rgb, r->plane };
+	mbs_header_free(&r->oh);
+	for (size_t k = 0; k < sizeof owned / sizeof *owned; k++)
+		free(owned[k]);
+}
+
+int
+main(int argc, char **argv)
+{
+	struct options o = { 0 };
+	mb_init(argc, argv, usage);
+	parse_options(argc, argv, &o);
+	struct refl r = { .o = &o };
+	setup(&r, o.input);
+	read_points(&r);
 	mbs_finish(r.w);
 	if (r.discarded)
 		mb_warn("%lld of %lld points discarded (max/min above %g around the hole)",
 			r.discarded, r.points, o.ratio);
 	mbs_close(r.rd);
-	for (int k = 0; k < MB_DEVICE_MAX_LEDS; k++)
-		free(sl[k].in);
-	mbs_header_free(&r.oh);
-	free(r.pass_in);
-	free(r.pass_out);
-	free(r.rad);
-	free(r.fl);
-	free(r.rho);
-	free(r.valid);
-	free(r.hole);
-	free(r.orec);
-	free(r.good);
-	free(r.tainted);
-	free(r.lacking);
-	free(r.mosaic);
-	free(r.rgb);
-	free(r.plane);
+	free_refl(&r);
 	return 0;
 }

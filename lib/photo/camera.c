@@ -167,33 +167,36 @@ normalise4(const double p[8], double q[8], double T[9])
 	memcpy(T, t, sizeof t);
 }
 
-/* Gaussian elimination with partial pivoting; -1 if singular */
+/* Gauss-Jordan elimination with partial pivoting of the n x (n + 1)
+ * augmented system A (row-major), the solution left in its last column;
+ * -1 when a pivot is not above min_pivot in magnitude */
 static int
-solve8(double A[8][9])
+solve_augmented(int n, double *A, double min_pivot)
 {
-	for (int c = 0; c < 8; c++) {
+	int w = n + 1;
+	for (int c = 0; c < n; c++) {
 		int p = c;
-		for (int r = c + 1; r < 8; r++)
-			if (fabs(A[r][c]) > fabs(A[p][c]))
+		for (int r = c + 1; r < n; r++)
+			if (fabs(A[r * w + c]) > fabs(A[p * w + c]))
 				p = r;
-		if (!(fabs(A[p][c]) > 1e-12))
+		if (!(fabs(A[p * w + c]) > min_pivot))
 			return -1;
 		if (p != c)
-			for (int k = 0; k < 9; k++) {
-				double tmp = A[c][k];
-				A[c][k] = A[p][k];
-				A[p][k] = tmp;
+			for (int k = 0; k < w; k++) {
+				double tmp = A[c * w + k];
+				A[c * w + k] = A[p * w + k];
+				A[p * w + k] = tmp;
 			}
-		for (int r = 0; r < 8; r++) {
+		for (int r = 0; r < n; r++) {
 			if (r == c)
 				continue;
-			double f = A[r][c] / A[c][c];
-			for (int k = c; k < 9; k++)
-				A[r][k] -= f * A[c][k];
+			double f = A[r * w + c] / A[c * w + c];
+			for (int k = c; k < w; k++)
+				A[r * w + k] -= f * A[c * w + k];
 		}
 	}
-	for (int c = 0; c < 8; c++)
-		A[c][8] /= A[c][c];
+	for (int c = 0; c < n; c++)
+		A[c * w + n] /= A[c * w + c];
 	return 0;
 }
 
@@ -228,7 +231,7 @@ mb_homography4(const double src[8], const double dst[8], double H[9])
 		memcpy(A[2 * k], r0, sizeof r0);
 		memcpy(A[2 * k + 1], r1, sizeof r1);
 	}
-	if (solve8(A) != 0)
+	if (solve_augmented(8, &A[0][0], 1e-12) != 0)
 		return "degenerate: the homography is singular";
 	for (int k = 0; k < 8; k++)
 		Hn[k] = A[k][8];
@@ -328,35 +331,11 @@ refine_pose(struct mb_camera *c, const double corners[8])
 		}
 		for (int a = 0; a < 6; a++)
 			A[a][a] *= 1 + mu;
-		/* solve 6x6 by elimination with partial pivoting */
-		int ok = 1;
-		for (int col = 0; col < 6 && ok; col++) {
-			int pv = col;
-			for (int r = col + 1; r < 6; r++)
-				if (fabs(A[r][col]) > fabs(A[pv][col]))
-					pv = r;
-			if (!(fabs(A[pv][col]) > 0)) {
-				ok = 0;
-				break;
-			}
-			for (int k = 0; k < 7; k++) {
-				double tmp = A[col][k];
-				A[col][k] = A[pv][k];
-				A[pv][k] = tmp;
-			}
-			for (int r = 0; r < 6; r++) {
-				if (r == col)
-					continue;
-				double f = A[r][col] / A[col][col];
-				for (int k = col; k < 7; k++)
-					A[r][k] -= f * A[col][k];
-			}
-		}
-		if (!ok)
+		if (solve_augmented(6, &A[0][0], 0) != 0)
 			break;
 		double d[6], R2[9], t2[3], r2[8], c2 = 0;
 		for (int a = 0; a < 6; a++)
-			d[a] = A[a][6] / A[a][a];
+			d[a] = A[a][6];
 		memcpy(R2, R, sizeof R2);
 		rotate_by(R2, d);
 		for (int q = 0; q < 3; q++)
