@@ -44,6 +44,24 @@ struct view_scratch {
 	int nviews;
 };
 
+static void
+view_task(void *v, int block, void *scratch)
+{
+	struct view_job *b = v;
+	struct view_scratch *s = scratch;
+	size_t first = (size_t)block * REP_SUB,
+	       m = b->nfit - first < REP_SUB ? b->nfit - first : REP_SUB;
+	size_t ni = (size_t)b->p[0].ni, dim = (size_t)b->p[0].dim;
+	for (size_t i = 0; i < m; i++)
+		mb_reps_get(b->reps, b->pick[first + i], &s->brdf[i]);
+	for (int w = 0; w < b->nviews; w++) {
+		for (size_t i = 0; i < m; i++)
+			mb_lightset_eval(&s->ls[w], &s->brdf[i], NULL, s->slices + i * ni, m * ni);
+		mb_proj_match(
+			&b->p[w], m, s->slices, b->match + ((size_t)w * b->nfit + first) * dim);
+	}
+}
+
 static void *
 view_scratch_new(void *v)
 {
@@ -70,24 +88,6 @@ view_scratch_free(void *v)
 	free(s->ls);
 	free(s->slices);
 	free(s);
-}
-
-static void
-view_task(void *v, int block, void *scratch)
-{
-	struct view_job *b = v;
-	struct view_scratch *s = scratch;
-	size_t first = (size_t)block * REP_SUB,
-	       m = b->nfit - first < REP_SUB ? b->nfit - first : REP_SUB;
-	size_t ni = (size_t)b->p[0].ni, dim = (size_t)b->p[0].dim;
-	for (size_t i = 0; i < m; i++)
-		mb_reps_get(b->reps, b->pick[first + i], &s->brdf[i]);
-	for (int w = 0; w < b->nviews; w++) {
-		for (size_t i = 0; i < m; i++)
-			mb_lightset_eval(&s->ls[w], &s->brdf[i], NULL, s->slices + i * ni, m * ni);
-		mb_proj_match(
-			&b->p[w], m, s->slices, b->match + ((size_t)w * b->nfit + first) * dim);
-	}
 }
 
 /* the unit view of sample position (u, v) in [0,1]^2 */

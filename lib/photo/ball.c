@@ -175,8 +175,7 @@ mb_ball_lights(const struct mb_ball_sampling *s, const struct mb_image *img, con
 void
 mb_ball_sampling_free(struct mb_ball_sampling *s)
 {
-	free(s->sub);
-	free(s->spx);
-	free(s->sfr);
-	free(s->seen);
+	void *owned[] = { s->sub, s->spx, s->sfr, s->seen };
+	for (size_t k = 0; k < sizeof owned / sizeof *owned; k++)
+		free(owned[k]);
 }

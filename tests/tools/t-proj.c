@@ -50,6 +50,12 @@ now(void)
 	return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
+/* a command's words, its name first */
+struct args {
+	int n;
+	char **v;
+};
+
 static long long
 arg_int(const char *s, long long min, long long max)
 {
@@ -70,15 +76,13 @@ cell_dirs(int r, double *dirs)
 /* ---- inputs ---- */
 
 static void
-cmd_lights(int argc, char **argv)
+cmd_lights(const struct args *arg)
 {
-	if (argc < 4)
-		mb_usage();
-	int r = (int)arg_int(argv[1], 1, 64);
-	int n = (int)arg_int(argv[2], 1, 100000);
+	int r = (int)arg_int(arg->v[1], 1, 64);
+	int n = (int)arg_int(arg->v[2], 1, 100000);
 	struct mb_rng rng;
-	mb_rng_seed(&rng, (uint64_t)arg_int(argv[3], 0, 1LL << 62));
-	int ndup = argc > 4 ? (int)arg_int(argv[4], 0, n / 2) : 0;
+	mb_rng_seed(&rng, (uint64_t)arg_int(arg->v[3], 0, 1LL << 62));
+	int ndup = arg->n > 4 ? (int)arg_int(arg->v[4], 0, n / 2) : 0;
 	size_t len = 3 * (size_t)r * r;
 	static const double gain[3] = { 1, 0.8, 0.6 };
 
@@ -115,15 +119,13 @@ cmd_lights(int argc, char **argv)
 }
 
 static void
-cmd_reps(int argc, char **argv)
+cmd_reps(const struct args *arg)
 {
-	if (argc < 4)
-		mb_usage();
-	int res = (int)arg_int(argv[1], 2, MB_NDF_RES_MAX);
-	long long m = arg_int(argv[2], 1, 10000000);
+	int res = (int)arg_int(arg->v[1], 2, MB_NDF_RES_MAX);
+	long long m = arg_int(arg->v[2], 1, 10000000);
 	struct mb_rng rng;
-	mb_rng_seed(&rng, (uint64_t)arg_int(argv[3], 0, 1LL << 62));
-	long long distinct = argc > 4 ? arg_int(argv[4], 1, m) : m;
+	mb_rng_seed(&rng, (uint64_t)arg_int(arg->v[3], 0, 1LL << 62));
+	long long distinct = arg->n > 4 ? arg_int(arg->v[4], 1, m) : m;
 
 	struct mbs_header h;
 	mbs_header_init(&h);
@@ -178,23 +180,21 @@ load_lights(const char *path, int *r, size_t *n, struct mbs_table **tp)
 }
 
 static void
-cmd_keys(int argc, char **argv)
+cmd_keys(const struct args *arg)
 {
-	if (argc < 3)
-		mb_usage();
 	int r;
 	size_t n;
 	struct mbs_table *lt;
-	float *lights = load_lights(argv[1], &r, &n, &lt);
+	float *lights = load_lights(arg->v[1], &r, &n, &lt);
 	size_t ni = (size_t)r * r;
 	double view[3], w = 2 * MB_PI / (double)ni;
-	mbs_need_reals(&lt->hdr, "VIEW", view, 3, argv[1]);
+	mbs_need_reals(&lt->hdr, "VIEW", view, 3, arg->v[1]);
 	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
 	cell_dirs(r, dirs);
 
-	struct mbs_table *reps = mbs_load_table(argv[2]);
+	struct mbs_table *reps = mbs_load_table(arg->v[2]);
 	struct mb_brdf_fields bf;
-	mb_brdf_find_fields(&bf, &reps->hdr, argv[2]);
+	mb_brdf_find_fields(&bf, &reps->hdr, arg->v[2]);
 	struct mbs_header h;
 	mbs_header_init(&h);
 	mbs_history(&h, mb_cmdline());
@@ -214,7 +214,7 @@ cmd_keys(int argc, char **argv)
 	for (size_t p = 0; p < reps->n; p++) {
 		const char *why = mb_brdf_get(&b, &bf, mbs_table_record(reps, p));
 		if (why)
-			mb_die("%s: record %zu: %s", argv[2], p + 1, why);
+			mb_die("%s: record %zu: %s", arg->v[2], p + 1, why);
 		mb_brdf_eval_lights(&b, NULL, view, ni, dirs, w, rgb);
 		for (size_t j = 0; j < n; j++)
 			for (int c = 0; c < 3; c++) {
@@ -244,22 +244,20 @@ cmd_keys(int argc, char **argv)
 /* ---- checks ---- */
 
 static void
-cmd_check_svd(int argc, char **argv)
+cmd_check_svd(const struct args *arg)
 {
-	if (argc < 3)
-		mb_usage();
 	int r;
 	size_t n;
 	struct mbs_table *lt;
-	float *lights = load_lights(argv[1], &r, &n, &lt);
+	float *lights = load_lights(arg->v[1], &r, &n, &lt);
 	size_t ni = (size_t)r * r;
 	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs), w = 2 * MB_PI / (double)ni;
 	cell_dirs(r, dirs);
-	struct mbs_table *st = mbs_load_table(argv[2]);
+	struct mbs_table *st = mbs_load_table(arg->v[2]);
 	struct mb_proj p;
 	mb_proj_load(&p, st);
 	if ((size_t)p.n != n || p.light_res != r)
-		mb_die("%s does not match %s", argv[2], argv[1]);
+		mb_die("%s does not match %s", arg->v[2], arg->v[1]);
 	double recon = 0, ortho_u = 0, ortho_v = 0;
 	for (int c = 0; c < 3; c++) {
 		size_t k = (size_t)p.rank[c];
@@ -301,13 +299,11 @@ cmd_check_svd(int argc, char **argv)
 }
 
 static void
-cmd_compare(int argc, char **argv)
+cmd_compare(const struct args *arg)
 {
-	if (argc < 5)
-		mb_usage();
-	struct mbs_table *a = mbs_load_table(argv[1]), *b = mbs_load_table(argv[3]);
-	const struct mbs_field *fa = mbs_need_field(&a->hdr, argv[2], 0, argv[1]);
-	const struct mbs_field *fb = mbs_need_field(&b->hdr, argv[4], fa->count, argv[3]);
+	struct mbs_table *a = mbs_load_table(arg->v[1]), *b = mbs_load_table(arg->v[3]);
+	const struct mbs_field *fa = mbs_need_field(&a->hdr, arg->v[2], 0, arg->v[1]);
+	const struct mbs_field *fb = mbs_need_field(&b->hdr, arg->v[4], fa->count, arg->v[3]);
 	if (a->n != b->n)
 		mb_die("%zu records against %zu", a->n, b->n);
 	double *va = mb_mallocarray(fa->count, sizeof *va),
@@ -333,22 +329,21 @@ cmd_compare(int argc, char **argv)
 }
 
 static void
-cmd_poke(int argc, char **argv)
+cmd_poke(const struct args *arg)
 {
-	if (argc < 5)
-		mb_usage();
 	struct mbs_reader *rd = mbs_open(NULL);
-	const struct mbs_field *f = mbs_need_field(&rd->hdr, argv[1], 0, "stdin");
-	long long at = arg_int(argv[2], 0, 1LL << 40);
-	size_t el = (size_t)arg_int(argv[3], 0, (long long)f->count - 1);
-	double value = strtod(argv[4], NULL);
+	const struct mbs_header *h = mbs_reader_header(rd);
+	const struct mbs_field *f = mbs_need_field(h, arg->v[1], 0, "stdin");
+	long long at = arg_int(arg->v[2], 0, 1LL << 40);
+	size_t el = (size_t)arg_int(arg->v[3], 0, (long long)f->count - 1);
+	double value = strtod(arg->v[4], NULL);
 	double *v = mb_mallocarray(f->count, sizeof *v);
-	struct mbs_writer *w = mbs_create("-", &rd->hdr);
-	unsigned char *rec = mb_malloc(rd->hdr.record_size);
+	struct mbs_writer *w = mbs_create("-", h);
+	unsigned char *rec = mb_malloc(h->record_size);
 	const void *in;
 	while ((in = mbs_read(rd))) {
-		memcpy(rec, in, rd->hdr.record_size);
-		if (rd->index - 1 == at) {
+		memcpy(rec, in, h->record_size);
+		if (mbs_reader_index(rd) - 1 == at) {
 			mbs_get_f64(f, rec, v);
 			v[el] = value;
 			mbs_put_f64(f, rec, v);
@@ -364,12 +359,10 @@ cmd_poke(int argc, char **argv)
 /* ---- timing ---- */
 
 static void
-cmd_bench_sgemm(int argc, char **argv)
+cmd_bench_sgemm(const struct args *arg)
 {
-	if (argc < 4)
-		mb_usage();
-	int m = (int)arg_int(argv[1], 1, 1 << 20), ni = (int)arg_int(argv[2], 1, 1 << 16);
-	int dim = (int)arg_int(argv[3], 1, 1 << 16);
+	int m = (int)arg_int(arg->v[1], 1, 1 << 20), ni = (int)arg_int(arg->v[2], 1, 1 << 16);
+	int dim = (int)arg_int(arg->v[3], 1, 1 << 16);
 	float *a = mb_mallocarray((size_t)m * ni, sizeof *a),
 	      *b = mb_mallocarray((size_t)dim * ni, sizeof *b);
 	float *c = mb_mallocarray((size_t)m * dim, sizeof *c);
@@ -393,15 +386,13 @@ cmd_bench_sgemm(int argc, char **argv)
 }
 
 static void
-cmd_bench_slice(int argc, char **argv)
+cmd_bench_slice(const struct args *arg)
 {
-	if (argc < 3)
-		mb_usage();
-	struct mbs_table *st = mbs_load_table(argv[1]), *reps = mbs_load_table(argv[2]);
+	struct mbs_table *st = mbs_load_table(arg->v[1]), *reps = mbs_load_table(arg->v[2]);
 	struct mb_proj p;
 	mb_proj_load(&p, st);
 	struct mb_brdf_fields bf;
-	mb_brdf_find_fields(&bf, &reps->hdr, argv[2]);
+	mb_brdf_find_fields(&bf, &reps->hdr, arg->v[2]);
 	size_t ni = (size_t)p.ni;
 	struct mb_lightset ls;
 	mb_proj_lightset(&p, &ls);
@@ -412,7 +403,7 @@ cmd_bench_slice(int argc, char **argv)
 	for (size_t i = 0; i < reps->n; i++) {
 		double t0 = now();
 		if (mb_brdf_get(&b, &bf, mbs_table_record(reps, i)))
-			mb_die("%s: bad record %zu", argv[2], i + 1);
+			mb_die("%s: bad record %zu", arg->v[2], i + 1);
 		double t1 = now();
 		mb_lightset_eval(&ls, &b, NULL, out, ni);
 		tget += t1 - t0;
@@ -436,16 +427,14 @@ cmd_bench_slice(int argc, char **argv)
  * samples do), weights 0.7 / 0.3, plus 1% Gaussian noise.
  */
 static void
-cmd_ukeys(int argc, char **argv)
+cmd_ukeys(const struct args *arg)
 {
-	if (argc != 5)
-		mb_usage();
-	long W = atol(argv[1]), H = atol(argv[2]);
-	struct mbs_table *t = mbs_load_table(argv[3]);
+	long W = atol(arg->v[1]), H = atol(arg->v[2]);
+	struct mbs_table *t = mbs_load_table(arg->v[3]);
 	const struct mbs_field *mf = mbs_need_field(&t->hdr, "match", 0, t->name);
 	size_t dim = mf->count, n = t->n;
 	struct mb_rng rng;
-	mb_rng_seed(&rng, (uint64_t)atol(argv[4]));
+	mb_rng_seed(&rng, (uint64_t)atol(arg->v[4]));
 	struct mbs_header h;
 	mbs_header_init(&h);
 	mbs_history(&h, mb_cmdline());
@@ -490,17 +479,15 @@ cmd_ukeys(int argc, char **argv)
  * double precision.
  */
 static void
-cmd_refmatch(int argc, char **argv)
+cmd_refmatch(const struct args *arg)
 {
-	if (argc < 4)
-		mb_usage();
-	struct mbs_table *st = mbs_load_table(argv[1]), *rt = mbs_load_table(argv[3]);
+	struct mbs_table *st = mbs_load_table(arg->v[1]), *rt = mbs_load_table(arg->v[3]);
 	struct mb_proj p;
 	mb_proj_load(&p, st);
 	struct mb_reps reps;
-	mb_reps_load(&reps, argv[2]);
-	const struct mbs_field *repf = mbs_need_field(&rt->hdr, "rep", 1, argv[3]);
-	const struct mbs_field *framef = mbs_need_field(&rt->hdr, "frame", 9, argv[3]);
+	mb_reps_load(&reps, arg->v[2]);
+	const struct mbs_field *repf = mbs_need_field(&rt->hdr, "rep", 1, arg->v[3]);
+	const struct mbs_field *framef = mbs_need_field(&rt->hdr, "frame", 9, arg->v[3]);
 	size_t ni = (size_t)p.ni, dim = (size_t)p.dim;
 	double *dirs = mb_mallocarray(3 * ni, sizeof *dirs);
 	cell_dirs(p.light_res, dirs);
@@ -522,7 +509,7 @@ cmd_refmatch(int argc, char **argv)
 		mbs_get_i64(repf, mbs_table_record(rt, q), &r);
 		mbs_get_f32(framef, mbs_table_record(rt, q), f);
 		if (r < 0 || (size_t)r >= reps.n)
-			mb_die("%s: record %zu: no such representative", argv[3], q + 1);
+			mb_die("%s: record %zu: no such representative", arg->v[3], q + 1);
 		for (int e = 0; e < 9; e++)
 			R[e] = f[e];
 		mb_brdf_eval_lights(&base[r], R, p.view, ni, dirs, 2 * MB_PI / (double)ni, rgb);
@@ -554,27 +541,33 @@ cmd_refmatch(int argc, char **argv)
 int
 main(int argc, char **argv)
 {
+	/* each command with the words it takes, its name included (max 0: any
+	 * number more) */
 	static const struct {
 		const char *name;
-		void (*fn)(int, char **);
+		int min, max;
+		void (*fn)(const struct args *);
 	} cmds[] = {
-		{ "lights", cmd_lights },
-		{ "reps", cmd_reps },
-		{ "keys", cmd_keys },
-		{ "check-svd", cmd_check_svd },
-		{ "compare", cmd_compare },
-		{ "poke", cmd_poke },
-		{ "bench-sgemm", cmd_bench_sgemm },
-		{ "bench-slice", cmd_bench_slice },
-		{ "ukeys", cmd_ukeys },
-		{ "refmatch", cmd_refmatch },
+		{ "lights", 4, 0, cmd_lights },
+		{ "reps", 4, 0, cmd_reps },
+		{ "keys", 3, 0, cmd_keys },
+		{ "check-svd", 3, 0, cmd_check_svd },
+		{ "compare", 5, 0, cmd_compare },
+		{ "poke", 5, 0, cmd_poke },
+		{ "bench-sgemm", 4, 0, cmd_bench_sgemm },
+		{ "bench-slice", 3, 0, cmd_bench_slice },
+		{ "ukeys", 5, 5, cmd_ukeys },
+		{ "refmatch", 4, 0, cmd_refmatch },
 	};
 	mb_init(argc, argv, usage);
 	if (argc < 2)
 		mb_usage();
 	for (size_t i = 0; i < sizeof cmds / sizeof *cmds; i++)
 		if (strcmp(argv[1], cmds[i].name) == 0) {
-			cmds[i].fn(argc - 1, argv + 1);
+			struct args arg = { argc - 1, argv + 1 };
+			if (arg.n < cmds[i].min || (cmds[i].max && arg.n > cmds[i].max))
+				mb_usage();
+			cmds[i].fn(&arg);
 			return 0;
 		}
 	mb_usage();
