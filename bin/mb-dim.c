@@ -37,15 +37,12 @@ struct centre_result {
 static void
 parse_options(int argc, char **argv, struct options *o)
 {
+	static const struct options defaults = {
+		.seed = 1, .energy = 0.95, .no = MB_BRDFVEC_NO, .ni = MB_BRDFVEC_NI, .threads = 2
+	};
 	int c;
 
-	o->centres = 0;
-	o->seed = 1;
-	o->energy = 0.95;
-	o->no = MB_BRDFVEC_NO;
-	o->ni = MB_BRDFVEC_NI;
-	o->threads = 2;
-	o->verbose = 0;
+	*o = defaults;
 	while ((c = getopt(argc, argv, "c:s:f:b:j:v")) != -1)
 		switch (c) {
 		case 'c': o->centres = (long)mb_opt_int(optarg, 1, 1L << 30, "-c"); break;

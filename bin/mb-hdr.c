@@ -423,10 +423,9 @@ tiff_mode(const struct options *o, int n, char **names)
 static void
 parse_options(int argc, char **argv, struct options *o)
 {
+	static const struct options defaults = { .low = 0.005, .high = 0.98, .lambda = 20 };
 	int c;
-	o->low = 0.005;
-	o->high = 0.98;
-	o->lambda = 20;
+	*o = defaults;
 	while ((c = getopt(argc, argv, "r:l:s:c:L:e:E:o:")) != -1) {
 		switch (c) {
 		case 'r': o->response = optarg; break;

@@ -56,14 +56,7 @@ parse_options(int argc, char **argv, struct options *o)
 		mb_usage_error("-L and -l conflict");
 	if (o->list && optind != argc)
 		mb_usage_error("-E names the photos; no file arguments");
-	if (o->list) {
-		o->photos = mb_read_list(o->list, &o->n, "photos");
-	} else {
-		o->n = argc - optind;
-		o->photos = argv + optind;
-		if (o->n == 0)
-			mb_usage_error("no photos");
-	}
+	o->photos = mb_photo_list(o->list, argc - optind, argv + optind, &o->n);
 }
 
 /* The lights' header (lh), checked against the photos and the camera. */
@@ -159,10 +152,6 @@ main(int argc, char **argv)
 	write_keys(&o, &cam, &lh, keys);
 	free(keys);
 	mbs_header_free(&lh);
-	if (o.list) {
-		for (int j = 0; j < o.n; j++)
-			free(o.photos[j]);
-		free(o.photos);
-	}
+	mb_photo_list_free(o.list, o.photos, o.n);
 	return 0;
 }

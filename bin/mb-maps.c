@@ -49,9 +49,9 @@ struct maps {
 static char *
 join(const char *dir, const char *name)
 {
-	size_t n = strlen(dir) + strlen(name) + 2;
-	char *p = mb_malloc(n);
-	snprintf(p, n, "%s/%s", dir, name);
+	char *p;
+	if (asprintf(&p, "%s/%s", dir, name) < 0)
+		mb_die("out of memory (%zu bytes)", strlen(dir) + strlen(name) + 2);
 	return p;
 }
 

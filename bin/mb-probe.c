@@ -30,10 +30,9 @@ struct options {
 static void
 parse_options(int argc, char **argv, struct options *o)
 {
+	static const struct options defaults = { .r0 = 0.6, .scale = 1, .res = 32 };
 	int c;
-	o->r0 = 0.6;
-	o->scale = 1;
-	o->res = 32;
+	*o = defaults;
 	while ((c = getopt(argc, argv, "C:b:a:l:S:o:E:e:s:v:")) != -1) {
 		switch (c) {
 		case 'C': o->camera = optarg; break;
@@ -80,11 +79,10 @@ static void
 load_camera(struct options *o, struct mb_camera *cam)
 {
 	memset(cam, 0, sizeof *cam);
-	if (o->camera) {
+	if (o->camera)
 		mb_camera_load(o->camera, cam);
-		if (!o->have_view)
-			memcpy(o->view, cam->view, sizeof o->view);
-	}
+	if (o->camera && !o->have_view)
+		memcpy(o->view, cam->view, sizeof o->view);
 	double vn = sqrt(
 		o->view[0] * o->view[0] + o->view[1] * o->view[1] + o->view[2] * o->view[2]);
 	if (!(vn > 0) || !(o->view[2] > 0))
@@ -160,13 +158,8 @@ main(int argc, char **argv)
 	if (o.envmap) {
 		n = 1;
 		photos = (char **)&o.envmap;
-	} else if (o.list) {
-		photos = mb_read_list(o.list, &n, "photos");
 	} else {
-		n = argc - optind;
-		photos = argv + optind;
-		if (n == 0)
-			mb_usage_error("no photos");
+		photos = mb_photo_list(o.list, argc - optind, argv + optind, &n);
 	}
 	if (!o.envmap)
 		find_ball(&o, &cam, &ball);
@@ -192,10 +185,7 @@ main(int argc, char **argv)
 	write_lights(&o, &s, n, rad);
 	free(rad);
 	mb_ball_sampling_free(&s);
-	if (o.list && !o.envmap) {
-		for (int j = 0; j < n; j++)
-			free(photos[j]);
-		free(photos);
-	}
+	if (!o.envmap)
+		mb_photo_list_free(o.list, photos, n);
 	return 0;
 }

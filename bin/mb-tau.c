@@ -38,12 +38,12 @@ struct slice_ctx {
 static void
 parse_options(int argc, char **argv, struct options *o)
 {
+	static const struct options defaults = {
+		.k = 10, .no = MB_BRDFVEC_NO, .ni = MB_BRDFVEC_NI, .threads = 2
+	};
 	int c;
 
-	o->k = 10;
-	o->no = MB_BRDFVEC_NO;
-	o->ni = MB_BRDFVEC_NI;
-	o->threads = 2;
+	*o = defaults;
 	while ((c = getopt(argc, argv, "k:b:j:")) != -1)
 		switch (c) {
 		case 'k': o->k = (long)mb_opt_int(optarg, 1, 1L << 30, "-k"); break;

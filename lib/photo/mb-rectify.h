@@ -4,7 +4,7 @@
  * (mb-camera.h), the area of each pixel inside it, the area mean (-m box)
  * or the least-squares texels whose pixel integrals give the photo (-m
  * solve), and the key stream they make (formats/mbkeys.5).  Code in
- * lib/photo/polygon.c, rectify.c, keys.c, channels.c.
+ * lib/photo/polygon.c, rectify.c, keys.c, channels.c, photo-list.c.
  */
 #ifndef MB_RECTIFY_H
 #define MB_RECTIFY_H
@@ -77,6 +77,13 @@ void mb_rectify_free(struct mb_rectify *r);
 /* The R, G and B channels of a photo: the named ones, else the first three,
  * else (grey) channel 0 three times. */
 void mb_photo_channels(const struct mb_image *img, int ch[3]);
+
+/* The photos a tool is given: those listed in the file list (-E), or
+ * else the nargs file arguments args, a usage error when there are none.
+ * *n receives the count. */
+char **mb_photo_list(const char *list, int nargs, char **args, int *n);
+/* Frees what mb_photo_list read from a list (arguments are not copied). */
+void mb_photo_list_free(const char *list, char **photos, int n);
 
 /* Writes a key stream of width x height texels, n3 key values each (keys,
  * texel-major) under header h (its keys and history; the structural keys
