@@ -11,7 +11,6 @@
 #include <unistd.h>
 
 #include "mb.h"
-#include "photo/mb-camera.h"
 #include "la/mb-la.h"
 #include "boot/mb-proj.h"
 #include "boot/mb-transport.h"

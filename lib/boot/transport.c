@@ -25,7 +25,6 @@ enum { FIT_MAX = 1024 }; /* representatives the maps are fitted on */
  * 1.13 x, 1e-2 1.14 x */
 #define FIT_RIDGE 1e-3
 
-
 struct view_job {
 	const struct mb_proj *p; /* one per view, differing in view only */
 	int nviews, ndf_res;
