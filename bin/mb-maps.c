@@ -46,15 +46,6 @@ struct maps {
 	int npass;
 };
 
-static char *
-join(const char *dir, const char *name)
-{
-	char *p;
-	if (asprintf(&p, "%s/%s", dir, name) < 0)
-		mb_die("out of memory (%zu bytes)", strlen(dir) + strlen(name) + 2);
-	return p;
-}
-
 /* mkdir -p */
 static void
 make_dir(const char *dir)
@@ -300,7 +291,7 @@ static struct mb_image_writer *
 open_map(const char *dir, const char *name, int width, int height, int channels,
 	const char *const *names)
 {
-	char *path = join(dir, name);
+	char *path = mb_path_join(dir, name);
 	struct mb_image_opts io = { 0 };
 	io.bits = 32;
 	struct mb_image_writer *w = mb_image_writer_open(
@@ -623,7 +614,8 @@ run(const struct options *o)
 		mb_die("%s: %ldx%ld texels is larger than an image may be", name, width, height);
 
 	make_dir(o->dir);
-	char *svbrdf_path = join(o->dir, "svbrdf.mbs"), *reps_path = join(o->dir, "reps.mbs");
+	char *svbrdf_path = mb_path_join(o->dir, "svbrdf.mbs"),
+	     *reps_path = mb_path_join(o->dir, "reps.mbs");
 	int k = m.k, mk = k < MAX_MAP_SLOTS ? k : MAX_MAP_SLOTS;
 	if (mk < k)
 		mb_warn("weights.exr holds the first %d of %d slots a texel (svbrdf.mbs has all)",
