@@ -161,7 +161,7 @@ double mb_ndf_eval(const struct mb_ndf *t, const double h[3], double footprint);
  * levels <= 0 read level 0, levels past the coarsest read the coarsest. */
 double mb_ndf_eval_level(const struct mb_ndf *t, const double h[3], double lev);
 
-/* ---- brdf.c: the representative ---- */
+/* ---- brdf.c: the representative and its shadowing ---- */
 
 #define MB_AREA_RES 64 /* A(k) is tabulated at (64+1)^2 Shirley-Chiu nodes */
 
@@ -189,11 +189,15 @@ void mb_brdf_analytic(struct mb_brdf *b, int ndf_res, const struct mb_ndf_param 
 /* A(k) = integral (k.h)+ D dw_h and S(k) = (k.n)/max(A, k.n); 0 for k.z <= 0 */
 double mb_brdf_area(const struct mb_brdf *b, const double k[3]);
 double mb_brdf_shadow(const struct mb_brdf *b, const double k[3]);
+/* ---- fresnel.c ---- */
+
 /* unpolarised dielectric Fresnel reflectance, c = cosine of incidence;
  * eta <= 0 gives 1 */
 double mb_fresnel(double eta, double c);
 /* Schlick's approximation r0 + (1 - r0)(1 - c)^5, c = cosine of incidence */
 double mb_fresnel_schlick(double r0, double c);
+
+/* ---- frame.c ---- */
 
 /*
  * Frames (paper eq. 13).  A frame is a 3x3 rotation R, row-major
@@ -216,6 +220,8 @@ double mb_frame_phi(const double R[9]);
 /* l = R^T w (R NULL: l = w) */
 void mb_frame_to_local(const double *R, const double w[3], double l[3]);
 
+/* ---- brdf.c: evaluation ---- */
+
 /*
  * RGB BRDF value b(o,i) of the (framed) representative.  `footprint` is the
  * solid angle (sr) of the light directions the value stands for (a light
@@ -232,6 +238,8 @@ void mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3], c
  */
 void mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double o[3], size_t n,
 	const double *dirs, double footprint, float *rgb);
+
+/* ---- lightset.c ---- */
 
 /*
  * One view, a fixed set of lights, many representatives under many frames:
@@ -301,6 +309,8 @@ void mb_lightset_free(struct mb_lightset *s);
 void mb_lightset_eval(
 	struct mb_lightset *s, const struct mb_brdf *b, const double *R, float *out, size_t stride);
 
+/* ---- brdf.c: the pieces ---- */
+
 /*
  * The pieces, for loops that hoist work out (local directions, unit):
  * mb_brdf_projected(k) = max(A(k), k.n) (0 for k.n <= 0), and
@@ -311,7 +321,7 @@ double mb_brdf_projected(const struct mb_brdf *b, const double k[3]);
 double mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3], double ao,
 	double ai, double footprint);
 
-/* ---- brdf.c: representatives in mb streams (formats/mbrep.5) ---- */
+/* ---- rep-record.c: representatives in mb streams (formats/mbrep.5) ---- */
 
 /* The fields of a representative record in one stream's layout. */
 struct mb_brdf_fields {

@@ -1,0 +1,12 @@
+/*
+ * brdf-internal.h - what the files of lib/brdf share and no one else uses.
+ */
+#ifndef MB_BRDF_INTERNAL_H
+#define MB_BRDF_INTERNAL_H
+
+/* m := the smallest rotation taking z to the unit vector n (Rodrigues about
+ * z x n; for n = -z a half turn about x): mb_frame_make's M(n), which the
+ * light sets also take as the fixed basis of a normal (frame.c) */
+void mb_frame_min_rotation(double m[9], const double n[3]);
+
+#endif
