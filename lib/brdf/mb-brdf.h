@@ -150,6 +150,48 @@ void mb_ndf_pyramid(struct mb_ndf *t);
  * along the square's border (the horizon) repeats the border cells. */
 double mb_ndf_lookup(const struct mb_ndf *t, int level, double u, double v);
 /*
+ * The bilinear cell of (u,v) in [0,1]^2 between the cell centres of an n x n
+ * table: lower corner (i0,j0), upper (i1,j1), fractions fx, fy.  The outer
+ * half cell along the border repeats the border cells (beyond it lies the
+ * lower hemisphere, not the opposite edge).  Inline: it is the inner loop of
+ * mb_ndf_lookup, and the NDF fit's sampling weights are the same cell.
+ */
+struct mb_ndf_cell {
+	int i0, j0, i1, j1;
+	double fx, fy;
+};
+static inline void
+mb_ndf_cell(int n, double u, double v, struct mb_ndf_cell *c)
+{
+	/* x, y >= -0.5 for u, v in [0,1]: truncating x + 1 floors it */
+	double x = u * n - 0.5, y = v * n - 0.5;
+	int i0 = (int)(x + 1) - 1, j0 = (int)(y + 1) - 1;
+	double fx = x - i0, fy = y - j0;
+
+	if (i0 < 0) {
+		i0 = 0;
+		fx = 0;
+	}
+	if (j0 < 0) {
+		j0 = 0;
+		fy = 0;
+	}
+	if (i0 > n - 1) {
+		i0 = n - 1;
+		fx = 0;
+	}
+	if (j0 > n - 1) {
+		j0 = n - 1;
+		fy = 0;
+	}
+	c->i0 = i0;
+	c->j0 = j0;
+	c->i1 = i0 + 1 < n ? i0 + 1 : i0;
+	c->j1 = j0 + 1 < n ? j0 + 1 : j0;
+	c->fx = fx;
+	c->fy = fy;
+}
+/*
  * D(h) for a unit h, seen through a box of solid angle `footprint` (sr, in
  * h-space; 0: a point, level 0): the level whose cells are `footprint` large,
  * interpolated between the two nearest levels and clamped to the coarsest.

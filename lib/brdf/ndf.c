@@ -423,35 +423,13 @@ lookup(const struct mb_ndf *t, int level, double u, double v)
 {
 	int n = t->lres[level];
 	const float *d = t->lev[level], *r0, *r1;
-	/* x, y >= -0.5 for u, v in [0,1]: truncating x + 1 floors it */
-	double x = u * n - 0.5, y = v * n - 0.5;
-	int i0 = (int)(x + 1) - 1, j0 = (int)(y + 1) - 1, i1, j1;
-	double fx = x - i0, fy = y - j0;
+	struct mb_ndf_cell c;
 
-	/* the outer half cell repeats the border: beyond it lies the lower
-	 * hemisphere, not the opposite edge */
-	if (i0 < 0) {
-		i0 = 0;
-		fx = 0;
-	}
-	if (j0 < 0) {
-		j0 = 0;
-		fy = 0;
-	}
-	if (i0 > n - 1) {
-		i0 = n - 1;
-		fx = 0;
-	}
-	if (j0 > n - 1) {
-		j0 = n - 1;
-		fy = 0;
-	}
-	i1 = i0 + 1 < n ? i0 + 1 : i0;
-	j1 = j0 + 1 < n ? j0 + 1 : j0;
-	r0 = d + (size_t)j0 * n;
-	r1 = d + (size_t)j1 * n;
-	return (1 - fy) * ((1 - fx) * r0[i0] + fx * r0[i1]) +
-		fy * ((1 - fx) * r1[i0] + fx * r1[i1]);
+	mb_ndf_cell(n, u, v, &c);
+	r0 = d + (size_t)c.j0 * n;
+	r1 = d + (size_t)c.j1 * n;
+	return (1 - c.fy) * ((1 - c.fx) * r0[c.i0] + c.fx * r0[c.i1]) +
+		c.fy * ((1 - c.fx) * r1[c.i0] + c.fx * r1[c.i1]);
 }
 
 double

@@ -103,33 +103,19 @@ struct mb_ndffit {
 static void
 bilinear(int R, double u, double v, int idx[4], float w[4])
 {
-	double x = u * R - 0.5, y = v * R - 0.5;
-	int i0 = (int)floor(x), j0 = (int)floor(y);
-	double fx = x - i0, fy = y - j0;
-	if (i0 < 0) {
-		i0 = 0;
-		fx = 0;
-	}
-	if (j0 < 0) {
-		j0 = 0;
-		fy = 0;
-	}
-	if (i0 > R - 1) {
-		i0 = R - 1;
-		fx = 0;
-	}
-	if (j0 > R - 1) {
-		j0 = R - 1;
-		fy = 0;
-	}
-	int i1 = i0 + 1 < R ? i0 + 1 : i0, j1 = j0 + 1 < R ? j0 + 1 : j0;
-	idx[0] = j0 * R + i0;
+	struct mb_ndf_cell c;
+	double fx, fy;
+
+	mb_ndf_cell(R, u, v, &c);
+	fx = c.fx;
+	fy = c.fy;
+	idx[0] = c.j0 * R + c.i0;
 	w[0] = (float)((1 - fx) * (1 - fy));
-	idx[1] = j0 * R + i1;
+	idx[1] = c.j0 * R + c.i1;
 	w[1] = (float)(fx * (1 - fy));
-	idx[2] = j1 * R + i0;
+	idx[2] = c.j1 * R + c.i0;
 	w[2] = (float)((1 - fx) * fy);
-	idx[3] = j1 * R + i1;
+	idx[3] = c.j1 * R + c.i1;
 	w[3] = (float)(fx * fy);
 }
 
@@ -513,6 +499,23 @@ struct point {
 	double pi[MB_DEVICE_MAX_LEDS]; /* P(i_l) */
 };
 
+/* pi P(o) P(i_l) of sample s of LED l: what divides D F in the model */
+static inline double
+projected_pair(const struct mb_ndffit *f, const struct point *pt, int l, int s)
+{
+	return MB_PI * f->po[pt->led[l]->pix[s]] * pt->pi[l];
+}
+
+/* the samples of a point the fit uses, LED l's samples c, their values y,
+ * sample s (the fit marks the ones it leaves out NaN in ys); a plain loop
+ * nest, so continue goes to the next sample */
+#define FOR_USED_SAMPLES(f, pt, l, c, y, s)                                \
+	for (int l = 0; l < (pt)->n; l++)                                  \
+		for (const struct ledcache *c = (pt)->led[l]; c; c = NULL) \
+			for (const float *y = (f)->ys[l]; y; y = NULL)     \
+				for (int s = 0; s < c->n; s++)             \
+					if (!isnan(y[s]))
+
 /* num, den, den2 := the bilinear sums of the samples
  * for the least-squares cell values c_s D = num / den2: each sample says
  * y = c_s D(h) a with a = F(o.h) / (pi P(o) P(i)) */
@@ -523,22 +526,16 @@ splat(struct mb_ndffit *f, const struct point *pt, double eta)
 	memset(f->num, 0, R2 * sizeof *f->num);
 	memset(f->den, 0, R2 * sizeof *f->den);
 	memset(f->den2, 0, R2 * sizeof *f->den2);
-	for (int l = 0; l < pt->n; l++) {
-		const struct ledcache *c = pt->led[l];
-		const float *y = f->ys[l];
-		for (int s = 0; s < c->n; s++) {
-			if (isnan(y[s]))
-				continue;
-			double a = mb_fresnel(eta, c->oh[s]) /
-				(MB_PI * f->po[c->pix[s]] * pt->pi[l]);
-			double ya = y[s] * a, aa = a * a;
-			const int *id = c->idx + 4 * s;
-			const float *w = c->w + 4 * s;
-			for (int k = 0; k < 4; k++) {
-				f->num[id[k]] += w[k] * ya;
-				f->den[id[k]] += w[k];
-				f->den2[id[k]] += w[k] * aa;
-			}
+	FOR_USED_SAMPLES(f, pt, l, c, y, s)
+	{
+		double a = mb_fresnel(eta, c->oh[s]) / projected_pair(f, pt, l, s);
+		double ya = y[s] * a, aa = a * a;
+		const int *id = c->idx + 4 * s;
+		const float *w = c->w + 4 * s;
+		for (int k = 0; k < 4; k++) {
+			f->num[id[k]] += w[k] * ya;
+			f->den[id[k]] += w[k];
+			f->den2[id[k]] += w[k] * aa;
 		}
 	}
 }
@@ -620,27 +617,22 @@ eta_collect(struct mb_ndffit *f, const struct point *pt)
 		e->s = mb_reallocarray(e->s, cap, sizeof *e->s);
 		e->cap = cap;
 	}
-	for (int l = 0; l < pt->n; l++) {
-		const struct ledcache *c = pt->led[l];
-		const float *y = f->ys[l];
-		for (int s = 0; s < c->n; s++) {
-			if (isnan(y[s]))
-				continue;
-			const float *w = c->w + 4 * s;
-			int k = 0;
-			for (int q = 1; q < 4; q++)
-				if (w[q] > w[k])
-					k = q;
-			int cell = id[c->idx[4 * s + k]];
-			if (cell < 0)
-				continue;
-			struct etasample *x = &e->s[e->n++];
-			x->y = y[s];
-			x->oh = c->oh[s];
-			x->q = (float)(1 / (MB_PI * f->po[c->pix[s]] * pt->pi[l]));
-			x->cell = cell;
-			e->syy += (double)y[s] * y[s];
-		}
+	FOR_USED_SAMPLES(f, pt, l, c, y, s)
+	{
+		const float *w = c->w + 4 * s;
+		int k = 0;
+		for (int q = 1; q < 4; q++)
+			if (w[q] > w[k])
+				k = q;
+		int cell = id[c->idx[4 * s + k]];
+		if (cell < 0)
+			continue;
+		struct etasample *x = &e->s[e->n++];
+		x->y = y[s];
+		x->oh = c->oh[s];
+		x->q = (float)(1 / projected_pair(f, pt, l, s));
+		x->cell = cell;
+		e->syy += (double)y[s] * y[s];
 	}
 }
 
@@ -697,7 +689,7 @@ model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const flo
 	const int *id = c->idx + 4 * k;
 	const float *w = c->w + 4 * k;
 	double d = w[0] * t[id[0]] + w[1] * t[id[1]] + w[2] * t[id[2]] + w[3] * t[id[3]];
-	return d * mb_fresnel(eta, c->oh[k]) / (MB_PI * f->po[c->pix[k]] * pt->pi[l]);
+	return d * mb_fresnel(eta, c->oh[k]) / projected_pair(f, pt, l, k);
 }
 
 /* Over the used samples with the model m of table t: without c_s, the sums
@@ -708,26 +700,21 @@ specular_pass(const struct mb_ndffit *f, const struct point *pt, const struct mb
 	int C, const float *t, double eta, const double *rho_d, const float *cs, double *mm,
 	double *sy)
 {
-	for (int l = 0; l < pt->n; l++) {
-		const struct ledcache *lc = pt->led[l];
-		const float *y = f->ys[l];
-		for (int k = 0; k < lc->n; k++) {
-			if (isnan(y[k]))
-				continue;
-			const float *rho = s[l].rho + (size_t)C * lc->pix[k];
-			double m = model(f, pt, l, k, t, eta);
-			for (int c = 0; c < C; c++) {
-				double r = rho[c] - rho_d[c];
-				if (cs) {
-					double e = r - cs[C == 3 ? c : 0] * m;
-					*mm += e * e;
-				} else {
-					sy[c] += r * m;
-				}
+	FOR_USED_SAMPLES(f, pt, l, lc, y, k)
+	{
+		const float *rho = s[l].rho + (size_t)C * lc->pix[k];
+		double m = model(f, pt, l, k, t, eta);
+		for (int c = 0; c < C; c++) {
+			double r = rho[c] - rho_d[c];
+			if (cs) {
+				double e = r - cs[C == 3 ? c : 0] * m;
+				*mm += e * e;
+			} else {
+				sy[c] += r * m;
 			}
-			if (!cs)
-				*mm += m * m;
 		}
+		if (!cs)
+			*mm += m * m;
 	}
 }
 
