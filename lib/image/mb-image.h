@@ -106,6 +106,13 @@ void mb_rgbe_rows(struct mb_image_backend *b, const float *rows, int nrows);
 void mb_exr_close(struct mb_image_backend *b, int finish);
 void mb_tiff_close(struct mb_image_backend *b, int finish);
 void mb_rgbe_close(struct mb_image_backend *b, int finish);
+/* The tags that say what a TIFF pixel is: size, samples per pixel (2 and 4
+ * with an unassociated alpha), bits (32: float), planar configuration (1
+ * contiguous, 2 separate; the writer's is 1, the tests write 2 to read).
+ * struct tiff is libtiff's TIFF. */
+struct tiff;
+void
+mb_tiff_set_layout(struct tiff *tif, int width, int height, int channels, int bits, int planar);
 /* The checks every reader makes before allocating: dies "path: ..." */
 void mb_image_check_size(const char *path, long long width, long long height, long long channels);
 

@@ -210,6 +210,24 @@ struct mb_image_backend {
 	unsigned char *row;
 };
 
+void
+mb_tiff_set_layout(TIFF *tif, int width, int height, int channels, int bits, int planar)
+{
+	TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, (uint32_t)width);
+	TIFFSetField(tif, TIFFTAG_IMAGELENGTH, (uint32_t)height);
+	TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, (uint16_t)channels);
+	TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, (uint16_t)bits);
+	TIFFSetField(tif, TIFFTAG_SAMPLEFORMAT,
+		(uint16_t)(bits == 32 ? SAMPLEFORMAT_IEEEFP : SAMPLEFORMAT_UINT));
+	TIFFSetField(tif, TIFFTAG_PLANARCONFIG, (uint16_t)planar);
+	TIFFSetField(tif, TIFFTAG_PHOTOMETRIC,
+		(uint16_t)(channels >= 3 ? PHOTOMETRIC_RGB : PHOTOMETRIC_MINISBLACK));
+	if (channels == 2 || channels == 4) {
+		uint16_t extra = EXTRASAMPLE_UNASSALPHA;
+		TIFFSetField(tif, TIFFTAG_EXTRASAMPLES, (uint16_t)1, &extra);
+	}
+}
+
 struct mb_image_backend *
 mb_tiff_open(const char *tmp, const char *path, int width, int height, int channels,
 	const char *const *names, const struct mb_image_opts *opts)
@@ -234,20 +252,8 @@ mb_tiff_open(const char *tmp, const char *path, int width, int height, int chann
 	b->exposure_time = opts->exposure_time > 0 ? opts->exposure_time : 0;
 	b->row = mb_mallocarray((size_t)width * (size_t)channels, (size_t)bits / 8);
 	TIFF *tif = b->tif = open_tiff(tmp, "w", &b->h);
-	TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, (uint32_t)width);
-	TIFFSetField(tif, TIFFTAG_IMAGELENGTH, (uint32_t)height);
-	TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, (uint16_t)channels);
-	TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, (uint16_t)bits);
-	TIFFSetField(tif, TIFFTAG_SAMPLEFORMAT,
-		(uint16_t)(bits == 32 ? SAMPLEFORMAT_IEEEFP : SAMPLEFORMAT_UINT));
-	TIFFSetField(tif, TIFFTAG_PLANARCONFIG, (uint16_t)PLANARCONFIG_CONTIG);
-	TIFFSetField(tif, TIFFTAG_PHOTOMETRIC,
-		(uint16_t)(channels >= 3 ? PHOTOMETRIC_RGB : PHOTOMETRIC_MINISBLACK));
+	mb_tiff_set_layout(tif, width, height, channels, bits, PLANARCONFIG_CONTIG);
 	TIFFSetField(tif, TIFFTAG_ORIENTATION, (uint16_t)ORIENTATION_TOPLEFT);
-	if (channels == 2 || channels == 4) {
-		uint16_t extra = EXTRASAMPLE_UNASSALPHA;
-		TIFFSetField(tif, TIFFTAG_EXTRASAMPLES, (uint16_t)1, &extra);
-	}
 	if (opts->compression != MB_IMAGE_NO_COMPRESSION) {
 		TIFFSetField(tif, TIFFTAG_COMPRESSION, (uint16_t)COMPRESSION_ADOBE_DEFLATE);
 		/* differencing makes smooth images compress: bytewise for floats */

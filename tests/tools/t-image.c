@@ -406,19 +406,7 @@ tiff_start(const char *path, int w, int h, int c, int bits, int planar)
 	TIFF *tif = TIFFOpen(path, "w");
 	if (!tif)
 		mb_die("%s: cannot create", path);
-	TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, (uint32_t)w);
-	TIFFSetField(tif, TIFFTAG_IMAGELENGTH, (uint32_t)h);
-	TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, (uint16_t)c);
-	TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, (uint16_t)bits);
-	TIFFSetField(tif, TIFFTAG_SAMPLEFORMAT,
-		(uint16_t)(bits == 32 ? SAMPLEFORMAT_IEEEFP : SAMPLEFORMAT_UINT));
-	TIFFSetField(tif, TIFFTAG_PLANARCONFIG, (uint16_t)planar);
-	TIFFSetField(tif, TIFFTAG_PHOTOMETRIC,
-		(uint16_t)(c >= 3 ? PHOTOMETRIC_RGB : PHOTOMETRIC_MINISBLACK));
-	if (c == 2 || c == 4) {
-		uint16_t extra = EXTRASAMPLE_UNASSALPHA;
-		TIFFSetField(tif, TIFFTAG_EXTRASAMPLES, (uint16_t)1, &extra);
-	}
+	mb_tiff_set_layout(tif, w, h, c, bits, planar);
 	TIFFSetField(tif, TIFFTAG_COMPRESSION, (uint16_t)COMPRESSION_ADOBE_DEFLATE);
 	return tif;
 }
