@@ -77,6 +77,19 @@ mb_sc_to_dir(double u, double v, double d[3])
 	d[2] = 1 - r2;
 }
 
+/* A direction in the wedge of the axis it is closest to, major its
+ * coordinate along that axis and minor across it: the square coordinates
+ * along the axis (+-r) and across it (the arctangent's share of r), signed
+ * by the side of the axis it is on. */
+static void
+wedge(double major, double minor, double r, double *along, double *across)
+{
+	double t = atan(minor / major) / QUARTER_PI * r;
+
+	*along = major > 0 ? r : -r;
+	*across = major > 0 ? t : -t;
+}
+
 /*
  * The disk radius is r = sqrt(1 - z) and the disk angle is the direction's
  * azimuth, so mb_sc_disk_to_square's wedges can be read off the direction
@@ -94,26 +107,10 @@ mb_sc_from_dir(const double d[3], double *u, double *v)
 		*u = *v = 0.5;
 		return;
 	}
-	if (fabs(x) > fabs(y) || (fabs(x) == fabs(y) && y < 0)) {
-		/* right (phi in [-pi/4, pi/4)) or left wedge */
-		double t = atan(y / x) / QUARTER_PI * r;
-		if (x > 0) {
-			a = r;
-			b = t;
-		} else {
-			a = -r;
-			b = -t;
-		}
-	} else {
-		double t = atan(x / y) / QUARTER_PI * r;
-		if (y > 0) {
-			b = r;
-			a = t;
-		} else {
-			b = -r;
-			a = -t;
-		}
-	}
+	if (fabs(x) > fabs(y) || (fabs(x) == fabs(y) && y < 0))
+		wedge(x, y, r, &a, &b); /* right (phi in [-pi/4, pi/4)) or left */
+	else
+		wedge(y, x, r, &b, &a); /* top or bottom */
 	a = (a + 1) / 2;
 	b = (b + 1) / 2;
 	*u = a < 0 ? 0 : a > 1 ? 1 : a;
