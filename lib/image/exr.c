@@ -111,10 +111,8 @@ initializer(struct stream *s, int writing)
 		/* a damaged file is an error, not something to patch up */
 		init.flags = EXR_CONTEXT_FLAG_DISABLE_CHUNK_RECONSTRUCTION;
 	}
-	init.max_image_width = MB_IMAGE_MAX_DIM;
-	init.max_image_height = MB_IMAGE_MAX_DIM;
-	init.max_tile_width = MB_IMAGE_MAX_DIM;
-	init.max_tile_height = MB_IMAGE_MAX_DIM;
+	init.max_image_width = init.max_image_height = MB_IMAGE_MAX_DIM;
+	init.max_tile_width = init.max_tile_height = MB_IMAGE_MAX_DIM;
 	return init;
 }
 
@@ -154,16 +152,11 @@ decode_chunk(struct reader *r, const exr_chunk_info_t *cinfo, int x0, int y0)
 {
 	exr_result_t rc;
 	struct mb_image *img = r->img;
-	if (!r->have_decode) {
-		rc = exr_decoding_initialize(r->ctx, 0, cinfo, &r->decode);
-		if (rc != EXR_ERR_SUCCESS)
-			read_fail(r, rc, "cannot decode");
-		r->have_decode = 1;
-	} else {
-		rc = exr_decoding_update(r->ctx, 0, cinfo, &r->decode);
-		if (rc != EXR_ERR_SUCCESS)
-			read_fail(r, rc, "cannot decode");
-	}
+	rc = r->have_decode ? exr_decoding_update(r->ctx, 0, cinfo, &r->decode)
+			    : exr_decoding_initialize(r->ctx, 0, cinfo, &r->decode);
+	if (rc != EXR_ERR_SUCCESS)
+		read_fail(r, rc, "cannot decode");
+	r->have_decode = 1;
 	if (r->decode.channel_count != img->channels)
 		read_fail(r, EXR_ERR_SUCCESS, "chunk channel count differs from the header");
 	if (x0 < 0 || y0 < 0 || cinfo->width < 0 || cinfo->height < 0 ||
@@ -467,16 +460,11 @@ static void
 encode_chunk(struct mb_image_backend *b, const exr_chunk_info_t *cinfo, const void *data)
 {
 	exr_result_t rc;
-	if (!b->have_encode) {
-		rc = exr_encoding_initialize(b->ctx, 0, cinfo, &b->encode);
-		if (rc != EXR_ERR_SUCCESS)
-			write_fail(b, rc, "cannot encode");
-		b->have_encode = 1;
-	} else {
-		rc = exr_encoding_update(b->ctx, 0, cinfo, &b->encode);
-		if (rc != EXR_ERR_SUCCESS)
-			write_fail(b, rc, "cannot encode");
-	}
+	rc = b->have_encode ? exr_encoding_update(b->ctx, 0, cinfo, &b->encode)
+			    : exr_encoding_initialize(b->ctx, 0, cinfo, &b->encode);
+	if (rc != EXR_ERR_SUCCESS)
+		write_fail(b, rc, "cannot encode");
+	b->have_encode = 1;
 	size_t stride = (size_t)b->channels * 4;
 	for (int i = 0; i < b->encode.channel_count; i++) {
 		exr_coding_channel_info_t *ch = &b->encode.channels[i];
