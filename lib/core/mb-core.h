@@ -65,6 +65,9 @@ int mb_str_int(const char *s, long long min, long long max, long long *out);
 int mb_str_real(const char *s, double min, double max, double *out);
 long long mb_opt_int(const char *s, long long min, long long max, const char *what);
 double mb_opt_real(const char *s, double min, double max, const char *what);
+/* exactly n comma-separated finite reals ("0.1, 0.2"), blanks allowed
+ * before and after each; 0 or -1 (for values in text files) */
+int mb_str_reals(const char *s, double *out, int n);
 /* a comma-separated list of reals ("0.1,0.2"), at most max_n; returns n */
 int mb_opt_reals(const char *s, double *out, int max_n, double min, double max, const char *what);
 
@@ -86,6 +89,21 @@ void mb_run_blocks(const struct mb_blocks *b, int threads);
 #define MB_MAX_THREADS 256
 int mb_opt_threads(const char *s);
 
+/* list.c: a text file of lines ("-": stdin).  mb_lines_next gives the next
+ * line with the blanks at both ends cut, skipping blank lines and lines
+ * starting with '#' (but not line 1 when magic is set: it is the file's
+ * magic, for the caller to check); NULL at the end.  Dies "path:" when the
+ * file cannot be opened, "path: line N: too long", "path: read error:".
+ * lineno is the returned line's number, for the caller's messages. */
+struct mb_lines {
+	FILE *fp;
+	const char *path;
+	int lineno, magic;
+	char line[4096];
+};
+void mb_lines_open(struct mb_lines *r, const char *path, int magic);
+char *mb_lines_next(struct mb_lines *r);
+void mb_lines_close(struct mb_lines *r);
 /* list.c: the lines of a list file ("-": stdin), blank lines and lines
  * starting with '#' skipped, surrounding blanks trimmed; dies naming the file
  * when it cannot be read or lists nothing ("path: no photos listed" with

@@ -36,6 +36,27 @@ mb_str_real(const char *s, double min, double max, double *out)
 	return 0;
 }
 
+int
+mb_str_reals(const char *s, double *out, int n)
+{
+	for (int k = 0; k < n; k++) {
+		char *end;
+		errno = 0;
+		out[k] = strtod(s, &end);
+		if (end == s || errno || !isfinite(out[k]))
+			return -1;
+		s = end;
+		while (*s == ' ' || *s == '\t')
+			s++;
+		if (k < n - 1) {
+			if (*s != ',')
+				return -1;
+			s++;
+		}
+	}
+	return *s ? -1 : 0;
+}
+
 long long
 mb_opt_int(const char *s, long long min, long long max, const char *what)
 {

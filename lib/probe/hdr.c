@@ -68,22 +68,18 @@ mb_response_linear(struct mb_response *r, int bits)
 void
 mb_response_load(const char *path, struct mb_response *r)
 {
-	FILE *fp = fopen(path, "r");
-	if (!fp)
-		mb_die("%s:", path);
-	char line[256];
-	int lineno = 0, bits = 0, levels = 0, k = 0;
+	struct mb_lines f;
+	char *line;
+	int bits = 0, levels = 0, k = 0;
 	memset(r, 0, sizeof *r);
-	while (fgets(line, sizeof line, fp)) {
-		lineno++;
-		line[strcspn(line, "\r\n")] = 0;
+	mb_lines_open(&f, path, 1);
+	while ((line = mb_lines_next(&f))) {
+		int lineno = f.lineno;
 		if (lineno == 1) {
 			if (strcmp(line, "#?MBRESPONSE 1"))
 				mb_die("%s: not a response file (no #?MBRESPONSE 1)", path);
 			continue;
 		}
-		if (!line[0] || line[0] == '#')
-			continue;
 		long long v;
 		if (!strncmp(line, "BITS=", 5)) {
 			if (mb_str_int(line + 5, 1, 16, &v))
@@ -110,9 +106,7 @@ mb_response_load(const char *path, struct mb_response *r)
 			mb_die("%s: line %d: response decreases", path, lineno);
 		r->g[k++] = g;
 	}
-	if (ferror(fp))
-		mb_die("%s: read error:", path);
-	fclose(fp);
+	mb_lines_close(&f);
 	if (!bits || !levels)
 		mb_die("%s: no BITS or LEVELS", path);
 	if (levels != levels_of(bits))
