@@ -23,6 +23,8 @@ struct options {
 	int64_t from, to;       /* -r: records from..to-1 of each stream (to < 0: all) */
 	char **keys;            /* -k KEY=value (empty value: remove KEY) */
 	int nkeys;
+	char **files; /* the inputs (none: stdin) */
+	int nfiles;
 };
 
 /* -k: set or remove header keys of every output stream.  The structural keys
@@ -673,58 +675,67 @@ parse_range(const char *s, struct options *o)
 	o->to = b;
 }
 
-int
-main(int argc, char **argv)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
-	struct options o = { 0 };
 	int c;
-	o.to = -1;
-	mb_init(argc, argv, usage);
+	o->to = -1;
 	while ((c = getopt(argc, argv, "jf:r:k:tTo:b:i:")) != -1) {
 		switch (c) {
-		case 'j': o.join = 1; break;
-		case 'f': o.select = optarg; break;
-		case 't': o.to_text = 1; break;
-		case 'T': o.from_text = 1; break;
-		case 'o': o.image_out = optarg; break;
-		case 'b': o.bits = (int)mb_opt_int(optarg, 8, 32, "-b"); break;
-		case 'i': o.image_in = optarg; break;
-		case 'r': parse_range(optarg, &o); break;
+		case 'j': o->join = 1; break;
+		case 'f': o->select = optarg; break;
+		case 't': o->to_text = 1; break;
+		case 'T': o->from_text = 1; break;
+		case 'o': o->image_out = optarg; break;
+		case 'b': o->bits = (int)mb_opt_int(optarg, 8, 32, "-b"); break;
+		case 'i': o->image_in = optarg; break;
+		case 'r': parse_range(optarg, o); break;
 		case 'k':
 			check_key_option(optarg);
-			o.keys = mb_reallocarray(o.keys, (size_t)o.nkeys + 1, sizeof *o.keys);
-			o.keys[o.nkeys++] = optarg;
+			o->keys = mb_reallocarray(o->keys, (size_t)o->nkeys + 1, sizeof *o->keys);
+			o->keys[o->nkeys++] = optarg;
 			break;
 		default: mb_usage();
 		}
 	}
-	int nfiles = argc - optind;
-	if (o.bits && o.bits != 8 && o.bits != 16 && o.bits != 32)
+	o->nfiles = argc - optind;
+	o->files = argv + optind;
+	if (o->bits && o->bits != 8 && o->bits != 16 && o->bits != 32)
 		mb_usage_error("-b: bits must be 8, 16 or 32");
-	if (o.to_text + o.from_text + !!o.image_out + !!o.image_in > 1)
+	if (o->to_text + o->from_text + !!o->image_out + !!o->image_in > 1)
 		mb_usage_error("-t, -T, -o and -i exclude each other");
-	if ((o.image_out || o.image_in || o.from_text) && nfiles > 1)
+	if ((o->image_out || o->image_in || o->from_text) && o->nfiles > 1)
 		mb_usage_error("-T, -o and -i take one input");
-	if (o.image_in && nfiles)
+	if (o->image_in && o->nfiles)
 		mb_usage_error("-i reads the image it names, not files");
-	if (o.bits && !o.image_out)
+	if (o->bits && !o->image_out)
 		mb_usage_error("-b applies to -o");
-	if ((o.from > 0 || o.to >= 0) && (o.image_out || o.image_in || o.from_text))
+	if ((o->from > 0 || o->to >= 0) && (o->image_out || o->image_in || o->from_text))
 		mb_usage_error(
 			"-r selects records of streams; it does not combine with -T, -o or -i");
-	if (o.nkeys && (o.image_out || o.image_in || o.from_text))
+	if (o->nkeys && (o->image_out || o->image_in || o->from_text))
 		mb_usage_error("-k sets keys of streams; it does not combine with -T, -o or -i");
-	if (o.join && (o.image_out || o.image_in || o.from_text))
+	if (o->join && (o->image_out || o->image_in || o->from_text))
 		mb_usage_error("-j concatenates streams; it does not combine with -T, -o or -i");
+}
 
+int
+main(int argc, char **argv)
+{
+	struct options o = { 0 };
+	const char *input;
+
+	mb_init(argc, argv, usage);
+	parse_options(argc, argv, &o);
+	input = o.nfiles ? o.files[0] : "-";
 	if (o.from_text)
-		from_text(nfiles ? argv[optind] : "-");
+		from_text(input);
 	else if (o.image_out)
-		stream_to_image(nfiles ? argv[optind] : "-", &o);
+		stream_to_image(input, &o);
 	else if (o.image_in)
 		image_to_stream(o.image_in, &o);
 	else
-		cat_streams(nfiles, argv + optind, &o);
+		cat_streams(o.nfiles, o.files, &o);
 	free(o.keys);
 	return 0;
 }

@@ -515,10 +515,14 @@ setup(struct grab *g)
 		fcntl(g->trig_fd, F_SETFL, fcntl(g->trig_fd, F_GETFL) | O_NONBLOCK);
 }
 
-int
-main(int argc, char **argv)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
-	struct options o = { .device = "/dev/video0",
+	static const struct option longopts[] = { { "led-cmd", required_argument, NULL, 'C' },
+		{ NULL, 0, NULL, 0 } };
+	int c;
+
+	*o = (struct options){ .device = "/dev/video0",
 		.format = "GREY",
 		.nexp = 2,
 		.exposures = { 0.004, 0.0005 },
@@ -527,55 +531,57 @@ main(int argc, char **argv)
 		.settle = 1.5e-3,
 		.timeout = 1,
 		.ack = 0.5 };
-	static const struct option longopts[] = { { "led-cmd", required_argument, NULL, 'C' },
-		{ NULL, 0, NULL, 0 } };
-	int c;
-	mb_init(argc, argv, usage);
 	while ((c = getopt_long(argc, argv, "d:l:C:e:L:n:f:g:s:w:a:tT:UqSv", longopts, NULL)) !=
 		-1) {
 		switch (c) {
-		case 'd': o.device = optarg; break;
-		case 'l': o.leddev = optarg; break;
-		case 'C': o.ledcmd = optarg; break;
+		case 'd': o->device = optarg; break;
+		case 'l': o->leddev = optarg; break;
+		case 'C': o->ledcmd = optarg; break;
 		case 'e':
-			o.nexp = mb_opt_reals(optarg, o.exposures, MAX_EXP, 0.001, 10000, "-e");
-			for (int e = 0; e < o.nexp; e++)
-				o.exposures[e] *= 1e-3;
+			o->nexp = mb_opt_reals(optarg, o->exposures, MAX_EXP, 0.001, 10000, "-e");
+			for (int e = 0; e < o->nexp; e++)
+				o->exposures[e] *= 1e-3;
 			break;
 		case 'L':
-			o.nleds = (int)mb_opt_int(optarg, 1, MB_DEVICE_MAX_LEDS_GRAB, "-L");
+			o->nleds = (int)mb_opt_int(optarg, 1, MB_DEVICE_MAX_LEDS_GRAB, "-L");
 			break;
-		case 'n': o.npoints = (long)mb_opt_int(optarg, 0, 1L << 40, "-n"); break;
-		case 'f': o.format = optarg; break;
-		case 'g': o.gain = (int)mb_opt_int(optarg, 0, 1 << 20, "-g"); break;
-		case 's': o.settle = mb_opt_real(optarg, 0, 1000, "-s") * 1e-3; break;
-		case 'w': o.timeout = mb_opt_real(optarg, 0.01, 3600, "-w"); break;
-		case 'a': o.ack = mb_opt_real(optarg, 0.001, 60, "-a"); break;
-		case 't': o.trigger = T_KEYS; break;
+		case 'n': o->npoints = (long)mb_opt_int(optarg, 0, 1L << 40, "-n"); break;
+		case 'f': o->format = optarg; break;
+		case 'g': o->gain = (int)mb_opt_int(optarg, 0, 1 << 20, "-g"); break;
+		case 's': o->settle = mb_opt_real(optarg, 0, 1000, "-s") * 1e-3; break;
+		case 'w': o->timeout = mb_opt_real(optarg, 0.01, 3600, "-w"); break;
+		case 'a': o->ack = mb_opt_real(optarg, 0.001, 60, "-a"); break;
+		case 't': o->trigger = T_KEYS; break;
 		case 'T':
-			o.trigger = T_FIFO;
-			o.fifo = optarg;
+			o->trigger = T_FIFO;
+			o->fifo = optarg;
 			break;
-		case 'U': o.trigger = T_SIGNAL; break;
-		case 'q': o.status = 0; break;
-		case 'S': o.status = 1; break;
-		case 'v': o.verbose = 1; break;
+		case 'U': o->trigger = T_SIGNAL; break;
+		case 'q': o->status = 0; break;
+		case 'S': o->status = 1; break;
+		case 'v': o->verbose = 1; break;
 		default: mb_usage();
 		}
 	}
 	if (optind != argc)
 		mb_usage();
-	if (!o.leddev == !o.ledcmd)
+	if (!o->leddev == !o->ledcmd)
 		mb_usage_error("give one of -l leddev and --led-cmd cmd");
-	if (!mb_v4l2_fourcc(o.format))
+	if (!mb_v4l2_fourcc(o->format))
 		mb_usage_error("-f: unknown pixel format '%s' (GREY, Y16, YUYV, SBGGR8, SBGGR16)",
-			o.format);
+			o->format);
 	int ntrig = 0;
 	for (int k = 1; k < argc; k++)
 		ntrig += !strcmp(argv[k], "-t") || !strcmp(argv[k], "-T") || !strcmp(argv[k], "-U");
 	if (ntrig > 1)
 		mb_usage_error("-t, -T and -U conflict");
+}
 
+/* SIGINT and SIGTERM stop after the point in progress, SIGUSR1 is the -U
+ * trigger, and a closed pipe is a write error rather than a death */
+static void
+catch_signals(void)
+{
 	struct sigaction sa;
 	memset(&sa, 0, sizeof sa);
 	sa.sa_handler = on_stop; /* no SA_RESTART: a wait returns EINTR */
@@ -584,46 +590,68 @@ main(int argc, char **argv)
 	sa.sa_handler = on_usr1;
 	sigaction(SIGUSR1, &sa, NULL);
 	signal(SIGPIPE, SIG_IGN);
+}
 
-	struct grab g = { .o = &o };
-	setup(&g);
+/* points until -n, a stop or the end of the triggers */
+static void
+capture(struct grab *g)
+{
+	setup(g);
 	/* the header is out (mbs_create); records go through the queue */
 	if (fflush(stdout))
-		fail(&g, "stdout: write error: %s", strerror(errno));
-	queue_start(&g);
-	mb_v4l2_start(&g.cam);
-	g.t_start = g.t_status = mb_monotonic();
-	for (long p = 0; !o.npoints || p < o.npoints; p++) {
+		fail(g, "stdout: write error: %s", strerror(errno));
+	queue_start(g);
+	mb_v4l2_start(&g->cam);
+	g->t_start = g->t_status = mb_monotonic();
+	for (long p = 0; !g->o->npoints || p < g->o->npoints; p++) {
 		if (stop_requested)
 			break;
-		if (o.trigger != T_SUSTAINED && !wait_trigger(&g))
+		if (g->o->trigger != T_SUSTAINED && !wait_trigger(g))
 			break;
 		int tries = 0;
-		while (capture_point(&g, p))
+		while (capture_point(g, p))
 			if (++tries == MAX_RETRIES)
-				fail(&g, "%s: point %ld: frames lost %d times in a row", o.device,
-					p, tries);
-		write_point(&g);
-		status_line(&g, 0);
+				fail(g, "%s: point %ld: frames lost %d times in a row",
+					g->o->device, p, tries);
+		write_point(g);
+		status_line(g, 0);
 	}
-	status_line(&g, 1);
-	double el = mb_monotonic() - g.t_start;
+	status_line(g, 1);
+	double el = mb_monotonic() - g->t_start;
 	char err[256];
-	if (mb_leds_set(g.leds, -1, err, sizeof err))
+	if (mb_leds_set(g->leds, -1, err, sizeof err))
 		mb_warn("%s", err);
-	mb_v4l2_stop(&g.cam);
-	queue_stop(&g);
-	mbs_finish(g.w);
-	if (o.verbose)
+	mb_v4l2_stop(&g->cam);
+	queue_stop(g);
+	mbs_finish(g->w);
+	if (g->o->verbose)
 		fprintf(stderr,
 			"mb-grab: %ld points in %.3f s (%.2f points/s), %ld frames kept, "
 			"%ld discarded, %ld dropped, %ld points re-captured\n",
-			g.points, el, el > 0 ? g.points / el : 0, g.kept, g.discarded, g.dropped,
-			g.recaptured);
-	for (int k = 0; k < g.nconf; k++)
-		free(g.recs[k]);
-	free(g.recs);
-	mb_leds_close(g.leds);
-	mbs_header_free(&g.hdr);
+			g->points, el, el > 0 ? g->points / el : 0, g->kept, g->discarded,
+			g->dropped, g->recaptured);
+}
+
+static void
+grab_free(struct grab *g)
+{
+	for (int k = 0; k < g->nconf; k++)
+		free(g->recs[k]);
+	free(g->recs);
+	mb_leds_close(g->leds);
+	mbs_header_free(&g->hdr);
+}
+
+int
+main(int argc, char **argv)
+{
+	struct options o;
+
+	mb_init(argc, argv, usage);
+	parse_options(argc, argv, &o);
+	catch_signals();
+	struct grab g = { .o = &o };
+	capture(&g);
+	grab_free(&g);
 	return 0;
 }

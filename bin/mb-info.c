@@ -12,6 +12,8 @@ static const char usage[] = "mb-info [-H] [-k key] [file ...]";
 struct options {
 	int header_only; /* -H: no pass over the records */
 	const char *key; /* -k: print only this key's value */
+	char **files;    /* the inputs (none: stdin) */
+	int nfiles;
 };
 
 struct field_stats {
@@ -114,23 +116,32 @@ info_file(const char *path, const struct options *o)
 	return status;
 }
 
+static void
+parse_options(int argc, char **argv, struct options *o)
+{
+	int c;
+	while ((c = getopt(argc, argv, "Hk:")) != -1) {
+		switch (c) {
+		case 'H': o->header_only = 1; break;
+		case 'k': o->key = optarg; break;
+		default: mb_usage();
+		}
+	}
+	o->files = argv + optind;
+	o->nfiles = argc - optind;
+}
+
 int
 main(int argc, char **argv)
 {
 	struct options o = { 0 };
-	int c;
+
 	mb_init(argc, argv, usage);
-	while ((c = getopt(argc, argv, "Hk:")) != -1) {
-		switch (c) {
-		case 'H': o.header_only = 1; break;
-		case 'k': o.key = optarg; break;
-		default: mb_usage();
-		}
-	}
-	if (optind == argc)
+	parse_options(argc, argv, &o);
+	if (o.nfiles == 0)
 		info_file("-", &o);
-	for (int i = optind; i < argc; i++)
-		info_file(argv[i], &o);
+	for (int i = 0; i < o.nfiles; i++)
+		info_file(o.files[i], &o);
 	mb_close_stdout();
 	return 0;
 }

@@ -18,6 +18,12 @@
 static const char usage[] =
 	"mb-ndf [-v] [-r res] [-i rounds] [-e eta | -E eta] [-b box] [-t residual] [slices.mbs]";
 
+struct options {
+	struct mb_ndffit_opts fit; /* -r -i -e -E -b -t */
+	int verbose;               /* -v */
+	const char *input;
+};
+
 struct ndf {
 	struct mb_ndffit_opts fo;
 	int verbose;
@@ -153,71 +159,96 @@ finish_point(struct ndf *n, unsigned char **recs, int ns, long long point)
 		mb_die("stdout: write error:");
 }
 
-int
-main(int argc, char **argv)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
-	struct ndf n = { 0 };
 	int c;
 
-	mb_init(argc, argv, usage);
-	mb_ndffit_defaults(&n.fo);
+	mb_ndffit_defaults(&o->fit);
 	while ((c = getopt(argc, argv, "vr:i:e:E:b:t:")) != -1) {
 		switch (c) {
-		case 'v': n.verbose = 1; break;
-		case 'r': n.fo.res = (int)mb_opt_int(optarg, 8, MB_NDF_RES_MAX, "-r"); break;
-		case 'i': n.fo.iters = (int)mb_opt_int(optarg, 1, 20, "-i"); break;
-		case 'e': n.fo.eta = mb_opt_real(optarg, 1.0001, 3, "-e"); break;
-		case 'E': n.fo.eta_none = mb_opt_real(optarg, 1.0001, 3, "-E"); break;
-		case 'b': n.fo.box = (int)mb_opt_int(optarg, 0, 10, "-b"); break;
-		case 't': n.fo.max_residual = mb_opt_real(optarg, 0, 1e9, "-t"); break;
+		case 'v': o->verbose = 1; break;
+		case 'r': o->fit.res = (int)mb_opt_int(optarg, 8, MB_NDF_RES_MAX, "-r"); break;
+		case 'i': o->fit.iters = (int)mb_opt_int(optarg, 1, 20, "-i"); break;
+		case 'e': o->fit.eta = mb_opt_real(optarg, 1.0001, 3, "-e"); break;
+		case 'E': o->fit.eta_none = mb_opt_real(optarg, 1.0001, 3, "-E"); break;
+		case 'b': o->fit.box = (int)mb_opt_int(optarg, 0, 10, "-b"); break;
+		case 't': o->fit.max_residual = mb_opt_real(optarg, 0, 1e9, "-t"); break;
 		default: mb_usage();
 		}
 	}
 	if (argc - optind > 1)
 		mb_usage_error("one slice stream at most");
-	setup(&n, optind < argc ? argv[optind] : "-");
+	o->input = optind < argc ? argv[optind] : "-";
+}
 
+/* the slices, a point's at a time: each point's representative as soon as
+ * its last slice is in */
+static void
+read_points(struct ndf *n)
+{
 	unsigned char *recs[MB_DEVICE_MAX_LEDS];
 	for (int k = 0; k < MB_DEVICE_MAX_LEDS; k++)
-		recs[k] = mb_malloc(n.rd->hdr.record_size);
-	int ns = 0, want = n.leds;
+		recs[k] = mb_malloc(n->rd->hdr.record_size);
+	int ns = 0, want = n->leds;
 	long long cur = 0;
 	const unsigned char *rec;
-	while ((rec = mbs_read(n.rd))) {
+	while ((rec = mbs_read(n->rd))) {
 		int64_t pt;
-		mbs_get_i64(n.point, rec, &pt);
-		if (mbs_nonfinite(n.light, rec) || mbs_nonfinite(n.rho, rec))
-			mbs_die_record(n.rd, "light or rho not finite");
+		mbs_get_i64(n->point, rec, &pt);
+		if (mbs_nonfinite(n->light, rec) || mbs_nonfinite(n->rho, rec))
+			mbs_die_record(n->rd, "light or rho not finite");
 		if (ns && pt != cur) {
 			if (want && ns != want)
-				mbs_die_record(n.rd, "point %lld has %d slices, expected %d", cur,
+				mbs_die_record(n->rd, "point %lld has %d slices, expected %d", cur,
 					ns, want);
 			want = ns;
-			finish_point(&n, recs, ns, cur);
+			finish_point(n, recs, ns, cur);
 			ns = 0;
 		}
 		if (ns == MB_DEVICE_MAX_LEDS)
-			mbs_die_record(n.rd, "point %lld has more than %d slices", (long long)pt,
+			mbs_die_record(n->rd, "point %lld has more than %d slices", (long long)pt,
 				MB_DEVICE_MAX_LEDS);
 		cur = pt;
-		memcpy(recs[ns++], rec, n.rd->hdr.record_size);
+		memcpy(recs[ns++], rec, n->rd->hdr.record_size);
 	}
 	if (ns && want && ns != want)
-		mb_die("%s: last point %lld has %d slices, expected %d", n.rd->name, cur, ns, want);
-	finish_point(&n, recs, ns, cur);
+		mb_die("%s: last point %lld has %d slices, expected %d", n->rd->name, cur, ns,
+			want);
+	finish_point(n, recs, ns, cur);
+	for (int k = 0; k < MB_DEVICE_MAX_LEDS; k++)
+		free(recs[k]);
+}
+
+static void
+ndf_free(struct ndf *n)
+{
+	mb_ndffit_free(n->fit);
+	mb_brdf_free(&n->b);
+	mbs_header_free(&n->oh);
+	free(n->pass_in);
+	free(n->pass_out);
+	free(n->cov);
+	free(n->rhobuf);
+	free(n->orec);
+}
+
+int
+main(int argc, char **argv)
+{
+	struct options o = { 0 };
+	struct ndf n = { 0 };
+
+	mb_init(argc, argv, usage);
+	parse_options(argc, argv, &o);
+	n.fo = o.fit;
+	n.verbose = o.verbose;
+	setup(&n, o.input);
+	read_points(&n);
 	mbs_finish(n.w);
 	if (n.failed)
 		mb_warn("%lld of %lld points left out", n.failed, n.points);
 	mbs_close(n.rd);
-	for (int k = 0; k < MB_DEVICE_MAX_LEDS; k++)
-		free(recs[k]);
-	mb_ndffit_free(n.fit);
-	mb_brdf_free(&n.b);
-	mbs_header_free(&n.oh);
-	free(n.pass_in);
-	free(n.pass_out);
-	free(n.cov);
-	free(n.rhobuf);
-	free(n.orec);
+	ndf_free(&n);
 	return 0;
 }

@@ -178,22 +178,30 @@ run(const struct options *o)
 	mbs_close(rd);
 }
 
-int
-main(int argc, char **argv)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
-	struct options o = { .eps = 1e-4 };
 	int ch;
 
-	mb_init(argc, argv, usage);
+	o->eps = 1e-4;
 	while ((ch = getopt(argc, argv, "e:")) != -1) {
 		switch (ch) {
-		case 'e': o.eps = mb_opt_real(optarg, 0, 1, "-e"); break;
+		case 'e': o->eps = mb_opt_real(optarg, 0, 1, "-e"); break;
 		default: mb_usage();
 		}
 	}
 	if (argc - optind > 1)
 		mb_usage_error("at most one lights file");
-	o.lights = optind < argc ? argv[optind] : NULL;
+	o->lights = optind < argc ? argv[optind] : NULL;
+}
+
+int
+main(int argc, char **argv)
+{
+	struct options o = { 0 };
+
+	mb_init(argc, argv, usage);
+	parse_options(argc, argv, &o);
 	mb_blas_threads(1);
 	run(&o);
 	return 0;
