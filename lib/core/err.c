@@ -86,23 +86,27 @@ vmessage(const char *prefix, const char *fmt, va_list ap)
 	fputc('\n', stderr);
 }
 
+/* vmessage of the caller's own fmt and arguments: mb_die, mb_warn and
+ * mb_usage_error differ only in the prefix and what follows */
+#define MESSAGE(prefix)                    \
+	do {                               \
+		va_list ap;                \
+		va_start(ap, fmt);         \
+		vmessage(prefix, fmt, ap); \
+		va_end(ap);                \
+	} while (0)
+
 void
 mb_die(const char *fmt, ...)
 {
-	va_list ap;
-	va_start(ap, fmt);
-	vmessage("", fmt, ap);
-	va_end(ap);
+	MESSAGE("");
 	fail_exit(1);
 }
 
 void
 mb_warn(const char *fmt, ...)
 {
-	va_list ap;
-	va_start(ap, fmt);
-	vmessage("warning: ", fmt, ap);
-	va_end(ap);
+	MESSAGE("warning: ");
 }
 
 void
@@ -115,10 +119,7 @@ mb_usage(void)
 void
 mb_usage_error(const char *fmt, ...)
 {
-	va_list ap;
-	va_start(ap, fmt);
-	vmessage("", fmt, ap);
-	va_end(ap);
+	MESSAGE("");
 	mb_usage();
 }
 

@@ -57,24 +57,20 @@ element(const struct mbs_field *f, const unsigned char *base, size_t i)
 static int64_t
 element_int(const struct mbs_field *f, const unsigned char *base, size_t i)
 {
-	size_t sz = mbs_type_size(f->type);
-	uint64_t bits = load_le(base + i * sz, sz);
-	switch (f->type) {
-	case MBS_U8:
-	case MBS_U16:
-	case MBS_U32: return (int64_t)bits;
-	case MBS_I32: return (int32_t)(uint32_t)bits;
-	default: {
-		double x = element(f, base, i);
-		if (isnan(x))
-			return 0;
-		if (x >= 9.2e18)
-			return INT64_MAX;
-		if (x <= -9.2e18)
-			return INT64_MIN;
-		return (int64_t)llround(x);
+	/* integers exactly, without the round trip through a double */
+	if (f->type == MBS_U8 || f->type == MBS_U16 || f->type == MBS_U32 || f->type == MBS_I32) {
+		size_t sz = mbs_type_size(f->type);
+		uint64_t bits = load_le(base + i * sz, sz);
+		return f->type == MBS_I32 ? (int32_t)(uint32_t)bits : (int64_t)bits;
 	}
-	}
+	double x = element(f, base, i);
+	if (isnan(x))
+		return 0;
+	if (x >= 9.2e18)
+		return INT64_MAX;
+	if (x <= -9.2e18)
+		return INT64_MIN;
+	return (int64_t)llround(x);
 }
 
 static double
@@ -110,29 +106,34 @@ set_element(const struct mbs_field *f, unsigned char *base, size_t i, double x)
 	store_le(base + i * sz, bits, sz);
 }
 
-void
-mbs_get_f32(const struct mbs_field *f, const void *rec, float *dst)
-{
-	const unsigned char *base = (const unsigned char *)rec + f->offset;
-	if (HOST_LE && f->type == MBS_F32) {
-		memcpy(dst, base, f->size);
-		return;
+/* Whole fields as floats or doubles: one copy where the field holds that very
+ * type on a little-endian host, else element by element through the
+ * conversions above.  Written once for both types (mbs_get_f32, mbs_get_f64,
+ * mbs_put_f32, mbs_put_f64). */
+#define REAL_FIELD_ACCESS(suffix, T, TYPE)                                          \
+	void mbs_get_##suffix(const struct mbs_field *f, const void *rec, T *dst)   \
+	{                                                                           \
+		const unsigned char *base = (const unsigned char *)rec + f->offset; \
+		if (HOST_LE && f->type == TYPE) {                                   \
+			memcpy(dst, base, f->size);                                 \
+			return;                                                     \
+		}                                                                   \
+		for (size_t i = 0; i < f->count; i++)                               \
+			dst[i] = (T)element(f, base, i);                            \
+	}                                                                           \
+	void mbs_put_##suffix(const struct mbs_field *f, void *rec, const T *src)   \
+	{                                                                           \
+		unsigned char *base = (unsigned char *)rec + f->offset;             \
+		if (HOST_LE && f->type == TYPE) {                                   \
+			memcpy(base, src, f->size);                                 \
+			return;                                                     \
+		}                                                                   \
+		for (size_t i = 0; i < f->count; i++)                               \
+			set_element(f, base, i, src[i]);                            \
 	}
-	for (size_t i = 0; i < f->count; i++)
-		dst[i] = (float)element(f, base, i);
-}
 
-void
-mbs_get_f64(const struct mbs_field *f, const void *rec, double *dst)
-{
-	const unsigned char *base = (const unsigned char *)rec + f->offset;
-	if (HOST_LE && f->type == MBS_F64) {
-		memcpy(dst, base, f->size);
-		return;
-	}
-	for (size_t i = 0; i < f->count; i++)
-		dst[i] = element(f, base, i);
-}
+REAL_FIELD_ACCESS(f32, float, MBS_F32)
+REAL_FIELD_ACCESS(f64, double, MBS_F64)
 
 void
 mbs_get_i64(const struct mbs_field *f, const void *rec, int64_t *dst)
@@ -140,30 +141,6 @@ mbs_get_i64(const struct mbs_field *f, const void *rec, int64_t *dst)
 	const unsigned char *base = (const unsigned char *)rec + f->offset;
 	for (size_t i = 0; i < f->count; i++)
 		dst[i] = element_int(f, base, i);
-}
-
-void
-mbs_put_f32(const struct mbs_field *f, void *rec, const float *src)
-{
-	unsigned char *base = (unsigned char *)rec + f->offset;
-	if (HOST_LE && f->type == MBS_F32) {
-		memcpy(base, src, f->size);
-		return;
-	}
-	for (size_t i = 0; i < f->count; i++)
-		set_element(f, base, i, src[i]);
-}
-
-void
-mbs_put_f64(const struct mbs_field *f, void *rec, const double *src)
-{
-	unsigned char *base = (unsigned char *)rec + f->offset;
-	if (HOST_LE && f->type == MBS_F64) {
-		memcpy(base, src, f->size);
-		return;
-	}
-	for (size_t i = 0; i < f->count; i++)
-		set_element(f, base, i, src[i]);
 }
 
 void

@@ -183,14 +183,22 @@ mbs_unset(struct mbs_header *h, const char *key)
 	h->nlines--;
 }
 
+/* a key's value; dies "src: header has no KEY" without one */
+static const char *
+need_value(const struct mbs_header *h, const char *key, const char *src)
+{
+	const char *v = mbs_get(h, key);
+	if (!v)
+		mb_die("%s: header has no %s", src, key);
+	return v;
+}
+
 long long
 mbs_need_int(
 	const struct mbs_header *h, const char *key, long long min, long long max, const char *src)
 {
-	const char *v = mbs_get(h, key);
+	const char *v = need_value(h, key, src);
 	long long x;
-	if (!v)
-		mb_die("%s: header has no %s", src, key);
 	if (mb_str_int(v, min, max, &x))
 		mb_die("%s: %s=%s is not an integer in [%lld, %lld]", src, key, v, min, max);
 	return x;
@@ -199,10 +207,8 @@ mbs_need_int(
 double
 mbs_need_real(const struct mbs_header *h, const char *key, double min, double max, const char *src)
 {
-	const char *v = mbs_get(h, key);
+	const char *v = need_value(h, key, src);
 	double x;
-	if (!v)
-		mb_die("%s: header has no %s", src, key);
 	if (mb_str_real(v, min, max, &x))
 		mb_die("%s: %s=%s is not a number in [%g, %g]", src, key, v, min, max);
 	return x;
@@ -211,9 +217,7 @@ mbs_need_real(const struct mbs_header *h, const char *key, double min, double ma
 void
 mbs_need_reals(const struct mbs_header *h, const char *key, double *out, int n, const char *src)
 {
-	const char *v = mbs_get(h, key);
-	if (!v)
-		mb_die("%s: header has no %s", src, key);
+	const char *v = need_value(h, key, src);
 	char *copy = mb_strdup(v), *save = NULL, *tok = strtok_r(copy, ",", &save);
 	int i = 0;
 	for (; tok && i < n; i++, tok = strtok_r(NULL, ",", &save))
