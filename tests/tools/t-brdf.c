@@ -38,14 +38,6 @@ sph(double theta, double phi, double d[3])
 	d[2] = cos(theta);
 }
 
-static double
-now(void)
-{
-	struct timespec t;
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return t.tv_sec + 1e-9 * t.tv_nsec;
-}
-
 /* solid angle of the triangle (a, b, c) on the unit sphere (Van Oosterom &
  * Strackee) */
 static double
@@ -654,12 +646,12 @@ time_analytic(int res, const struct mb_ndf_param *p, int reps, double *prep_ms)
 
 	for (int r = 0; r < reps; r++) {
 		struct mb_brdf b;
-		double t0 = now();
+		double t0 = mb_monotonic();
 		mb_brdf_analytic(&b, res, p, rd, one, 1.5);
-		best = fmin(best, now() - t0);
-		t0 = now();
+		best = fmin(best, mb_monotonic() - t0);
+		t0 = mb_monotonic();
 		mb_brdf_prepare(&b);
-		bestp = fmin(bestp, now() - t0);
+		bestp = fmin(bestp, mb_monotonic() - t0);
 		mb_brdf_free(&b);
 	}
 	if (prep_ms)
@@ -709,9 +701,9 @@ cmd_speed(void)
 	mb_frame_make(R, nn, 0.5);
 	best = 1e30;
 	for (int r = 0; r < 5; r++) {
-		t0 = now();
+		t0 = mb_monotonic();
 		mb_brdf_eval_lights(&b, R, o, n, dirs, 0.001, out);
-		best = fmin(best, now() - t0);
+		best = fmin(best, mb_monotonic() - t0);
 	}
 	printf("speed_eval_lights_per_s %.3g\n", n / best);
 
@@ -719,9 +711,9 @@ cmd_speed(void)
 	float *vec = mb_mallocarray(v.size, sizeof(float));
 	best = 1e30;
 	for (int r = 0; r < reps; r++) {
-		t0 = now();
+		t0 = mb_monotonic();
 		mb_brdfvec_fill(&v, &b, r % 2 ? R : NULL, vec);
-		best = fmin(best, now() - t0);
+		best = fmin(best, mb_monotonic() - t0);
 	}
 	printf("speed_brdfvec_ms %.3g\n", best * 1e3);
 	free(vec);
@@ -1046,22 +1038,17 @@ main(int argc, char **argv)
 		"t-brdf sc|ndf|shadow|model|frame|vec|lightset|speed|write FILE [fault]|read FILE");
 	if (argc < 2)
 		mb_usage();
-	if (strcmp(argv[1], "sc") == 0)
-		cmd_sc();
-	else if (strcmp(argv[1], "ndf") == 0)
-		cmd_ndf();
-	else if (strcmp(argv[1], "shadow") == 0)
-		cmd_shadow();
-	else if (strcmp(argv[1], "model") == 0)
-		cmd_model();
-	else if (strcmp(argv[1], "frame") == 0)
-		cmd_frame();
-	else if (strcmp(argv[1], "vec") == 0)
-		cmd_vec();
-	else if (strcmp(argv[1], "lightset") == 0)
-		cmd_lightset();
-	else if (strcmp(argv[1], "speed") == 0)
-		cmd_speed();
+	static const struct {
+		const char *name;
+		void (*run)(void);
+	} plain[] = { { "sc", cmd_sc }, { "ndf", cmd_ndf }, { "shadow", cmd_shadow },
+		{ "model", cmd_model }, { "frame", cmd_frame }, { "vec", cmd_vec },
+		{ "lightset", cmd_lightset }, { "speed", cmd_speed } };
+	size_t k = 0;
+	while (k < sizeof plain / sizeof *plain && strcmp(argv[1], plain[k].name) != 0)
+		k++;
+	if (k < sizeof plain / sizeof *plain)
+		plain[k].run();
 	else if (strcmp(argv[1], "write") == 0 && argc >= 3)
 		cmd_write(argv[2], argc > 3 ? argv[3] : NULL);
 	else if (strcmp(argv[1], "read") == 0 && argc == 3)

@@ -18,6 +18,7 @@
 
 #include "la/mb-la.h"
 #include "core/mb-core.h"
+#include "probe/mb-capture.h" /* mb_monotonic, for the timings */
 
 static struct mb_rng rng;
 
@@ -54,33 +55,18 @@ frob(size_t count, const double *a)
 	return sqrt(s);
 }
 
-/* ||X X^T - I||_max for the r x len rows of x (row stride len) */
+/* ||X X^T - I||_max for r vectors of len elements, element k of vector i at
+ * x[i * vstride + k * estride] (rows of a row-major matrix: len, 1; its
+ * columns: 1, r) */
 static double
-orthonormality_rows(int r, int len, const double *x)
+orthonormality(int r, int len, const double *x, int vstride, int estride)
 {
 	double worst = 0;
 	for (int i = 0; i < r; i++)
 		for (int j = 0; j < r; j++) {
 			double d = 0;
 			for (int k = 0; k < len; k++)
-				d += x[i * len + k] * x[j * len + k];
-			d -= i == j;
-			if (fabs(d) > worst)
-				worst = fabs(d);
-		}
-	return worst;
-}
-
-/* ||X^T X - I||_max for the columns of the rows x r matrix x */
-static double
-orthonormality_cols(int rows, int r, const double *x)
-{
-	double worst = 0;
-	for (int i = 0; i < r; i++)
-		for (int j = 0; j < r; j++) {
-			double d = 0;
-			for (int k = 0; k < rows; k++)
-				d += x[k * r + i] * x[k * r + j];
+				d += x[i * vstride + k * estride] * x[j * vstride + k * estride];
 			d -= i == j;
 			if (fabs(d) > worst)
 				worst = fabs(d);
@@ -150,7 +136,7 @@ test_svd(void)
 		/* only the first `rank` singular vectors are determined for a
 		 * rank-deficient matrix, but LAPACK still returns orthonormal
 		 * bases, and the callers (mb-svd) rely on that */
-		double ou = orthonormality_cols(m, r, u), ov = orthonormality_rows(r, n, vt);
+		double ou = orthonormality(r, m, u, 1, r), ov = orthonormality(r, n, vt, n, 1);
 		if (!(ou <= 1e-10) || !(ov <= 1e-10))
 			mb_die("svd %dx%d: U or V not orthonormal (%g, %g)", m, n, ou, ov);
 		if (ou > worst_orth)
@@ -744,14 +730,6 @@ test_nnls_kkt(void)
 
 /* ---- timings ---- */
 
-static double
-now(void)
-{
-	struct timespec t;
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return t.tv_sec + 1e-9 * t.tv_nsec;
-}
-
 /* baseline: the pseudo-inverse through LAPACK's dsyevd with preallocated
  * workspace, as mb_pinv_sym does above its Jacobi range */
 static int
@@ -790,17 +768,17 @@ bench(void)
 		double *ainv = mb_mallocarray((size_t)n * n, sizeof *ainv);
 		double *work = mb_mallocarray((size_t)(3 * n * n + 8 * n + 8), sizeof *work);
 		lapack_int *iwork = mb_mallocarray((size_t)(5 * n + 3), sizeof *iwork);
-		double sink = 0, t0 = now();
+		double sink = 0, t0 = mb_monotonic();
 		for (int r = 0; r < reps; r++) {
 			a[0] += 1e-12;
 			sink += mb_pinv_sym(n, a, ainv, 1e-10) + ainv[0];
 		}
-		double t1 = now();
+		double t1 = mb_monotonic();
 		for (int r = 0; r < reps; r++) {
 			a[0] += 1e-12;
 			sink += pinv_dsyevd(n, a, ainv, 1e-10, work, iwork) + ainv[0];
 		}
-		double t2 = now();
+		double t2 = mb_monotonic();
 		printf("pinv_ns_n%d %.0f\npinv_dsyevd_ns_n%d %.0f\n", n, 1e9 * (t1 - t0) / reps, n,
 			1e9 * (t2 - t1) / reps);
 		if (sink == 42.4242)
@@ -822,11 +800,11 @@ bench(void)
 				b[i] = fabs(b[i]) + 1.5 * n;
 			double *x = mb_mallocarray((size_t)n, sizeof *x);
 			double *work = mb_mallocarray(mb_nnls_work_size(m, n), sizeof *work);
-			double t0 = now();
+			double t0 = mb_monotonic();
 			for (int r = 0; r < reps; r++)
 				if (mb_nnls(m, n, a, b, x, constrained, work) != 0)
 					mb_die("bench nnls: did not converge");
-			double t1 = now();
+			double t1 = mb_monotonic();
 			int support = 0;
 			for (int j = 0; j < n; j++)
 				support += x[j] > 0;
