@@ -1029,17 +1029,32 @@ mode_arg(int flags, va_list ap)
 	return (flags & (O_CREAT | O_TMPFILE)) ? (mode_t)va_arg(ap, int) : 0;
 }
 
+/* every interposed open: the emulated device where path names it, else the
+ * real open (at: openat with dirfd) */
+static int
+open_path(int at, int dirfd, const char *path, int flags, mode_t m)
+{
+	ensure_init();
+	if (matches(path))
+		return emu_open(path, flags);
+	return at ? real_openat(dirfd, path, flags, m) : real_open(path, flags, m);
+}
+
+/* the mode argument of a variadic open, read as the real one reads it */
+#define MODE_ARG(m)                      \
+	mode_t m;                        \
+	do {                             \
+		va_list ap;              \
+		va_start(ap, flags);     \
+		m = mode_arg(flags, ap); \
+		va_end(ap);              \
+	} while (0)
+
 int
 open(const char *path, int flags, ...)
 {
-	ensure_init();
-	va_list ap;
-	va_start(ap, flags);
-	mode_t m = mode_arg(flags, ap);
-	va_end(ap);
-	if (matches(path))
-		return emu_open(path, flags);
-	return real_open(path, flags, m);
+	MODE_ARG(m);
+	return open_path(0, AT_FDCWD, path, flags, m);
 }
 
 int open64(const char *path, int flags, ...) __attribute__((alias("open")));
@@ -1047,25 +1062,17 @@ int open64(const char *path, int flags, ...) __attribute__((alias("open")));
 int
 openat(int dirfd, const char *path, int flags, ...)
 {
-	ensure_init();
-	va_list ap;
-	va_start(ap, flags);
-	mode_t m = mode_arg(flags, ap);
-	va_end(ap);
-	if (matches(path))
-		return emu_open(path, flags);
-	return real_openat(dirfd, path, flags, m);
+	MODE_ARG(m);
+	return open_path(1, dirfd, path, flags, m);
 }
 
 int openat64(int dirfd, const char *path, int flags, ...) __attribute__((alias("openat")));
 
+/* the fortified opens take no mode: they are never asked to create */
 int
 __open_2(const char *path, int flags)
 {
-	ensure_init();
-	if (matches(path))
-		return emu_open(path, flags);
-	return real_open(path, flags);
+	return open_path(0, AT_FDCWD, path, flags, 0);
 }
 
 int __open64_2(const char *path, int flags) __attribute__((alias("__open_2")));
@@ -1073,10 +1080,7 @@ int __open64_2(const char *path, int flags) __attribute__((alias("__open_2")));
 int
 __openat_2(int dirfd, const char *path, int flags)
 {
-	ensure_init();
-	if (matches(path))
-		return emu_open(path, flags);
-	return real_openat(dirfd, path, flags);
+	return open_path(1, dirfd, path, flags, 0);
 }
 
 int __openat64_2(int dirfd, const char *path, int flags) __attribute__((alias("__openat_2")));
@@ -1098,62 +1102,51 @@ static int (*real_lstat)(const char *, struct stat *);
 static int (*real_fstatat)(int, const char *, struct stat *, int);
 static int (*real_fstat)(int, struct stat *);
 
-int
-stat(const char *path, struct stat *st)
+/* the real function of an interposed one, looked up at its first use (not
+ * at init: the lookup itself may stat or open) */
+#define LOOKUP(fn)                                         \
+	do {                                               \
+		if (!real_##fn)                            \
+			real_##fn = dlsym(RTLD_NEXT, #fn); \
+	} while (0)
+
+/* stat of the emulated device where path names it (and it is not gone): 1 */
+static int
+emu_stat(const char *path, struct stat *st)
 {
 	ensure_init();
-	if (matches(path) && !E.gone) {
-		fake_stat(st);
+	if (!matches(path) || E.gone)
 		return 0;
+	fake_stat(st);
+	return 1;
+}
+
+/* stat, lstat, fstatat: the emulated device's where path names it, else
+ * the real call */
+#define STAT_BY_PATH(fn, params, args)  \
+	int fn params                   \
+	{                               \
+		if (emu_stat(path, st)) \
+			return 0;       \
+		LOOKUP(fn);             \
+		return real_##fn args;  \
 	}
-	if (!real_stat)
-		real_stat = dlsym(RTLD_NEXT, "stat");
-	return real_stat(path, st);
-}
 
-int
-stat64(const char *path, struct stat64 *st)
-{
-	return stat(path, (struct stat *)st);
-}
+STAT_BY_PATH(stat, (const char *path, struct stat *st), (path, st))
 
-int
-lstat(const char *path, struct stat *st)
-{
-	ensure_init();
-	if (matches(path) && !E.gone) {
-		fake_stat(st);
-		return 0;
-	}
-	if (!real_lstat)
-		real_lstat = dlsym(RTLD_NEXT, "lstat");
-	return real_lstat(path, st);
-}
+/* the 64 variants are the same functions: struct stat64 is struct stat on
+ * the 64-bit targets the tests run on (the casts before said as much) */
+int stat64(const char *path, struct stat64 *st) __attribute__((alias("stat")));
 
-int
-lstat64(const char *path, struct stat64 *st)
-{
-	return lstat(path, (struct stat *)st);
-}
+STAT_BY_PATH(lstat, (const char *path, struct stat *st), (path, st))
 
-int
-fstatat(int dirfd, const char *path, struct stat *st, int flags)
-{
-	ensure_init();
-	if (matches(path) && !E.gone) {
-		fake_stat(st);
-		return 0;
-	}
-	if (!real_fstatat)
-		real_fstatat = dlsym(RTLD_NEXT, "fstatat");
-	return real_fstatat(dirfd, path, st, flags);
-}
+int lstat64(const char *path, struct stat64 *st) __attribute__((alias("lstat")));
 
-int
-fstatat64(int dirfd, const char *path, struct stat64 *st, int flags)
-{
-	return fstatat(dirfd, path, (struct stat *)st, flags);
-}
+STAT_BY_PATH(fstatat, (int dirfd, const char *path, struct stat *st, int flags),
+	(dirfd, path, st, flags))
+
+int fstatat64(int dirfd, const char *path, struct stat64 *st, int flags)
+	__attribute__((alias("fstatat")));
 
 int
 fstat(int fd, struct stat *st)
@@ -1166,16 +1159,11 @@ fstat(int fd, struct stat *st)
 		fake_stat(st);
 		return 0;
 	}
-	if (!real_fstat)
-		real_fstat = dlsym(RTLD_NEXT, "fstat");
+	LOOKUP(fstat);
 	return real_fstat(fd, st);
 }
 
-int
-fstat64(int fd, struct stat64 *st)
-{
-	return fstat(fd, (struct stat *)st);
-}
+int fstat64(int fd, struct stat64 *st) __attribute__((alias("fstat")));
 
 /* v4l2-ctl learns the device's kind from sysfs (through an ifstream, so
  * fopen); the emulated device is a video node */
@@ -1199,25 +1187,28 @@ uevent_file(void)
 }
 static FILE *(*real_fopen64)(const char *, const char *);
 
+static int
+is_uevent(const char *path)
+{
+	ensure_init();
+	return path && !strcmp(path, uevent_path);
+}
+
 FILE *
 fopen(const char *path, const char *mode)
 {
-	ensure_init();
-	if (path && !strcmp(path, uevent_path))
+	if (is_uevent(path))
 		return uevent_file();
-	if (!real_fopen)
-		real_fopen = dlsym(RTLD_NEXT, "fopen");
+	LOOKUP(fopen);
 	return real_fopen(path, mode);
 }
 
 FILE *
 fopen64(const char *path, const char *mode)
 {
-	ensure_init();
-	if (path && !strcmp(path, uevent_path))
+	if (is_uevent(path))
 		return uevent_file();
-	if (!real_fopen64)
-		real_fopen64 = dlsym(RTLD_NEXT, "fopen64");
+	LOOKUP(fopen64);
 	return real_fopen64(path, mode);
 }
 
