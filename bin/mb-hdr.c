@@ -283,31 +283,24 @@ parse_time(const char *s, double *t)
 static int
 read_list(const char *path, char ***names, double *t)
 {
-	FILE *fp = fopen(path, "r");
-	if (!fp)
-		mb_die("%s:", path);
-	char line[4096];
-	int n = 0, lineno = 0;
+	struct mb_lines in;
+	char *line;
+	int n = 0;
 	*names = NULL;
-	while (fgets(line, sizeof line, fp)) {
-		lineno++;
-		line[strcspn(line, "\r\n")] = 0;
-		if (!line[0] || line[0] == '#')
-			continue;
+	mb_lines_open(&in, path, 0);
+	while ((line = mb_lines_next(&in))) {
 		char *sp = strrchr(line, ' ');
 		if (!sp)
-			mb_die("%s: line %d: expected 'file time'", path, lineno);
+			mb_die("%s: line %d: expected 'file time'", path, in.lineno);
 		*sp = 0;
 		if (n == MAX_BRACKET)
 			mb_die("%s: more than %d images", path, MAX_BRACKET);
 		if (parse_time(sp + 1, &t[n]))
-			mb_die("%s: line %d: bad exposure time '%s'", path, lineno, sp + 1);
+			mb_die("%s: line %d: bad exposure time '%s'", path, in.lineno, sp + 1);
 		*names = mb_reallocarray(*names, n + 1, sizeof **names);
 		(*names)[n++] = mb_strdup(line);
 	}
-	if (ferror(fp))
-		mb_die("%s: read error:", path);
-	fclose(fp);
+	mb_lines_close(&in);
 	if (n == 0)
 		mb_die("%s: no images", path);
 	return n;

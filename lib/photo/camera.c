@@ -436,25 +436,6 @@ mb_camera_pose(struct mb_camera *c, const double corners[8])
 
 /* ---- the calibration file ---- */
 
-static int
-parse_reals(const char *s, double *out, int n)
-{
-	char *end;
-	for (int k = 0; k < n; k++) {
-		errno = 0;
-		out[k] = strtod(s, &end);
-		if (end == s || errno || !isfinite(out[k]))
-			return -1;
-		s = end;
-		if (k + 1 < n) {
-			if (*s != ',')
-				return -1;
-			s++;
-		}
-	}
-	return *s == '\0' ? 0 : -1;
-}
-
 void
 mb_camera_load(const char *path, struct mb_camera *c)
 {
@@ -488,7 +469,7 @@ mb_camera_load(const char *path, struct mb_camera *c)
 		*eq++ = '\0';
 #define NEED(n)                                                                                   \
 	do {                                                                                      \
-		if (parse_reals(eq, v, n) != 0)                                                   \
+		if (mb_str_reals(eq, v, n) != 0)                                                   \
 			mb_die("%s: line %d: %s needs %d finite numbers", path, lineno, line, n); \
 	} while (0)
 		if (strcmp(line, "IMAGE") == 0) {

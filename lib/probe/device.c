@@ -96,28 +96,6 @@ mb_device_check(struct mb_device *d)
 
 /* ---- the calibration file ---- */
 
-/* n comma-separated reals; 0 or -1 */
-static int
-parse_reals(const char *s, double *v, int n)
-{
-	for (int k = 0; k < n; k++) {
-		char *end;
-		errno = 0;
-		v[k] = strtod(s, &end);
-		if (end == s || errno || !isfinite(v[k]))
-			return -1;
-		s = end;
-		while (*s == ' ')
-			s++;
-		if (k < n - 1) {
-			if (*s != ',')
-				return -1;
-			s++;
-		}
-	}
-	return *s ? -1 : 0;
-}
-
 /* the keys of the file (formats/mbdevice.5): how many reals each holds and
  * what they are, as the message of a malformed line says it */
 enum { K_FRAME, K_DISC, K_ACCEPTANCE, K_DISTORTION, K_CROP, K_HOLE, K_RING, K_LED, NKEYS };
@@ -185,7 +163,7 @@ mb_device_load(const char *path, struct mb_device *d)
 			k++;
 		if (k == NKEYS)
 			continue; /* unknown keys are a newer writer's; they are ignored */
-		if (parse_reals(eq + 1, v, keys[k].n) || !key_in_range(k, v))
+		if (mb_str_reals(eq + 1, v, keys[k].n) || !key_in_range(k, v))
 			mb_die("%s: line %d: %s must be %s", path, lineno, key, keys[k].form);
 		switch (k) {
 		case K_FRAME: d->width = (int)v[0], d->height = (int)v[1], seen |= S_FRAME; break;
