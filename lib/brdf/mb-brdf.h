@@ -5,6 +5,14 @@
  * distance "in BRDF space" is measured on.  formats/mbrep.5 is the reference;
  * the conventions are repeated here next to the code that depends on them.
  *
+ * Layer brdf (lib/brdf), above core, stream and la: reflectance as mb
+ * represents it — the microfacet model with a tabulated NDF on the
+ * Shirley-Chiu map (shirley-chiu.c, ndf.c, brdf.c), shading frames, the BRDF
+ * vector on which every distance "in BRDF space" is measured (brdfvec.c),
+ * vectors and distances of whole tables (vector-table.c), and the
+ * ground-truth records of virtual materials (truth.c).  Both capture phases
+ * and the bootstrap build on it.
+ *
  * Directions are unit 3-vectors in the representative's local frame, the
  * surface normal n = z = (0,0,1), x the tangent.  o is toward the viewer, i
  * toward the light, h = (o + i) / |o + i| the half vector (eq. 1).

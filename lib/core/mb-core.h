@@ -1,6 +1,16 @@
-/* mb-core.h - the lowest layer of libmb (lib/core): errors and usage, memory,
- * checked number parsing, random numbers, list files and blocks of work on
- * threads.  It depends on nothing else of mb. */
+/*
+ * mb-core.h - the public header of lib/core.
+ *
+ * Layer core (lib/core), the lowest of libmb: what every tool and every other
+ * layer needs and nothing of mb's own — the program name and the one error
+ * function (mb_die: "prog: message", exit 1; usage errors exit 2), files that
+ * appear whole or not at all, allocation that never returns NULL, checked
+ * number parsing (never atoi), deterministic random numbers, list files,
+ * blocks of work on threads whose results do not depend on the thread count,
+ * and the progress line (core/mb-progress.h).  It depends on nothing else of
+ * mb.  Its functions die on failure, naming what failed, unless they say
+ * they return an error.
+ */
 #ifndef MB_CORE_H
 #define MB_CORE_H
 

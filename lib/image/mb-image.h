@@ -2,6 +2,11 @@
  * mb-image.h - images in and out: OpenEXR (the output format of record),
  * TIFF (camera input, previews) and Radiance RGBE .hdr (light probes).
  *
+ * Layer image (lib/image), above core: photographs, maps and light probes in
+ * and out.  image.c picks the format by magic or name and checks sizes before
+ * allocating; exr.c, tiff.c and rgbe.c are the back ends.  It knows nothing
+ * of streams (mb-cat converts between the two).
+ *
  * In memory an image is float32, channels interleaved, rows top to bottom.
  * Readers load the whole image (photos and maps are inputs, not streams);
  * writers take rows in order so that a spatial stream can be converted

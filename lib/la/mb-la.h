@@ -1,6 +1,10 @@
 /*
  * mb-la.h - the dense algebra mb needs, over LAPACKE and OpenBLAS.
  * Matrices are row-major.  Functions that can fail return 0 on success.
+ *
+ * Layer la (lib/la), above core: the dense algebra the bootstrap needs, over
+ * LAPACKE and OpenBLAS (la.c: SVD, symmetric pseudo-inverse, products) and a
+ * non-negative least-squares solver of our own (nnls.c).
  */
 #ifndef MB_LA_H
 #define MB_LA_H

@@ -4,6 +4,12 @@
  * test drivers link it; no capture or reconstruction tool carries any of it
  * (tests/layers.test), so what is simulated cannot leak into what measures.
  *
+ * lib/sim, the simulators' archive (obj/libmbsim.a), above every layer of
+ * libmb and linked only by mb-synth and the test drivers, never by a capture
+ * or reconstruction tool (tests/layers.test): virtual materials, lights and
+ * devices — what the probe's camera and the key camera would record of a
+ * ground-truth SVBRDF, noise and quantisation included.
+ *
  *	noise.c         seed mixing and coordinate noise (pure functions)
  *	materials.c     the procedural materials of mb-synth -m
  *	sample.c        the virtual sample: every texel's truth

@@ -2,6 +2,13 @@
  * mbs.h - the mb stream format (formats/mbs.5): a text header of KEY=value
  * and history lines ending in a blank line, then fixed-size little-endian
  * binary records whose layout the header declares.
+ *
+ * Layer stream (lib/stream), above core: the one format that flows through
+ * every pipe of mb.  header.c parses and writes headers (magic, KEY=value,
+ * history, FIELD declarations), stream.c reads and writes records through
+ * buffered readers and writers and loads whole streams as tables, conv.c
+ * converts typed fields.  Readers are strict: a short read, a bad magic or a
+ * NaN where none may be dies naming the file and the record.
  */
 #ifndef MBS_H
 #define MBS_H
