@@ -2,7 +2,6 @@
  * relative squared L2 error of each texel's BRDF vector (paper Fig. 10's
  * metric, sec. 5.1), or the relative RMSE between two renderings. */
 #include <math.h>
-#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -54,82 +53,98 @@ struct eval {
 	size_t ntodo;
 };
 
-struct job {
-	struct eval *e;
-	int t, nt;
-	int reps_phase;
+/* A thread's buffers for the texel phase (the representative phase needs
+ * only b). */
+struct scratch {
+	struct mb_brdf b;
+	float *truth, *recon, *slotvec;
+	const float **vecs;
 };
 
 static void *
-worker(void *arg)
+scratch_new(void *arg)
 {
-	struct job *j = arg;
-	struct eval *e = j->e;
-	struct mb_brdf b = { 0 };
-	if (j->reps_phase) {
-		mb_brdf_init(&b, e->reps.f.ndf_res);
-		for (size_t q = (size_t)j->t; q < e->ntodo; q += (size_t)j->nt) {
-			size_t i = e->todo[q];
-			mb_reps_get(&e->reps, i, &b);
-			mb_brdfvec_fill(&e->vec, &b, NULL, e->rep_vec[i]);
-		}
-		mb_brdf_free(&b);
-		return NULL;
-	}
-	float *truth = mb_mallocarray(e->vec.size, sizeof(float));
-	float *recon = mb_mallocarray(e->vec.size, sizeof(float));
+	const struct eval *e = arg;
+	struct scratch *x = mb_calloc(1, sizeof *x);
+	x->truth = mb_mallocarray(e->vec.size, sizeof(float));
+	x->recon = mb_mallocarray(e->vec.size, sizeof(float));
 	int kmax = 0;
 	for (int r = 0; r < e->nrecon; r++)
 		kmax = e->k[r] > kmax ? e->k[r] : kmax;
-	const float **vecs = mb_mallocarray((size_t)kmax + 1, sizeof(float *));
+	x->vecs = mb_mallocarray((size_t)kmax + 1, sizeof(float *));
 	/* framed slots: each (representative, frame) pair is its own vector */
-	float *slotvec = e->base ? mb_mallocarray(((size_t)kmax + 1) * e->vec.size, sizeof(float))
-				 : NULL;
-	for (size_t q = (size_t)j->t; q < e->nblock; q += (size_t)j->nt) {
-		struct texel *x = &e->block[q];
-		mb_truth_brdf(&x->truth, e->truth_res, &b);
-		mb_brdfvec_fill(&e->vec, &b, mb_truth_frame(&x->truth), truth);
-		mb_brdf_free(&b);
-		for (int r = 0; r < e->nrecon; r++) {
-			for (int s = 0; s < e->k[r]; s++) {
-				int rp = x->rep[r][s];
-				if (rp < 0 || !e->framed[r] || x->w[r][s] == 0) {
-					vecs[s] = rp >= 0 && !e->framed[r] ? e->rep_vec[rp] : NULL;
-					continue;
-				}
-				float *v = slotvec + (size_t)s * e->vec.size;
-				mb_brdfvec_fill(&e->vec, &e->base[rp], x->frame[r] + 9 * s, v);
-				vecs[s] = v;
-			}
-			mb_svbrdf_mix(e->k[r], vecs, x->w[r], e->vec.size, recon);
-			x->err[r] = mb_brdfvec_relerr(recon, truth, e->vec.size);
-		}
-	}
-	free(truth);
-	free(recon);
-	free(vecs);
-	free(slotvec);
-	return NULL;
+	x->slotvec = e->base ? mb_mallocarray(((size_t)kmax + 1) * e->vec.size, sizeof(float))
+			     : NULL;
+	return x;
 }
 
-/* Runs one phase on the threads.  Thread t takes items t, t + nt, ...:
- * neighbouring texels often share a material (and its cost), so striding
- * balances better than halves; each item is computed the same way whatever
- * the split, so the output does not depend on the thread count. */
 static void
-parallel(struct eval *e, int reps_phase)
+scratch_free(void *p)
 {
-	int nt = e->o->threads;
-	pthread_t tid[64];
-	struct job jobs[64];
-	for (int t = 0; t < nt; t++) {
-		jobs[t] = (struct job){ e, t, nt, reps_phase };
-		if (t && pthread_create(&tid[t], NULL, worker, &jobs[t]) != 0)
-			mb_die("cannot start a thread");
+	struct scratch *x = p;
+	free(x->truth);
+	free(x->recon);
+	free(x->vecs);
+	free(x->slotvec);
+	free(x);
+}
+
+static void *
+rep_scratch_new(void *arg)
+{
+	const struct eval *e = arg;
+	struct mb_brdf *b = mb_malloc(sizeof *b);
+	mb_brdf_init(b, e->reps.f.ndf_res);
+	return b;
+}
+
+static void
+rep_scratch_free(void *p)
+{
+	mb_brdf_free(p);
+	free(p);
+}
+
+/* The BRDF vector of representative todo[q]. */
+static void
+rep_item(void *arg, int q, void *scratch)
+{
+	struct eval *e = arg;
+	struct mb_brdf *b = scratch;
+	size_t i = e->todo[q];
+	mb_reps_get(&e->reps, i, b);
+	mb_brdfvec_fill(&e->vec, b, NULL, e->rep_vec[i]);
+}
+
+/* The errors of texel q of the block.  Each item is computed the same way
+ * whatever thread takes it, so the output does not depend on the thread
+ * count. */
+static void
+texel_item(void *arg, int q, void *scratch)
+{
+	struct eval *e = arg;
+	struct scratch *sc = scratch;
+	struct mb_brdf *bp = &sc->b;
+	float *truth = sc->truth, *recon = sc->recon, *slotvec = sc->slotvec;
+	const float **vecs = sc->vecs;
+	struct texel *x = &e->block[q];
+	mb_truth_brdf(&x->truth, e->truth_res, bp);
+	mb_brdfvec_fill(&e->vec, bp, mb_truth_frame(&x->truth), truth);
+	mb_brdf_free(bp);
+	for (int r = 0; r < e->nrecon; r++) {
+		for (int s = 0; s < e->k[r]; s++) {
+			int rp = x->rep[r][s];
+			if (rp < 0 || !e->framed[r] || x->w[r][s] == 0) {
+				vecs[s] = rp >= 0 && !e->framed[r] ? e->rep_vec[rp] : NULL;
+				continue;
+			}
+			float *v = slotvec + (size_t)s * e->vec.size;
+			mb_brdfvec_fill(&e->vec, &e->base[rp], x->frame[r] + 9 * s, v);
+			vecs[s] = v;
+		}
+		mb_svbrdf_mix(e->k[r], vecs, x->w[r], e->vec.size, recon);
+		x->err[r] = mb_brdfvec_relerr(recon, truth, e->vec.size);
 	}
-	worker(&jobs[0]);
-	for (int t = 1; t < nt; t++)
-		pthread_join(tid[t], NULL);
 }
 
 static void
@@ -147,8 +162,12 @@ run_block(struct eval *e)
 				}
 			}
 	if (e->ntodo)
-		parallel(e, 1);
-	parallel(e, 0);
+		mb_run_blocks(&(struct mb_blocks){ (int)e->ntodo, rep_item, rep_scratch_new,
+				      rep_scratch_free, e },
+			e->o->threads);
+	mb_run_blocks(
+		&(struct mb_blocks){ (int)e->nblock, texel_item, scratch_new, scratch_free, e },
+		e->o->threads);
 }
 
 static int

@@ -1,7 +1,6 @@
 /* mb-knn - the k nearest uniform matching vectors of each texel's uniform
  * key, with far outliers removed (paper §3.3, "Neighborhood Selection"). */
 #include <math.h>
-#include <pthread.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -78,6 +77,17 @@ parse_options(int argc, char **argv, struct options *o)
 		o->checks = o->energy > 0 ? MB_KNN_PCA_CHECKS_DEFAULT : 256;
 }
 
+/* The index of the matching table and what every output stream says of it. */
+struct search {
+	const struct options *o;
+	struct mbs_table *match;
+	float *vectors;
+	int dim;
+	struct mb_knn *idx;
+	char desc[160];   /* KNN_SEARCH */
+	double mean_dist; /* KNN_MEAN_DIST */
+};
+
 /* Output layout: the input's fields except any earlier nbr and nbr_dist
  * (ours, replaced), then nbr and nbr_dist. */
 struct layout {
@@ -123,131 +133,178 @@ struct block {
 	float *dist;
 };
 
-struct search_job {
+/* One stream's search: the blocks in turn and what reading, searching and
+ * writing them needs. */
+struct run {
+	struct mbs_reader *r;
+	const struct mbs_field *uf;
+	struct layout l;
 	const struct mb_knn *idx;
-	struct block *b;
-	int k;
+	int dim, k;
+	unsigned char *raw; /* BLOCK input records */
+	struct block blocks[2];
+	struct mbs_writer *w;
+	double limit;
+	struct mb_progress *pr;
+	int ended; /* a short block ended the stream */
 };
 
-static void *
-search_block(void *arg)
+/* A block's records in one read, then its keys checked and taken out and
+ * the other fields copied to the output. */
+static size_t
+read_block(void *ctx, int slot)
 {
-	struct search_job *j = arg;
-	mb_knn_search(j->idx, j->b->q, j->b->n, j->k, j->b->nbr, j->b->dist);
-	return NULL;
-}
-
-/* A block's records in one read (raw: BLOCK input records), then its keys
- * checked and taken out and the other fields copied to the output. */
-static void
-read_block(struct mbs_reader *r, const struct mbs_field *uf, const struct layout *l, int dim,
-	unsigned char *raw, struct block *b)
-{
-	size_t out_rs = l->out.record_size, in_rs = r->hdr.record_size;
+	struct run *u = ctx;
+	struct mbs_reader *r = u->r;
+	struct block *b = &u->blocks[slot];
+	if (u->ended)
+		return b->n = 0;
+	size_t out_rs = u->l.out.record_size, in_rs = r->hdr.record_size;
 	int64_t first = r->index;
-	b->n = mbs_read_records(r, raw, BLOCK);
+	b->n = mbs_read_records(r, u->raw, BLOCK);
 	int64_t after = r->index;
 	for (size_t i = 0; i < b->n; i++) {
-		const unsigned char *rec = raw + i * in_rs;
-		size_t bad = mbs_nonfinite(uf, rec);
+		const unsigned char *rec = u->raw + i * in_rs;
+		size_t bad = mbs_nonfinite(u->uf, rec);
 		if (bad) {
 			r->index = first + (int64_t)i + 1; /* for the message */
 			mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad,
 				bad > 1 ? "s" : "");
 		}
-		mbs_get_f32(uf, rec, b->q + i * (size_t)dim);
-		copy_fields(l, &r->hdr, rec, b->out + i * out_rs);
+		mbs_get_f32(u->uf, rec, b->q + i * (size_t)u->dim);
+		copy_fields(&u->l, &r->hdr, rec, b->out + i * out_rs);
 	}
 	r->index = after;
+	u->ended = b->n < BLOCK;
+	return b->n;
 }
 
 static void
-write_block(
-	struct mbs_writer *w, const struct layout *l, const struct block *b, int k, double limit)
+search_block(void *ctx, int slot)
 {
-	const struct mbs_field *nf = &l->out.fields[l->nbr], *df = &l->out.fields[l->nbr_dist];
+	struct run *u = ctx;
+	struct block *b = &u->blocks[slot];
+	mb_knn_search(u->idx, b->q, b->n, u->k, b->nbr, b->dist);
+}
+
+static void
+write_block(void *ctx, int slot)
+{
+	struct run *u = ctx;
+	const struct block *b = &u->blocks[slot];
+	const struct mbs_field *nf = &u->l.out.fields[u->l.nbr],
+			       *df = &u->l.out.fields[u->l.nbr_dist];
+	int k = u->k;
 	int64_t nb64[4096];
 	for (size_t i = 0; i < b->n; i++) {
 		int32_t *nb = b->nbr + i * (size_t)k;
 		float *di = b->dist + i * (size_t)k;
-		mb_knn_remove_outliers(k, nb, di, limit);
-		unsigned char *dst = b->out + i * l->out.record_size;
+		mb_knn_remove_outliers(k, nb, di, u->limit);
+		unsigned char *dst = b->out + i * u->l.out.record_size;
 		for (int s = 0; s < k; s++)
 			nb64[s] = nb[s];
 		mbs_put_i64(nf, dst, nb64);
 		mbs_put_f32(df, dst, di);
-		mbs_write(w, dst);
+		mbs_write(u->w, dst);
 	}
+	mb_progress_step(u->pr, (int64_t)b->n);
 }
 
 /* Reading the next block and writing the last run beside the search of the
  * current one: the search threads and the stream overlap. */
 static void
-process_stream(struct mbs_reader *r, const struct mbs_table *match, const struct mb_knn *idx,
-	int dim, const struct options *o, double mean_dist, const char *search_desc)
+process_stream(struct mbs_reader *r, void *arg)
 {
-	const struct mbs_field *uf = mbs_need_field(&r->hdr, "ukey", 0, r->name);
-	if (uf->count != (size_t)dim)
-		mb_die("%s: ukey has %zu elements, %s has DIM %d", r->name, uf->count, match->name,
-			dim);
-	struct layout l;
-	make_layout(&l, &r->hdr, o->k);
-	mbs_nest(&l.out, match->name, &match->hdr);
-	mbs_set(&l.out, "K", "%d", o->k);
-	mbs_set(&l.out, "KNN_MEAN_DIST", "%.9g", mean_dist);
-	mbs_set(&l.out, "KNN_OUTLIER", "%.9g", o->outlier);
-	mbs_set(&l.out, "KNN_SEARCH", "%s", search_desc);
-	struct mbs_writer *w = mbs_create("-", &l.out);
+	const struct search *s = arg;
+	const struct options *o = s->o;
+	const struct mbs_table *match = s->match;
+	int dim = s->dim;
+	struct run u = { .r = r, .idx = s->idx, .dim = dim, .k = o->k };
+	u.uf = mbs_need_field(&r->hdr, "ukey", 0, r->name);
+	if (u.uf->count != (size_t)dim)
+		mb_die("%s: ukey has %zu elements, %s has DIM %d", r->name, u.uf->count,
+			match->name, dim);
+	make_layout(&u.l, &r->hdr, o->k);
+	mbs_nest(&u.l.out, match->name, &match->hdr);
+	mbs_set(&u.l.out, "K", "%d", o->k);
+	mbs_set(&u.l.out, "KNN_MEAN_DIST", "%.9g", s->mean_dist);
+	mbs_set(&u.l.out, "KNN_OUTLIER", "%.9g", o->outlier);
+	mbs_set(&u.l.out, "KNN_SEARCH", "%s", s->desc);
+	u.w = mbs_create("-", &u.l.out);
 	size_t k = (size_t)o->k;
 	if (k > 4096)
 		mb_die("internal error: k too large");
-	struct block blocks[2];
 	for (int i = 0; i < 2; i++) {
-		blocks[i].out = mb_calloc(BLOCK, l.out.record_size);
-		blocks[i].q = mb_mallocarray(BLOCK, (size_t)dim * sizeof *blocks[i].q);
-		blocks[i].nbr = mb_mallocarray(BLOCK * k, sizeof *blocks[i].nbr);
-		blocks[i].dist = mb_mallocarray(BLOCK * k, sizeof *blocks[i].dist);
-		blocks[i].n = 0;
+		struct block *b = &u.blocks[i];
+		b->out = mb_calloc(BLOCK, u.l.out.record_size);
+		b->q = mb_mallocarray(BLOCK, (size_t)dim * sizeof *b->q);
+		b->nbr = mb_mallocarray(BLOCK * k, sizeof *b->nbr);
+		b->dist = mb_mallocarray(BLOCK * k, sizeof *b->dist);
 	}
-	unsigned char *raw = mb_mallocarray(BLOCK, r->hdr.record_size);
-	double limit = o->outlier * mean_dist;
-	struct mb_progress *pr = mb_progress_new("texels", r->hdr.count);
-	int cur = 0;
-	read_block(r, uf, &l, dim, raw, &blocks[cur]);
-	while (blocks[cur].n) {
-		struct search_job job = { idx, &blocks[cur], o->k };
-		pthread_t tid;
-		if (pthread_create(&tid, NULL, search_block, &job))
-			mb_die("cannot start a search thread:");
-		struct block *other = &blocks[1 - cur];
-		if (other->n) {
-			write_block(w, &l, other, o->k, limit);
-			mb_progress_step(pr, (int64_t)other->n);
-		}
-		/* a short block ended the stream */
-		if (blocks[cur].n == BLOCK)
-			read_block(r, uf, &l, dim, raw, other);
-		else
-			other->n = 0;
-		pthread_join(tid, NULL);
-		cur = 1 - cur;
-	}
-	struct block *last = &blocks[1 - cur];
-	if (last->n) {
-		write_block(w, &l, last, o->k, limit);
-		mb_progress_step(pr, (int64_t)last->n);
-	}
-	mb_progress_end(pr);
-	mbs_end_stream(w);
-	free(raw);
+	u.raw = mb_mallocarray(BLOCK, r->hdr.record_size);
+	u.limit = o->outlier * s->mean_dist;
+	u.pr = mb_progress_new("texels", r->hdr.count);
+	mb_overlap_run(&(struct mb_overlap){ read_block, search_block, write_block, &u });
+	mb_progress_end(u.pr);
+	mbs_end_stream(u.w);
+	free(u.raw);
 	for (int i = 0; i < 2; i++) {
-		free(blocks[i].out);
-		free(blocks[i].q);
-		free(blocks[i].nbr);
-		free(blocks[i].dist);
+		free(u.blocks[i].out);
+		free(u.blocks[i].q);
+		free(u.blocks[i].nbr);
+		free(u.blocks[i].dist);
 	}
-	free(l.from);
-	mbs_header_free(&l.out);
+	free(u.l.from);
+	mbs_header_free(&u.l.out);
+}
+
+/* Loads the table, sets o->k when it was left to the table, builds the index
+ * the options ask for (by size when none) and measures its spacing. */
+static void
+build_search(struct search *s, struct options *o)
+{
+	s->o = o;
+	mb_blas_threads(1);
+	s->vectors = mb_match_load(o->match, &s->match, &s->dim);
+	size_t m = s->match->n;
+	if (!o->k)
+		o->k = mb_knn_default_k(m);
+	struct mb_knn_opts ko = {
+		.trees = o->trees, .checks = o->checks, .threads = o->threads, .seed = 1
+	};
+	if (o->search >= 0)
+		ko.search = (enum mb_knn_search)o->search;
+	else
+		ko.search = (double)m * s->dim <= (double)MB_KNN_EXACT_DEFAULT_ELEMS
+			? MB_KNN_EXACT
+			: MB_KNN_FOREST;
+	struct mb_knn_projection kp = { ko.search == MB_KNN_FOREST ? o->energy : 0, o->candidates };
+	s->idx = mb_knn_build_projected(s->vectors, m, s->dim, &ko, &kp);
+	double kept;
+	int pdims = mb_knn_dims(s->idx, &kept);
+	if (ko.search == MB_KNN_EXACT)
+		snprintf(s->desc, sizeof s->desc, "exact");
+	else if (pdims > 0) /* candidates as the search takes them: at least k */
+		snprintf(s->desc, sizeof s->desc,
+			"kdtree trees=%d checks=%d components=%d energy=%.4f candidates=%d",
+			o->trees, o->checks, pdims, kept,
+			o->candidates <= 0             ? mb_knn_default_candidates(o->k)
+				: o->candidates < o->k ? o->k
+						       : o->candidates);
+	else
+		snprintf(s->desc, sizeof s->desc, "%s trees=%d checks=%d",
+			ko.search == MB_KNN_FLANN ? "flann" : "kdtree", o->trees, o->checks);
+	/* the spacing of a local neighbourhood, however large k (mb-knn(1)) */
+	s->mean_dist = mb_knn_self_mean(
+		s->idx, o->k < MB_KNN_K_LOCAL ? o->k : MB_KNN_K_LOCAL, SELF_SAMPLES);
+}
+
+static void
+free_search(struct search *s)
+{
+	mb_knn_free(s->idx);
+	free(s->vectors);
+	mbs_free_table(s->match);
 }
 
 int
@@ -256,53 +313,9 @@ main(int argc, char **argv)
 	mb_init(argc, argv, usage);
 	struct options o;
 	parse_options(argc, argv, &o);
-	mb_blas_threads(1);
-	struct mbs_table *match;
-	int dim;
-	float *vectors = mb_match_load(o.match, &match, &dim);
-	size_t m = match->n;
-	if (!o.k)
-		o.k = mb_knn_default_k(m);
-	struct mb_knn_opts ko = {
-		.trees = o.trees, .checks = o.checks, .threads = o.threads, .seed = 1
-	};
-	if (o.search >= 0)
-		ko.search = (enum mb_knn_search)o.search;
-	else
-		ko.search = (double)m * dim <= (double)MB_KNN_EXACT_DEFAULT_ELEMS ? MB_KNN_EXACT
-										  : MB_KNN_FOREST;
-	struct mb_knn_projection kp = { ko.search == MB_KNN_FOREST ? o.energy : 0, o.candidates };
-	struct mb_knn *idx = mb_knn_build_projected(vectors, m, dim, &ko, &kp);
-	char search_desc[160];
-	double kept;
-	int pdims = mb_knn_dims(idx, &kept);
-	if (ko.search == MB_KNN_EXACT)
-		snprintf(search_desc, sizeof search_desc, "exact");
-	else if (pdims > 0) /* candidates as the search takes them: at least k */
-		snprintf(search_desc, sizeof search_desc,
-			"kdtree trees=%d checks=%d components=%d energy=%.4f candidates=%d",
-			o.trees, o.checks, pdims, kept,
-			o.candidates <= 0            ? mb_knn_default_candidates(o.k)
-				: o.candidates < o.k ? o.k
-						     : o.candidates);
-	else
-		snprintf(search_desc, sizeof search_desc, "%s trees=%d checks=%d",
-			ko.search == MB_KNN_FLANN ? "flann" : "kdtree", o.trees, o.checks);
-	/* the spacing of a local neighbourhood, however large k (mb-knn(1)) */
-	double mean_dist = mb_knn_self_mean(
-		idx, o.k < MB_KNN_K_LOCAL ? o.k : MB_KNN_K_LOCAL, SELF_SAMPLES);
-
-	struct mbs_reader *r = mbs_open("-");
-	int more;
-	do {
-		/* a stream is written before the next header is read */
-		process_stream(r, match, idx, dim, &o, mean_dist, search_desc);
-		more = mbs_next_stream(r);
-	} while (more);
-	mb_close_stdout();
-	mbs_close(r);
-	mb_knn_free(idx);
-	free(vectors);
-	mbs_free_table(match);
+	struct search s;
+	build_search(&s, &o);
+	mb_knn_each_stream(process_stream, &s);
+	free_search(&s);
 	return 0;
 }

@@ -1,7 +1,6 @@
 /* mb-lle - the weights that combine each texel's neighbouring matching
  * vectors into its uniform key (paper §3.2 eq. 5-6, §3.3 eq. 11-12). */
 #include <math.h>
-#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,6 +15,7 @@ static const char usage[] = "mb-lle [-m soft|convex|nonneg|lle|nearest|global|nn
 
 #define BLOCK 4096     /* records weighed at once */
 #define READ_PIECE 256 /* records read at once: a few hundred kB */
+#define WEIGH_SUB 64   /* records weighed by one thread at a time */
 
 struct options {
 	enum mb_lle_method method;
@@ -74,12 +74,13 @@ is_global(enum mb_lle_method m)
 /* The shared, read-only state of a run. */
 struct context {
 	const struct options *o;
+	struct mbs_table *match; /* its header and name */
 	int dim;
 	size_t m;
-	const float *vectors;     /* M x DIM */
-	const float *const *rows; /* M pointers into vectors */
-	const double *global_a;   /* DIM x M, global methods only */
-	int k_in, k_out;          /* slots read (nbr) and written */
+	float *vectors;     /* M x DIM */
+	const float **rows; /* M pointers into vectors */
+	double *global_a;   /* DIM x M, global methods only */
+	int k_in, k_out;    /* slots read (nbr) and written */
 };
 
 /* One block of records and its results. */
@@ -92,10 +93,17 @@ struct block {
 	int *failed;     /* n */
 };
 
-struct job {
+/* A worker thread's scratch. */
+struct scratch {
+	double *work, *w;
+	const float **cand;
+	int *slot;
+};
+
+/* The weighing of one block: records in sub-blocks of WEIGH_SUB. */
+struct weighing {
 	const struct context *ctx;
 	struct block *b;
-	size_t first, end;
 };
 
 static int
@@ -108,32 +116,56 @@ by_weight(const void *pa, const void *pb, void *arg)
 	return (a > b) - (a < b);
 }
 
-static double
-distance(const float *a, const float *b, int dim)
+static int
+candidates(const struct context *c)
 {
-	double s = 0;
-	for (int i = 0; i < dim; i++) {
-		double d = (double)a[i] - (double)b[i];
-		s += d * d;
-	}
-	return sqrt(s);
+	return is_global(c->o->method) ? (int)c->m : c->k_in;
 }
 
 static void *
-worker(void *arg)
+scratch_new(void *arg)
 {
-	struct job *job = arg;
-	const struct context *c = job->ctx;
-	struct block *b = job->b;
+	const struct weighing *g = arg;
+	const struct context *c = g->ctx;
+	int ncand = candidates(c);
+	struct scratch *s = mb_calloc(1, sizeof *s);
+	s->work = mb_mallocarray(
+		mb_lle_work_size(c->o->method, c->dim, ncand) + 1, sizeof *s->work);
+	s->w = mb_mallocarray((size_t)ncand, sizeof *s->w);
+	s->cand = mb_mallocarray((size_t)ncand, sizeof *s->cand);
+	s->slot = mb_mallocarray((size_t)ncand, sizeof *s->slot);
+	return s;
+}
+
+static void
+scratch_free(void *arg)
+{
+	struct scratch *s = arg;
+	free(s->work);
+	free(s->w);
+	free(s->cand);
+	free(s->slot);
+	free(s);
+}
+
+/* Weighs records [first, end) of the block: each record independent of the
+ * others, so the output does not depend on the thread count. */
+static void
+weigh_records(void *arg, int block, void *scratch_arg)
+{
+	const struct weighing *g = arg;
+	const struct context *c = g->ctx;
+	struct block *b = g->b;
+	struct scratch *sc = scratch_arg;
+	size_t first = (size_t)block * WEIGH_SUB,
+	       end = first + WEIGH_SUB < b->n ? first + WEIGH_SUB : b->n;
 	int global = is_global(c->o->method);
-	int ncand = global ? (int)c->m : c->k_in;
-	double *work = mb_mallocarray(
-		mb_lle_work_size(c->o->method, c->dim, ncand) + 1, sizeof *work);
-	double *w = mb_mallocarray((size_t)ncand, sizeof *w);
-	const float **cand = mb_mallocarray((size_t)ncand, sizeof *cand);
-	int *slot = mb_mallocarray((size_t)ncand, sizeof *slot);
+	int ncand = candidates(c);
+	double *work = sc->work, *w = sc->w;
+	const float **cand = sc->cand;
+	int *slot = sc->slot;
 	size_t ko = (size_t)c->k_out;
-	for (size_t i = job->first; i < job->end; i++) {
+	for (size_t i = first; i < end; i++) {
 		const float *key = b->keys + i * (size_t)c->dim;
 		int32_t *nbr = b->nbr + i * ko;
 		float *dist = b->dist + i * ko, *wo = b->w + i * ko;
@@ -152,13 +184,15 @@ worker(void *arg)
 			for (size_t s = 0; s < ko; s++) {
 				int p = s < (size_t)nz ? slot[s] : -1;
 				nbr[s] = p;
-				dist[s] = p >= 0 ? (float)distance(key, c->rows[p], c->dim) : -1;
+				dist[s] = p >= 0
+					? (float)sqrt(mb_lle_dist2(key, c->rows[p], c->dim))
+					: -1;
 				wo[s] = p >= 0 ? (float)w[p] : 0;
 			}
 			continue;
 		}
 		const int32_t *in = b->nbr_in + i * (size_t)c->k_in;
-		if (i + 1 < job->end) {
+		if (i + 1 < end) {
 			/* the next texel's candidates are scattered over a table of
 			 * gigabytes: fetch them while this one is weighed */
 			const int32_t *nx = in + c->k_in;
@@ -186,42 +220,6 @@ worker(void *arg)
 		for (int p = 0; p < n; p++)
 			wo[slot[p]] = (float)w[p];
 	}
-	free(work);
-	free(w);
-	free(cand);
-	free(slot);
-	return NULL;
-}
-
-/* Weighs records [0, n) of the block on the context's threads, in the
- * background until weigh_wait: contiguous ranges, each record independent of
- * the others, so the output does not depend on the thread count. */
-struct weighing {
-	int nt;
-	struct job jobs[256];
-	pthread_t tid[256];
-};
-
-static void
-weigh_start(struct weighing *g, const struct context *c, struct block *b)
-{
-	g->nt = c->o->threads;
-	if ((size_t)g->nt > b->n)
-		g->nt = (int)b->n;
-	for (int t = 0; t < g->nt; t++) {
-		g->jobs[t] = (struct job){ c, b, b->n * (size_t)t / (size_t)g->nt,
-			b->n * (size_t)(t + 1) / (size_t)g->nt };
-		if (pthread_create(&g->tid[t], NULL, worker, &g->jobs[t]))
-			mb_die("cannot start a thread:");
-	}
-}
-
-static void
-weigh_wait(struct weighing *g)
-{
-	for (int t = 0; t < g->nt; t++)
-		pthread_join(g->tid[t], NULL);
-	g->nt = 0;
 }
 
 /* Output layout: the input's fields except those we write, then ours. */
@@ -262,156 +260,209 @@ make_layout(struct layout *l, const struct mbs_header *in, int global, int k)
 			: mbs_find_field(in, l->out.fields[f].name);
 }
 
-static void
-process_stream(struct mbs_reader *r, const struct mbs_table *match, struct context *c)
+/* One stream's weighing: the two blocks in turn and what reading, weighing
+ * and writing them needs. */
+struct run {
+	struct mbs_reader *r;
+	const struct context *c;
+	const struct mbs_field *uf, *nf; /* nf: local methods only */
+	struct layout l;
+	struct block blk[2];
+	unsigned char *raw[2]; /* the blocks' input records */
+	unsigned char *out;    /* one output record */
+	int64_t *i64;
+	int64_t next, start; /* the first record of the next block read, written */
+	struct mbs_writer *wr;
+	struct mb_progress *pr;
+};
+
+/* Reads and checks the next block, in pieces that stay in cache while their
+ * keys are checked and taken out. */
+static size_t
+read_block(void *arg, int slot)
 {
+	struct run *u = arg;
+	struct mbs_reader *r = u->r;
+	const struct context *c = u->c;
+	struct block *b = &u->blk[slot];
+	size_t in_rs = r->hdr.record_size, ki = (size_t)c->k_in;
+	size_t n = 0, got;
+	do {
+		size_t want = BLOCK - n < READ_PIECE ? BLOCK - n : READ_PIECE;
+		got = mbs_read_records(r, u->raw[slot] + n * in_rs, want);
+		int64_t after = r->index;
+		for (size_t i = n; i < n + got; i++) {
+			const unsigned char *rec = u->raw[slot] + i * in_rs;
+			size_t bad = mbs_nonfinite(u->uf, rec);
+			r->index = u->next + (int64_t)i + 1; /* for the messages */
+			if (bad)
+				mbs_die_record(r, "ukey has %zu NaN or infinite element%s", bad,
+					bad > 1 ? "s" : "");
+			mbs_get_f32(u->uf, rec, b->keys + i * (size_t)c->dim);
+			if (u->nf) {
+				mbs_get_i64(u->nf, rec, u->i64);
+				for (size_t s = 0; s < ki; s++) {
+					if (u->i64[s] < -1 || u->i64[s] >= (int64_t)c->m)
+						mbs_die_record(r,
+							"nbr %lld is not a record of %s (%zu "
+							"records)",
+							(long long)u->i64[s], u->c->match->name,
+							c->m);
+					b->nbr_in[i * ki + s] = (int32_t)u->i64[s];
+				}
+			}
+		}
+		r->index = after;
+		n += got;
+		if (got < want)
+			break;
+	} while (n < BLOCK);
+	u->next += (int64_t)n;
+	return b->n = n;
+}
+
+static void
+weigh_block(void *arg, int slot)
+{
+	struct run *u = arg;
+	struct weighing g = { u->c, &u->blk[slot] };
+	size_t nsub = (g.b->n + WEIGH_SUB - 1) / WEIGH_SUB;
+	mb_run_blocks(
+		&(struct mb_blocks){ (int)nsub, weigh_records, scratch_new, scratch_free, &g },
+		u->c->o->threads);
+}
+
+static void
+write_block(void *arg, int slot)
+{
+	struct run *u = arg;
+	const struct block *p = &u->blk[slot];
+	const unsigned char *praw = u->raw[slot];
+	const struct layout *l = &u->l;
+	size_t in_rs = u->r->hdr.record_size, ko = (size_t)u->c->k_out;
+	for (size_t i = 0; i < p->n; i++) {
+		if (p->failed[i])
+			mb_die("%s: record %lld: %s", u->r->name,
+				(long long)(u->start + (int64_t)i + 1),
+				p->failed[i] == 2 ? "no neighbour (every nbr is -1)"
+						  : "the weights could not be solved for");
+		for (size_t f = 0; f < l->out.nfields; f++)
+			if (l->from[f] >= 0)
+				memcpy(u->out + l->out.fields[f].offset,
+					praw + i * in_rs + u->r->hdr.fields[l->from[f]].offset,
+					l->out.fields[f].size);
+		if (l->nbr >= 0) {
+			for (size_t s = 0; s < ko; s++)
+				u->i64[s] = p->nbr[i * ko + s];
+			mbs_put_i64(&l->out.fields[l->nbr], u->out, u->i64);
+			mbs_put_f32(&l->out.fields[l->dist], u->out, p->dist + i * ko);
+		}
+		mbs_put_f32(&l->out.fields[l->w], u->out, p->w + i * ko);
+		mbs_write(u->wr, u->out);
+	}
+	u->start += (int64_t)p->n;
+	mb_progress_step(u->pr, (int64_t)p->n);
+}
+
+static void
+process_stream(struct mbs_reader *r, void *arg)
+{
+	struct context *c = arg;
+	const struct mbs_table *match = c->match;
 	const struct options *o = c->o;
 	int global = is_global(o->method);
-	const struct mbs_field *uf = mbs_need_field(&r->hdr, "ukey", 0, r->name);
-	if (uf->count != (size_t)c->dim)
-		mb_die("%s: ukey has %zu elements, %s has DIM %d", r->name, uf->count, match->name,
-			c->dim);
-	const struct mbs_field *nf = NULL;
+	struct run u = { .r = r, .c = c };
+	u.uf = mbs_need_field(&r->hdr, "ukey", 0, r->name);
+	if (u.uf->count != (size_t)c->dim)
+		mb_die("%s: ukey has %zu elements, %s has DIM %d", r->name, u.uf->count,
+			match->name, c->dim);
 	if (!global) {
-		nf = mbs_need_field(&r->hdr, "nbr", 0, r->name);
-		c->k_in = c->k_out = (int)nf->count;
+		u.nf = mbs_need_field(&r->hdr, "nbr", 0, r->name);
+		c->k_in = c->k_out = (int)u.nf->count;
 	} else {
 		c->k_in = 0;
 		/* basic solutions: at most DIM non-zero weights, DIM + 1 on the simplex */
 		size_t kmax = (size_t)c->dim + (o->method == MB_LLE_GLOBAL);
 		c->k_out = (int)(c->m < kmax ? c->m : kmax);
 	}
-	struct layout l;
-	make_layout(&l, &r->hdr, global, c->k_out);
-	mbs_nest(&l.out, match->name, &match->hdr);
-	mbs_set(&l.out, "LLE", "%s", mb_lle_method_name(o->method));
+	struct layout *l = &u.l;
+	make_layout(l, &r->hdr, global, c->k_out);
+	mbs_nest(&l->out, match->name, &match->hdr);
+	mbs_set(&l->out, "LLE", "%s", mb_lle_method_name(o->method));
 	if (o->method == MB_LLE_LLE)
-		mbs_set(&l.out, "LLE_EPS", "%.9g", o->par.eps);
+		mbs_set(&l->out, "LLE_EPS", "%.9g", o->par.eps);
 	else
-		mbs_unset(&l.out, "LLE_EPS");
+		mbs_unset(&l->out, "LLE_EPS");
 	if (o->par.locality > 0)
-		mbs_set(&l.out, "LLE_LOCALITY", "%.9g", o->par.locality);
+		mbs_set(&l->out, "LLE_LOCALITY", "%.9g", o->par.locality);
 	else
-		mbs_unset(&l.out, "LLE_LOCALITY");
+		mbs_unset(&l->out, "LLE_LOCALITY");
 	if (o->method == MB_LLE_SOFT)
-		mbs_set(&l.out, "LLE_SUM_WEIGHT", "%.9g", o->par.sum_weight);
+		mbs_set(&l->out, "LLE_SUM_WEIGHT", "%.9g", o->par.sum_weight);
 	else
-		mbs_unset(&l.out, "LLE_SUM_WEIGHT");
+		mbs_unset(&l->out, "LLE_SUM_WEIGHT");
 	if (global)
-		mbs_set(&l.out, "K", "%d", c->k_out);
-	struct mbs_writer *wr = mbs_create("-", &l.out);
+		mbs_set(&l->out, "K", "%d", c->k_out);
+	u.wr = mbs_create("-", &l->out);
 
-	size_t in_rs = r->hdr.record_size, out_rs = l.out.record_size;
+	size_t in_rs = r->hdr.record_size, out_rs = l->out.record_size;
 	size_t ki = (size_t)c->k_in, ko = (size_t)c->k_out;
-	/* two blocks: the next is read while the threads weigh this one */
-	struct block blk[2] = { { 0 } };
-	unsigned char *raw[2];
 	for (int h = 0; h < 2; h++) {
-		struct block *b = &blk[h];
+		struct block *b = &u.blk[h];
 		b->keys = mb_mallocarray(BLOCK, (size_t)c->dim * sizeof *b->keys);
 		b->nbr_in = mb_mallocarray(BLOCK * ki + 1, sizeof *b->nbr_in);
 		b->nbr = mb_mallocarray(BLOCK * ko, sizeof *b->nbr);
 		b->dist = mb_mallocarray(BLOCK * ko, sizeof *b->dist);
 		b->w = mb_mallocarray(BLOCK * ko, sizeof *b->w);
 		b->failed = mb_calloc(BLOCK, sizeof *b->failed);
-		raw[h] = mb_mallocarray(BLOCK, in_rs);
+		u.raw[h] = mb_mallocarray(BLOCK, in_rs);
 	}
-	unsigned char *out = mb_calloc(1, out_rs);
-	int64_t *i64 = mb_mallocarray(ki > ko ? ki : ko, sizeof *i64);
-	struct mb_progress *pr = mb_progress_new("texels", r->hdr.count);
-	struct weighing g = { 0 };
-	int64_t start = 0, next = 0;
-	int cur = 0, pending = 0;
-	for (;;) {
-		/* read and check block `cur` (records next, next + 1, ...) */
-		struct block *b = &blk[cur];
-		/* in pieces that stay in cache while their keys are checked and
-		 * taken out */
-		size_t n = 0, got;
-		do {
-			size_t want = BLOCK - n < READ_PIECE ? BLOCK - n : READ_PIECE;
-			got = mbs_read_records(r, raw[cur] + n * in_rs, want);
-			int64_t after = r->index;
-			for (size_t i = n; i < n + got; i++) {
-				const unsigned char *rec = raw[cur] + i * in_rs;
-				size_t bad = mbs_nonfinite(uf, rec);
-				r->index = next + (int64_t)i + 1; /* for the messages */
-				if (bad)
-					mbs_die_record(r, "ukey has %zu NaN or infinite element%s",
-						bad, bad > 1 ? "s" : "");
-				mbs_get_f32(uf, rec, b->keys + i * (size_t)c->dim);
-				if (nf) {
-					mbs_get_i64(nf, rec, i64);
-					for (size_t s = 0; s < ki; s++) {
-						if (i64[s] < -1 || i64[s] >= (int64_t)c->m)
-							mbs_die_record(r,
-								"nbr %lld is not a record of %s "
-								"(%zu records)",
-								(long long)i64[s], match->name,
-								c->m);
-						b->nbr_in[i * ki + s] = (int32_t)i64[s];
-					}
-				}
-			}
-			r->index = after;
-			n += got;
-			if (got < want)
-				break;
-		} while (n < BLOCK);
-		next += (int64_t)n;
-		b->n = n;
-		/* finish and write the block in flight */
-		if (pending) {
-			struct block *p = &blk[!cur];
-			unsigned char *praw = raw[!cur];
-			weigh_wait(&g);
-			for (size_t i = 0; i < p->n; i++) {
-				if (p->failed[i])
-					mb_die("%s: record %lld: %s", r->name,
-						(long long)(start + (int64_t)i + 1),
-						p->failed[i] == 2
-							? "no neighbour (every nbr is -1)"
-							: "the weights could not be solved for");
-				for (size_t f = 0; f < l.out.nfields; f++)
-					if (l.from[f] >= 0)
-						memcpy(out + l.out.fields[f].offset,
-							praw + i * in_rs +
-								r->hdr.fields[l.from[f]].offset,
-							l.out.fields[f].size);
-				if (global) {
-					for (size_t s = 0; s < ko; s++)
-						i64[s] = p->nbr[i * ko + s];
-					mbs_put_i64(&l.out.fields[l.nbr], out, i64);
-					mbs_put_f32(&l.out.fields[l.dist], out, p->dist + i * ko);
-				}
-				mbs_put_f32(&l.out.fields[l.w], out, p->w + i * ko);
-				mbs_write(wr, out);
-			}
-			start += (int64_t)p->n;
-			mb_progress_step(pr, (int64_t)p->n);
-			pending = 0;
-		}
-		if (n == 0)
-			break;
-		weigh_start(&g, c, b);
-		pending = 1;
-		cur = !cur;
-	}
-	mb_progress_end(pr);
-	mbs_end_stream(wr);
+	u.out = mb_calloc(1, out_rs);
+	u.i64 = mb_mallocarray(ki > ko ? ki : ko, sizeof *u.i64);
+	u.pr = mb_progress_new("texels", r->hdr.count);
+	mb_overlap_run(&(struct mb_overlap){ read_block, weigh_block, write_block, &u });
+	mb_progress_end(u.pr);
+	mbs_end_stream(u.wr);
 	for (int h = 0; h < 2; h++) {
-		free(blk[h].keys);
-		free(blk[h].nbr_in);
-		free(blk[h].nbr);
-		free(blk[h].dist);
-		free(blk[h].w);
-		free(blk[h].failed);
-		free(raw[h]);
+		free(u.blk[h].keys);
+		free(u.blk[h].nbr_in);
+		free(u.blk[h].nbr);
+		free(u.blk[h].dist);
+		free(u.blk[h].w);
+		free(u.blk[h].failed);
+		free(u.raw[h]);
 	}
-	free(out);
-	free(i64);
-	free(l.from);
-	mbs_header_free(&l.out);
+	free(u.out);
+	free(u.i64);
+	free(l->from);
+	mbs_header_free(&l->out);
+}
+
+/* The matching table and what the method needs of it. */
+static void
+load_context(struct context *c, const struct options *o)
+{
+	*c = (struct context){ .o = o };
+	mb_blas_threads(1);
+	c->vectors = mb_match_load(o->match, &c->match, &c->dim);
+	c->m = c->match->n;
+	c->rows = mb_mallocarray(c->m, sizeof *c->rows);
+	for (size_t i = 0; i < c->m; i++)
+		c->rows[i] = c->vectors + i * (size_t)c->dim;
+	if (is_global(o->method)) {
+		if (c->m > 0x7fffffff)
+			mb_die("%s: too many matching vectors for a global fit", c->match->name);
+		c->global_a = mb_lle_global_matrix(c->dim, (int)c->m, c->rows);
+	}
+}
+
+static void
+free_context(struct context *c)
+{
+	free(c->global_a);
+	free(c->rows);
+	free(c->vectors);
+	mbs_free_table(c->match);
 }
 
 int
@@ -420,34 +471,9 @@ main(int argc, char **argv)
 	mb_init(argc, argv, usage);
 	struct options o;
 	parse_options(argc, argv, &o);
-	mb_blas_threads(1);
-	struct mbs_table *match;
-	int dim;
-	float *vectors = mb_match_load(o.match, &match, &dim);
-	struct context c = { .o = &o, .dim = dim, .m = match->n };
-	size_t d = (size_t)dim;
-	const float **rows = mb_mallocarray(match->n, sizeof *rows);
-	for (size_t i = 0; i < match->n; i++)
-		rows[i] = vectors + i * d;
-	c.vectors = vectors;
-	c.rows = rows;
-	double *global_a = NULL;
-	if (is_global(o.method)) {
-		if (match->n > 0x7fffffff)
-			mb_die("%s: too many matching vectors for a global fit", match->name);
-		global_a = mb_lle_global_matrix(c.dim, (int)match->n, rows);
-	}
-	c.global_a = global_a;
-
-	struct mbs_reader *r = mbs_open("-");
-	do
-		process_stream(r, match, &c);
-	while (mbs_next_stream(r));
-	mb_close_stdout();
-	mbs_close(r);
-	free(global_a);
-	free(rows);
-	free(vectors);
-	mbs_free_table(match);
+	struct context c;
+	load_context(&c, &o);
+	mb_knn_each_stream(process_stream, &c);
+	free_context(&c);
 	return 0;
 }

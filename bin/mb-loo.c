@@ -81,7 +81,7 @@ struct loo {
 	const float *mv;       /* n x dim matching vectors */
 	const size_t *rep;     /* representative of each */
 	size_t *sample;        /* the held-out items */
-	size_t *nbr;           /* ns x kmax nearest other-representative items */
+	int32_t *nbr;          /* ns x kmax nearest other-representative items, -1: none */
 	float *dist;           /* their distances */
 	double limit[MAXGRID]; /* outlier distance of each k */
 	const struct mb_bvtable *bv;
@@ -97,42 +97,33 @@ find_neighbours(void *ctx, int block, void *scratch)
 {
 	struct loo *l = ctx;
 	(void)scratch;
-	size_t s = (size_t)block, q = l->sample[s], km = l->kmax, got = 0;
-	size_t *nb = l->nbr + s * km;
+	size_t s = (size_t)block, q = l->sample[s], km = l->kmax;
+	int32_t *nb = l->nbr + s * km;
 	float *di = l->dist + s * km;
 	const float *key = l->mv + q * l->dim;
+	int got = 0;
 	for (size_t i = 0; i < l->n; i++) {
 		if (l->rep[i] == l->rep[q])
 			continue;
 		float d = (float)sqrt(mb_brdfvec_dist2(key, l->mv + i * l->dim, l->dim));
-		if (got == km && !(d < di[km - 1]))
-			continue;
-		size_t j = got < km ? got++ : km - 1;
-		while (j > 0 && di[j - 1] > d) {
-			di[j] = di[j - 1];
-			nb[j] = nb[j - 1];
-			j--;
-		}
-		di[j] = d;
-		nb[j] = i;
+		mb_knn_keep_best(di, nb, &got, (int)km, d, (int32_t)i);
 	}
-	for (size_t j = got; j < km; j++)
-		nb[j] = SIZE_MAX, di[j] = -1;
+	for (size_t j = (size_t)got; j < km; j++)
+		nb[j] = -1, di[j] = -1;
 }
 
 /* as mb-knn: neighbour j of a sample is kept when it exists and is the
  * nearest or within the outlier limit of k number ki */
 static int
-kept(const struct loo *l, int ki, const size_t *nb, const float *di, size_t j)
+kept(const struct loo *l, int ki, const int32_t *nb, const float *di, size_t j)
 {
 	double lim = l->limit[ki];
-	return nb[j] != SIZE_MAX && (j == 0 || lim <= 0 || di[j] <= lim);
+	return nb[j] >= 0 && (j == 0 || lim <= 0 || di[j] <= lim);
 }
 
 struct scratch {
-	size_t *idx;
-	double *w, *work;
-	const float **cand;
+	double *w, *work;   /* work follows w in one allocation */
+	const float **cand; /* rows of l->mv: a candidate's item is its row */
 	float *rec;
 };
 
@@ -141,10 +132,10 @@ scratch_new(void *ctx)
 {
 	struct loo *l = ctx;
 	struct scratch *s = mb_malloc(sizeof *s);
-	s->idx = mb_mallocarray(l->kmax, sizeof *s->idx);
-	s->w = mb_mallocarray(l->kmax, sizeof *s->w);
-	s->work = mb_mallocarray(
-		mb_lle_work_size(MB_LLE_SOFT, (int)l->dim, (int)l->kmax) + 1, sizeof *s->work);
+	size_t nwork = mb_lle_work_size(MB_LLE_SOFT, (int)l->dim, (int)l->kmax) + 1;
+	size_t at = (l->kmax + 7) / 8 * 8; /* work as aligned as an allocation of its own */
+	s->w = mb_mallocarray(at + nwork, sizeof *s->w);
+	s->work = s->w + at;
 	s->cand = mb_mallocarray(l->kmax, sizeof *s->cand);
 	s->rec = mb_mallocarray(l->bv->size, sizeof *s->rec);
 	return s;
@@ -154,9 +145,7 @@ static void
 scratch_free(void *p)
 {
 	struct scratch *s = p;
-	free(s->idx);
 	free(s->w);
-	free(s->work);
 	free(s->cand);
 	free(s->rec);
 	free(s);
@@ -177,7 +166,7 @@ rebuild(void *ctx, int block, void *scratch)
 	const struct options *o = l->o;
 	size_t s = (size_t)block, q = l->sample[s], size = l->bv->size;
 	size_t nsw = (size_t)o->ns + 1;
-	const size_t *nb = l->nbr + s * l->kmax;
+	const int32_t *nb = l->nbr + s * l->kmax;
 	const float *di = l->dist + s * l->kmax;
 	const float *truth = bvec(l, q), *key = l->mv + q * l->dim;
 	double *err = l->err + s * (size_t)o->nk * nsw;
@@ -186,11 +175,11 @@ rebuild(void *ctx, int block, void *scratch)
 		size_t kk = (size_t)o->kv[ki] < l->kmax ? (size_t)o->kv[ki] : l->kmax;
 		for (size_t j = 0; j < kk; j++)
 			if (kept(l, ki, nb, di, j))
-				sc->idx[n] = nb[j], sc->cand[n++] = l->mv + nb[j] * l->dim;
+				sc->cand[n++] = l->mv + (size_t)nb[j] * l->dim;
 		for (int si = 0; si <= o->ns; si++) {
 			double *e = err + (size_t)ki * nsw + (size_t)si;
 			if (si == o->ns) {
-				*e = mb_brdfvec_relerr(bvec(l, nb[0]), truth, size);
+				*e = mb_brdfvec_relerr(bvec(l, (size_t)nb[0]), truth, size);
 				continue;
 			}
 			struct mb_lle_params par = { .eps = 1e-6, .sum_weight = o->sv[si] };
@@ -205,7 +194,7 @@ rebuild(void *ctx, int block, void *scratch)
 				float w = (float)sc->w[p];
 				if (w == 0)
 					continue;
-				const float *v = bvec(l, sc->idx[p]);
+				const float *v = bvec(l, (size_t)(sc->cand[p] - l->mv) / l->dim);
 				for (size_t i = 0; i < size; i++)
 					sc->rec[i] += w * v[i];
 			}
@@ -315,6 +304,9 @@ report(const struct loo *l)
 static void
 neighbours(struct loo *l, const struct options *o)
 {
+	if (l->n > INT32_MAX)
+		mb_die("%s: %zu matching vectors are more than a neighbour list holds", l->name,
+			l->n);
 	/* evenly spaced samples: the same items whatever the thread count */
 	l->ns = (size_t)o->samples < l->n ? (size_t)o->samples : l->n;
 	l->sample = mb_mallocarray(l->ns, sizeof *l->sample);
@@ -334,7 +326,7 @@ neighbours(struct loo *l, const struct options *o)
 			kk = MB_KNN_K_LOCAL;
 		for (size_t s = 0; s < l->ns; s++)
 			for (size_t j = 0; j < kk; j++)
-				if (l->nbr[s * l->kmax + j] != SIZE_MAX)
+				if (l->nbr[s * l->kmax + j] >= 0)
 					dsum += l->dist[s * l->kmax + j], dn++;
 		l->limit[ki] = dn ? o->outlier * dsum / (double)dn : 0;
 	}
@@ -351,9 +343,9 @@ brdf_vectors(struct loo *l, const struct options *o, const struct mbs_table *rt,
 	size_t n = 0, *item = mb_mallocarray(l->ns * (l->kmax + 1), sizeof *item);
 	for (size_t s = 0; s < l->ns; s++)
 		for (size_t j = 0; j <= l->kmax; j++) {
-			size_t it = j ? l->nbr[s * l->kmax + j - 1] : l->sample[s];
-			if (it != SIZE_MAX && l->slot[it] == SIZE_MAX)
-				l->slot[it] = n, item[n++] = it;
+			int64_t it = j ? l->nbr[s * l->kmax + j - 1] : (int64_t)l->sample[s];
+			if (it >= 0 && l->slot[it] == SIZE_MAX)
+				l->slot[it] = n, item[n++] = (size_t)it;
 		}
 	size_t *irep = mb_mallocarray(n ? n : 1, sizeof *irep);
 	double *iframe = frames ? mb_mallocarray(n ? n : 1, 9 * sizeof *iframe) : NULL;

@@ -2,7 +2,6 @@
  * virtual material) under a point, disk or environment light, from any
  * view, to an EXR image (the renderings of paper Fig. 8, 11 and 12). */
 #include <math.h>
-#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -301,54 +300,53 @@ struct source {
 	double *row_frame; /* width x k */
 };
 
-struct truth_job {
+/* One row's shading on the threads: texel x is one block (neighbours often
+ * share a material and its cost); each pixel is computed the same way
+ * whatever thread takes it. */
+struct row_job {
 	const struct source *s;
-	long first, step; /* texels first, first + step, ... of the row */
 	float *row;
 };
 
 static void *
-truth_worker(void *arg)
+scratch_new(void *arg)
 {
-	struct truth_job *j = arg;
+	const struct row_job *j = arg;
+	return mb_mallocarray(3 * j->s->L->n + 3, sizeof(float));
+}
+
+static void
+truth_texel(void *arg, int x, void *scratch)
+{
+	const struct row_job *j = arg;
 	const struct source *s = j->s;
-	float *scratch = mb_mallocarray(3 * s->L->n + 3, sizeof(float));
-	for (long x = j->first; x < s->width; x += j->step) {
-		struct mb_brdf b;
-		mb_truth_brdf(&s->row_truth[x], s->truth_res, &b);
-		shade(s->L, &b, mb_truth_frame(&s->row_truth[x]), s->o, scratch, j->row + 3 * x);
-		mb_brdf_free(&b);
-	}
-	free(scratch);
-	return NULL;
+	struct mb_brdf b;
+	mb_truth_brdf(&s->row_truth[x], s->truth_res, &b);
+	shade(s->L, &b, mb_truth_frame(&s->row_truth[x]), s->o, scratch, j->row + 3 * x);
+	mb_brdf_free(&b);
 }
 
 /* b_x = sum_s w[s] b_rep[s] seen through frame s: shaded slot by slot and
  * mixed in slot order (in double), like mb_svbrdf_mix */
-static void *
-framed_worker(void *arg)
+static void
+framed_texel(void *arg, int x, void *scratch)
 {
-	struct truth_job *j = arg;
+	const struct row_job *j = arg;
 	const struct source *s = j->s;
 	int k = s->sf.k;
-	float *scratch = mb_mallocarray(3 * s->L->n + 3, sizeof(float));
-	for (long x = j->first; x < s->width; x += j->step) {
-		double acc[3] = { 0, 0, 0 };
-		for (int q = 0; q < k; q++) {
-			size_t slot = (size_t)x * k + q;
-			float rgb[3];
-			if (s->row_rep[slot] < 0 || s->row_w[slot] == 0)
-				continue;
-			shade(s->L, &s->base[s->row_rep[slot]], s->row_frame + 9 * slot, s->o,
-				scratch, rgb);
-			for (int c = 0; c < 3; c++)
-				acc[c] += (double)s->row_w[slot] * rgb[c];
-		}
+	double acc[3] = { 0, 0, 0 };
+	for (int q = 0; q < k; q++) {
+		size_t slot = (size_t)x * k + q;
+		float rgb[3];
+		if (s->row_rep[slot] < 0 || s->row_w[slot] == 0)
+			continue;
+		shade(s->L, &s->base[s->row_rep[slot]], s->row_frame + 9 * slot, s->o, scratch,
+			rgb);
 		for (int c = 0; c < 3; c++)
-			j->row[3 * x + c] = (float)acc[c];
+			acc[c] += (double)s->row_w[slot] * rgb[c];
 	}
-	free(scratch);
-	return NULL;
+	for (int c = 0; c < 3; c++)
+		j->row[3 * x + c] = (float)acc[c];
 }
 
 static void
@@ -384,27 +382,11 @@ render_row(struct source *s, float *row)
 	}
 	if (s->rep_rgb && !s->base)
 		return;
-	/* the truth: tabulating a texel's BRDF is the cost.  Thread t takes
-	 * texels t, t + nt, ... (neighbours often share a material and its
-	 * cost); each pixel is computed the same way whatever the split. */
-	int nt = s->threads > s->width ? (int)s->width : s->threads;
-	pthread_t *tid = mb_mallocarray((size_t)nt, sizeof *tid);
-	struct truth_job *jobs = mb_mallocarray((size_t)nt, sizeof *jobs);
-	for (int t = 0; t < nt; t++) {
-		jobs[t].s = s;
-		jobs[t].first = t;
-		jobs[t].step = nt;
-		jobs[t].row = row;
-		if (t &&
-			pthread_create(&tid[t], NULL, s->base ? framed_worker : truth_worker,
-				&jobs[t]) != 0)
-			mb_die("cannot start a thread");
-	}
-	(s->base ? framed_worker : truth_worker)(&jobs[0]);
-	for (int t = 1; t < nt; t++)
-		pthread_join(tid[t], NULL);
-	free(tid);
-	free(jobs);
+	/* the truth: tabulating a texel's BRDF is the cost */
+	struct row_job j = { s, row };
+	mb_run_blocks(&(struct mb_blocks){ (int)s->width, s->base ? framed_texel : truth_texel,
+			      scratch_new, free, &j },
+		s->threads);
 }
 
 static void

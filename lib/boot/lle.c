@@ -129,6 +129,12 @@ dist2(const float *a, const float *b, int dim)
 	return s;
 }
 
+double
+mb_lle_dist2(const float *a, const float *b, int dim)
+{
+	return dist2(a, b, dim);
+}
+
 static void
 nearest(int dim, int n, const float *key, const float *const *cand, double *w)
 {

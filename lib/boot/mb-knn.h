@@ -106,6 +106,17 @@ double mb_knn_self_mean(const struct mb_knn *idx, int k, size_t max_samples);
  * representative.  Returns the number removed.  limit <= 0 removes nothing. */
 int mb_knn_remove_outliers(int k, int32_t *nbr, float *dist, double limit);
 
+/* Inserts (d, i) into the list cd, ci of *count entries ascending by d, of
+ * at most keep: after the entries of equal d (the first found wins a tie),
+ * and not at all when the list is full and d is not below its last.  The
+ * scans of every search keep their candidates so. */
+void mb_knn_keep_best(float *cd, int32_t *ci, int *count, int keep, float d, int32_t i);
+
+/* knn-streams.c: fn(r, ctx) for every stream of stdin in turn (r at its
+ * header), each written before the next is read; then stdout is closed. */
+struct mbs_reader;
+void mb_knn_each_stream(void (*fn)(struct mbs_reader *r, void *ctx), void *ctx);
+
 /* ---- lle.c ---- */
 
 enum mb_lle_method {
@@ -149,5 +160,8 @@ int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key, const
 	const double *a, const struct mb_lle_params *par, double *w, double *work);
 /* The dim x n matrix whose column p is cand[p]. */
 double *mb_lle_global_matrix(int dim, int n, const float *const *cand);
+
+/* |a - b|^2 over dim elements, in double: the distance the weights see. */
+double mb_lle_dist2(const float *a, const float *b, int dim);
 
 #endif

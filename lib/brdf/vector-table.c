@@ -10,7 +10,7 @@
  */
 #include <math.h>
 #include <pthread.h>
-#include <stdatomic.h>
+#include <limits.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -21,12 +21,10 @@
 #include "brdf/mb-brdf.h"
 #include "brdf/mb-vector-table.h"
 
-#define ITEMS_PER_GRAB \
-	8          /* consecutive items a worker takes at once, so
-                              * that items sharing a base reuse its load */
+/* consecutive items of a block, so that items sharing a base reuse its load */
+#define ITEMS_PER_GRAB 8
 #define TILE 16    /* items per side of a distance tile */
 #define CHUNK 4096 /* floats of each vector per pass over a tile */
-#define MAX_THREADS 256
 
 /* ---- vectors ---- */
 
@@ -39,73 +37,90 @@ struct fill_job {
 	mb_bvtable_fn *fn;
 	const void *ctx;
 	struct mb_brdfvec bv; /* when fn is NULL */
-	atomic_size_t next;
-	atomic_int stop;
-};
-
-struct fill_worker {
-	struct fill_job *job;
-	size_t bad; /* first item that failed, SIZE_MAX: none */
+	pthread_mutex_t lock; /* for bad and msg */
+	size_t bad;           /* first item that failed, SIZE_MAX: none */
 	const char *msg;
 };
 
-static void *
-fill_thread(void *arg)
-{
-	struct fill_worker *w = arg;
-	struct fill_job *j = w->job;
-	struct mb_bvtable *t = j->t;
+/* a thread's prepared BRDF and the record it holds */
+struct fill_scratch {
 	struct mb_brdf b;
-	size_t loaded = SIZE_MAX; /* record now held in b */
+	size_t loaded; /* SIZE_MAX: none */
+};
 
-	mb_brdf_init(&b, j->fields.ndf_res);
-	while (!atomic_load(&j->stop)) {
-		size_t first = atomic_fetch_add(&j->next, ITEMS_PER_GRAB);
-		if (first >= t->n)
-			break;
-		size_t end = first + ITEMS_PER_GRAB < t->n ? first + ITEMS_PER_GRAB : t->n;
-		for (size_t i = first; i < end; i++) {
-			size_t r = j->rep ? j->rep[i] : i;
-			const double *R = j->frames ? j->frames + 9 * i : NULL;
-			float *out = t->vec + i * t->size;
+static void *
+fill_scratch_new(void *arg)
+{
+	struct fill_job *j = arg;
+	struct fill_scratch *x = mb_malloc(sizeof *x);
+	mb_brdf_init(&x->b, j->fields.ndf_res);
+	x->loaded = SIZE_MAX;
+	return x;
+}
 
-			if (r != loaded) {
-				const char *msg = mb_brdf_get(
-					&b, &j->fields, mbs_table_record(j->reps, r));
-				if (msg) {
-					/* items are taken in increasing order, so
-					 * every earlier one was taken too: the
-					 * smallest failure over workers is the
-					 * first bad item */
-					w->bad = i;
-					w->msg = msg;
-					atomic_store(&j->stop, 1);
-					loaded = SIZE_MAX;
-					goto done;
+static void
+fill_scratch_free(void *p)
+{
+	struct fill_scratch *x = p;
+	mb_brdf_free(&x->b);
+	free(x);
+}
+
+static size_t
+first_failure(struct fill_job *j)
+{
+	pthread_mutex_lock(&j->lock);
+	size_t bad = j->bad;
+	pthread_mutex_unlock(&j->lock);
+	return bad;
+}
+
+/* The vectors of items [first, first + ITEMS_PER_GRAB).  The report is the
+ * first bad item: a block after a known failure has nothing to add, one
+ * before it still runs and may fail earlier. */
+static void
+fill_block(void *arg, int block, void *scratch)
+{
+	struct fill_job *j = arg;
+	struct fill_scratch *x = scratch;
+	struct mb_bvtable *t = j->t;
+	size_t first = (size_t)block * ITEMS_PER_GRAB;
+	size_t end = first + ITEMS_PER_GRAB < t->n ? first + ITEMS_PER_GRAB : t->n;
+	if (first_failure(j) < first)
+		return;
+	for (size_t i = first; i < end; i++) {
+		size_t r = j->rep ? j->rep[i] : i;
+		const double *R = j->frames ? j->frames + 9 * i : NULL;
+		float *out = t->vec + i * t->size;
+
+		if (r != x->loaded) {
+			const char *msg = mb_brdf_get(
+				&x->b, &j->fields, mbs_table_record(j->reps, r));
+			if (msg) {
+				pthread_mutex_lock(&j->lock);
+				if (i < j->bad) {
+					j->bad = i;
+					j->msg = msg;
 				}
-				loaded = r;
+				pthread_mutex_unlock(&j->lock);
+				x->loaded = SIZE_MAX;
+				return;
 			}
-			if (j->fn)
-				j->fn(j->ctx, &b, R, out);
-			else
-				mb_brdfvec_fill(&j->bv, &b, R, out);
+			x->loaded = r;
 		}
+		if (j->fn)
+			j->fn(j->ctx, &x->b, R, out);
+		else
+			mb_brdfvec_fill(&j->bv, &x->b, R, out);
 	}
-done:
-	mb_brdf_free(&b);
-	return NULL;
 }
 
 static int
-clamp_threads(int threads, size_t work)
+block_count(size_t n, const char *what)
 {
-	if (threads < 1)
-		threads = 1;
-	if (threads > MAX_THREADS)
-		threads = MAX_THREADS;
-	if ((size_t)threads > work)
-		threads = work ? (int)work : 1;
-	return threads;
+	if (n > INT_MAX)
+		mb_die("%zu %s: too many", n, what);
+	return (int)n;
 }
 
 void
@@ -114,10 +129,6 @@ mb_bvtable_compute(struct mb_bvtable *t, const struct mbs_table *reps, size_t n,
 	int threads)
 {
 	struct fill_job job;
-	struct fill_worker w[MAX_THREADS];
-	pthread_t tid[MAX_THREADS];
-	size_t bad = SIZE_MAX;
-	const char *msg = NULL;
 
 	memset(t, 0, sizeof *t);
 	memset(&job, 0, sizeof job);
@@ -141,31 +152,19 @@ mb_bvtable_compute(struct mb_bvtable *t, const struct mbs_table *reps, size_t n,
 	job.frames = frames;
 	job.fn = fn;
 	job.ctx = ctx;
-	atomic_init(&job.next, 0);
-	atomic_init(&job.stop, 0);
-	threads = clamp_threads(threads, (n + ITEMS_PER_GRAB - 1) / ITEMS_PER_GRAB);
-	for (int k = 0; k < threads; k++) {
-		w[k].job = &job;
-		w[k].bad = SIZE_MAX;
-		w[k].msg = NULL;
-	}
-	if (threads == 1)
-		fill_thread(&w[0]);
-	else {
-		for (int k = 0; k < threads; k++)
-			if (pthread_create(&tid[k], NULL, fill_thread, &w[k]))
-				mb_die("cannot start a thread");
-		for (int k = 0; k < threads; k++)
-			pthread_join(tid[k], NULL);
-	}
+	pthread_mutex_init(&job.lock, NULL);
+	job.bad = SIZE_MAX;
+	job.msg = NULL;
+	mb_run_blocks(&(struct mb_blocks){ block_count((n + ITEMS_PER_GRAB - 1) / ITEMS_PER_GRAB,
+						   "items"),
+			      fill_block, fill_scratch_new, fill_scratch_free, &job },
+		threads);
+	pthread_mutex_destroy(&job.lock);
 	if (!fn)
 		mb_brdfvec_free(&job.bv);
-	for (int k = 0; k < threads; k++)
-		if (w[k].bad < bad)
-			bad = w[k].bad, msg = w[k].msg;
-	if (msg) {
-		size_t r = rep ? rep[bad] : bad;
-		mb_die("%s: record %zu: %s", reps->name, r + 1, msg);
+	if (job.msg) {
+		size_t r = rep ? rep[job.bad] : job.bad;
+		mb_die("%s: record %zu: %s", reps->name, r + 1, job.msg);
 	}
 }
 
@@ -205,61 +204,54 @@ sqdiff(const float *a, const float *b, size_t n)
 
 struct dist_job {
 	struct mb_bvtable *t;
-	size_t ntiles, npairs;
-	atomic_size_t next;
+	size_t ntiles;
 };
 
-static void *
-dist_thread(void *arg)
+/* The distances of tile pair p: the pairs (ti, tj), ti <= tj, row by row. */
+static void
+dist_block(void *arg, int block, void *scratch)
 {
+	(void)scratch;
 	struct dist_job *j = arg;
 	struct mb_bvtable *t = j->t;
 	double acc[TILE][TILE];
+	size_t p = (size_t)block, ti = 0, tj;
+	while (p >= j->ntiles - ti)
+		p -= j->ntiles - ti, ti++;
+	tj = ti + p;
+	size_t i0 = ti * TILE, j0 = tj * TILE;
+	size_t ni = t->n - i0 < TILE ? t->n - i0 : TILE;
+	size_t nj = t->n - j0 < TILE ? t->n - j0 : TILE;
 
-	for (;;) {
-		size_t p = atomic_fetch_add(&j->next, 1), ti = 0, tj;
-		if (p >= j->npairs)
-			break;
-		/* pair number p -> (ti, tj), ti <= tj, row by row */
-		while (p >= j->ntiles - ti)
-			p -= j->ntiles - ti, ti++;
-		tj = ti + p;
-		size_t i0 = ti * TILE, j0 = tj * TILE;
-		size_t ni = t->n - i0 < TILE ? t->n - i0 : TILE;
-		size_t nj = t->n - j0 < TILE ? t->n - j0 : TILE;
-
-		memset(acc, 0, sizeof acc);
-		/* the same fixed chunking for every pair: the sum for (i, j) does
-		 * not depend on which tile or thread computes it */
-		for (size_t c = 0; c < t->size; c += CHUNK) {
-			size_t len = t->size - c < CHUNK ? t->size - c : CHUNK;
-			for (size_t a = 0; a < ni; a++)
-				for (size_t b = 0; b < nj; b++) {
-					size_t i = i0 + a, k = j0 + b;
-					if (k <= i)
-						continue;
-					acc[a][b] += sqdiff(t->vec + i * t->size + c,
-						t->vec + k * t->size + c, len);
-				}
-		}
+	memset(acc, 0, sizeof acc);
+	/* the same fixed chunking for every pair: the sum for (i, j) does
+	 * not depend on which tile or thread computes it */
+	for (size_t c = 0; c < t->size; c += CHUNK) {
+		size_t len = t->size - c < CHUNK ? t->size - c : CHUNK;
 		for (size_t a = 0; a < ni; a++)
 			for (size_t b = 0; b < nj; b++) {
 				size_t i = i0 + a, k = j0 + b;
-				if (k < i)
+				if (k <= i)
 					continue;
-				double d = k == i ? 0 : acc[a][b];
-				t->dist2[i * t->n + k] = d;
-				t->dist2[k * t->n + i] = d;
+				acc[a][b] += sqdiff(
+					t->vec + i * t->size + c, t->vec + k * t->size + c, len);
 			}
 	}
-	return NULL;
+	for (size_t a = 0; a < ni; a++)
+		for (size_t b = 0; b < nj; b++) {
+			size_t i = i0 + a, k = j0 + b;
+			if (k < i)
+				continue;
+			double d = k == i ? 0 : acc[a][b];
+			t->dist2[i * t->n + k] = d;
+			t->dist2[k * t->n + i] = d;
+		}
 }
 
 void
 mb_bvtable_distances(struct mb_bvtable *t, int threads)
 {
 	struct dist_job job;
-	pthread_t tid[MAX_THREADS];
 	size_t nn;
 
 	if (mb_mul_overflow(t->n, t->n, &nn))
@@ -268,18 +260,10 @@ mb_bvtable_distances(struct mb_bvtable *t, int threads)
 	t->dist2 = mb_mallocarray(nn ? nn : 1, sizeof(double));
 	job.t = t;
 	job.ntiles = (t->n + TILE - 1) / TILE;
-	job.npairs = job.ntiles * (job.ntiles + 1) / 2;
-	atomic_init(&job.next, 0);
-	threads = clamp_threads(threads, job.npairs);
-	if (threads == 1) {
-		dist_thread(&job);
-		return;
-	}
-	for (int k = 0; k < threads; k++)
-		if (pthread_create(&tid[k], NULL, dist_thread, &job))
-			mb_die("cannot start a thread");
-	for (int k = 0; k < threads; k++)
-		pthread_join(tid[k], NULL);
+	mb_run_blocks(
+		&(struct mb_blocks){ block_count(job.ntiles * (job.ntiles + 1) / 2, "tile pairs"),
+			dist_block, NULL, NULL, &job },
+		threads);
 }
 
 void

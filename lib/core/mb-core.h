@@ -69,7 +69,8 @@ double mb_opt_real(const char *s, double min, double max, const char *what);
 int mb_opt_reals(const char *s, double *out, int max_n, double min, double max, const char *what);
 
 /* parallel.c: runs run(ctx, block, scratch) for blocks 0..nblocks-1 on up to
- * `threads` threads (MB_MAX_THREADS at most); each thread makes its scratch with
+ * `threads` threads (MB_MAX_THREADS and nblocks at most), blocks handed out in
+ * increasing order; each thread makes its scratch with
  * scratch_new(ctx) and frees it with scratch_free (either may be NULL).  A
  * block must write only its own part of the output, so that the result does
  * not depend on the thread count. */
@@ -85,6 +86,22 @@ void mb_run_blocks(const struct mb_blocks *b, int threads);
  * can use is never an error (each tool uses what it can). */
 #define MB_MAX_THREADS 256
 int mb_opt_threads(const char *s);
+
+/* overlap.c: a stream in blocks, computed beside its reading and writing.
+ * read(ctx, slot) reads the next block into slot 0 or 1 and returns its size
+ * (0: the end; read is not called again); compute(ctx, slot) then runs on
+ * another thread (it may run blocks of its own with mb_run_blocks) while the
+ * caller's thread writes the block computed before, write(ctx, other slot),
+ * and reads the next into that slot.  read and write are always called on
+ * the caller's thread in the order read 0, read 1, write 0, read 2, write 1,
+ * ..., so messages and output do not depend on the timing. */
+struct mb_overlap {
+	size_t (*read)(void *ctx, int slot);
+	void (*compute)(void *ctx, int slot);
+	void (*write)(void *ctx, int slot);
+	void *ctx;
+};
+void mb_overlap_run(const struct mb_overlap *o);
 
 /* list.c: the lines of a list file ("-": stdin), blank lines and lines
  * starting with '#' skipped, surrounding blanks trimmed; dies naming the file

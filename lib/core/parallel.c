@@ -36,6 +36,8 @@ mb_run_blocks(const struct mb_blocks *b, int threads)
 	pthread_t tid[MB_MAX_THREADS];
 	struct pool p = { b, 0, PTHREAD_MUTEX_INITIALIZER };
 	int n = threads < MB_MAX_THREADS ? threads : MB_MAX_THREADS;
+	if (n > b->nblocks) /* a thread without a block would only make scratch */
+		n = b->nblocks;
 	if (n <= 1) {
 		worker(&p);
 		return;

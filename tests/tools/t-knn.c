@@ -121,7 +121,31 @@ dist(const float *a, const float *b, int dim)
 	return sqrt(s);
 }
 
-/* Plain scan: the k nearest by double distance, ties by lower index. */
+/* The k nearest of the m rows of v to q by double distance, ties to the
+ * lower index, into bi and bd (n of them: fewer when m < k): a selection,
+ * k passes over every distance, as plain as a reference can be. */
+static size_t
+nearest(const float *v, size_t m, int dim, const float *q, size_t k, double *all,
+	unsigned char *taken, long *bi, double *bd)
+{
+	for (size_t i = 0; i < m; i++) {
+		all[i] = dist(q, v + i * (size_t)dim, dim);
+		taken[i] = 0;
+	}
+	size_t n = 0;
+	for (; n < k && n < m; n++) {
+		size_t best = SIZE_MAX;
+		for (size_t i = 0; i < m; i++)
+			if (!taken[i] && (best == SIZE_MAX || all[i] < all[best]))
+				best = i;
+		taken[best] = 1;
+		bi[n] = (long)best;
+		bd[n] = all[best];
+	}
+	return n;
+}
+
+/* Plain scan: the neighbours of every record of stdin against nearest(). */
 static void
 brute(const char *path)
 {
@@ -133,10 +157,12 @@ brute(const char *path)
 	const struct mbs_field *nf = mbs_need_field(&r->hdr, "nbr", 0, "stdin");
 	const struct mbs_field *df = mbs_need_field(&r->hdr, "nbr_dist", nf->count, "stdin");
 	size_t k = nf->count;
-	float *q = mb_mallocarray((size_t)dim, sizeof *q), *gd = mb_mallocarray(k, sizeof *gd);
-	int64_t *got = mb_mallocarray(k, sizeof *got);
-	double *bd = mb_mallocarray(k, sizeof *bd);
+	/* one allocation for the arrays of a record */
+	double *all = mb_mallocarray(m + k, sizeof *all), *bd = all + m;
 	long *bi = mb_mallocarray(k, sizeof *bi);
+	int64_t *got = mb_mallocarray(k, sizeof *got);
+	float *q = mb_mallocarray((size_t)dim + k, sizeof *q), *gd = q + dim;
+	unsigned char *taken = mb_mallocarray(m, 1);
 	long mismatches = 0;
 	double worst_dist = 0;
 	const void *rec;
@@ -144,20 +170,7 @@ brute(const char *path)
 		mbs_get_f32(uf, rec, q);
 		mbs_get_i64(nf, rec, got);
 		mbs_get_f32(df, rec, gd);
-		size_t n = 0;
-		for (size_t i = 0; i < m; i++) {
-			double d = dist(q, v + i * (size_t)dim, dim);
-			if (n == k && !(d < bd[k - 1]))
-				continue;
-			size_t p = n < k ? n++ : k - 1;
-			while (p > 0 && bd[p - 1] > d) {
-				bd[p] = bd[p - 1];
-				bi[p] = bi[p - 1];
-				p--;
-			}
-			bd[p] = d;
-			bi[p] = (long)i;
-		}
+		size_t n = nearest(v, m, dim, q, k, all, taken, bi, bd);
 		for (size_t s = 0; s < k; s++) {
 			long want = s < n ? bi[s] : -1;
 			if (got[s] != want)
@@ -166,14 +179,14 @@ brute(const char *path)
 				worst_dist = fabs(gd[s] - bd[s]);
 		}
 	}
-	printf("mismatches %ld\nmax_dist_error %.3g\n", mismatches, worst_dist);
 	mbs_close(r);
 	free(v);
-	free(q);
-	free(gd);
-	free(got);
-	free(bd);
+	free(all);
 	free(bi);
+	free(got);
+	free(q);
+	free(taken);
+	printf("mismatches %ld\nmax_dist_error %.3g\n", mismatches, worst_dist);
 }
 
 static void
@@ -274,13 +287,11 @@ convex(const char *path, const char *keys)
 	int k = (int)nf->count;
 	if (k > 12)
 		mb_die("convex: k = %d is too many faces to enumerate", k);
-	float *q = mb_mallocarray((size_t)dim, sizeof *q),
-	      *wg = mb_mallocarray((size_t)k, sizeof *wg);
-	int64_t *nb = mb_mallocarray((size_t)k, sizeof *nb);
-	const float **g = mb_mallocarray((size_t)k, sizeof *g);
-	double *best = mb_mallocarray((size_t)k, sizeof *best),
-	       *wd = mb_mallocarray((size_t)k, sizeof *wd);
-	double kkt[14 * 14], rhs[14], sol[14], trial[12];
+	float *q = mb_mallocarray((size_t)dim, sizeof *q), wg[12];
+	int64_t nb[12];
+	const float *g[12];
+	double wd[12], faces[2][12], *best = faces[0], *trial = faces[1];
+	double kkt[14 * 14], rhs[14], sol[14];
 	double max_dw = 0, max_dobj = 0;
 	const void *rec;
 	while ((rec = mbs_read(r))) {
@@ -331,9 +342,11 @@ convex(const char *path, const char *keys)
 			if (!ok)
 				continue;
 			double o = objective(dim, n, q, g, trial);
-			if (o < best_obj) {
+			if (o < best_obj) { /* the best so far: swap the buffers */
+				double *was = best;
 				best_obj = o;
-				memcpy(best, trial, (size_t)n * sizeof *best);
+				best = trial;
+				trial = was;
 			}
 		}
 		for (int p = 0; p < n; p++)
@@ -345,16 +358,11 @@ convex(const char *path, const char *keys)
 			if (fabs(wd[p] - best[p]) > max_dw)
 				max_dw = fabs(wd[p] - best[p]);
 	}
-	printf("convex_dw %.3g\nconvex_dobj %.3g\n", max_dw, max_dobj);
 	mbs_close(r);
 	mbs_close(kr);
 	free(v);
 	free(q);
-	free(wg);
-	free(nb);
-	free(g);
-	free(best);
-	free(wd);
+	printf("convex_dw %.3g\nconvex_dobj %.3g\n", max_dw, max_dobj);
 }
 
 int
