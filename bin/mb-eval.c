@@ -27,6 +27,8 @@ struct options {
 	int truth_res;      /* -R, 0: TRUTH_RES of truth.mbs */
 	int threads;        /* -j */
 	int images;         /* -i */
+	char **files;       /* the operands */
+	int nfiles;
 };
 
 /* one sampled texel, and its reconstruction in each svbrdf */
@@ -519,53 +521,65 @@ eval_images(const char *a_path, const char *b_path)
 	mb_image_free(&b);
 }
 
-int
-main(int argc, char **argv)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
-	struct options o = { 0 };
+	*o = (struct options){ 0 };
 	int c;
 	double v[2];
-	o.samples = 4096;
-	o.seed = 1;
-	o.no = MB_BRDFVEC_NO;
-	o.ni = MB_BRDFVEC_NI;
-	o.threads = 2;
-	mb_init(argc, argv, usage);
+	o->samples = 4096;
+	o->seed = 1;
+	o->no = MB_BRDFVEC_NO;
+	o->ni = MB_BRDFVEC_NI;
+	o->threads = 2;
 	while ((c = getopt(argc, argv, "n:s:m:b:R:j:i")) != -1) {
 		switch (c) {
-		case 'n': o.samples = mb_opt_int(optarg, 0, (long long)1 << 40, "-n"); break;
-		case 's': o.seed = (uint64_t)mb_opt_int(optarg, 0, (long long)1 << 62, "-s"); break;
-		case 'm': o.errmap = optarg; break;
+		case 'n': o->samples = mb_opt_int(optarg, 0, (long long)1 << 40, "-n"); break;
+		case 's':
+			o->seed = (uint64_t)mb_opt_int(optarg, 0, (long long)1 << 62, "-s");
+			break;
+		case 'm': o->errmap = optarg; break;
 		case 'b':
 			if (mb_opt_reals(optarg, v, 2, 1, 64, "-b") != 2 || v[0] != floor(v[0]) ||
 				v[1] != floor(v[1]))
 				mb_usage_error(
 					"-b: '%s' is not no,ni (integers in [1, 64])", optarg);
-			o.no = (int)v[0];
-			o.ni = (int)v[1];
+			o->no = (int)v[0];
+			o->ni = (int)v[1];
 			break;
-		case 'R': o.truth_res = (int)mb_opt_int(optarg, 1, MB_NDF_RES_MAX, "-R"); break;
-		case 'j': o.threads = mb_opt_threads(optarg); break;
-		case 'i': o.images = 1; break;
+		case 'R': o->truth_res = (int)mb_opt_int(optarg, 1, MB_NDF_RES_MAX, "-R"); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
+		case 'i': o->images = 1; break;
 		default: mb_usage();
 		}
 	}
-	if (o.images) {
-		if (argc - optind != 2)
-			mb_usage_error("-i expects two images: render.exr reference.exr");
-		eval_images(argv[optind], argv[optind + 1]);
-	} else {
+	if (o->images && argc - optind != 2)
+		mb_usage_error("-i expects two images: render.exr reference.exr");
+	if (!o->images) {
 		int nrecon = argc - optind - 2;
 		if (nrecon < 1)
 			mb_usage_error("expected truth.mbs svbrdf.mbs reps.mbs");
 		if (nrecon > MAX_RECON)
 			mb_usage_error("at most %d reconstructions at once", MAX_RECON);
-		if (o.errmap && mb_image_format_by_name(o.errmap) != MB_IMG_EXR)
-			mb_usage_error("-m %s: the error map is an OpenEXR file (.exr)", o.errmap);
-		if (o.errmap && nrecon > 1)
+		if (o->errmap && mb_image_format_by_name(o->errmap) != MB_IMG_EXR)
+			mb_usage_error("-m %s: the error map is an OpenEXR file (.exr)", o->errmap);
+		if (o->errmap && nrecon > 1)
 			mb_usage_error("-m writes the error map of one reconstruction");
-		eval_brdf(&o, argv[optind], nrecon, argv + optind + 1, argv[argc - 1]);
 	}
+	o->files = argv + optind;
+	o->nfiles = argc - optind;
+}
+
+int
+main(int argc, char **argv)
+{
+	mb_init(argc, argv, usage);
+	struct options o;
+	parse_options(argc, argv, &o);
+	if (o.images)
+		eval_images(o.files[0], o.files[1]);
+	else
+		eval_brdf(&o, o.files[0], o.nfiles - 2, o.files + 1, o.files[o.nfiles - 1]);
 	mb_close_stdout();
 	return 0;
 }

@@ -603,63 +603,70 @@ parse_light(const char *spec, struct options *o)
 		mb_usage_error(bad, spec);
 }
 
-int
-main(int argc, char **argv)
+static void
+parse_options(int argc, char **argv, struct options *o)
 {
-	struct options o = { 0 };
+	*o = (struct options){ 0 };
 	int c, n;
-	o.kind = LIGHT_POINT;
-	o.light[0] = 30;
-	o.E[0] = o.E[1] = o.E[2] = 1;
-	o.light_res = 32;
-	o.threads = 2;
-	mb_init(argc, argv, usage);
+	o->kind = LIGHT_POINT;
+	o->light[0] = 30;
+	o->E[0] = o->E[1] = o->E[2] = 1;
+	o->light_res = 32;
+	o->threads = 2;
 	while ((c = getopt(argc, argv, "v:l:E:L:W:R:j:o:t:")) != -1) {
 		switch (c) {
 		case 'v':
-			if (mb_opt_reals(optarg, o.view, 2, -360, 360, "-v") != 2)
+			if (mb_opt_reals(optarg, o->view, 2, -360, 360, "-v") != 2)
 				mb_usage_error("-v: '%s' is not theta,phi (degrees)", optarg);
-			if (o.view[0] < 0 || o.view[0] >= 90)
+			if (o->view[0] < 0 || o->view[0] >= 90)
 				mb_usage_error(
-					"-v: view theta %g outside [0, 90) degrees", o.view[0]);
-			o.have_view = 1;
+					"-v: view theta %g outside [0, 90) degrees", o->view[0]);
+			o->have_view = 1;
 			break;
-		case 'l': parse_light(optarg, &o); break;
+		case 'l': parse_light(optarg, o); break;
 		case 'E':
-			n = mb_opt_reals(optarg, o.E, 3, 0, 1e30, "-E");
+			n = mb_opt_reals(optarg, o->E, 3, 0, 1e30, "-E");
 			if (n == 1)
-				o.E[1] = o.E[2] = o.E[0];
+				o->E[1] = o->E[2] = o->E[0];
 			else if (n != 3)
 				mb_usage_error("-E: '%s' is not e or r,g,b", optarg);
-			o.have_E = 1;
+			o->have_E = 1;
 			break;
-		case 'L': o.light_res = (int)mb_opt_int(optarg, 1, 256, "-L"); break;
-		case 'W': o.width = (int)mb_opt_int(optarg, 1, MB_IMAGE_MAX_DIM, "-W"); break;
-		case 'R': o.truth_res = (int)mb_opt_int(optarg, 1, MB_NDF_RES_MAX, "-R"); break;
-		case 'j': o.threads = mb_opt_threads(optarg); break;
-		case 'o': o.out = optarg; break;
-		case 't': o.truth = optarg; break;
+		case 'L': o->light_res = (int)mb_opt_int(optarg, 1, 256, "-L"); break;
+		case 'W': o->width = (int)mb_opt_int(optarg, 1, MB_IMAGE_MAX_DIM, "-W"); break;
+		case 'R': o->truth_res = (int)mb_opt_int(optarg, 1, MB_NDF_RES_MAX, "-R"); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
+		case 'o': o->out = optarg; break;
+		case 't': o->truth = optarg; break;
 		default: mb_usage();
 		}
 	}
-	if (!o.out)
+	if (!o->out)
 		mb_usage_error("-o out.exr is required");
-	if (mb_image_format_by_name(o.out) != MB_IMG_EXR)
-		mb_usage_error("-o %s: the output is an OpenEXR file (.exr)", o.out);
-	if (o.have_E && o.kind == LIGHT_ENV)
+	if (mb_image_format_by_name(o->out) != MB_IMG_EXR)
+		mb_usage_error("-o %s: the output is an OpenEXR file (.exr)", o->out);
+	if (o->have_E && o->kind == LIGHT_ENV)
 		mb_usage_error("-E applies to point and disk lights (scale an environment with "
 			       "env:file,scale)");
-	if (o.truth) {
+	if (o->truth) {
 		if (optind != argc)
 			mb_usage_error("-t truth.mbs takes no other input");
 	} else {
 		if (argc - optind != 2)
 			mb_usage_error("expected reps.mbs and svbrdf.mbs, or -t truth.mbs");
-		if (o.truth_res)
+		if (o->truth_res)
 			mb_usage_error("-R applies to -t truth.mbs only");
-		o.reps = argv[optind];
-		o.svbrdf = argv[optind + 1];
+		o->reps = argv[optind];
+		o->svbrdf = argv[optind + 1];
 	}
+}
+
+int
+main(int argc, char **argv)
+{
+	mb_init(argc, argv, usage);
+	struct options o;
+	parse_options(argc, argv, &o);
 	render(&o);
 	free(o.env);
 	mb_close_stdout();

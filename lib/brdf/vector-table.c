@@ -128,10 +128,15 @@ mb_bvtable_compute(struct mb_bvtable *t, const struct mbs_table *reps, size_t n,
 	const double *frames, mb_bvtable_fn *fn, const void *ctx, size_t size, int no, int ni,
 	int threads)
 {
-	struct fill_job job;
+	struct fill_job job = { .t = t,
+		.reps = reps,
+		.rep = rep,
+		.frames = frames,
+		.fn = fn,
+		.ctx = ctx,
+		.bad = SIZE_MAX };
 
 	memset(t, 0, sizeof *t);
-	memset(&job, 0, sizeof job);
 	if (!rep)
 		n = reps->n;
 	for (size_t i = 0; rep && i < n; i++)
@@ -146,15 +151,7 @@ mb_bvtable_compute(struct mb_bvtable *t, const struct mbs_table *reps, size_t n,
 	t->n = n;
 	t->size = size;
 	t->vec = mb_mallocarray(n ? n : 1, size * sizeof(float));
-	job.t = t;
-	job.reps = reps;
-	job.rep = rep;
-	job.frames = frames;
-	job.fn = fn;
-	job.ctx = ctx;
 	pthread_mutex_init(&job.lock, NULL);
-	job.bad = SIZE_MAX;
-	job.msg = NULL;
 	mb_run_blocks(&(struct mb_blocks){ block_count((n + ITEMS_PER_GRAB - 1) / ITEMS_PER_GRAB,
 						   "items"),
 			      fill_block, fill_scratch_new, fill_scratch_free, &job },
