@@ -2,7 +2,13 @@
  * knn.c - the k nearest uniform matching vectors of uniform keys (§3.3,
  * "Neighborhood Selection").
  *
- * Three searches share one result convention.
+ * Three searches share one result convention.  This file holds the entry
+ * points and that convention (the final distances, the sort, the padding);
+ * each search has its own files: knn-exact.c (the scan), knn-forest.c (the
+ * kd-forest on all coordinates), knn-projected.c and knn-projected-search.c
+ * (the forest over principal components, with knn-pca.c, knn-dup.c and
+ * knn-sort.c), knn-flann.c (FLANN); knn-tree.c holds what both forests are
+ * made of and knn-streams.c the stdin loop of mb-knn and mb-lle.
  *
  * The approximate search the paper calls for (it used ANN, Mount and Arya
  * 1997) is a forest of randomised kd-trees searched best-bin-first, the
