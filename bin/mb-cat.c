@@ -698,8 +698,7 @@ parse_options(int argc, char **argv, struct options *o)
 		default: mb_usage();
 		}
 	}
-	o->nfiles = argc - optind;
-	o->files = argv + optind;
+	o->files = mb_operands(argc, argv, 0, -1, NULL, &o->nfiles);
 	if (o->bits && o->bits != 8 && o->bits != 16 && o->bits != 32)
 		mb_usage_error("-b: bits must be 8, 16 or 32");
 	if (o->to_text + o->from_text + !!o->image_out + !!o->image_in > 1)

@@ -51,9 +51,7 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'c': o->checks = (int)mb_opt_int(optarg, 1, 1 << 24, "-c"); break;
 		default: mb_usage();
 		}
-	if (optind < argc - 1)
-		mb_usage_error("one input at most");
-	o->input = optind == argc ? "-" : argv[optind];
+	o->input = mb_operand(argc, argv, "-", "one input at most");
 }
 
 /*

@@ -53,9 +53,7 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'v': o->verbose = 1; break;
 		default: mb_usage();
 		}
-	if (argc - optind > 1)
-		mb_usage_error("one input at most");
-	o->input = optind < argc ? argv[optind] : "-";
+	o->input = mb_operand(argc, argv, "-", "one input at most");
 }
 
 /* neighbour order: increasing distance from the centre, ties by index */

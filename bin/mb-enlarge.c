@@ -70,9 +70,7 @@ parse_options(int argc, char **argv, struct options *o)
 		default: mb_usage();
 		}
 	}
-	if (argc - optind > 1)
-		mb_usage_error("too many files");
-	o->reps = optind < argc ? argv[optind] : NULL;
+	o->reps = mb_operand(argc, argv, NULL, "too many files");
 }
 
 /* the representatives of a stream, counted: the BRDFs stay where they are */

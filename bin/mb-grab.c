@@ -563,8 +563,7 @@ parse_options(int argc, char **argv, struct options *o)
 		default: mb_usage();
 		}
 	}
-	if (optind != argc)
-		mb_usage();
+	mb_operands(argc, argv, 0, 0, NULL, NULL);
 	if (!o->leddev == !o->ledcmd)
 		mb_usage_error("give one of -l leddev and --led-cmd cmd");
 	if (!mb_v4l2_fourcc(o->format))

@@ -432,8 +432,7 @@ parse_options(int argc, char **argv, struct options *o)
 		default: mb_usage();
 		}
 	}
-	o->nfiles = argc - optind;
-	o->files = argv + optind;
+	o->files = mb_operands(argc, argv, 0, -1, NULL, &o->nfiles);
 	if (o->calibrate && o->response)
 		mb_usage_error("-c and -r conflict");
 	if (o->times && o->list)

@@ -127,8 +127,7 @@ parse_options(int argc, char **argv, struct options *o)
 		default: mb_usage();
 		}
 	}
-	o->files = argv + optind;
-	o->nfiles = argc - optind;
+	o->files = mb_operands(argc, argv, 0, -1, NULL, &o->nfiles);
 }
 
 int

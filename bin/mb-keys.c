@@ -54,8 +54,8 @@ parse_options(int argc, char **argv, struct options *o)
 		mb_usage_error("no camera calibration (-C)");
 	if (o->lights && o->light_res)
 		mb_usage_error("-L and -l conflict");
-	if (o->list && optind != argc)
-		mb_usage_error("-E names the photos; no file arguments");
+	if (o->list)
+		mb_operands(argc, argv, 0, 0, "-E names the photos; no file arguments", NULL);
 	o->photos = mb_photo_list(o->list, argc - optind, argv + optind, &o->n);
 }
 

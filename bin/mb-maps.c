@@ -732,10 +732,9 @@ main(int argc, char **argv)
 	}
 	if (!o.dir)
 		mb_usage_error("-o dir is required");
-	if (argc - optind != 2)
-		mb_usage_error("expected reps.mbs and match.mbs");
-	o.reps = argv[optind];
-	o.match = argv[optind + 1];
+	char **files = mb_operands(argc, argv, 2, 2, "expected reps.mbs and match.mbs", NULL);
+	o.reps = files[0];
+	o.match = files[1];
 	run(&o);
 	mb_close_stdout();
 	return 0;

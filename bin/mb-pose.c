@@ -89,8 +89,7 @@ parse_options(int argc, char **argv, struct options *o)
 		default: mb_usage();
 		}
 	}
-	if (optind != argc)
-		mb_usage_error("unexpected argument '%s'", argv[optind]);
+	mb_no_operands(argc, argv);
 	if (!o->have_corners)
 		mb_usage_error("no corners (-c)");
 }

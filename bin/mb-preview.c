@@ -360,14 +360,11 @@ parse_options(int argc, char **argv, struct options *o)
 		mb_usage_error(
 			"-o %s: the output is a TIFF (.tif, .tiff) or an OpenEXR file (.exr)",
 			o->out);
-	if (optind == argc)
-		mb_usage_error("no input");
+	o->inputs = mb_operands(argc, argv, 1, -1, "no input", &o->ninputs);
 	if (o->autoexp && o->have_stops)
 		mb_usage_error("-a and -e exclude each other");
 	if ((o->autoexp || o->have_stops) && o->tone != TONE_SRGB)
 		mb_usage_error("-a and -e apply to -t srgb only");
-	o->inputs = argv + optind;
-	o->ninputs = argc - optind;
 }
 
 int

@@ -69,8 +69,9 @@ parse_options(int argc, char **argv, struct options *o)
 	} else {
 		if (!o->camera)
 			mb_usage_error("no camera calibration (-C)");
-		if (o->list && optind != argc)
-			mb_usage_error("-E names the photos; no file arguments");
+		if (o->list)
+			mb_operands(
+				argc, argv, 0, 0, "-E names the photos; no file arguments", NULL);
 	}
 }
 

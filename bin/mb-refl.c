@@ -441,9 +441,7 @@ parse_options(int argc, char **argv, struct options *o)
 	}
 	if (!o->device)
 		mb_usage_error("-c device.cal is required");
-	if (argc - optind > 1)
-		mb_usage();
-	o->input = optind < argc ? argv[optind] : "-";
+	o->input = mb_operand(argc, argv, "-", NULL);
 }
 
 /* The slices of each point (one record an LED, consecutive), checked, each

@@ -649,15 +649,14 @@ parse_options(int argc, char **argv, struct options *o)
 		mb_usage_error("-E applies to point and disk lights (scale an environment with "
 			       "env:file,scale)");
 	if (o->truth) {
-		if (optind != argc)
-			mb_usage_error("-t truth.mbs takes no other input");
+		mb_operands(argc, argv, 0, 0, "-t truth.mbs takes no other input", NULL);
 	} else {
-		if (argc - optind != 2)
-			mb_usage_error("expected reps.mbs and svbrdf.mbs, or -t truth.mbs");
+		char **files = mb_operands(argc, argv, 2, 2,
+			"expected reps.mbs and svbrdf.mbs, or -t truth.mbs", NULL);
 		if (o->truth_res)
 			mb_usage_error("-R applies to -t truth.mbs only");
-		o->reps = argv[optind];
-		o->svbrdf = argv[optind + 1];
+		o->reps = files[0];
+		o->svbrdf = files[1];
 	}
 }
 

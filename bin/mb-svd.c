@@ -190,9 +190,7 @@ parse_options(int argc, char **argv, struct options *o)
 		default: mb_usage();
 		}
 	}
-	if (argc - optind > 1)
-		mb_usage_error("at most one lights file");
-	o->lights = optind < argc ? argv[optind] : NULL;
+	o->lights = mb_operand(argc, argv, NULL, "at most one lights file");
 }
 
 int

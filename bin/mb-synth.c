@@ -294,8 +294,7 @@ parse_options(int argc, char **argv, struct options *o)
 		default: mb_usage();
 		}
 	}
-	if (optind != argc)
-		mb_usage_error("unexpected argument '%s'", argv[optind]);
+	mb_no_operands(argc, argv);
 	if (strcmp(o->material, "list") == 0)
 		return;
 	if (!mb_sim_material_find(o->material))

@@ -51,10 +51,9 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'j': o->threads = mb_opt_threads(optarg); break;
 		default: mb_usage();
 		}
-	if (argc - optind != 2)
-		mb_usage_error("need match.mbs and reps.mbs");
-	o->match = argv[optind];
-	o->reps = argv[optind + 1];
+	char **files = mb_operands(argc, argv, 2, 2, "need match.mbs and reps.mbs", NULL);
+	o->match = files[0];
+	o->reps = files[1];
 }
 
 /* An item's BRDF vector followed by its RGB slice at o* over the light

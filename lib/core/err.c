@@ -1,4 +1,5 @@
-/* err.c - the one error function, warnings, usage, program name, history line. */
+/* err.c - the one error function, warnings, usage (and the operand checks
+ * that end in it), program name, history line. */
 #include <errno.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -121,6 +122,35 @@ mb_usage_error(const char *fmt, ...)
 {
 	MESSAGE("");
 	mb_usage();
+}
+
+char **
+mb_operands(int argc, char **argv, int min, int max, const char *why, int *n)
+{
+	int left = argc - optind;
+	if (left < min || (max >= 0 && left > max)) {
+		if (!why)
+			mb_usage();
+		mb_usage_error("%s", why);
+	}
+	if (n)
+		*n = left;
+	return argv + optind;
+}
+
+void
+mb_no_operands(int argc, char **argv)
+{
+	if (optind != argc)
+		mb_usage_error("unexpected argument '%s'", argv[optind]);
+}
+
+const char *
+mb_operand(int argc, char **argv, const char *dflt, const char *why)
+{
+	int n;
+	char **a = mb_operands(argc, argv, 0, 1, why, &n);
+	return n ? a[0] : dflt;
 }
 
 void

@@ -35,6 +35,15 @@ void mb_warn(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 _Noreturn void mb_usage(void);
 /* a usage error with a reason: "prog: reason" then the usage line, exit 2. */
 _Noreturn void mb_usage_error(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+/* The operands getopt left (argv + optind), *n of them (n may be NULL):
+ * fewer than min or more than max (max < 0: no limit) is the usage error why,
+ * or the usage line alone when why is NULL.  One check for every tool, so
+ * that each says the same thing the same way. */
+char **mb_operands(int argc, char **argv, int min, int max, const char *why, int *n);
+/* no operand left after the options, else "unexpected argument 'arg'" */
+void mb_no_operands(int argc, char **argv);
+/* one operand at most, dflt when there is none (mb_operands' why) */
+const char *mb_operand(int argc, char **argv, const char *dflt, const char *why);
 /* flush and close stdout, dying on any write error (full disk, broken pipe) */
 void mb_close_stdout(void);
 /* Shell-style quoting of one word, as history lines need it (malloc'd). */

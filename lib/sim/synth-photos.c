@@ -723,13 +723,12 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'q': o->bits = (int)mb_opt_int(optarg, 8, 16, "-q"); break;
 		case 'A': o->super = (int)mb_opt_int(optarg, 1, 16, "-A"); break;
 		case 'n': o->noise = mb_opt_real(optarg, 0, 1, "-n"); break;
-		case 'j': o->threads = (int)mb_opt_int(optarg, 1, 64, "-j"); break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
 		case 'o': o->dir = optarg; break;
 		default: mb_usage();
 		}
 	}
-	if (optind != argc)
-		mb_usage_error("unexpected argument '%s'", argv[optind]);
+	mb_no_operands(argc, argv);
 	if (!o->truth)
 		mb_usage_error("no truth (-t truth.mbs)");
 	if (!o->dir)

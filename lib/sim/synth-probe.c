@@ -98,8 +98,7 @@ parse_options(int argc, char **argv, struct options *o)
 		default: mb_usage();
 		}
 	}
-	if (optind != argc)
-		mb_usage_error("unexpected argument '%s'", argv[optind]);
+	mb_no_operands(argc, argv);
 	if (!o->truth)
 		mb_usage_error("no truth (-t truth.mbs)");
 	if (!o->scene || !o->device)
