@@ -110,10 +110,7 @@ mb_brdfvec_init(struct mb_brdfvec *v, int no, int ni)
 void
 mb_brdfvec_free(struct mb_brdfvec *v)
 {
-	free(v->views);
-	free(v->lights);
-	free(v->sublights);
-	free(v->plan);
+	mb_free_all(4, v->views, v->lights, v->sublights, v->plan);
 	memset(v, 0, sizeof *v);
 }
 

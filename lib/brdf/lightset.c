@@ -118,16 +118,8 @@ mb_lightset_init(
 void
 mb_lightset_free(struct mb_lightset *s)
 {
-	free(s->dirs);
-	free(s->half);
-	free(s->oh);
-	free(s->lev0);
-	free(s->levf);
-	free(s->fresnel);
-	free(s->act);
-	free(s->zi);
-	free(s->lane_off);
-	free(s->lane_w);
+	mb_free_all(10, s->dirs, s->half, s->oh, s->lev0, s->levf, s->fresnel, s->act, s->zi,
+		s->lane_off, s->lane_w);
 	memset(s, 0, sizeof *s);
 }
 

@@ -74,6 +74,9 @@ void *mb_reallocarray(void *p, size_t count, size_t size);
  * freed with free(). */
 void *mb_bigarray(size_t count, size_t size);
 char *mb_strdup(const char *s);
+/* free() of each of the n pointers that follow: a struct's arrays released
+ * in one call, so that a new array is one more argument, not one more line */
+void mb_free_all(int n, ...);
 /* path.c: "dir/name" (malloc'd) */
 char *mb_path_join(const char *dir, const char *name);
 /* a folder that may be there already; dies "dir: reason" if it cannot be */

@@ -1,4 +1,5 @@
 /* mem.c - allocation that never returns NULL. */
+#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
@@ -88,4 +89,14 @@ mb_bigarray(size_t count, size_t size)
 	madvise(p, n, MADV_HUGEPAGE);
 #endif
 	return p;
+}
+
+void
+mb_free_all(int n, ...)
+{
+	va_list ap;
+	va_start(ap, n);
+	for (int i = 0; i < n; i++)
+		free(va_arg(ap, void *));
+	va_end(ap);
 }
