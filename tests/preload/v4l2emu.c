@@ -729,18 +729,16 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 		v->discrete.denominator = (uint32_t)lround(1000 / E.period);
 		return 0;
 	}
-	case VIDIOC_G_FMT: {
-		struct v4l2_format *f = arg;
-		if (f->type != V4L2_BUF_TYPE_VIDEO_CAPTURE)
-			return EINVAL;
-		fill_fmt(f);
-		return 0;
-	}
+	case VIDIOC_G_FMT:
 	case VIDIOC_S_FMT:
 	case VIDIOC_TRY_FMT: {
 		struct v4l2_format *f = arg;
 		if (f->type != V4L2_BUF_TYPE_VIDEO_CAPTURE)
 			return EINVAL;
+		if (req == VIDIOC_G_FMT) {
+			fill_fmt(f);
+			return 0;
+		}
 		if (req == VIDIOC_S_FMT && E.nbuf)
 			return EBUSY;
 		int k, want = E.format;
