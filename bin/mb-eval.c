@@ -67,28 +67,21 @@ static void *
 scratch_new(void *arg)
 {
 	const struct eval *e = arg;
-	struct scratch *x = mb_calloc(1, sizeof *x);
-	x->truth = mb_mallocarray(e->vec.size, sizeof(float));
-	x->recon = mb_mallocarray(e->vec.size, sizeof(float));
-	int kmax = 0;
+	size_t kmax = 0;
 	for (int r = 0; r < e->nrecon; r++)
-		kmax = e->k[r] > kmax ? e->k[r] : kmax;
-	x->vecs = mb_mallocarray((size_t)kmax + 1, sizeof(float *));
+		kmax = (size_t)e->k[r] > kmax ? (size_t)e->k[r] : kmax;
 	/* framed slots: each (representative, frame) pair is its own vector */
-	x->slotvec = e->base ? mb_mallocarray(((size_t)kmax + 1) * e->vec.size, sizeof(float))
-			     : NULL;
+	size_t nslot = e->base ? (kmax + 1) * e->vec.size : 0;
+	struct scratch *x;
+	struct mb_arena a = mb_arena_new(mb_arena_size(1, sizeof *x) +
+		2 * mb_arena_size(e->vec.size, sizeof(float)) +
+		mb_arena_size(kmax + 1, sizeof(float *)) + mb_arena_size(nslot, sizeof(float)));
+	x = mb_arena_take(&a, 1, sizeof *x);
+	x->truth = mb_arena_take(&a, e->vec.size, sizeof(float));
+	x->recon = mb_arena_take(&a, e->vec.size, sizeof(float));
+	x->vecs = mb_arena_take(&a, kmax + 1, sizeof(float *));
+	x->slotvec = e->base ? mb_arena_take(&a, nslot, sizeof(float)) : NULL;
 	return x;
-}
-
-static void
-scratch_free(void *p)
-{
-	struct scratch *x = p;
-	free(x->truth);
-	free(x->recon);
-	free(x->vecs);
-	free(x->slotvec);
-	free(x);
 }
 
 static void *
@@ -167,8 +160,7 @@ run_block(struct eval *e)
 		mb_run_blocks(&(struct mb_blocks){ (int)e->ntodo, rep_item, rep_scratch_new,
 				      rep_scratch_free, e },
 			e->o->threads);
-	mb_run_blocks(
-		&(struct mb_blocks){ (int)e->nblock, texel_item, scratch_new, scratch_free, e },
+	mb_run_blocks(&(struct mb_blocks){ (int)e->nblock, texel_item, scratch_new, free, e },
 		e->o->threads);
 }
 

@@ -127,25 +127,18 @@ scratch_new(void *arg)
 {
 	const struct weighing *g = arg;
 	const struct context *c = g->ctx;
-	int ncand = candidates(c);
-	struct scratch *s = mb_calloc(1, sizeof *s);
-	s->work = mb_mallocarray(
-		mb_lle_work_size(c->o->method, c->dim, ncand) + 1, sizeof *s->work);
-	s->w = mb_mallocarray((size_t)ncand, sizeof *s->w);
-	s->cand = mb_mallocarray((size_t)ncand, sizeof *s->cand);
-	s->slot = mb_mallocarray((size_t)ncand, sizeof *s->slot);
+	size_t ncand = (size_t)candidates(c),
+	       nwork = mb_lle_work_size(c->o->method, c->dim, (int)ncand) + 1;
+	struct scratch *s;
+	struct mb_arena a = mb_arena_new(mb_arena_size(1, sizeof *s) +
+		mb_arena_size(nwork, sizeof *s->work) + mb_arena_size(ncand, sizeof *s->w) +
+		mb_arena_size(ncand, sizeof *s->cand) + mb_arena_size(ncand, sizeof *s->slot));
+	s = mb_arena_take(&a, 1, sizeof *s);
+	s->work = mb_arena_take(&a, nwork, sizeof *s->work);
+	s->w = mb_arena_take(&a, ncand, sizeof *s->w);
+	s->cand = mb_arena_take(&a, ncand, sizeof *s->cand);
+	s->slot = mb_arena_take(&a, ncand, sizeof *s->slot);
 	return s;
-}
-
-static void
-scratch_free(void *arg)
-{
-	struct scratch *s = arg;
-	free(s->work);
-	free(s->w);
-	free(s->cand);
-	free(s->slot);
-	free(s);
 }
 
 /* Weighs records [first, end) of the block: each record independent of the
@@ -327,8 +320,7 @@ weigh_block(void *arg, int slot)
 	struct run *u = arg;
 	struct weighing g = { u->c, &u->blk[slot] };
 	size_t nsub = (g.b->n + WEIGH_SUB - 1) / WEIGH_SUB;
-	mb_run_blocks(
-		&(struct mb_blocks){ (int)nsub, weigh_records, scratch_new, scratch_free, &g },
+	mb_run_blocks(&(struct mb_blocks){ (int)nsub, weigh_records, scratch_new, free, &g },
 		u->c->o->threads);
 }
 

@@ -122,7 +122,7 @@ kept(const struct loo *l, int ki, const int32_t *nb, const float *di, size_t j)
 }
 
 struct scratch {
-	double *w, *work;   /* work follows w in one allocation */
+	double *w, *work;
 	const float **cand; /* rows of l->mv: a candidate's item is its row */
 	float *rec;
 };
@@ -131,24 +131,18 @@ static void *
 scratch_new(void *ctx)
 {
 	struct loo *l = ctx;
-	struct scratch *s = mb_malloc(sizeof *s);
 	size_t nwork = mb_lle_work_size(MB_LLE_SOFT, (int)l->dim, (int)l->kmax) + 1;
-	size_t at = (l->kmax + 7) / 8 * 8; /* work as aligned as an allocation of its own */
-	s->w = mb_mallocarray(at + nwork, sizeof *s->w);
-	s->work = s->w + at;
-	s->cand = mb_mallocarray(l->kmax, sizeof *s->cand);
-	s->rec = mb_mallocarray(l->bv->size, sizeof *s->rec);
+	struct scratch *s;
+	struct mb_arena a = mb_arena_new(mb_arena_size(1, sizeof *s) +
+		mb_arena_size(l->kmax, sizeof *s->w) + mb_arena_size(nwork, sizeof *s->work) +
+		mb_arena_size(l->kmax, sizeof *s->cand) +
+		mb_arena_size(l->bv->size, sizeof *s->rec));
+	s = mb_arena_take(&a, 1, sizeof *s);
+	s->w = mb_arena_take(&a, l->kmax, sizeof *s->w);
+	s->work = mb_arena_take(&a, nwork, sizeof *s->work);
+	s->cand = mb_arena_take(&a, l->kmax, sizeof *s->cand);
+	s->rec = mb_arena_take(&a, l->bv->size, sizeof *s->rec);
 	return s;
-}
-
-static void
-scratch_free(void *p)
-{
-	struct scratch *s = p;
-	free(s->w);
-	free(s->cand);
-	free(s->rec);
-	free(s);
 }
 
 static const float *
@@ -396,7 +390,7 @@ main(int argc, char **argv)
 	struct mb_blocks b = { .nblocks = (int)l.ns,
 		.run = rebuild,
 		.scratch_new = scratch_new,
-		.scratch_free = scratch_free,
+		.scratch_free = free,
 		.ctx = &l };
 	mb_run_blocks(&b, o.threads);
 	report(&l);

@@ -57,31 +57,24 @@ exact_scratch_new(void *ctx)
 {
 	const struct exact_search *job = ctx;
 	size_t ud = (size_t)job->idx->dim, keep = (size_t)job->keep;
-	struct exact_scratch *x = mb_malloc(sizeof *x);
-	x->qc = mb_mallocarray((size_t)SUB_QUERIES * ud, sizeof *x->qc);
-	x->qn = mb_mallocarray(SUB_QUERIES, sizeof *x->qn);
-	x->chunk = mb_mallocarray((size_t)CHUNK_ROWS * ud, sizeof *x->chunk);
-	x->prod = mb_mallocarray((size_t)SUB_QUERIES * CHUNK_ROWS, sizeof *x->prod);
-	x->cd = mb_mallocarray((size_t)SUB_QUERIES * keep, sizeof *x->cd);
-	x->ci = mb_mallocarray((size_t)SUB_QUERIES * keep, sizeof *x->ci);
-	x->count = mb_mallocarray(SUB_QUERIES, sizeof *x->count);
-	x->cand = mb_mallocarray(keep, sizeof *x->cand);
+	size_t nq = SUB_QUERIES, nc = (size_t)SUB_QUERIES * keep;
+	struct exact_scratch *x;
+	struct mb_arena a = mb_arena_new(mb_arena_size(1, sizeof *x) +
+		mb_arena_size(nq * ud, sizeof *x->qc) + mb_arena_size(nq, sizeof *x->qn) +
+		mb_arena_size((size_t)CHUNK_ROWS * ud, sizeof *x->chunk) +
+		mb_arena_size(nq * CHUNK_ROWS, sizeof *x->prod) + mb_arena_size(nc, sizeof *x->cd) +
+		mb_arena_size(nc, sizeof *x->ci) + mb_arena_size(nq, sizeof *x->count) +
+		mb_arena_size(keep, sizeof *x->cand));
+	x = mb_arena_take(&a, 1, sizeof *x);
+	x->qc = mb_arena_take(&a, nq * ud, sizeof *x->qc);
+	x->qn = mb_arena_take(&a, nq, sizeof *x->qn);
+	x->chunk = mb_arena_take(&a, (size_t)CHUNK_ROWS * ud, sizeof *x->chunk);
+	x->prod = mb_arena_take(&a, nq * CHUNK_ROWS, sizeof *x->prod);
+	x->cd = mb_arena_take(&a, nc, sizeof *x->cd);
+	x->ci = mb_arena_take(&a, nc, sizeof *x->ci);
+	x->count = mb_arena_take(&a, nq, sizeof *x->count);
+	x->cand = mb_arena_take(&a, keep, sizeof *x->cand);
 	return x;
-}
-
-static void
-exact_scratch_free(void *p)
-{
-	struct exact_scratch *x = p;
-	free(x->qc);
-	free(x->qn);
-	free(x->chunk);
-	free(x->prod);
-	free(x->cd);
-	free(x->ci);
-	free(x->count);
-	free(x->cand);
-	free(x);
 }
 
 /* Sub-block sb of the queries against every chunk of data rows. */
@@ -147,6 +140,6 @@ knn_exact_search(
 		keep = idx->m;
 	struct exact_search job = { idx, queries, nq, k, (int)keep, nbr, dist };
 	mb_run_blocks(&(struct mb_blocks){ (int)((nq + SUB_QUERIES - 1) / SUB_QUERIES), exact_block,
-			      exact_scratch_new, exact_scratch_free, &job },
+			      exact_scratch_new, free, &job },
 		idx->opts.threads);
 }

@@ -133,25 +133,26 @@ forest_scratch_new(void *ctx)
 {
 	const struct forest_search *job = ctx;
 	const struct mb_knn *idx = job->idx;
-	struct forest_scratch *x = mb_malloc(sizeof *x);
-	x->s = (struct forest_state){ .idx = idx,
-		.keep = job->k < (int)idx->m ? job->k : (int)idx->m };
-	x->s.stamp = mb_calloc(idx->m, sizeof *x->s.stamp);
-	x->s.rd = mb_mallocarray((size_t)x->s.keep, sizeof *x->s.rd);
-	x->s.ri = mb_mallocarray((size_t)x->s.keep, sizeof *x->s.ri);
-	x->cand = mb_mallocarray((size_t)x->s.keep, sizeof *x->cand);
+	size_t keep = (size_t)(job->k < (int)idx->m ? job->k : (int)idx->m);
+	struct forest_scratch *x;
+	struct mb_arena a = mb_arena_new(mb_arena_size(1, sizeof *x) +
+		mb_arena_size(idx->m, sizeof *x->s.stamp) + mb_arena_size(keep, sizeof *x->s.rd) +
+		mb_arena_size(keep, sizeof *x->s.ri) + mb_arena_size(keep, sizeof *x->cand));
+	x = mb_arena_take(&a, 1, sizeof *x);
+	x->s = (struct forest_state){ .idx = idx, .keep = (int)keep };
+	x->s.stamp = mb_arena_take(&a, idx->m, sizeof *x->s.stamp); /* zeroed */
+	x->s.rd = mb_arena_take(&a, keep, sizeof *x->s.rd);
+	x->s.ri = mb_arena_take(&a, keep, sizeof *x->s.ri);
+	x->cand = mb_arena_take(&a, keep, sizeof *x->cand);
 	return x;
 }
 
+/* the heap grows while searching, outside the arena */
 static void
 forest_scratch_free(void *p)
 {
 	struct forest_scratch *x = p;
-	free(x->s.stamp);
-	free(x->s.rd);
-	free(x->s.ri);
 	free(x->s.heap.b);
-	free(x->cand);
 	free(x);
 }
 

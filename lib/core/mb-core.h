@@ -104,6 +104,19 @@ void mb_run_blocks(const struct mb_blocks *b, int threads);
 #define MB_MAX_THREADS 256
 int mb_opt_threads(const char *s);
 
+/* arena.c: a thread's scratch for mb_run_blocks in one allocation, so that
+ * scratch_free can be free().  bytes is the sum of mb_arena_size(count, size)
+ * over the pieces; mb_arena_take then gives them in turn, zeroed and each
+ * MB_ARENA_ALIGN-aligned (dies when more is taken than was added up).  The
+ * first piece taken is the pointer to free. */
+#define MB_ARENA_ALIGN 64
+struct mb_arena {
+	unsigned char *next, *end;
+};
+size_t mb_arena_size(size_t count, size_t size);
+struct mb_arena mb_arena_new(size_t bytes);
+void *mb_arena_take(struct mb_arena *a, size_t count, size_t size);
+
 /* list.c: a text file of lines ("-": stdin).  mb_lines_next gives the next
  * line with the blanks at both ends cut, skipping blank lines and lines
  * starting with '#' (but not line 1 when magic is set: it is the file's
