@@ -2,7 +2,6 @@
  * the uniform space of an svd.mbs (sec. 3.3), a block of records at a time
  * through BLAS. */
 #include <math.h>
-#include <pthread.h>
 #include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -424,23 +423,51 @@ struct ref_job {
 	const struct mb_proj *p;
 	const struct mb_brdf *base; /* prepared bases */
 	const struct ref_block *blk;
-	float **slices;         /* one a worker: 3 x REF_SUB x NI */
-	struct mb_lightset *ls; /* one a worker */
 };
 
+/* a thread's buffers for one sub-block at a time */
+struct ref_scratch {
+	float *slices; /* 3 x REF_SUB x NI */
+	struct mb_lightset ls;
+};
+
+static void *
+ref_scratch_new(void *v)
+{
+	const struct ref_job *j = v;
+	struct ref_scratch *x;
+	size_t nsl = (size_t)REF_SUB * 3 * (size_t)j->p->ni;
+	struct mb_arena a = mb_arena_new(
+		mb_arena_size(1, sizeof *x) + mb_arena_size(nsl, sizeof *x->slices));
+	x = mb_arena_take(&a, 1, sizeof *x);
+	x->slices = mb_arena_take(&a, nsl, sizeof *x->slices);
+	mb_proj_lightset(j->p, &x->ls);
+	return x;
+}
+
 static void
-ref_task(void *v, size_t sub, int worker)
+ref_scratch_free(void *v)
+{
+	struct ref_scratch *x = v;
+	mb_lightset_free(&x->ls);
+	free(x);
+}
+
+static void
+ref_task(void *v, int sub, void *scratch)
 {
 	struct ref_job *j = v;
+	struct ref_scratch *x = scratch;
 	const struct ref_block *b = j->blk;
-	size_t first = sub * REF_SUB, m = b->lit - first < REF_SUB ? b->lit - first : REF_SUB;
+	size_t first = (size_t)sub * REF_SUB,
+	       m = b->lit - first < REF_SUB ? b->lit - first : REF_SUB;
 	size_t ni = (size_t)j->p->ni;
-	float *sl = j->slices[worker];
+	float *sl = x->slices;
 
 	for (size_t i = 0; i < m; i++) {
 		size_t q = b->order[first + i];
 		mb_lightset_eval(
-			&j->ls[worker], &j->base[b->rep[q]], b->frame + 9 * q, sl + i * ni, m * ni);
+			&x->ls, &j->base[b->rep[q]], b->frame + 9 * q, sl + i * ni, m * ni);
 	}
 	mb_proj_match(j->p, m, sl, b->match + first * (size_t)j->p->dim);
 }
@@ -476,56 +503,6 @@ by_base(const void *a, const void *b)
 	return x < y ? -1 : x > y;
 }
 
-/* a pool over the sub-blocks of one block, started in the background */
-struct pool {
-	void (*task)(void *ctx, size_t sub, int worker);
-	void *ctx;
-	size_t nsub;
-	atomic_size_t next;
-};
-struct worker_arg {
-	struct pool *pool;
-	int id;
-};
-
-static void *
-worker_main(void *v)
-{
-	struct worker_arg *a = v;
-	size_t s;
-	while ((s = atomic_fetch_add(&a->pool->next, 1)) < a->pool->nsub)
-		a->pool->task(a->pool->ctx, s, a->id);
-	return NULL;
-}
-
-struct background {
-	struct pool pool;
-	pthread_t tid[64];
-	struct worker_arg arg[64];
-	int n;
-};
-
-static void
-start_parallel(struct background *bg, int threads, size_t nsub, void (*task)(void *, size_t, int),
-	void *ctx)
-{
-	bg->pool = (struct pool){ task, ctx, nsub, 0 };
-	bg->n = threads < (int)nsub ? threads : (int)nsub;
-	for (int t = 0; t < bg->n; t++) {
-		bg->arg[t] = (struct worker_arg){ &bg->pool, t };
-		if (pthread_create(&bg->tid[t], NULL, worker_main, &bg->arg[t]))
-			mb_die("cannot start a thread:");
-	}
-}
-
-static void
-finish_parallel(struct background *bg)
-{
-	for (int t = 0; t < bg->n; t++)
-		pthread_join(bg->tid[t], NULL);
-	bg->n = 0;
-}
-
 struct ref_io {
 	const struct mb_proj *p;
 	struct mbs_reader *rd;
@@ -538,12 +515,17 @@ struct ref_io {
 	unsigned char *orec;
 	struct mbs_writer *w;
 	struct mb_progress *pr;
+	struct ref_block blk[2]; /* mb_overlap_run's slots */
+	struct ref_job job;
+	int threads;
 };
 
 /* up to REF_BLOCK references into b, checked and ordered; 0 at the end */
 static size_t
-read_refs(struct ref_io *io, struct ref_block *b)
+read_refs(void *v, int slot)
 {
+	struct ref_io *io = v;
+	struct ref_block *b = &io->blk[slot];
 	const void *rec;
 	b->m = 0;
 	b->first = mbs_reader_index(io->rd);
@@ -581,8 +563,20 @@ read_refs(struct ref_io *io, struct ref_block *b)
 }
 
 static void
-write_refs(struct ref_io *io, const struct ref_block *b)
+compute_refs(void *v, int slot)
 {
+	struct ref_io *io = v;
+	io->job.blk = &io->blk[slot];
+	mb_run_blocks(&(struct mb_blocks){ (int)((io->blk[slot].lit + REF_SUB - 1) / REF_SUB),
+			      ref_task, ref_scratch_new, ref_scratch_free, &io->job },
+		io->threads);
+}
+
+static void
+write_refs(void *v, int slot)
+{
+	struct ref_io *io = v;
+	const struct ref_block *b = &io->blk[slot];
 	for (size_t i = 0; i < b->m; i++) {
 		const unsigned char *r = b->raw + i * io->insize;
 		const float *mv = b->match + b->pos[i] * io->dim;
@@ -611,7 +605,7 @@ project_refs(const struct options *o, const struct mb_proj *p, const struct mbs_
 	const struct mbs_header *in = mbs_reader_header(io.rd);
 	io.repf = mbs_need_field(in, "rep", 1, mbs_reader_name(io.rd));
 	io.framef = mbs_need_field(in, "frame", 9, mbs_reader_name(io.rd));
-	size_t ni = (size_t)p->ni, dim = (size_t)p->dim;
+	size_t dim = (size_t)p->dim;
 	const char *nr = mbs_get(in, "NREPS");
 	long long nreps;
 	if (nr && (mb_str_int(nr, 0, (long long)1 << 40, &nreps) || (size_t)nreps != reps.n))
@@ -644,64 +638,37 @@ project_refs(const struct options *o, const struct mb_proj *p, const struct mbs_
 	io.insize = in->record_size;
 	io.dim = dim;
 
-	/* three blocks in turn: being read, being computed, being written */
-	struct ref_block blk[3];
-	for (int k = 0; k < 3; k++) {
-		blk[k].raw = mb_mallocarray(REF_BLOCK, io.insize);
-		blk[k].rep = mb_mallocarray(REF_BLOCK, sizeof *blk[k].rep);
-		blk[k].frame = mb_mallocarray(REF_BLOCK, 9 * sizeof *blk[k].frame);
-		blk[k].dark = mb_mallocarray(REF_BLOCK, 1);
-		blk[k].order = mb_mallocarray(REF_BLOCK, sizeof *blk[k].order);
-		blk[k].pos = mb_mallocarray(REF_BLOCK, sizeof *blk[k].pos);
-		blk[k].match = mb_mallocarray(REF_BLOCK, dim * sizeof(float));
-		blk[k].m = 0;
+	/* two blocks in turn: one being computed, the other written then read */
+	for (int k = 0; k < 2; k++) {
+		struct ref_block *b = &io.blk[k];
+		b->raw = mb_mallocarray(REF_BLOCK, io.insize);
+		b->rep = mb_mallocarray(REF_BLOCK, sizeof *b->rep);
+		b->frame = mb_mallocarray(REF_BLOCK, 9 * sizeof *b->frame);
+		b->dark = mb_mallocarray(REF_BLOCK, 1);
+		b->order = mb_mallocarray(REF_BLOCK, sizeof *b->order);
+		b->pos = mb_mallocarray(REF_BLOCK, sizeof *b->pos);
+		b->match = mb_mallocarray(REF_BLOCK, dim * sizeof(float));
 	}
-	struct ref_job job = { p, base, NULL, NULL, NULL };
-	job.slices = mb_calloc((size_t)o->threads, sizeof *job.slices);
-	job.ls = mb_calloc((size_t)o->threads, sizeof *job.ls);
-	for (int t = 0; t < o->threads; t++) {
-		job.slices[t] = mb_mallocarray((size_t)REF_SUB * 3, ni * sizeof(float));
-		mb_proj_lightset(p, &job.ls[t]);
-	}
+	io.job = (struct ref_job){ p, base, NULL };
+	io.threads = o->threads;
 	io.orec = mb_calloc(1, io.out.record_size);
 	io.w = mbs_create("-", &io.out);
 	io.pr = mb_progress_new("references", in->count);
-	struct background bg;
-	struct ref_block *cur = &blk[0], *prev = &blk[1], *next = &blk[2];
-	read_refs(&io, cur);
-	prev->m = 0;
-	while (cur->m > 0) {
-		job.blk = cur;
-		start_parallel(&bg, o->threads, (cur->lit + REF_SUB - 1) / REF_SUB, ref_task, &job);
-		write_refs(&io, prev);
-		read_refs(&io, next);
-		finish_parallel(&bg);
-		struct ref_block *t = prev;
-		prev = cur;
-		cur = next;
-		next = t;
-	}
-	write_refs(&io, prev);
+	mb_overlap_run(&(struct mb_overlap){ read_refs, compute_refs, write_refs, &io });
 	mb_progress_end(io.pr);
 	if (mbs_next_stream(io.rd))
 		mb_die("%s: more than one stream (join them with mb-cat -j)",
 			mbs_reader_name(io.rd));
 	mbs_finish(io.w);
 
-	for (int t = 0; t < o->threads; t++) {
-		free(job.slices[t]);
-		mb_lightset_free(&job.ls[t]);
-	}
-	free(job.slices);
-	free(job.ls);
-	for (int k = 0; k < 3; k++) {
-		free(blk[k].raw);
-		free(blk[k].rep);
-		free(blk[k].frame);
-		free(blk[k].dark);
-		free(blk[k].order);
-		free(blk[k].pos);
-		free(blk[k].match);
+	for (int k = 0; k < 2; k++) {
+		free(io.blk[k].raw);
+		free(io.blk[k].rep);
+		free(io.blk[k].frame);
+		free(io.blk[k].dark);
+		free(io.blk[k].order);
+		free(io.blk[k].pos);
+		free(io.blk[k].match);
 	}
 	for (size_t i = 0; i < reps.n; i++)
 		mb_brdf_free(&base[i]);
