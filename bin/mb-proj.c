@@ -641,13 +641,18 @@ project_refs(const struct options *o, const struct mb_proj *p, const struct mbs_
 	/* two blocks in turn: one being computed, the other written then read */
 	for (int k = 0; k < 2; k++) {
 		struct ref_block *b = &io.blk[k];
-		b->raw = mb_mallocarray(REF_BLOCK, io.insize);
-		b->rep = mb_mallocarray(REF_BLOCK, sizeof *b->rep);
-		b->frame = mb_mallocarray(REF_BLOCK, 9 * sizeof *b->frame);
-		b->dark = mb_mallocarray(REF_BLOCK, 1);
-		b->order = mb_mallocarray(REF_BLOCK, sizeof *b->order);
-		b->pos = mb_mallocarray(REF_BLOCK, sizeof *b->pos);
-		b->match = mb_mallocarray(REF_BLOCK, dim * sizeof(float));
+		size_t n = REF_BLOCK;
+		struct mb_arena a = mb_arena_new(mb_arena_size(n, io.insize) +
+			mb_arena_size(n, sizeof *b->rep) + mb_arena_size(9 * n, sizeof *b->frame) +
+			mb_arena_size(n, 1) + mb_arena_size(n, sizeof *b->order) +
+			mb_arena_size(n, sizeof *b->pos) + mb_arena_size(n * dim, sizeof(float)));
+		b->raw = mb_arena_take(&a, n, io.insize); /* frees the block */
+		b->rep = mb_arena_take(&a, n, sizeof *b->rep);
+		b->frame = mb_arena_take(&a, 9 * n, sizeof *b->frame);
+		b->dark = mb_arena_take(&a, n, 1);
+		b->order = mb_arena_take(&a, n, sizeof *b->order);
+		b->pos = mb_arena_take(&a, n, sizeof *b->pos);
+		b->match = mb_arena_take(&a, n * dim, sizeof(float));
 	}
 	io.job = (struct ref_job){ p, base, NULL };
 	io.threads = o->threads;
@@ -661,15 +666,8 @@ project_refs(const struct options *o, const struct mb_proj *p, const struct mbs_
 			mbs_reader_name(io.rd));
 	mbs_finish(io.w);
 
-	for (int k = 0; k < 2; k++) {
+	for (int k = 0; k < 2; k++)
 		free(io.blk[k].raw);
-		free(io.blk[k].rep);
-		free(io.blk[k].frame);
-		free(io.blk[k].dark);
-		free(io.blk[k].order);
-		free(io.blk[k].pos);
-		free(io.blk[k].match);
-	}
 	for (size_t i = 0; i < reps.n; i++)
 		mb_brdf_free(&base[i]);
 	free(base);
