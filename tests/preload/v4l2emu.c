@@ -1183,7 +1183,6 @@ uevent_file(void)
 	}
 	return fdopen(fd, "r");
 }
-static FILE *(*real_fopen64)(const char *, const char *);
 
 static int
 is_uevent(const char *path)
@@ -1201,14 +1200,8 @@ fopen(const char *path, const char *mode)
 	return real_fopen(path, mode);
 }
 
-FILE *
-fopen64(const char *path, const char *mode)
-{
-	if (is_uevent(path))
-		return uevent_file();
-	LOOKUP(fopen64);
-	return real_fopen64(path, mode);
-}
+/* fopen64 is fopen on the 64-bit hosts mb runs on, as open64 is open */
+FILE *fopen64(const char *path, const char *mode) __attribute__((alias("fopen")));
 
 int
 close(int fd)
