@@ -13,9 +13,10 @@
 #                            exit 1 when any failed or none was recorded
 #
 # A test paced by the wall clock (the emulated camera runs at 135 Hz) says so
-# with a line "# mb-test: alone"; it runs while no other test does (an
-# exclusive lock on tests/out/.lock, the others take it shared), so that
-# `make -j2 check` never loads the machine under it.
+# with a line "# mb-test: paced"; every other test runs under nice 10, so
+# that under `make -j2 check` a paced test gets the processor whenever it
+# wakes while the others still run beside it (an exclusive lock instead
+# made the paced tests' 30 s of mostly sleep a serial part of the run).
 TOP=$(cd "$(dirname "$0")/.." && pwd)
 export TOP
 PATH="$TOP/bin:$TOP/tests/tools:$PATH"
@@ -39,10 +40,10 @@ one() {
 		echo "FAIL $1 (no such test: $t)"
 		return
 	fi
-	mode=-s
-	grep -q '^# mb-test: alone' "$t" && mode=-x
+	nice=10
+	grep -q '^# mb-test: paced' "$t" && nice=0
 	start=$(date +%s)
-	(cd "$dir" && flock -o $mode "$out/.lock" sh "$t") >"$dir/log" 2>&1
+	(cd "$dir" && nice -n $nice sh "$t") >"$dir/log" 2>&1
 	rc=$?
 	secs=$(( $(date +%s) - start ))
 	case $rc in
