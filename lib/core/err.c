@@ -52,8 +52,8 @@ mb_init(int argc, char **argv, const char *usage)
 		len += ql + 1;
 		free(q);
 	}
-	if (argc > 1 && strcmp(argv[1], "--help") == 0) {
-		printf("usage: %s\n", usage_line);
+	if (argc > 1 && (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0)) {
+		printf("usage: %s\nsee %s(1)\n", usage_line, progname);
 		mb_close_stdout();
 		exit(0);
 	}

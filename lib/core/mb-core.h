@@ -23,7 +23,8 @@
 
 /* err.c.  mb_init records the program name (basename of argv[0]) and the
  * quoted command line that every tool appends to its output header.  It also
- * answers --help (prints usage, exit 0) and --version when they are argv[1]. */
+ * answers -h and --help (the usage and the tool's man page, exit 0) and
+ * --version when they are argv[1]; no tool uses -h for anything else. */
 void mb_init(int argc, char **argv, const char *usage);
 const char *mb_progname(void);
 const char *mb_cmdline(void);
