@@ -80,12 +80,17 @@ setup(struct ndf *n, const char *path)
 	if (n->fo.eta > 1)
 		mbs_set(&n->oh, "NDF_FIT", "rounds=%d box=%d prior=%g max_residual=%g eta=%g",
 			n->fo.iters, n->fo.box, n->fo.prior, n->fo.max_residual, n->fo.eta);
+	else if (n->fo.eta_none > 1)
+		mbs_set(&n->oh, "NDF_FIT",
+			"rounds=%d box=%d prior=%g max_residual=%g "
+			"fresnel=fitted-from-eta-%g-else-eta-%g",
+			n->fo.iters, n->fo.box, n->fo.prior, n->fo.max_residual, n->fo.eta0,
+			n->fo.eta_none);
 	else
 		mbs_set(&n->oh, "NDF_FIT",
 			"rounds=%d box=%d prior=%g max_residual=%g "
-			"eta=fitted-from-%g-else-%g",
-			n->fo.iters, n->fo.box, n->fo.prior, n->fo.max_residual, n->fo.eta0,
-			n->fo.eta_none);
+			"fresnel=fitted-from-eta-%g-else-lossless-prior",
+			n->fo.iters, n->fo.box, n->fo.prior, n->fo.max_residual, n->fo.eta0);
 	mb_brdf_add_fields(&n->oh, n->fo.res);
 	size_t R2 = (size_t)n->fo.res * n->fo.res;
 	mbs_add_field(&n->oh, "coverage", MBS_U8, R2);
@@ -136,14 +141,25 @@ finish_point(struct ndf *n, unsigned char **recs, int ns, long long point)
 		mb_warn("point %lld left out: %s (residual %.3g)", point, why, info.residual);
 		return;
 	}
-	if (n->verbose)
+	if (n->verbose) {
+		double f0[3], g;
+		for (int c = 0; c < 3; c++)
+			mb_fresnel_tint(n->b.ior[c], n->b.kappa[c], &f0[c], &g);
 		fprintf(stderr,
-			"%s: point %lld: residual %.4g, covered %.3f, eta %.3f (gain %.3g), "
-			"c_s %.4g %.4g %.4g, rho_d %.4g %.4g %.4g, fill %s %.3g,%.3g,%.1f\n",
-			mb_progname(), point, info.residual, info.covered, n->b.eta, info.eta_gain,
-			n->b.c_s[0], n->b.c_s[1], n->b.c_s[2], n->b.rho_d[0], n->b.rho_d[1],
-			n->b.rho_d[2], info.lobe_kind == MB_NDF_GGX ? "ggx" : "beckmann",
-			info.lobe[0], info.lobe[1], info.lobe[2] * 180 / MB_PI);
+			"%s: point %lld: residual %.4g, covered %.3f, F0 %.3g %.3g %.3g %s%s "
+			"(gain %.3g), c_s %.4g %.4g %.4g, rho_d %.4g %.4g %.4g, fill %s "
+			"%.3g,%.3g,%.1f\n",
+			mb_progname(), point, info.residual, info.covered, f0[0], f0[1], f0[2],
+			n->b.kappa[0] > 0 || n->b.kappa[1] > 0 || n->b.kappa[2] > 0 ? "conductor"
+										    : "dielectric",
+			info.fresnel_fitted
+				? (info.fresnel_bound ? " fitted at a bound" : " fitted")
+				: " prior",
+			info.eta_gain, n->b.c_s[0], n->b.c_s[1], n->b.c_s[2], n->b.rho_d[0],
+			n->b.rho_d[1], n->b.rho_d[2],
+			info.lobe_kind == MB_NDF_GGX ? "ggx" : "beckmann", info.lobe[0],
+			info.lobe[1], info.lobe[2] * 180 / MB_PI);
+	}
 	memset(n->orec, 0, n->oh.record_size);
 	for (int k = 0; k < n->npass; k++)
 		memcpy(n->orec + n->oh.fields[n->pass_out[k]].offset,

@@ -272,7 +272,7 @@ rep_task(void *v, size_t sub, int worker)
 static int
 passes_through(const char *name)
 {
-	static const char *const dropped[] = { "rho_d", "c_s", "eta", "ndf", "rep", "match" };
+	static const char *const dropped[] = { "rho_d", "c_s", "ior", "eta", "ndf", "rep", "match" };
 	for (size_t i = 0; i < sizeof dropped / sizeof *dropped; i++)
 		if (strcmp(name, dropped[i]) == 0)
 			return 0;

@@ -16,7 +16,7 @@ mb_brdf_init(struct mb_brdf *b, int ndf_res)
 	memset(b, 0, sizeof *b);
 	for (int c = 0; c < 3; c++)
 		b->c_s[c] = 1;
-	b->eta = 1.5f;
+	mb_brdf_set_eta(b, 1.5);
 	mb_ndf_init(&b->ndf, ndf_res);
 }
 
@@ -190,7 +190,7 @@ mb_brdf_analytic(struct mb_brdf *b, int ndf_res, const struct mb_ndf_param *p, c
 		b->rho_d[c] = rho_d[c];
 		b->c_s[c] = c_s[c];
 	}
-	b->eta = (float)eta;
+	mb_brdf_set_eta(b, eta);
 	mb_ndf_tabulate(&b->ndf, p, 0);
 	area_table(b);
 }
@@ -240,32 +240,37 @@ mb_brdf_projected(const struct mb_brdf *b, const double k[3])
 	return k[2] > 0 ? fmax(area_lookup(b, k), k[2]) : 0;
 }
 
-double
+void
 mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3], double ao,
-	double ai, double footprint)
+	double ai, double footprint, double s[3])
 {
 	double h[3] = { o[0] + i[0], o[1] + i[1], o[2] + i[2] };
-	double len = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]), oh, d;
+	double len = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]), oh, d, f[3];
 
+	s[0] = s[1] = s[2] = 0;
 	if (!(ao > 0) || !(ai > 0) || len < 1e-12)
-		return 0;
+		return;
 	h[0] /= len;
 	h[1] /= len;
 	h[2] /= len;
 	oh = o[0] * h[0] + o[1] * h[1] + o[2] * h[2];
 	if (oh <= 0)
-		return 0;
+		return;
 	d = mb_ndf_eval(&b->ndf, h, footprint > 0 ? footprint / (4 * oh) : 0);
 	if (d == 0)
-		return 0;
-	return d * mb_fresnel(b->eta, oh) / (MB_PI * ao * ai);
+		return;
+	/* in mb_lightset_eval's order, so that the two agree to the bit */
+	d /= MB_PI * ao * ai;
+	mb_brdf_fresnel(b, oh, f);
+	for (int c = 0; c < 3; c++)
+		s[c] = d * f[c];
 }
 
 void
 mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3], const double i[3],
 	double footprint, double rgb[3])
 {
-	double lo[3], li[3], s;
+	double lo[3], li[3], s[3];
 
 	mb_frame_to_local(R, o, lo);
 	mb_frame_to_local(R, i, li);
@@ -273,10 +278,10 @@ mb_brdf_eval(const struct mb_brdf *b, const double *R, const double o[3], const 
 		rgb[0] = rgb[1] = rgb[2] = 0;
 		return;
 	}
-	s = mb_brdf_specular(
-		b, lo, li, mb_brdf_projected(b, lo), mb_brdf_projected(b, li), footprint);
+	mb_brdf_specular(
+		b, lo, li, mb_brdf_projected(b, lo), mb_brdf_projected(b, li), footprint, s);
 	for (int c = 0; c < 3; c++)
-		rgb[c] = b->rho_d[c] + b->c_s[c] * s;
+		rgb[c] = b->rho_d[c] + b->c_s[c] * s[c];
 }
 
 void
@@ -292,14 +297,14 @@ mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double o[3],
 	}
 	ao = mb_brdf_projected(b, lo);
 	for (size_t k = 0; k < n; k++) {
-		double li[3], s;
+		double li[3], s[3];
 		mb_frame_to_local(R, dirs + 3 * k, li);
 		if (li[2] <= 0) {
 			rgb[3 * k] = rgb[3 * k + 1] = rgb[3 * k + 2] = 0;
 			continue;
 		}
-		s = mb_brdf_specular(b, lo, li, ao, mb_brdf_projected(b, li), footprint);
+		mb_brdf_specular(b, lo, li, ao, mb_brdf_projected(b, li), footprint, s);
 		for (int c = 0; c < 3; c++)
-			rgb[3 * k + c] = (float)(b->rho_d[c] + b->c_s[c] * s);
+			rgb[3 * k + c] = (float)(b->rho_d[c] + b->c_s[c] * s[c]);
 	}
 }

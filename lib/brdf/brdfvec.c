@@ -125,7 +125,8 @@ mb_brdfvec_fill(const struct mb_brdfvec *v, const struct mb_brdf *b, const doubl
 	const int ns = MB_BRDFVEC_SUB * MB_BRDFVEC_SUB;
 	size_t nl = (size_t)v->ni * v->ni, nv = (size_t)v->no * v->no, nsl = nl * ns;
 	const double *plan = pair_plan(v);
-	double lres = log2(b->ndf.res), rho[3], cs[3];
+	double lres = log2(b->ndf.res), rho[3], cs[3], f[3];
+	int diel = mb_brdf_is_dielectric(b);
 	/* the light side does not depend on the view: local directions' heights
 	 * and 1 / (pi ai) once per representative (0 below the framed horizon) */
 	double *inv_ai = mb_mallocarray(nsl, sizeof(double));
@@ -148,7 +149,7 @@ mb_brdfvec_fill(const struct mb_brdfvec *v, const struct mb_brdf *b, const doubl
 		mb_frame_to_local(R, o, lo);
 		ao = lo[2] > 0 ? mb_brdf_projected(b, lo) : 0;
 		for (size_t k = 0; k < nl; k++) {
-			double s = 0, w = o[2] * v->lights[3 * k + 2];
+			double s[3] = { 0, 0, 0 }, w = o[2] * v->lights[3 * k + 2];
 			int above = 0;
 
 			if (ao > 0)
@@ -163,15 +164,26 @@ mb_brdfvec_fill(const struct mb_brdfvec *v, const struct mb_brdf *b, const doubl
 						continue;
 					mb_frame_to_local(R, p, hl);
 					d = mb_ndf_eval_level(&b->ndf, hl, lres + p[4]);
-					if (d != 0)
-						s += d * mb_fresnel(b->eta, p[3]) * inv_ai[sq];
+					if (d == 0)
+						continue;
+					if (diel) {
+						s[0] += d * mb_fresnel(b->ior[0], p[3]) *
+							inv_ai[sq];
+						continue;
+					}
+					mb_brdf_fresnel(b, p[3], f);
+					for (int c = 0; c < 3; c++)
+						s[c] += d * f[c] * inv_ai[sq];
 				}
+			if (diel)
+				s[1] = s[2] = s[0];
 			if (ao > 0)
-				s /= ao;
+				for (int c = 0; c < 3; c++)
+					s[c] /= ao;
 			/* the diffuse term over the part of the cell above the
 			 * (framed) horizon */
 			for (int c = 0; c < 3; c++)
-				dst[3 * k + c] = (float)(w * (rho[c] * above + cs[c] * s) / ns);
+				dst[3 * k + c] = (float)(w * (rho[c] * above + cs[c] * s[c]) / ns);
 		}
 	}
 	free(inv_ai);

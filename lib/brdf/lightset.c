@@ -80,12 +80,13 @@ mb_lightset_init(
 	s->oh = mb_mallocarray(n + 1, sizeof(double));
 	s->lev0 = mb_mallocarray(n + 1, sizeof(int));
 	s->levf = mb_mallocarray(n + 1, sizeof(double));
-	s->fresnel = mb_mallocarray(n + 1, sizeof(double));
+	s->fresnel = mb_mallocarray(3 * n + 1, sizeof(double));
 	s->act = mb_mallocarray(4 * np, sizeof(int));
 	s->ql0 = s->act + np;
 	s->ql1 = s->ql0 + np;
 	s->idle = s->ql1 + np;
-	s->zi = mb_mallocarray(7 * np, sizeof(double));
+	s->np = np;
+	s->zi = mb_mallocarray(9 * np, sizeof(double));
 	s->ri = s->zi + np;
 	s->si = s->ri + np;
 	s->rh = s->si + np;
@@ -219,11 +220,14 @@ lightset_lanes(struct mb_lightset *s)
 		s->ql0[m] = s->lev0[k];
 		s->ql1[m] = s->levf[k] > 0 ? s->lev0[k] + 1 : s->lev0[k];
 		s->qlf[m] = s->levf[k];
-		s->qfr[m] = s->fresnel[k];
+		for (int c = 0; c < 3; c++)
+			s->qfr[c * s->np + m] = s->fresnel[c * s->n + k];
 	}
 	for (; m % LANES; m++) {
 		s->ql0[m] = s->ql1[m] = 0;
-		s->qlf[m] = s->qfr[m] = 0;
+		s->qlf[m] = 0;
+		for (int c = 0; c < 3; c++)
+			s->qfr[c * s->np + m] = 0;
 	}
 	s->have_lanes = 1;
 }
@@ -382,16 +386,15 @@ lanes(struct mb_lightset *s, const struct mb_brdf *b, double p, double pao, floa
 						(vf){ d1[0][e11[0]], d1[1][e11[1]], d1[2][e11[2]],
 							d1[3][e11[3]] },
 						w1 + e, w1 + CHUNK + e);
-			VSTORE(sp + q,
-				VSEL(vload(s->rh + q) >= 0, d * vload(s->qfr + q) / (pao * ai),
-					SPLAT(0)));
+			VSTORE(sp + q, VSEL(vload(s->rh + q) >= 0, d / (pao * ai), SPLAT(0)));
 		}
 	}
 	for (int c = 0; c < 3; c++) {
 		float *oc = out + (size_t)c * stride;
 		double rho = b->rho_d[c], cs = b->c_s[c];
+		const double *fr = s->qfr + c * s->np;
 		for (size_t q = 0; q < s->nact; q++)
-			oc[s->act[q]] = (float)(rho + cs * sp[q]);
+			oc[s->act[q]] = (float)(rho + cs * (sp[q] * fr[q]));
 		for (size_t q = 0; q < s->nidle; q++)
 			oc[s->idle[q]] = 0;
 	}
@@ -482,10 +485,16 @@ mb_lightset_eval(
 		lightset_levels(s, t);
 		s->have_lanes = 0;
 	}
-	if (!s->have_fresnel || s->fresnel_eta != b->eta) {
-		for (size_t k = 0; k < s->n; k++)
-			s->fresnel[k] = mb_fresnel(b->eta, s->oh[k]);
-		s->fresnel_eta = b->eta;
+	if (!s->have_fresnel || memcmp(s->fresnel_ior, b->ior, sizeof b->ior) != 0 ||
+		memcmp(s->fresnel_kappa, b->kappa, sizeof b->kappa) != 0) {
+		for (size_t k = 0; k < s->n; k++) {
+			double f[3];
+			mb_brdf_fresnel(b, s->oh[k], f);
+			for (int c = 0; c < 3; c++)
+				s->fresnel[c * s->n + k] = f[c];
+		}
+		memcpy(s->fresnel_ior, b->ior, sizeof b->ior);
+		memcpy(s->fresnel_kappa, b->kappa, sizeof b->kappa);
 		s->have_fresnel = 1;
 		s->have_lanes = 0;
 	}

@@ -36,10 +36,12 @@
  *     Since S(i) S(o) / ((i.n)(o.n)) = 1 / (max(A(i), i.n) max(A(o), o.n)),
  *     the code tabulates A (smooth, finite up to the horizon) and never
  *     divides by a vanishing cosine.
- *   - F is the exact unpolarised Fresnel reflectance of a dielectric of
- *     relative index eta at incidence cosine i.h (= o.h).  eta = 0 means F = 1
- *     (an idealised "white" specular used by tests and virtual materials;
- *     records never carry it, see mb_brdf_get).
+ *   - F[c] is the exact unpolarised Fresnel reflectance at incidence cosine
+ *     i.h (= o.h) of a surface of complex relative index n[c] + i k[c] per
+ *     colour channel (ior, kappa): a dielectric has k = 0 (and one n for
+ *     all channels), a metal k > 0.  n = k = 0 means F = 1 (an idealised
+ *     "white" specular used by tests and virtual materials; records never
+ *     carry it, see mb_brdf_get).
  *   - The pi (not 4) of eq. 21 is kept.  With F = 1 the directional albedo of
  *     the specular term is at most (4/pi) c_s, so c_s = pi/4 is a lossless
  *     single-scattering microsurface.
@@ -218,7 +220,8 @@ double mb_ndf_eval_level(const struct mb_ndf *t, const double h[3], double lev);
 struct mb_brdf {
 	float rho_d[3]; /* diffuse, BRDF units, >= 0 */
 	float c_s[3];   /* specular coefficient of eq. 21, >= 0 */
-	float eta;      /* relative index of refraction, (1,3]; 0: F = 1 */
+	float ior[3];   /* per channel: real part n of the complex index */
+	float kappa[3]; /* ... and its imaginary part k >= 0 (0: a dielectric) */
 	struct mb_ndf ndf;
 	/* derived by mb_brdf_prepare from ndf level 0: */
 	int area_res; /* K: A(k) at nodes u = i/K, v = j/K, 0 <= i,j <= K */
@@ -226,13 +229,15 @@ struct mb_brdf {
 };
 
 /* A representative with an all-zero NDF of resolution res, rho_d = 0,
- * c_s = 1, eta = 1.5; fill ndf.lev[0] (or tabulate) then prepare. */
+ * c_s = 1, a dielectric of index 1.5; fill ndf.lev[0] (or tabulate) then
+ * prepare. */
 void mb_brdf_init(struct mb_brdf *b, int ndf_res);
 void mb_brdf_free(struct mb_brdf *b);
 /* After level 0 changed: pyramid and shadowing table.  The NDF must already
  * be normalised. */
 void mb_brdf_prepare(struct mb_brdf *b);
-/* Convenience: init + tabulate an analytic NDF + prepare. */
+/* Convenience: init + tabulate an analytic NDF + prepare; a dielectric of
+ * index eta (0: F = 1); set ior and kappa after it for others. */
 void mb_brdf_analytic(struct mb_brdf *b, int ndf_res, const struct mb_ndf_param *p,
 	const float rho_d[3], const float c_s[3], double eta);
 
@@ -241,9 +246,27 @@ double mb_brdf_area(const struct mb_brdf *b, const double k[3]);
 double mb_brdf_shadow(const struct mb_brdf *b, const double k[3]);
 /* ---- fresnel.c ---- */
 
+#define MB_IOR_MAX 10.0   /* n of a record: (1, 10] for k = 0, (0, 10] else */
+#define MB_KAPPA_MAX 20.0 /* k of a record: [0, 20] */
+
 /* unpolarised dielectric Fresnel reflectance, c = cosine of incidence;
  * eta <= 0 gives 1 */
 double mb_fresnel(double eta, double c);
+/* unpolarised reflectance of a conductor of complex index n + ik (k = 0:
+ * mb_fresnel(n, c) exactly; n = k = 0: 1) */
+double mb_fresnel_conductor(double n, double k, double c);
+/* normal reflectance r in (0,1) and edge tint g in [0,1] -> n, k
+ * (Gulbrandsen 2014; g = 0 is the dielectric of reflectance r), and back */
+void mb_fresnel_from_tint(double r, double g, double *n, double *k);
+void mb_fresnel_tint(double n, double k, double *r, double *g);
+/* the representative's F per channel at incidence cosine c */
+void mb_brdf_fresnel(const struct mb_brdf *b, double c, double f[3]);
+/* 1 when every channel has the same real index and k = 0 */
+int mb_brdf_is_dielectric(const struct mb_brdf *b);
+/* ior := eta, kappa := 0 in every channel */
+void mb_brdf_set_eta(struct mb_brdf *b, double eta);
+/* NULL, or what is wrong with a record's ior and kappa */
+const char *mb_fresnel_check(const float ior[3], const float kappa[3]);
 /* Schlick's approximation r0 + (1 - r0)(1 - c)^5, c = cosine of incidence */
 double mb_fresnel_schlick(double r0, double c);
 
@@ -298,8 +321,8 @@ void mb_brdf_eval_lights(const struct mb_brdf *b, const double *R, const double 
  *   - only the view and the lights, once (mb_lightset_init): the half
  *     vectors h_k (a frame turns them with o and i, R^T h = normalize(R^T o
  *     + R^T i)) and o.h_k, which no frame changes;
- *   - the NDF's resolution and depth, and eta: the pyramid level of each
- *     light's footprint and F(o.h_k);
+ *   - the NDF's resolution and depth, and the complex index: the pyramid
+ *     level of each light's footprint and F(o.h_k) per channel;
  *   - the frame's normal n: the heights n.i_k and n.h_k, which lights lie
  *     above n's horizon, and for each its disk radius and its azimuth about
  *     n from a fixed tangent basis of n (an arctangent and a square root);
@@ -328,20 +351,23 @@ struct mb_lightset {
 	double *dirs, *half;    /* 3 n each: i_k, h_k */
 	double *oh;             /* n: o.h_k, 0 where there is no half vector */
 	/* cache: per light, the pyramid level (integer part and fraction) for
-	 * tables of (lev_res, lev_nlev), and F(o.h_k) for fresnel_eta */
+	 * tables of (lev_res, lev_nlev), and F(o.h_k) of channel c at
+	 * fresnel[c n + k] for the index fresnel_ior, fresnel_kappa */
 	int lev_res, lev_nlev, have_fresnel;
-	float fresnel_eta;
+	float fresnel_ior[3], fresnel_kappa[3];
 	int *lev0;
 	double *levf, *fresnel;
 	/* cache: the lights above the horizon of one normal (nact of them, act
 	 * their indices), and for each n.i, the disk radius and azimuth (eighths
 	 * of a turn about n) of i and of h (rh < 0: no specular term), and its
-	 * level and Fresnel term; arrays padded to whole groups of lanes; idle:
-	 * the nidle lights below the horizon */
+	 * level and Fresnel terms (qfr[c np + m], np the padded length); arrays
+	 * padded to whole groups of lanes; idle: the nidle lights below the
+	 * horizon */
 	int have_normal, have_lanes;
 	double normal[3], t0[3], b0[3];
 	size_t nact, nidle;
 	int *act, *ql0, *ql1, *idle;
+	size_t np;
 	double *zi, *ri, *si, *rh, *sh, *qlf, *qfr;
 	/* scratch of the per-frame loop; simd: run it in 256-bit registers
 	 * (set by mb_lightset_init where the processor has them; the values
@@ -364,33 +390,51 @@ void mb_lightset_eval(
 /*
  * The pieces, for loops that hoist work out (local directions, unit):
  * mb_brdf_projected(k) = max(A(k), k.n) (0 for k.n <= 0), and
- * mb_brdf_specular = D(h) F(o.h) / (pi ao ai), the specular factor per unit
- * c_s, given ao, ai from mb_brdf_projected (0 if either is 0).
+ * mb_brdf_specular: s[c] = D(h) F_c(o.h) / (pi ao ai), the specular factor
+ * per unit c_s of each channel, given ao, ai from mb_brdf_projected (0 if
+ * either is 0).
  */
 double mb_brdf_projected(const struct mb_brdf *b, const double k[3]);
-double mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3], double ao,
-	double ai, double footprint);
+void mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3], double ao,
+	double ai, double footprint, double s[3]);
 
 /* ---- rep-record.c: representatives in mb streams (formats/mbrep.5) ---- */
+
+/* The Fresnel field of a record (representatives and truths alike): ior
+ * f32[6], n then k per channel; older streams have eta f32, a dielectric. */
+struct mb_ior_field {
+	const struct mbs_field *ior, *eta; /* one of the two is NULL */
+};
+/* ior if the stream has it or has neither (dies "src: ..." then), else eta */
+void mb_ior_find(struct mb_ior_field *f, const struct mbs_header *h, const char *src);
+/* nk := n[3] then k[3] of a record; NULL or a static message (an index
+ * mb_fresnel_check rejects, an eta outside (1, 3]); white: all zeros (F = 1,
+ * an eta of 0) are allowed too */
+const char *mb_ior_get(const struct mb_ior_field *f, const void *rec, int white, float nk[6]);
+/* dies when a conductor is put into an eta field */
+void mb_ior_put(const struct mb_ior_field *f, void *rec, const float n[3], const float k[3]);
 
 /* The fields of a representative record in one stream's layout. */
 struct mb_brdf_fields {
 	int ndf_res;
-	const struct mbs_field *rho_d, *c_s, *eta, *ndf;
+	const struct mbs_field *rho_d, *c_s, *ndf;
+	struct mb_ior_field ior;
 };
-/* Sets NDF_RES=res and appends the fields rho_d f32[3], c_s f32[3], eta f32,
- * ndf f32[res*res]. */
+/* Sets NDF_RES=res and appends the fields rho_d f32[3], c_s f32[3],
+ * ior f32[6] (n then k per channel), ndf f32[res*res] (version 2 of the
+ * record; version 1 had eta f32 for ior, read as a dielectric). */
 void mb_brdf_add_fields(struct mbs_header *h, int ndf_res);
 /* Finds the fields in a header (after mb_brdf_add_fields or a parsed header);
- * dies "src: ..." on a missing or malformed NDF_RES or field.  The pointers
+ * dies "src: ..." on a missing or malformed NDF_RES or field (ior or, in
+ * version 1 streams, eta).  The pointers
  * are into h->fields: valid until h's field list changes. */
 void mb_brdf_find_fields(struct mb_brdf_fields *f, const struct mbs_header *h, const char *src);
 /*
  * Fills b (initialised at any resolution, or all zero: it is re-initialised
  * when the resolution differs) from
  * a record and prepares it.  Returns NULL, or a static message for the caller
- * to prefix with file and record: non-finite or negative rho_d/c_s, eta
- * outside (1,3], an NDF element negative or not finite, an NDF whose
+ * to prefix with file and record: non-finite or negative rho_d/c_s, an
+ * index mb_fresnel_check rejects (a version 1 eta outside (1, 3]), an NDF element negative or not finite, an NDF whose
  * projected area departs from 1 by more than 1% (the table is then rescaled
  * to exactly 1).
  */

@@ -22,7 +22,8 @@ struct mbs_field;
 struct mb_truth {
 	float rho_d[3];          /* diffuse, BRDF units (1/sr), >= 0 */
 	float c_s[3];            /* specular coefficient, >= 0 */
-	float eta;               /* (1, 3], or 0 for F = 1 */
+	float ior[3], kappa[3];  /* complex index per channel, as mb_brdf's;
+	                          * all 0 for F = 1 */
 	struct mb_ndf_param ndf; /* the analytic NDF */
 	int material;            /* base material the texel mostly belongs to, >= 0 */
 	/*
@@ -41,26 +42,31 @@ struct mb_truth {
 
 /* The fields of a truth record in one stream's layout. */
 struct mb_truth_fields {
-	const struct mbs_field *rho_d, *c_s, *eta, *ndf, *material;
+	const struct mbs_field *rho_d, *c_s, *ndf, *material;
+	struct mb_ior_field ior;
 	const struct mbs_field *normal; /* NULL in streams older than issue 8: +z */
 };
 
-/* Appends rho_d f32[3], c_s f32[3], eta f32, ndf f32[5], material i32,
- * normal f32[3].  ndf holds kind (enum mb_ndf_kind), ax, ay, angle, tilt
- * (radians). */
+/* Appends rho_d f32[3], c_s f32[3], ior f32[6] (n then k per channel),
+ * ndf f32[5], material i32, normal f32[3].  ndf holds kind (enum
+ * mb_ndf_kind), ax, ay, angle, tilt (radians).  Older streams have eta f32
+ * for ior: a dielectric (0: F = 1). */
 void mb_truth_add_fields(struct mbs_header *h);
 /* Finds them; dies "src: no field ..." when one is missing or malformed
  * (normal may be absent: every texel is then flat, normal +z). */
 void mb_truth_find_fields(struct mb_truth_fields *f, const struct mbs_header *h, const char *src);
 /* Reads a record into t.  Returns NULL, or a static message for the caller
  * to prefix with file and record (mbs_die_record): a value not finite,
- * rho_d or c_s negative, eta outside (1, 3] and not 0, an unknown NDF kind,
+ * rho_d or c_s negative, an index mb_fresnel_check rejects and not all 0
+ * (an old eta outside (1, 3] and not 0), an unknown NDF kind,
  * roughness outside [1e-4, 2], tilt outside [0, pi/3], material < 0, a
  * normal not finite, not unit within 1e-3 or not above the horizon.  The
  * normal is renormalised and the frame set. */
 const char *mb_truth_get(struct mb_truth *t, const struct mb_truth_fields *f, const void *rec);
 /* Writes t (a normal of all zeros is written as +z). */
 void mb_truth_put(const struct mb_truth *t, const struct mb_truth_fields *f, void *rec);
+/* ior := eta, kappa := 0 in every channel (eta 0: F = 1) */
+void mb_truth_set_eta(struct mb_truth *t, double eta);
 /* normal := n / |n| (n = 0: +z), frame and tilted to match. */
 void mb_truth_set_normal(struct mb_truth *t, const double n[3]);
 /* The frame to evaluate the truth BRDF with: NULL when the texel is flat. */

@@ -16,7 +16,7 @@ mb_truth_add_fields(struct mbs_header *h)
 {
 	mbs_add_field(h, "rho_d", MBS_F32, 3);
 	mbs_add_field(h, "c_s", MBS_F32, 3);
-	mbs_add_field(h, "eta", MBS_F32, 1);
+	mbs_add_field(h, "ior", MBS_F32, 6);
 	mbs_add_field(h, "ndf", MBS_F32, 5);
 	mbs_add_field(h, "material", MBS_I32, 1);
 	mbs_add_field(h, "normal", MBS_F32, 3);
@@ -27,10 +27,19 @@ mb_truth_find_fields(struct mb_truth_fields *f, const struct mbs_header *h, cons
 {
 	f->rho_d = mbs_need_field(h, "rho_d", 3, src);
 	f->c_s = mbs_need_field(h, "c_s", 3, src);
-	f->eta = mbs_need_field(h, "eta", 1, src);
+	mb_ior_find(&f->ior, h, src);
 	f->ndf = mbs_need_field(h, "ndf", 5, src);
 	f->material = mbs_need_field(h, "material", 1, src);
 	f->normal = mbs_find_field(h, "normal") >= 0 ? mbs_need_field(h, "normal", 3, src) : NULL;
+}
+
+void
+mb_truth_set_eta(struct mb_truth *t, double eta)
+{
+	for (int c = 0; c < 3; c++) {
+		t->ior[c] = (float)eta;
+		t->kappa[c] = 0;
+	}
 }
 
 void
@@ -67,12 +76,16 @@ mb_truth_tangent(const struct mb_truth *t, double tan[3])
 const char *
 mb_truth_get(struct mb_truth *t, const struct mb_truth_fields *f, const void *rec)
 {
-	float p[5], nf[3] = { 0, 0, 1 };
+	float p[5], nf[3] = { 0, 0, 1 }, nk[6] = { 0, 0, 0, 0, 0, 0 };
+	const char *bad;
 	int64_t m;
 
 	mbs_get_f32(f->rho_d, rec, t->rho_d);
 	mbs_get_f32(f->c_s, rec, t->c_s);
-	mbs_get_f32(f->eta, rec, &t->eta);
+	if ((bad = mb_ior_get(&f->ior, rec, 1, nk)))
+		return bad;
+	memcpy(t->ior, nk, sizeof t->ior);
+	memcpy(t->kappa, nk + 3, sizeof t->kappa);
 	mbs_get_f32(f->ndf, rec, p);
 	mbs_get_i64(f->material, rec, &m);
 	for (int c = 0; c < 3; c++) {
@@ -81,8 +94,6 @@ mb_truth_get(struct mb_truth *t, const struct mb_truth_fields *f, const void *re
 		if (!isfinite(t->c_s[c]) || t->c_s[c] < 0)
 			return "c_s is negative or not finite";
 	}
-	if (!(t->eta == 0 || (t->eta > 1 && t->eta <= 3)))
-		return "eta is outside (1, 3] and not 0";
 	for (int k = 0; k < 5; k++)
 		if (!isfinite(p[k]))
 			return "ndf parameter not finite";
@@ -124,7 +135,7 @@ mb_truth_put(const struct mb_truth *t, const struct mb_truth_fields *f, void *re
 
 	mbs_put_f32(f->rho_d, rec, t->rho_d);
 	mbs_put_f32(f->c_s, rec, t->c_s);
-	mbs_put_f32(f->eta, rec, &t->eta);
+	mb_ior_put(&f->ior, rec, t->ior, t->kappa);
 	mbs_put_f32(f->ndf, rec, p);
 	mbs_put_i64(f->material, rec, &m);
 	if (f->normal) {
@@ -146,5 +157,7 @@ mb_truth_res(const struct mbs_header *h, const char *src)
 void
 mb_truth_brdf(const struct mb_truth *t, int ndf_res, struct mb_brdf *b)
 {
-	mb_brdf_analytic(b, ndf_res, &t->ndf, t->rho_d, t->c_s, t->eta);
+	mb_brdf_analytic(b, ndf_res, &t->ndf, t->rho_d, t->c_s, 0);
+	memcpy(b->ior, t->ior, sizeof b->ior);
+	memcpy(b->kappa, t->kappa, sizeof b->kappa);
 }

@@ -21,14 +21,15 @@ struct mb_device;
 struct mb_ndffit_opts {
 	int res;             /* NDF resolution (MB_NDF_RES_DEFAULT) */
 	int iters;           /* NDF/shadowing rounds before eta (3) */
-	double eta;          /* > 1: fixed index of refraction; 0: optimised */
-	double eta0;         /* where the optimisation starts (1.33) */
-	double eta_none;     /* what is kept when the data do not determine eta (1.5) */
+	double eta;          /* > 1: a fixed dielectric index; 0: F chosen (ndffit.c) */
+	double eta0;         /* the dielectric of the rounds before the choice (1.5) */
+	double eta_none;     /* > 1: the dielectric kept where the data do not
+	                       * determine F; 0: the prior of ndffit.c (default) */
 	int box;             /* half-width of the minimum filter's box (2: 5x5) */
 	double prior;        /* bilinear weight at which a cell counts as covered (0.5) */
 	double max_residual; /* a fit whose relative residual exceeds this fails (0.25) */
-	double eta_gain;     /* the fitted eta is kept only if it lowers the residual
-	                       * near the lobe by this fraction (0.005); else eta_none */
+	double eta_gain;     /* the fitted F is kept only if it lowers the residual
+	                       * near the lobe by this fraction (0.005); else the prior */
 };
 void mb_ndffit_defaults(struct mb_ndffit_opts *o);
 
@@ -43,12 +44,14 @@ struct mb_ndffit_slice {
 
 /* What the fit found besides the representative. */
 struct mb_ndffit_info {
-	double residual; /* sum (rho - model)^2 / sum rho^2 over the samples used */
-	double eta_gain; /* what the best eta gained over eta0 near the lobe */
-	double covered;  /* fraction of the NDF's cells the data cover */
-	long samples;    /* samples used */
-	double lobe[3];  /* the fill lobe: GGX ax, ay, angle (radians) */
-	int lobe_kind;   /* MB_NDF_GGX or MB_NDF_BECKMANN */
+	double residual;    /* sum (rho - model)^2 / sum rho^2 over the samples used */
+	double eta_gain;    /* what the best F gained over the prior's near the lobe */
+	int fresnel_fitted; /* 1: F from the data; 0: the prior (or fixed) */
+	int fresnel_bound;  /* 1: ... at an end of the searched range */
+	double covered;     /* fraction of the NDF's cells the data cover */
+	long samples;       /* samples used */
+	double lobe[3];     /* the fill lobe: GGX ax, ay, angle (radians) */
+	int lobe_kind;      /* MB_NDF_GGX or MB_NDF_BECKMANN */
 };
 
 struct mb_ndffit;

@@ -14,8 +14,27 @@
  * uncovered cells take a lobe fitted to the covered ones, the table is
  * normalised (its mass is c_s), A and so P follow from it, and the round is
  * repeated: the NDF and shadowing iteration of Ngan et al. 2005 and Wang et
- * al. 2008.  Then eta is searched with the NDF and shadowing fixed, and a
- * last round is made with it.
+ * al. 2008.  Then the Fresnel term is chosen with the NDF and shadowing
+ * fixed (below, "Fresnel"), and a last round is made with it.
+ *
+ * Fresnel.  Per channel, F is the exact term of a complex index n + ik,
+ * reached through the normal reflectance F0 and the edge tint g
+ * (mb_fresnel_tint).  c_s and F0 are one product at the probe's
+ * angles: what the data fix is each channel's specular level at normal
+ * incidence, K_c = c_s,c F_c(1), and how F bends over the angles between o
+ * and h the probe measured.  So the candidates are one family, indexed by a
+ * single level s: F0_c = s chi_c with chi_c = K_c / mean K (the specular's
+ * colour: a grey specular keeps one F0, a coloured one is a metal's), and
+ * up to F0 = 0.1 a dielectric (k = 0, one index for all channels: a
+ * dielectric's F hardly depends on the wavelength, so its colour stays in
+ * c_s); from F0 = 0.5 a metal of n = 1 and the k that gives F0 (edge tint
+ * 0.85 at F0 0.36 to 0.99 at 0.98, where the published metals have 0.72 to
+ * 1); between, n ramps from the dielectric's index to 1.  s is searched on the
+ * samples near the lobe; where the best s does not lower the residual there
+ * by eta_gain, the data do not determine F and the prior is used: a
+ * lossless microsurface, c_s = pi/4 (the model's single-scattering
+ * microfacet surface, mb-brdf.h), i.e. s = 4 mean K / pi, which gives
+ * plastics F0 near 0.04 and bright coloured metals their F0.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -27,8 +46,13 @@
 #include "probe/mb-device.h"
 #include "probe/mb-ndffit.h"
 
-#define ETA_LO 1.05
-#define ETA_HI 2.5        /* the dielectrics: diamond is 2.42 */
+#define F0_LO 0.002       /* the family's levels: a dielectric of index 1.09 */
+#define F0_HI 0.98        /* ... to silver's 0.98 */
+#define F0_DIELECTRIC 0.1 /* below: g = 0, a dielectric (index 1.92) */
+#define F0_METAL 0.5      /* above: a metal of n = METAL_N */
+#define METAL_N 1.0       /* above: n = 1 and k gives F0 (edge tint 0.85-0.99) */
+#define GREY 0.05         /* channels' levels within 5% of their mean: grey */
+#define FTAB 1024         /* F tabulated at o.h = k / FTAB */
 #define ETA_SIGNAL 0.01   /* ... in the cells above 1% of the peak */
 #define DIFFUSE_ONLY 1e-6 /* specular energy below this share: diffuse */
 #define COARSE 50         /* the fill lobe is fitted on about 50 x 50 cells */
@@ -39,8 +63,8 @@ mb_ndffit_defaults(struct mb_ndffit_opts *o)
 	o->res = MB_NDF_RES_DEFAULT;
 	o->iters = 3;
 	o->eta = 0;
-	o->eta0 = 1.33;
-	o->eta_none = 1.33;
+	o->eta0 = 1.5;
+	o->eta_none = 0;
 	o->box = 2;
 	o->prior = 0.5;
 	o->max_residual = 0.25;
@@ -96,7 +120,64 @@ struct mb_ndffit {
 	float *tmp;
 	int *cellid;
 	struct etaset es;
+	/* the Fresnel term of the current round: each channel's F and their
+	 * mean at o.h = k / FTAB */
+	double ft[4][FTAB + 1];
 };
+
+/* ---- the Fresnel term ---- */
+
+static void
+ftab_set(struct mb_ndffit *f, const struct mb_brdf *b)
+{
+	for (int k = 0; k <= FTAB; k++) {
+		double v[3];
+		mb_brdf_fresnel(b, (double)k / FTAB, v);
+		for (int c = 0; c < 3; c++)
+			f->ft[c][k] = v[c];
+		f->ft[3][k] = (v[0] + v[1] + v[2]) / 3;
+	}
+}
+
+/* channel c's F (3: the mean) at o.h, linear between the table's nodes */
+static inline double
+ftab(const struct mb_ndffit *f, int c, double oh)
+{
+	double x = (oh > 1 ? 1 : oh < 0 ? 0 : oh) * FTAB;
+	int k = (int)x;
+	if (k >= FTAB)
+		return f->ft[c][FTAB];
+	return f->ft[c][k] + (x - k) * (f->ft[c][k + 1] - f->ft[c][k]);
+}
+
+/* the family member of level s and colour chi (header comment) into b */
+static void
+fresnel_family(struct mb_brdf *b, double s, const double chi[3])
+{
+	int grey = 1;
+	double top = 0;
+	for (int c = 0; c < 3; c++) {
+		grey &= fabs(chi[c] - 1) <= GREY;
+		top = fmax(top, chi[c]);
+	}
+	/* a dielectric's F hardly depends on the wavelength: below a metal's
+	 * level the specular's colour stays in c_s */
+	if (s * (grey ? 1 : top) <= F0_DIELECTRIC) {
+		double r = sqrt(s);
+		mb_brdf_set_eta(b, (1 + r) / (1 - r));
+		return;
+	}
+	for (int c = 0; c < 3; c++) {
+		double r = fmin(F0_HI, fmax(F0_LO, s * (grey ? 1 : chi[c])));
+		double t = fmin(1, fmax(0, (r - F0_DIELECTRIC) / (F0_METAL - F0_DIELECTRIC)));
+		double sr = sqrt(r), n = (1 - t) * (1 + sr) / (1 - sr) + t * METAL_N;
+		double k2 = (r * (n + 1) * (n + 1) - (n - 1) * (n - 1)) / (1 - r);
+		b->ior[c] = (float)n;
+		b->kappa[c] = t > 0 && k2 > 0 ? (float)sqrt(k2) : 0;
+		if (b->kappa[c] == 0 && !(b->ior[c] > 1))
+			b->ior[c] = 1.0001f;
+	}
+}
 
 /* ---- setup ---- */
 
@@ -520,7 +601,7 @@ projected_pair(const struct mb_ndffit *f, const struct point *pt, int l, int s)
  * for the least-squares cell values c_s D = num / den2: each sample says
  * y = c_s D(h) a with a = F(o.h) / (pi P(o) P(i)) */
 static void
-splat(struct mb_ndffit *f, const struct point *pt, double eta)
+splat(struct mb_ndffit *f, const struct point *pt)
 {
 	size_t R2 = (size_t)f->R * f->R;
 	memset(f->num, 0, R2 * sizeof *f->num);
@@ -528,7 +609,7 @@ splat(struct mb_ndffit *f, const struct point *pt, double eta)
 	memset(f->den2, 0, R2 * sizeof *f->den2);
 	FOR_USED_SAMPLES(f, pt, l, c, y, s)
 	{
-		double a = mb_fresnel(eta, c->oh[s]) / projected_pair(f, pt, l, s);
+		double a = ftab(f, 3, c->oh[s]) / projected_pair(f, pt, l, s);
 		double ya = y[s] * a, aa = a * a;
 		const int *id = c->idx + 4 * s;
 		const float *w = c->w + 4 * s;
@@ -572,9 +653,9 @@ projected(struct mb_ndffit *f, struct point *pt, const struct mb_brdf *b)
 /* one round: splat, fill, blend into b's table, normalise, prepare;
  * returns the mass (c_s of the summed channels), 0 if there is none */
 static double
-round_(struct mb_ndffit *f, struct point *pt, struct mb_brdf *b, double eta, int first)
+round_(struct mb_ndffit *f, struct point *pt, struct mb_brdf *b, int first)
 {
-	splat(f, pt, eta);
+	splat(f, pt);
 	fit_fill(f, first);
 	blend(f, b->ndf.lev[0]);
 	double m = mb_ndf_mass(&b->ndf, 0);
@@ -586,13 +667,14 @@ round_(struct mb_ndffit *f, struct point *pt, struct mb_brdf *b, double eta, int
 }
 
 /*
- * The eta search.  With the shadowing of the last round fixed, each sample
- * says y = x_c a(eta), a = F(o.h) / (pi P(o) P(i)), for the value x_c of its
- * heaviest cell c.  For each eta the cells' least-squares values leave
- *   cost(eta) = sum_c [ sum y^2 - (sum y a)^2 / sum a^2 ],
- * which compares residuals of different eta fairly.  Only the cells where
+ * The Fresnel search.  With the shadowing of the last round fixed, each
+ * sample says y = x_c a(F), a = F(o.h) / (pi P(o) P(i)) (F the channels'
+ * mean), for the value x_c of its heaviest cell c.  For each candidate the
+ * cells' least-squares values leave
+ *   cost(F) = sum_c [ sum y^2 - (sum y a)^2 / sum a^2 ],
+ * which compares residuals of different F fairly.  Only the cells where
  * the lobe is (above ETA_SIGNAL of the peak) count: the samples that are
- * noise about zero would otherwise prefer a flat F (a large eta).
+ * noise about zero would otherwise prefer a flat F (a large F0).
  */
 static void
 eta_collect(struct mb_ndffit *f, const struct point *pt)
@@ -637,13 +719,16 @@ eta_collect(struct mb_ndffit *f, const struct point *pt)
 }
 
 static double
-eta_cost(const struct etaset *e, double eta)
+eta_cost(struct mb_ndffit *f, struct mb_brdf *b, double s, const double chi[3])
 {
+	const struct etaset *e = &f->es;
+	fresnel_family(b, s, chi);
+	ftab_set(f, b);
 	memset(e->sya, 0, (size_t)e->ncell * sizeof *e->sya);
 	memset(e->saa, 0, (size_t)e->ncell * sizeof *e->saa);
 	for (size_t k = 0; k < e->n; k++) {
 		const struct etasample *x = &e->s[k];
-		double a = mb_fresnel(eta, x->oh) * x->q;
+		double a = ftab(f, 3, x->oh) * x->q;
 		e->sya[x->cell] += x->y * a;
 		e->saa[x->cell] += a * a;
 	}
@@ -654,68 +739,86 @@ eta_cost(const struct etaset *e, double eta)
 	return cost;
 }
 
+/* golden section over log s in [F0_LO, F0_HI]; the best level */
 static double
-eta_search(const struct etaset *e)
+eta_search(struct mb_ndffit *f, struct mb_brdf *t, const double chi[3])
 {
 	const double g = 0.618033988749895;
-	double a = ETA_LO, d = ETA_HI;
+	double a = log(F0_LO), d = log(F0_HI);
 	double b = d - g * (d - a), c = a + g * (d - a);
-	double fb = eta_cost(e, b), fc = eta_cost(e, c);
-	while (d - a > 0.002) {
+	double fb = eta_cost(f, t, exp(b), chi), fc = eta_cost(f, t, exp(c), chi);
+	while (d - a > 0.01) {
 		if (fb <= fc) {
 			d = c;
 			c = b;
 			fc = fb;
 			b = d - g * (d - a);
-			fb = eta_cost(e, b);
+			fb = eta_cost(f, t, exp(b), chi);
 		} else {
 			a = b;
 			b = c;
 			fb = fc;
 			c = a + g * (d - a);
-			fc = eta_cost(e, c);
+			fc = eta_cost(f, t, exp(c), chi);
 		}
 	}
-	return fb <= fc ? b : c;
+	return exp(fb <= fc ? b : c);
 }
 
 /* ---- a point ---- */
 
 /* the specular model per unit c_s at sample k of LED l, table t */
 static double
-model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const float *t, double eta)
+model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const float *t, int ch)
 {
 	const struct ledcache *c = pt->led[l];
 	const int *id = c->idx + 4 * k;
 	const float *w = c->w + 4 * k;
 	double d = w[0] * t[id[0]] + w[1] * t[id[1]] + w[2] * t[id[2]] + w[3] * t[id[3]];
-	return d * mb_fresnel(eta, c->oh[k]) / projected_pair(f, pt, l, k);
+	return d * ftab(f, ch, c->oh[k]) / projected_pair(f, pt, l, k);
 }
 
-/* Over the used samples with the model m of table t: without c_s, the sums
- * *mm += m^2 and sy[c] += (rho_c - rho_d,c) m; with it, *mm += the squared
- * residuals rho_c - rho_d,c - c_s,c m. */
+/* Over the used samples with channel c's model m_c of table t (a mono
+ * point: the mean F): without c_s, the sums mm[c] += m_c^2 and sy[c] +=
+ * (rho_c - rho_d,c) m_c; with it, mm[0] += the squared residuals
+ * rho_c - rho_d,c - c_s,c m_c. */
 static void
 specular_pass(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
-	int C, const float *t, double eta, const double *rho_d, const float *cs, double *mm,
-	double *sy)
+	int C, const float *t, const double *rho_d, const float *cs, double *mm, double *sy)
 {
 	FOR_USED_SAMPLES(f, pt, l, lc, y, k)
 	{
 		const float *rho = s[l].rho + (size_t)C * lc->pix[k];
-		double m = model(f, pt, l, k, t, eta);
 		for (int c = 0; c < C; c++) {
+			double m = model(f, pt, l, k, t, C == 3 ? c : 3);
 			double r = rho[c] - rho_d[c];
 			if (cs) {
 				double e = r - cs[C == 3 ? c : 0] * m;
-				*mm += e * e;
+				mm[0] += e * e;
 			} else {
 				sy[c] += r * m;
+				mm[c] += m * m;
 			}
 		}
-		if (!cs)
-			*mm += m * m;
 	}
+}
+
+/* c_s per channel: least squares of each channel's specular samples
+ * against the unit-c_s model of the shared NDF; -1 if there is no model */
+static int
+fit_cs(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s, int C,
+	const double *rho_d, struct mb_brdf *b)
+{
+	double smm[3] = { 0, 0, 0 }, sym[3] = { 0, 0, 0 };
+	specular_pass(f, pt, s, C, b->ndf.lev[0], rho_d, NULL, smm, sym);
+	for (int c = 0; c < 3; c++) {
+		int q = C == 3 ? c : 0;
+		if (!(smm[q] > 0))
+			return -1;
+		double v = sym[q] / smm[q];
+		b->c_s[c] = (float)(v > 0 ? v : 0);
+	}
+	return 0;
 }
 
 const char *
@@ -794,7 +897,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 		return "representative of the wrong resolution";
 	for (int c = 0; c < 3; c++)
 		b->rho_d[c] = (float)rho_d[C == 3 ? c : 0];
-	b->eta = (float)(f->o.eta > 1 ? f->o.eta : f->o.eta_none);
+	mb_brdf_set_eta(b, f->o.eta > 1 ? f->o.eta : f->o.eta_none > 1 ? f->o.eta_none : 1.5);
 	if (!(spec2 > DIFFUSE_ONLY * total2)) {
 		/* no specular to speak of: a diffuse (or black) BRDF, c_s = 0 and
 		 * the cosine NDF so that the record stays valid */
@@ -809,33 +912,63 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 	}
 
 	projected(f, &pt, NULL);
-	double eta = f->o.eta > 1 ? f->o.eta : f->o.eta0;
+	mb_brdf_set_eta(b, f->o.eta > 1 ? f->o.eta : f->o.eta0);
+	ftab_set(f, b);
 	for (int it = 0; it < f->o.iters; it++)
-		if (!round_(f, &pt, b, eta, it == 0))
+		if (!round_(f, &pt, b, it == 0))
 			return "no specular mass";
 	if (!(f->o.eta > 1)) {
-		eta_collect(f, &pt);
-		double e = eta_search(&f->es);
-		double c0 = eta_cost(&f->es, eta), c1 = eta_cost(&f->es, e);
-		info->eta_gain = c0 > 0 ? (c0 - c1) / c0 : 0;
-		eta = info->eta_gain >= f->o.eta_gain ? e : f->o.eta_none;
-		if (!round_(f, &pt, b, eta, 0))
+		/* each channel's level at normal incidence from the rounds' F,
+		 * its colour, the prior's level; then the search */
+		double chi[3], level = 0, s_prior, s_best, c0, c1;
+		if (fit_cs(f, &pt, s, C, rho_d, b))
 			return "no specular mass";
+		for (int c = 0; c < 3; c++) {
+			chi[c] = b->c_s[c] * f->ft[c][FTAB];
+			level += chi[c] / 3;
+		}
+		for (int c = 0; c < 3; c++)
+			chi[c] = level > 0 ? chi[c] / level : 1;
+		s_prior = fmin(F0_HI, fmax(F0_LO, 4 * level / MB_PI));
+		eta_collect(f, &pt);
+		s_best = eta_search(f, b, chi);
+		c0 = eta_cost(f, b, s_prior, chi);
+		c1 = eta_cost(f, b, s_best, chi);
+		info->eta_gain = c0 > 0 ? (c0 - c1) / c0 : 0;
+		info->fresnel_fitted = info->eta_gain >= f->o.eta_gain;
+		info->fresnel_bound = info->fresnel_fitted &&
+			(s_best <= F0_LO * 1.02 || s_best >= F0_HI * 0.98);
+		if (info->fresnel_fitted)
+			fresnel_family(b, s_best, chi);
+		else if (f->o.eta_none > 1)
+			mb_brdf_set_eta(b, f->o.eta_none);
+		else
+			fresnel_family(b, s_prior, chi);
+		ftab_set(f, b);
+		if (!round_(f, &pt, b, 0))
+			return "no specular mass";
+		if (!info->fresnel_fitted && !(f->o.eta_none > 1)) {
+			/* the level was read through the rounds' dielectric F, which
+			 * rises over the measured angles where a metal's does not:
+			 * read it again through the prior's own F, once */
+			if (fit_cs(f, &pt, s, C, rho_d, b))
+				return "no specular mass";
+			level = 0;
+			for (int c = 0; c < 3; c++)
+				level += b->c_s[c] * f->ft[c][FTAB] / 3;
+			fresnel_family(b, fmin(F0_HI, fmax(F0_LO, 4 * level / MB_PI)), chi);
+			ftab_set(f, b);
+			if (!round_(f, &pt, b, 0))
+				return "no specular mass";
+		}
 	}
-	b->eta = (float)eta;
 
-	/* c_s per channel: least squares of each channel's specular samples
-	 * against the unit-c_s model of the shared NDF; then the residual of
-	 * the whole model, per channel, relative to the data */
-	double smm = 0, sym[3] = { 0, 0, 0 }, r2 = 0;
-	specular_pass(f, &pt, s, C, b->ndf.lev[0], eta, rho_d, NULL, &smm, sym);
-	if (!(smm > 0))
+	/* c_s per channel, then the residual of the whole model, per channel,
+	 * relative to the data */
+	double r2 = 0;
+	if (fit_cs(f, &pt, s, C, rho_d, b))
 		return "no specular mass";
-	for (int c = 0; c < 3; c++) {
-		double v = sym[C == 3 ? c : 0] / smm;
-		b->c_s[c] = (float)(v > 0 ? v : 0);
-	}
-	specular_pass(f, &pt, s, C, b->ndf.lev[0], eta, rho_d, b->c_s, &r2, NULL);
+	specular_pass(f, &pt, s, C, b->ndf.lev[0], rho_d, b->c_s, &r2, NULL);
 	info->residual = r2 / total2;
 	long ncov = 0;
 	for (size_t c = 0; c < R2; c++) {

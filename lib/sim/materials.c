@@ -76,7 +76,7 @@ mat_default(uint64_t seed, double x, double y, struct mb_truth *t)
 	/* a diagonal band of near-mirror lacquer with sharp edges across all regions */
 	if (fabs(x - 0.8 * y - 0.1 + 0.05 * sin(9 * y)) < 0.045)
 		cls = 1;
-	t->eta = (float)(1.3 + 0.5 * ne);
+	mb_truth_set_eta(t, (float)(1.3 + 0.5 * ne));
 	t->ndf.tilt = 0;
 	switch (cls) {
 	case 0: /* brushed metal whose grain swirls about one centre */
@@ -123,7 +123,7 @@ mat_swirl(uint64_t seed, double x, double y, struct mb_truth *t)
 	set_ggx(&t->ndf, lerp(0.025, 0.04, n), 0.3, swirl_angle(x, y, 0.5, 0.5, 2.5));
 	set_rgb(t->rho_d, 0.03, 0.03, 0.03);
 	set_rgb(t->c_s, 0.85, 0.83, 0.8);
-	t->eta = (float)(1.6 + 0.1 * n);
+	mb_truth_set_eta(t, (float)(1.6 + 0.1 * n));
 	t->material = 0;
 }
 
@@ -135,7 +135,7 @@ mat_paper(uint64_t seed, double x, double y, struct mb_truth *t)
 	double sy = y * 5 + 0.3 * mb_sim_value_noise(seed + 32, 2 * x, 0);
 
 	memset(&t->ndf, 0, sizeof t->ndf);
-	t->eta = 1.5f;
+	mb_truth_set_eta(t, 1.5f);
 	if (sy - floor(sy) < 0.22) { /* glossy blue ink stripes */
 		set_ggx(&t->ndf, 0.04, 0.04, 0);
 		set_rgb(t->rho_d, 0.05 / MB_PI, 0.1 / MB_PI, 0.5 / MB_PI);
@@ -150,7 +150,7 @@ mat_paper(uint64_t seed, double x, double y, struct mb_truth *t)
 		set_ggx(&t->ndf, 0.015, 0.02, 0.3);
 		set_rgb(t->rho_d, 0.02, 0.015, 0.005);
 		set_rgb(t->c_s, 0.9, 0.7, 0.3);
-		t->eta = 1.8f;
+		mb_truth_set_eta(t, 1.8f);
 		t->material = 3;
 	} else { /* the paper */
 		t->ndf.kind = MB_NDF_BECKMANN;
@@ -177,7 +177,7 @@ mat_satin(uint64_t seed, double x, double y, struct mb_truth *t)
 	t->ndf.angle = weft ? MB_PI / 2 : 0;
 	set_rgb(t->rho_d, lerp(0.45, 0.6, n) / MB_PI, 0.08 / MB_PI, lerp(0.2, 0.1, n) / MB_PI);
 	set_rgb(t->c_s, 0.6, 0.45, 0.5);
-	t->eta = 1.5f;
+	mb_truth_set_eta(t, 1.5f);
 	t->material = weft;
 }
 
@@ -191,7 +191,7 @@ mat_smooth(uint64_t seed, double x, double y, struct mb_truth *t)
 	hue_colour(h, 0.1, 0.7, col);
 	set_rgb(t->rho_d, col[0] / MB_PI, col[1] / MB_PI, col[2] / MB_PI);
 	set_rgb(t->c_s, 0.4, 0.4, 0.4);
-	t->eta = 1.5f;
+	mb_truth_set_eta(t, 1.5f);
 	t->material = 0;
 }
 
@@ -202,7 +202,7 @@ mat_lambert(uint64_t seed, double x, double y, struct mb_truth *t)
 	set_ggx(&t->ndf, 0.5, 0.5, 0);
 	set_rgb(t->rho_d, lerp(0.2, 0.8, a) / MB_PI, 0.5 / MB_PI, lerp(0.8, 0.2, a) / MB_PI);
 	set_rgb(t->c_s, 0, 0, 0);
-	t->eta = 1.5f;
+	mb_truth_set_eta(t, 1.5f);
 	t->material = 0;
 }
 
@@ -225,7 +225,7 @@ mat_brushed(uint64_t seed, double x, double y, struct mb_truth *t)
 		swirl_angle(x, y, 0.5, 0.5, 4.0));
 	set_rgb(t->rho_d, 0.02, 0.02, 0.018);
 	set_rgb(t->c_s, lerp(0.75, 0.85, m), lerp(0.72, 0.8, m), lerp(0.65, 0.75, n));
-	t->eta = 1.7f;
+	mb_truth_set_eta(t, 1.7f);
 	t->material = 0;
 }
 
@@ -255,7 +255,7 @@ mat_bumpy(uint64_t seed, double x, double y, struct mb_truth *t)
 		set_rgb(t->rho_d, lerp(0.6, 0.8, a) / MB_PI, lerp(0.6, 0.78, a) / MB_PI,
 			0.7 / MB_PI);
 	set_rgb(t->c_s, ink ? 0.5 : 0.3, ink ? 0.5 : 0.3, ink ? 0.5 : 0.3);
-	t->eta = 1.5f;
+	mb_truth_set_eta(t, 1.5f);
 	t->material = ink;
 	mb_truth_set_normal(t, nrm);
 }

@@ -7,6 +7,8 @@
  *   t-brdf ndf        tabulated vs analytic NDFs, mass, narrow lobes
  *   t-brdf shadow     S(k) against Smith's G1, bounds, monotonicity
  *   t-brdf model      reciprocity, Fresnel, albedo bound
+ *   t-brdf fresnel    the conductor's Fresnel against complex arithmetic,
+ *                     its dielectric limit, the edge-tint map, per-channel F
  *   t-brdf frame      frames and rotated evaluation
  *   t-brdf vec        BRDF vector distances and near-mirror lobes
  *   t-brdf lightset   mb_lightset_eval against mb_brdf_eval_lights
@@ -15,6 +17,7 @@
  *                     second record: negndf, eta, nanrho, mass)
  *   t-brdf read FILE  read representatives back; check vs. the originals
  */
+#include <complex.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -407,7 +410,7 @@ cmd_model(void)
 			if (deg == 0 && q == 1)
 				normal_ratio = a;
 		}
-		b.eta = 1.5f;
+		mb_brdf_set_eta(&b, 1.5);
 		for (int deg = 0; deg <= 75; deg += 25) {
 			double o[3];
 			sph(deg * MB_PI / 180, 0.3, o);
@@ -763,8 +766,8 @@ cmd_write(const char *path, const char *bad)
 				x = -1;
 				memcpy(rec + f.ndf->offset + 4 * 100, &x, 4);
 			} else if (strcmp(bad, "eta") == 0) {
-				x = 1;
-				mbs_put_f32(f.eta, rec, &x);
+				float nk[6] = { 1, 1, 1, 0, 0, 0 };
+				mbs_put_f32(f.ior.ior, rec, nk);
 			} else if (strcmp(bad, "nanrho") == 0) {
 				x = NAN;
 				memcpy(rec + f.rho_d->offset + 4, &x, 4);
@@ -912,6 +915,11 @@ cmd_lightset(void)
 	mb_brdf_analytic(&b[1], 100, &satin, rd, cs, 1.8);
 	mb_brdf_analytic(&b[2], 63, &beck, rd, cs, 1.3); /* odd: no pyramid */
 	mb_brdf_analytic(&b[3], 400, &rough, rd, cs, 2.5);
+	/* a conductor (gold's index): F differs per channel */
+	static const float au_n[3] = { 0.109f, 0.292f, 1.473f },
+			   au_k[3] = { 3.529f, 2.391f, 1.770f };
+	memcpy(b[3].ior, au_n, sizeof au_n);
+	memcpy(b[3].kappa, au_k, sizeof au_k);
 	for (int view = 0; view < 3; view++)
 		for (int fpi = 0; fpi < 2; fpi++) {
 			static const double theta[3] = { 0, 45, 70 };
@@ -1031,11 +1039,88 @@ cmd_lightset(void)
 	free(gen);
 }
 
+/* the unpolarised reflectance of index m = n + ik by the textbook
+ * amplitudes, in complex arithmetic: an independent form of the same
+ * physics as mb_fresnel_conductor's real one */
+static double
+fresnel_complex(double n, double k, double c)
+{
+	double complex m = n + k * I, s2 = 1 - c * c;
+	double complex ct = csqrt(1 - s2 / (m * m));
+	double complex rs = (c - m * ct) / (c + m * ct), rp = (m * c - ct) / (m * c + ct);
+	return 0.5 * (creal(rs * conj(rs)) + creal(rp * conj(rp)));
+}
+
+static void
+cmd_fresnel(void)
+{
+	/* gold, copper, aluminium, silver (formats/mbtruth.5's sources) and a
+	 * dielectric */
+	static const double nk[][2] = { { 0.109, 3.529 }, { 0.292, 2.391 }, { 1.473, 1.770 },
+		{ 0.769, 2.412 }, { 0.96, 6.69 }, { 0.051, 3.577 }, { 1.5, 0 } };
+	double worst = 0, diel = 0, tint = 0, normal = 0;
+	for (size_t q = 0; q < sizeof nk / sizeof *nk; q++) {
+		double n = nk[q][0], k = nk[q][1], r, g, n2, k2;
+		for (int j = 0; j <= 1000; j++) {
+			double c = j / 1000.0;
+			worst = fmax(worst,
+				fabs(mb_fresnel_conductor(n, k, c) - fresnel_complex(n, k, c)));
+		}
+		normal = fmax(normal,
+			fabs(mb_fresnel_conductor(n, k, 1) -
+				((n - 1) * (n - 1) + k * k) / ((n + 1) * (n + 1) + k * k)));
+		mb_fresnel_tint(n, k, &r, &g);
+		mb_fresnel_from_tint(r, g, &n2, &k2);
+		tint = fmax(tint, fmax(fabs(n2 - n), fabs(k2 - k)));
+	}
+	for (int j = 0; j <= 1000; j++) {
+		double c = j / 1000.0;
+		diel = fmax(diel, fabs(mb_fresnel_conductor(1.5, 0, c) - mb_fresnel(1.5, c)));
+	}
+	printf("fresnel_conductor_vs_complex %.3g\n", worst);
+	printf("fresnel_conductor_normal_err %.3g\n", normal);
+	printf("fresnel_conductor_grazing %.6g\n", mb_fresnel_conductor(0.292, 2.391, 0));
+	printf("fresnel_dielectric_limit_diff %.3g\n", diel);
+	printf("fresnel_tint_roundtrip_err %.3g\n", tint);
+	/* g = 0 is the dielectric of the same normal reflectance */
+	double n0, k0;
+	mb_fresnel_from_tint(0.04, 0, &n0, &k0);
+	printf("fresnel_tint0_eta %.6g\n", n0);
+	printf("fresnel_tint0_kappa %.3g\n", k0);
+	/* a conductor's representative: each channel's F in its own value,
+	 * the same NDF and shadowing */
+	struct mb_brdf b;
+	struct mb_ndf_param p = { MB_NDF_GGX, 0.3, 0.3, 0, 0 };
+	static const float zero[3] = { 0, 0, 0 }, one[3] = { 1, 1, 1 };
+	mb_brdf_analytic(&b, 64, &p, zero, one, 1.5);
+	for (int c = 0; c < 3; c++) {
+		b.ior[c] = (float)nk[c][0];
+		b.kappa[c] = (float)nk[c][1];
+	}
+	double o[3], i[3], rgb[3], ratio = 0;
+	sph(0.5, 0.2, o);
+	sph(0.7, 2.9, i);
+	mb_brdf_eval(&b, NULL, o, i, 0, rgb);
+	double h[3] = { o[0] + i[0], o[1] + i[1], o[2] + i[2] }, len = sqrt(dot(h, h));
+	for (int c = 0; c < 3; c++)
+		h[c] /= len;
+	for (int c = 0; c < 3; c++)
+		ratio = fmax(ratio,
+			fabs(rgb[c] / rgb[0] -
+				mb_fresnel_conductor(b.ior[c], b.kappa[c], dot(o, h)) /
+					mb_fresnel_conductor(b.ior[0], b.kappa[0], dot(o, h))));
+	printf("fresnel_channel_ratio_err %.3g\n", ratio);
+	printf("fresnel_is_dielectric %d\n", mb_brdf_is_dielectric(&b));
+	mb_brdf_free(&b);
+}
+
 int
 main(int argc, char **argv)
 {
 	mb_init(argc, argv,
-		"t-brdf sc|ndf|shadow|model|frame|vec|lightset|speed|write FILE [fault]|read FILE");
+		"t-brdf sc|ndf|shadow|model|fresnel|frame|vec|lightset|speed|write FILE "
+		"[fault]|read "
+		"FILE");
 	if (argc < 2)
 		mb_usage();
 	static const struct {
@@ -1043,7 +1128,7 @@ main(int argc, char **argv)
 		void (*run)(void);
 	} plain[] = { { "sc", cmd_sc }, { "ndf", cmd_ndf }, { "shadow", cmd_shadow },
 		{ "model", cmd_model }, { "frame", cmd_frame }, { "vec", cmd_vec },
-		{ "lightset", cmd_lightset }, { "speed", cmd_speed } };
+		{ "lightset", cmd_lightset }, { "speed", cmd_speed }, { "fresnel", cmd_fresnel } };
 	size_t k = 0;
 	while (k < sizeof plain / sizeof *plain && strcmp(argv[1], plain[k].name) != 0)
 		k++;

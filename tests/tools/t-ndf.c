@@ -109,7 +109,7 @@ main(int argc, char **argv)
 				mx = x;
 		}
 		printf("%lld %.6g %.6g %.4f %.4f %.6g %.6g\n", (long long)p, sc > 0 ? dc / sc : 0,
-			sf > 0 ? df / sf : 0, rep.eta, t.eta, mn, mx);
+			sf > 0 ? df / sf : 0, rep.ior[1], t.ior[1], mn, mx);
 		mb_brdf_free(&tb);
 	}
 	mbs_close(rd);

@@ -41,9 +41,10 @@ main(int argc, char **argv)
 				mb_usage_error("'%s': expected 12 numbers", argv[a]);
 		}
 		struct mb_truth t = { { (float)v[0], (float)v[1], (float)v[2] },
-			{ (float)v[3], (float)v[4], (float)v[5] }, (float)v[6],
+			{ (float)v[3], (float)v[4], (float)v[5] }, { 0 }, { 0 },
 			{ (enum mb_ndf_kind)(int)v[7], v[8], v[9], v[10], v[11] }, 0, { 0, 0, 1 },
 			{ 0 }, 0 };
+		mb_truth_set_eta(&t, (float)v[6]);
 		struct mb_brdf b;
 		mb_truth_brdf(&t, res, &b);
 		mb_brdf_put(&b, &f, rec);
