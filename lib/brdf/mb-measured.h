@@ -130,7 +130,8 @@ int mb_measured_sub(const struct mb_measured *m, int ni);
  * horizon).  sub <= 0: mb_measured_sub(m, v->ni); above
  * MB_MEASURED_SUB_MAX it is clamped.  Cost: no^2 ni^2 sub^2 evaluations
  * (about 0.2 us each; alpha 0.05 at the default 8 x 16 grids: 1.3 M, 0.25 s):
- * callers with many texels of few materials compute each material once.  R: a frame (mb-brdf.h), NULL the identity.
+ * callers with many texels of few materials compute each material once.
+ * R: a frame (mb-brdf.h), NULL the identity.
  */
 void mb_measured_vec(const struct mb_brdfvec *v, const struct mb_measured *m, const double *R,
 	int sub, float *out);
