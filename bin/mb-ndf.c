@@ -141,6 +141,10 @@ finish_point(struct ndf *n, unsigned char **recs, int ns, long long point)
 		mb_warn("point %lld left out: %s (residual %.3g)", point, why, info.residual);
 		return;
 	}
+	if (info.albedo_scale < 1)
+		mb_warn("point %lld: directional albedo %.3g at %.0f degrees from the normal, "
+			"specular scaled by %.3g to 1",
+			point, info.albedo, info.albedo_theta, info.albedo_scale);
 	if (n->verbose) {
 		double f0[3], g;
 		for (int c = 0; c < 3; c++)

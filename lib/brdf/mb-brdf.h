@@ -398,6 +398,21 @@ double mb_brdf_projected(const struct mb_brdf *b, const double k[3]);
 void mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3], double ao,
 	double ai, double footprint, double s[3]);
 
+/* ---- albedo.c: energy ---- */
+
+/*
+ * The directional albedo a[c] = integral b_c(o, i) (i.n) dw_i over the
+ * lights, at view o (sample coordinates, frame R or NULL): pi rho_d plus the
+ * specular part integrated over half vectors on an NDF pyramid level at most
+ * 128 cells wide.  Energy conservation wants a <= 1 for every view.
+ */
+void mb_brdf_albedo(const struct mb_brdf *b, const double *R, const double o[3], double a[3]);
+/* The largest albedo of any channel over views at 0 to 87 degrees from the
+ * normal (four azimuths each, for anisotropic lobes); each channel's own
+ * largest into a, and the worst view's angle from the normal (degrees)
+ * into theta. */
+double mb_brdf_albedo_max(const struct mb_brdf *b, double a[3], double *theta);
+
 /* ---- rep-record.c: representatives in mb streams (formats/mbrep.5) ---- */
 
 /* The Fresnel field of a record (representatives and truths alike): ior

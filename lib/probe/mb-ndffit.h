@@ -44,14 +44,17 @@ struct mb_ndffit_slice {
 
 /* What the fit found besides the representative. */
 struct mb_ndffit_info {
-	double residual;    /* sum (rho - model)^2 / sum rho^2 over the samples used */
-	double eta_gain;    /* what the best F gained over the prior's near the lobe */
-	int fresnel_fitted; /* 1: F from the data; 0: the prior (or fixed) */
-	int fresnel_bound;  /* 1: ... at an end of the searched range */
-	double covered;     /* fraction of the NDF's cells the data cover */
-	long samples;       /* samples used */
-	double lobe[3];     /* the fill lobe: GGX ax, ay, angle (radians) */
-	int lobe_kind;      /* MB_NDF_GGX or MB_NDF_BECKMANN */
+	double residual;     /* sum (rho - model)^2 / sum rho^2 over the samples used */
+	double eta_gain;     /* what the best F gained over the prior's near the lobe */
+	int fresnel_fitted;  /* 1: F from the data; 0: the prior (or fixed) */
+	int fresnel_bound;   /* 1: ... at an end of the searched range */
+	double albedo;       /* the fit's largest directional albedo (mb_brdf_albedo_max) */
+	double albedo_theta; /* ... at this view angle, degrees */
+	double albedo_scale; /* < 1: the c_s factor that brought it down to 1 */
+	double covered;      /* fraction of the NDF's cells the data cover */
+	long samples;        /* samples used */
+	double lobe[3];      /* the fill lobe: GGX ax, ay, angle (radians) */
+	int lobe_kind;       /* MB_NDF_GGX or MB_NDF_BECKMANN */
 };
 
 struct mb_ndffit;

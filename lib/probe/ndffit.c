@@ -31,10 +31,12 @@
  * 0.85 at F0 0.36 to 0.99 at 0.98, where the published metals have 0.72 to
  * 1); between, n ramps from the dielectric's index to 1.  s is searched on the
  * samples near the lobe; where the best s does not lower the residual there
- * by eta_gain, the data do not determine F and the prior is used: a
- * lossless microsurface, c_s = pi/4 (the model's single-scattering
- * microfacet surface, mb-brdf.h), i.e. s = 4 mean K / pi, which gives
- * plastics F0 near 0.04 and bright coloured metals their F0.
+ * by eta_gain, the data do not determine F and the prior is used.  A
+ * single-scattering microfacet surface has c_s <= pi/4 (pi/4 when every
+ * facet is a mirror, mb-brdf.h), so F0 >= 4 mean K / pi; the prior is that
+ * least F0 or a dielectric of index 1.5 (F0 0.04, paints, plastics,
+ * lacquers), whichever is larger: bright grey or coloured speculars become
+ * metals of their own F0, dim ones the common dielectric.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -47,6 +49,7 @@
 #include "probe/mb-ndffit.h"
 
 #define F0_LO 0.002       /* the family's levels: a dielectric of index 1.09 */
+#define F0_PRIOR 0.04     /* the prior's least: a dielectric of index 1.5 */
 #define F0_HI 0.98        /* ... to silver's 0.98 */
 #define F0_DIELECTRIC 0.1 /* below: g = 0, a dielectric (index 1.92) */
 #define F0_METAL 0.5      /* above: a metal of n = METAL_N */
@@ -148,6 +151,14 @@ ftab(const struct mb_ndffit *f, int c, double oh)
 	if (k >= FTAB)
 		return f->ft[c][FTAB];
 	return f->ft[c][k] + (x - k) * (f->ft[c][k + 1] - f->ft[c][k]);
+}
+
+/* the prior's level from the specular's mean level at normal incidence:
+ * the common dielectric's, or the least a lossless microsurface allows */
+static double
+prior_level(double level)
+{
+	return fmin(F0_HI, fmax(F0_PRIOR, 4 * level / MB_PI));
 }
 
 /* the family member of level s and colour chi (header comment) into b */
@@ -569,7 +580,7 @@ fit_fill(struct mb_ndffit *f, int first)
 	lobe_set(&q, f->lobe_kind, f->lobe);
 	size_t R2 = (size_t)R * R;
 	for (size_t c = 0; c < R2; c++)
-		f->fill[c] = f->den[c] >= f->o.prior ? 0 : scale * lobe_d(&q, f->cellh + 3 * c);
+		f->fill[c] = scale * lobe_d(&q, f->cellh + 3 * c);
 }
 
 /* ---- the splat ---- */
@@ -623,7 +634,10 @@ splat(struct mb_ndffit *f, const struct point *pt)
 
 /* the table c_s D from num, den and fill (into t): the data where their
  * weight reaches the prior k, the fill making up the weight they lack below
- * it (continuous at den = k) */
+ * it (continuous at den = k).  A cell whose data say D <= 0 (the noise of a
+ * lobe's far tail about zero, or a diffuse term read a little high) takes
+ * the lobe's value instead of 0: the tails stay continuous with the fill
+ * beyond the covered cells, where zeros left holes with sharp edges. */
 static void
 blend(const struct mb_ndffit *f, float *t)
 {
@@ -631,6 +645,8 @@ blend(const struct mb_ndffit *f, float *t)
 	double k = f->o.prior;
 	for (size_t c = 0; c < R2; c++) {
 		double d = f->den[c], x = f->den2[c] > 0 ? f->num[c] / f->den2[c] : 0;
+		if (!(x > 0))
+			x = f->fill[c];
 		double v = d >= k ? x : (d * x + (k - d) * f->fill[c]) / k;
 		t[c] = v > 0 ? (float)v : 0;
 	}
@@ -803,6 +819,73 @@ specular_pass(const struct mb_ndffit *f, const struct point *pt, const struct mb
 	}
 }
 
+/*
+ * rho_d and c_s per channel at once: eq. 19's minimum filter reads a wide
+ * lobe's tails as diffuse (gold GGX 0.2: rho_d 0.03 of nothing), which the
+ * specular's subtraction then turns into negative tails.  With the NDF and
+ * F fixed each channel is rho_c = a + b m_c, least squares in (a, b), a >= 0.
+ * Returns 1 when a channel's diffuse moved by more than 2% of its
+ * specular level or 1e-4 (the caller refits with it), 0 when not.
+ */
+static int
+refit_diffuse(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
+	int C, double *rho_d, const struct mb_brdf *b)
+{
+	double n[3] = { 0 }, sm[3] = { 0 }, smm[3] = { 0 }, sr[3] = { 0 }, srm[3] = { 0 };
+	int moved = 0;
+	FOR_USED_SAMPLES(f, pt, l, lc, y, k)
+	{
+		const float *rho = s[l].rho + (size_t)C * lc->pix[k];
+		for (int c = 0; c < C; c++) {
+			double m = model(f, pt, l, k, b->ndf.lev[0], C == 3 ? c : 3);
+			n[c]++;
+			sm[c] += m;
+			smm[c] += m * m;
+			sr[c] += rho[c];
+			srm[c] += rho[c] * m;
+		}
+	}
+	for (int c = 0; c < C; c++) {
+		double det = n[c] * smm[c] - sm[c] * sm[c], a, bb;
+		if (!(det > 0))
+			continue;
+		a = (smm[c] * sr[c] - sm[c] * srm[c]) / det;
+		bb = (n[c] * srm[c] - sm[c] * sr[c]) / det;
+		if (a < 0 || !(bb > 0)) {
+			a = 0;
+			bb = smm[c] > 0 ? srm[c] / smm[c] : 0;
+		}
+		if (!isfinite(a))
+			continue;
+		if (fabs(a - rho_d[c]) > fmax(1e-4, 0.02 * bb * sm[c] / n[c]))
+			moved = 1;
+		rho_d[c] = a;
+	}
+	return moved;
+}
+
+/* the specular samples' values: each used sample's channel sum less rho_d */
+static void
+specular_values(struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s, int C,
+	const double *rho_d)
+{
+	double rd = 0;
+	for (int c = 0; c < C; c++)
+		rd += rho_d[c];
+	for (int l = 0; l < pt->n; l++) {
+		const struct ledcache *lc = pt->led[l];
+		float *y = f->ys[l];
+		for (int k = 0; k < lc->n; k++) {
+			double v = 0;
+			if (isnan(y[k]))
+				continue;
+			for (int c = 0; c < C; c++)
+				v += s[l].rho[(size_t)C * lc->pix[k] + c];
+			y[k] = (float)(v - rd);
+		}
+	}
+}
+
 /* c_s per channel: least squares of each channel's specular samples
  * against the unit-c_s model of the shared NDF; -1 if there is no model */
 static int
@@ -831,6 +914,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 	double rho_d[3] = { 0, 0, 0 };
 
 	memset(info, 0, sizeof *info);
+	info->albedo_scale = 1;
 	if (n < 1 || n > MB_DEVICE_MAX_LEDS || (C != 1 && C != 3))
 		return "bad slice count or channels";
 	for (int l = 0; l < n; l++)
@@ -929,7 +1013,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 		}
 		for (int c = 0; c < 3; c++)
 			chi[c] = level > 0 ? chi[c] / level : 1;
-		s_prior = fmin(F0_HI, fmax(F0_LO, 4 * level / MB_PI));
+		s_prior = prior_level(level);
 		eta_collect(f, &pt);
 		s_best = eta_search(f, b, chi);
 		c0 = eta_cost(f, b, s_prior, chi);
@@ -956,7 +1040,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 			level = 0;
 			for (int c = 0; c < 3; c++)
 				level += b->c_s[c] * f->ft[c][FTAB] / 3;
-			fresnel_family(b, fmin(F0_HI, fmax(F0_LO, 4 * level / MB_PI)), chi);
+			fresnel_family(b, prior_level(level), chi);
 			ftab_set(f, b);
 			if (!round_(f, &pt, b, 0))
 				return "no specular mass";
@@ -968,6 +1052,33 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 	double r2 = 0;
 	if (fit_cs(f, &pt, s, C, rho_d, b))
 		return "no specular mass";
+	if (refit_diffuse(f, &pt, s, C, rho_d, b)) {
+		specular_values(f, &pt, s, C, rho_d);
+		if (!round_(f, &pt, b, 0) || fit_cs(f, &pt, s, C, rho_d, b))
+			return "no specular mass";
+		for (int c = 0; c < 3; c++)
+			b->rho_d[c] = (float)rho_d[C == 3 ? c : 0];
+	}
+	/* energy: a directional albedo above 1 at some view (a fit's c_s, or
+	 * the fill's tails toward grazing, beyond what the surface can send
+	 * back) is scaled down to 1 in the channels that break it */
+	{
+		double a[3];
+		info->albedo = mb_brdf_albedo_max(b, a, &info->albedo_theta);
+		info->albedo_scale = 1;
+		for (int c = 0; c < 3; c++) {
+			double diffuse = MB_PI * b->rho_d[c], spec = a[c] - diffuse;
+			if (!(a[c] > 1))
+				continue;
+			if (diffuse >= 1) {
+				b->rho_d[c] = (float)(0.999 / MB_PI);
+				diffuse = 0.999;
+			}
+			double k = spec > 0 ? fmax(0, (1 - diffuse) / spec) : 0;
+			b->c_s[c] = (float)(b->c_s[c] * k);
+			info->albedo_scale = fmin(info->albedo_scale, k);
+		}
+	}
 	specular_pass(f, &pt, s, C, b->ndf.lev[0], rho_d, b->c_s, &r2, NULL);
 	info->residual = r2 / total2;
 	long ncov = 0;

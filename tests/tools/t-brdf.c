@@ -433,6 +433,39 @@ cmd_model(void)
 	printf("albedo_normal_a03 %.4g\n", normal_ratio);
 	printf("albedo_normal_a03_relerr %.3g\n", fabs(normal_ratio - ref) / ref);
 	printf("albedo_fresnel_max_over_bound %.4g\n", worst_f);
+	/* mb_brdf_albedo (half-vector cells of a pyramid level) against the
+	 * 800^2 light quadrature, a conductor and a dielectric, rough and
+	 * sharp, normal to grazing views; and a Lambertian's albedo */
+	{
+		static const double al[] = { 0.05, 0.4 };
+		static const float au_n[3] = { 0.109f, 0.292f, 1.473f },
+				   au_k[3] = { 3.529f, 2.391f, 1.770f };
+		double err = 0, lam[3], th;
+		for (size_t q = 0; q < 2; q++)
+			for (int cond = 0; cond < 2; cond++) {
+				struct mb_ndf_param g = { MB_NDF_GGX, al[q], al[q] * 0.5, 0.3, 0 };
+				mb_brdf_analytic(&b, MB_NDF_RES_DEFAULT, &g, zero, one, 1.5);
+				if (cond) {
+					memcpy(b.ior, au_n, sizeof au_n);
+					memcpy(b.kappa, au_k, sizeof au_k);
+				}
+				for (int deg = 0; deg <= 80; deg += 40) {
+					double o[3], a[3];
+					sph(deg * MB_PI / 180, 0.7, o);
+					mb_brdf_albedo(&b, NULL, o, a);
+					double ref = albedo(&b, o);
+					err = fmax(err, fabs(a[1] - ref) / ref);
+				}
+				mb_brdf_free(&b);
+			}
+		printf("albedo_cells_vs_quadrature_relerr %.3g\n", err);
+		static const float grey[3] = { 0.2f, 0.25f, 0.3f };
+		struct mb_ndf_param g = { MB_NDF_GGX, 0.3, 0.3, 0, 0 };
+		mb_brdf_analytic(&b, 64, &g, grey, zero, 1.5);
+		mb_brdf_albedo_max(&b, lam, &th);
+		printf("albedo_lambert_err %.3g\n", fabs(lam[2] - MB_PI * 0.3f));
+		mb_brdf_free(&b);
+	}
 }
 
 static void
