@@ -7,8 +7,9 @@
  * and representatives to uniform space; transport.c carries rectified keys
  * to the common view o* (mb-proj -C); match.c loads matching tables;
  * the knn files find each key's neighbours; lle.c weighs them; svbrdf.c
- * reads the reconstructed SVBRDF back.  Records flow through these, tables
- * are held whole: memory is bounded by the tables, never by the texels.
+ * reads the reconstructed SVBRDF back; resid.c measures it against its
+ * keys.  Records flow through these, tables are held whole: memory is
+ * bounded by the tables, never by the texels.
  */
 #ifndef MB_BOOT_H
 #define MB_BOOT_H
@@ -18,5 +19,6 @@
 #include "boot/mb-match.h"
 #include "boot/mb-svbrdf.h"
 #include "boot/mb-knn.h"
+#include "boot/mb-resid.h"
 
 #endif
