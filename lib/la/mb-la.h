@@ -45,6 +45,15 @@ size_t mb_nnls_work_size(int m, int n);
 int
 mb_nnls(int m, int n, const double *a, const double *b, double *x, int sum_to_one, double *work);
 
+/* Solves min x^T G x - 2 c^T x subject to x >= 0 (Lawson-Hanson active set
+ * on the normal equations: G = A^T A, c = A^T b give min ||A x - b||^2), G
+ * n x n symmetric positive semi-definite, row-major (nnls-gram.c).  Returns
+ * 0, or -1 if it did not converge within 3n + 30 outer iterations or G or c
+ * holds a NaN or infinity.  work: NULL, or scratch of
+ * mb_nnls_gram_work_size(n) doubles. */
+size_t mb_nnls_gram_work_size(int n);
+int mb_nnls_gram(int n, const double *g, const double *c, double *x, double *work);
+
 /* Sets the number of threads OpenBLAS may use (1 keeps results independent of
  * the machine's core count where a tool needs that). */
 void mb_blas_threads(int n);
