@@ -20,9 +20,9 @@
 #include "la/mb-la.h"
 
 static const char usage[] =
-	"mb-eval [-O] [-n samples] [-s seed] [-m errmap.exr] [-b no,ni] [-R truth_res] [-j "
-	"threads] "
-	"truth.mbs svbrdf.mbs [svbrdf.mbs ...] reps.mbs | mb-eval -i render.exr reference.exr";
+	"mb-eval [-O] [-n samples] [-s seed] [-m errmap.exr] [-b no,ni] [-R truth_res] "
+	"[-j threads] truth.mbs svbrdf.mbs [svbrdf.mbs ...] reps.mbs | mb-eval -i render.exr "
+	"reference.exr";
 
 #define MAX_RECON 64 /* reconstructions measured against one truth pass */
 

@@ -14,6 +14,10 @@
 # script took 71 minutes (4240 s, 154% CPU) on this 2-core machine on
 # 2026-12-17, about 33 of them the default material and 8 to 10 each of the
 # others; a few minutes of tests ran beside it.
+# Besides the errors over the whole hemisphere (mb-eval(1)): the error
+# within 70 degrees (brdf_rel_l2_70_N*), the grazing ratio
+# (grazing_ratio_median_N*, grazing_ratio_p95_N*) and the oracle floor
+# (oracle_brdf_rel_l2_N50, oracle_brdf_rel_l2_70_N50).
 # MB_VALIDATE_SIZE, MB_VALIDATE_OTHER_SIZE (texels a side), MB_VALIDATE_SETS,
 # MB_VALIDATE_OTHER_SETS, MB_VALIDATE_MATERIALS and MB_VALIDATE_SAMPLES
 # change that; MB_VALIDATE_METHOD, MB_VALIDATE_K and MB_VALIDATE_LLE_OPTS
@@ -113,15 +117,32 @@ for m in $materials; do
 	done
 	mb-eval -n "$samples" "$mat/truth.mbs" $list "$mat/reps.mbs" >"$mat/eval.txt"
 
-	# collect: eval suffix _i belongs to the i-th name
+	# collect: eval suffix _i belongs to the i-th name; columns: name, then
+	# the figures of $cols (mb-eval(1))
+	cols="brdf_rel_l2 brdf_rel_l2_70 grazing_ratio_median grazing_ratio_p95 oracle_brdf_rel_l2 oracle_brdf_rel_l2_70"
 	i=1
 	for name in $names; do
-		echo "$name $(fig brdf_rel_l2_$i "$mat/eval.txt")"
+		line=$name
+		for c in $cols; do line="$line $(fig ${c}_$i "$mat/eval.txt")"; done
+		echo "$line"
 		i=$((i + 1))
 	done >"$mat/errors.txt"
 	for n in $Ns; do
 		echo "brdf_rel_l2_N$n$sfx $(grep "^N${n}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean)"
 	done
+	# the same within 70 degrees, the grazing ratio (reconstructed over true
+	# reflectance beyond 70 degrees; its median and p95 over texels, each the
+	# mean over the light sets), and the oracle floor: the best non-negative
+	# combination of the representatives fitted to the truth, the same for
+	# every N (the representatives do not change)
+	for n in $Ns; do
+		grep "^N${n}_s" "$mat/errors.txt" >"$mat/def_N$n.txt"
+		echo "brdf_rel_l2_70_N$n$sfx $(awk '{ print $3 }' "$mat/def_N$n.txt" | mean)"
+		echo "grazing_ratio_median_N$n$sfx $(awk '{ print $4 }' "$mat/def_N$n.txt" | mean)"
+		echo "grazing_ratio_p95_N$n$sfx $(awk '{ print $5 }' "$mat/def_N$n.txt" | mean)"
+	done
+	echo "oracle_brdf_rel_l2_N50$sfx $(awk '{ print $6 }' "$mat/def_N50.txt" | mean)"
+	echo "oracle_brdf_rel_l2_70_N50$sfx $(awk '{ print $7 }' "$mat/def_N50.txt" | mean)"
 	for v in $variants; do
 		name=${v%%:*}
 		grep "^${name}_s" "$mat/errors.txt" | awk '{ print $2 }' | mean >"$mat/$name.mean"

@@ -15,6 +15,12 @@
 #                                    angle(o, h) within what was measured
 #   ndf_brdf_rel_l2_median_full, _max_full   over the whole hemisphere
 #   ndf_brdf_rel_l2_NAME             per material, covered directions
+#   ndf_brdf_rel_l2_median_70, _max_70       over the elements whose view and
+#                                    light are both within 70 degrees of the
+#                                    normal (mb-eval(1), brdf_rel_l2_70)
+#   ndf_grazing_ratio_median, _p95   reconstructed over true reflectance
+#                                    beyond 70 degrees, over the points
+#                                    (mb-eval(1), grazing_ratio)
 #   ndf_ior_err                      median |eta fitted - eta true|
 #   ndf_ior_err_determined           the same over the points whose eta the
 #                                    data determined
@@ -65,6 +71,24 @@ echo "ndf_brdf_rel_l2_median $(med cov.txt)"
 echo "ndf_brdf_rel_l2_max $(tail -1 cov.txt)"
 echo "ndf_brdf_rel_l2_median_full $(med full.txt)"
 echo "ndf_brdf_rel_l2_max_full $(tail -1 full.txt)"
+# mb-eval on the fitted points: a truth of those texels in the order of
+# reps.mbs, each weighting its own representative by 1 (no oracle: across
+# materials it would mean nothing here)
+mb-cat -t -f point reps.mbs | sed '1,/^$/d' >points.txt
+awk 'NR == FNR { p[n++] = $1; next }
+	!body { if ($0 == "") { body = 1; print "WIDTH=" n; print "COUNT=" n; print ""; next }
+		if ($0 !~ /^(WIDTH|COUNT)=/) print; next }
+	{ rec[k++] = $0 }
+	END { for (i = 0; i < n; i++) print rec[p[i]] }' points.txt truth.txt | mb-cat -T >fit-truth.mbs
+awk 'END { print "#?MBS-TEXT 1"; print "NREPS=" NR; print "WIDTH=" NR; print "HEIGHT=1"
+	print "FIELD=rep i32[1]"; print "FIELD=w f32[1]"; print ""
+	for (i = 0; i < NR; i++) print i, 1 }' points.txt | mb-cat -T >fit-svbrdf.mbs
+mb-eval -O -n 0 fit-truth.mbs fit-svbrdf.mbs reps.mbs >eval.txt
+awk '$1 ~ /^brdf_rel_l2_70_mat/ { print $2 }' eval.txt | sort -g >in70.txt
+echo "ndf_brdf_rel_l2_median_70 $(med in70.txt)"
+echo "ndf_brdf_rel_l2_max_70 $(tail -1 in70.txt)"
+echo "ndf_grazing_ratio_median $(awk '$1 == "grazing_ratio_median" { print $2 }' eval.txt)"
+echo "ndf_grazing_ratio_p95 $(awk '$1 == "grazing_ratio_p95" { print $2 }' eval.txt)"
 awk -v names="$names" 'BEGIN { split(names, n, " ") } { print "ndf_brdf_rel_l2_" n[$1 + 1], $2 }' err.txt
 awk '{ d = $4 - $5; print (d < 0 ? -d : d) }' err.txt | sort -g >ior.txt
 echo "ndf_ior_err $(med ior.txt)"
