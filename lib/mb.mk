@@ -320,11 +320,12 @@ render/truth.exr: $(C)/truth.mbs .mb/RENDER
 
 # the figures on 4096 sampled texels (mb-eval's default); the map of every
 # texel's error on the coarser BRDF vector ERRMAP_BV (views, lights per
-# side), a quarter of the cost of the full one per texel
+# side), a quarter of the cost of the full one per texel, without the
+# oracle floor (eval.txt has it)
 eval.txt: $(C)/truth.mbs svbrdf/svbrdf.mbs
 	$(mb_)mb-eval $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >$@.tmp && mv $@.tmp $@
 error.exr: $(C)/truth.mbs svbrdf/svbrdf.mbs .mb/ERRMAP_BV
-	$(mb_)mb-eval -b $(ERRMAP_BV) -m $@ $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >/dev/null
+	$(mb_)mb-eval -O -b $(ERRMAP_BV) -m $@ $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >/dev/null
 
 render.txt: render/reconstruction.exr render/truth.exr
 	$(mb_)mb-eval -i render/reconstruction.exr render/truth.exr >$@.tmp && mv $@.tmp $@
