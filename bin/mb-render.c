@@ -259,18 +259,25 @@ make_light(struct light_set *L, const struct options *o)
 		env_light(L, o);
 }
 
-/* Radiance of one BRDF toward o; scratch holds 3 n floats. */
+/* Radiance toward o of the BRDF values in scratch (3 n floats). */
 static void
-shade(const struct light_set *L, const struct mb_brdf *b, const double *R, const double o[3],
-	float *scratch, float rgb[3])
+shade_values(const struct light_set *L, const float *scratch, float rgb[3])
 {
 	double s[3] = { 0, 0, 0 };
-	mb_brdf_eval_lights(b, R, o, L->n, L->dirs, L->footprint, scratch);
 	for (size_t k = 0; k < L->n; k++)
 		for (int c = 0; c < 3; c++)
 			s[c] += (double)scratch[3 * k + c] * L->wgt[3 * k + c];
 	for (int c = 0; c < 3; c++)
 		rgb[c] = (float)s[c];
+}
+
+/* Radiance of one BRDF toward o; scratch holds 3 n floats. */
+static void
+shade(const struct light_set *L, const struct mb_brdf *b, const double *R, const double o[3],
+	float *scratch, float rgb[3])
+{
+	mb_brdf_eval_lights(b, R, o, L->n, L->dirs, L->footprint, scratch);
+	shade_values(L, scratch, rgb);
 }
 
 /* ---- texel sources: one row of radiance at a time ---- */
@@ -292,6 +299,7 @@ struct source {
 	struct mb_truth_fields tf;
 	int truth_res;
 	struct mb_truth *row_truth;
+	struct mb_truth_lib *lib; /* its measured tables */
 	/* framed slots (enlarged references): each texel shades its own
 	 * (representative, frame) pairs, from bases prepared once */
 	struct mb_brdf *base;
@@ -320,10 +328,11 @@ truth_texel(void *arg, int x, void *scratch)
 {
 	const struct row_job *j = arg;
 	const struct source *s = j->s;
-	struct mb_brdf b;
-	mb_truth_brdf(&s->row_truth[x], s->truth_res, &b);
-	shade(s->L, &b, mb_truth_frame(&s->row_truth[x]), s->o, scratch, j->row + 3 * x);
-	mb_brdf_free(&b);
+	struct mb_truth_model b;
+	mb_truth_prepare(&b, &s->row_truth[x], s->lib, s->truth_res);
+	mb_truth_eval_lights(&b, s->o, s->L->n, s->L->dirs, s->L->footprint, scratch);
+	shade_values(s->L, scratch, j->row + 3 * x);
+	mb_truth_model_free(&b);
 }
 
 /* b_x = sum_s w[s] b_rep[s] seen through frame s: shaded slot by slot and
@@ -409,6 +418,8 @@ open_source(struct source *s, const struct options *o, struct mb_reps *reps)
 		mb_truth_find_fields(&s->tf, &s->r->hdr, s->r->name);
 		s->truth_res = o->truth_res ? o->truth_res : mb_truth_res(&s->r->hdr, s->r->name);
 		s->row_truth = mb_mallocarray((size_t)s->width, sizeof *s->row_truth);
+		if (s->tf.nmeasured)
+			s->lib = mb_truth_lib_open(&s->r->hdr, s->r->name);
 		return;
 	}
 	mb_svbrdf_find_fields(&s->sf, &s->r->hdr, s->r->name);
@@ -527,6 +538,7 @@ render(const struct options *o)
 	free(s.w);
 	free(s.vec);
 	free(s.row_truth);
+	mb_truth_lib_free(s.lib);
 	if (s.base) {
 		for (size_t i = 0; i < s.nreps; i++)
 			mb_brdf_free(&s.base[i]);

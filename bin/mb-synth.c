@@ -20,7 +20,7 @@ static const char usage[] =
 	"mb-synth [-V] [-m material] [-s seed] [-W width] [-H height] [-M reps] "
 	"[-N lights] [-r ndf_res] [-T truth_res] [-l light_res] [-d radius] "
 	"[-e envmap] [-E scale] [-v degrees] [-n sigma] [-j threads] "
-	"[-w outputs] -o dir | -m list";
+	"[-w outputs] [-F measured.binary ...] -o dir | -m list";
 
 enum { OUT_TRUTH, OUT_REPS, OUT_LIGHTS, OUT_KEYS, NOUT };
 static const char *const out_names[NOUT] = { "truth", "reps", "lights", "keys" };
@@ -32,6 +32,8 @@ struct options {
 	double disk_radius, env_scale, view_deg, noise;
 	int want[NOUT];
 	int verbose;
+	int nmeasured; /* -F */
+	const char *measured[MB_TRUTH_MEASURED_MAX];
 };
 
 /* ---- output ---- */
@@ -101,7 +103,20 @@ write_truth(const struct options *o, const struct mb_sim_sample *s)
 	h.width = s->width;
 	h.height = s->height;
 	h.count = (int64_t)s->width * s->height;
-	mb_truth_add_fields(&h);
+	/* the measured tables, as absolute paths: the truth's readers resolve
+	 * a relative one from the truth's own directory */
+	for (int k = 0; k < mb_truth_lib_count(s->lib); k++) {
+		char key[32], *abs = realpath(mb_truth_lib_path(s->lib, k), NULL);
+		if (!abs)
+			mb_die("%s:", mb_truth_lib_path(s->lib, k));
+		snprintf(key, sizeof key, "MEASURED_%d", k);
+		mbs_set(&h, key, "%s", abs);
+		free(abs);
+	}
+	if (s->kinds) /* version 2 only where needed: microfacet truths keep their bytes */
+		mb_truth_add_kind_fields(&h);
+	else
+		mb_truth_add_fields(&h);
 	mb_truth_find_fields(&t.f, &h, "truth");
 	write_records(o, OUT_TRUTH, &h, truth_fill, &t);
 }
@@ -271,8 +286,13 @@ parse_options(int argc, char **argv, struct options *o)
 		.view_deg = 45 };
 	for (int k = 0; k < NOUT; k++)
 		o->want[k] = 1;
-	while ((c = getopt(argc, argv, "Vm:s:W:H:M:N:r:T:l:d:e:E:v:n:j:w:o:")) != -1) {
+	while ((c = getopt(argc, argv, "Vm:s:W:H:M:N:r:T:l:d:e:E:v:n:j:w:o:F:")) != -1) {
 		switch (c) {
+		case 'F':
+			if (o->nmeasured == MB_TRUTH_MEASURED_MAX)
+				mb_usage_error("-F: more than %d tables", MB_TRUTH_MEASURED_MAX);
+			o->measured[o->nmeasured++] = optarg;
+			break;
 		case 'V': o->verbose = 1; break;
 		case 'm': o->material = optarg; break;
 		case 's': o->seed = (uint64_t)mb_opt_int(optarg, 0, INT64_MAX, "-s"); break;
@@ -297,8 +317,12 @@ parse_options(int argc, char **argv, struct options *o)
 	mb_no_operands(argc, argv);
 	if (strcmp(o->material, "list") == 0)
 		return;
-	if (!mb_sim_material_find(o->material))
+	const struct mb_sim_material *m = mb_sim_material_find(o->material);
+	if (!m)
 		mb_usage_error("-m: unknown material '%s' (-m list shows them)", o->material);
+	if (o->nmeasured < m->measured)
+		mb_usage_error("-m %s: needs %d measured table%s (-F file)", o->material,
+			m->measured, m->measured == 1 ? "" : "s");
 	if (!o->dir)
 		mb_usage_error("no output directory (-o)");
 	for (int k = 0; k < NOUT; k++)
@@ -336,8 +360,13 @@ synth(const struct options *o)
 			&(struct mb_sim_light_opts){ o->light_res, o->nlights, o->view_deg,
 				o->disk_radius, o->envmap, o->env_scale },
 			mb_sim_hash3(seed, 3, 0));
-	mb_sim_sample_make(&s, mb_sim_material_find(o->material), mb_sim_hash3(seed, 1, 0),
-		o->width, o->height);
+	mb_sim_sample_make(&s, mb_sim_material_find(o->material),
+		o->nmeasured ? mb_truth_lib_new(o->nmeasured, o->measured) : NULL,
+		mb_sim_hash3(seed, 1, 0), o->width, o->height);
+	if (o->want[OUT_REPS] && s.kinds)
+		mb_die("-m %s: texels outside mb's model have no exact representative; "
+		       "leave reps out of -w (take them from mb-synth probe)",
+			o->material);
 	if (o->want[OUT_TRUTH])
 		write_truth(o, &s);
 	if (o->want[OUT_REPS])
@@ -348,7 +377,7 @@ synth(const struct options *o)
 		write_keys(o, &s, &L, mb_sim_hash3(seed, 4, 0));
 	if (lights)
 		mb_sim_lights_free(&L);
-	free(s.texel);
+	mb_sim_sample_free(&s);
 }
 
 int

@@ -9,4 +9,12 @@
  * light sets also take as the fixed basis of a normal (frame.c) */
 void mb_frame_min_rotation(double m[9], const double n[3]);
 
+/* truth-lib.c, for truth-model.c: table k of a set, and its BRDF vector on
+ * v's grid for a flat texel (computed on first use, then shared; the set
+ * keeps it) */
+struct mb_truth_lib;
+struct mb_brdfvec;
+const struct mb_measured *mb_truth_lib_table(const struct mb_truth_lib *lib, int k);
+const float *mb_truth_lib_vec(struct mb_truth_lib *lib, int k, const struct mb_brdfvec *v);
+
 #endif

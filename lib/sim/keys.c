@@ -58,11 +58,10 @@ keys_block(void *arg, int block, void *scr)
 		return;
 	nt = k->count - t0 < KEY_BLOCK ? k->count - t0 : KEY_BLOCK;
 	for (size_t t = 0; t < nt; t++) {
-		struct mb_brdf b;
-		mb_truth_brdf(&k->s->texel[k->first + t0 + t], k->truth_res, &b);
-		mb_brdf_eval_lights(&b, mb_truth_frame(&k->s->texel[k->first + t0 + t]), L->view,
-			cells, L->dirs, footprint, s->rgb);
-		mb_brdf_free(&b);
+		struct mb_truth_model b;
+		mb_truth_prepare(&b, &k->s->texel[k->first + t0 + t], k->s->lib, k->truth_res);
+		mb_truth_eval_lights(&b, L->view, cells, L->dirs, footprint, s->rgb);
+		mb_truth_model_free(&b);
 		for (int c = 0; c < 3; c++) {
 			float *dst = s->slice + ((size_t)c * KEY_BLOCK + t) * cells;
 			for (size_t q = 0; q < cells; q++)

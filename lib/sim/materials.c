@@ -260,19 +260,219 @@ mat_bumpy(uint64_t seed, double x, double y, struct mb_truth *t)
 	mb_truth_set_normal(t, nrm);
 }
 
+/*
+ * Materials outside mb's model (issue 15): conductors with published complex
+ * indices, and truth kinds the representative model cannot represent
+ * exactly (mb-truth.h, formats/mbtruth.5, KINDS).  Their truths are for
+ * measuring model mismatch; they have no exact representatives (mb-synth
+ * -w without reps; take representatives from mb-synth probe).
+ */
+
+/*
+ * Complex indices n + ik at about 650, 550 and 450 nm (R, G, B), read from
+ * the refractiveindex.info database (CC0): aluminium Rakic 1995 (Appl. Opt.
+ * 34, 4755), interpolated between its nodes; gold, copper and silver Babar &
+ * Weaver 2015 (Appl. Opt. 54, 477); chromium and nickel Johnson & Christy
+ * 1974 (Phys. Rev. B 9, 5056), the nodes at 659, 549 and 451 nm.
+ */
+struct conductor {
+	float n[3], k[3];
+};
+static const struct conductor aluminium = { { 1.56f, 1.02f, 0.63f }, { 7.71f, 6.63f, 5.45f } };
+static const struct conductor gold = { { 0.109f, 0.29f, 1.47f }, { 3.529f, 2.39f, 1.77f } };
+static const struct conductor copper = { { 0.088f, 0.77f, 1.16f }, { 3.76f, 2.41f, 2.33f } };
+static const struct conductor silver = { { 0.050f, 0.051f, 0.052f }, { 4.43f, 3.58f, 2.68f } };
+static const struct conductor chromium = { { 3.09f, 3.18f, 2.33f }, { 3.34f, 3.33f, 3.14f } };
+static const struct conductor nickel = { { 1.99f, 1.92f, 1.73f }, { 4.26f, 3.61f, 2.95f } };
+
+/* a bare metal: no diffuse, c_s = pi/4 (a lossless microsurface), GGX */
+static void
+set_conductor(struct mb_truth *t, const struct conductor *m, double alpha)
+{
+	memcpy(t->ior, m->n, sizeof t->ior);
+	memcpy(t->kappa, m->k, sizeof t->kappa);
+	set_rgb(t->rho_d, 0, 0, 0);
+	set_rgb(t->c_s, MB_PI / 4, MB_PI / 4, MB_PI / 4);
+	set_ggx(&t->ndf, alpha, alpha, 0);
+	t->kind = MB_TRUTH_MICROFACET;
+}
+
+/* polished to rough across the sample */
+static double
+metal_roughness(uint64_t seed, double x, double y)
+{
+	return loglerp(0.04, 0.25, 0.6 * x + 0.4 * mb_sim_fbm(seed + 91, 3 * x, 3 * y, 3));
+}
+
+#define CONDUCTOR_MATERIAL(fn, metal)                                         \
+	static void fn(uint64_t seed, double x, double y, struct mb_truth *t) \
+	{                                                                     \
+		set_conductor(t, &metal, metal_roughness(seed, x, y));        \
+		t->material = 0;                                              \
+	}
+CONDUCTOR_MATERIAL(mat_aluminium, aluminium)
+CONDUCTOR_MATERIAL(mat_gold, gold)
+CONDUCTOR_MATERIAL(mat_copper, copper)
+CONDUCTOR_MATERIAL(mat_silver, silver)
+CONDUCTOR_MATERIAL(mat_chromium, chromium)
+CONDUCTOR_MATERIAL(mat_nickel, nickel)
+
+static void
+set_kind(struct mb_truth *t, int kind, const double *p, int np)
+{
+	t->kind = kind;
+	memset(t->param, 0, sizeof t->param);
+	for (int k = 0; k < np; k++)
+		t->param[k] = (float)p[k];
+}
+
+/* metallic paint: a sharp clear coat over a rough, tinted metallic base */
+static void
+carpaint(struct mb_truth *t, double n, double coat)
+{
+	double p[3] = { coat, 0.02, 1.5 };
+	set_conductor(t, &copper, lerp(0.2, 0.35, n));
+	set_rgb(t->c_s, lerp(0.35, 0.5, n), 0.3, 0.25);
+	set_rgb(t->rho_d, 0.04 / MB_PI, 0.01 / MB_PI, 0.01 / MB_PI);
+	set_kind(t, MB_TRUTH_CLEARCOAT, p, 3);
+}
+
+/* phenolic: a glossy coat over a brown diffuse body */
+static void
+phenolic(struct mb_truth *t, double n)
+{
+	double p[3] = { 1, lerp(0.04, 0.08, n), 1.55 };
+	set_ggx(&t->ndf, 0.4, 0.4, 0);
+	mb_truth_set_eta(t, 1.5f);
+	set_rgb(t->rho_d, lerp(0.35, 0.5, n) / MB_PI, 0.12 / MB_PI, 0.06 / MB_PI);
+	set_rgb(t->c_s, 0, 0, 0);
+	set_kind(t, MB_TRUTH_CLEARCOAT, p, 3);
+}
+
+/* plaster: rough diffuse, no specular */
+static void
+plaster(struct mb_truth *t, double n)
+{
+	double p[1] = { lerp(0.25, 0.6, n) };
+	set_ggx(&t->ndf, 0.5, 0.5, 0);
+	mb_truth_set_eta(t, 1.5f);
+	set_rgb(t->rho_d, 0.75 / MB_PI, 0.72 / MB_PI, 0.65 / MB_PI);
+	set_rgb(t->c_s, 0, 0, 0);
+	set_kind(t, MB_TRUTH_OREN_NAYAR, p, 1);
+}
+
+/* velvet: a red sheen toward grazing and retro-reflection over a dark diffuse */
+static void
+velvet(struct mb_truth *t, double n)
+{
+	double p[6] = { 0.8, lerp(0.1, 0.25, n), 0.15, lerp(0.3, 0.5, n), 0.15, 8 };
+	set_ggx(&t->ndf, 0.5, 0.5, 0);
+	mb_truth_set_eta(t, 1.5f);
+	set_rgb(t->rho_d, 0.25 / MB_PI, lerp(0.03, 0.08, n) / MB_PI, 0.05 / MB_PI);
+	set_rgb(t->c_s, 0, 0, 0);
+	set_kind(t, MB_TRUTH_FABRIC, p, 6);
+}
+
+static void
+mat_carpaint(uint64_t seed, double x, double y, struct mb_truth *t)
+{
+	carpaint(t, mb_sim_fbm(seed + 101, 3 * x, 3 * y, 3), 1);
+	t->material = 0;
+}
+
+static void
+mat_phenolic(uint64_t seed, double x, double y, struct mb_truth *t)
+{
+	phenolic(t, mb_sim_fbm(seed + 102, 3 * x, 3 * y, 3));
+	t->material = 0;
+}
+
+static void
+mat_plaster(uint64_t seed, double x, double y, struct mb_truth *t)
+{
+	plaster(t, mb_sim_fbm(seed + 103, 3 * x, 3 * y, 3));
+	t->material = 0;
+}
+
+static void
+mat_velvet(uint64_t seed, double x, double y, struct mb_truth *t)
+{
+	velvet(t, mb_sim_fbm(seed + 104, 3 * x, 3 * y, 3));
+	t->material = 0;
+}
+
+/* the table of mb-synth -F 0, as it is (base all zero) */
+static void
+mat_measured(uint64_t seed, double x, double y, struct mb_truth *t)
+{
+	double p[1] = { 0 };
+	(void)seed, (void)x, (void)y;
+	set_ggx(&t->ndf, 0.5, 0.5, 0);
+	mb_truth_set_eta(t, 1.5f);
+	set_rgb(t->rho_d, 0, 0, 0);
+	set_rgb(t->c_s, 0, 0, 0);
+	set_kind(t, MB_TRUTH_MEASURED, p, 1);
+	t->material = 0;
+}
+
+/*
+ * The out-of-model blend for the whole bootstrap: metallic paint whose coat
+ * fades out toward the left (a gradient from clear-coated to bare tinted
+ * metal), phenolic, velvet and plaster in warped Voronoi regions with sharp
+ * edges, and a band of bare gold across them all.
+ */
+static void
+mat_oom(uint64_t seed, double x, double y, struct mb_truth *t)
+{
+	double n = mb_sim_fbm(seed + 111, 3 * x, 3 * y, 3);
+	double warp = 0.12 * (mb_sim_value_noise(seed + 112, 5 * x, 5 * y) - 0.5);
+	int cls = (int)(mb_sim_voronoi(seed + 113, 3 * x + warp, 3 * y - warp) % 4);
+
+	if (fabs(y - 0.6 * x - 0.25 + 0.04 * sin(11 * x)) < 0.05)
+		cls = 4;
+	switch (cls) {
+	case 0: carpaint(t, n, fmin(1, 0.2 + 1.2 * x)); break;
+	case 1: phenolic(t, n); break;
+	case 2: velvet(t, n); break;
+	case 3: plaster(t, n); break;
+	default: set_conductor(t, &gold, lerp(0.05, 0.15, n)); break;
+	}
+	t->material = cls;
+}
+
 const struct mb_sim_material mb_sim_materials[] = {
 	{ "default", mat_default,
 		"near-mirror lacquer, swirling brushed metal, a continuous "
 		"roughness/albedo family and a blend, in Voronoi regions",
-		0 },
-	{ "swirl", mat_swirl, "one anisotropic brushed metal whose grain swirls (a pan)", 0 },
-	{ "paper", mat_paper, "glossy paper: paper, two inks and gold foil, sharp edges", 0 },
-	{ "satin", mat_satin, "two-lobe satin NDF woven in two orientations", 0 },
-	{ "smooth", mat_smooth, "isotropic, roughness and albedo varying continuously", 0 },
-	{ "lambert", mat_lambert, "pure diffuse, albedo varying continuously (for tests)", 0 },
+		0, 0 },
+	{ "swirl", mat_swirl, "one anisotropic brushed metal whose grain swirls (a pan)", 0, 0 },
+	{ "paper", mat_paper, "glossy paper: paper, two inks and gold foil, sharp edges", 0, 0 },
+	{ "satin", mat_satin, "two-lobe satin NDF woven in two orientations", 0, 0 },
+	{ "smooth", mat_smooth, "isotropic, roughness and albedo varying continuously", 0, 0 },
+	{ "lambert", mat_lambert, "pure diffuse, albedo varying continuously (for tests)", 0, 0 },
 	{ "brushed", mat_brushed, "brushed pan: anisotropic metal, tangent swirling (enlarge -t)",
-		1 },
-	{ "bumpy", mat_bumpy, "wrinkled glossy paper: normals of a height field (enlarge -n)", 1 },
+		1, 0 },
+	{ "bumpy", mat_bumpy, "wrinkled glossy paper: normals of a height field (enlarge -n)", 1,
+		0 },
+	{ "aluminium", mat_aluminium, "bare aluminium (Rakic 1995), polished to rough", 0, 0 },
+	{ "gold", mat_gold, "bare gold (Babar & Weaver 2015), polished to rough", 0, 0 },
+	{ "copper", mat_copper, "bare copper (Babar & Weaver 2015), polished to rough", 0, 0 },
+	{ "silver", mat_silver, "bare silver (Babar & Weaver 2015), polished to rough", 0, 0 },
+	{ "chromium", mat_chromium, "bare chromium (Johnson & Christy 1974), polished to rough", 0,
+		0 },
+	{ "nickel", mat_nickel, "bare nickel (Johnson & Christy 1974), polished to rough", 0, 0 },
+	{ "carpaint", mat_carpaint, "clear coat over a tinted metallic base (clearcoat kind)", 0,
+		0 },
+	{ "phenolic", mat_phenolic, "clear coat over a brown diffuse body (clearcoat kind)", 0, 0 },
+	{ "plaster", mat_plaster, "rough diffuse, Oren-Nayar sigma 0.25-0.6 (oren-nayar kind)", 0,
+		0 },
+	{ "velvet", mat_velvet, "red sheen and retro-reflection over a diffuse (fabric kind)", 0,
+		0 },
+	{ "measured", mat_measured, "the measured table of -F (measured kind)", 0, 1 },
+	{ "oom", mat_oom,
+		"out of the model: metallic paint (coat fading), phenolic, velvet, plaster "
+		"and a gold band, sharp edges",
+		0, 0 },
 };
 const int mb_sim_nmaterials = sizeof mb_sim_materials / sizeof mb_sim_materials[0];
 

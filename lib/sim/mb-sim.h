@@ -40,6 +40,8 @@
 
 struct mb_brdf;
 struct mb_brdf_fields;
+struct mb_truth_lib;
+struct mb_truth_model;
 struct mb_device;
 struct mb_framestream;
 struct mb_rng;
@@ -95,6 +97,7 @@ struct mb_sim_material {
 	/* 1: a spatially varying frame (sec. 3.4); representatives are written
 	 * in the texel's local frame (lobe angle 0, normal +z) */
 	int local;
+	int measured; /* measured tables it uses (mb-synth -F), table k at param 0 = k */
 };
 extern const struct mb_sim_material mb_sim_materials[];
 extern const int mb_sim_nmaterials;
@@ -105,15 +108,20 @@ const struct mb_sim_material *mb_sim_material_find(const char *name);
 
 struct mb_sim_sample {
 	int width, height;
-	struct mb_truth *texel; /* width * height, values as stored (f32) */
+	struct mb_truth *texel;   /* width * height, values as stored (f32) */
+	int kinds;                /* 1: some texel is not microfacet (mbtruth.5 version 2) */
+	struct mb_truth_lib *lib; /* the measured tables texels name (NULL: none) */
 };
-/* The material at every texel centre, each rounded through a truth record. */
-void mb_sim_sample_make(struct mb_sim_sample *s, const struct mb_sim_material *m, uint64_t seed,
-	int width, int height);
-/* The texels of a truth.mbs (formats/mbtruth.5), and a copy of its header in
- * *hdr (initialised here); returns its TRUTH_RES.  Dies "path: ..." on a
- * stream that is not a whole spatial truth. */
+/* The material at every texel centre, each rounded through a truth record;
+ * lib: the measured tables the material may use (NULL: none), kept by s. */
+void mb_sim_sample_make(struct mb_sim_sample *s, const struct mb_sim_material *m,
+	struct mb_truth_lib *lib, uint64_t seed, int width, int height);
+/* The texels of a truth.mbs (formats/mbtruth.5) and its measured tables,
+ * and a copy of its header in *hdr (initialised here); returns its
+ * TRUTH_RES.  Dies "path: ..." on a stream that is not a whole spatial
+ * truth. */
 int mb_sim_sample_load(struct mb_sim_sample *s, const char *path, struct mbs_header *hdr);
+void mb_sim_sample_free(struct mb_sim_sample *s);
 
 /* ---- lights.c ---- */
 
@@ -178,7 +186,9 @@ void mb_sim_keys_free(struct mb_sim_keys *k);
 
 /* m representative records (malloc'd, m x record_size, layout f) of m
  * distinct texels drawn with seed (m <= texels), tabulated at ndf_res;
- * local: in the texel's own frame. */
+ * local: in the texel's own frame.  Only microfacet texels have exact
+ * representatives: dies "texel x,y: truth kind K has no representative" on
+ * a drawn texel of another kind. */
 unsigned char *mb_sim_reps(const struct mb_sim_sample *s, size_t m, int ndf_res, int local,
 	uint64_t seed, const struct mb_brdf_fields *f, size_t record_size, int threads);
 
@@ -202,17 +212,17 @@ double mb_sim_pixel_solid_angle(const struct mb_device *d, double x, double y);
 /*
  * The radiance G_l(u) of eq. 18, G = L_l (n.i_l) rho(o(u), i_l), for every
  * pixel of the frame: 0 outside the disc and in the hole (the LED housing is
- * dark).  rho is evaluated in the shading frame `frame` (NULL: the sample's),
- * and seen through mb_sim_mono, or (colour) through the filter of the
+ * dark).  rho is the truth model m (mb_truth_eval, in the texel's shading
+ * frame), seen through mb_sim_mono, or (colour) through the filter of the
  * pixel's Bayer channel (mb_bayer_bggr, mb_sim_filtered).  The unit is the
  * sensor's: full scale per second of exposure at gain 1.
  */
-void mb_sim_probe_radiance(const struct mb_device *d, const struct mb_brdf *b, const double *frame,
-	int led, int colour, float *out);
+void mb_sim_probe_radiance(const struct mb_device *d, const struct mb_truth_model *m, int led,
+	int colour, float *out);
 /* The true reflectance under LED led over the crop, 0 outside the disc:
  * mono (crop^2), or (colour) RGB with the channels innermost (3 crop^2). */
-void mb_sim_probe_reflectance(const struct mb_device *d, const struct mb_brdf *b,
-	const double *frame, int led, int colour, float *out);
+void mb_sim_probe_reflectance(const struct mb_device *d, const struct mb_truth_model *m, int led,
+	int colour, float *out);
 /* One record of a frame stream (formats/mbframe.5) in rec: the frame pix of
  * f->npix samples, at timestamp 0. */
 void mb_sim_frame_put(const struct mb_framestream *f, unsigned char *rec, int point, int led,

@@ -12,6 +12,7 @@
 #include "core/mb-core.h"
 #include "stream/mbs.h"
 #include "brdf/mb-brdf.h"
+#include "brdf/mb-truth.h"
 #include "probe/mb-device.h"
 #include "probe/mb-hdr.h"
 #include "sim/mb-sim.h"
@@ -45,8 +46,8 @@ mb_sim_pixel_solid_angle(const struct mb_device *d, double x, double y)
 }
 
 void
-mb_sim_probe_radiance(const struct mb_device *d, const struct mb_brdf *b, const double *frame,
-	int led, int colour, float *out)
+mb_sim_probe_radiance(
+	const struct mb_device *d, const struct mb_truth_model *m, int led, int colour, float *out)
 {
 	const struct mb_led *e = &d->led[led];
 	double scale = e->intensity * e->dir[2];
@@ -58,8 +59,8 @@ mb_sim_probe_radiance(const struct mb_device *d, const struct mb_brdf *b, const 
 				*v = 0;
 				continue;
 			}
-			mb_brdf_eval(b, frame, o, e->dir,
-				mb_sim_pixel_solid_angle(d, i + 0.5, j + 0.5), rgb);
+			mb_truth_eval(
+				m, o, e->dir, mb_sim_pixel_solid_angle(d, i + 0.5, j + 0.5), rgb);
 			*v = (float)(scale *
 				(colour ? mb_sim_filtered(d, led, rgb, mb_bayer_bggr(i, j))
 					: mb_sim_mono(d, led, rgb)));
@@ -67,8 +68,8 @@ mb_sim_probe_radiance(const struct mb_device *d, const struct mb_brdf *b, const 
 }
 
 void
-mb_sim_probe_reflectance(const struct mb_device *d, const struct mb_brdf *b, const double *frame,
-	int led, int colour, float *out)
+mb_sim_probe_reflectance(
+	const struct mb_device *d, const struct mb_truth_model *m, int led, int colour, float *out)
 {
 	int S = d->crop, x0, y0;
 	mb_device_crop_origin(d, &x0, &y0);
@@ -78,7 +79,7 @@ mb_sim_probe_reflectance(const struct mb_device *d, const struct mb_brdf *b, con
 			size_t p = (size_t)j * S + i;
 			int in = mb_device_view(d, x0 + i + 0.5, y0 + j + 0.5, o) == 0;
 			if (in)
-				mb_brdf_eval(b, frame, o, d->led[led].dir,
+				mb_truth_eval(m, o, d->led[led].dir,
 					mb_sim_pixel_solid_angle(d, x0 + i + 0.5, y0 + j + 0.5),
 					rgb);
 			if (colour)

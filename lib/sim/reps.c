@@ -28,6 +28,11 @@ reps_block(void *arg, int block, void *scratch)
 	struct reps_ctx *r = arg;
 	struct mb_brdf b;
 	struct mb_truth t = r->s->texel[r->texel[block]];
+	if (t.kind != MB_TRUTH_MICROFACET)
+		mb_die("texel %zu,%zu: truth kind %s has no representative (mb's model cannot "
+		       "represent it; leave reps out of -w, or take them from the probe)",
+			r->texel[block] % (size_t)r->s->width,
+			r->texel[block] / (size_t)r->s->width, mb_truth_kind_name(t.kind));
 	if (r->local) /* as a probe on the texel sees it, in its own frame */
 		t.ndf.angle = 0;
 	mb_truth_brdf(&t, r->ndf_res, &b);

@@ -75,6 +75,7 @@ struct scene {
 	/* sample */
 	int tw, th; /* texels */
 	struct mb_truth *texel;
+	struct mb_truth_lib *lib; /* the measured tables texels name */
 	int truth_res;
 	struct mbs_header truth_hdr;
 	double sw, sh, mark; /* metres */
@@ -131,6 +132,7 @@ load_truth(struct scene *s, const char *path)
 	s->tw = smp.width;
 	s->th = smp.height;
 	s->texel = smp.texel;
+	s->lib = smp.lib;
 }
 
 static void
@@ -336,21 +338,20 @@ keys_block(void *arg, int block, void *scratch)
 		double P[3] = { ((i + 0.5) / s->tw - 0.5) * s->sw,
 			((j + 0.5) / s->th - 0.5) * s->sh, 0 };
 		double ov[3];
-		struct mb_brdf b;
+		struct mb_truth_model b;
 		for (int c = 0; c < 3; c++)
 			ov[c] = s->cam.centre[c] - P[c];
 		normalize3(ov);
-		mb_truth_brdf(&s->texel[t], s->truth_res, &b);
+		mb_truth_prepare(&b, &s->texel[t], s->lib, s->truth_res);
 		for (int pass = 0; pass < 2; pass++) {
-			mb_brdf_eval_lights(
-				&b, NULL, pass ? ov : s->cam.view, cells, s->dirs, fp, rgb);
+			mb_truth_eval_lights(&b, pass ? ov : s->cam.view, cells, s->dirs, fp, rgb);
 			for (int c = 0; c < 3; c++) {
 				float *dst = sl + (((size_t)pass * 3 + c) * KB + q) * cells;
 				for (size_t e = 0; e < cells; e++)
 					dst[e] = rgb[3 * e + c];
 			}
 		}
-		mb_brdf_free(&b);
+		mb_truth_model_free(&b);
 	}
 	for (int pass = 0; pass < 2; pass++) {
 		float *out = pass ? s->key_view : s->key_star;
@@ -779,6 +780,7 @@ mb_synth_photos(int argc, char **argv)
 			mb_progname(), s.n, o.width, o.height, o.brackets, t0, s.cam.view[0],
 			s.cam.view[1], s.cam.view[2]);
 	free(s.texel);
+	mb_truth_lib_free(s.lib);
 	free(s.dirs);
 	free(s.centre);
 	free(s.pos);

@@ -19,8 +19,9 @@
  * representatives of phase 1 must be coloured or the SVBRDF comes out grey,
  * so mono is the exception.
  *
- * A texel's BRDF is evaluated in its own shading frame (mb_truth_frame), the
- * probe's axis being the sample normal: a tilted texel shows its tilt.
+ * A texel's BRDF is its truth of any kind (mb_truth_eval), evaluated in its
+ * own shading frame, the probe's axis being the sample normal: a tilted
+ * texel shows its tilt.
  */
 #include <math.h>
 #include <stdio.h>
@@ -248,13 +249,12 @@ mb_synth_probe(int argc, char **argv)
 	for (int p = 0; p < np; p++) {
 		const struct mb_truth *t =
 			&smp.texel[(size_t)pt[2 * p + 1] * smp.width + pt[2 * p]];
-		struct mb_brdf b;
-		mb_truth_brdf(t, res, &b);
-		const double *frame = mb_truth_frame(t);
+		struct mb_truth_model b;
+		mb_truth_prepare(&b, t, smp.lib, res);
 		for (int l = 0; l < d.nleds; l++) {
-			mb_sim_probe_radiance(&d, &b, frame, l, colour, rad);
+			mb_sim_probe_radiance(&d, &b, l, colour, rad);
 			if (o.truth_out) {
-				mb_sim_probe_reflectance(&d, &b, frame, l, colour, rho);
+				mb_sim_probe_reflectance(&d, &b, l, colour, rho);
 				put_truth_out(&rt, p, l, pt + 2 * p, rad, rho);
 			}
 			for (int e = 0; e < o.nexp; e++) {
@@ -265,7 +265,7 @@ mb_synth_probe(int argc, char **argv)
 				mbs_write(w, rec);
 			}
 		}
-		mb_brdf_free(&b);
+		mb_truth_model_free(&b);
 	}
 	mbs_finish(w);
 	if (o.truth_out) {
@@ -281,7 +281,7 @@ mb_synth_probe(int argc, char **argv)
 	free(rho);
 	free(pix);
 	free(pt);
-	free(smp.texel);
+	mb_sim_sample_free(&smp);
 	free(o.listed);
 	mb_close_stdout();
 	return 0;

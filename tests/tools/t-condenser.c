@@ -167,7 +167,7 @@ struct scene_opts {
 /* The BRDF at scene point p: rough GGX lobes of varied colour and width,
  * or a sharp lobe on a dark base for the point -x names (to be discarded). */
 static void
-point_brdf(const struct scene_opts *o, int p, struct mb_brdf *b)
+point_brdf(const struct scene_opts *o, int p, struct mb_truth_model *b)
 {
 	struct mb_rng rng;
 	mb_rng_seed(&rng, o->seed * 1000003 + (uint64_t)p);
@@ -187,7 +187,11 @@ point_brdf(const struct scene_opts *o, int p, struct mb_brdf *b)
 		rho_d[c] = (float)(base * (0.8 + 0.4 * mb_rng_uniform(&rng)));
 		c_s[c] = (float)cs;
 	}
-	mb_brdf_analytic(b, 128, &np, rho_d, c_s, 1.5);
+	struct mb_truth t = { .ndf = np, .normal = { 0, 0, 1 } };
+	memcpy(t.rho_d, rho_d, sizeof t.rho_d);
+	memcpy(t.c_s, c_s, sizeof t.c_s);
+	mb_truth_set_eta(&t, 1.5);
+	mb_truth_prepare(b, &t, NULL, 128);
 }
 
 static void
@@ -241,11 +245,11 @@ cmd_scene(const struct scene_opts *o)
 	uint16_t *pix = mb_mallocarray(npix, sizeof *pix);
 	int64_t seq = 0;
 	for (int p = 0; p < o->points; p++) {
-		struct mb_brdf b;
+		struct mb_truth_model b;
 		point_brdf(o, p, &b);
 		for (int l = 0; l < d.nleds; l++) {
-			mb_sim_probe_radiance(&d, &b, NULL, l, 0, rad);
-			mb_sim_probe_reflectance(&d, &b, NULL, l, 0, rho);
+			mb_sim_probe_radiance(&d, &b, l, 0, rad);
+			mb_sim_probe_reflectance(&d, &b, l, 0, rho);
 			int64_t v64 = p;
 			mbs_put_i64(&th.fields[tp], trec, &v64);
 			v64 = l;
@@ -261,7 +265,7 @@ cmd_scene(const struct scene_opts *o)
 				mbs_write(w, rec);
 			}
 		}
-		mb_brdf_free(&b);
+		mb_truth_model_free(&b);
 	}
 	mbs_finish(w);
 	mbs_finish(tw);

@@ -15,7 +15,8 @@
  * coverage mask marks, at an angle between view and half vector no larger
  * (within 2 degrees) than the largest the mask says was measured there:
  * beyond it the BRDF rests on the Fresnel term's extrapolation; min and max
- * are the NDF table's extremes.
+ * are the NDF table's extremes.  The truth is any kind (mb_truth_vec, its
+ * measured tables from the truth's MEASURED_k keys).
  */
 #include <math.h>
 #include <stdint.h>
@@ -37,6 +38,7 @@ main(int argc, char **argv)
 	struct mb_truth_fields tf;
 	mb_truth_find_fields(&tf, &tt->hdr, argv[2]);
 	int tres = mb_truth_res(&tt->hdr, argv[2]);
+	struct mb_truth_lib *lib = tf.nmeasured ? mb_truth_lib_open(&tt->hdr, argv[2]) : NULL;
 	struct mbs_reader *rd = mbs_open(argv[3]);
 	struct mb_brdf_fields bf;
 	mb_brdf_find_fields(&bf, &rd->hdr, argv[3]);
@@ -47,7 +49,8 @@ main(int argc, char **argv)
 	struct mb_brdfvec v;
 	mb_brdfvec_init(&v, MB_BRDFVEC_NO, MB_BRDFVEC_NI);
 	float *a = mb_mallocarray(v.size, sizeof *a), *b = mb_mallocarray(v.size, sizeof *b);
-	struct mb_brdf rep = { 0 }, tb;
+	struct mb_brdf rep = { 0 };
+	struct mb_truth_model tb;
 	const unsigned char *rec;
 	while ((rec = mbs_read(rd))) {
 		int64_t p;
@@ -60,9 +63,9 @@ main(int argc, char **argv)
 		struct mb_truth t;
 		if ((why = mb_truth_get(&t, &tf, mbs_table_record(tt, (size_t)p))))
 			mb_die("%s: texel %lld: %s", argv[2], (long long)p, why);
-		mb_truth_brdf(&t, tres, &tb);
+		mb_truth_prepare(&tb, &t, lib, tres);
 		mb_brdfvec_fill(&v, &rep, NULL, a);
-		mb_brdfvec_fill(&v, &tb, mb_truth_frame(&t), b);
+		mb_truth_vec(&tb, &v, b);
 		const uint8_t *cov = (const uint8_t *)rec + cf->offset;
 
 		double dc = 0, sc = 0, df = 0, sf = 0;
@@ -110,8 +113,9 @@ main(int argc, char **argv)
 		}
 		printf("%lld %.6g %.6g %.4f %.4f %.6g %.6g\n", (long long)p, sc > 0 ? dc / sc : 0,
 			sf > 0 ? df / sf : 0, rep.ior[1], t.ior[1], mn, mx);
-		mb_brdf_free(&tb);
+		mb_truth_model_free(&tb);
 	}
+	mb_truth_lib_free(lib);
 	mbs_close(rd);
 	mbs_free_table(tt);
 	mb_brdf_free(&rep);

@@ -40,10 +40,10 @@ main(int argc, char **argv)
 			if (end == p)
 				mb_usage_error("'%s': expected 12 numbers", argv[a]);
 		}
-		struct mb_truth t = { { (float)v[0], (float)v[1], (float)v[2] },
-			{ (float)v[3], (float)v[4], (float)v[5] }, { 0 }, { 0 },
-			{ (enum mb_ndf_kind)(int)v[7], v[8], v[9], v[10], v[11] }, 0, { 0, 0, 1 },
-			{ 0 }, 0 };
+		struct mb_truth t = { .rho_d = { (float)v[0], (float)v[1], (float)v[2] },
+			.c_s = { (float)v[3], (float)v[4], (float)v[5] },
+			.ndf = { (enum mb_ndf_kind)(int)v[7], v[8], v[9], v[10], v[11] },
+			.normal = { 0, 0, 1 } };
 		mb_truth_set_eta(&t, (float)v[6]);
 		struct mb_brdf b;
 		mb_truth_brdf(&t, res, &b);
