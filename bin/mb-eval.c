@@ -62,13 +62,14 @@ struct eval {
 	struct mb_reps reps;
 	struct mb_brdfvec vec;
 	int nrecon, k[MAX_RECON], truth_res;
-	float **rep_vec;       /* BRDF vector of each representative, when needed */
-	int framed[MAX_RECON]; /* slots carry frames (enlarged references) */
-	struct mb_brdf *base;  /* every representative prepared, when any is framed */
-	size_t *perm;          /* packed element -> element: inner ones first */
-	size_t n70;            /* elements within INNER_DEG */
-	int oracle;            /* measure the oracle floor */
-	double *gram, *gram70; /* oracle: Gram matrices of all representatives
+	struct mb_truth_lib *lib; /* the truth's measured tables, NULL if none */
+	float **rep_vec;          /* BRDF vector of each representative, when needed */
+	int framed[MAX_RECON];    /* slots carry frames (enlarged references) */
+	struct mb_brdf *base;     /* every representative prepared, when any is framed */
+	size_t *perm;             /* packed element -> element: inner ones first */
+	size_t n70;               /* elements within INNER_DEG */
+	int oracle;               /* measure the oracle floor */
+	double *gram, *gram70;    /* oracle: Gram matrices of all representatives
 	                        * (plain slots), whole vector and inner part */
 	/* the work of one parallel step */
 	struct texel *block;
@@ -185,15 +186,17 @@ rep_item(void *arg, int q, void *scratch)
 
 /*
  * The truth texel's BRDF vector (formats/mbrep.5, BRDF VECTOR), in element
- * order, evaluated in the texel's own frame.  The one place the truth is
- * turned into a vector; b is scratch.
+ * order, evaluated in the texel's own frame: any kind of truth
+ * (mb_truth_vec; formats/mbtruth.5), its measured tables from the stream's
+ * MEASURED_k keys.  The one place the truth is turned into a vector.
  */
 static void
-truth_vector(const struct eval *e, const struct mb_truth *t, struct mb_brdf *b, float *out)
+truth_vector(const struct eval *e, const struct mb_truth *t, float *out)
 {
-	mb_truth_brdf(t, e->truth_res, b);
-	mb_brdfvec_fill(&e->vec, b, mb_truth_frame(t), out);
-	mb_brdf_free(b);
+	struct mb_truth_model m;
+	mb_truth_prepare(&m, t, e->lib, e->truth_res);
+	mb_truth_vec(&m, &e->vec, out);
+	mb_truth_model_free(&m);
 }
 
 /* sum a[k] b[k] in double, in a fixed order (four partial sums) */
@@ -315,7 +318,7 @@ texel_item(void *arg, int q, void *scratch)
 	const float **vecs = sc->vecs;
 	struct texel *x = &e->block[q];
 	size_t size = e->vec.size, n70 = e->n70, M = e->reps.n;
-	truth_vector(e, &x->truth, &sc->b, sc->tmp);
+	truth_vector(e, &x->truth, sc->tmp);
 	pack(e, sc->tmp, truth);
 	double tout = 0;
 	for (size_t k = n70; k < size; k++)
@@ -641,6 +644,8 @@ eval_brdf(const struct options *o, const char *truth_path, int nrecon, char *con
 	if (o->errmap && (W > MB_IMAGE_MAX_DIM || H > MB_IMAGE_MAX_DIM))
 		mb_die("%s: %ldx%ld texels is larger than an image may be", tr->name, W, H);
 	e.truth_res = o->truth_res ? o->truth_res : mb_truth_res(&tr->hdr, tr->name);
+	if (tf.nmeasured)
+		e.lib = mb_truth_lib_open(&tr->hdr, tr->name);
 	mb_brdfvec_init(&e.vec, o->no, o->ni);
 	inner_order(&e);
 	e.oracle = !o->no_oracle;
@@ -822,6 +827,7 @@ eval_brdf(const struct options *o, const char *truth_path, int nrecon, char *con
 	free(e.rep_vec);
 	mb_brdfvec_free(&e.vec);
 	mb_reps_free(&e.reps);
+	mb_truth_lib_free(e.lib);
 	mbs_close(tr);
 	for (int r = 0; r < nrecon; r++)
 		mbs_close(sr[r]);

@@ -4,9 +4,14 @@
 # paint and a phenolic (clearcoat kind), a plaster and a glossy rough
 # diffuse (oren-nayar), a velvet (fabric), and a measured table that
 # t-truth writes from another velvet (measured kind, formats/mbmeasured.5),
-# through the noisy simulated probe exactly as ndf.sh: mb-synth probe ->
-# mb-hdr -> mb-refl -> mb-ndf, each representative against its truth by
-# t-ndf err (the truth's BRDF vector by mb_truth_vec).
+# through the noisy simulated probe as ndf.sh: mb-synth probe -> mb-hdr ->
+# mb-refl -> mb-ndf, each representative against its truth by t-ndf err
+# (the truth's BRDF vector by mb_truth_vec).  Bare metals are twenty times
+# brighter than the dielectrics ndf.sh's two exposures are set for: there
+# their lobes saturate and the fit reads a clipped, too wide peak (gold
+# 0.21, silver 0.44 whole hemisphere), so the bracket is four exposures
+# three stops apart, as a capture of metals needs (gold 0.00054, silver
+# 0.00014).
 #
 # Figures (relative squared L2 over the BRDF vector, formats/mbrep.5):
 #   ndf_oom_brdf_rel_l2_median, _max    over the whole hemisphere
@@ -55,7 +60,7 @@ names="aluminium gold copper silver chromium nickel carpaint phenolic plaster gl
 mb-cat -T truth.txt >truth.mbs
 pts=
 for i in 0 1 2 3 4 5 6 7 8 9 10 11; do pts="$pts -p $i,0"; done
-mb-synth probe -t truth.mbs $pts -c device.cal -o scene.mbs
+mb-synth probe -t truth.mbs $pts -e 0.004,0.0005,0.0000625,0.0000078 -c device.cal -o scene.mbs
 mb-hdr scene.mbs | mb-refl -t 1e9 -c device.cal >slices.mbs
 mb-ndf -v slices.mbs >reps.mbs 2>ndf.log
 t-ndf err truth.mbs reps.mbs >err.txt
