@@ -62,7 +62,7 @@ run() {
 		echo "${p}_grazing_ratio_median_$c $(fig grazing_ratio_median "$c/eval.txt")"
 		echo "${p}_grazing_ratio_p95_$c $(fig grazing_ratio_p95 "$c/eval.txt")"
 		awk -v a="$(fig brdf_rel_l2 "$c/eval.txt")" -v b="$o" -v p="$p" \
-			'BEGIN { printf "%s_over_oracle_N50 %.4g\n", p, b > 0 ? a / b : 0 }'
+			'BEGIN { printf "%s_over_oracle_N50 %.4g\n", p, (b > 0 ? a / b : 0) }'
 		mb-resid -o "$c/resid.mbs" "$c/svd.mbs" "$c/match.mbs" "$c/sv/svbrdf.mbs" "$c/ukeys.mbs" \
 			>"$c/resid.txt"
 		mb-eval -O -b 4,8 -m "$c/err.exr" t/truth.mbs "$c/sv/svbrdf.mbs" reps.mbs >/dev/null \
