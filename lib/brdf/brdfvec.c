@@ -31,10 +31,8 @@ mb_brdfvec_size(int no, int ni)
 	return (size_t)3 * no * no * ni * ni;
 }
 
-/* centres of an n x n Shirley-Chiu grid, each cell split into sub x sub
- * sub-cells: element ((j n + i) sub^2 + sj sub + si) */
-static double *
-grid_centres(int n, int sub)
+double *
+mb_sc_grid_centres(int n, int sub)
 {
 	double *d = mb_mallocarray((size_t)n * n * sub * sub * 3, sizeof(double));
 	size_t k = 0;
@@ -77,12 +75,12 @@ mb_brdfvec_init(struct mb_brdfvec *v, int no, int ni)
 	v->no = no;
 	v->ni = ni;
 	v->size = mb_brdfvec_size(no, ni);
-	v->views = grid_centres(no, 1);
-	v->lights = grid_centres(ni, 1);
+	v->views = mb_sc_grid_centres(no, 1);
+	v->lights = mb_sc_grid_centres(ni, 1);
 	v->footprint = 2 * MB_PI / ((double)ni * ni);
 	nv = (size_t)no * no;
 	nsl = (size_t)ni * ni * ns;
-	sub = grid_centres(ni, MB_BRDFVEC_SUB);
+	sub = mb_sc_grid_centres(ni, MB_BRDFVEC_SUB);
 	v->sublights = sub;
 	v->plan = mb_mallocarray(nv * nsl, PAIR * sizeof(double));
 	plan = pair_plan(v);

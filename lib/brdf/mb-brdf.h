@@ -94,6 +94,10 @@ void mb_sc_wedge_row(int n, int j, int *i0, int *i1, double *d);
  * of the direction about z by phi is s - phi / (pi/4), wrapped.
  */
 void mb_sc_from_polar(double r, double s, double *u, double *v);
+/* The directions of the centres of an n x n grid's cells each split into
+ * sub x sub: element (j n + i) sub^2 + sj sub + si, 3 doubles each, in a
+ * new array (brdfvec.c, the BRDF vector's lights and sub-lights). */
+double *mb_sc_grid_centres(int n, int sub);
 
 /* ---- ndf.c: tabulated normal distribution functions ---- */
 

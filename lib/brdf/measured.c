@@ -417,23 +417,6 @@ mb_measured_eval(const struct mb_measured *m, const double o[3], const double i[
 	mb_measured_lookup(m, th, td, pd, rgb);
 }
 
-/* centres of an n x n Shirley-Chiu grid, each cell split into sub x sub:
- * element ((j n + i) sub^2 + sj sub + si), as brdfvec.c lays them out */
-static double *
-grid_centres(int n, int sub)
-{
-	double *d = mb_mallocarray((size_t)n * n * sub * sub * 3, sizeof(double));
-	size_t k = 0;
-
-	for (int j = 0; j < n; j++)
-		for (int i = 0; i < n; i++)
-			for (int sj = 0; sj < sub; sj++)
-				for (int si = 0; si < sub; si++, k++)
-					mb_sc_to_dir((i + (si + 0.5) / sub) / n,
-						(j + (sj + 0.5) / sub) / n, d + 3 * k);
-	return d;
-}
-
 void
 mb_measured_vec(const struct mb_brdfvec *v, const struct mb_measured *m, const double *R, int sub,
 	float *out)
@@ -448,7 +431,7 @@ mb_measured_vec(const struct mb_brdfvec *v, const struct mb_measured *m, const d
 	ns = (size_t)sub * sub;
 	nsl = nl * ns;
 	/* the light side does not depend on the view: local sub-cell centres */
-	local = grid_centres(v->ni, sub);
+	local = mb_sc_grid_centres(v->ni, sub);
 	for (size_t q = 0; q < nsl; q++) {
 		double w[3] = { local[3 * q], local[3 * q + 1], local[3 * q + 2] };
 		mb_frame_to_local(R, w, local + 3 * q);
