@@ -18,6 +18,9 @@
 static const char usage[] =
 	"mb-ndf [-v] [-r res] [-i rounds] [-e eta | -E eta] [-b box] [-t residual] [slices.mbs]";
 
+/* a peak clipped in at least this many samples is worth a warning */
+#define MIN_SATURATED 16
+
 struct options {
 	struct mb_ndffit_opts fit; /* -r -i -e -E -b -t */
 	int verbose;               /* -v */
@@ -141,6 +144,11 @@ finish_point(struct ndf *n, unsigned char **recs, int ns, long long point)
 		mb_warn("point %lld left out: %s (residual %.3g)", point, why, info.residual);
 		return;
 	}
+	if (info.saturated >= MIN_SATURATED)
+		mb_warn("point %lld: %ld samples of the lobe's peak saturated in every exposure: "
+			"its height and the Fresnel level are lower bounds (add a shorter "
+			"exposure)",
+			point, info.saturated);
 	if (info.albedo_scale < 1)
 		mb_warn("point %lld: directional albedo %.3g at %.0f degrees from the normal, "
 			"specular scaled by %.3g to 1",

@@ -48,6 +48,8 @@ struct mb_ndffit_info {
 	double eta_gain;     /* what the best F gained over the prior's near the lobe */
 	int fresnel_fitted;  /* 1: F from the data; 0: the prior (or fixed) */
 	int fresnel_bound;   /* 1: ... at an end of the searched range */
+	long saturated;      /* unreliable samples at least as bright as any measured
+	                       * one: a peak clipped in every exposure */
 	double albedo;       /* the fit's largest directional albedo (mb_brdf_albedo_max) */
 	double albedo_theta; /* ... at this view angle, degrees */
 	double albedo_scale; /* < 1: the c_s factor that brought it down to 1 */

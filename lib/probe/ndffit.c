@@ -974,6 +974,22 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 		}
 	}
 	info->samples = used;
+	/* unreliable samples (valid 3: saturated or dark in every exposure)
+	 * at least as bright as the brightest measured one are a clipped peak */
+	{
+		double top = 0;
+		for (int l = 0; l < n; l++)
+			for (int k = 0; k < pt.led[l]->n; k++) {
+				int p = pt.led[l]->pix[k];
+				if ((s[l].valid[p] == 1 || s[l].valid[p] == 2) && f->ys[l][k] > top)
+					top = f->ys[l][k];
+			}
+		for (int l = 0; l < n; l++)
+			for (int k = 0; k < pt.led[l]->n; k++)
+				if (s[l].valid[pt.led[l]->pix[k]] == 3 && top > 0 &&
+					f->ys[l][k] >= top)
+					info->saturated++;
+	}
 	if (used < 16)
 		return "too few measured samples";
 
