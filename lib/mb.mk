@@ -90,6 +90,9 @@ C := $(CAPTURES)
 
 .DELETE_ON_ERROR:
 .PHONY: all report pictures clean-mb probe
+# a plain `make` reconstructs; grabbing from the device is only ever the
+# explicit `make probe` (probe comes first below, and was the default)
+.DEFAULT_GOAL := all
 
 # Capturing phase 1 from the device itself: `make probe GRAB='-d /dev/video0
 # -l /dev/ttyACM0 -n 200'` runs mb-grab (sustained mode: move the probe
