@@ -78,10 +78,9 @@ struct eval {
 	size_t ntodo;
 };
 
-/* A thread's buffers for the texel phase (the representative phase needs
- * only b).  Vectors are packed (eval.perm) except tmp. */
+/* A thread's buffers for the texel phase.  Vectors are packed (eval.perm)
+ * except tmp. */
 struct scratch {
-	struct mb_brdf b;
 	float *tmp, *truth, *recon, *slotvec;
 	const float **vecs;
 	/* the oracle: candidates, their Gram matrices (framed slots only),

@@ -224,31 +224,44 @@ extras_cap(const struct mb_truth_model *m, const double lo[3], const double i[3]
 
 /* ---- evaluation ---- */
 
+/* the microfacet part at (o, i), sample coordinates, lo = o in the texel's
+ * frame: the base seen through the coat (transmission 1 unless a clear
+ * coat), plus the coat */
+static void
+microfacet_part(const struct mb_truth_model *m, const double *R, const double o[3],
+	const double lo[3], const double i[3], double fp, double rgb[3])
+{
+	double li[3], v[3], tr;
+
+	rgb[0] = rgb[1] = rgb[2] = 0;
+	if (m->have_base)
+		mb_brdf_eval(&m->base, R, o, i, fp, rgb);
+	if (m->t.kind != MB_TRUTH_CLEARCOAT)
+		return;
+	mb_frame_to_local(R, i, li);
+	tr = coat_transmission(m, lo, li);
+	for (int c = 0; c < 3; c++)
+		rgb[c] *= tr;
+	if (m->coat.ndf.lev[0]) {
+		mb_brdf_eval(&m->coat, R, o, i, fp, v);
+		for (int c = 0; c < 3; c++)
+			rgb[c] += v[c];
+	}
+}
+
 void
 mb_truth_eval(const struct mb_truth_model *m, const double o[3], const double i[3],
 	double footprint, double rgb[3])
 {
 	const double *R = model_frame(m);
-	double lo[3], li[3], v[3];
+	double lo[3];
 
-	rgb[0] = rgb[1] = rgb[2] = 0;
-	if (m->have_base) {
+	if (m->t.kind == MB_TRUTH_MICROFACET) {
 		mb_brdf_eval(&m->base, R, o, i, footprint, rgb);
-		if (m->t.kind == MB_TRUTH_MICROFACET)
-			return;
+		return;
 	}
 	mb_frame_to_local(R, o, lo);
-	mb_frame_to_local(R, i, li);
-	if (m->t.kind == MB_TRUTH_CLEARCOAT) {
-		double tr = coat_transmission(m, lo, li);
-		for (int c = 0; c < 3; c++)
-			rgb[c] *= tr;
-		if (m->coat.ndf.lev[0]) {
-			mb_brdf_eval(&m->coat, R, o, i, footprint, v);
-			for (int c = 0; c < 3; c++)
-				rgb[c] += v[c];
-		}
-	}
+	microfacet_part(m, R, o, lo, i, footprint, rgb);
 	if (m->table) {
 		float f[3];
 		mb_measured_eval_lights(m->table, R, o, 1, i, footprint, f);
@@ -334,20 +347,9 @@ vec_microfacet(
 			double acc[3] = { 0, 0, 0 }, w = o[2] * v->lights[3 * k + 2];
 			for (int sj = 0; sj < sb; sj++)
 				for (int si = 0; si < sb; si++) {
-					double i[3], li[3], b[3] = { 0, 0, 0 }, c[3];
+					double i[3], b[3];
 					sub_dir(v->ni, k, sb, si, sj, i);
-					if (m->have_base) {
-						mb_brdf_eval(&m->base, R, o, i, fp, b);
-						mb_frame_to_local(R, i, li);
-						double tr = coat_transmission(m, lo, li);
-						for (int q = 0; q < 3; q++)
-							b[q] *= tr;
-					}
-					if (m->coat.ndf.lev[0]) {
-						mb_brdf_eval(&m->coat, R, o, i, fp, c);
-						for (int q = 0; q < 3; q++)
-							b[q] += c[q];
-					}
+					microfacet_part(m, R, o, lo, i, fp, b);
 					for (int q = 0; q < 3; q++)
 						acc[q] += b[q];
 				}

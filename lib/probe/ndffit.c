@@ -181,10 +181,12 @@ fresnel_family(struct mb_brdf *b, double s, const double chi[3])
 	for (int c = 0; c < 3; c++) {
 		double r = fmin(F0_HI, fmax(F0_LO, s * (grey ? 1 : chi[c])));
 		double t = fmin(1, fmax(0, (r - F0_DIELECTRIC) / (F0_METAL - F0_DIELECTRIC)));
-		double sr = sqrt(r), n = (1 - t) * (1 + sr) / (1 - sr) + t * METAL_N;
-		double k2 = (r * (n + 1) * (n + 1) - (n - 1) * (n - 1)) / (1 - r);
+		/* n from the dielectric's (edge tint 0) toward METAL_N, whose
+		 * edge tint is (nmax - METAL_N) / (nmax - nmin) */
+		double sr = sqrt(r), nmax = (1 + sr) / (1 - sr), nmin = (1 - r) / (1 + r), n, k;
+		mb_fresnel_from_tint(r, t * (nmax - METAL_N) / (nmax - nmin), &n, &k);
 		b->ior[c] = (float)n;
-		b->kappa[c] = t > 0 && k2 > 0 ? (float)sqrt(k2) : 0;
+		b->kappa[c] = t > 0 ? (float)k : 0;
 		if (b->kappa[c] == 0 && !(b->ior[c] > 1))
 			b->ior[c] = 1.0001f;
 	}
