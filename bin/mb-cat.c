@@ -346,8 +346,11 @@ stream_to_image(const char *path, const struct options *o)
 		mb_usage_error("-o %s: unknown image type (use .exr, .tif or .hdr)", o->image_out);
 	struct mb_image_opts io = { 0 };
 	io.bits = o->bits;
+	char *history = mbs_history_text(h, MB_IMAGE_HISTORY_MAX);
+	io.history = history;
 	struct mb_image_writer *w = mb_image_writer_open(o->image_out, fmt, (int)r->hdr.width,
 		(int)r->hdr.height, (int)nch, (const char *const *)names, &io);
+	free(history);
 	float *row = mb_mallocarray((size_t)r->hdr.width * nch, sizeof *row);
 	unsigned char *rec = mb_calloc(1, h->record_size);
 	for (long y = 0; y < r->hdr.height; y++) {

@@ -289,11 +289,12 @@ copy_reps(const struct mbs_table *reps, const char *path)
 
 static struct mb_image_writer *
 open_map(const char *dir, const char *name, int width, int height, int channels,
-	const char *const *names)
+	const char *const *names, const char *history)
 {
 	char *path = mb_path_join(dir, name);
 	struct mb_image_opts io = { 0 };
 	io.bits = 32;
+	io.history = history;
 	struct mb_image_writer *w = mb_image_writer_open(
 		path, MB_IMG_EXR, width, height, channels, names, &io);
 	free(path);
@@ -632,6 +633,7 @@ run(const struct options *o)
 	static const char *const map_name[NMAPS] = { "weights.exr", "diffuse.exr", "specular.exr",
 		"normal.exr", "tangent.exr" };
 	struct writers wr = { .height = height, .width = width };
+	char *history = mbs_history_text(&m.out, MB_IMAGE_HISTORY_MAX);
 	for (int i = 0; i < NMAPS; i++) {
 		int ch = i == MAP_WEIGHTS ? 2 * mk : 3;
 		if (ch == 0 || (i >= MAP_NORMAL && !m.framed))
@@ -639,8 +641,9 @@ run(const struct options *o)
 		wr.out[i].row_bytes = (size_t)width * (size_t)ch * sizeof(float);
 		wr.out[i].cost = COST_MAP(ch, i >= MAP_NORMAL);
 		wr.out[i].w = open_map(o->dir, map_name[i], (int)width, (int)height, ch,
-			i == MAP_WEIGHTS ? (const char *const *)wnames : rgb);
+			i == MAP_WEIGHTS ? (const char *const *)wnames : rgb, history);
 	}
+	free(history);
 	struct mbs_writer *out = mbs_create(svbrdf_path, &m.out);
 	wr.out[OUT_SVBRDF].mbs = out;
 	wr.out[OUT_SVBRDF].row_bytes = (size_t)width * m.out.record_size;

@@ -58,3 +58,12 @@ expect_usage() {
 	head -1 err | grep -Eq -- "$_re" || fail "first stderr line '$(head -1 err)' does not match '$_re'"
 	sed -n 2p err | grep -q '^usage: ' || fail "no usage line after the reason"
 }
+
+# Two images with the same channels and pixel values: mb's EXRs and TIFFs
+# carry their stream's history, whose command lines may differ (-j, a pipe's
+# name) while the data may not.
+same_pixels() {
+	mb-cat -i "$1" | mb-cat -t | sed '1,/^$/d' >"$1.px" || fail "cannot read $1"
+	mb-cat -i "$2" | mb-cat -t | sed '1,/^$/d' >"$2.px" || fail "cannot read $2"
+	cmp -s "$1.px" "$2.px"
+}

@@ -339,6 +339,23 @@ valid_name(const char *name)
 	return n > 0 && n < 256;
 }
 
+/* What every file says of itself: Rec. 709 primaries and D65 white (linear
+ * sRGB, the colour space of every RGB mb computes), the software, and the
+ * caller's history (the stream's command lines) when given. */
+static void
+write_metadata(struct mb_image_backend *b, int part, const struct mb_image_opts *opts)
+{
+	static const exr_attr_chromaticities_t rec709 = { 0.64f, 0.33f, 0.30f, 0.60f, 0.15f, 0.06f,
+		0.3127f, 0.3290f };
+	exr_result_t rc = exr_attr_set_chromaticities(b->ctx, part, "chromaticities", &rec709);
+	if (rc == EXR_ERR_SUCCESS)
+		rc = exr_attr_set_string(b->ctx, part, "software", "mb " MB_VERSION);
+	if (rc == EXR_ERR_SUCCESS && opts->history && *opts->history)
+		rc = exr_attr_set_string(b->ctx, part, "mbHistory", opts->history);
+	if (rc != EXR_ERR_SUCCESS)
+		write_fail(b, rc, "cannot set the header's attributes");
+}
+
 struct mb_image_backend *
 mb_exr_open(const char *tmp, const char *path, int width, int height, int channels,
 	const char *const *names, const struct mb_image_opts *opts)
@@ -413,10 +430,14 @@ mb_exr_open(const char *tmp, const char *path, int width, int height, int channe
 	if (long_names && (rc = exr_set_longname_support(b->ctx, 1)) != EXR_ERR_SUCCESS)
 		write_fail(b, rc, "cannot use long channel names");
 	for (int c = 0; c < channels; c++) {
-		rc = exr_add_channel(b->ctx, part, names[c], type, EXR_PERCEPTUALLY_LINEAR, 1, 1);
+		/* pLinear 0: the values are linear light (the flag marks data that
+		 * is already perceptually uniform, log-like, for lossy codecs) */
+		rc = exr_add_channel(
+			b->ctx, part, names[c], type, EXR_PERCEPTUALLY_LOGARITHMIC, 1, 1);
 		if (rc != EXR_ERR_SUCCESS)
 			write_fail(b, rc, "cannot add a channel");
 	}
+	write_metadata(b, part, opts);
 	if (b->tiled) {
 		rc = exr_set_tile_descriptor(b->ctx, part, (uint32_t)b->tile, (uint32_t)b->tile,
 			EXR_TILE_ONE_LEVEL, EXR_TILE_ROUND_DOWN);

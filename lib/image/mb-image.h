@@ -44,7 +44,13 @@ struct mb_image_opts {
 	int tiled;            /* EXR only: write tiles of 64x64 (for tests of the tiled reader) */
 	int uint_channels;    /* EXR only: write as UINT channels (values rounded); for tests */
 	double exposure_time; /* TIFF only: EXIF ExposureTime in seconds; 0 = none */
+	/* EXR: the string attribute mbHistory (every file also gets
+	 * chromaticities, Rec. 709 / D65, and software "mb VERSION"); TIFF:
+	 * ImageDescription.  NULL: none.  At most MB_IMAGE_HISTORY_MAX bytes
+	 * (mb_image_history makes one from a stream header). */
+	const char *history;
 };
+#define MB_IMAGE_HISTORY_MAX 65000
 
 /* The format of a path: by its first bytes when it exists, else by extension
  * (.exr, .tif/.tiff, .hdr/.pic/.rgbe). */

@@ -264,6 +264,8 @@ mb_tiff_open(const char *tmp, const char *path, int width, int height, int chann
 	}
 	TIFFSetField(tif, TIFFTAG_ROWSPERSTRIP, TIFFDefaultStripSize(tif, 0));
 	TIFFSetField(tif, TIFFTAG_SOFTWARE, "mb " MB_VERSION);
+	if (opts->history && *opts->history)
+		TIFFSetField(tif, TIFFTAG_IMAGEDESCRIPTION, opts->history);
 	if (b->exposure_time > 0)
 		TIFFSetField(tif, TIFFTAG_EXIFIFD, (toff_t)0); /* placed now, filled in at close */
 	return b;

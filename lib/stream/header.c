@@ -236,6 +236,34 @@ mbs_history(struct mbs_header *h, const char *line)
 	push_line(h, mb_strdup(line));
 }
 
+char *
+mbs_history_text(const struct mbs_header *h, size_t max)
+{
+	char tail[48];
+	char *out = mb_malloc(max > 0 ? max : 1);
+	size_t len = 0, i = 0;
+	for (; i < h->nlines; i++) {
+		size_t n = strlen(h->lines[i]);
+		/* room for this line, its newline, and a marker after it */
+		if (len + n + 1 + sizeof tail > max)
+			break;
+		memcpy(out + len, h->lines[i], n);
+		len += n;
+		out[len++] = '\n';
+	}
+	if (i < h->nlines) {
+		int t = snprintf(tail, sizeof tail, "[%zu more lines]\n", h->nlines - i);
+		if (len + (size_t)t < max) {
+			memcpy(out + len, tail, (size_t)t);
+			len += (size_t)t;
+		}
+	}
+	if (len > 0 && len >= max)
+		len = max - 1;
+	out[len] = 0;
+	return out;
+}
+
 static void
 push_nested(struct mbs_header *h, const char *name, const char *text)
 {

@@ -87,6 +87,10 @@ mbs_need_reals(const struct mbs_header *h, const char *key, double *out, int n, 
  * history and keys, structural ones included) prefixed by "\t<name>: ", the
  * way a multi-input tool records where its tables came from. */
 void mbs_history(struct mbs_header *h, const char *line);
+/* The header's lines (keys and history, in order) joined by newlines, in a
+ * new string of at most max bytes with its NUL: lines that do not fit are
+ * left out whole and counted in a last line "[N more lines]". */
+char *mbs_history_text(const struct mbs_header *h, size_t max);
 void mbs_nest(struct mbs_header *h, const char *name, const struct mbs_header *table);
 
 /* Fields.  mbs_add_field appends a field at the end of the record and
