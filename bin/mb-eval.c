@@ -50,11 +50,12 @@ struct texel {
 	float *w[MAX_RECON];
 	double *frame[MAX_RECON]; /* 9 per slot, for framed reconstructions */
 	double err[MAX_RECON];
-	double err70[MAX_RECON];  /* within INNER_DEG; NAN: truth 0 there */
-	double graz[MAX_RECON];   /* grazing ratio; NAN: truth 0 beyond INNER_DEG */
-	double oerr[MAX_RECON];   /* oracle, whole vector; NAN: not measured */
-	double oerr70[MAX_RECON]; /* oracle fitted within INNER_DEG */
-	int ofail[MAX_RECON];     /* the oracle's solver failed (parts) */
+	double err70[MAX_RECON];      /* within INNER_DEG; NAN: truth 0 there */
+	double graz[MAX_RECON];       /* grazing ratio; NAN: truth 0 beyond INNER_DEG */
+	double oerr[MAX_RECON];       /* oracle, whole vector; NAN: not measured */
+	double oerr70[MAX_RECON];     /* oracle fitted within INNER_DEG */
+	int ofail[MAX_RECON];         /* the oracle's solver failed (parts) */
+	struct mb_ggx fit[MAX_RECON]; /* a per-texel fit (FIT=ggx, mbfit(5)) */
 };
 
 struct eval {
@@ -65,6 +66,7 @@ struct eval {
 	struct mb_truth_lib *lib; /* the truth's measured tables, NULL if none */
 	float **rep_vec;          /* BRDF vector of each representative, when needed */
 	int framed[MAX_RECON];    /* slots carry frames (enlarged references) */
+	int is_fit[MAX_RECON];    /* a per-texel analytic fit, not an SVBRDF */
 	struct mb_brdf *base;     /* every representative prepared, when any is framed */
 	size_t *perm;             /* packed element -> element: inner ones first */
 	size_t n70;               /* elements within INNER_DEG */
@@ -326,6 +328,10 @@ texel_item(void *arg, int q, void *scratch)
 	double plain_err = NAN, plain_err70 = NAN;
 	for (int r = 0; r < e->nrecon; r++) {
 		int nc = 0;
+		if (e->is_fit[r]) {
+			mb_ggx_vec(&x->fit[r], &e->vec, sc->tmp);
+			pack(e, sc->tmp, recon);
+		}
 		for (int s = 0; s < e->k[r]; s++) {
 			int rp = x->rep[r][s];
 			if (rp < 0 || !e->framed[r] || x->w[r][s] == 0) {
@@ -339,7 +345,8 @@ texel_item(void *arg, int q, void *scratch)
 			if (e->oracle)
 				sc->cand[M + nc++] = v;
 		}
-		mb_svbrdf_mix(e->k[r], vecs, x->w[r], size, recon);
+		if (!e->is_fit[r])
+			mb_svbrdf_mix(e->k[r], vecs, x->w[r], size, recon);
 		x->err[r] = mb_brdfvec_relerr(recon, truth, size);
 		double num70 = 0, den70 = 0, rout = 0;
 		for (size_t k = 0; k < n70; k++) {
@@ -353,7 +360,7 @@ texel_item(void *arg, int q, void *scratch)
 		x->graz[r] = ratio(rout, tout);
 		x->oerr[r] = x->oerr70[r] = NAN;
 		x->ofail[r] = 0;
-		if (!e->oracle)
+		if (!e->oracle || e->is_fit[r])
 			continue;
 		if (!e->framed[r]) {
 			/* the same for every plain reconstruction: once */
@@ -551,10 +558,12 @@ print_angles(const char *name, double *a, size_t n, const char *suffix)
  * half turn, so the angle is that between the two tangents projected onto
  * the truth's tangent plane, taken modulo 180 degrees (0..90).  Only texels
  * whose truth lobe is anisotropic (ax and ay differ by more than 10%) count
- * for tangents.
+ * for tangents.  A fit (wide) is compared by its wider axis with the
+ * truth's.
  */
 static void
-texel_angles(const struct mb_truth *t, const float *n, const float *tg, double *nerr, double *terr)
+texel_angles(const struct mb_truth *t, const float *n, const float *tg, int wide, double *nerr,
+	double *terr)
 {
 	double tn[3] = { t->normal[0], t->normal[1], t->normal[2] }, tt[3], d = 0, len = 0;
 	for (int e = 0; e < 3; e++) {
@@ -579,6 +588,10 @@ texel_angles(const struct mb_truth *t, const float *n, const float *tg, double *
 	if (!(pl > 0))
 		return;
 	*terr = acos(fmin(1, fabs(pd) / sqrt(pl))) * 180 / MB_PI;
+	/* a fit's tangent is its wider axis (mbfit(5)); the truth's is its
+	 * lobe's x axis, whose width is ax */
+	if (wide && ay > ax)
+		*terr = 90 - *terr;
 }
 
 static void
@@ -612,7 +625,8 @@ eval_brdf(const struct options *o, const char *truth_path, int nrecon, char *con
 	e.nrecon = nrecon;
 	struct mbs_reader *tr = mbs_open(truth_path), *sr[MAX_RECON];
 	struct mb_truth_fields tf;
-	struct mb_svbrdf_fields sf[MAX_RECON];
+	struct mb_svbrdf_fields sf[MAX_RECON] = { 0 };
+	struct mb_ggx_fields gf[MAX_RECON];
 	mb_truth_find_fields(&tf, &tr->hdr, tr->name);
 	if (!tr->hdr.width || !tr->hdr.height)
 		mb_die("%s: not a spatial stream (no WIDTH and HEIGHT)", tr->name);
@@ -624,7 +638,13 @@ eval_brdf(const struct options *o, const char *truth_path, int nrecon, char *con
 	mb_reps_load(&e.reps, reps_path);
 	for (int r = 0; r < nrecon; r++) {
 		sr[r] = mbs_open(svbrdf_paths[r]);
-		mb_svbrdf_find_fields(&sf[r], &sr[r]->hdr, sr[r]->name);
+		if ((e.is_fit[r] = mbs_get(&sr[r]->hdr, "FIT") != NULL)) {
+			mb_ggx_find_fields(&gf[r], &sr[r]->hdr, sr[r]->name);
+			sf[r].normal = gf[r].normal;
+			sf[r].tangent = gf[r].tangent;
+		} else {
+			mb_svbrdf_find_fields(&sf[r], &sr[r]->hdr, sr[r]->name);
+		}
 		if (sr[r]->hdr.width != W || sr[r]->hdr.height != H)
 			mb_die("%s: %ldx%ld texels, but %s has %ldx%ld", sr[r]->name,
 				sr[r]->hdr.width, sr[r]->hdr.height, tr->name, W, H);
@@ -633,7 +653,7 @@ eval_brdf(const struct options *o, const char *truth_path, int nrecon, char *con
 				(long long)sr[r]->hdr.count, (long long)T);
 		const char *nr = mbs_get(&sr[r]->hdr, "NREPS");
 		long long nreps;
-		if (nr &&
+		if (nr && !e.is_fit[r] &&
 			(mb_str_int(nr, 0, (long long)1 << 40, &nreps) ||
 				(size_t)nreps != e.reps.n))
 			mb_die("%s: NREPS=%s but %s has %zu representatives", sr[r]->name, nr,
@@ -670,7 +690,7 @@ eval_brdf(const struct options *o, const char *truth_path, int nrecon, char *con
 		}
 	int plain = 0;
 	for (int r = 0; r < nrecon; r++)
-		plain |= !e.framed[r];
+		plain |= !e.framed[r] && !e.is_fit[r];
 	if (e.oracle && plain)
 		oracle_prepare(&e);
 
@@ -720,7 +740,7 @@ eval_brdf(const struct options *o, const char *truth_path, int nrecon, char *con
 					continue;
 				mbs_get_f32(sf[r].normal, srec[r], gn);
 				mbs_get_f32(sf[r].tangent, srec[r], gtan);
-				texel_angles(&gt, gn, gtan, &a, &b);
+				texel_angles(&gt, gn, gtan, e.is_fit[r], &a, &b);
 				nerr[r][nn[r]++] = a;
 				if (!isnan(b))
 					terr[r][nt[r]++] = b;
@@ -733,6 +753,11 @@ eval_brdf(const struct options *o, const char *truth_path, int nrecon, char *con
 		if (msg)
 			mbs_die_record(tr, "%s", msg);
 		for (int r = 0; r < nrecon; r++) {
+			if (e.is_fit[r]) {
+				if ((msg = mb_ggx_get(&gf[r], srec[r], &x->fit[r])))
+					mbs_die_record(sr[r], "%s", msg);
+				continue;
+			}
 			msg = mb_svbrdf_get(&sf[r], srec[r], e.reps.n, x->rep[r], x->w[r]);
 			if (!msg && e.framed[r])
 				msg = mb_svbrdf_frames(&sf[r], srec[r], x->frame[r]);
@@ -783,7 +808,7 @@ eval_brdf(const struct options *o, const char *truth_path, int nrecon, char *con
 			if (isfinite(graz[at + q]))
 				graz[at + ng++] = graz[at + q];
 		print_angles("grazing_ratio", graz + at, ng, suffix);
-		if (e.oracle) {
+		if (e.oracle && !e.is_fit[r]) {
 			if (ofailed[r])
 				mb_warn("%s: the oracle's solver failed %zu times; those texels "
 					"are "

@@ -15,7 +15,7 @@ static const char usage[] =
 	"mb-render [-v theta,phi] [-l point:theta,phi | disk:theta,phi,radius | "
 	"env:file[,scale[,rotation]] | lights:file[,j]] [-E e | -E r,g,b] [-L light_res] [-W "
 	"width] "
-	"[-R truth_res] [-j threads] -o out.exr (reps.mbs svbrdf.mbs | -t truth.mbs)";
+	"[-R truth_res] [-j threads] -o out.exr (reps.mbs svbrdf.mbs | -t truth.mbs | -f fit.mbs)";
 
 #define DEG (MB_PI / 180)
 
@@ -37,6 +37,7 @@ struct options {
 	int threads;       /* -j */
 	const char *out;   /* -o */
 	const char *truth; /* -t */
+	const char *fit;   /* -f */
 	const char *reps, *svbrdf;
 };
 
@@ -300,6 +301,9 @@ struct source {
 	int truth_res;
 	struct mb_truth *row_truth;
 	struct mb_truth_lib *lib; /* its measured tables */
+	/* a per-texel analytic fit (mbfit(5)) */
+	struct mb_ggx_fields gf;
+	struct mb_ggx *row_fit;
 	/* framed slots (enlarged references): each texel shades its own
 	 * (representative, frame) pairs, from bases prepared once */
 	struct mb_brdf *base;
@@ -335,6 +339,21 @@ truth_texel(void *arg, int x, void *scratch)
 	mb_truth_model_free(&b);
 }
 
+static void
+fit_texel(void *arg, int x, void *scratch)
+{
+	const struct row_job *j = arg;
+	const struct source *s = j->s;
+	float *v = scratch;
+	for (size_t k = 0; k < s->L->n; k++) {
+		double rgb[3];
+		mb_ggx_eval(&s->row_fit[x], s->o, s->L->dirs + 3 * k, s->L->footprint, rgb);
+		for (int c = 0; c < 3; c++)
+			v[3 * k + c] = (float)rgb[c];
+	}
+	shade_values(s->L, v, j->row + 3 * x);
+}
+
 /* b_x = sum_s w[s] b_rep[s] seen through frame s: shaded slot by slot and
  * mixed in slot order (in double), like mb_svbrdf_mix */
 static void
@@ -367,7 +386,10 @@ render_row(struct source *s, float *row)
 		if (!rec)
 			mb_die("%s: stream ends after %lld of %ld texels", s->r->name,
 				(long long)s->r->index, s->width * s->height);
-		if (s->base) {
+		if (s->row_fit) {
+			if ((msg = mb_ggx_get(&s->gf, rec, &s->row_fit[x])))
+				mbs_die_record(s->r, "%s", msg);
+		} else if (s->base) {
 			size_t k = (size_t)s->sf.k;
 			msg = mb_svbrdf_get(
 				&s->sf, rec, s->nreps, s->row_rep + x * k, s->row_w + x * k);
@@ -393,7 +415,10 @@ render_row(struct source *s, float *row)
 		return;
 	/* the truth: tabulating a texel's BRDF is the cost */
 	struct row_job j = { s, row };
-	mb_run_blocks(&(struct mb_blocks){ (int)s->width, s->base ? framed_texel : truth_texel,
+	mb_run_blocks(&(struct mb_blocks){ (int)s->width,
+			      s->row_fit        ? fit_texel
+				      : s->base ? framed_texel
+						: truth_texel,
 			      scratch_new, free, &j },
 		s->threads);
 }
@@ -401,7 +426,7 @@ render_row(struct source *s, float *row)
 static void
 open_source(struct source *s, const struct options *o, struct mb_reps *reps)
 {
-	const char *path = o->truth ? o->truth : o->svbrdf;
+	const char *path = o->truth ? o->truth : o->fit ? o->fit : o->svbrdf;
 	s->r = mbs_open(path);
 	s->width = s->r->hdr.width;
 	s->height = s->r->hdr.height;
@@ -414,6 +439,11 @@ open_source(struct source *s, const struct options *o, struct mb_reps *reps)
 		mb_die("%s: COUNT=%lld but WIDTH x HEIGHT = %ld", s->r->name,
 			(long long)s->r->hdr.count, s->width * s->height);
 	s->threads = o->threads;
+	if (o->fit) {
+		mb_ggx_find_fields(&s->gf, &s->r->hdr, s->r->name);
+		s->row_fit = mb_mallocarray((size_t)s->width, sizeof *s->row_fit);
+		return;
+	}
 	if (o->truth) {
 		mb_truth_find_fields(&s->tf, &s->r->hdr, s->r->name);
 		s->truth_res = o->truth_res ? o->truth_res : mb_truth_res(&s->r->hdr, s->r->name);
@@ -538,6 +568,7 @@ render(const struct options *o)
 	free(s.w);
 	free(s.vec);
 	free(s.row_truth);
+	free(s.row_fit);
 	mb_truth_lib_free(s.lib);
 	if (s.base) {
 		for (size_t i = 0; i < s.nreps; i++)
@@ -625,7 +656,7 @@ parse_options(int argc, char **argv, struct options *o)
 	o->E[0] = o->E[1] = o->E[2] = 1;
 	o->light_res = 32;
 	o->threads = 2;
-	while ((c = getopt(argc, argv, "v:l:E:L:W:R:j:o:t:")) != -1) {
+	while ((c = getopt(argc, argv, "v:l:E:L:W:R:j:o:t:f:")) != -1) {
 		switch (c) {
 		case 'v':
 			if (mb_opt_reals(optarg, o->view, 2, -360, 360, "-v") != 2)
@@ -650,6 +681,7 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'j': o->threads = mb_opt_threads(optarg); break;
 		case 'o': o->out = optarg; break;
 		case 't': o->truth = optarg; break;
+		case 'f': o->fit = optarg; break;
 		default: mb_usage();
 		}
 	}
@@ -660,7 +692,13 @@ parse_options(int argc, char **argv, struct options *o)
 	if (o->have_E && o->kind == LIGHT_ENV)
 		mb_usage_error("-E applies to point and disk lights (scale an environment with "
 			       "env:file,scale)");
-	if (o->truth) {
+	if (o->truth && o->fit)
+		mb_usage_error("-t and -f: one source at a time");
+	if (o->fit) {
+		mb_operands(argc, argv, 0, 0, "-f fit.mbs takes no other input", NULL);
+		if (o->truth_res)
+			mb_usage_error("-R applies to -t truth.mbs only");
+	} else if (o->truth) {
 		mb_operands(argc, argv, 0, 0, "-t truth.mbs takes no other input", NULL);
 	} else {
 		char **files = mb_operands(argc, argv, 2, 2,

@@ -496,4 +496,49 @@ double mb_brdfvec_relerr(const float *a, const float *b, size_t n);
 /* ||a - b||^2 */
 double mb_brdfvec_dist2(const float *a, const float *b, size_t n);
 
+/* ---- ggx.c: the analytic BRDF of a per-texel fit (formats/mbfit.5) ---- */
+
+#define MB_GGX_ALPHA_MIN 1e-3
+
+/*
+ * mbrep(5)'s model with an anisotropic GGX NDF of widths ax = alpha[0]
+ * along the tangent t and ay = alpha[1] along b = n x t, Smith's G1 on each
+ * direction, the exact Fresnel of ior + i kappa per channel, and c_s =
+ * pi spec / 4:  b = base / pi + spec D G1(i) G1(o) F(i.h) / (4 (i.n) (o.n)),
+ * 0 unless both directions are above the shading normal's horizon.
+ * Directions and vectors in sample coordinates.
+ */
+struct mb_ggx {
+	float base[3];  /* diffuse albedo, [0, 1] */
+	float spec[3];  /* the lobe's weight, [0, 1] */
+	float ior[3];   /* n per channel */
+	float kappa[3]; /* k per channel, 0: a dielectric */
+	float metallic; /* share of the specular energy from conductors */
+	float alpha[2]; /* ax >= ay, in [MB_GGX_ALPHA_MIN, 1] */
+	float normal[3], tangent[3];
+	float err; /* the fit's error (mb-fit(1)) */
+};
+/* t, b = n x t, n of the fit */
+void mb_ggx_frame(const struct mb_ggx *g, double t[3], double b[3], double n[3]);
+/* RGB b(o, i); footprint > 0: the value averaged over lights of that solid
+ * angle (sr), the lobe widened by the footprint's h-space area (ggx.c) */
+void mb_ggx_eval(const struct mb_ggx *g, const double o[3], const double i[3], double footprint,
+	double rgb[3]);
+/* The BRDF vector of the fit (mb_brdfvec_fill's layout and sampling, the
+ * light cells' footprint widening the lobe as in mb_ggx_eval). */
+void mb_ggx_vec(const struct mb_ggx *g, const struct mb_brdfvec *v, float *out);
+
+/* Records: FIT=ggx and the fields base, spec, ior f32[6], metallic, alpha
+ * f32[2], normal, tangent, err. */
+struct mb_ggx_fields {
+	const struct mbs_field *base, *spec, *ior, *metallic, *alpha, *normal, *tangent, *err;
+};
+void mb_ggx_add_fields(struct mbs_header *h);
+/* dies "src: ..." on a missing FIT=ggx or field */
+void mb_ggx_find_fields(struct mb_ggx_fields *f, const struct mbs_header *h, const char *src);
+/* NULL or a static message: a value outside mbfit(5)'s ranges */
+const char *mb_ggx_check(const struct mb_ggx *g);
+const char *mb_ggx_get(const struct mb_ggx_fields *f, const void *rec, struct mb_ggx *g);
+void mb_ggx_put(const struct mb_ggx_fields *f, void *rec, const struct mb_ggx *g);
+
 #endif
