@@ -11,9 +11,11 @@
 # The Debian packages mb needs: this is the one list.  The first line builds and
 # runs the tools; the second is only for the tests (independent readers of our
 # outputs, the man-page linter).  `make deps` installs what is missing when run
-# as root, and otherwise says exactly what to install.
-DEBS_BUILD := gcc make pkg-config libopenexr-dev libtiff-dev libflann-dev liblapacke-dev libopenblas-dev
-DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux
+# as root, and otherwise says exactly what to install.  A package counts as
+# there when an installed one provides it (a nodejs built with its own npm
+# provides npm and conflicts with Debian's).
+DEBS_BUILD := gcc make pkg-config zlib1g-dev libopenexr-dev libtiff-dev libflann-dev liblapacke-dev libopenblas-dev
+DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux libxml2-utils nodejs npm
 DEBS       := $(DEBS_BUILD) $(DEBS_TEST)
 
 PREFIX  ?= /usr/local
@@ -25,7 +27,7 @@ OPT     ?= -O2
 CFLAGS  ?= $(OPT) -g
 WARN    := -Wall -Wextra
 CPPFLAGS_MB := -std=c11 -D_GNU_SOURCE -DMB_VERSION='"$(VERSION)"' -Ilib -I/usr/include/OpenEXR
-LDLIBS_MB := -lOpenEXRCore-3_1 -ltiff -lflann -llapacke -lopenblas -lpthread -lm
+LDLIBS_MB := -lOpenEXRCore-3_1 -ltiff -lflann -llapacke -lopenblas -lz -lpthread -lm
 
 ifeq ($(SAN),1)
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
@@ -42,7 +44,7 @@ ALL_LDFLAGS = $(LDFLAGS) $(SANFLAGS) -pthread
 # one layer includes only the headers of its own layer and of those before it
 # (tests/layers.test checks it).  lib/sim is the virtual devices and
 # materials, an archive of its own that only mb-synth and the tests link.
-LAYERS    := core stream image la brdf probe photo boot
+LAYERS    := core stream image la brdf probe photo boot export
 LIB_SRC   := $(sort $(foreach l,$(LAYERS),$(wildcard lib/$(l)/*.c)))
 LIB_OBJ   := $(LIB_SRC:lib/%.c=obj/%.o)
 SIM_SRC   := $(sort $(wildcard lib/sim/*.c))
@@ -116,7 +118,9 @@ tests/preload/%.so: tests/preload/%.c obj/conf
 
 # Missing packages: installed when we are root, otherwise named exactly.
 deps:
-	@missing=; for p in $(DEBS); do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; done; \
+	@provided=$$(dpkg-query -W -f='$${Status}|$${Provides}\n' 2>/dev/null | sed -n 's/^[^|]*ok installed|//p' | tr ',' '\n' | sed 's/ *(.*//; s/^ *//'); \
+	missing=; for p in $(DEBS); do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || \
+	  printf '%s\n' "$$provided" | grep -qx "$$p" || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "mb: installing Debian packages:$$missing"; \
@@ -134,6 +138,16 @@ check: $(TESTS:%=check-%)
 
 check-%: all
 	@MB_SAN=$(SAN) sh tests/run.sh --one $*
+
+# The Khronos glTF Validator that mb-export's test runs (npm package
+# gltf-validator, the version pinned in tests/tools/package-lock.json),
+# installed from the npm registry on first use.  A failed install does not
+# stop make: the test then fails, saying what is missing.
+VALIDATOR := tests/tools/node_modules/gltf-validator/package.json
+check-mb-export: $(VALIDATOR)
+$(VALIDATOR): tests/tools/package.json tests/tools/package-lock.json $(NEED_DEPS)
+	@cd tests/tools && npm ci --no-audit --no-fund --loglevel=error >/dev/null || \
+	  echo "mb: npm ci in tests/tools failed: the glTF Validator is missing" >&2
 
 validate: all
 	@sh tests/validate.sh

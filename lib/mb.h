@@ -17,6 +17,7 @@
  *   photo   phase 2: the key camera, its pose, the sample's homography
  *   boot    the bootstrap: key matrix and SVD, projections, matching tables,
  *           neighbour search, local weights, the reconstructed SVBRDF
+ *   export  a per-texel analytic fit as glTF, MaterialX and PNG maps
  *
  * The virtual devices and materials (lib/sim, sim/mb-sim.h) are another
  * archive, linked only by mb-synth and the tests, and are not included here.
@@ -35,5 +36,6 @@
 #include "probe/mb-probe.h"
 #include "photo/mb-photo.h"
 #include "boot/mb-boot.h"
+#include "export/mb-export.h"
 
 #endif

@@ -168,7 +168,9 @@ mb_close_stdout(void)
 }
 
 /* Temporary output files pending their rename.  A short fixed table: a tool
- * writes a handful of files at most. */
+ * writes a handful of files at most.  A registered folder (mb-export's
+ * dir.tmp.PID) goes too, once the files in it are gone: removal repeats
+ * while it makes progress, so the order of registration does not matter. */
 #define MAX_TMPFILES 64
 static char *tmpfiles[MAX_TMPFILES];
 static int tmp_atexit_done;
@@ -176,12 +178,19 @@ static int tmp_atexit_done;
 static void
 remove_tmpfiles(void)
 {
-	for (int i = 0; i < MAX_TMPFILES; i++)
-		if (tmpfiles[i]) {
-			remove(tmpfiles[i]);
-			free(tmpfiles[i]);
-			tmpfiles[i] = NULL;
-		}
+	for (int progress = 1; progress;) {
+		progress = 0;
+		for (int i = 0; i < MAX_TMPFILES; i++)
+			if (tmpfiles[i] && remove(tmpfiles[i]) == 0) {
+				free(tmpfiles[i]);
+				tmpfiles[i] = NULL;
+				progress = 1;
+			}
+	}
+	for (int i = 0; i < MAX_TMPFILES; i++) {
+		free(tmpfiles[i]);
+		tmpfiles[i] = NULL;
+	}
 }
 
 void
