@@ -11,6 +11,16 @@
 #include "mb.h"
 #include "export/mb-export.h"
 
+/* The fields of a fit stream: dies "src: ..." unless it is spatial, with
+ * FIT=ggx and every field of mbfit(5) */
+static void
+fit_fields(struct mb_ggx_fields *f, const struct mbs_header *h, const char *src)
+{
+	if (!h->width || !h->height)
+		mb_die("%s: not a spatial stream (no WIDTH and HEIGHT)", src);
+	mb_ggx_find_fields(f, h, src);
+}
+
 static const char usage[] = "mb-export [-f gltf|mtlx|maps|all[,...]] [-s width_m[,height_m]] [-b "
 			    "8|16] -o dir [fit.mbs]";
 
@@ -70,16 +80,16 @@ static void
 read_texels(struct mbs_reader *r, struct mb_export *x)
 {
 	const struct mbs_header *h = mbs_reader_header(r);
-	struct mb_fit_fields f;
-	struct mb_fit_texel t;
+	struct mb_ggx_fields f;
+	struct mb_ggx t;
 	size_t rs = h->record_size, chunk = (size_t)h->width, n;
 	int64_t total = 0, want = (int64_t)h->width * h->height;
-	mb_fit_fields(&f, h, mbs_reader_name(r));
+	fit_fields(&f, h, mbs_reader_name(r));
 	unsigned char *buf = mb_mallocarray(chunk, rs);
 	while ((n = mbs_read_chunk(r, buf, chunk))) {
 		int64_t first = mbs_reader_index(r) - (int64_t)n;
 		for (size_t i = 0; i < n; i++) {
-			const char *msg = mb_fit_texel(&f, buf + i * rs, &t);
+			const char *msg = mb_ggx_get(&f, buf + i * rs, &t);
 			if (msg)
 				mbs_die_record_at(r, first + (int64_t)i + 1, "%s", msg);
 			if (total++ < want)
@@ -135,9 +145,14 @@ run(const struct options *o)
 		mb_die("%s: exists and is not a folder", o->dir);
 	struct mbs_reader *r = mbs_open(o->input);
 	const struct mbs_header *h = mbs_reader_header(r);
-	struct mb_fit_fields f;
-	mb_fit_fields(&f, h, mbs_reader_name(r)); /* before anything is made */
-	struct mb_export_opts eo = { .formats = o->formats, .bits = o->bits };
+	struct mb_ggx_fields f;
+	fit_fields(&f, h, mbs_reader_name(r)); /* before anything is made */
+	/* the maps' history: the fit's, and this command */
+	struct mbs_header hh;
+	mbs_header_derive(&hh, h);
+	char *history = mbs_history_text(&hh, MB_IMAGE_HISTORY_MAX);
+	mbs_header_free(&hh);
+	struct mb_export_opts eo = { .formats = o->formats, .bits = o->bits, .history = history };
 	quad_size(o, h, mbs_reader_name(r), eo.size);
 	char *tmp = mb_tmpfile_name(o->dir);
 	if (mkdir(tmp, 0777) != 0)
@@ -147,6 +162,7 @@ run(const struct options *o)
 	mb_export_finish(x, h);
 	commit_dir(tmp, o->dir);
 	free(tmp);
+	free(history);
 	mbs_close(r);
 }
 

@@ -211,6 +211,16 @@ mb_ggx_check(const struct mb_ggx *g)
 const char *
 mb_ggx_get(const struct mb_ggx_fields *f, const void *rec, struct mb_ggx *g)
 {
+	const struct {
+		const struct mbs_field *f;
+		const char *msg;
+	} all[] = { { f->base, "base is not finite" }, { f->spec, "spec is not finite" },
+		{ f->ior, "ior is not finite" }, { f->metallic, "metallic is not finite" },
+		{ f->alpha, "alpha is not finite" }, { f->normal, "normal is not finite" },
+		{ f->tangent, "tangent is not finite" }, { f->err, "err is not finite" } };
+	for (size_t i = 0; i < sizeof all / sizeof *all; i++)
+		if (mbs_nonfinite(all[i].f, rec))
+			return all[i].msg;
 	float nk[6];
 	mbs_get_f32(f->base, rec, g->base);
 	mbs_get_f32(f->spec, rec, g->spec);

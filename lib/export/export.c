@@ -17,6 +17,7 @@
 
 #include "core/mb-core.h"
 #include "image/mb-image.h"
+#include "brdf/mb-brdf.h"
 #include "export/mb-export.h"
 
 /* the largest fit whose specular plane is held (1 GiB of it) */
@@ -106,7 +107,7 @@ mb_export_open(const char *dir, int width, int height, const struct mb_export_op
 			continue;
 		char *path = mb_path_join(dir, d->file);
 		if (is_exr(p)) {
-			struct mb_image_opts io = { .bits = 32 };
+			struct mb_image_opts io = { .bits = 32, .history = o->history };
 			x->exr[p] = mb_image_writer_open(
 				path, MB_IMG_EXR, width, height, d->channels, d->names, &io);
 		} else {
@@ -145,7 +146,7 @@ end_row(struct mb_export *x)
 }
 
 void
-mb_export_put(struct mb_export *x, const struct mb_fit_texel *t)
+mb_export_put(struct mb_export *x, const struct mb_ggx *t)
 {
 	struct mb_export_texel e;
 	mb_export_texel(t, &e);

@@ -38,15 +38,15 @@ schlick(double f0, double c)
 }
 
 void
-mb_export_texel(const struct mb_fit_texel *t, struct mb_export_texel *e)
+mb_export_texel(const struct mb_ggx *t, struct mb_export_texel *e)
 {
 	double ax = t->alpha[0], ay = t->alpha[1], m = t->metallic, smax = 0;
 	double f82[3], f0_mean = 0, fe;
-	e->dielectric = t->k[0] == 0 && t->k[1] == 0 && t->k[2] == 0;
-	e->n_mean = (t->n[0] + t->n[1] + t->n[2]) / 3.0;
+	e->dielectric = t->kappa[0] == 0 && t->kappa[1] == 0 && t->kappa[2] == 0;
+	e->n_mean = (t->ior[0] + t->ior[1] + t->ior[2]) / 3.0;
 	for (int c = 0; c < 3; c++) {
-		e->f0[c] = mb_fresnel_conductor(t->n[c], t->k[c], 1);
-		f82[c] = mb_fresnel_conductor(t->n[c], t->k[c], 1.0 / 7);
+		e->f0[c] = mb_fresnel_conductor(t->ior[c], t->kappa[c], 1);
+		f82[c] = mb_fresnel_conductor(t->ior[c], t->kappa[c], 1.0 / 7);
 		f0_mean += e->f0[c] / 3;
 		if (t->spec[c] > smax)
 			smax = t->spec[c];

@@ -17,23 +17,9 @@
 
 #include "stream/mbs.h"
 
-/* ---- fit.c: one fit record (mbfit(5)) ---- */
-struct mb_fit_texel {
-	float base[3], spec[3];
-	float n[3], k[3]; /* the complex index per channel */
-	float metallic;
-	float alpha[2]; /* ax >= ay */
-	float normal[3], tangent[3];
-};
-struct mb_fit_fields {
-	const struct mbs_field *base, *spec, *ior, *metallic, *alpha, *normal, *tangent;
-};
-/* The fields of a fit stream; dies "src: ..." when it is not spatial, FIT
- * is missing or not ggx, or a field is missing or of the wrong size. */
-void mb_fit_fields(struct mb_fit_fields *f, const struct mbs_header *h, const char *src);
-/* The record's texel: NULL, or what is wrong with it (a value out of its
- * range, not finite, vectors not unit or not perpendicular). */
-const char *mb_fit_texel(const struct mb_fit_fields *f, const void *rec, struct mb_fit_texel *t);
+/* A fit record is read by mb_ggx_find_fields and mb_ggx_get (lib/brdf/mb-brdf.h),
+ * which check what mbfit(5) promises. */
+struct mb_ggx;
 
 /* ---- maps.c: one texel in the terms of each format ---- */
 struct mb_export_texel {
@@ -55,7 +41,7 @@ struct mb_export_texel {
 	/* the Substance-style specular level: F0 = 0.08 level */
 	double level;
 };
-void mb_export_texel(const struct mb_fit_texel *t, struct mb_export_texel *e);
+void mb_export_texel(const struct mb_ggx *t, struct mb_export_texel *e);
 /* the sRGB transfer function, linear -> encoded, clamped to [0, 1] */
 double mb_srgb_encode(double v);
 
@@ -75,9 +61,10 @@ void mb_png_close(struct mb_png *p);
 /* ---- export.c: the texture planes ---- */
 enum { MB_EXPORT_GLTF = 1, MB_EXPORT_MTLX = 2, MB_EXPORT_MAPS = 4 };
 struct mb_export_opts {
-	int formats;    /* MB_EXPORT_* */
-	int bits;       /* PNG bits, 8 or 16 */
-	double size[2]; /* the quad's width and height, metres */
+	int formats;         /* MB_EXPORT_* */
+	int bits;            /* PNG bits, 8 or 16 */
+	double size[2];      /* the quad's width and height, metres */
+	const char *history; /* the EXR maps' mbHistory (mb_image_opts), or NULL */
 };
 /* What the whole fit gives the documents: the factors glTF can hold only
  * once, found while the planes are written. */
@@ -94,7 +81,7 @@ struct mb_export;
 struct mb_export *
 mb_export_open(const char *dir, int width, int height, const struct mb_export_opts *o);
 /* The next texel, row by row, top first. */
-void mb_export_put(struct mb_export *x, const struct mb_fit_texel *t);
+void mb_export_put(struct mb_export *x, const struct mb_ggx *t);
 /* After the last texel: writes the planes that wait for the whole fit, the
  * documents (their provenance from h), closes everything and frees x. */
 void mb_export_finish(struct mb_export *x, const struct mbs_header *h);

@@ -33,6 +33,9 @@
 #                   resident together: mb-knn and mb-lle each hold the
 #                   2 GB of matching vectors; the sum bounds their joint
 #                   peak from above), MiB
+#   fit_s, fit_cpu_s, fit_rss_mb
+#                   mb-fit of the result (wall and CPU seconds, peak RSS),
+#                   alone, and fit_over_total its wall time over total_s
 #   knn_recall      recall of mb-knn's search on a sample of SAMPLE
 #                   consecutive texels from the middle of the map (mb-knn -k
 #                   10 -o 0 with its default search, against mb-knn -x -o 0:
@@ -82,6 +85,11 @@ run() {
 		[ "$(cat st.$s 2>/dev/null)" = 0 ] ||
 			{ echo "$p: mb-$s failed: $(grep -v '^maxrss\|^cpu' rss.$s | tail -3)" >&2; exit 1; }
 	done
+	# the per-texel analytic fit of the result (mb-fit(1)), the only process
+	t4=$(now)
+	maxrss mb-fit sv/reps.mbs sv/svbrdf.mbs 2>rss.fit >/dev/null ||
+		{ echo "$p: mb-fit failed: $(grep -v '^maxrss\|^cpu' rss.fit | tail -3)" >&2; exit 1; }
+	t5=$(now)
 	rm -rf ukeys.mbs sv
 	mb-knn -k 10 -o 0 match.mbs <sample.mbs >approx.mbs 2>/dev/null
 	mb-knn -x -k 10 -o 0 match.mbs <sample.mbs >exact.mbs 2>/dev/null
@@ -90,13 +98,16 @@ run() {
 	awk -v p="$p" -v t0="$t0" -v t1="$t1" -v t2="$t2" -v t3="$t3" -v recall="$recall" \
 		-v knn="$(cpu rss.knn)" -v lle="$(cpu rss.lle)" -v maps="$(cpu rss.maps)" \
 		-v projcpu="$(cpu rss.proj)" -v rproj="$(rss rss.proj)" -v rknn="$(rss rss.knn)" \
-		-v rlle="$(rss rss.lle)" -v rmaps="$(rss rss.maps)" 'BEGIN {
+		-v rlle="$(rss rss.lle)" -v rmaps="$(rss rss.maps)" -v t4="$t4" -v t5="$t5" \
+		-v fitcpu="$(cpu rss.fit)" -v rfit="$(rss rss.fit)" 'BEGIN {
 		proj = t1 - t0; pipe = t3 - t2; sum = rknn + rlle + rmaps
 		r = rproj; if (rknn > r) r = rknn; if (rlle > r) r = rlle; if (rmaps > r) r = rmaps
 		printf "%s_proj_s %.1f\n%s_knn_s %.1f\n%s_lle_s %.1f\n%s_maps_s %.1f\n", p, proj, p, knn, p, lle, p, maps
 		printf "%s_pipeline_s %.1f\n%s_total_s %.1f\n%s_cpu_s %.1f\n", p, pipe, p, proj + pipe, p, projcpu + knn + lle + maps
 		printf "%s_peak_rss_mb %.0f\n%s_pipeline_rss_mb %.0f\n", p, r / 1024, p, sum / 1024
 		printf "%s_knn_recall %s\n", p, recall
+		printf "%s_fit_s %.1f\n%s_fit_cpu_s %.1f\n%s_fit_rss_mb %.0f\n", p, t5 - t4, p, fitcpu, p, rfit / 1024
+		printf "%s_fit_over_total %.3f\n", p, (t5 - t4) / (proj + pipe)
 	}'
 }
 for c in $runs; do
