@@ -155,7 +155,7 @@ validate: all
 bench: all
 	@sh tests/bench.sh
 
-demo: all
+demo: all $(VALIDATOR)
 	@sh tests/demo.sh
 
 lint:

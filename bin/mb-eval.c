@@ -329,7 +329,7 @@ texel_item(void *arg, int q, void *scratch)
 	for (int r = 0; r < e->nrecon; r++) {
 		int nc = 0;
 		if (e->is_fit[r]) {
-			mb_ggx_vec(&x->fit[r], &e->vec, sc->tmp);
+			mb_ggx_vec(&x->fit[r], &e->vec, e->reps.f.ndf_res, sc->tmp);
 			pack(e, sc->tmp, recon);
 		}
 		for (int s = 0; s < e->k[r]; s++) {

@@ -163,7 +163,7 @@ measure(const struct run *r, struct scratch *s, const struct mb_ggx *g)
 			s->vecs[q] = s->rep[q] >= 0 ? r->rep_vec[s->rep[q]] : NULL;
 		mb_svbrdf_mix(r->k, s->vecs, s->w, size, s->sv);
 	}
-	mb_ggx_vec(g, &r->vec, s->fv);
+	mb_ggx_vec(g, &r->vec, r->reps.f.ndf_res, s->fv);
 	for (size_t j = 0; j < size; j++) {
 		double d = (double)s->fv[j] - s->sv[j];
 		acc_num += d * d;
@@ -309,6 +309,8 @@ main(int argc, char **argv)
 		errs = mb_mallocarray((size_t)ns + 1, sizeof *errs);
 	}
 
+	if (o.dir && mkdir(o.dir, 0777) != 0 && access(o.dir, W_OK) != 0)
+		mb_die("%s:", o.dir);
 	struct mbs_header h;
 	struct mb_ggx_fields gf;
 	struct mbs_writer *w = open_stream(&r, &h, &gf);
@@ -323,8 +325,6 @@ main(int argc, char **argv)
 	struct mb_image_writer *map[NMAPS] = { 0 };
 	float *mrow[NMAPS] = { 0 };
 	if (o.dir) {
-		if (mkdir(o.dir, 0777) != 0 && access(o.dir, W_OK) != 0)
-			mb_die("%s:", o.dir);
 		char *hist = mbs_history_text(&h, MB_IMAGE_HISTORY_MAX);
 		struct mb_image_opts io = { .bits = 32, .history = hist };
 		for (int m = 0; m < NMAPS; m++) {

@@ -57,9 +57,14 @@
 #	LIGHT    its light, as mb-render -l (default disk:35,250,10)
 #	PREVIEW  width of the report's pictures (default 256)
 #	TAU_N    key counts of the tau-against-N table (default: N/4 N/2 3N/4 N)
+#	EXPORT   further mb-export options for `make export` (e.g. -b 16);
+#	         the quad's size is the camera's SAMPLE when the keys come
+#	         from photos, else mb-export's default
 #	MB_TOOLS directory of the mb tools (default: found on PATH)
 #
-# Targets: all (the SVBRDF), report (figures, advice and pictures: among
+# Targets: all (the SVBRDF), fit (fit/: the per-texel analytic fit of
+# mb-fit, stream and EXR maps), export (export/: glTF 2.0 and MaterialX of
+# the fit, mb-export), report (figures, advice and pictures: among
 # them report/key-0.tif, the first key photo beside the reconstruction seen
 # from o* under that photo's own light), pictures,
 # clean-mb (everything made, the captures kept).
@@ -83,13 +88,14 @@ LIGHT      ?= disk:35,250,10
 PREVIEW    ?= 256
 TAU_N      ?=
 MB_SYNTH   ?=
+EXPORT     ?=
 MB_TOOLS   ?=
 
 mb_ := $(if $(MB_TOOLS),$(abspath $(MB_TOOLS))/,)
 C := $(CAPTURES)
 
 .DELETE_ON_ERROR:
-.PHONY: all report pictures clean-mb probe
+.PHONY: all report pictures clean-mb probe fit export
 # a plain `make` reconstructs; grabbing from the device is only ever the
 # explicit `make probe` (probe comes first below, and was the default)
 .DEFAULT_GOAL := all
@@ -269,6 +275,24 @@ weights.mbs: match.mbs nbrs.mbs .mb/LLE $(if $(LOO_SUM),loo.txt)
 svbrdf/svbrdf.mbs: weights.mbs match.mbs $(REPS)
 	$(mb_)mb-maps -o svbrdf $(REPS) match.mbs <weights.mbs
 
+# ---- in the terms renderers take (mb-fit(1), mb-export(1)) ----
+
+# one GGX lobe, base and index a texel, and its maps
+fit/fit.mbs: svbrdf/svbrdf.mbs
+	$(mb_)mb-fit -m fit -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
+fit: fit/fit.mbs
+
+# how much of the SVBRDF the fit keeps, on 256 texels
+fit.txt: fit/fit.mbs
+	$(mb_)mb-fit -E $@.fig -n 256 svbrdf/reps.mbs svbrdf/svbrdf.mbs >/dev/null && mv $@.fig $@
+
+# glTF and MaterialX, built whole in a temporary folder by mb-export and
+# renamed into place; the quad at the camera's SAMPLE size when known
+EXPORT_SIZE = $(if $(CAMERA),$(shell awk -F= '$$1 == "SAMPLE" { print "-s " $$2 }' $(CAMERA) 2>/dev/null))
+export/material.gltf: fit/fit.mbs $(CAMERA)
+	$(mb_)mb-export $(EXPORT_SIZE) $(EXPORT) -o export fit/fit.mbs
+export: export/material.gltf
+
 # ---- the report ----
 
 # distance preservation of the key lighting (sec. 3.5, 4.2); its advice
@@ -311,7 +335,7 @@ render/reconstruction.exr: svbrdf/svbrdf.mbs .mb/RENDER
 	@mkdir -p render
 	$(mb_)mb-render -v $(VIEW) -l $(LIGHT) -W $(PREVIEW) -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
 
-REPORT_PARTS := tau.txt tau-N.txt dim.txt render/reconstruction.exr
+REPORT_PARTS := tau.txt tau-N.txt dim.txt render/reconstruction.exr fit.txt
 ifeq ($(strip $(ENLARGE)),)
 REPORT_PARTS += loo.txt
 endif
@@ -391,6 +415,7 @@ report.txt: $(REPORT_PARTS) k.txt key.txt
 	  if [ -f eval.txt ]; then awk '$$1 ~ /^brdf_rel_l2(_median|_p95)?$$/ || $$1 ~ /^(normal|tangent)_err_deg/' eval.txt; fi; \
 	  if [ -f render.txt ]; then awk '$$1 == "render_rel_rmse"' render.txt; fi; \
 	  awk '$$1 == "key0_render_rel_rmse"' key.txt; \
+	  awk '$$1 == "fit_brdf_rel_l2_median" || $$1 == "fit_brdf_rel_l2_p95"' fit.txt; \
 	  awk '!/^#/ { printf "tau_N_%s %s %s\n", $$1, $$2, $$3 }' tau-N.txt; } >$@.tmp && mv $@.tmp $@
 
 report: report.txt pictures
@@ -402,5 +427,6 @@ clean-mb:
 	rm -rf .mb svd.mbs match.mbs refs.mbs ukeys.mbs nbrs.mbs weights.mbs k.txt loo.txt dim.txt tau.txt tau-advice.txt \
 		tau-N.txt tau-N.lights tau-N.svd tau-N.match lights-*.mbs keys-*.mbs \
 		svbrdf render report eval.txt render.txt key.txt report.txt error.exr *.tmp \
+		fit fit.txt export \
 		$(if $(filter lights.mbs,$(LIGHTS_SRC)),photos.mk hdr.list hdr camera.txt pose.txt lights.mbs keys.mbs) \
 		$(if $(filter reps.mbs,$(REPS)),probe-hdr.mbs slices.mbs reps.mbs)

@@ -546,6 +546,11 @@ mb_fit_texel(const struct mb_fit_table *t, int k, const int *rep, const float *w
 		errmix = mx.dd > 0 ? mixture_sse(&mx, (double[3]){ log(ax), log(ay), phi }) / mx.dd
 				   : 0;
 	}
+	/* an isotropic lobe has no direction: the plane's first axis, so that
+	 * a table of it lines up with the Shirley-Chiu grid as its source did
+	 * (a narrow lobe's BRDF vector changes by 1% when turned: mb-brdf.h) */
+	if (ax - ay <= 1e-3 * ax)
+		phi = 0;
 	for (int c = 0; c < 3; c++)
 		T[c] = cos(phi) * u1[c] + sin(phi) * u2[c];
 	if (T[0] < 0 || (T[0] == 0 && T[1] < 0))

@@ -101,8 +101,38 @@ mb_ggx_eval(const struct mb_ggx *g, const double o[3], const double i[3], double
 }
 
 void
-mb_ggx_vec(const struct mb_ggx *g, const struct mb_brdfvec *v, float *out)
+mb_ggx_tabulate(const struct mb_ggx *g, int res, struct mb_brdf *b, double R[9])
 {
+	double t[3], bt[3], n[3];
+	mb_ggx_frame(g, t, bt, n);
+	/* the frame only tilts (the smallest rotation taking z to n); the
+	 * lobe's turn is the table's own, as a representative's or a truth's
+	 * is, so that the two line up with the Shirley-Chiu grid alike */
+	mb_frame_make(R, n, 0);
+	double tx = R[0] * t[0] + R[3] * t[1] + R[6] * t[2];
+	double ty = R[1] * t[0] + R[4] * t[1] + R[7] * t[2];
+	struct mb_ndf_param p = { MB_NDF_GGX, g->alpha[0], g->alpha[1], atan2(ty, tx), 0 };
+	float rho[3], cs[3];
+	for (int c = 0; c < 3; c++) {
+		rho[c] = (float)(g->base[c] / MB_PI);
+		cs[c] = (float)(MB_PI * g->spec[c] / 4);
+	}
+	mb_brdf_analytic(b, res, &p, rho, cs, 1.5);
+	memcpy(b->ior, g->ior, sizeof b->ior);
+	memcpy(b->kappa, g->kappa, sizeof b->kappa);
+}
+
+void
+mb_ggx_vec(const struct mb_ggx *g, const struct mb_brdfvec *v, int res, float *out)
+{
+	if (res > 0) {
+		struct mb_brdf b = { 0 };
+		double R[9];
+		mb_ggx_tabulate(g, res, &b, R);
+		mb_brdfvec_fill(v, &b, R, out);
+		mb_brdf_free(&b);
+		return;
+	}
 	const int ns = MB_BRDFVEC_SUB * MB_BRDFVEC_SUB;
 	size_t nl = (size_t)v->ni * v->ni, nv = (size_t)v->no * v->no;
 	double t[3], b[3], n[3];

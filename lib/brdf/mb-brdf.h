@@ -524,9 +524,18 @@ void mb_ggx_frame(const struct mb_ggx *g, double t[3], double b[3], double n[3])
  * angle (sr), the lobe widened by the footprint's h-space area (ggx.c) */
 void mb_ggx_eval(const struct mb_ggx *g, const double o[3], const double i[3], double footprint,
 	double rgb[3]);
-/* The BRDF vector of the fit (mb_brdfvec_fill's layout and sampling, the
- * light cells' footprint widening the lobe as in mb_ggx_eval). */
-void mb_ggx_vec(const struct mb_ggx *g, const struct mb_brdfvec *v, float *out);
+/* The fit as a representative: its GGX tabulated at res, turned in the
+ * table (mb_brdf_analytic; the table's shadowing is Smith's for it), and
+ * the frame R that tilts z to its normal, so that it is read exactly as
+ * representatives and truths are. */
+void mb_ggx_tabulate(const struct mb_ggx *g, int res, struct mb_brdf *b, double R[9]);
+/* The BRDF vector of the fit (mb_brdfvec_fill's layout).  res > 0: of
+ * mb_ggx_tabulate's representative, read through the NDF pyramid like
+ * every table, the way to compare a fit with an SVBRDF or a truth (the
+ * light cells' box filters of a table and of the closed form differ by up
+ * to 1.4% for a lobe of alpha 0.05, more for narrower ones); 0: in closed
+ * form, the lobe widened by each light cell's footprint as in mb_ggx_eval. */
+void mb_ggx_vec(const struct mb_ggx *g, const struct mb_brdfvec *v, int res, float *out);
 
 /* Records: FIT=ggx and the fields base, spec, ior f32[6], metallic, alpha
  * f32[2], normal, tangent, err. */

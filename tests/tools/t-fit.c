@@ -65,7 +65,7 @@ cmd_model(void)
 		/* the closed form of the same lobe */
 		struct mb_ggx g;
 		ggx_of(p, rho, cs, 1.5, &g);
-		mb_ggx_vec(&g, &v, b);
+		mb_ggx_vec(&g, &v, 0, b);
 		double ev = mb_brdfvec_relerr(b, a, v.size);
 		evmax = fmax(evmax, ev);
 		printf("lobe%zu ggx_vs_table %.3g\n", l, ev);
@@ -75,8 +75,11 @@ cmd_model(void)
 		int r0 = 0;
 		float w0 = 1;
 		mb_fit_texel(&t, 1, &r0, &w0, NULL, NULL, &g);
-		mb_ggx_vec(&g, &v, b);
-		fitmax = fmax(fitmax, mb_brdfvec_relerr(b, a, v.size));
+		mb_ggx_vec(&g, &v, 400, b);
+		double fe = mb_brdfvec_relerr(b, a, v.size);
+		fitmax = fmax(fitmax, fe);
+		printf("lobe%zu one_slot %.3g normal %.6f %.6f %.6f\n", l, fe, g.normal[0], g.normal[1],
+			g.normal[2]);
 		amax = fmax(amax, fabs(g.alpha[0] / p->ax - 1));
 		amax = fmax(amax, fabs(g.alpha[1] / p->ay - 1));
 		if (p->ax > 1.2 * p->ay)
