@@ -101,8 +101,25 @@ $(SIMLIB): $(SIM_OBJ)
 $(SIM_TOOLS) $(TEST_BIN): LINK_SIM = $(SIMLIB)
 $(SIM_TOOLS) $(TEST_BIN): $(SIMLIB)
 
+# A tool's --help lists its options, one a line: the items of the OPTIONS
+# section of its man page with their first sentences (man/options.awk), made
+# into obj/help/mb-NAME.o and linked before libmb, whose empty list then goes
+# unused (lib/core/mb-core.h, mb_init).  A tool has nothing to do for it but
+# have its page; one without a page yet builds, its help without options.
+HELP_TOOLS := $(filter $(MAN1:man/%.1=bin/%),$(TOOLS))
+$(HELP_TOOLS): bin/%: obj/help/%.o
+$(HELP_TOOLS): HELP = obj/help/$(notdir $@).o
+.SECONDARY: $(HELP_TOOLS:bin/%=obj/help/%.c)
+
+obj/help/%.c: man/%.1 man/options.awk
+	@mkdir -p $(@D)
+	awk -f man/options.awk $< > $@
+
+obj/help/%.o: obj/help/%.c obj/conf
+	$(CC) $(ALL_CFLAGS) -c -o $@ $<
+
 bin/mb-%: bin/mb-%.c $(LIB) obj/conf
-	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) $(ALL_LDFLAGS) -o $@ $< $(LINK_SIM) $(LIB) $(LDLIBS_MB)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) $(ALL_LDFLAGS) -o $@ $< $(HELP) $(LINK_SIM) $(LIB) $(LDLIBS_MB)
 
 tests/tools/%: tests/tools/%.c $(LIB) obj/conf
 	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) $(ALL_LDFLAGS) -o $@ $< $(LINK_SIM) $(LIB) $(LDLIBS_MB)

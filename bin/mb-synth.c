@@ -20,7 +20,10 @@ static const char usage[] =
 	"mb-synth [-V] [-m material] [-s seed] [-W width] [-H height] [-M reps] "
 	"[-N lights] [-r ndf_res] [-T truth_res] [-l light_res] [-d radius] "
 	"[-e envmap] [-E scale] [-v degrees] [-n sigma] [-j threads] "
-	"[-w outputs] [-F measured.binary ...] -o dir | -m list";
+	"[-w outputs] [-F measured.binary ...] -o dir | -m list\n"
+	"       mb-synth photos [-VX] [options] -t truth.mbs -o dir  (mb-synth photos -h)\n"
+	"       mb-synth probe [options] -t truth.mbs -c device.cal -o scene.mbs  "
+	"(mb-synth probe -h)";
 
 enum { OUT_TRUTH, OUT_REPS, OUT_LIGHTS, OUT_KEYS, NOUT };
 static const char *const out_names[NOUT] = { "truth", "reps", "lights", "keys" };

@@ -27,6 +27,22 @@ static const char *progname = "mb";
 static const char *usage_line = "";
 static char *cmdline;
 
+/* --help: the usage, the options of the tool or of its mode ("mb-synth
+ * photos" is mode "photos" of mb-synth) one a line, and the man page. */
+static void
+help(void)
+{
+	const char *space = strchr(progname, ' ');
+	const char *mode = space ? space + 1 : "";
+	int page = space ? (int)(space - progname) : (int)strlen(progname);
+
+	printf("usage: %s\n", usage_line);
+	for (const char *const *m = mb_help_options; m[0]; m += 2)
+		if (strcmp(m[0], mode) == 0)
+			fputs(m[1], stdout);
+	printf("see %.*s(1)\n", page, progname);
+}
+
 void
 mb_init(int argc, char **argv, const char *usage)
 {
@@ -53,7 +69,7 @@ mb_init(int argc, char **argv, const char *usage)
 		free(q);
 	}
 	if (argc > 1 && (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0)) {
-		printf("usage: %s\nsee %s(1)\n", usage_line, progname);
+		help();
 		mb_close_stdout();
 		exit(0);
 	}

@@ -23,9 +23,17 @@
 
 /* err.c.  mb_init records the program name (basename of argv[0]) and the
  * quoted command line that every tool appends to its output header.  It also
- * answers -h and --help (the usage and the tool's man page, exit 0) and
- * --version when they are argv[1]; no tool uses -h for anything else. */
+ * answers -h and --help (the usage, the options one a line and the tool's
+ * man page, on stdout, exit 0) and --version when they are argv[1]; no tool
+ * uses -h for anything else. */
 void mb_init(int argc, char **argv, const char *usage);
+/* The options --help lists: pairs of a mode ("" for the tool itself, "photos"
+ * for "mb-synth photos") and its lines, NULL-ended.  The GNUmakefile makes
+ * them from the OPTIONS (or the mode's) section of the tool's man page
+ * (man/options.awk) into obj/help/mb-NAME.o and links that into the tool;
+ * a program without one, as a test driver, gets libmb's empty list
+ * (help-none.c), so a tool has nothing to do but call mb_init. */
+extern const char *const mb_help_options[];
 const char *mb_progname(void);
 const char *mb_cmdline(void);
 /* "prog: message"; a format ending in ':' appends strerror(errno).  Exit 1. */
