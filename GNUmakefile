@@ -10,10 +10,11 @@
 
 # The Debian packages mb needs: this is the one list.  The first line builds and
 # runs the tools; the second is only for the tests (independent readers of our
-# outputs, the man-page linter).  `make deps` installs what is missing when run
-# as root, and otherwise says exactly what to install.
+# outputs, the man-page linter, the index apropos reads, the plot of mb.mk's
+# report).  `make deps` installs what is missing when run as root, and
+# otherwise says exactly what to install; a|b is either package, a by default.
 DEBS_BUILD := gcc make pkg-config libopenexr-dev libtiff-dev libflann-dev liblapacke-dev libopenblas-dev
-DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux
+DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux man-db gnuplot-nox|gnuplot-qt
 DEBS       := $(DEBS_BUILD) $(DEBS_TEST)
 
 PREFIX  ?= /usr/local
@@ -59,6 +60,7 @@ TEST_SO   := $(TEST_SO_SRC:.c=.so)
 TESTS     := $(sort $(basename $(notdir $(wildcard tests/*.test))))
 MAN1      := $(sort $(wildcard man/*.1))
 MAN5      := $(sort $(wildcard formats/*.5))
+MAN7      := $(sort $(wildcard man/*.7))
 
 .PHONY: all deps check validate bench demo install uninstall clean lint FORCE
 .DELETE_ON_ERROR:
@@ -133,7 +135,9 @@ tests/preload/%.so: tests/preload/%.c obj/conf
 
 # Missing packages: installed when we are root, otherwise named exactly.
 deps:
-	@missing=; for p in $(DEBS); do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; done; \
+	@missing=; for p in $(foreach d,$(DEBS),'$(d)'); do ok=; for a in $$(echo "$$p" | tr '|' ' '); do \
+	  dpkg-query -W -f='$${Status}' $$a 2>/dev/null | grep -q 'ok installed' && ok=1; done; \
+	  [ -n "$$ok" ] || missing="$$missing $${p%%|*}"; done; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "mb: installing Debian packages:$$missing"; \
@@ -162,19 +166,28 @@ demo: all
 	@sh tests/demo.sh
 
 lint:
-	mandoc -Tlint -Wwarning $(MAN1) $(MAN5)
+	mandoc -Tlint -Wwarning $(MAN1) $(MAN5) $(MAN7)
 
+# The pages are indexed for apropos/whatis (man-db's mandb, else mandoc's
+# makewhatis) when either is installed: index.db or mandoc.db in share/man.
+MANDIR = $(DESTDIR)$(PREFIX)/share/man
 install: all
-	mkdir -p $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/share/man/man1 $(DESTDIR)$(PREFIX)/share/man/man5 $(DESTDIR)$(PREFIX)/share/mb
+	mkdir -p $(DESTDIR)$(PREFIX)/bin $(MANDIR)/man1 $(MANDIR)/man5 $(MANDIR)/man7 $(DESTDIR)$(PREFIX)/share/mb
 	cp $(TOOLS) $(DESTDIR)$(PREFIX)/bin/
-	cp $(MAN1) $(DESTDIR)$(PREFIX)/share/man/man1/
-	cp $(MAN5) $(DESTDIR)$(PREFIX)/share/man/man5/
+	cp $(MAN1) $(MANDIR)/man1/
+	cp $(MAN5) $(MANDIR)/man5/
+	cp $(MAN7) $(MANDIR)/man7/
 	if [ -f lib/mb.mk ]; then cp lib/mb.mk $(DESTDIR)$(PREFIX)/share/mb/; fi
+	if command -v mandb >/dev/null 2>&1; then mandb -q $(MANDIR); \
+	elif command -v makewhatis >/dev/null 2>&1; then makewhatis $(MANDIR); fi
 
 uninstall:
 	for t in $(notdir $(TOOLS)); do rm -f $(DESTDIR)$(PREFIX)/bin/$$t; done
 	for m in $(notdir $(MAN1)); do rm -f $(DESTDIR)$(PREFIX)/share/man/man1/$$m; done
 	for m in $(notdir $(MAN5)); do rm -f $(DESTDIR)$(PREFIX)/share/man/man5/$$m; done
+	for m in $(notdir $(MAN7)); do rm -f $(DESTDIR)$(PREFIX)/share/man/man7/$$m; done
+	if command -v mandb >/dev/null 2>&1; then mandb -q $(MANDIR); \
+	elif command -v makewhatis >/dev/null 2>&1; then makewhatis $(MANDIR); fi
 	rm -rf $(DESTDIR)$(PREFIX)/share/mb
 
 clean:

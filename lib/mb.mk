@@ -5,64 +5,8 @@
 #	N = 50
 #	include /usr/local/share/mb/mb.mk
 #
-# `make` turns the captures into an SVBRDF, `make report` adds the figures
-# and pictures.  Every stage is a file, written under a temporary name and
-# renamed when complete, so an interrupted build leaves nothing that looks
-# finished and the next `make` resumes where it stopped.  Every stream keeps
-# its header: `mb-info FILE` tells how it was made.  Outputs are byte-
-# identical for any -j and from one clean build to the next.
-#
-# Captures (in $(CAPTURES)/, default captures/), each source used when its
-# files exist, the first that applies:
-#   representatives
-#	frames.mbs   probe frames (mbframe(5), from mb-grab or mb-synth probe)
-#	             with device.cal (mbdevice(5)): mb-hdr | mb-refl -> slices,
-#	             mb-ndf -> reps.mbs here
-#	reps.mbs     representatives (mbrep(5)) made elsewhere
-#   keys and lights
-#	photos.txt   the key photos: one line per photo, its exposure bracket
-#	             (TIFF files relative to $(CAPTURES)), with response.txt
-#	             (mb-hdr -r; linear without it) and the camera: POSE (the
-#	             mb-pose options: intrinsics, -b ball, -c corners) or a
-#	             calibration camera.txt (mbcamera(5)).  mb-hdr, mb-pose,
-#	             mb-probe, mb-keys -> hdr/, camera.txt, lights.mbs, keys.mbs
-#	lights.mbs, keys.mbs   the key lighting and key vectors made elsewhere
-#   truth.mbs        optional ground truth (virtual materials): adds errors
-# or, for a virtual material, MB_SYNTH = the mb-synth options that make
-# truth, reps, lights and keys at once.
-#
-# Variables a material may set (a change rebuilds what depends on it):
-#	K        neighbours per texel, or "auto" for mb-dim's choice (default
-#	         mb-knn's: every representative of a table of at most 512,
-#	         else 64)
-#	N        use the first N key photos only (default all)
-#	ENLARGE  mb-enlarge options (e.g. -t 360 -n 0 for a brushed sample, sec.
-#	         3.4); empty: not enlarged.  CULL: mb-cull options.
-#	RESOLUTION  texels of the keys from photos, width[,height] (default 256)
-#	POSE     see photos.txt above
-#	RECTIFY  mb-keys -m: solve (default; least squares, for texels of a few
-#	         pixels or more) or box (area means)
-#	VIEW_TRANSPORT  yes (default): photo keys carried from each texel's
-#	         view to o* (mb-proj -C); no: the paper's constant o*
-#	ERRMAP_BV  BRDF vector of the report's error map (default 4,8)
-#	NDF      mb-ndf options
-#	GRAB     mb-grab options for `make probe` (device, LEDs, points)
-#	LLE      weights: soft (default), convex, nonneg, lle (eq. 11-12),
-#	         nearest, global, nnls; see mb-lle(1) for why soft
-#	SUM_WEIGHT  mb-lle -s for soft; auto (default): the choice of mb-loo,
-#	         the representatives left out one at a time (loo.txt), or
-#	         with ENLARGE mb-lle's default
-#	KNN      further mb-knn options (e.g. -c 512)
-#	VIEW     a novel view for the report's rendering, theta,phi (default 30,120)
-#	LIGHT    its light, as mb-render -l (default disk:35,250,10)
-#	PREVIEW  width of the report's pictures (default 256)
-#	TAU_N    key counts of the tau-against-N table (default: N/4 N/2 3N/4 N)
-#	MB_TOOLS directory of the mb tools (default: found on PATH)
-#
-# Targets: all (the SVBRDF), report (figures, advice and pictures: among
-# them report/key-0.tif, the first key photo beside the reconstruction seen
-# from o* under that photo's own light), pictures,
-# clean-mb (everything made, the captures kept).
+# What a material provides, the variables it may set and the targets are
+# described in mb.mk(7) (man/mb.mk.7); a change here changes that page.
 
 CAPTURES   ?= captures
 K          ?=
