@@ -165,7 +165,7 @@ check-%: all
 # installed from the npm registry on first use.  A failed install does not
 # stop make: the test then fails, saying what is missing.
 VALIDATOR := tests/tools/node_modules/gltf-validator/package.json
-check-mb-export: $(VALIDATOR)
+check-mb-export check-man-examples: $(VALIDATOR)
 $(VALIDATOR): tests/tools/package.json tests/tools/package-lock.json $(NEED_DEPS)
 	@cd tests/tools && npm ci --no-audit --no-fund --loglevel=error >/dev/null || \
 	  echo "mb: npm ci in tests/tools failed: the glTF Validator is missing" >&2
