@@ -389,12 +389,14 @@ write_point(struct grab *g)
 }
 
 /* triggered modes: lines on stdin or the FIFO, or SIGUSR1; frames keep
- * flowing (and are given back) while we wait.  1: capture, 0: end. */
+ * flowing (and are given back) while we wait.  1: capture, 0: end.  Lines
+ * before a q are points however the reads split them ("\n\nq\n" in one
+ * read is two points, as it is in three). */
 static int
 wait_trigger(struct grab *g)
 {
 	for (;;) {
-		if (stop_requested || g->trig_end)
+		if (stop_requested)
 			return 0;
 		if (g->o->trigger == T_SIGNAL && usr1_count > 0) {
 			usr1_count--;
@@ -404,6 +406,8 @@ wait_trigger(struct grab *g)
 			g->pending--;
 			return 1;
 		}
+		if (g->trig_end)
+			return 0;
 		struct mb_v4l2_frame fr;
 		int rc = next_frame(g, &fr, g->o->trigger == T_SIGNAL ? -2 : g->trig_fd);
 		if (rc == 1) {

@@ -17,7 +17,20 @@
  * t0 + (n+1) T, and carries that start of exposure as its timestamp
  * (V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC | V4L2_BUF_FLAG_TSTAMP_SRC_SOE) and n as
  * its sequence number.  A frame is filled when it completes, into the
- * oldest queued buffer; with none queued it is lost (sequence gap).
+ * oldest queued buffer; with none queued it is lost (sequence gap), as a
+ * real camera's is when its reader falls behind.
+ *
+ * MB_V4L2EMU_PACE=client paces the camera by its reader instead, for tests
+ * that must not depend on how the machine schedules them: the next frame
+ * is exposed only while the reader has taken every finished one and has a
+ * buffer queued, starting when that became so (at the earliest a period
+ * after the previous start), and completes a period later.  One frame is
+ * thus exposing while the reader works on the last, so a change made then
+ * still spoils it (a transition frame, below); but no frame is lost for
+ * want of a buffer, and none piles up while the reader is descheduled:
+ * however loaded the machine, a change spoils the frame exposing when it
+ * is made, and a settling time shorter than a period at most one more.
+ * Faults (below) are by sequence number and the same in both modes.
  *
  * Content: the scene (MB_V4L2EMU_SCENE, a frame stream, formats/mbframe.5)
  * frame of the current point (the LED controller's last mark, modulo the
@@ -105,6 +118,9 @@ static struct {
 	int fds[MAX_FDS], nfds;
 	int width, height, format, exposure, exposure_auto, gain, exp_max;
 	double period, latency;
+	int paced;     /* MB_V4L2EMU_PACE=client */
+	int held;      /* paced: waiting for the reader */
+	double s_next; /* paced: start of exposure of frame `next` */
 	struct history exph;
 	struct buffer buf[MAX_BUFS];
 	int nbuf, streaming, mapped;
@@ -318,6 +334,8 @@ configure(void)
 	E.exp_max = (int)floor(E.period * 1e4);
 	if (E.exp_max < 1)
 		E.exp_max = 1;
+	const char *pace = getenv("MB_V4L2EMU_PACE");
+	E.paced = pace && !strcmp(pace, "client");
 	const char *lat = getenv("MB_V4L2EMU_LATENCY_MS");
 	E.latency = lat && *lat ? atof(lat) * 1e-3 : 1e-3;
 	E.format = E.s_bayer ? FIRST_BAYER : 0;
@@ -475,10 +493,10 @@ render(uint16_t *out, int point, int led, int exposure_units)
 		}
 }
 
+/* frame n, whose exposure started at s, into b */
 static void
-fill(struct buffer *b, long long n)
+fill(struct buffer *b, long long n, double s)
 {
-	double s = E.t0 + n * E.period;
 	struct ledstate ls;
 	read_ledstate(&ls);
 	int expo = value_at(&E.exph, s, E.exposure);
@@ -535,13 +553,54 @@ dropped(long long n)
 	return 0;
 }
 
+static int
+have_done(void)
+{
+	for (int k = 0; k < E.nbuf; k++)
+		if (E.buf[k].done)
+			return 1;
+	return 0;
+}
+
+/* the buffer queued first, -1 when none is */
+static int
+oldest_queued(void)
+{
+	int oldest = -1;
+	for (int k = 0; k < E.nbuf; k++)
+		if (E.buf[k].queued && (oldest < 0 || E.qorder[k] < E.qorder[oldest]))
+			oldest = k;
+	return oldest;
+}
+
+/* paced: after the reader took a frame or queued a buffer, a held camera
+ * starts the next exposure now (not before a period after the last) */
+static void
+resume(void)
+{
+	if (!E.paced || !E.held || !E.streaming || have_done() || oldest_queued() < 0)
+		return;
+	E.held = 0;
+	double t = now();
+	if (E.s_next < t)
+		E.s_next = t;
+}
+
+/* start of exposure of frame n, the next one */
+static double
+frame_start(long long n)
+{
+	return E.paced ? E.s_next : E.t0 + n * E.period;
+}
+
 /* time at which the next frame completes (infinity when none will) */
 static double
 next_ready(void)
 {
-	if (!E.streaming || E.gone || (E.stall_at >= 0 && E.next > E.stall_at))
+	if (!E.streaming || E.gone || (E.stall_at >= 0 && E.next > E.stall_at) ||
+		(E.paced && E.held))
 		return HUGE_VAL;
-	return E.t0 + (E.next + 1) * E.period;
+	return frame_start(E.next) + E.period;
 }
 
 /* complete every frame due by now */
@@ -550,35 +609,32 @@ advance(void)
 {
 	double t = now();
 	while (next_ready() <= t) {
-		long long n = E.next++;
+		long long n = E.next;
 		if (E.gone_at >= 0 && n >= E.gone_at) {
+			E.next++;
 			E.gone = 1;
 			break;
 		}
+		int oldest = oldest_queued();
+		if (E.paced && oldest < 0 && !dropped(n)) {
+			E.held = 1; /* exposed again once a buffer is queued */
+			break;
+		}
+		double s = frame_start(n);
+		E.next++;
+		E.s_next = s + E.period;
 		if (E.eio_at >= 0 && n >= E.eio_at)
 			E.eio = 1;
 		if (dropped(n))
 			continue;
-		int oldest = -1;
-		for (int k = 0; k < E.nbuf; k++)
-			if (E.buf[k].queued && (oldest < 0 || E.qorder[k] < E.qorder[oldest]))
-				oldest = k;
 		if (oldest < 0)
 			continue; /* no buffer: the frame is lost */
-		fill(&E.buf[oldest], n);
+		fill(&E.buf[oldest], n, s);
 		E.buf[oldest].queued = 0;
 		E.buf[oldest].done = 1;
 		E.qorder[oldest] = E.dcount++;
+		E.held = E.paced;
 	}
-}
-
-static int
-have_done(void)
-{
-	for (int k = 0; k < E.nbuf; k++)
-		if (E.buf[k].done)
-			return 1;
-	return 0;
 }
 
 /* ---- controls ---- */
@@ -910,6 +966,7 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 			x->queued = 1;
 			x->done = 0;
 			E.qorder[b->index] = E.qcount++;
+			resume();
 		}
 		*b = x->info;
 		b->flags = (x->queued ? V4L2_BUF_FLAG_QUEUED : 0) |
@@ -922,8 +979,9 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 			return EINVAL;
 		if (!E.streaming) {
 			E.streaming = 1;
-			E.t0 = now();
+			E.t0 = E.s_next = now();
 			E.next = 0;
+			E.held = 0;
 		}
 		return 0;
 	case VIDIOC_STREAMOFF:
@@ -968,6 +1026,7 @@ emu_dqbuf(int fd, struct v4l2_buffer *b)
 		if (best >= 0) {
 			struct buffer *x = &E.buf[best];
 			x->done = 0;
+			resume();
 			*b = x->info;
 			b->flags = (x->info.flags & ~V4L2_BUF_FLAG_DONE) | V4L2_BUF_FLAG_MAPPED;
 			pthread_mutex_unlock(&lock);

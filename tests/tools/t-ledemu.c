@@ -1,10 +1,14 @@
 /*
  * t-ledemu - an emulated LED controller for the tests (formats/mbled.5).
  *
- *   t-ledemu -s state -p link [-n leds] [-r rise_ms] [-m mode]
+ *   t-ledemu -s state -p link [-n leds] [-r rise_ms] [-m mode] [-b]
  *       serves the protocol on a pseudo-terminal whose slave is symlinked at
  *       `link`, until SIGTERM.  mode: ok (default), silent (never answers),
- *       refuse (answers ERR to L), banner (prints a line first).
+ *       refuse (answers ERR to L), banner (prints a line first).  -b: once
+ *       the link exists, go on in the background and print the server's
+ *       process id, so that `pid=$(t-ledemu ... -b)` returns when the
+ *       controller can be opened (a test then waits for nothing by the
+ *       clock).
  *   t-ledemu -s state on N | off | mark N
  *       one event, for mb-grab's --led-cmd hook.
  *
@@ -27,7 +31,7 @@
 #include "probe/mb-capture.h"
 
 static const char usage[] =
-	"t-ledemu -s state -p link [-n leds] [-r rise_ms] [-m ok|silent|refuse|banner] | "
+	"t-ledemu -s state -p link [-n leds] [-r rise_ms] [-m ok|silent|refuse|banner] [-b] | "
 	"t-ledemu -s state on N | off | mark N";
 
 #define KEEP 48
@@ -92,8 +96,27 @@ reply(int fd, const char *fmt, const char *arg)
 		mb_warn("reply lost");
 }
 
+/* -b: the parent prints the child's pid and exits; the child lets go of
+ * standard output, so that a command substitution ends */
 static void
-serve(const char *state, const char *link, int leds, double rise, const char *mode)
+background(void)
+{
+	fflush(stdout);
+	pid_t pid = fork();
+	if (pid < 0)
+		mb_die("fork:");
+	if (pid > 0) {
+		printf("%ld\n", (long)pid);
+		exit(fclose(stdout) ? 1 : 0);
+	}
+	int null = open("/dev/null", O_RDWR);
+	if (null < 0 || dup2(null, 1) < 0)
+		mb_die("/dev/null:");
+	close(null);
+}
+
+static void
+serve(const char *state, const char *link, int leds, double rise, const char *mode, int bg)
 {
 	int m = posix_openpt(O_RDWR | O_NOCTTY);
 	if (m < 0 || grantpt(m) || unlockpt(m))
@@ -114,6 +137,8 @@ serve(const char *state, const char *link, int leds, double rise, const char *mo
 	if (symlink(slave, link))
 		mb_die("%s:", link);
 	add_event(state, 'L', mb_monotonic(), -1);
+	if (bg)
+		background();
 	struct sigaction sa;
 	memset(&sa, 0, sizeof sa);
 	sa.sa_handler = on_term;
@@ -180,23 +205,24 @@ int
 main(int argc, char **argv)
 {
 	const char *state = NULL, *link = NULL, *mode = "ok";
-	int leds = 6, c;
+	int leds = 6, bg = 0, c;
 	double rise = 0.5e-3;
 	mb_init(argc, argv, usage);
-	while ((c = getopt(argc, argv, "s:p:n:r:m:")) != -1) {
+	while ((c = getopt(argc, argv, "s:p:n:r:m:b")) != -1) {
 		switch (c) {
 		case 's': state = optarg; break;
 		case 'p': link = optarg; break;
 		case 'n': leds = (int)mb_opt_int(optarg, 1, 64, "-n"); break;
 		case 'r': rise = mb_opt_real(optarg, 0, 1000, "-r") * 1e-3; break;
 		case 'm': mode = optarg; break;
+		case 'b': bg = 1; break;
 		default: mb_usage();
 		}
 	}
 	if (!state)
 		mb_usage();
 	if (link) {
-		serve(state, link, leds, rise, mode);
+		serve(state, link, leds, rise, mode, bg);
 		return 0;
 	}
 	int n = argc - optind;
