@@ -8,6 +8,28 @@
 # What a material provides, the variables it may set and the targets are
 # described in mb.mk(7) (man/mb.mk.7); a change here changes that page.
 
+# The variables a material may set (mb.mk(7)).  Any other that the
+# material's Makefile or the command line sets before this file is read is
+# most likely a misspelling: make would ignore it, so it is named here with
+# the nearest of these (edit distance, awk below).
+mb_known := CAPTURES K N ENLARGE CULL RESOLUTION RECTIFY VIEW_TRANSPORT ERRMAP_BV POSE NDF \
+	LLE SUM_WEIGHT KNN VIEW LIGHT PREVIEW TAU_N MB_SYNTH EXPORT MB_TOOLS GRAB MB_OWN
+mb_set := $(foreach v,$(.VARIABLES),$(if $(filter file command%,$(origin $(v))),$(v)))
+mb_unknown := $(filter-out $(mb_known) $(MB_OWN) MAKEFILE_LIST MAKEFLAGS MFLAGS GNUMAKEFLAGS MAKEFILES CURDIR SHELL VPATH .% mb_known,$(mb_set))
+ifneq ($(mb_unknown),)
+$(foreach v,$(mb_unknown),$(warning $(v) is set, but mb.mk(7) has no such variable$(shell \
+	echo '$(mb_known)' | tr ' ' '\n' | awk -v u='$(v)' ' \
+	function d(a, b,   i, j, m, n, c, x, y, z, r) { m = length(a); n = length(b); \
+		for (j = 0; j <= n; j++) r[0, j] = j; \
+		for (i = 1; i <= m; i++) { r[i, 0] = i; for (j = 1; j <= n; j++) { \
+			c = substr(a, i, 1) != substr(b, j, 1); x = r[i - 1, j] + 1; y = r[i, j - 1] + 1; \
+			z = r[i - 1, j - 1] + c; r[i, j] = (x < y ? (x < z ? x : z) : (y < z ? y : z)) } } \
+		return r[m, n] } \
+	{ e = d(u, $$0); if (best == "" || e < be) { best = $$0; be = e } } \
+	END { if (be <= 3 && be < length(u)) printf ": did you mean %s?", best }') \
+	(list a material's own variables in MB_OWN)))
+endif
+
 CAPTURES   ?= captures
 K          ?=
 N          ?=
@@ -81,6 +103,17 @@ $(C)/truth.mbs $(C)/reps.mbs $(C)/lights.mbs $(C)/keys.mbs &:
 endif
 HAVE_TRUTH := $(if $(or $(MB_SYNTH),$(wildcard $(C)/truth.mbs)),yes,)
 
+# A capture that is missing and that no rule makes: say what needs it and
+# what provides it (the rule is never used for a capture that exists).
+$(C)/%:
+	@f='$*'; case $$f in \
+	reps.mbs) w='the representatives: provide $(C)/reps.mbs, or $(C)/frames.mbs and $(C)/device.cal (make probe), or set MB_SYNTH' ;; \
+	lights.mbs | keys.mbs) w='the key lights and keys: provide $(C)/photos.txt (the key photos), or $(C)/lights.mbs and $(C)/keys.mbs, or set MB_SYNTH' ;; \
+	camera.txt) w='the camera of the key photos: set POSE (mb-pose options) or provide $(C)/camera.txt' ;; \
+	device.cal) w='the calibration of the probe that took $(C)/frames.mbs (mbdevice(5))' ;; \
+	*) w='a file that $(C)/photos.txt names' ;; \
+	esac; echo "mb.mk: $(C)/$$f is missing: $$w; see mb.mk(7)" >&2; exit 1
+
 # Representatives from the probe (sec. 4.1): frames merged to HDR per point
 # and LED, reflectance slices (eq. 18, the hole filled), then the microfacet
 # fit with a tabulated NDF (eq. 19-21).
@@ -120,7 +153,8 @@ hdr.list: photos.mk
 
 ifneq ($(strip $(POSE)),)
 camera.txt: .mb/POSE
-	$(mb_)mb-pose $(POSE) -o $@ >pose.txt
+	$(mb_)mb-pose $(POSE) -o $@ >pose.txt.tmp || { rm -f pose.txt.tmp; exit 1; }
+	mv pose.txt.tmp pose.txt
 CAMERA := camera.txt
 else
 CAMERA := $(C)/camera.txt

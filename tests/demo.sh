@@ -16,7 +16,7 @@ export PATH
 start=$(date +%s)
 sh "$TOP/tests/demo/capture.sh" "$dir"
 made=$(date +%s)
-make -C "$dir" --no-print-directory MB_MK="$TOP/lib/mb.mk" MB_TOOLS="$TOP/bin" MB_DATA="$TOP/tests/data" all report export
+make -C "$dir" --no-print-directory MB_MK="$TOP/lib/mb.mk" MB_TOOLS="$TOP/bin" all report export
 if command -v oiiotool >/dev/null 2>&1; then
 	n=0
 	for f in $(cd "$dir" && find . -name '*.exr' | LC_ALL=C sort); do
