@@ -10,13 +10,16 @@
 
 # The Debian packages mb needs: this is the one list.  The first line builds and
 # runs the tools; the second is only for the tests (independent readers of our
-# outputs, the man-page linter).  `make deps` installs what is missing when run
+# outputs, the man-page linter); the third only for `make validate` (Blender
+# renders mb-export's glTF; its glTF importer needs numpy, which Debian's
+# blender does not pull in).  `make deps` installs what is missing when run
 # as root, and otherwise says exactly what to install.  A package counts as
 # there when an installed one provides it (a nodejs built with its own npm
 # provides npm and conflicts with Debian's).
 DEBS_BUILD := gcc make pkg-config zlib1g-dev libopenexr-dev libtiff-dev libflann-dev liblapacke-dev libopenblas-dev
 DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux libxml2-utils nodejs npm
-DEBS       := $(DEBS_BUILD) $(DEBS_TEST)
+DEBS_VALIDATE := blender python3-numpy
+DEBS       := $(DEBS_BUILD) $(DEBS_TEST) $(if $(filter validate,$(MAKECMDGOALS)),$(DEBS_VALIDATE))
 
 PREFIX  ?= /usr/local
 DESTDIR ?=
