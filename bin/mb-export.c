@@ -104,12 +104,14 @@ read_texels(struct mbs_reader *r, struct mb_export *x)
 
 /* The finished folder into place.  An existing one (an earlier export) is
  * moved aside first and its files removed after; anything else found in
- * it is kept there, with a warning. */
+ * it is kept there, with a warning.  Signals wait until it is done: cut
+ * between the renames, the old export would be left aside as dir.old.PID. */
 static void
 commit_dir(const char *tmp, const char *dir)
 {
 	struct stat st;
 	char *old = NULL;
+	mb_signals_hold(1);
 	if (stat(dir, &st) == 0) {
 		size_t len = strlen(dir) + 32;
 		old = mb_malloc(len);
@@ -135,6 +137,7 @@ commit_dir(const char *tmp, const char *dir)
 		mb_warn("the old %s is kept as %s: it holds files mb-export did not write", dir,
 			old);
 	free(old);
+	mb_signals_hold(0);
 }
 
 static void

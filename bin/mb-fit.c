@@ -246,9 +246,8 @@ measure_report(struct run *r, double *err, size_t n)
 	for (size_t i = 0; i < r->fits.n; i++)
 		rsum += rerr[i] = r->fits.rep[i].err;
 	qsort(rerr, r->fits.n, sizeof *rerr, cmp_double);
-	FILE *fp = fopen(r->o->figs, "w");
-	if (!fp)
-		mb_die("%s:", r->o->figs);
+	char *tmp;
+	FILE *fp = mb_atomic_open(r->o->figs, &tmp);
 	fprintf(fp, "fit_samples %zu\n", ok);
 	if (ok) {
 		double med = ok % 2 ? err[ok / 2] : (err[ok / 2 - 1] + err[ok / 2]) / 2;
@@ -258,8 +257,7 @@ measure_report(struct run *r, double *err, size_t n)
 	}
 	fprintf(fp, "fit_rep_ndf_rel_l2 %.9g\nfit_rep_ndf_rel_l2_median %.9g\n",
 		rsum / (double)r->fits.n, rerr[r->fits.n / 2]);
-	if (fclose(fp) != 0)
-		mb_die("%s:", r->o->figs);
+	mb_atomic_commit(fp, tmp, r->o->figs);
 	free(rerr);
 }
 

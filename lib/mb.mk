@@ -56,6 +56,16 @@ mb_ := $(if $(MB_TOOLS),$(abspath $(MB_TOOLS))/,)
 C := $(CAPTURES)
 
 .DELETE_ON_ERROR:
+
+# A stage that a tool writes on its standard output goes to $@.tmp, renamed
+# to $@ once complete.  $(mb_tmp) before the command makes the recipe's
+# shell remove $@.tmp however it ends: the tool failed, or make was stopped
+# (SIGINT, SIGTERM, SIGHUP; make passes SIGTERM to the shell, which lets the
+# running tool end first).  A tool that names its own output (-o) removes
+# its temporary file itself on those signals, and is exec'd where a shell
+# would stand between it and make.  Only SIGKILL leaves a $@.tmp: the rule's
+# next run overwrites it.
+mb_tmp = trap 'rm -f $@.tmp' EXIT; trap 'exit 129' HUP; trap 'exit 130' INT; trap 'exit 143' TERM;
 .PHONY: all report pictures clean-mb probe fit export
 # a plain `make` reconstructs; grabbing from the device is only ever the
 # explicit `make probe` (probe comes first below, and was the default)
@@ -67,6 +77,7 @@ C := $(CAPTURES)
 # name and kept only when mb-grab ends well; the next `make` fits it.
 probe:
 	@mkdir -p $(C)
+	trap 'rm -f $(C)/frames.mbs.tmp' EXIT; trap 'exit 143' TERM; trap 'exit 130' INT; trap 'exit 129' HUP; \
 	$(mb_)mb-grab $(GRAB) >$(C)/frames.mbs.tmp && mv $(C)/frames.mbs.tmp $(C)/frames.mbs
 
 all: svbrdf/svbrdf.mbs
@@ -120,11 +131,11 @@ $(C)/%:
 ifneq ($(and $(wildcard $(C)/frames.mbs),$(if $(MB_SYNTH),,yes)),)
 REPS := reps.mbs
 probe-hdr.mbs: $(C)/frames.mbs
-	$(mb_)mb-hdr $(C)/frames.mbs >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-hdr $(C)/frames.mbs >$@.tmp && mv $@.tmp $@
 slices.mbs: probe-hdr.mbs $(C)/device.cal
-	$(mb_)mb-refl -c $(C)/device.cal probe-hdr.mbs >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-refl -c $(C)/device.cal probe-hdr.mbs >$@.tmp && mv $@.tmp $@
 reps.mbs: slices.mbs .mb/NDF
-	$(mb_)mb-ndf $(NDF) slices.mbs >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-ndf $(NDF) slices.mbs >$@.tmp && mv $@.tmp $@
 else
 REPS := $(C)/reps.mbs
 endif
@@ -139,22 +150,22 @@ LIGHTS_SRC := lights.mbs
 KEYS_SRC := keys.mbs
 RESPONSE := $(wildcard $(C)/response.txt)
 photos.mk: $(C)/photos.txt
-	awk -v c='$(C)' -v r='$(if $(RESPONSE),-r $(abspath $(RESPONSE)))' \
+	$(mb_tmp) awk -v c='$(C)' -v r='$(if $(RESPONSE),-r $(abspath $(RESPONSE)))' \
 	  'NF { n = sprintf("hdr/photo-%03d.exr", j++); all = all " " n; deps = ""; \
 	        for (i = 1; i <= NF; i++) deps = deps " " c "/" $$i; \
 	        print n ":" deps " $(RESPONSE)"; \
 	        print "\t@mkdir -p hdr"; \
-	        print "\tcd " c " && $$(mb_)mb-hdr " r " -o $$(CURDIR)/" n " " $$0 } \
+	        print "\tcd " c " && exec $$(mb_)mb-hdr " r " -o $$(CURDIR)/" n " " $$0 } \
 	   END { print "HDR_PHOTOS :=" all }' $(C)/photos.txt >$@.tmp && mv $@.tmp $@
 include photos.mk
 
 hdr.list: photos.mk
-	printf '%s\n' $(HDR_PHOTOS) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) printf '%s\n' $(HDR_PHOTOS) >$@.tmp && mv $@.tmp $@
 
 ifneq ($(strip $(POSE)),)
 camera.txt: .mb/POSE
-	$(mb_)mb-pose $(POSE) -o $@ >pose.txt.tmp || { rm -f pose.txt.tmp; exit 1; }
-	mv pose.txt.tmp pose.txt
+	trap 'rm -f pose.txt.tmp' EXIT; trap 'exit 129' HUP; trap 'exit 130' INT; trap 'exit 143' TERM; \
+	$(mb_)mb-pose $(POSE) -o $@ >pose.txt.tmp && mv pose.txt.tmp pose.txt
 CAMERA := camera.txt
 else
 CAMERA := $(C)/camera.txt
@@ -183,9 +194,9 @@ ifneq ($(strip $(N)),)
 LIGHTS := lights-$(N).mbs
 KEYS := keys-$(N).mbs
 $(LIGHTS): $(LIGHTS_SRC)
-	$(mb_)mb-cat -r 0:$(N) -k N=$(N) $(LIGHTS_SRC) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-cat -r 0:$(N) -k N=$(N) $(LIGHTS_SRC) >$@.tmp && mv $@.tmp $@
 $(KEYS): $(KEYS_SRC)
-	$(mb_)mb-cat -f 'key[0:$(shell echo $$((3 * $(N))))]=key' -k N=$(N) $(KEYS_SRC) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-cat -f 'key[0:$(shell echo $$((3 * $(N))))]=key' -k N=$(N) $(KEYS_SRC) >$@.tmp && mv $@.tmp $@
 else
 LIGHTS := $(LIGHTS_SRC)
 KEYS := $(KEYS_SRC)
@@ -195,52 +206,52 @@ endif
 
 # R of the key lighting and its SVD (eq. 4, 8)
 svd.mbs: $(LIGHTS)
-	$(mb_)mb-svd $(LIGHTS) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-svd $(LIGHTS) >$@.tmp && mv $@.tmp $@
 
 # uniform matching vectors of the representatives (eq. 10); enlarged, of
 # their references (sec. 3.4), culled in the same pipe: the references of a
 # large enlargement are never worth keeping unculled on disk
 ifneq ($(strip $(ENLARGE)),)
 refs.mbs: $(REPS) .mb/ENLARGE
-	$(mb_)mb-enlarge $(ENLARGE) $(REPS) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-enlarge $(ENLARGE) $(REPS) >$@.tmp && mv $@.tmp $@
 match.mbs: svd.mbs $(REPS) refs.mbs
-	$(mb_)mb-proj -r svd.mbs $(REPS) refs.mbs | $(mb_)mb-cull $(CULL) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-proj -r svd.mbs $(REPS) refs.mbs | $(mb_)mb-cull $(CULL) >$@.tmp && mv $@.tmp $@
 else
 match.mbs: svd.mbs $(REPS)
-	$(mb_)mb-proj -r svd.mbs $(REPS) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-proj -r svd.mbs $(REPS) >$@.tmp && mv $@.tmp $@
 endif
 
 # uniform keys (eq. 9), carried to o* when they come from photos
 ifneq ($(UKEYS_VIEW),)
 ukeys.mbs: svd.mbs $(KEYS) $(REPS) $(CAMERA) .mb/VIEW_TRANSPORT
-	$(mb_)mb-proj $(UKEYS_VIEW) svd.mbs $(REPS) <$(KEYS) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-proj $(UKEYS_VIEW) svd.mbs $(REPS) <$(KEYS) >$@.tmp && mv $@.tmp $@
 else
 ukeys.mbs: svd.mbs $(KEYS)
-	$(mb_)mb-proj svd.mbs $(KEYS) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-proj svd.mbs $(KEYS) >$@.tmp && mv $@.tmp $@
 endif
 
 # local dimensionality and the k it suggests (sec. 3.3)
 dim.txt: $(REPS)
-	$(mb_)mb-dim $(REPS) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-dim $(REPS) >$@.tmp && mv $@.tmp $@
 
 # neighbours in the uniform key space (k: K, mb-dim's for auto, else
 # mb-knn's default), then weights (eq. 11-12, soft, convex ...)
 nbrs.mbs: match.mbs ukeys.mbs .mb/K .mb/KNN $(if $(filter auto,$(K)),dim.txt)
-	$(mb_)mb-knn $(if $(filter auto,$(K)),-k $$(awk '$$1 == "k_auto" { print $$2 }' dim.txt),$(if $(K),-k $(K))) \
+	$(mb_tmp) $(mb_)mb-knn $(if $(filter auto,$(K)),-k $$(awk '$$1 == "k_auto" { print $$2 }' dim.txt),$(if $(K),-k $(K))) \
 		$(KNN) match.mbs <ukeys.mbs >$@.tmp && mv $@.tmp $@
 
 k.txt: nbrs.mbs
-	$(mb_)mb-info -k K nbrs.mbs >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-info -k K nbrs.mbs >$@.tmp && mv $@.tmp $@
 
 # the reconstruction tried on the representatives themselves, each left out
 # in turn (mb-loo(1)): an error estimate without ground truth, and the sum
 # weight of soft
 loo.txt: match.mbs $(REPS) k.txt
-	$(mb_)mb-loo -k $$(cat k.txt) match.mbs $(REPS) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-loo -k $$(cat k.txt) match.mbs $(REPS) >$@.tmp && mv $@.tmp $@
 
 LOO_SUM := $(and $(filter soft,$(LLE)),$(filter auto,$(SUM_WEIGHT)),$(if $(strip $(ENLARGE)),,yes))
 weights.mbs: match.mbs nbrs.mbs .mb/LLE $(if $(LOO_SUM),loo.txt)
-	$(mb_)mb-lle -m $(LLE) $(if $(LOO_SUM),-s $$(awk '$$1 == "loo_sum_weight" { print $$2 }' loo.txt),$(if $(filter-out auto,$(SUM_WEIGHT)),$(if $(filter soft,$(LLE)),-s $(SUM_WEIGHT)))) \
+	$(mb_tmp) $(mb_)mb-lle -m $(LLE) $(if $(LOO_SUM),-s $$(awk '$$1 == "loo_sum_weight" { print $$2 }' loo.txt),$(if $(filter-out auto,$(SUM_WEIGHT)),$(if $(filter soft,$(LLE)),-s $(SUM_WEIGHT)))) \
 		match.mbs <nbrs.mbs >$@.tmp && mv $@.tmp $@
 
 # the SVBRDF: streams and EXRs (mbsvbrdf(5)); with ENLARGE also the normal
@@ -257,7 +268,7 @@ fit: fit/fit.mbs
 
 # how much of the SVBRDF the fit keeps, on 256 texels
 fit.txt: fit/fit.mbs
-	$(mb_)mb-fit -E $@.fig -n 256 svbrdf/reps.mbs svbrdf/svbrdf.mbs >/dev/null && mv $@.fig $@
+	exec $(mb_)mb-fit -E $@ -n 256 svbrdf/reps.mbs svbrdf/svbrdf.mbs >/dev/null
 
 # glTF and MaterialX, built whole in a temporary folder by mb-export and
 # renamed into place; the quad at the camera's SAMPLE size when known
@@ -271,13 +282,14 @@ export: export/material.gltf
 # distance preservation of the key lighting (sec. 3.5, 4.2); its advice
 # ("take more key photos", "use a larger light") goes to tau-advice.txt
 tau.txt: match.mbs $(REPS)
-	$(mb_)mb-tau match.mbs $(REPS) >$@.tmp 2>tau-advice.txt && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-tau match.mbs $(REPS) >$@.tmp 2>tau-advice.txt && mv $@.tmp $@
 
 # tau for the first n keys, for a few n: how many photos are enough.  On
 # the representatives as captured (not enlarged): the question is about the
 # lighting, and this keeps it cheap.
 tau-N.txt: $(LIGHTS) $(REPS) .mb/TAU_N
-	@n=$$($(mb_)mb-info $(LIGHTS) | awk '$$1 == "records" { print $$2 }'); \
+	@trap 'rm -f $@.tmp tau-N.lights tau-N.svd tau-N.match' EXIT; trap 'exit 143' TERM; trap 'exit 130' INT; trap 'exit 129' HUP; \
+	n=$$($(mb_)mb-info $(LIGHTS) | awk '$$1 == "records" { print $$2 }'); \
 	list='$(TAU_N)'; [ -n "$$list" ] || list="$$(( (n + 3) / 4 )) $$(( (n + 1) / 2 )) $$(( (3 * n + 3) / 4 )) $$n"; \
 	echo "# N tau_g tau_l" >$@.tmp; \
 	for m in $$list; do \
@@ -294,7 +306,7 @@ HAVE_GNUPLOT := $(shell command -v gnuplot 2>/dev/null)
 ifneq ($(HAVE_GNUPLOT),)
 report/tau-N.png: tau-N.txt
 	@mkdir -p report
-	gnuplot -e "set terminal pngcairo size 480,320; set output '$@.tmp'; \
+	$(mb_tmp) gnuplot -e "set terminal pngcairo size 480,320; set output '$@.tmp'; \
 	  set xlabel 'key photos N'; set ylabel 'tau'; set yrange [0:1]; set key bottom right; \
 	  set arrow from graph 0, first 0.9 to graph 1, first 0.9 nohead dt 2; \
 	  set arrow from graph 0, first 0.85 to graph 1, first 0.85 nohead dt 3; \
@@ -323,12 +335,12 @@ render/truth.exr: $(C)/truth.mbs .mb/RENDER
 # side), a quarter of the cost of the full one per texel, without the
 # oracle floor (eval.txt has it)
 eval.txt: $(C)/truth.mbs svbrdf/svbrdf.mbs
-	$(mb_)mb-eval $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-eval $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >$@.tmp && mv $@.tmp $@
 error.exr: $(C)/truth.mbs svbrdf/svbrdf.mbs .mb/ERRMAP_BV
-	$(mb_)mb-eval -O -b $(ERRMAP_BV) -m $@ $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >/dev/null
+	exec $(mb_)mb-eval -O -b $(ERRMAP_BV) -m $@ $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >/dev/null
 
 render.txt: render/reconstruction.exr render/truth.exr
-	$(mb_)mb-eval -i render/reconstruction.exr render/truth.exr >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-eval -i render/reconstruction.exr render/truth.exr >$@.tmp && mv $@.tmp $@
 
 REPORT_PARTS += eval.txt render.txt
 endif
@@ -353,7 +365,7 @@ render/key-light-0.exr: svbrdf/svbrdf.mbs $(LIGHTS)
 	@mkdir -p render
 	$(mb_)mb-render -l lights:$(LIGHTS),0 -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
 key.txt: render/key-light-0.exr report/key-0.exr
-	$(mb_)mb-eval -i render/key-light-0.exr report/key-0.exr | sed 's/^render_/key0_render_/' >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-eval -i render/key-light-0.exr report/key-0.exr | sed 's/^render_/key0_render_/' >$@.tmp && mv $@.tmp $@
 report/key-0.tif: report/key-0.exr render/key-light-0.exr
 	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ report/key-0.exr render/key-light-0.exr
 
@@ -382,7 +394,7 @@ PICTURES += $(TAU_PLOT)
 pictures: $(PICTURES)
 
 report.txt: $(REPORT_PARTS) k.txt key.txt
-	{ awk '$$1 == "tau_g" || $$1 == "tau_l"' tau.txt; awk '$$1 == "dim_mean" || $$1 == "k_auto"' dim.txt; \
+	$(mb_tmp) { awk '$$1 == "tau_g" || $$1 == "tau_l"' tau.txt; awk '$$1 == "dim_mean" || $$1 == "k_auto"' dim.txt; \
 	  echo "k $$(cat k.txt)"; \
 	  if [ -f loo.txt ]; then awk '$$1 == "loo_brdf_rel_l2" || $$1 == "loo_sum_weight"' loo.txt; fi; \
 	  if [ -f eval.txt ]; then awk '$$1 ~ /^brdf_rel_l2(_median|_p95)?$$/ || $$1 ~ /^(normal|tangent)_err_deg/' eval.txt; fi; \

@@ -1,9 +1,97 @@
 /* atomic.c - files that appear whole or not at all: written under a
- * temporary name beside the final one, renamed into place once complete. */
+ * temporary name beside the final one, renamed into place once complete.
+ * The temporary name is NAME.tmp.PID; one that a killed run left behind
+ * (SIGKILL, a crash: nothing could remove it) is removed by the next run
+ * that writes NAME, once its process is known to be gone. */
+#include <dirent.h>
+#include <errno.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "core/mb-core.h"
+
+/* the PID of "BASE.tmp.PID", or 0 when name is not one of base's */
+static long
+stale_pid(const char *name, const char *base)
+{
+	size_t n = strlen(base);
+	if (strncmp(name, base, n) != 0 || strncmp(name + n, ".tmp.", 5) != 0)
+		return 0;
+	const char *digits = name + n + 5;
+	long pid = 0;
+	for (const char *c = digits; *c; c++)
+		if (*c < '0' || *c > '9' || c - digits >= 9)
+			return 0;
+		else
+			pid = 10 * pid + (*c - '0');
+	return pid;
+}
+
+/* A dead run's temporary file or folder (mb-export's dir.tmp.PID, which
+ * holds only the files it wrote): removed, the folder's files first. */
+static void
+remove_stale(const char *path)
+{
+	struct stat st;
+	if (lstat(path, &st) != 0)
+		return;
+	if (S_ISDIR(st.st_mode)) {
+		DIR *d = opendir(path);
+		struct dirent *e;
+		while (d && (e = readdir(d))) {
+			if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
+				continue;
+			char *p = mb_path_join(path, e->d_name);
+			unlink(p);
+			free(p);
+		}
+		if (d)
+			closedir(d);
+		rmdir(path);
+	} else {
+		unlink(path);
+	}
+}
+
+/* NAME.tmp.PID beside path of a process that no longer exists (kill 0:
+ * ESRCH; a live one, or one of another user, stays) */
+static void
+sweep_stale(const char *path)
+{
+	const char *slash = strrchr(path, '/');
+	const char *base = slash ? slash + 1 : path;
+	char *dir = slash ? mb_strdup(path) : mb_strdup(".");
+	if (slash)
+		dir[slash - path > 0 ? slash - path : 1] = 0;
+	DIR *d = opendir(dir);
+	struct dirent *e;
+	while (d && (e = readdir(d))) {
+		long pid = stale_pid(e->d_name, base);
+		if (pid && pid != (long)getpid() && kill((pid_t)pid, 0) != 0 && errno == ESRCH) {
+			char *p = mb_path_join(dir, e->d_name);
+			remove_stale(p);
+			free(p);
+		}
+	}
+	if (d)
+		closedir(d);
+	free(dir);
+}
+
+char *
+mb_tmpfile_name(const char *path)
+{
+	size_t n = strlen(path) + 32;
+	char *tmp = mb_malloc(n);
+	snprintf(tmp, n, "%s.tmp.%ld", path, (long)getpid());
+	sweep_stale(path);
+	mb_tmpfile_register(tmp);
+	return tmp;
+}
 
 FILE *
 mb_atomic_open(const char *path, char **tmp)

@@ -9,8 +9,6 @@
 
 #include "core/mb-core.h"
 
-static void remove_tmpfiles(void);
-
 /* Error exits: remove half-written files, then _exit.  Buffered standard
  * output is deliberately not flushed (a failed tool must not push a partial
  * record down the pipe), and nothing else at-exit runs: a tool that dies
@@ -18,7 +16,7 @@ static void remove_tmpfiles(void);
 static _Noreturn void
 fail_exit(int status)
 {
-	remove_tmpfiles();
+	mb_tmpfile_remove_all();
 	_exit(status);
 }
 
@@ -181,67 +179,6 @@ mb_close_stdout(void)
 	}
 	if (fclose(stdout) != 0)
 		mb_die("write error on stdout:");
-}
-
-/* Temporary output files pending their rename.  A short fixed table: a tool
- * writes a handful of files at most.  A registered folder (mb-export's
- * dir.tmp.PID) goes too, once the files in it are gone: removal repeats
- * while it makes progress, so the order of registration does not matter. */
-#define MAX_TMPFILES 64
-static char *tmpfiles[MAX_TMPFILES];
-static int tmp_atexit_done;
-
-static void
-remove_tmpfiles(void)
-{
-	for (int progress = 1; progress;) {
-		progress = 0;
-		for (int i = 0; i < MAX_TMPFILES; i++)
-			if (tmpfiles[i] && remove(tmpfiles[i]) == 0) {
-				free(tmpfiles[i]);
-				tmpfiles[i] = NULL;
-				progress = 1;
-			}
-	}
-	for (int i = 0; i < MAX_TMPFILES; i++) {
-		free(tmpfiles[i]);
-		tmpfiles[i] = NULL;
-	}
-}
-
-void
-mb_tmpfile_register(const char *path)
-{
-	if (!tmp_atexit_done) {
-		atexit(remove_tmpfiles);
-		tmp_atexit_done = 1;
-	}
-	for (int i = 0; i < MAX_TMPFILES; i++)
-		if (!tmpfiles[i]) {
-			tmpfiles[i] = mb_strdup(path);
-			return;
-		}
-	mb_die("more than %d output files open", MAX_TMPFILES);
-}
-
-void
-mb_tmpfile_release(const char *path)
-{
-	for (int i = 0; i < MAX_TMPFILES; i++)
-		if (tmpfiles[i] && strcmp(tmpfiles[i], path) == 0) {
-			free(tmpfiles[i]);
-			tmpfiles[i] = NULL;
-		}
-}
-
-char *
-mb_tmpfile_name(const char *path)
-{
-	size_t n = strlen(path) + 32;
-	char *tmp = mb_malloc(n);
-	snprintf(tmp, n, "%s.tmp.%ld", path, (long)getpid());
-	mb_tmpfile_register(tmp);
-	return tmp;
 }
 
 /* Shell quoting for history lines: bare when the word is made of safe

@@ -58,12 +58,23 @@ void mb_close_stdout(void);
 /* Shell-style quoting of one word, as history lines need it (malloc'd). */
 char *mb_quote(const char *word);
 
-/* Files being written under a temporary name: removed at exit (mb_die
- * included) unless released first, so that nothing half-written remains. */
+/* signal.c: files being written under a temporary name (and a folder of
+ * them), removed at exit (mb_die included) and on SIGINT, SIGTERM, SIGHUP and
+ * SIGPIPE, which then kill the tool as they would have, unless released
+ * first: nothing half-written remains.  The first registration installs
+ * the handler, where the signal's action is the default. */
 void mb_tmpfile_register(const char *path);
 void mb_tmpfile_release(const char *path);
-/* "path.tmp.PID" (malloc'd), registered for removal at exit. */
+/* atomic.c: "path.tmp.PID" (malloc'd), registered for removal; the
+ * path.tmp.PID of a process that no longer exists (SIGKILL, a crash) is
+ * removed first, a folder with the files in it. */
 char *mb_tmpfile_name(const char *path);
+/* every registered file removed now (async-signal-safe) and released */
+void mb_tmpfile_remove_all(void);
+/* Those signals held back (1) until let through again (0), on the calling
+ * thread: for a commit of several renames (mb-export's folder moved aside
+ * and replaced) that a signal must not cut in the middle. */
+void mb_signals_hold(int hold);
 /* atomic.c: the temporary file tmp renamed to path and released (tmp freed);
  * dies naming path when it cannot be. */
 void mb_tmpfile_commit(char *tmp, const char *path);

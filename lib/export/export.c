@@ -206,7 +206,9 @@ summarise(const struct mb_export *x, struct mb_export_summary *s)
 	s->anisotropic = x->max_strength > 0;
 }
 
-/* the complete file path, kept for removal until the folder is committed */
+/* the complete file's path, kept for removal until the folder is committed;
+ * registered before the file is renamed to it, so that no signal between the
+ * two finds the file unregistered (and the folder left holding it) */
 static void
 keep(const char *dir, const char *file)
 {
@@ -235,8 +237,8 @@ write_specular(struct mb_export *x, const struct mb_export_summary *s)
 		}
 		mb_png_row(p, row);
 	}
-	mb_png_close(p);
 	keep(x->dir, "specular_color.png");
+	mb_png_close(p);
 	free(row);
 	free(path);
 }
@@ -249,12 +251,12 @@ mb_export_finish(struct mb_export *x, const struct mbs_header *h)
 		mb_die("%s: %d of %d rows of texels", x->dir, x->y, x->height);
 	summarise(x, &s);
 	for (int p = 0; p < NPLANES; p++) {
+		if (x->row[p])
+			keep(x->dir, planes[p].file);
 		if (x->png[p])
 			mb_png_close(x->png[p]);
 		if (x->exr[p])
 			mb_image_writer_close(x->exr[p]);
-		if (x->row[p])
-			keep(x->dir, planes[p].file);
 		free(x->row[p]);
 	}
 	/* an isotropic fit: no anisotropy extension, no texture for it */
@@ -267,13 +269,13 @@ mb_export_finish(struct mb_export *x, const struct mbs_header *h)
 	struct mb_export_doc d = { x->dir, x->width, x->height, &x->opts, &s, h };
 	if (x->opts.formats & MB_EXPORT_GLTF) {
 		write_specular(x, &s);
-		mb_gltf_write(&d);
 		keep(x->dir, "material.gltf");
 		keep(x->dir, "material.bin");
+		mb_gltf_write(&d);
 	}
 	if (x->opts.formats & MB_EXPORT_MTLX) {
-		mb_mtlx_write(&d);
 		keep(x->dir, "material.mtlx");
+		mb_mtlx_write(&d);
 	}
 	free(x->held);
 	free(x->dir);
