@@ -75,8 +75,8 @@ cmp_by_key(const void *a, const void *b)
  * give by polarisation: (x_a - c).(x_b - c) = (d_ac^2 + d_bc^2 - d_ab^2)/2.
  */
 static int
-dimension(const struct mb_bvtable *t, size_t c, const size_t *nbr, size_t n, double energy,
-	double *sv)
+dimension(const struct mb_bvtable *t, const char *name, size_t c, const size_t *nbr, size_t n,
+	double energy, double *sv)
 {
 	double total = 0, sum = 0, *gram = mb_mallocarray(n * n, sizeof(double));
 	int d = 0;
@@ -89,7 +89,7 @@ dimension(const struct mb_bvtable *t, size_t c, const size_t *nbr, size_t n, dou
 			gram[a * n + b] = gram[b * n + a] = g;
 		}
 	if (mb_svd((int)n, (int)n, gram, NULL, sv, NULL))
-		mb_die("SVD of a %zu-neighbour Gram matrix failed", n);
+		mb_die("%s: record %zu: SVD of its %zu-neighbour Gram matrix failed", name, c, n);
 	free(gram);
 	for (size_t k = 0; k < n; k++)
 		total += sv[k];
@@ -105,8 +105,8 @@ dimension(const struct mb_bvtable *t, size_t c, const size_t *nbr, size_t n, dou
 /* The paper's heuristic: grow the neighbourhood 2, 4, 8, ... and fix the
  * dimension when doubling the neighbours fails to increase it. */
 static void
-centre_dimension(const struct mb_bvtable *t, size_t c, double energy, size_t *nbr, double *dist,
-	double *sv, struct centre_result *res)
+centre_dimension(const struct mb_bvtable *t, const char *name, size_t c, double energy,
+	size_t *nbr, double *dist, double *sv, struct centre_result *res)
 {
 	size_t m = 0, avail = t->n - 1, size;
 	int d;
@@ -120,7 +120,7 @@ centre_dimension(const struct mb_bvtable *t, size_t c, double energy, size_t *nb
 	qsort(nbr, m, sizeof *nbr, cmp_by_key);
 	res->centre = c;
 	size = avail < 2 ? avail : 2;
-	d = dimension(t, c, nbr, size, energy, sv);
+	d = dimension(t, name, c, nbr, size, energy, sv);
 	for (;;) {
 		size_t next = 2 * size < avail ? 2 * size : avail;
 		if (next == size) {
@@ -128,7 +128,7 @@ centre_dimension(const struct mb_bvtable *t, size_t c, double energy, size_t *nb
 			res->flat = size;
 			break;
 		}
-		int dn = dimension(t, c, nbr, next, energy, sv);
+		int dn = dimension(t, name, c, nbr, next, energy, sv);
 		if (dn <= d) {
 			res->resolved = 1;
 			res->flat = next;
@@ -139,6 +139,19 @@ centre_dimension(const struct mb_bvtable *t, size_t c, double energy, size_t *nb
 	}
 	res->dim = d;
 	res->size = size;
+}
+
+/* Finite values can still be too large to square and sum (3e38 in a
+ * float): the Gram matrices would hold infinities, which no SVD takes. */
+static void
+check_distances(const struct mb_bvtable *t, const char *name)
+{
+	for (size_t a = 0; a < t->n; a++)
+		for (size_t b = a + 1; b < t->n; b++)
+			if (!isfinite(mb_bvtable_d2(t, a, b)))
+				mb_die("%s: records %zu and %zu: their distance is not finite "
+				       "(values too large)",
+					name, a, b);
 }
 
 static int
@@ -174,6 +187,7 @@ main(int argc, char **argv)
 	mb_bvtable_brdfvec(&bv, reps, o.no, o.ni, o.threads);
 	mb_bvtable_distances(&bv, o.threads);
 	mb_bvtable_drop_vectors(&bv);
+	check_distances(&bv, reps->name);
 
 	/* the centres: a seeded random subset (partial Fisher-Yates), all of
 	 * them in input order when as many are asked for as there are */
@@ -196,7 +210,7 @@ main(int argc, char **argv)
 	dist = mb_mallocarray(m, sizeof(double));
 	sv = mb_mallocarray(m - 1, sizeof(double));
 	for (size_t i = 0; i < nc; i++) {
-		centre_dimension(&bv, order[i], o.energy, nbr, dist, sv, &res[i]);
+		centre_dimension(&bv, reps->name, order[i], o.energy, nbr, dist, sv, &res[i]);
 		dims[i] = res[i].dim;
 		dim_sum += res[i].dim;
 		size_sum += res[i].size;

@@ -86,8 +86,13 @@ load_camera(struct options *o, struct mb_camera *cam)
 		memcpy(o->view, cam->view, sizeof o->view);
 	double vn = sqrt(
 		o->view[0] * o->view[0] + o->view[1] * o->view[1] + o->view[2] * o->view[2]);
-	if (!(vn > 0) || !(o->view[2] > 0))
-		mb_usage_error("-v: not a direction above the horizon");
+	if (!(vn > 0) || !(o->view[2] > 0)) {
+		if (o->have_view)
+			mb_usage_error("-v: not a direction above the horizon");
+		/* the view is the camera file's, from its pose */
+		mb_die("%s: T: the pose gives no view from above the sample (T too large?)",
+			o->camera);
+	}
 	for (int k = 0; k < 3; k++)
 		o->view[k] /= vn;
 }
