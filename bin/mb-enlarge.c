@@ -73,20 +73,18 @@ parse_options(int argc, char **argv, struct options *o)
 	o->reps = mb_operand(argc, argv, NULL, "too many files");
 }
 
-/* the representatives of a stream, counted: the BRDFs stay where they are */
+/* the representatives of a stream, counted by reading every one of them:
+ * the BRDFs stay where they are, but a header alone proves nothing (a short,
+ * cut or garbage-tailed input dies here, before any output) */
 static int64_t
 count_reps(struct mbs_reader *rd)
 {
-	int64_t m = rd->hdr.count;
-	if (m < 0) {
-		m = 0;
-		while (mbs_read(rd))
-			m++;
-	}
+	int64_t m = 0;
+	while (mbs_read(rd))
+		if (++m > INT32_MAX)
+			mb_die("%s: more than %d representatives", rd->name, INT32_MAX);
 	if (m == 0)
 		mb_die("%s: no representatives", rd->name);
-	if (m > INT32_MAX)
-		mb_die("%s: more than %d representatives", rd->name, INT32_MAX);
 	return m;
 }
 
@@ -179,6 +177,8 @@ main(int argc, char **argv)
 	if (per > (size_t)1 << 31 || (size_t)m > ((size_t)1 << 40) / per)
 		mb_die("%lld x %zu references are too many", (long long)m, per);
 	make_header(&out, &rd->hdr, &o, m, per);
+	if (mbs_next_stream(rd))
+		mb_die("%s: more than one stream (join them with mb-cat -j)", rd->name);
 	float *frames = make_frames(&o, nnorm, nt);
 	write_refs(&out, m, per, frames);
 	free(frames);

@@ -84,7 +84,7 @@ scan_records(struct mbs_reader *r)
 static int
 info_file(const char *path, const struct options *o)
 {
-	struct mbs_reader *r = mbs_open(path);
+	struct mbs_reader *r = o->header_only || o->key ? mbs_open_header(path) : mbs_open(path);
 	int status = 0;
 	do {
 		const struct mbs_header *h = &r->hdr;

@@ -183,8 +183,7 @@ finish_point(struct ndf *n, unsigned char **recs, int ns, long long point)
 	mbs_put_f32(n->ores, n->orec, &r);
 	mbs_write(n->w, n->orec);
 	/* a live capture: each representative leaves as soon as it is made */
-	if (fflush(stdout))
-		mb_die("stdout: write error:");
+	mbs_flush(n->w);
 }
 
 static void

@@ -301,8 +301,7 @@ finish_point(struct refl *r, struct slice *sl, int n, long long point)
 		prepare(r, sl[k].in, sl[k].led);
 		write_slice(r, sl[k].in, sl[k].led);
 	}
-	if (fflush(stdout))
-		mb_die("stdout: write error:");
+	mbs_flush(r->w);
 }
 
 static void

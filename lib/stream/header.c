@@ -183,6 +183,20 @@ mbs_unset(struct mbs_header *h, const char *key)
 	h->nlines--;
 }
 
+/* Integers as the writers print them: an optional minus, then decimal
+ * digits and nothing else (strtoll alone takes " 1" and "+1" as well). */
+static int
+strict_int(const char *s, long long min, long long max, long long *out)
+{
+	const char *d = s[0] == '-' ? s + 1 : s;
+	if (!isdigit((unsigned char)d[0]))
+		return -1;
+	for (const char *p = d; *p; p++)
+		if (!isdigit((unsigned char)*p))
+			return -1;
+	return mb_str_int(s, min, max, out);
+}
+
 /* a key's value; dies "src: header has no KEY" without one */
 static const char *
 need_value(const struct mbs_header *h, const char *key, const char *src)
@@ -199,7 +213,7 @@ mbs_need_int(
 {
 	const char *v = need_value(h, key, src);
 	long long x;
-	if (mb_str_int(v, min, max, &x))
+	if (strict_int(v, min, max, &x))
 		mb_die("%s: %s=%s is not an integer in [%lld, %lld]", src, key, v, min, max);
 	return x;
 }
@@ -209,7 +223,7 @@ mbs_need_real(const struct mbs_header *h, const char *key, double min, double ma
 {
 	const char *v = need_value(h, key, src);
 	double x;
-	if (mb_str_real(v, min, max, &x))
+	if (isspace((unsigned char)v[0]) || mb_str_real(v, min, max, &x))
 		mb_die("%s: %s=%s is not a number in [%g, %g]", src, key, v, min, max);
 	return x;
 }
@@ -468,7 +482,7 @@ parse_field(struct mbs_header *h, const char *v)
 			return "bad FIELD element count";
 		memcpy(num, br + 1, cl - 2);
 		num[cl - 2] = 0;
-		if (mb_str_int(num, 1, MBS_MAX_ELEMS, &count))
+		if (strict_int(num, 1, MBS_MAX_ELEMS, &count) || num[0] == '-')
 			return "FIELD element count out of range";
 	}
 	const char *why = field_problem(h, name, ty, (size_t)count);
@@ -478,8 +492,8 @@ parse_field(struct mbs_header *h, const char *v)
 	return NULL;
 }
 
-int
-mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
+static int
+parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen, struct mbs_keyset *keys)
 {
 	char *buf = mb_malloc(MBS_MAX_LINE);
 	long len;
@@ -496,7 +510,7 @@ mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
 		free(buf);
 		return parse_fail(h, err, errlen, "bad magic (not an mb stream)");
 	}
-	if (mb_str_int(buf + 6, 1, 1000000, &v)) {
+	if (strict_int(buf + 6, 1, 1000000, &v) || buf[6] == '-') {
 		free(buf);
 		return parse_fail(h, err, errlen, "bad version in magic line");
 	}
@@ -534,13 +548,13 @@ mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
 			} else if (strncmp(buf, "COUNT", kl) == 0) {
 				if (count >= 0)
 					why = "duplicate COUNT";
-				else if (mb_str_int(val, 0, MBS_MAX_COUNT, &count))
+				else if (strict_int(val, 0, MBS_MAX_COUNT, &count) || val[0] == '-')
 					why = "COUNT out of range";
 			} else {
 				int is_w = strncmp(buf, "WIDTH", kl) == 0;
 				if (is_w ? have_w : have_h)
 					why = is_w ? "duplicate WIDTH" : "duplicate HEIGHT";
-				else if (mb_str_int(val, 1, MBS_MAX_DIM, &v))
+				else if (strict_int(val, 1, MBS_MAX_DIM, &v) || val[0] == '-')
 					why = is_w ? "WIDTH out of range" : "HEIGHT out of range";
 				else if (is_w)
 					h->width = (long)v, have_w = 1;
@@ -548,15 +562,10 @@ mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
 					h->height = (long)v, have_h = 1;
 			}
 		} else if (kl) {
-			char key[MBS_MAX_NAME + 1];
 			if (kl > MBS_MAX_NAME)
 				why = "key name too long";
-			else {
-				memcpy(key, buf, kl);
-				key[kl] = 0;
-				if (find_key(h, key) >= 0)
-					why = "duplicate key";
-			}
+			else if (mbs_keyset_add(keys, buf, kl))
+				why = "duplicate key";
 			if (!why)
 				push_line(h, mb_strdup(buf));
 		} else {
@@ -587,18 +596,92 @@ mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
 }
 
 int
+mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen)
+{
+	struct mbs_keyset keys;
+	mbs_keyset_init(&keys);
+	int rc = parse_header(fp, h, err, errlen, &keys);
+	mbs_keyset_free(&keys);
+	return rc;
+}
+
+/* "[N earlier history lines dropped]": N, or 0 for any other line */
+static long long
+dropped_marker(const char *line)
+{
+	long long n;
+	int end = 0;
+	if (sscanf(line, "[%lld earlier history lines dropped]%n", &n, &end) == 1 &&
+		end > 0 && line[end] == 0 && n > 0)
+		return n;
+	return 0;
+}
+
+/* One line, cut where it would break the line limit: the first bytes that
+ * leave room for the marker, backed off to the start of a UTF-8 character. */
+static void
+write_line(FILE *fp, const char *line)
+{
+	size_t n = strlen(line), max = MBS_MAX_LINE - 2;
+	if (n <= max) {
+		fprintf(fp, "%s\n", line);
+		return;
+	}
+	size_t keep = max - 40;
+	while (keep > 0 && ((unsigned char)line[keep] & 0xc0) == 0x80)
+		keep--;
+	fprintf(fp, "%.*s[cut: %zu more bytes]\n", (int)keep, line, n - keep);
+}
+
+int
 mbs_write_header(FILE *fp, const struct mbs_header *h)
 {
-	fprintf(fp, "%s %d\n", MBS_MAGIC, MBS_VERSION);
+	/* lines after the magic that a reader takes: MBS_MAX_LINES - 1 */
+	size_t room = MBS_MAX_LINES - 1, structural = (h->width ? 2 : 0) + (h->count >= 0) +
+						      h->nfields,
+	       nkeys = 0;
 	for (size_t i = 0; i < h->nlines; i++)
-		fprintf(fp, "%s\n", h->lines[i]);
+		if (key_length(h->lines[i])) {
+			nkeys++;
+			if (strlen(h->lines[i]) > MBS_MAX_LINE - 2) {
+				errno = EOVERFLOW;
+				return -1;
+			}
+		}
+	if (nkeys + structural > room) {
+		errno = EOVERFLOW;
+		return -1;
+	}
+	/* history lines to drop, oldest first, to make room for the rest and
+	 * for the one marker that counts them */
+	size_t drop = 0;
+	if (h->nlines + structural > room)
+		drop = h->nlines + structural - room + 1;
+	fprintf(fp, "%s %d\n", MBS_MAGIC, MBS_VERSION);
+	long long dropped = 0;
+	size_t i = 0;
+	for (; i < h->nlines && drop > 0; i++) {
+		if (key_length(h->lines[i]))
+			continue;
+		long long m = dropped_marker(h->lines[i]);
+		dropped += m ? m : 1;
+		drop--;
+	}
+	if (dropped)
+		fprintf(fp, "[%lld earlier history lines dropped]\n", dropped);
+	/* the keys among the dropped lines stay, in their order */
+	for (size_t k = 0; k < i; k++)
+		if (key_length(h->lines[k]))
+			write_line(fp, h->lines[k]);
+	for (; i < h->nlines; i++)
+		write_line(fp, h->lines[i]);
 	if (h->width)
 		fprintf(fp, "WIDTH=%ld\nHEIGHT=%ld\n", h->width, h->height);
 	if (h->count >= 0)
 		fprintf(fp, "COUNT=%lld\n", (long long)h->count);
-	for (size_t i = 0; i < h->nfields; i++)
-		fprintf(fp, "FIELD=%s %s[%zu]\n", h->fields[i].name,
-			mbs_type_name(h->fields[i].type), h->fields[i].count);
+	for (size_t f = 0; f < h->nfields; f++)
+		fprintf(fp, "FIELD=%s %s[%zu]\n", h->fields[f].name,
+			mbs_type_name(h->fields[f].type), h->fields[f].count);
 	fputc('\n', fp);
 	return ferror(fp) ? -1 : 0;
 }

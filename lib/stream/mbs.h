@@ -109,8 +109,25 @@ void mbs_rename_field(struct mbs_header *h, int index, const char *name);
  * in err (no program name, no file name) and h freed.  Returns 1 when fp is
  * at end of file before any byte (no further stream), 0 on success. */
 int mbs_parse_header(FILE *fp, struct mbs_header *h, char *err, size_t errlen);
-/* Writes the header; returns 0 or -1 with errno set. */
+/* Writes the header so that every reader accepts it (formats/mbs.5,
+ * LIMITS): a history line over the line limit is cut with a marker
+ * "[cut: N more bytes]", and when the header would have too many lines its
+ * oldest history lines give way to one "[N earlier history lines dropped]".
+ * Returns 0, or -1 with errno set (EOVERFLOW: the keys alone break a limit). */
 int mbs_write_header(FILE *fp, const struct mbs_header *h);
+
+/* A set of key names: mbs_parse_header finds duplicate keys through one, in
+ * time linear in the header.  mbs_keyset_add returns 1 when name (its first
+ * n bytes) is already in the set, else adds it and returns 0.  probes counts
+ * the slots examined, so a test can check the work without a clock. */
+struct mbs_keyset {
+	char **slot;
+	size_t cap, n;
+	size_t probes;
+};
+void mbs_keyset_init(struct mbs_keyset *s);
+int mbs_keyset_add(struct mbs_keyset *s, const char *name, size_t n);
+void mbs_keyset_free(struct mbs_keyset *s);
 
 /* Typed access to one field of a record, converting between element types.
  * Conversion to an integer type rounds to nearest and saturates; NaN becomes 0. */
@@ -138,10 +155,17 @@ struct mbs_reader {
 	int pending;           /* mbs_read_chunk: a short read to report next */
 	int pending_partial;   /* ... it stopped inside a record */
 	int pending_errno;     /* ... on a read error (errno then), else 0 */
+	int header_only;       /* mbs_open_header: COUNT not held against the file */
 };
 
-/* Opens path ("-" or NULL: stdin) and reads the first header; dies on error. */
+/* Opens path ("-" or NULL: stdin) and reads the first header; dies on error.
+ * Where the input is a regular file, a stream declaring more records than
+ * the file holds dies here, before anything is read or allocated for them,
+ * with the message reading would give ("record 3 of 3 truncated"). */
 struct mbs_reader *mbs_open(const char *path);
+/* The same for a look at the first header alone (mb-info -H): a file that
+ * holds fewer records than it declares still opens.  Read no records. */
+struct mbs_reader *mbs_open_header(const char *path);
 /* The next record of the current stream, or NULL when it has ended (its
  * declared count reached, or end of input for an open-ended stream).  A short
  * record dies: "name: record 12 of 40000 truncated". */
@@ -202,12 +226,18 @@ struct mbs_writer {
 	struct mbs_header hdr;
 	int64_t written;
 	char *iobuf; /* a file's stdio buffer, NULL for stdout */
+	/* Records wait here and leave whole (fwrite, then fflush), so that a
+	 * tool that dies mid-stream never leaves half a record in the pipe. */
+	unsigned char *pend;
+	size_t npend, pend_cap; /* records held, records it holds */
 };
 /* Writes the header to path ("-" or NULL: stdout).  A named file is written
  * under a temporary name and renamed into place by mbs_finish, so a failed
  * run never leaves a file that looks complete. */
 struct mbs_writer *mbs_create(const char *path, const struct mbs_header *h);
 void mbs_write(struct mbs_writer *w, const void *rec);
+/* Sends the records written so far down the output now (a live stream). */
+void mbs_flush(struct mbs_writer *w);
 /* Checks that the declared count was written, then closes (stdout too). */
 void mbs_finish(struct mbs_writer *w);
 /* For a multi-stream output on stdout: ends this stream without closing. */

@@ -33,6 +33,29 @@ big_buffer(FILE *fp)
 
 static char *stdin_buf, *stdout_buf;
 
+static _Noreturn void die_short(const struct mbs_reader *r, int partial);
+
+/* A stream in a regular file that declares more records than the rest of
+ * the file can hold dies now, with the message reading up to the end would
+ * give: a header cannot make a tool allocate, compute or write for records
+ * that are not there (a 33-byte file once declared 10^12 of them). */
+static void
+check_file_size(struct mbs_reader *r)
+{
+	struct stat st;
+	off_t at;
+	uint64_t rs = r->hdr.record_size, left, whole;
+	if (r->hdr.count < 0 || rs == 0 || fstat(fileno(r->fp), &st) != 0 ||
+		!S_ISREG(st.st_mode) || (at = ftello(r->fp)) < 0 || st.st_size < at)
+		return;
+	left = (uint64_t)(st.st_size - at);
+	whole = left / rs;
+	if (whole >= (uint64_t)r->hdr.count)
+		return;
+	r->index = (int64_t)whole;
+	die_short(r, left % rs != 0);
+}
+
 static void
 read_header_or_die(struct mbs_reader *r, int first)
 {
@@ -55,14 +78,17 @@ read_header_or_die(struct mbs_reader *r, int first)
 	r->index = 0;
 	r->at_end = 0;
 	r->pending = 0;
+	if (!r->header_only)
+		check_file_size(r);
 	free(r->rec);
 	r->rec = mb_malloc(r->hdr.record_size);
 }
 
-struct mbs_reader *
-mbs_open(const char *path)
+static struct mbs_reader *
+open_reader(const char *path, int header_only)
 {
 	struct mbs_reader *r = mb_calloc(1, sizeof *r);
+	r->header_only = header_only;
 	if (!path || strcmp(path, "-") == 0) {
 		r->fp = stdin;
 		r->name = mb_strdup("stdin");
@@ -77,6 +103,18 @@ mbs_open(const char *path)
 	}
 	read_header_or_die(r, 1);
 	return r;
+}
+
+struct mbs_reader *
+mbs_open(const char *path)
+{
+	return open_reader(path, 0);
+}
+
+struct mbs_reader *
+mbs_open_header(const char *path)
+{
+	return open_reader(path, 1);
 }
 
 static _Noreturn void
@@ -303,10 +341,18 @@ mbs_load_table(const char *path)
 		memcpy(t->data + t->n * rs, rec, rs);
 		t->n++;
 	}
-	t->name = r->name;
-	r->name = NULL;
 	t->hdr = r->hdr;
 	mbs_header_init(&r->hdr);
+	/* A table is one stream: what follows its records is the end of the
+	 * file, or a header whose faults are reported like any other. */
+	if (t->hdr.count >= 0) {
+		read_header_or_die(r, 0);
+		if (!r->at_end)
+			mb_die("%s: more than one stream (join them with mb-cat -j)", r->name);
+	}
+	mbs_header_free(&r->hdr);
+	t->name = r->name;
+	r->name = NULL;
 	if (r->fp != stdin)
 		fclose(r->fp);
 	free(r->iobuf);
@@ -324,6 +370,23 @@ mbs_free_table(struct mbs_table *t)
 	free(t->data);
 	free(t->name);
 	free(t);
+}
+
+/* What the tool declares must be what a reader accepts (formats/mbs.5,
+ * LIMITS): a tool that would write more is stopped before its header. */
+static void
+check_structure(const struct mbs_header *h, const char *name)
+{
+	if (h->width < 0 || h->width > MBS_MAX_DIM || h->height < 0 || h->height > MBS_MAX_DIM ||
+		!h->width != !h->height)
+		mb_die("%s: WIDTH %ld x HEIGHT %ld breaks the limits of mbs(5)", name, h->width,
+			h->height);
+	if (h->count > MBS_MAX_COUNT)
+		mb_die("%s: %lld records are more than mbs(5) allows (%lld)", name,
+			(long long)h->count, (long long)MBS_MAX_COUNT);
+	if (h->width && h->count >= 0 && h->count != (int64_t)h->width * h->height)
+		mb_die("internal error: COUNT=%lld but WIDTH x HEIGHT = %lld",
+			(long long)h->count, (long long)h->width * h->height);
 }
 
 struct mbs_writer *
@@ -345,9 +408,28 @@ mbs_create(const char *path, const struct mbs_header *h)
 	if (h->nfields == 0)
 		mb_die("internal error: writing a stream with no fields");
 	mbs_header_copy(&w->hdr, h);
+	check_structure(&w->hdr, path ? path : "stdout");
 	if (mbs_write_header(w->fp, &w->hdr))
-		mb_die("%s: write error:", path ? path : "stdout");
+		mb_die(errno == EOVERFLOW ? "%s: header keys break the limits of mbs(5)"
+					  : "%s: write error:",
+			path ? path : "stdout");
+	/* whole records, IOBUF of them at least one */
+	w->pend_cap = IOBUF / w->hdr.record_size ? IOBUF / w->hdr.record_size : 1;
+	w->pend = mb_mallocarray(w->pend_cap, w->hdr.record_size);
 	return w;
+}
+
+/* The held records, whole, down the output, and stdio's buffer after them:
+ * between two calls the output ends at a record boundary. */
+static void
+send_pending(struct mbs_writer *w)
+{
+	size_t rs = w->hdr.record_size;
+	if (w->npend && fwrite(w->pend, rs, w->npend, w->fp) != w->npend)
+		mb_die("%s: write error:", w->path ? w->path : "stdout");
+	w->npend = 0;
+	if (fflush(w->fp))
+		mb_die("%s: write error:", w->path ? w->path : "stdout");
 }
 
 void
@@ -356,9 +438,17 @@ mbs_write(struct mbs_writer *w, const void *rec)
 	if (w->hdr.count >= 0 && w->written >= w->hdr.count)
 		mb_die("internal error: more records than the declared COUNT=%lld",
 			(long long)w->hdr.count);
-	if (fwrite(rec, 1, w->hdr.record_size, w->fp) != w->hdr.record_size)
-		mb_die("%s: write error:", w->path ? w->path : "stdout");
+	if (w->npend == w->pend_cap)
+		send_pending(w);
+	memcpy(w->pend + w->npend * w->hdr.record_size, rec, w->hdr.record_size);
+	w->npend++;
 	w->written++;
+}
+
+void
+mbs_flush(struct mbs_writer *w)
+{
+	send_pending(w);
 }
 
 static void
@@ -373,9 +463,9 @@ void
 mbs_end_stream(struct mbs_writer *w)
 {
 	check_complete(w);
-	if (fflush(w->fp))
-		mb_die("%s: write error:", w->path ? w->path : "stdout");
+	send_pending(w);
 	mbs_header_free(&w->hdr);
+	free(w->pend);
 	free(w->path);
 	free(w->tmp);
 	free(w);
@@ -385,6 +475,7 @@ void
 mbs_finish(struct mbs_writer *w)
 {
 	check_complete(w);
+	send_pending(w);
 	if (w->fp == stdout) {
 		mb_close_stdout();
 	} else {
@@ -394,6 +485,7 @@ mbs_finish(struct mbs_writer *w)
 		mb_tmpfile_commit(w->tmp, w->path);
 	}
 	mbs_header_free(&w->hdr);
+	free(w->pend);
 	free(w->path);
 	free(w);
 }
