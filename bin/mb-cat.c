@@ -202,6 +202,64 @@ text_header(struct mbs_header *h)
 	free(buf);
 }
 
+/* The range of an integer type */
+static void
+int_range(enum mbs_type t, long long *lo, long long *hi)
+{
+	*lo = t == MBS_I32 ? INT32_MIN : 0;
+	*hi = t == MBS_U8 ? 255 : t == MBS_U16 ? 65535 : t == MBS_I32 ? INT32_MAX : UINT32_MAX;
+}
+
+static const char *
+text_problem(const struct mbs_field *f)
+{
+	static char why[96];
+	long long lo, hi;
+	if (f->type == MBS_F32 || f->type == MBS_F64) {
+		snprintf(why, sizeof why, "not a number within the range of %s",
+			mbs_type_name(f->type));
+		return why;
+	}
+	int_range(f->type, &lo, &hi);
+	snprintf(why, sizeof why, "not an integer in [%lld, %lld]", lo, hi);
+	return why;
+}
+
+/* One element of a text record at p (after blanks): the end of it, or NULL
+ * when it is not a value of the field's type.  Integers are written as
+ * decimal digits with an optional minus and must fit the type exactly; a
+ * finite number too large for f32 or f64 is refused rather than made
+ * infinite (inf and nan themselves are taken, as mb-cat -t prints them). */
+static char *
+text_element(const struct mbs_field *f, char *p, double *v)
+{
+	char *end;
+	while (*p == ' ' || *p == '\t')
+		p++;
+	if (f->type == MBS_F32 || f->type == MBS_F64) {
+		errno = 0;
+		*v = strtod(p, &end);
+		if (end == p || (errno == ERANGE && fabs(*v) > 1))
+			return NULL;
+		if (f->type == MBS_F32 && isfinite(*v) && isinf((float)*v))
+			return NULL;
+	} else {
+		long long lo, hi, x;
+		char *d = *p == '-' ? p + 1 : p;
+		if (!isdigit((unsigned char)*d))
+			return NULL;
+		errno = 0;
+		x = strtoll(p, &end, 10);
+		int_range(f->type, &lo, &hi);
+		if (errno || x < lo || x > hi)
+			return NULL;
+		*v = (double)x;
+	}
+	if (*end && !isspace((unsigned char)*end))
+		return NULL;
+	return end;
+}
+
 /* Reads text records into a binary stream.  The header is parsed by the
  * common parser after swapping the magic, so the same rules hold. */
 static void
@@ -221,6 +279,8 @@ from_text(const char *path)
 	int ended = 0;
 	while ((len = getline(&line, &cap, fp)) > 0) {
 		lineno++;
+		if (memchr(line, 0, (size_t)len))
+			mb_die("%s: line %ld: NUL byte", name, lineno);
 		if (lineno == 1) {
 			char magic[32];
 			snprintf(magic, sizeof magic, "#?MBS-TEXT %d", MBS_VERSION);
@@ -256,7 +316,7 @@ from_text(const char *path)
 	long long nrec = 0;
 	while ((len = getline(&line, &cap, fp)) > 0) {
 		lineno++;
-		char *p = line, *end;
+		char *p = line;
 		while (isspace((unsigned char)*p))
 			p++;
 		if (!*p || *p == '#')
@@ -264,16 +324,14 @@ from_text(const char *path)
 		if (out.count >= 0 && nrec == out.count)
 			mb_die("%s: line %ld: more records than COUNT=%lld", name, lineno,
 				(long long)out.count);
+		if (memchr(line, 0, (size_t)len))
+			mb_die("%s: line %ld: NUL byte", name, lineno);
 		for (size_t f = 0; f < out.nfields; f++) {
 			const struct mbs_field *fd = &out.fields[f];
-			for (size_t i = 0; i < fd->count; i++) {
-				errno = 0;
-				v[i] = strtod(p, &end);
-				if (end == p || errno == ERANGE)
-					mb_die("%s: line %ld: field '%s' element %zu: not a number",
-						name, lineno, fd->name, i);
-				p = end;
-			}
+			for (size_t i = 0; i < fd->count; i++)
+				if (!(p = text_element(fd, p, &v[i])))
+					mb_die("%s: line %ld: field '%s' element %zu: %s", name,
+						lineno, fd->name, i, text_problem(fd));
 			mbs_put_f64(fd, rec, v);
 		}
 		while (isspace((unsigned char)*p))
