@@ -139,17 +139,103 @@ unfinished_writer(const char *path)
 	mbs_finish(w); /* dies: 1 of 2 records */
 }
 
+/* Slots the key set examines for n distinct keys "K00000=" ... */
+static size_t
+keyset_probes(size_t n)
+{
+	struct mbs_keyset s;
+	char key[32];
+	mbs_keyset_init(&s);
+	for (size_t i = 0; i < n; i++) {
+		int len = snprintf(key, sizeof key, "K%05zu", i);
+		CHECK(mbs_keyset_add(&s, key, (size_t)len) == 0);
+	}
+	CHECK(mbs_keyset_add(&s, "K00000", 6) == 1);
+	CHECK(mbs_keyset_add(&s, "K0000", 5) == 0);
+	size_t probes = s.probes;
+	mbs_keyset_free(&s);
+	return probes;
+}
+
+/* Header parsing is linear in the keys, counted without a clock: the slots
+ * examined per key stay bounded (a scan of every earlier key, as before,
+ * makes them grow with n: 8,000 per key at n = 16,000), and a header of
+ * 16,000 keys parses. */
+static void
+linear_keys(void)
+{
+	size_t small = keyset_probes(1000), big = keyset_probes(16000);
+	CHECK(small <= 4 * 1000);
+	CHECK(big <= 4 * 16000);
+	CHECK((double)big / 16000 <= 1.5 * (double)small / 1000);
+	char *text = NULL;
+	size_t len = 0;
+	FILE *mem = open_memstream(&text, &len);
+	fprintf(mem, "#?MBS 1\n");
+	for (int i = 0; i < 16000; i++)
+		fprintf(mem, "K%05d=%d\n", i, i);
+	fprintf(mem, "FIELD=a u8\n\n");
+	fclose(mem);
+	FILE *in = fmemopen(text, len, "r");
+	struct mbs_header h;
+	char err[256];
+	CHECK(mbs_parse_header(in, &h, err, sizeof err) == 0);
+	CHECK(h.nlines == 16000);
+	const char *v = mbs_get(&h, "K15999");
+	CHECK(v && strcmp(v, "15999") == 0);
+	fclose(in);
+	mbs_header_free(&h);
+	free(text);
+}
+
+/* "records N rest R" for the streams on stdin: whole records after their
+ * headers, and the bytes of a last record cut short (0: none).  Reads any
+ * stream, even one that ends before its COUNT, as a tool's failed output. */
+static int
+count_records(void)
+{
+	long long records = 0, rest = 0;
+	char err[256];
+	struct mbs_header h;
+	int rc;
+	while ((rc = mbs_parse_header(stdin, &h, err, sizeof err)) == 0) {
+		unsigned char *rec = mb_malloc(h.record_size);
+		size_t got = 0;
+		int64_t n = 0;
+		while ((h.count < 0 || n < h.count) &&
+			(got = fread(rec, 1, h.record_size, stdin)) == h.record_size)
+			n++;
+		records += n;
+		free(rec);
+		size_t rs = h.record_size;
+		mbs_header_free(&h);
+		if (got && got < rs) {
+			rest = (long long)got;
+			break;
+		}
+	}
+	if (rc < 0 && !feof(stdin)) {
+		fprintf(stderr, "t-mbs: stdin: %s\n", err);
+		return 1;
+	}
+	printf("records %lld rest %lld\n", records, rest);
+	return 0;
+}
+
 int
 main(int argc, char **argv)
 {
-	mb_init(argc, argv, "t-mbs [unfinished path]");
+	mb_init(argc, argv, "t-mbs [unfinished path | records]");
 	if (argc == 3 && strcmp(argv[1], "unfinished") == 0) {
 		unfinished_writer(argv[2]);
 		return 0;
 	}
+	if (argc == 2 && strcmp(argv[1], "records") == 0)
+		return count_records();
 	conversions();
 	quoting();
 	keys_and_nesting();
+	linear_keys();
 	if (failures)
 		return 1;
 	printf("t-mbs: all checks passed\n");
