@@ -11,12 +11,12 @@
 # The Debian packages mb needs: this is the one list.  The first line builds and
 # runs the tools; the second is only for the tests (independent readers of our
 # outputs, the man-page linter, the glTF validator, the index apropos reads,
-# the plot of mb.mk's report).  `make deps` installs what is missing when run
+# the plot of mb.mk's report, the browser that opens its page).  `make deps` installs what is missing when run
 # as root, and otherwise says exactly what to install; a|b is either package,
 # a by default.  A package counts as there when an installed one provides it
 # (a nodejs built with its own npm provides npm and conflicts with Debian's).
 DEBS_BUILD := gcc make pkg-config zlib1g-dev libopenexr-dev libtiff-dev libflann-dev liblapacke-dev libopenblas-dev
-DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux libxml2-utils nodejs npm man-db gnuplot-nox|gnuplot-qt
+DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux libxml2-utils nodejs npm man-db gnuplot-nox|gnuplot-qt chromium
 DEBS       := $(DEBS_BUILD) $(DEBS_TEST)
 
 PREFIX  ?= /usr/local
@@ -191,7 +191,7 @@ install: all
 	cp $(MAN1) $(MANDIR)/man1/
 	cp $(MAN5) $(MANDIR)/man5/
 	cp $(MAN7) $(MANDIR)/man7/
-	if [ -f lib/mb.mk ]; then cp lib/mb.mk $(DESTDIR)$(PREFIX)/share/mb/; fi
+	cp lib/mb.mk lib/mb-report.sh $(DESTDIR)$(PREFIX)/share/mb/
 	if command -v mandb >/dev/null 2>&1; then mandb -q $(MANDIR); \
 	elif command -v makewhatis >/dev/null 2>&1; then makewhatis $(MANDIR); fi
 

@@ -1,18 +1,21 @@
 /* mb-preview - 8-bit pictures for people: images and tables of a stream,
- * tone mapped and laid out side by side in one TIFF. */
+ * tone mapped and laid out side by side in one TIFF or PNG; false colour of
+ * one value a pixel, differences, and the colour bars that read them. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <unistd.h>
 
 #include "mb.h"
 
 static const char usage[] =
-	"mb-preview [-e stops | -a] [-t srgb|signed|log] [-d decades] [-w width] [-c columns] "
-	"[-g gap] [-f field [-n count]] -o out.tif input ...";
+	"mb-preview [-e stops | -a] [-t srgb|signed|log|heat|diverging] [-d decades] [-r lo,hi] "
+	"[-D] [-w width] [-c columns] [-g gap] [-f field [-n count]] -o out.tif|out.png input ...\n"
+	"       mb-preview -B -t heat|diverging [-r lo,hi] [-w width] -o bar.png";
 
-enum tone { TONE_SRGB, TONE_SIGNED, TONE_LOG };
+enum tone { TONE_SRGB, TONE_SIGNED, TONE_LOG, TONE_HEAT, TONE_DIVERGING };
 
 struct options {
 	double stops; /* -e */
@@ -20,6 +23,10 @@ struct options {
 	int have_stops;
 	enum tone tone;    /* -t */
 	double decades;    /* -d */
+	double lo, hi;     /* -r: the value range of heat and diverging */
+	int have_range;
+	int diff;          /* -D: one panel, (Y(a) - Y(b)) / mean Y(b) */
+	int bar;           /* -B: the colour bar alone */
 	int width;         /* -w: every panel resampled to this width; 0 keeps its own */
 	int columns;       /* -c: 0 = all panels in one row, at most 8 */
 	int gap;           /* -g */
@@ -232,6 +239,40 @@ srgb(double v)
 	return (float)(v <= 0.0031308 ? 12.92 * v : 1.055 * pow(v, 1 / 2.4) - 0.055);
 }
 
+/* The false-colour maps, stops equally spaced in [0, 1] and interpolated
+ * linearly in display values.  heat: dark blue through purple, red and
+ * orange to pale yellow, brighter as the value grows (so it reads in grey
+ * too); diverging: blue below the middle, white at it, red above. */
+static const float heat_stops[][3] = {
+	{ 0.05f, 0.03f, 0.25f }, { 0.35f, 0.05f, 0.55f }, { 0.80f, 0.20f, 0.35f },
+	{ 0.98f, 0.60f, 0.10f }, { 1.00f, 0.98f, 0.75f },
+};
+static const float diverging_stops[][3] = {
+	{ 0.10f, 0.25f, 0.75f }, { 0.55f, 0.70f, 0.95f }, { 0.97f, 0.97f, 0.97f },
+	{ 0.95f, 0.65f, 0.55f }, { 0.75f, 0.10f, 0.10f },
+};
+
+static void
+false_colour(enum tone t, double x, float *c)
+{
+	const float(*stops)[3] = t == TONE_HEAT ? heat_stops : diverging_stops;
+	int n = 5;
+	x = x < 0 ? 0 : x > 1 ? 1 : x;
+	double f = x * (n - 1);
+	int i = (int)f;
+	if (i >= n - 1)
+		i = n - 2;
+	f -= i;
+	for (int k = 0; k < 3; k++)
+		c[k] = (float)(stops[i][k] + f * (stops[i + 1][k] - stops[i][k]));
+}
+
+static double
+luminance(const float *c)
+{
+	return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+}
+
 /* Tone maps a panel in place to display values in [0, 1]; NaN and infinite
  * pixels become magenta, so that holes show. */
 static void
@@ -251,6 +292,11 @@ tone_map(struct panel *p, const struct options *o, double stops)
 			c[1] = 0;
 			continue;
 		}
+		if (o->tone == TONE_HEAT || o->tone == TONE_DIVERGING) {
+			/* a grey panel's luminance is its value */
+			false_colour(o->tone, (luminance(c) - o->lo) / (o->hi - o->lo), c);
+			continue;
+		}
 		for (int k = 0; k < 3; k++) {
 			double v = c[k];
 			switch (o->tone) {
@@ -263,9 +309,81 @@ tone_map(struct panel *p, const struct options *o, double stops)
 				v = max > 0 && v > 0 ? 1 + log10(v / max) / o->decades : 0;
 				c[k] = (float)(v < 0 ? 0 : v > 1 ? 1 : v);
 				break;
+			default: break;
 			}
 		}
 	}
+}
+
+static int
+is_png(const char *path)
+{
+	size_t n = strlen(path);
+	return n >= 4 && strcasecmp(path + n - 4, ".png") == 0;
+}
+
+/* 8-bit TIFF, 8-bit sRGB PNG (the values are display values already) or
+ * float OpenEXR */
+static void
+save(const char *path, const struct mb_image *img)
+{
+	if (is_png(path)) {
+		struct mb_png *png = mb_png_open(path, img->width, img->height, 3, 8, MB_PNG_SRGB);
+		for (int y = 0; y < img->height; y++)
+			mb_png_row(png, img->pixels + (size_t)3 * (size_t)img->width * (size_t)y);
+		mb_png_close(png);
+		return;
+	}
+	struct mb_image_opts io = { 0 };
+	io.bits = mb_image_format_by_name(path) == MB_IMG_TIFF ? 8 : 32;
+	mb_image_save(path, img, &io);
+}
+
+/* -D: the two panels become one, the difference of their luminances
+ * relative to the second's mean luminance (a signed picture for
+ * -t diverging). */
+static void
+difference(struct panels *ps)
+{
+	if (ps->n != 2)
+		mb_usage_error("-D takes two pictures, not %zu", ps->n);
+	struct panel *a = &ps->p[0], *b = &ps->p[1];
+	if (a->width != b->width || a->height != b->height)
+		mb_die("-D: the pictures are %dx%d and %dx%d", a->width, a->height, b->width,
+			b->height);
+	size_t n = (size_t)a->width * (size_t)a->height, m = 0;
+	double mean = 0;
+	for (size_t i = 0; i < n; i++) {
+		double y = luminance(b->rgb + 3 * i);
+		if (isfinite(y)) {
+			mean += y;
+			m++;
+		}
+	}
+	mean = m ? mean / (double)m : 0;
+	for (size_t i = 0; i < n; i++) {
+		double d = mean > 0 ? (luminance(a->rgb + 3 * i) - luminance(b->rgb + 3 * i)) / mean
+				    : NAN;
+		for (int c = 0; c < 3; c++)
+			a->rgb[3 * i + c] = (float)d;
+	}
+	free(b->rgb);
+	ps->n = 1;
+}
+
+/* -B: the colour bar, low values left, width x width/16 pixels */
+static void
+colour_bar(const struct options *o)
+{
+	int w = o->width > 0 ? o->width : 256, h = w / 16 > 4 ? w / 16 : 4;
+	struct mb_image img;
+	mb_image_alloc(&img, w, h, 3, NULL);
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++)
+			false_colour(o->tone, (x + 0.5) / w,
+				img.pixels + 3 * ((size_t)y * (size_t)w + (size_t)x));
+	save(o->out, &img);
+	mb_image_free(&img);
 }
 
 /* Panels left to right in rows of `columns`, top-aligned, `gap` pixels of
@@ -306,9 +424,7 @@ layout(const struct panels *ps, const struct options *o)
 		}
 		y0 += row_h[r] + g;
 	}
-	struct mb_image_opts io = { 0 };
-	io.bits = mb_image_format_by_name(o->out) == MB_IMG_TIFF ? 8 : 32;
-	mb_image_save(o->out, &img, &io);
+	save(o->out, &img);
 	mb_image_free(&img);
 	free(row_h);
 	free(col_w);
@@ -319,12 +435,33 @@ static enum tone
 parse_tone(const char *name)
 {
 	static const char *const names[] = {
-		[TONE_SRGB] = "srgb", [TONE_SIGNED] = "signed", [TONE_LOG] = "log"
+		[TONE_SRGB] = "srgb", [TONE_SIGNED] = "signed", [TONE_LOG] = "log",
+		[TONE_HEAT] = "heat", [TONE_DIVERGING] = "diverging"
 	};
-	for (int t = 0; t < 3; t++)
+	for (int t = 0; t < 5; t++)
 		if (strcmp(name, names[t]) == 0)
 			return (enum tone)t;
-	mb_usage_error("-t: '%s' is not srgb, signed or log", name);
+	mb_usage_error("-t: '%s' is not srgb, signed, log, heat or diverging", name);
+}
+
+/* -r lo,hi */
+static void
+parse_range(const char *arg, struct options *o)
+{
+	char *comma = strchr(arg, ',');
+	if (!comma)
+		mb_usage_error("-r: '%s' is not lo,hi", arg);
+	char lo[64];
+	size_t n = (size_t)(comma - arg);
+	if (n >= sizeof lo)
+		mb_usage_error("-r: '%s' is not lo,hi", arg);
+	memcpy(lo, arg, n);
+	lo[n] = 0;
+	o->lo = mb_opt_real(lo, -1e30, 1e30, "-r");
+	o->hi = mb_opt_real(comma + 1, -1e30, 1e30, "-r");
+	if (!(o->hi > o->lo))
+		mb_usage_error("-r: '%s': hi must exceed lo", arg);
+	o->have_range = 1;
 }
 
 static void
@@ -335,7 +472,9 @@ parse_options(int argc, char **argv, struct options *o)
 	o->decades = 4;
 	o->gap = 4;
 	o->count = 8;
-	while ((c = getopt(argc, argv, "e:at:d:w:c:g:f:n:o:")) != -1) {
+	o->lo = 0;
+	o->hi = 1;
+	while ((c = getopt(argc, argv, "e:at:d:r:DBw:c:g:f:n:o:")) != -1) {
 		switch (c) {
 		case 'e':
 			o->stops = mb_opt_real(optarg, -64, 64, "-e");
@@ -344,6 +483,9 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'a': o->autoexp = 1; break;
 		case 't': o->tone = parse_tone(optarg); break;
 		case 'd': o->decades = mb_opt_real(optarg, 0.1, 30, "-d"); break;
+		case 'r': parse_range(optarg, o); break;
+		case 'D': o->diff = 1; break;
+		case 'B': o->bar = 1; break;
 		case 'w': o->width = (int)mb_opt_int(optarg, 1, 16384, "-w"); break;
 		case 'c': o->columns = (int)mb_opt_int(optarg, 1, 1024, "-c"); break;
 		case 'g': o->gap = (int)mb_opt_int(optarg, 0, 256, "-g"); break;
@@ -356,10 +498,19 @@ parse_options(int argc, char **argv, struct options *o)
 	if (!o->out)
 		mb_usage_error("-o out.tif is required");
 	enum mb_image_format fmt = mb_image_format_by_name(o->out);
-	if (fmt != MB_IMG_TIFF && fmt != MB_IMG_EXR)
-		mb_usage_error(
-			"-o %s: the output is a TIFF (.tif, .tiff) or an OpenEXR file (.exr)",
+	if (fmt != MB_IMG_TIFF && fmt != MB_IMG_EXR && !is_png(o->out))
+		mb_usage_error("-o %s: the output is a TIFF (.tif, .tiff), a PNG (.png) or an "
+			       "OpenEXR file (.exr)",
 			o->out);
+	int false_col = o->tone == TONE_HEAT || o->tone == TONE_DIVERGING;
+	if (o->have_range && !false_col)
+		mb_usage_error("-r applies to -t heat and diverging only");
+	if (o->bar) {
+		if (!false_col)
+			mb_usage_error("-B needs -t heat or diverging");
+		o->inputs = mb_operands(argc, argv, 0, 0, "-B takes no input", &o->ninputs);
+		return;
+	}
 	o->inputs = mb_operands(argc, argv, 1, -1, "no input", &o->ninputs);
 	if (o->autoexp && o->have_stops)
 		mb_usage_error("-a and -e exclude each other");
@@ -373,6 +524,11 @@ main(int argc, char **argv)
 	struct options o = { 0 };
 	mb_init(argc, argv, usage);
 	parse_options(argc, argv, &o);
+	if (o.bar) {
+		colour_bar(&o);
+		mb_close_stdout();
+		return 0;
+	}
 
 	struct panels ps = { 0 };
 	for (int i = 0; i < o.ninputs; i++) {
@@ -381,6 +537,8 @@ main(int argc, char **argv)
 		else
 			add_image(&ps, o.inputs[i]);
 	}
+	if (o.diff)
+		difference(&ps);
 	for (size_t i = 0; i < ps.n; i++)
 		resample(&ps.p[i], o.width);
 	double stops = o.autoexp ? auto_stops(&ps) : o.stops;

@@ -23,13 +23,19 @@ LLE        ?= soft
 SUM_WEIGHT ?= auto
 KNN        ?=
 VIEW       ?= 30,120
-LIGHT      ?= disk:35,250,10
+LIGHT      ?= disk:35,290,10
+ENV        ?=
+EVAL_SAMPLES ?= 1024
+ERROR_RANGE ?= 0.2
+DIFF_RANGE ?= 0.25
 PREVIEW    ?= 256
 TAU_N      ?=
 MB_SYNTH   ?=
 EXPORT     ?=
 MB_TOOLS   ?=
 
+# this file's folder, where mb-report.sh is (read before any include)
+MB_MK_DIR := $(dir $(lastword $(MAKEFILE_LIST)))
 mb_ := $(if $(MB_TOOLS),$(abspath $(MB_TOOLS))/,)
 C := $(CAPTURES)
 
@@ -65,7 +71,8 @@ mb_changed := $(call mb_opt,K,$(K)) $(call mb_opt,N,$(N)) $(call mb_opt,ENLARGE,
 	$(call mb_opt,RESOLUTION,$(RESOLUTION)) $(call mb_opt,POSE,$(POSE)) $(call mb_opt,NDF,$(NDF)) \
 	$(call mb_opt,LLE,$(LLE) $(SUM_WEIGHT)) $(call mb_opt,KNN,$(KNN)) $(call mb_opt,TAU_N,$(TAU_N)) \
 	$(call mb_opt,RENDER,$(VIEW) $(LIGHT) $(PREVIEW)) $(call mb_opt,RECTIFY,$(RECTIFY)) \
-	$(call mb_opt,VIEW_TRANSPORT,$(VIEW_TRANSPORT)) $(call mb_opt,ERRMAP_BV,$(ERRMAP_BV))
+	$(call mb_opt,VIEW_TRANSPORT,$(VIEW_TRANSPORT)) $(call mb_opt,ERRMAP_BV,$(ERRMAP_BV)) \
+	$(call mb_opt,ENV,$(ENV)) $(call mb_opt,EVAL_SAMPLES,$(EVAL_SAMPLES))
 $(foreach s,$(strip $(mb_changed)),$(eval .mb/$(s): mb-option-changed))
 endif
 .PHONY: mb-option-changed
@@ -269,12 +276,28 @@ report/tau-N.png: tau-N.txt
 TAU_PLOT := report/tau-N.png
 endif
 
-# the reconstruction under a view and light that no key used
+# the reconstruction under a view and light that no key used, the light
+# near the view's mirror direction (where an SVBRDF's highlights are)
 render/reconstruction.exr: svbrdf/svbrdf.mbs .mb/RENDER
 	@mkdir -p render
 	$(mb_)mb-render -v $(VIEW) -l $(LIGHT) -W $(PREVIEW) -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
 
-REPORT_PARTS := tau.txt tau-N.txt dim.txt render/reconstruction.exr fit.txt
+# under the environment map ENV: the reconstruction and its analytic fit
+# (a truth under a map would cost as much as the rest of the report)
+ifneq ($(strip $(ENV)),)
+render/env.exr: svbrdf/svbrdf.mbs .mb/ENV .mb/RENDER
+	@mkdir -p render
+	$(mb_)mb-render -v $(VIEW) -l env:$(ENV) -W $(PREVIEW) -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
+render/env-fit.exr: fit/fit.mbs .mb/ENV .mb/RENDER
+	@mkdir -p render
+	$(mb_)mb-render -v $(VIEW) -l env:$(ENV) -W $(PREVIEW) -o $@ -f fit/fit.mbs
+report/env.png: render/env.exr render/env-fit.exr
+	@mkdir -p report
+	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ $^
+PAGE_PICTURES += report/env.png
+endif
+
+REPORT_PARTS := tau.txt tau-N.txt dim.txt render/reconstruction.exr fit.txt heldout.txt resid.txt
 ifeq ($(strip $(ENLARGE)),)
 REPORT_PARTS += loo.txt
 endif
@@ -284,12 +307,12 @@ render/truth.exr: $(C)/truth.mbs .mb/RENDER
 	@mkdir -p render
 	$(mb_)mb-render -v $(VIEW) -l $(LIGHT) -W $(PREVIEW) -o $@ -t $(C)/truth.mbs
 
-# the figures on 4096 sampled texels (mb-eval's default); the map of every
-# texel's error on the coarser BRDF vector ERRMAP_BV (views, lights per
-# side), a quarter of the cost of the full one per texel, without the
-# oracle floor (eval.txt has it)
-eval.txt: $(C)/truth.mbs svbrdf/svbrdf.mbs
-	$(mb_)mb-eval $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >$@.tmp && mv $@.tmp $@
+# the figures on EVAL_SAMPLES sampled texels; the map of every texel's
+# error on the coarser BRDF vector ERRMAP_BV (views, lights per side), a
+# quarter of the cost of the full one per texel, without the oracle floor
+# (eval.txt has it)
+eval.txt: $(C)/truth.mbs svbrdf/svbrdf.mbs .mb/EVAL_SAMPLES
+	$(mb_)mb-eval -n $(EVAL_SAMPLES) $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >$@.tmp && mv $@.tmp $@
 error.exr: $(C)/truth.mbs svbrdf/svbrdf.mbs .mb/ERRMAP_BV
 	$(mb_)mb-eval -O -b $(ERRMAP_BV) -m $@ $(C)/truth.mbs svbrdf/svbrdf.mbs svbrdf/reps.mbs >/dev/null
 
@@ -299,53 +322,130 @@ render.txt: render/reconstruction.exr render/truth.exr
 REPORT_PARTS += eval.txt render.txt
 endif
 
-# Pictures (mb-preview(1)): 8-bit sRGB TIFFs, each exposed so that the 99th
-# percentile of its luminance is white, the rendering and its truth at one
-# exposure; NDFs log-scaled over 4 decades per table.
-PICTURES := report/render.tif report/key-0.tif report/diffuse.tif report/specular.tif report/ndf.tif
+# ---- the held-out key photo ----
 
-report/render.tif: render/reconstruction.exr $(if $(HAVE_TRUTH),render/truth.exr)
+# One key photo the fit never saw.  When the source has more keys than the
+# fit used (N), it is the first unused one, key N; otherwise the last, and
+# a second reconstruction from the others is made here (heldout/: svd,
+# matching vectors, keys, neighbours at the same k, weights at the same sum
+# weight, maps), about a tenth of `make all` since the representatives are
+# not redone.  heldout.txt: heldout_key j and heldout_refit 0 or 1.
+HELDOUT_SUM = $(if $(LOO_SUM),-s $$(awk '$$1 == "loo_sum_weight" { print $$2 }' loo.txt),$(if $(filter-out auto,$(SUM_WEIGHT)),$(if $(filter soft,$(LLE)),-s $(SUM_WEIGHT))))
+heldout/heldout.txt: $(LIGHTS_SRC) $(LIGHTS) $(KEYS) $(REPS) k.txt weights.mbs $(if $(LOO_SUM),loo.txt) \
+		$(if $(strip $(ENLARGE)),refs.mbs) $(if $(UKEYS_VIEW),$(CAMERA))
+	@mkdir -p heldout
+	@set -e; total=$$($(mb_)mb-info $(LIGHTS_SRC) | awk '$$1 == "records" { print $$2 }'); \
+	used=$$($(mb_)mb-info $(LIGHTS) | awk '$$1 == "records" { print $$2 }'); \
+	if [ "$$total" -gt "$$used" ]; then \
+	  rm -f heldout/svbrdf.mbs heldout/reps.mbs; \
+	  printf 'heldout_key %s\nheldout_refit 0\nheldout_dir svbrdf\n' "$$used" >$@.tmp; mv $@.tmp $@; exit 0; fi; \
+	m=$$((used - 1)); echo "heldout: a reconstruction from keys 0 to $$((m - 1)), key $$m held out"; \
+	$(mb_)mb-cat -r 0:$$m -k N=$$m $(LIGHTS) >heldout/lights.mbs; \
+	$(mb_)mb-cat -f "key[0:$$((3 * m))]=key" -k N=$$m $(KEYS) >heldout/keys.mbs; \
+	$(mb_)mb-svd heldout/lights.mbs >heldout/svd.mbs; \
+	$(if $(strip $(ENLARGE)),$(mb_)mb-proj -r heldout/svd.mbs $(REPS) refs.mbs | $(mb_)mb-cull $(CULL),$(mb_)mb-proj -r heldout/svd.mbs $(REPS)) >heldout/match.mbs; \
+	$(if $(UKEYS_VIEW),$(mb_)mb-proj $(UKEYS_VIEW) heldout/svd.mbs $(REPS) <heldout/keys.mbs,$(mb_)mb-proj heldout/svd.mbs heldout/keys.mbs) >heldout/ukeys.mbs; \
+	$(mb_)mb-knn -k $$(cat k.txt) $(KNN) heldout/match.mbs <heldout/ukeys.mbs | \
+	  $(mb_)mb-lle -m $(LLE) $(HELDOUT_SUM) heldout/match.mbs >heldout/weights.mbs; \
+	rm -rf heldout/sv; $(mb_)mb-maps -o heldout/sv $(REPS) heldout/match.mbs <heldout/weights.mbs; \
+	mv heldout/sv/reps.mbs heldout/reps.mbs; mv heldout/sv/svbrdf.mbs heldout/svbrdf.mbs; \
+	rm -rf heldout/sv heldout/lights.mbs heldout/keys.mbs heldout/ukeys.mbs heldout/match.mbs heldout/weights.mbs heldout/svd.mbs; \
+	printf 'heldout_key %s\nheldout_refit 1\nheldout_dir heldout\n' "$$m" >$@.tmp; mv $@.tmp $@
+HELDOUT_KEY = $$(awk '$$1 == "heldout_key" { print $$2 }' heldout/heldout.txt)
+HELDOUT_DIR = $$(awk '$$1 == "heldout_dir" { print $$2 }' heldout/heldout.txt)
+
+# the photo (its keys, rectified to texels) and the reconstruction from o*
+# under its own light, and how far apart they are
+report/heldout-photo.exr: heldout/heldout.txt $(KEYS_SRC)
 	@mkdir -p report
-	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ $^
+	j=$(HELDOUT_KEY); $(mb_)mb-cat -f "key[$$((3 * j)):$$((3 * j + 3))]=rgb" -o $@ $(KEYS_SRC)
+render/heldout.exr: heldout/heldout.txt $(LIGHTS_SRC)
+	@mkdir -p render
+	d=$(HELDOUT_DIR); $(mb_)mb-render -l lights:$(LIGHTS_SRC),$(HELDOUT_KEY) -o $@ $$d/reps.mbs $$d/svbrdf.mbs
+heldout.txt: render/heldout.exr report/heldout-photo.exr
+	{ awk '$$1 != "heldout_dir"' heldout/heldout.txt; $(mb_)mb-eval -i render/heldout.exr report/heldout-photo.exr | \
+	  sed 's/^render_/heldout_render_/'; } >$@.tmp && mv $@.tmp $@
+report/heldout.png: report/heldout-photo.exr render/heldout.exr
+	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ report/heldout-photo.exr render/heldout.exr
+report/heldout-diff.png: report/heldout-photo.exr render/heldout.exr
+	$(mb_)mb-preview -D -t diverging -r -$(DIFF_RANGE),$(DIFF_RANGE) -w $(PREVIEW) -o $@ render/heldout.exr report/heldout-photo.exr
 
-# the input: the first key photo, rectified to texels (its keys)
+# the first key photo, which the fit used: its error is a training error
 report/key-0.exr: $(KEYS)
 	@mkdir -p report
 	$(mb_)mb-cat -f 'key[0:3]=rgb' -o $@ $(KEYS)
-# the reconstruction as that photo saw it: from o* under the photo's own
-# light (record 0 of the lights, from the mirror ball for a photo material);
-# the input beside it at one exposure, and their difference in the report
 render/key-light-0.exr: svbrdf/svbrdf.mbs $(LIGHTS)
 	@mkdir -p render
 	$(mb_)mb-render -l lights:$(LIGHTS),0 -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
 key.txt: render/key-light-0.exr report/key-0.exr
 	$(mb_)mb-eval -i render/key-light-0.exr report/key-0.exr | sed 's/^render_/key0_render_/' >$@.tmp && mv $@.tmp $@
-report/key-0.tif: report/key-0.exr render/key-light-0.exr
-	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ report/key-0.exr render/key-light-0.exr
 
-report/diffuse.tif report/specular.tif: report/%.tif: svbrdf/svbrdf.mbs
+# the error estimate without truth (mb-resid(1)): every texel's key
+# re-rendered from the SVBRDF against the key measured
+resid.txt resid.exr &: svd.mbs match.mbs svbrdf/svbrdf.mbs ukeys.mbs
+	$(mb_)mb-resid -m resid.exr svd.mbs match.mbs svbrdf/svbrdf.mbs ukeys.mbs >resid.txt.tmp && mv resid.txt.tmp resid.txt
+
+# ---- the pictures (mb-preview(1)) ----
+
+# 8-bit sRGB PNGs for the page, each exposed so that the 99th percentile of
+# its luminance is white, pictures side by side at one exposure; errors and
+# differences in false colour over fixed ranges, with their colour bars;
+# NDFs log-scaled over 4 decades per table.
+PAGE_PICTURES += report/render.png report/heldout.png report/heldout-diff.png report/diffuse.png \
+	report/specular.png report/alpha.png report/fit-normal.png report/fit-tangent.png report/resid.png \
+	report/bar-heat.png report/bar-diverging.png report/ndf.txt
+
+report/render.png: render/reconstruction.exr $(if $(HAVE_TRUTH),render/truth.exr)
+	@mkdir -p report
+	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ $^
+
+report/diffuse.png report/specular.png: report/%.png: svbrdf/svbrdf.mbs
 	@mkdir -p report
 	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ svbrdf/$*.exr
 
-report/ndf.tif: $(REPS)
+# the fit's GGX alpha along its tangent (ax), on 0 to 1
+report/alpha.png: fit/fit.mbs
 	@mkdir -p report
-	$(mb_)mb-preview -t log -w 64 -f ndf -n 16 -o $@ $(REPS)
+	$(mb_)mb-preview -t heat -r 0,1 -w $(PREVIEW) -o $@ fit/alpha.exr
+report/fit-normal.png report/fit-tangent.png: report/fit-%.png: fit/fit.mbs
+	@mkdir -p report
+	$(mb_)mb-preview -t signed -w $(PREVIEW) -o $@ fit/$*.exr
+
+report/resid.png: resid.exr
+	@mkdir -p report
+	$(mb_)mb-preview -t heat -r 0,$(ERROR_RANGE) -w $(PREVIEW) -o $@ resid.exr
+
+report/bar-heat.png report/bar-diverging.png: report/bar-%.png:
+	@mkdir -p report
+	$(mb_)mb-preview -B -t $* -w $(PREVIEW) -o $@
+
+# the NDF sheet: 16 representatives spread over the table, one picture
+# each, their indices in report/ndf.txt
+report/ndf.txt: $(REPS)
+	@mkdir -p report
+	@set -e; n=$$($(mb_)mb-info $(REPS) | awk '$$1 == "records" { print $$2 }'); \
+	rm -f report/ndf-*.png; : >$@.tmp; i=0; while [ $$i -lt 16 ] && [ $$i -lt $$n ]; do \
+	  j=$$(( n <= 16 ? i : i * n / 16 )); \
+	  $(mb_)mb-cat -r $$j:$$((j + 1)) $(REPS) >report/ndf.tmp.mbs; \
+	  $(mb_)mb-preview -t log -w 96 -g 0 -f ndf -n 1 -o report/ndf-$$j.png report/ndf.tmp.mbs; \
+	  echo "$$j report/ndf-$$j.png" >>$@.tmp; i=$$((i + 1)); done; \
+	rm -f report/ndf.tmp.mbs; mv $@.tmp $@
 
 ifneq ($(strip $(ENLARGE)),)
-report/normal-tangent.tif: svbrdf/svbrdf.mbs
+report/normal-tangent.png: svbrdf/svbrdf.mbs
 	@mkdir -p report
 	$(mb_)mb-preview -t signed -w $(PREVIEW) -o $@ svbrdf/normal.exr svbrdf/tangent.exr
-PICTURES += report/normal-tangent.tif
+PAGE_PICTURES += report/normal-tangent.png
 endif
 ifneq ($(HAVE_TRUTH),)
-report/error.tif: error.exr
+report/error.png: error.exr
 	@mkdir -p report
-	$(mb_)mb-preview -a -w $(PREVIEW) -o $@ error.exr
-PICTURES += report/error.tif
+	$(mb_)mb-preview -t heat -r 0,$(ERROR_RANGE) -w $(PREVIEW) -o $@ error.exr
+PAGE_PICTURES += report/error.png
 endif
-PICTURES += $(TAU_PLOT)
+PAGE_PICTURES += $(TAU_PLOT)
 
-pictures: $(PICTURES)
+pictures: $(PAGE_PICTURES)
 
 report.txt: $(REPORT_PARTS) k.txt key.txt
 	{ awk '$$1 == "tau_g" || $$1 == "tau_l"' tau.txt; awk '$$1 == "dim_mean" || $$1 == "k_auto"' dim.txt; \
@@ -354,18 +454,29 @@ report.txt: $(REPORT_PARTS) k.txt key.txt
 	  if [ -f eval.txt ]; then awk '$$1 ~ /^brdf_rel_l2(_median|_p95)?$$/ || $$1 ~ /^(normal|tangent)_err_deg/' eval.txt; fi; \
 	  if [ -f render.txt ]; then awk '$$1 == "render_rel_rmse"' render.txt; fi; \
 	  awk '$$1 == "key0_render_rel_rmse"' key.txt; \
+	  awk '$$1 ~ /^heldout_(key|refit|render_rel_rmse)$$/' heldout.txt; \
+	  awk '$$1 == "resid_median" || $$1 == "resid_p90"' resid.txt; \
 	  awk '$$1 == "fit_brdf_rel_l2_median" || $$1 == "fit_brdf_rel_l2_p95"' fit.txt; \
 	  awk '!/^#/ { printf "tau_N_%s %s %s\n", $$1, $$2, $$3 }' tau-N.txt; } >$@.tmp && mv $@.tmp $@
 
-report: report.txt pictures
+# the page: every picture with its caption, the figures with their meaning
+# and aim (mb-report.sh beside this file); opens offline from the folder
+report/index.html: report.txt $(PAGE_PICTURES) $(MB_MK_DIR)mb-report.sh
+	@mkdir -p report
+	VIEW='$(VIEW)' LIGHT='$(LIGHT)' ENV='$(ENV)' ERROR_RANGE='$(ERROR_RANGE)' DIFF_RANGE='$(DIFF_RANGE)' \
+	  ERRMAP_BV='$(ERRMAP_BV)' EVAL_SAMPLES='$(EVAL_SAMPLES)' MB_TOOLS='$(mb_)' \
+	  sh $(MB_MK_DIR)mb-report.sh >$@.tmp && mv $@.tmp $@
+
+report: report/index.html
 	@cat report.txt
 	@if [ -s tau-advice.txt ]; then cat tau-advice.txt; fi
-	@echo "pictures: $(CURDIR)/report/ (TIFF previews$(if $(TAU_PLOT),$(comma) tau-N.png)); EXRs: $(CURDIR)/svbrdf/*.exr $(CURDIR)/render/*.exr$(if $(HAVE_TRUTH), $(CURDIR)/error.exr)"
+	@echo "report: $(CURDIR)/report/index.html (figures: report.txt; EXRs: svbrdf/ fit/ render/$(if $(HAVE_TRUTH), error.exr) resid.exr)"
 
 clean-mb:
 	rm -rf .mb svd.mbs match.mbs refs.mbs ukeys.mbs nbrs.mbs weights.mbs k.txt loo.txt dim.txt tau.txt tau-advice.txt \
 		tau-N.txt tau-N.lights tau-N.svd tau-N.match lights-*.mbs keys-*.mbs \
 		svbrdf render report eval.txt render.txt key.txt report.txt error.exr *.tmp \
+		heldout heldout.txt resid.txt resid.exr \
 		fit fit.txt export \
 		$(if $(filter lights.mbs,$(LIGHTS_SRC)),photos.mk hdr.list hdr camera.txt pose.txt lights.mbs keys.mbs) \
 		$(if $(filter reps.mbs,$(REPS)),probe-hdr.mbs slices.mbs reps.mbs)

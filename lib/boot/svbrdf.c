@@ -145,14 +145,27 @@ mb_svbrdf_get(const struct mb_svbrdf_fields *f, const void *rec, size_t n, int *
 	return mb_weights_check(f->k, rep, w, n, f->free_sum);
 }
 
+/* Slot by slot over blocks of elements, each slot's block read once and in
+ * order (the loop vectorises); every element still sums its slots in slot
+ * order, in double, so the values are those of the element-by-element sum. */
 void
 mb_svbrdf_mix(int k, const float *const *vec, const float *w, size_t dim, float *out)
 {
-	for (size_t e = 0; e < dim; e++) {
-		double s = 0;
-		for (int q = 0; q < k; q++)
-			if (vec[q])
-				s += (double)w[q] * vec[q][e];
-		out[e] = (float)s;
+	enum { BLOCK = 512 };
+	double acc[BLOCK];
+	for (size_t e0 = 0; e0 < dim; e0 += BLOCK) {
+		size_t n = dim - e0 < BLOCK ? dim - e0 : BLOCK;
+		for (size_t e = 0; e < n; e++)
+			acc[e] = 0;
+		for (int q = 0; q < k; q++) {
+			if (!vec[q])
+				continue;
+			const float *v = vec[q] + e0;
+			double wq = w[q];
+			for (size_t e = 0; e < n; e++)
+				acc[e] += wq * v[e];
+		}
+		for (size_t e = 0; e < n; e++)
+			out[e0 + e] = (float)acc[e];
 	}
 }
