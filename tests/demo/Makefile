@@ -11,4 +11,6 @@ CORNERS    != cat captures/corners.txt 2>/dev/null
 BALL       != cat captures/ball.txt 2>/dev/null
 POSE        = -f 100 -x 22.5 -i 1024,683 -s 0.2,0.2 -b $(BALL) -c $(CORNERS)
 RESOLUTION != $(MB_TOOLS)/mb-info -k WIDTH captures/truth.mbs
+# the report's rendering under the map the key photos were lit by
+ENV         = $(if $(MB_DATA),$(MB_DATA)/royal_esplanade_1k.hdr)
 include $(MB_MK)
