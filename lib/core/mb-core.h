@@ -73,7 +73,18 @@ void mb_tmpfile_commit(char *tmp, const char *path);
 FILE *mb_atomic_open(const char *path, char **tmp);
 void mb_atomic_commit(FILE *fp, char *tmp, const char *path);
 
-/* mem.c: allocation that dies on failure or on size overflow */
+/* mem.c: allocation that dies on failure, on size overflow, or over the
+ * ceiling MB_MEM_LIMIT (mb(7), ENVIRONMENT: bytes, or K, M, G, T; 0 none;
+ * default three quarters of physical memory).  Messages name the current
+ * file when one is set. */
+/* Sets the calling thread's current file (NULL: none) and returns the one
+ * before, to be restored when the caller is done with path. */
+const char *mb_mem_file(const char *path);
+/* The ceiling in bytes (0: none); dies on a bad MB_MEM_LIMIT. */
+size_t mb_mem_limit(void);
+/* Dies "file: N bytes needed, over the memory limit ..." when n exceeds it:
+ * for readers that know what an image will need before they allocate. */
+void mb_mem_admit(size_t n);
 void *mb_malloc(size_t n);
 void *mb_calloc(size_t count, size_t size);
 void *mb_mallocarray(size_t count, size_t size);

@@ -1,10 +1,96 @@
-/* mem.c - allocation that never returns NULL. */
+/* mem.c - allocation that never returns NULL, under a ceiling (MB_MEM_LIMIT),
+ * and whose failures name the file being read or written. */
+#include <ctype.h>
+#include <errno.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <unistd.h>
 
 #include "core/mb-core.h"
+
+/* The file the calling thread is reading or writing.  Allocation fails deep
+ * below the code that knows the file's name (a reader's row buffer, a
+ * library's scratch); rather than pass a name through every call, the reader
+ * says once which file it is in.  Thread-local: threads that load images
+ * side by side each name their own. */
+static _Thread_local const char *current_file;
+
+const char *
+mb_mem_file(const char *path)
+{
+	const char *previous = current_file;
+	current_file = path;
+	return previous;
+}
+
+/* MB_MEM_LIMIT, read once: bytes, or a number with K, M, G or T (powers of
+ * 1024); 0 lifts the ceiling.  Unset: three quarters of physical memory, a
+ * single block beyond which a tool would only thrash or be killed. */
+static size_t mem_limit;
+static const char *limit_error;
+static pthread_once_t limit_once = PTHREAD_ONCE_INIT;
+
+static void
+read_limit(void)
+{
+	const char *s = getenv("MB_MEM_LIMIT");
+	if (!s || !*s) {
+		long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+		mem_limit = pages > 0 && page > 0 ? (size_t)pages / 4 * 3 * (size_t)page : 0;
+		return;
+	}
+	char *end;
+	errno = 0;
+	if (!isdigit((unsigned char)s[0])) {
+		limit_error = s;
+		return;
+	}
+	unsigned long long v = strtoull(s, &end, 10);
+	int shift = 0;
+	switch (*end) {
+	case 'k': case 'K': shift = 10; end++; break;
+	case 'm': case 'M': shift = 20; end++; break;
+	case 'g': case 'G': shift = 30; end++; break;
+	case 't': case 'T': shift = 40; end++; break;
+	}
+	if (errno || *end || (shift && v > ((unsigned long long)(size_t)-1 >> shift))) {
+		limit_error = s;
+		return;
+	}
+	mem_limit = (size_t)(v << shift);
+}
+
+size_t
+mb_mem_limit(void)
+{
+	pthread_once(&limit_once, read_limit);
+	if (limit_error)
+		mb_die("MB_MEM_LIMIT: '%s' is not a size (bytes, or a number with K, M, G or T)",
+			limit_error);
+	return mem_limit;
+}
+
+/* "prog: file: message" when a file is current, else "prog: message" */
+static _Noreturn void
+mem_die(const char *fmt, size_t a, size_t b)
+{
+	char msg[160];
+	snprintf(msg, sizeof msg, fmt, a, b);
+	if (current_file)
+		mb_die("%s: %s", current_file, msg);
+	mb_die("%s", msg);
+}
+
+void
+mb_mem_admit(size_t n)
+{
+	size_t limit = mb_mem_limit();
+	if (limit && n > limit)
+		mem_die("%zu bytes needed, over the memory limit of %zu (MB_MEM_LIMIT)", n, limit);
+}
 
 int
 mb_mul_overflow(size_t x, size_t y, size_t *out)
@@ -18,18 +104,23 @@ mb_mul_overflow(size_t x, size_t y, size_t *out)
 void *
 mb_malloc(size_t n)
 {
+	mb_mem_admit(n);
 	void *p = malloc(n ? n : 1);
 	if (!p)
-		mb_die("out of memory (%zu bytes)", n);
+		mem_die("out of memory (%zu bytes)", n, 0);
 	return p;
 }
 
 void *
 mb_calloc(size_t count, size_t size)
 {
+	size_t n;
+	if (mb_mul_overflow(count, size, &n))
+		mem_die("allocation of %zu x %zu bytes overflows", count, size);
+	mb_mem_admit(n);
 	void *p = calloc(count ? count : 1, size ? size : 1);
 	if (!p)
-		mb_die("out of memory (%zu x %zu bytes)", count, size);
+		mem_die("out of memory (%zu x %zu bytes)", count, size);
 	return p;
 }
 
@@ -38,16 +129,17 @@ mb_mallocarray(size_t count, size_t size)
 {
 	size_t n;
 	if (mb_mul_overflow(count, size, &n))
-		mb_die("allocation of %zu x %zu bytes overflows", count, size);
+		mem_die("allocation of %zu x %zu bytes overflows", count, size);
 	return mb_malloc(n);
 }
 
 void *
 mb_realloc(void *p, size_t n)
 {
+	mb_mem_admit(n);
 	void *q = realloc(p, n ? n : 1);
 	if (!q)
-		mb_die("out of memory (%zu bytes)", n);
+		mem_die("out of memory (%zu bytes)", n, 0);
 	return q;
 }
 
@@ -56,7 +148,7 @@ mb_reallocarray(void *p, size_t count, size_t size)
 {
 	size_t n;
 	if (mb_mul_overflow(count, size, &n))
-		mb_die("allocation of %zu x %zu bytes overflows", count, size);
+		mem_die("allocation of %zu x %zu bytes overflows", count, size);
 	return mb_realloc(p, n);
 }
 
@@ -80,11 +172,12 @@ mb_bigarray(size_t count, size_t size)
 	size_t n;
 	void *p;
 	if (mb_mul_overflow(count, size, &n))
-		mb_die("allocation of %zu x %zu bytes overflows", count, size);
+		mem_die("allocation of %zu x %zu bytes overflows", count, size);
 	if (n < 4 * HUGE_PAGE)
 		return mb_malloc(n);
+	mb_mem_admit(n);
 	if (posix_memalign(&p, HUGE_PAGE, n) != 0)
-		mb_die("out of memory (%zu bytes)", n);
+		mem_die("out of memory (%zu bytes)", n, 0);
 #ifdef MADV_HUGEPAGE
 	madvise(p, n, MADV_HUGEPAGE);
 #endif

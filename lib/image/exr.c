@@ -97,10 +97,22 @@ stream_write(exr_const_context_t ctxt, void *user, const void *buf, uint64_t siz
 	return (int64_t)done;
 }
 
+/* The library's own allocations (chunk table, packed and unpacked chunk
+ * buffers) under mb's ceiling: over it the library is refused, reports
+ * out of memory, and the file is named in the one error line. */
+static void *
+library_alloc(size_t n)
+{
+	size_t limit = mb_mem_limit();
+	return limit && n > limit ? NULL : malloc(n);
+}
+
 static exr_context_initializer_t
 initializer(struct stream *s, int writing)
 {
 	exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+	init.alloc_fn = library_alloc;
+	init.free_fn = free;
 	init.error_handler_fn = on_error;
 	init.user_data = s;
 	if (writing) {
@@ -124,6 +136,8 @@ struct reader {
 	exr_decode_pipeline_t decode;
 	int have_decode;
 	struct mb_image *img;
+	int held;     /* rows of pixels allocated so far */
+	uint64_t size; /* of the file */
 };
 
 static _Noreturn void
@@ -162,6 +176,7 @@ decode_chunk(struct reader *r, const exr_chunk_info_t *cinfo, int x0, int y0)
 	if (x0 < 0 || y0 < 0 || cinfo->width < 0 || cinfo->height < 0 ||
 		x0 + cinfo->width > img->width || y0 + cinfo->height > img->height)
 		read_fail(r, EXR_ERR_SUCCESS, "chunk outside the data window");
+	mb_image_hold_rows(img, &r->held, y0 + cinfo->height);
 	size_t stride = (size_t)img->channels * sizeof(float);
 	for (int c = 0; c < r->decode.channel_count; c++) {
 		exr_coding_channel_info_t *ch = &r->decode.channels[c];
@@ -185,6 +200,104 @@ decode_chunk(struct reader *r, const exr_chunk_info_t *cinfo, int x0, int y0)
 		read_fail(r, rc, "compression not supported by the OpenEXR Core library");
 	if (rc != EXR_ERR_SUCCESS)
 		read_fail(r, rc, "corrupt or truncated pixel data");
+}
+
+/* The most a chunk's packed bytes can decode to, by compression: RLE repeats
+ * a byte 128 times from 2; ZIP is deflate (1032:1 at best), PXR24 deflate
+ * over 3 bytes of every 4; B44A packs a flat 4 x 4 block of halves (32
+ * bytes) into 3; PIZ's Huffman coder has a run code: 8 bits for up to 255
+ * repeats of a 16-bit value, past 400:1; DWA and what a later library adds
+ * are allowed 2^16, with the memory ceiling behind them. */
+static double
+max_ratio(exr_compression_t comp)
+{
+	switch (comp) {
+	case EXR_COMPRESSION_NONE: return 1;
+	case EXR_COMPRESSION_RLE: return 64;
+	case EXR_COMPRESSION_ZIPS:
+	case EXR_COMPRESSION_ZIP: return 1032;
+	case EXR_COMPRESSION_PXR24: return 1032 * 4.0 / 3;
+	case EXR_COMPRESSION_B44:
+	case EXR_COMPRESSION_B44A: return 11;
+	case EXR_COMPRESSION_PIZ: return 1024;
+	default: return 65536;
+	}
+}
+
+/* Pass 0 checks each chunk of level 0 against the file (in it, its claim
+ * within what its bytes can decode to, all of them within what the file
+ * can) and allocates nothing; pass 1 decodes them, rows allocated as they
+ * arrive. */
+static void
+read_chunks(struct reader *r, exr_storage_t storage, const exr_attr_box2i_t *dw,
+	exr_compression_t comp, int pass)
+{
+	exr_result_t rc;
+	double ratio = max_ratio(comp), total = 0;
+	long long width = (long long)dw->max.x - dw->min.x + 1,
+		  height = (long long)dw->max.y - dw->min.y + 1, n = 0;
+	int32_t lines = 0;
+	uint32_t tw = 0, th = 0;
+	if (storage == EXR_STORAGE_SCANLINE) {
+		if ((rc = exr_get_scanlines_per_chunk(r->ctx, 0, &lines)) != EXR_ERR_SUCCESS)
+			read_fail(r, rc, "");
+		if (lines < 1)
+			read_fail(r, EXR_ERR_SUCCESS, "bad scanlines per chunk");
+	} else {
+		exr_tile_level_mode_t level;
+		exr_tile_round_mode_t round;
+		if ((rc = exr_get_tile_descriptor(r->ctx, 0, &tw, &th, &level, &round)) !=
+			EXR_ERR_SUCCESS)
+			read_fail(r, rc, "");
+		if (tw < 1 || th < 1)
+			read_fail(r, EXR_ERR_SUCCESS, "bad tile size");
+	}
+	/* level 0 is the full image whatever the mipmap mode */
+	long long ntx = tw ? (width + tw - 1) / tw : 1;
+	long long nty = tw ? (height + th - 1) / th : (height + lines - 1) / lines;
+	for (long long ty = 0; ty < nty; ty++)
+		for (long long tx = 0; tx < ntx; tx++) {
+			exr_chunk_info_t cinfo;
+			if (storage == EXR_STORAGE_SCANLINE)
+				rc = exr_read_scanline_chunk_info(
+					r->ctx, 0, (int)(dw->min.y + ty * lines), &cinfo);
+			else
+				rc = exr_read_tile_chunk_info(
+					r->ctx, 0, (int)tx, (int)ty, 0, 0, &cinfo);
+			if (rc != EXR_ERR_SUCCESS)
+				read_fail(r, rc, "corrupt or truncated file");
+			if (pass == 1) {
+				if (storage == EXR_STORAGE_SCANLINE)
+					decode_chunk(r, &cinfo, 0, (int)(cinfo.start_y - dw->min.y));
+				else
+					decode_chunk(r, &cinfo, (int)(tx * tw), (int)(ty * th));
+				continue;
+			}
+			char msg[200];
+			if (cinfo.data_offset > r->size || cinfo.packed_size > r->size - cinfo.data_offset) {
+				snprintf(msg, sizeof msg, "chunk %lld lies beyond the end of the file", n);
+				read_fail(r, EXR_ERR_SUCCESS, msg);
+			}
+			/* 256: a compressed stream's own header and end */
+			if ((double)cinfo.unpacked_size > ratio * (double)cinfo.packed_size + 256) {
+				snprintf(msg, sizeof msg,
+					"chunk %lld claims %llu bytes from %llu (compression %d "
+					"expands at most %g:1)",
+					n, (unsigned long long)cinfo.unpacked_size,
+					(unsigned long long)cinfo.packed_size, (int)comp, ratio);
+				read_fail(r, EXR_ERR_SUCCESS, msg);
+			}
+			total += (double)cinfo.unpacked_size;
+			n++;
+		}
+	if (pass == 0 && total > ratio * (double)r->size + 256.0 * (double)n) {
+		char msg[200];
+		snprintf(msg, sizeof msg,
+			"%.0f bytes of pixels cannot come from a file of %llu bytes (compression %d "
+			"expands at most %g:1)",
+			total, (unsigned long long)r->size, (int)comp, ratio);
+		read_fail(r, EXR_ERR_SUCCESS, msg);
+	}
 }
 
 void
@@ -255,48 +368,31 @@ mb_exr_load(const char *path, struct mb_image *img)
 	const char **names = mb_calloc((size_t)nch, sizeof *names);
 	for (int c = 0; c < nch; c++)
 		names[c] = chlist->entries[c].name.str;
-	mb_image_alloc(img, (int)width, (int)height, nch, names);
+	mb_image_alloc_names(img, (int)width, (int)height, nch, names);
 	free(names);
 	r.img = img;
 	img->bits = all_half ? 16 : 32;
-	memset(img->pixels, 0, (size_t)width * (size_t)height * (size_t)nch * sizeof(float));
-
-	if (storage == EXR_STORAGE_SCANLINE) {
-		int32_t lines;
-		if ((rc = exr_get_scanlines_per_chunk(r.ctx, 0, &lines)) != EXR_ERR_SUCCESS)
-			read_fail(&r, rc, "");
-		if (lines < 1)
-			read_fail(&r, EXR_ERR_SUCCESS, "bad scanlines per chunk");
-		for (long long y = dw.min.y; y <= dw.max.y; y += lines) {
-			exr_chunk_info_t cinfo;
-			rc = exr_read_scanline_chunk_info(r.ctx, 0, (int)y, &cinfo);
-			if (rc != EXR_ERR_SUCCESS)
-				read_fail(&r, rc, "corrupt or truncated file");
-			decode_chunk(&r, &cinfo, 0, (int)(cinfo.start_y - dw.min.y));
-			/* a chunk starts on a multiple of lines from the window's top */
-			y = cinfo.start_y;
-		}
-	} else {
-		uint32_t tw, th;
-		exr_tile_level_mode_t level;
-		exr_tile_round_mode_t round;
-		if ((rc = exr_get_tile_descriptor(r.ctx, 0, &tw, &th, &level, &round)) !=
-			EXR_ERR_SUCCESS)
-			read_fail(&r, rc, "");
-		if (tw < 1 || th < 1)
-			read_fail(&r, EXR_ERR_SUCCESS, "bad tile size");
-		/* level 0 is the full image whatever the mipmap mode */
-		long long ntx = (width + tw - 1) / tw, nty = (height + th - 1) / th;
-		for (long long ty = 0; ty < nty; ty++)
-			for (long long tx = 0; tx < ntx; tx++) {
-				exr_chunk_info_t cinfo;
-				rc = exr_read_tile_chunk_info(
-					r.ctx, 0, (int)tx, (int)ty, 0, 0, &cinfo);
-				if (rc != EXR_ERR_SUCCESS)
-					read_fail(&r, rc, "corrupt or truncated file");
-				decode_chunk(&r, &cinfo, (int)(tx * tw), (int)(ty * th));
-			}
+	struct stat st;
+	if (fstat(r.s.fd, &st) != 0)
+		read_fail(&r, EXR_ERR_SUCCESS, strerror(errno));
+	r.size = (uint64_t)st.st_size;
+	/* the offset table, 8 bytes a chunk, comes before any pixel: a header
+	 * whose table cannot be in the file is refused before the library
+	 * allocates the table */
+	int32_t chunks;
+	if ((rc = exr_get_chunk_count(r.ctx, 0, &chunks)) != EXR_ERR_SUCCESS)
+		read_fail(&r, rc, "");
+	if (chunks < 1 || (uint64_t)chunks > r.size / 8) {
+		char msg[160];
+		snprintf(msg, sizeof msg, "a table of %d chunks cannot fit in a file of %llu bytes",
+			chunks, (unsigned long long)r.size);
+		read_fail(&r, EXR_ERR_SUCCESS, msg);
 	}
+	/* every chunk's claim checked against its bytes, then the pixels,
+	 * allocated as the chunks are decoded */
+	read_chunks(&r, storage, &dw, comp, 0);
+	mb_mem_admit(mb_image_bytes(img));
+	read_chunks(&r, storage, &dw, comp, 1);
 	if (r.have_decode)
 		exr_decoding_destroy(r.ctx, &r.decode);
 	exr_finish(&r.ctx);

@@ -80,7 +80,8 @@ default_name(int channels, int i, char *buf, size_t size)
 }
 
 void
-mb_image_alloc(struct mb_image *img, int width, int height, int channels, const char *const *names)
+mb_image_alloc_names(struct mb_image *img, int width, int height, int channels,
+	const char *const *names)
 {
 	mb_image_check_size("image", width, height, channels);
 	memset(img, 0, sizeof *img);
@@ -94,8 +95,40 @@ mb_image_alloc(struct mb_image *img, int width, int height, int channels, const 
 		img->names[i] = mb_strdup(
 			names ? names[i] : default_name(channels, i, buf, sizeof buf));
 	}
+}
+
+void
+mb_image_alloc(struct mb_image *img, int width, int height, int channels, const char *const *names)
+{
+	mb_image_alloc_names(img, width, height, channels, names);
 	size_t n = (size_t)width * (size_t)height;
 	img->pixels = mb_mallocarray(n, (size_t)channels * sizeof *img->pixels);
+}
+
+size_t
+mb_image_bytes(const struct mb_image *img)
+{
+	/* below 2^30 pixels of at most 64 channels: no overflow in 64 bits */
+	return (size_t)img->width * (size_t)img->height * (size_t)img->channels * sizeof(float);
+}
+
+void
+mb_image_hold_rows(struct mb_image *img, int *held, int rows)
+{
+	if (rows > img->height)
+		rows = img->height;
+	if (rows <= *held)
+		return;
+	/* doubling: a reader that asks row by row copies each row at most
+	 * twice when realloc cannot grow the block in place */
+	int want = *held > img->height / 2 ? img->height : 2 * *held;
+	if (want < rows)
+		want = rows;
+	size_t row = (size_t)img->width * (size_t)img->channels;
+	img->pixels = mb_reallocarray(img->pixels, (size_t)want * row, sizeof *img->pixels);
+	memset(img->pixels + (size_t)*held * row, 0,
+		(size_t)(want - *held) * row * sizeof *img->pixels);
+	*held = want;
 }
 
 void
@@ -117,12 +150,14 @@ mb_image_load(const char *path, struct mb_image *img)
 	if (!f)
 		mb_die("%s:", path);
 	fclose(f);
+	const char *outer = mb_mem_file(path);
 	switch (mb_image_format_of(path)) {
 	case MB_IMG_EXR: mb_exr_load(path, img); break;
 	case MB_IMG_TIFF: mb_tiff_load(path, img); break;
 	case MB_IMG_RGBE: mb_rgbe_load(path, img); break;
 	default: mb_die("%s: not an OpenEXR, TIFF or Radiance RGBE image", path);
 	}
+	mb_mem_file(outer);
 }
 
 struct mb_image_writer {
@@ -156,6 +191,7 @@ mb_image_writer_open(const char *path, enum mb_image_format fmt, int width, int 
 		}
 		use_names = (const char *const *)made;
 	}
+	const char *outer = mb_mem_file(path);
 	struct mb_image_writer *w = mb_calloc(1, sizeof *w);
 	w->path = mb_strdup(path);
 	/* registered: removed at exit if the tool dies before the rename */
@@ -180,6 +216,7 @@ mb_image_writer_open(const char *path, enum mb_image_format fmt, int width, int 
 			free(made[i]);
 		free(made);
 	}
+	mb_mem_file(outer);
 	return w;
 }
 
@@ -217,11 +254,13 @@ mb_image_writer_rows(struct mb_image_writer *w, const float *rows, int nrows)
 			w->height - w->rows_done);
 	if (nrows == 0)
 		return;
+	const char *outer = mb_mem_file(w->path);
 	switch (w->fmt) {
 	case MB_IMG_EXR: mb_exr_rows(w->backend, rows, nrows); break;
 	case MB_IMG_TIFF: mb_tiff_rows(w->backend, rows, nrows); break;
 	default: mb_rgbe_rows(w->backend, rows, nrows); break;
 	}
+	mb_mem_file(outer);
 	w->rows_done += nrows;
 }
 

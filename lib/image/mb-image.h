@@ -70,6 +70,15 @@ void mb_image_free(struct mb_image *img);
  * may be NULL (then Y / Y A / R G B / R G B A / c0 c1 ... by count). */
 void
 mb_image_alloc(struct mb_image *img, int width, int height, int channels, const char *const *names);
+/* For readers that allocate as data arrives: the size and names only
+ * (pixels NULL); then mb_image_hold_rows grows pixels to at least rows rows
+ * (new rows zeroed), *held counting the rows held (0 at first).  A reader
+ * that has read every row holds exactly the image. */
+void mb_image_alloc_names(
+	struct mb_image *img, int width, int height, int channels, const char *const *names);
+void mb_image_hold_rows(struct mb_image *img, int *held, int rows);
+/* The bytes of the image's pixels, for mb_mem_admit. */
+size_t mb_image_bytes(const struct mb_image *img);
 
 /* Bilinear lookup of an equirectangular (latitude-longitude) map in the
  * direction d: +z up (the top row is the zenith), azimuth from +x, wrapping

@@ -9,6 +9,7 @@
  * lower; tests/image.test measures exactly that difference.)
  */
 #include <errno.h>
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -22,6 +23,11 @@
 #define RLE_MIN_WIDTH 8
 #define RLE_MAX_WIDTH 0x7fff
 #define HEADER_MAX (1 << 16)
+/* the range of 1/EXPOSURE (the product of a header's EXPOSURE keys): a
+ * picture darkened or brightened by more than 2^40 is a damaged header, and
+ * beyond it float pixels lose their range */
+#define SCALE_MIN 0x1p-40
+#define SCALE_MAX 0x1p40
 
 static void
 rgbe_to_float(const unsigned char *p, float *out)
@@ -159,8 +165,32 @@ read_rle(FILE *f, unsigned char *line, int width, const char *path, int row, int
 	}
 }
 
+/* One scanline into line: run-length encoded where the width allows and the
+ * row says so, flat otherwise. */
+static void
+read_row(FILE *f, unsigned char *line, int width, const char *path, int y, int height)
+{
+	if (width < RLE_MIN_WIDTH || width > RLE_MAX_WIDTH) {
+		read_flat(f, line, width, 0, path, y, height);
+		return;
+	}
+	if (fread(line, 1, 4, f) != 4)
+		truncated(f, path, y, height);
+	if (line[0] == 2 && line[1] == 2 && !(line[2] & 0x80)) {
+		if ((line[2] << 8 | line[3]) != width) {
+			fclose(f);
+			mb_die("%s: row %d has length %d, not %d", path, y, line[2] << 8 | line[3],
+				width);
+		}
+		read_rle(f, line, width, path, y, height);
+	} else {
+		read_flat(f, line, width, 1, path, y, height);
+	}
+}
+
 void
-mb_rgbe_load(const char *path, struct mb_image *img)
+mb_rgbe_load(
+const char *path, struct mb_image *img)
 {
 	FILE *f = fopen(path, "rb");
 	if (!f)
@@ -218,37 +248,55 @@ mb_rgbe_load(const char *path, struct mb_image *img)
 			line);
 	}
 	mb_image_check_size(path, width, height, 3);
-	mb_image_alloc(img, (int)width, (int)height, 3, NULL);
-	img->bits = 8;
+	/* 1/EXPOSURE scales every pixel: out of this range it makes the
+	 * picture's values overflow to infinity or vanish into zero in float */
+	double scale = 1.0 / exposure;
+	if (!(scale >= SCALE_MIN && scale <= SCALE_MAX)) {
+		fclose(f);
+		mb_die("%s: EXPOSURE %g is out of range (1/EXPOSURE must lie within 2^-40 and 2^40)",
+			path, exposure);
+	}
 	unsigned char *scan = mb_mallocarray((size_t)width, 4);
-	float scale = (float)(1.0 / exposure);
+	/* A run-length row of 2076 bytes stands for 32767 pixels, an old-style
+	 * one of 12 bytes for any width: what a file's size allows is no bound.
+	 * So the rows are first read through and checked, holding one row, and
+	 * only a picture found whole gets its pixels. */
+	off_t data = ftello(f);
+	if (data < 0) {
+		fclose(f);
+		mb_die("%s: cannot seek in the picture:", path);
+	}
+	for (int y = 0; y < height; y++)
+		read_row(f, scan, (int)width, path, y, (int)height);
+	if (fseeko(f, data, SEEK_SET) != 0) {
+		fclose(f);
+		mb_die("%s: cannot seek in the picture:", path);
+	}
+	mb_image_alloc_names(img, (int)width, (int)height, 3, NULL);
+	mb_mem_admit(mb_image_bytes(img));
+	img->pixels = mb_mallocarray((size_t)width * (size_t)height, 3 * sizeof *img->pixels);
+	img->bits = 8;
 	for (int y = 0; y < height; y++) {
-		if (width < RLE_MIN_WIDTH || width > RLE_MAX_WIDTH) {
-			read_flat(f, scan, (int)width, 0, path, y, (int)height);
-		} else {
-			if (fread(scan, 1, 4, f) != 4)
-				truncated(f, path, y, (int)height);
-			if (scan[0] == 2 && scan[1] == 2 && !(scan[2] & 0x80)) {
-				if ((scan[2] << 8 | scan[3]) != width) {
-					fclose(f);
-					mb_die("%s: row %d has length %d, not %lld", path, y,
-						scan[2] << 8 | scan[3], width);
-				}
-				read_rle(f, scan, (int)width, path, y, (int)height);
-			} else {
-				read_flat(f, scan, (int)width, 1, path, y, (int)height);
-			}
-		}
+		read_row(f, scan, (int)width, path, y, (int)height);
 		float *out = img->pixels + (size_t)y * (size_t)width * 3;
 		for (int x = 0; x < width; x++) {
 			rgbe_to_float(scan + 4 * x, out + 3 * x);
-			for (int c = 0; c < 3; c++)
-				out[3 * x + c] *= scale;
+			for (int c = 0; c < 3; c++) {
+				double v = out[3 * x + c] * scale;
+				if (!(v <= FLT_MAX)) {
+					fclose(f);
+					mb_die("%s: pixel %d, %d overflows float after dividing out "
+					       "EXPOSURE %g",
+						path, x, y, exposure);
+				}
+				out[3 * x + c] = (float)v;
+			}
 		}
 	}
 	free(scan);
 	fclose(f);
 }
+
 
 struct mb_image_backend {
 	FILE *f;

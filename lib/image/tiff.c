@@ -6,11 +6,14 @@
  * an error becomes one "path: reason" line and the end of the program (a
  * half-written temporary file is removed first), warnings are dropped.
  */
+#include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <tiffio.h>
@@ -21,6 +24,8 @@
 struct handler_data {
 	const char *path;
 	const char *tmp; /* removed on error while writing */
+	int fd;
+	int io_errno; /* of the last failed read or write: libtiff's messages omit it */
 };
 
 static int
@@ -29,7 +34,9 @@ on_error(TIFF *tif, void *user, const char *module, const char *fmt, va_list ap)
 	(void)tif, (void)module;
 	struct handler_data *h = user;
 	char msg[512];
-	vsnprintf(msg, sizeof msg, fmt, ap);
+	int n = vsnprintf(msg, sizeof msg, fmt, ap);
+	if (h->io_errno && n >= 0 && (size_t)n < sizeof msg)
+		snprintf(msg + n, sizeof msg - (size_t)n, ": %s", strerror(h->io_errno));
 	for (char *p = msg; *p; p++)
 		if (*p == '\n' || *p == '\r')
 			*p = ' ';
@@ -45,18 +52,114 @@ on_warning(TIFF *tif, void *user, const char *module, const char *fmt, va_list a
 	return 1; /* handled: libtiff's warnings are noise for us */
 }
 
+/* libtiff's file access through our descriptor, so that the reason a read
+ * or write failed (a full disk, a file size limit) reaches the message */
+static tmsize_t
+io_read(thandle_t user, void *buf, tmsize_t size)
+{
+	struct handler_data *h = user;
+	tmsize_t done = 0;
+	while (done < size) {
+		ssize_t n = read(h->fd, (char *)buf + done, (size_t)(size - done));
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n < 0) {
+			h->io_errno = errno;
+			return -1;
+		}
+		if (n == 0)
+			break;
+		done += n;
+	}
+	return done;
+}
+
+static tmsize_t
+io_write(thandle_t user, void *buf, tmsize_t size)
+{
+	struct handler_data *h = user;
+	tmsize_t done = 0;
+	while (done < size) {
+		ssize_t n = write(h->fd, (const char *)buf + done, (size_t)(size - done));
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0) {
+			h->io_errno = n < 0 ? errno : ENOSPC;
+			return -1;
+		}
+		done += n;
+	}
+	return done;
+}
+
+static toff_t
+io_seek(thandle_t user, toff_t offset, int whence)
+{
+	struct handler_data *h = user;
+	off_t at = lseek(h->fd, (off_t)offset, whence);
+	if (at < 0) {
+		h->io_errno = errno;
+		return (toff_t)-1;
+	}
+	return (toff_t)at;
+}
+
+static int
+io_close(thandle_t user)
+{
+	struct handler_data *h = user;
+	int rc = h->fd >= 0 ? close(h->fd) : 0;
+	h->fd = -1;
+	return rc;
+}
+
+static toff_t
+io_size(thandle_t user)
+{
+	struct handler_data *h = user;
+	struct stat st;
+	return fstat(h->fd, &st) == 0 ? (toff_t)st.st_size : 0;
+}
+
+static int
+io_map(thandle_t user, void **base, toff_t *size)
+{
+	(void)user, (void)base, (void)size;
+	return 0; /* no mapping: libtiff reads */
+}
+
+static void
+io_unmap(thandle_t user, void *base, toff_t size)
+{
+	(void)user, (void)base, (void)size;
+}
+
 static TIFF *
-open_tiff(const char *name, const char *mode, struct handler_data *h)
+open_tiff(
+const char *name, const char *mode, struct handler_data *h)
 {
 	TIFFOpenOptions *o = TIFFOpenOptionsAlloc();
 	if (!o)
 		mb_die("%s: out of memory", h->path);
 	TIFFOpenOptionsSetErrorHandlerExtR(o, on_error, h);
 	TIFFOpenOptionsSetWarningHandlerExtR(o, on_warning, h);
-	TIFF *tif = TIFFOpenExt(name, mode, o);
+	/* libtiff's own buffers (a strip's compressed bytes, its directory)
+	 * under the same ceiling as ours */
+	size_t limit = mb_mem_limit();
+	if (limit)
+		TIFFOpenOptionsSetMaxSingleMemAlloc(o, limit > (size_t)INT64_MAX ? INT64_MAX : (tmsize_t)limit);
+	h->fd = mode[0] == 'r' ? open(name, O_RDONLY) : open(name, O_RDWR | O_CREAT | O_TRUNC, 0666);
+	if (h->fd < 0) {
+		TIFFOpenOptionsFree(o);
+		mb_die("%s:", name);
+	}
+	TIFF *tif = TIFFClientOpenExt(name, mode, h, io_read, io_write, io_seek, io_close, io_size,
+		io_map, io_unmap, o);
 	TIFFOpenOptionsFree(o);
-	if (!tif)
+	if (!tif) {
+		io_close(h);
 		mb_die("%s: cannot open as TIFF", h->path);
+	}
 	return tif;
 }
 
@@ -80,10 +183,97 @@ sample_value(const unsigned char *buf, size_t i, int bits)
 	}
 }
 
+/* The most decoding can make of a byte, by compression: none copies it;
+ * PackBits repeats one byte 128 times from 2; an LZW code of 9 to 12 bits
+ * stands for at most 4096 bytes; deflate's longest match, 258 bytes, costs 2
+ * bits at best (1032:1).  Whatever else libtiff decodes (JPEG, LZMA, ZSTD,
+ * ...) is allowed 2^16, with the memory ceiling behind it. */
+static double
+max_ratio(uint16_t compression)
+{
+	switch (compression) {
+	case COMPRESSION_NONE: return 1;
+	case COMPRESSION_PACKBITS: return 64;
+	case COMPRESSION_LZW: return 4096 * 8.0 / 9;
+	case COMPRESSION_ADOBE_DEFLATE:
+	case COMPRESSION_DEFLATE: return 1032;
+	default: return 65536;
+	}
+}
+
+/* A strip or tile may claim no more than its bytes in the file can decode
+ * to, nor all of them together more than the whole file can (strips may
+ * share their data); a tile no larger than the image, rounded up to the
+ * 16 pixels tiles come in, or than the 256 x 256 writers use by default.
+ * Checked before any pixel is allocated: a 174-byte file declared tiles of
+ * 2^20 x 2^20 pixels, one of 327 bytes 32772 x 29955 RGB samples. */
+static void
+check_claims(TIFF *tif, const char *path, uint32_t width, uint32_t height)
+{
+	uint16_t compression = COMPRESSION_NONE;
+	TIFFGetFieldDefaulted(tif, TIFFTAG_COMPRESSION, &compression);
+	double ratio = max_ratio(compression);
+	struct stat st;
+	if (fstat(((struct handler_data *)TIFFClientdata(tif))->fd, &st) != 0)
+		mb_die("%s:", path);
+	uint64_t file = (uint64_t)st.st_size;
+	int tiled = TIFFIsTiled(tif);
+	uint32_t tw = width, th = height;
+	if (tiled) {
+		if (!TIFFGetField(tif, TIFFTAG_TILEWIDTH, &tw) ||
+			!TIFFGetField(tif, TIFFTAG_TILELENGTH, &th) || tw == 0 || th == 0)
+			mb_die("%s: tiled TIFF without tile size", path);
+		uint64_t wmax = ((uint64_t)width + 15) / 16 * 16, hmax = ((uint64_t)height + 15) / 16 * 16;
+		if ((tw > wmax && tw > 256) || (th > hmax && th > 256))
+			mb_die("%s: tiles of %u x %u pixels for an image of %u x %u", path, tw, th,
+				width, height);
+	} else {
+		uint32_t rps = height;
+		TIFFGetFieldDefaulted(tif, TIFFTAG_ROWSPERSTRIP, &rps);
+		th = rps == 0 || rps > height ? height : rps;
+	}
+	uint32_t n = tiled ? TIFFNumberOfTiles(tif) : TIFFNumberOfStrips(tif);
+	uint64_t *offsets = NULL, *counts = NULL;
+	if (!TIFFGetField(tif, tiled ? TIFFTAG_TILEOFFSETS : TIFFTAG_STRIPOFFSETS, &offsets) ||
+		!TIFFGetField(tif, tiled ? TIFFTAG_TILEBYTECOUNTS : TIFFTAG_STRIPBYTECOUNTS,
+			&counts) ||
+		!offsets || !counts || n == 0)
+		mb_die("%s: TIFF without %s offsets or byte counts", path, tiled ? "tile" : "strip");
+	const char *what = tiled ? "tile" : "strip";
+	uint32_t per_plane = (height + th - 1) / th;
+	double total = 0;
+	for (uint32_t i = 0; i < n; i++) {
+		uint64_t decoded;
+		if (tiled) {
+			decoded = TIFFTileSize64(tif);
+		} else {
+			uint32_t first = i % per_plane * th;
+			uint32_t rows = height - first < th ? height - first : th;
+			decoded = TIFFVStripSize64(tif, rows);
+		}
+		if (decoded == 0)
+			mb_die("%s: bad %s size", path, what);
+		uint64_t present = offsets[i] < file ? file - offsets[i] : 0;
+		if (counts[i] < present)
+			present = counts[i];
+		/* 256: a compressed stream's own header and end */
+		if ((double)decoded > ratio * (double)present + 256)
+			mb_die("%s: %s %u claims %llu bytes of samples from %llu in the file "
+			       "(compression %u expands at most %g:1)",
+				path, what, i, (unsigned long long)decoded,
+				(unsigned long long)present, compression, ratio);
+		total += (double)decoded;
+	}
+	if (total > ratio * (double)file + 256.0 * n)
+		mb_die("%s: %.0f bytes of samples cannot come from a file of %llu bytes "
+		       "(compression %u expands at most %g:1)",
+			path, total, (unsigned long long)file, compression, ratio);
+}
+
 void
 mb_tiff_load(const char *path, struct mb_image *img)
 {
-	struct handler_data h = { path, NULL };
+	struct handler_data h = { path, NULL, -1, 0 };
 	TIFF *tif = open_tiff(path, "r", &h);
 	uint32_t width = 0, height = 0;
 	uint16_t spp = 1, bits = 1, format = SAMPLEFORMAT_UINT, planar = PLANARCONFIG_CONTIG,
@@ -113,7 +303,10 @@ mb_tiff_load(const char *path, struct mb_image *img)
 	if (planar != PLANARCONFIG_CONTIG && planar != PLANARCONFIG_SEPARATE)
 		mb_die("%s: bad planar configuration %u", path, planar);
 
-	mb_image_alloc(img, (int)width, (int)height, spp, NULL);
+	check_claims(tif, path, width, height);
+	mb_image_alloc_names(img, (int)width, (int)height, spp, NULL);
+	mb_mem_admit(mb_image_bytes(img));
+	int held = 0; /* rows of pixels allocated: they grow as the data comes */
 	img->bits = bits;
 	size_t nch = spp, bps = bits / 8;
 	int planes = planar == PLANARCONFIG_SEPARATE ? spp : 1;
@@ -131,6 +324,8 @@ mb_tiff_load(const char *path, struct mb_image *img)
 		for (int plane = 0; plane < planes; plane++)
 			for (uint32_t ty = 0; ty < height; ty += th)
 				for (uint32_t tx = 0; tx < width; tx += tw) {
+					mb_image_hold_rows(img, &held,
+						(int)(height - ty < th ? height : ty + th));
 					if (TIFFReadTile(tif, buf, tx, ty, 0, (uint16_t)plane) < 0)
 						mb_die("%s: cannot read the tile at %u, %u", path,
 							tx, ty);
@@ -164,6 +359,7 @@ mb_tiff_load(const char *path, struct mb_image *img)
 			for (uint32_t y = 0; y < height; y++) {
 				if (TIFFReadScanline(tif, buf, y, (uint16_t)plane) < 0)
 					mb_die("%s: cannot read row %u", path, y);
+				mb_image_hold_rows(img, &held, (int)y + 1);
 				float *row = img->pixels + (size_t)y * width * nch;
 				for (uint32_t x = 0; x < width; x++)
 					if (planes > 1)
