@@ -49,12 +49,12 @@ read_limit(void)
 		return;
 	}
 	unsigned long long v = strtoull(s, &end, 10);
+	static const char units[] = "KMGT";
 	int shift = 0;
-	switch (*end) {
-	case 'k': case 'K': shift = 10; end++; break;
-	case 'm': case 'M': shift = 20; end++; break;
-	case 'g': case 'G': shift = 30; end++; break;
-	case 't': case 'T': shift = 40; end++; break;
+	const char *unit = *end ? strchr(units, toupper((unsigned char)*end)) : NULL;
+	if (unit) {
+		shift = 10 * (int)(unit - units + 1);
+		end++;
 	}
 	if (errno || *end || (shift && v > ((unsigned long long)(size_t)-1 >> shift))) {
 		limit_error = s;

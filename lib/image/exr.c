@@ -136,7 +136,7 @@ struct reader {
 	exr_decode_pipeline_t decode;
 	int have_decode;
 	struct mb_image *img;
-	int held;     /* rows of pixels allocated so far */
+	int held;      /* rows of pixels allocated so far */
 	uint64_t size; /* of the file */
 };
 
@@ -268,14 +268,17 @@ read_chunks(struct reader *r, exr_storage_t storage, const exr_attr_box2i_t *dw,
 				read_fail(r, rc, "corrupt or truncated file");
 			if (pass == 1) {
 				if (storage == EXR_STORAGE_SCANLINE)
-					decode_chunk(r, &cinfo, 0, (int)(cinfo.start_y - dw->min.y));
+					decode_chunk(
+						r, &cinfo, 0, (int)(cinfo.start_y - dw->min.y));
 				else
 					decode_chunk(r, &cinfo, (int)(tx * tw), (int)(ty * th));
 				continue;
 			}
 			char msg[200];
-			if (cinfo.data_offset > r->size || cinfo.packed_size > r->size - cinfo.data_offset) {
-				snprintf(msg, sizeof msg, "chunk %lld lies beyond the end of the file", n);
+			if (cinfo.data_offset > r->size ||
+				cinfo.packed_size > r->size - cinfo.data_offset) {
+				snprintf(msg, sizeof msg,
+					"chunk %lld lies beyond the end of the file", n);
 				read_fail(r, EXR_ERR_SUCCESS, msg);
 			}
 			/* 256: a compressed stream's own header and end */
@@ -293,7 +296,8 @@ read_chunks(struct reader *r, exr_storage_t storage, const exr_attr_box2i_t *dw,
 	if (pass == 0 && total > ratio * (double)r->size + 256.0 * (double)n) {
 		char msg[200];
 		snprintf(msg, sizeof msg,
-			"%.0f bytes of pixels cannot come from a file of %llu bytes (compression %d "
+			"%.0f bytes of pixels cannot come from a file of %llu bytes (compression "
+			"%d "
 			"expands at most %g:1)",
 			total, (unsigned long long)r->size, (int)comp, ratio);
 		read_fail(r, EXR_ERR_SUCCESS, msg);

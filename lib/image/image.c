@@ -80,8 +80,8 @@ default_name(int channels, int i, char *buf, size_t size)
 }
 
 void
-mb_image_alloc_names(struct mb_image *img, int width, int height, int channels,
-	const char *const *names)
+mb_image_alloc_names(
+	struct mb_image *img, int width, int height, int channels, const char *const *names)
 {
 	mb_image_check_size("image", width, height, channels);
 	memset(img, 0, sizeof *img);

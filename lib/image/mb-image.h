@@ -8,7 +8,10 @@
  * of streams (mb-cat converts between the two).
  *
  * In memory an image is float32, channels interleaved, rows top to bottom.
- * Readers load the whole image (photos and maps are inputs, not streams);
+ * Readers load the whole image (photos and maps are inputs, not streams),
+ * but only what the file can hold: each checks the claims of its header,
+ * strips, tiles or chunks against the bytes present before it allocates,
+ * and grows the pixels as rows arrive (mb(7), ENVIRONMENT);
  * writers take rows in order so that a spatial stream can be converted
  * without holding more than a block of rows.
  */

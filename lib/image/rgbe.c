@@ -189,8 +189,7 @@ read_row(FILE *f, unsigned char *line, int width, const char *path, int y, int h
 }
 
 void
-mb_rgbe_load(
-const char *path, struct mb_image *img)
+mb_rgbe_load(const char *path, struct mb_image *img)
 {
 	FILE *f = fopen(path, "rb");
 	if (!f)
@@ -253,7 +252,8 @@ const char *path, struct mb_image *img)
 	double scale = 1.0 / exposure;
 	if (!(scale >= SCALE_MIN && scale <= SCALE_MAX)) {
 		fclose(f);
-		mb_die("%s: EXPOSURE %g is out of range (1/EXPOSURE must lie within 2^-40 and 2^40)",
+		mb_die("%s: EXPOSURE %g is out of range (1/EXPOSURE must lie within 2^-40 and "
+		       "2^40)",
 			path, exposure);
 	}
 	unsigned char *scan = mb_mallocarray((size_t)width, 4);
@@ -285,7 +285,8 @@ const char *path, struct mb_image *img)
 				double v = out[3 * x + c] * scale;
 				if (!(v <= FLT_MAX)) {
 					fclose(f);
-					mb_die("%s: pixel %d, %d overflows float after dividing out "
+					mb_die("%s: pixel %d, %d overflows float after dividing "
+					       "out "
 					       "EXPOSURE %g",
 						path, x, y, exposure);
 				}

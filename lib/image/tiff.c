@@ -135,8 +135,7 @@ io_unmap(thandle_t user, void *base, toff_t size)
 }
 
 static TIFF *
-open_tiff(
-const char *name, const char *mode, struct handler_data *h)
+open_tiff(const char *name, const char *mode, struct handler_data *h)
 {
 	TIFFOpenOptions *o = TIFFOpenOptionsAlloc();
 	if (!o)
@@ -147,14 +146,16 @@ const char *name, const char *mode, struct handler_data *h)
 	 * under the same ceiling as ours */
 	size_t limit = mb_mem_limit();
 	if (limit)
-		TIFFOpenOptionsSetMaxSingleMemAlloc(o, limit > (size_t)INT64_MAX ? INT64_MAX : (tmsize_t)limit);
-	h->fd = mode[0] == 'r' ? open(name, O_RDONLY) : open(name, O_RDWR | O_CREAT | O_TRUNC, 0666);
+		TIFFOpenOptionsSetMaxSingleMemAlloc(
+			o, limit > (size_t)INT64_MAX ? INT64_MAX : (tmsize_t)limit);
+	h->fd = mode[0] == 'r' ? open(name, O_RDONLY)
+			       : open(name, O_RDWR | O_CREAT | O_TRUNC, 0666);
 	if (h->fd < 0) {
 		TIFFOpenOptionsFree(o);
 		mb_die("%s:", name);
 	}
-	TIFF *tif = TIFFClientOpenExt(name, mode, h, io_read, io_write, io_seek, io_close, io_size,
-		io_map, io_unmap, o);
+	TIFF *tif = TIFFClientOpenExt(
+		name, mode, h, io_read, io_write, io_seek, io_close, io_size, io_map, io_unmap, o);
 	TIFFOpenOptionsFree(o);
 	if (!tif) {
 		io_close(h);
@@ -223,7 +224,8 @@ check_claims(TIFF *tif, const char *path, uint32_t width, uint32_t height)
 		if (!TIFFGetField(tif, TIFFTAG_TILEWIDTH, &tw) ||
 			!TIFFGetField(tif, TIFFTAG_TILELENGTH, &th) || tw == 0 || th == 0)
 			mb_die("%s: tiled TIFF without tile size", path);
-		uint64_t wmax = ((uint64_t)width + 15) / 16 * 16, hmax = ((uint64_t)height + 15) / 16 * 16;
+		uint64_t wmax = ((uint64_t)width + 15) / 16 * 16,
+			 hmax = ((uint64_t)height + 15) / 16 * 16;
 		if ((tw > wmax && tw > 256) || (th > hmax && th > 256))
 			mb_die("%s: tiles of %u x %u pixels for an image of %u x %u", path, tw, th,
 				width, height);
@@ -235,10 +237,11 @@ check_claims(TIFF *tif, const char *path, uint32_t width, uint32_t height)
 	uint32_t n = tiled ? TIFFNumberOfTiles(tif) : TIFFNumberOfStrips(tif);
 	uint64_t *offsets = NULL, *counts = NULL;
 	if (!TIFFGetField(tif, tiled ? TIFFTAG_TILEOFFSETS : TIFFTAG_STRIPOFFSETS, &offsets) ||
-		!TIFFGetField(tif, tiled ? TIFFTAG_TILEBYTECOUNTS : TIFFTAG_STRIPBYTECOUNTS,
-			&counts) ||
+		!TIFFGetField(
+			tif, tiled ? TIFFTAG_TILEBYTECOUNTS : TIFFTAG_STRIPBYTECOUNTS, &counts) ||
 		!offsets || !counts || n == 0)
-		mb_die("%s: TIFF without %s offsets or byte counts", path, tiled ? "tile" : "strip");
+		mb_die("%s: TIFF without %s offsets or byte counts", path,
+			tiled ? "tile" : "strip");
 	const char *what = tiled ? "tile" : "strip";
 	uint32_t per_plane = (height + th - 1) / th;
 	double total = 0;

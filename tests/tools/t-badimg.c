@@ -182,8 +182,8 @@ exr_header(int32_t width, int32_t height, unsigned compression)
 	attr("channels", "chlist", 3 * 18 + 1);
 	for (const char *c = "BGR"; *c; c++) {
 		bytes(c, 1), u8(0);
-		u32(2);        /* float */
-		u32(0);        /* pLinear and reserved */
+		u32(2);         /* float */
+		u32(0);         /* pLinear and reserved */
 		u32(1), u32(1); /* sampling */
 	}
 	u8(0);
