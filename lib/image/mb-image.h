@@ -66,7 +66,8 @@ enum mb_image_format mb_image_format_by_name(const char *path);
  * contiguous or separate planes; integer samples scale to [0, 1].  RGBE: flat
  * and run-length encoded scanlines, -Y +X orientation; the EXPOSURE key is
  * divided out.  Channel names: EXR's own; TIFF and RGBE get Y, YA, R G B,
- * R G B A. */
+ * R G B A.  A file that claims more than its bytes can hold is refused before
+ * its pixels are allocated, and so is an image over MB_MEM_LIMIT. */
 void mb_image_load(const char *path, struct mb_image *img);
 void mb_image_free(struct mb_image *img);
 /* Allocates pixels and names for a width x height x channels image.  Names
