@@ -8,7 +8,10 @@
  * of streams (mb-cat converts between the two).
  *
  * In memory an image is float32, channels interleaved, rows top to bottom.
- * Readers load the whole image (photos and maps are inputs, not streams);
+ * Readers load the whole image (photos and maps are inputs, not streams),
+ * but only what the file can hold: each checks the claims of its header,
+ * strips, tiles or chunks against the bytes present before it allocates,
+ * and grows the pixels as rows arrive (mb(7), ENVIRONMENT);
  * writers take rows in order so that a spatial stream can be converted
  * without holding more than a block of rows.
  */
@@ -63,13 +66,23 @@ enum mb_image_format mb_image_format_by_name(const char *path);
  * contiguous or separate planes; integer samples scale to [0, 1].  RGBE: flat
  * and run-length encoded scanlines, -Y +X orientation; the EXPOSURE key is
  * divided out.  Channel names: EXR's own; TIFF and RGBE get Y, YA, R G B,
- * R G B A. */
+ * R G B A.  A file that claims more than its bytes can hold is refused before
+ * its pixels are allocated, and so is an image over MB_MEM_LIMIT. */
 void mb_image_load(const char *path, struct mb_image *img);
 void mb_image_free(struct mb_image *img);
 /* Allocates pixels and names for a width x height x channels image.  Names
  * may be NULL (then Y / Y A / R G B / R G B A / c0 c1 ... by count). */
 void
 mb_image_alloc(struct mb_image *img, int width, int height, int channels, const char *const *names);
+/* For readers that allocate as data arrives: the size and names only
+ * (pixels NULL); then mb_image_hold_rows grows pixels to at least rows rows
+ * (new rows zeroed), *held counting the rows held (0 at first).  A reader
+ * that has read every row holds exactly the image. */
+void mb_image_alloc_names(
+	struct mb_image *img, int width, int height, int channels, const char *const *names);
+void mb_image_hold_rows(struct mb_image *img, int *held, int rows);
+/* The bytes of the image's pixels, for mb_mem_admit. */
+size_t mb_image_bytes(const struct mb_image *img);
 
 /* Bilinear lookup of an equirectangular (latitude-longitude) map in the
  * direction d: +z up (the top row is the zenith), azimuth from +x, wrapping
