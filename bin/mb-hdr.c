@@ -12,8 +12,9 @@
 #include "mb.h"
 #include "probe/mb-hdr.h"
 
-static const char usage[] = "mb-hdr [-r response] [-l low] [-s high] [-c response_out [-L lambda]] "
-			    "[-e times | -E list] [-o out.exr] [frames.mbs | image.tif ...]";
+static const char usage[] = "mb-hdr [-ax] [-r response] [-l low] [-s high] "
+			    "[-c response_out [-L lambda]] [-e times | -E list] [-o out.exr] "
+			    "[frames.mbs | image.tif ...]";
 
 #define MAX_BRACKET 32
 #define MAX_SAMPLES 600
@@ -21,12 +22,15 @@ static const char usage[] = "mb-hdr [-r response] [-l low] [-s high] [-c respons
 struct options {
 	const char *response, *calibrate, *times, *list, *out;
 	double low, high, lambda;
-	int tiff; /* TIFF brackets, not a frame stream */
+	int tiff;   /* TIFF brackets, not a frame stream */
+	int shared; /* -a: one curve for every channel */
+	int linear; /* -x: float brackets, taken as linear */
 	int nfiles;
 	char **files;
 };
 
-/* Samples for the response recovery: nexp values per candidate pixel. */
+/* Samples for the response recovery: nexp values per candidate pixel,
+ * one set per curve. */
 struct samples {
 	int nexp;
 	size_t n, cap;
@@ -34,16 +38,19 @@ struct samples {
 	double *t;
 };
 
+/* Every stride-th sample value (interleaved, channels of them a pixel) goes
+ * to the set of its channel, or to set 0 when the curve is shared. */
 static void
-add_samples(struct samples *s, int nexp, const uint16_t *const *frames, const double *t,
-	size_t npix, size_t stride)
+add_samples(struct samples *sets, int channels, int nexp, const uint16_t *const *frames,
+	const double *t, size_t npix, size_t stride)
 {
-	if (s->nexp == 0)
-		s->nexp = nexp;
-	if (nexp != s->nexp)
-		mb_die("calibration: brackets of %d and %d exposures cannot be mixed", s->nexp,
-			nexp);
 	for (size_t p = stride / 2; p < npix; p += stride) {
+		struct samples *s = &sets[channels > 1 ? p % channels : 0];
+		if (s->nexp == 0)
+			s->nexp = nexp;
+		if (nexp != s->nexp)
+			mb_die("calibration: brackets of %d and %d exposures cannot be mixed",
+				s->nexp, nexp);
 		if (s->n == s->cap) {
 			s->cap = s->cap ? 2 * s->cap : 4096;
 			s->z = mb_reallocarray(s->z, s->cap, nexp * sizeof *s->z);
@@ -54,6 +61,15 @@ add_samples(struct samples *s, int nexp, const uint16_t *const *frames, const do
 			s->t[s->n * nexp + j] = t[j];
 		}
 		s->n++;
+	}
+}
+
+static void
+free_samples(struct samples *sets, int n)
+{
+	for (int c = 0; c < n; c++) {
+		free(sets[c].z);
+		free(sets[c].t);
 	}
 }
 
@@ -71,16 +87,14 @@ cmp_ranked(const void *a, const void *b)
 	return x->i < y->i ? -1 : x->i > y->i;
 }
 
-/* Picks up to MAX_SAMPLES candidates evenly spread in rank of their mean
- * value (so every part of the curve is seen), skips those saturated or black
- * in every exposure, and solves. */
-static void
-calibrate(const struct options *o, struct samples *s, int bits)
+/* Picks up to MAX_SAMPLES candidates of one set evenly spread in rank of
+ * their mean value (so every part of the curve is seen), skipping those
+ * saturated or black in every exposure. */
+static size_t
+pick_samples(const struct samples *s, int bits, uint16_t **zo, double **to)
 {
-	if (s->n == 0)
-		mb_die("calibration: no pixels");
 	double top = (double)((1L << bits) - 1);
-	struct ranked *rk = mb_mallocarray(s->n, sizeof *rk);
+	struct ranked *rk = mb_mallocarray(s->n ? s->n : 1, sizeof *rk);
 	size_t m = 0;
 	for (size_t i = 0; i < s->n; i++) {
 		double sum = 0;
@@ -95,25 +109,48 @@ calibrate(const struct options *o, struct samples *s, int bits)
 	}
 	qsort(rk, m, sizeof *rk, cmp_ranked);
 	size_t ns = m < MAX_SAMPLES ? m : MAX_SAMPLES;
-	uint16_t *z = mb_mallocarray(ns * s->nexp, sizeof *z);
-	double *t = mb_mallocarray(ns * s->nexp, sizeof *t);
+	uint16_t *z = mb_mallocarray(ns * s->nexp + 1, sizeof *z);
+	double *t = mb_mallocarray(ns * s->nexp + 1, sizeof *t);
 	for (size_t k = 0; k < ns; k++) {
 		size_t i = rk[(size_t)((k + 0.5) * m / ns)].i;
 		memcpy(&z[k * s->nexp], &s->z[i * s->nexp], s->nexp * sizeof *z);
 		memcpy(&t[k * s->nexp], &s->t[i * s->nexp], s->nexp * sizeof *t);
 	}
-	struct mb_response r;
-	if (mb_response_recover(&r, bits, ns, s->nexp, z, t, o->lambda))
-		mb_die("calibration: the system is singular (%zu samples of %d exposures)", ns,
-			s->nexp);
-	mb_response_save(o->calibrate, &r);
 	free(rk);
-	free(z);
-	free(t);
+	*zo = z;
+	*to = t;
+	return ns;
 }
 
+/* One curve per set (channels of them, named by names), solved and saved. */
 static void
-load_response(const struct options *o, int bits, struct mb_response *r)
+calibrate(const struct options *o, const struct samples *sets, int channels,
+	const char *const *names, int bits)
+{
+	uint16_t *z[MB_RESPONSE_MAX_CHANNELS] = { 0 };
+	double *t[MB_RESPONSE_MAX_CHANNELS] = { 0 };
+	size_t ns[MB_RESPONSE_MAX_CHANNELS] = { 0 };
+	for (int c = 0; c < channels; c++) {
+		if (sets[c].n == 0)
+			mb_die("calibration: no pixels");
+		ns[c] = pick_samples(&sets[c], bits, &z[c], &t[c]);
+	}
+	struct mb_response r;
+	if (mb_response_recover_channels(&r, bits, channels, names, ns, sets[0].nexp,
+		    (const uint16_t *const *)z, (const double *const *)t, o->lambda))
+		mb_die("calibration: the system is singular (%zu samples of %d exposures)", ns[0],
+			sets[0].nexp);
+	mb_response_save(o->calibrate, &r);
+	for (int c = 0; c < channels; c++) {
+		free(z[c]);
+		free(t[c]);
+	}
+}
+
+/* The response for channels named names (NULL: a mosaic, one curve). */
+static void
+load_response(const struct options *o, int bits, int channels, char *const *names,
+	struct mb_response *r)
 {
 	if (!o->response) {
 		mb_response_linear(r, bits);
@@ -122,6 +159,15 @@ load_response(const struct options *o, int bits, struct mb_response *r)
 	mb_response_load(o->response, r);
 	if (r->bits != bits)
 		mb_die("%s: response for %d-bit samples, input has %d", o->response, r->bits, bits);
+	if (r->channels == 1)
+		return;
+	if (!names || r->channels != channels)
+		mb_die("%s: curves for %d channels, input has %d", o->response, r->channels,
+			names ? channels : 1);
+	for (int c = 0; c < channels; c++)
+		if (strcmp(r->names[c], names[c]))
+			mb_die("%s: curve %d is for channel %s, input's is %s", o->response, c + 1,
+				r->names[c], names[c]);
 }
 
 /* ---- the probe's frame stream ---- */
@@ -141,9 +187,9 @@ frames_mode(const struct options *o, const char *path)
 	struct mb_framestream f;
 	mb_framestream_find(&f, in, mbs_reader_name(rd));
 	struct mb_response resp;
-	load_response(o, f.bits, &resp);
+	load_response(o, f.bits, 1, NULL, &resp);
 	struct mb_merger mg;
-	mb_merger_init(&mg, &resp, o->low, o->high);
+	mb_merger_init(&mg, &resp, 1, o->low, o->high);
 
 	struct mbs_header oh;
 	struct mbs_writer *w = NULL;
@@ -196,7 +242,7 @@ frames_mode(const struct options *o, const char *path)
 		if (g.n && (!rec || pt != g.point || led != g.led)) {
 			const uint16_t *const *fr = (const uint16_t *const *)g.pix;
 			if (o->calibrate) {
-				add_samples(&smp, g.n, fr, g.t, f.npix, 61);
+				add_samples(&smp, 1, g.n, fr, g.t, f.npix, 61);
 			} else {
 				mb_merge(&mg, g.n, fr, g.t, f.npix, rad, flags);
 				memset(orec, 0, oh.record_size);
@@ -236,7 +282,7 @@ frames_mode(const struct options *o, const char *path)
 		g.n++;
 	}
 	if (o->calibrate)
-		calibrate(o, &smp, f.bits);
+		calibrate(o, &smp, 1, NULL, f.bits);
 	else
 		mbs_finish(w);
 	mbs_close(rd);
@@ -251,8 +297,7 @@ frames_mode(const struct options *o, const char *path)
 	free(tmp);
 	free(pass_in);
 	free(pass_out);
-	free(smp.z);
-	free(smp.t);
+	free_samples(&smp, 1);
 	mb_merger_free(&mg);
 }
 
@@ -306,6 +351,38 @@ read_list(const char *path, char ***names, double *t)
 	return n;
 }
 
+static size_t
+gcd(size_t a, size_t b)
+{
+	while (b) {
+		size_t r = a % b;
+		a = b;
+		b = r;
+	}
+	return a;
+}
+
+/* Brackets are camera images: integer codes through the camera's response.
+ * EXR (float or half) and RGBE hold linear values already; merged as
+ * brackets they would be clamped to full scale and requantised, so they
+ * are refused unless -x says to take them as linear. */
+static void
+check_bracket(const struct options *o, const char *path)
+{
+	enum mb_image_format f = mb_image_format_of(path);
+	if (o->linear || (f != MB_IMG_EXR && f != MB_IMG_RGBE))
+		return;
+	mb_die("%s: %s holds linear floats, not a camera bracket (-x takes it as linear)", path,
+		f == MB_IMG_EXR ? "an EXR" : "a Radiance RGBE picture");
+}
+
+/* the depth of the codes: the file's, or 16 for floats taken as linear (-x) */
+static int
+bracket_bits(const struct mb_image *img)
+{
+	return img->bits == 8 || img->bits == 16 ? img->bits : 16;
+}
+
 static void
 tiff_mode(const struct options *o, int n, char **names)
 {
@@ -333,9 +410,13 @@ tiff_mode(const struct options *o, int n, char **names)
 	uint16_t *codes[MAX_BRACKET];
 	size_t nval = 0;
 	for (int j = 0; j < n; j++) {
+		check_bracket(o, names[j]);
 		mb_image_load(names[j], &img[j]);
-		if (img[j].bits != 8 && img[j].bits != 16)
-			mb_die("%s: a bracket needs 8- or 16-bit integer samples, not %d-bit",
+		int integer = mb_image_format_of(names[j]) == MB_IMG_TIFF &&
+			(img[j].bits == 8 || img[j].bits == 16);
+		if (!integer && !o->linear)
+			mb_die("%s: a bracket needs 8- or 16-bit integer samples, not %d-bit float "
+			       "(-x takes float brackets as linear)",
 				names[j], img[j].bits);
 		if (j &&
 			(img[j].width != img[0].width || img[j].height != img[0].height ||
@@ -347,28 +428,32 @@ tiff_mode(const struct options *o, int n, char **names)
 			t[j] = img[j].exposure_time;
 		}
 		nval = (size_t)img[j].width * img[j].height * img[j].channels;
-		double top = (double)((1L << img[j].bits) - 1);
+		double top = (double)((1L << bracket_bits(&img[j])) - 1);
 		codes[j] = mb_mallocarray(nval, sizeof **codes);
 		for (size_t p = 0; p < nval; p++)
 			codes[j][p] = (uint16_t)lrint(fmin(fmax(img[j].pixels[p], 0), 1) * top);
 	}
-	int bits = img[0].bits;
+	int bits = bracket_bits(&img[0]), nch = img[0].channels;
 	if (o->calibrate) {
-		struct samples smp = { 0 };
-		/* about 20000 candidates; a stride prime to the channel count
-		 * visits every channel */
-		size_t stride = nval / 20000 > 1 ? nval / 20000 : 1;
-		if (stride > 1 && stride % (size_t)img[0].channels == 0)
+		struct samples smp[MB_RESPONSE_MAX_CHANNELS] = { 0 };
+		int curves = o->shared ? 1 : nch;
+		if (curves > MB_RESPONSE_MAX_CHANNELS)
+			mb_die("%s: %d channels (at most %d curves; -a shares one)", names[0], nch,
+				MB_RESPONSE_MAX_CHANNELS);
+		/* about 20000 candidates a curve; a stride prime to the channel
+		 * count visits every channel */
+		size_t stride = nval / (20000 * (size_t)curves);
+		stride = stride > 1 ? stride : 1;
+		while (stride > 1 && gcd(stride, (size_t)nch) != 1)
 			stride++;
-		add_samples(&smp, n, (const uint16_t *const *)codes, t, nval, stride);
-		calibrate(o, &smp, bits);
-		free(smp.z);
-		free(smp.t);
+		add_samples(smp, curves, n, (const uint16_t *const *)codes, t, nval, stride);
+		calibrate(o, smp, curves, (const char *const *)img[0].names, bits);
+		free_samples(smp, curves);
 	} else {
 		struct mb_response resp;
-		load_response(o, bits, &resp);
+		load_response(o, bits, nch, img[0].names, &resp);
 		struct mb_merger mg;
-		mb_merger_init(&mg, &resp, o->low, o->high);
+		mb_merger_init(&mg, &resp, nch, o->low, o->high);
 		struct mb_image out;
 		mb_image_alloc(&out, img[0].width, img[0].height, img[0].channels,
 			(const char *const *)img[0].names);
@@ -419,8 +504,10 @@ parse_options(int argc, char **argv, struct options *o)
 	static const struct options defaults = { .low = 0.005, .high = 0.98, .lambda = 20 };
 	int c;
 	*o = defaults;
-	while ((c = getopt(argc, argv, "r:l:s:c:L:e:E:o:")) != -1) {
+	while ((c = getopt(argc, argv, "axr:l:s:c:L:e:E:o:")) != -1) {
 		switch (c) {
+		case 'a': o->shared = 1; break;
+		case 'x': o->linear = 1; break;
 		case 'r': o->response = optarg; break;
 		case 'l': o->low = mb_opt_real(optarg, 0, 0.5, "-l"); break;
 		case 's': o->high = mb_opt_real(optarg, 0.5, 1, "-s"); break;
@@ -437,10 +524,14 @@ parse_options(int argc, char **argv, struct options *o)
 		mb_usage_error("-c and -r conflict");
 	if (o->times && o->list)
 		mb_usage_error("-e and -E conflict");
+	if (o->linear && (o->response || o->calibrate))
+		mb_usage_error("-x (linear brackets) conflicts with -r and -c");
+	if (o->shared && !o->calibrate)
+		mb_usage_error("-a is for -c");
 	/* TIFF brackets, or a frame stream */
 	o->tiff = o->list || o->times || o->nfiles > 1 ||
 		(o->nfiles == 1 && strcmp(o->files[0], "-") &&
-			mb_image_format_of(o->files[0]) == MB_IMG_TIFF);
+			mb_image_format_of(o->files[0]) != MB_IMG_UNKNOWN);
 	if (o->tiff) {
 		if (o->list && o->nfiles)
 			mb_usage_error("-E names the images; no file arguments");

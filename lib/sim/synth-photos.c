@@ -509,7 +509,8 @@ write_response(const char *path, int bits)
 	double sp = (double)(1 << bits) / r.levels;
 	for (int k = 0; k < r.levels; k++) {
 		double z = ((k + 0.5) * sp - 0.5) / top;
-		r.g[k] = log(response_finv(fmax(z, 0.25 / top)));
+		r.channels = 1;
+		r.g[0][k] = log(response_finv(fmax(z, 0.25 / top)));
 	}
 	mb_response_save(path, &r);
 }

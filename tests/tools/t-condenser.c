@@ -31,7 +31,7 @@
 static const char usage[] =
 	"t-condenser map | response bits gamma | scene [-p points] "
 	"[-e times] [-s seed] [-b bits] [-x sharp] [-n] -o scene -c device -t truth | "
-	"hdr-err truth hdr | refl-err truth slices | brackets prefix n bits gamma | img-err a b";
+	"hdr-err truth hdr | refl-err truth slices | brackets prefix n bits gamma[,g,b] | img-err[-scaled|-chscaled] a b";
 
 static int failures;
 static void
@@ -139,7 +139,7 @@ cmd_response(int bits, double gamma)
 			double zc = ((k + 0.5) * s - 0.5) / top;
 			if (zc < 0.05 || zc > 0.95)
 				continue;
-			double e = r.g[k] - gamma * log(zc);
+			double e = r.g[0][k] - gamma * log(zc);
 			if (pass == 0) {
 				off += e;
 				nk++;
@@ -151,7 +151,7 @@ cmd_response(int bits, double gamma)
 	mb_response_save("resp.txt", &r);
 	struct mb_response q;
 	mb_response_load("resp.txt", &q);
-	check(q.levels == r.levels && fabs(q.g[10] - r.g[10]) < 1e-6, "response file round trip",
+	check(q.levels == r.levels && fabs(q.g[0][10] - r.g[0][10]) < 1e-6, "response file round trip",
 		0);
 	free(z);
 	free(t);
@@ -388,10 +388,17 @@ cmd_err(const char *truth, const char *test, int refl)
 
 /* Brackets of a photo camera with response z = (E t)^(1/gamma): an RGB
  * radiance field over four decades, n TIFFs of the given depth with their
- * EXIF ExposureTime, and the true radiance as prefix-true.exr. */
+ * EXIF ExposureTime, and the true radiance as prefix-true.exr.  gamma is
+ * one value or three, per channel (R,G,B). */
 static void
-cmd_brackets(const char *prefix, int n, int bits, double gamma, int W)
+cmd_brackets(const char *prefix, int n, int bits, const char *gammas, int W)
 {
+	double gam[3];
+	int ng = mb_opt_reals(gammas, gam, 3, 0.3, 4, "gamma");
+	if (ng != 1 && ng != 3)
+		mb_die("gamma: one value or three");
+	if (ng == 1)
+		gam[1] = gam[2] = gam[0];
 	int H = W * 3 / 4;
 	struct mb_image truth;
 	mb_image_alloc(&truth, W, H, 3, NULL);
@@ -410,7 +417,7 @@ cmd_brackets(const char *prefix, int n, int bits, double gamma, int W)
 		struct mb_image im;
 		mb_image_alloc(&im, W, H, 3, NULL);
 		for (size_t p = 0; p < (size_t)W * H * 3; p++) {
-			double v = pow(fmin(truth.pixels[p] * t, 1), 1 / gamma);
+			double v = pow(fmin(truth.pixels[p] * t, 1), 1 / gam[p % 3]);
 			im.pixels[p] = (float)(lrint(v * top) / top);
 		}
 		struct mb_image_opts op = { .bits = bits, .exposure_time = t };
@@ -447,22 +454,31 @@ cmd_img_err(const char *pa, const char *pb, int scaled)
 	const char *rg = getenv("T_CONDENSER_RANGE");
 	if (rg && sscanf(rg, "%lf,%lf", &lo, &hi) != 2)
 		mb_die("T_CONDENSER_RANGE: expected lo,hi");
-	if (scaled) {
+	/* scaled 2: a factor per channel (curves pinned at mid-grey keep the
+	 * camera's own colour, which the true radiance does not have) */
+	int nsc = scaled == 2 ? a.channels : 1;
+	double scales[MB_IMAGE_MAX_CHANNELS];
+	for (int c = 0; c < nsc; c++) {
+		scales[c] = 1;
+		if (!scaled)
+			continue;
 		double *q = mb_mallocarray(np, sizeof *q);
 		for (size_t p = 0; p < np; p++) {
 			double x = a.pixels[p], y = b.pixels[p];
-			if (x > lo && x < hi && y > 0 && isfinite(y))
+			if ((nsc == 1 || (int)(p % a.channels) == c) && x > lo && x < hi && y > 0 &&
+				isfinite(y))
 				q[n++] = y / x;
 		}
 		if (!n)
 			mb_die("no pixel to compare");
 		qsort(q, n, sizeof *q, cmp_double);
-		scale = q[n / 2];
+		scales[c] = q[n / 2];
 		free(q);
 		n = 0;
 	}
+	scale = scales[0];
 	for (size_t p = 0; p < np; p++) {
-		double x = a.pixels[p], y = b.pixels[p] / scale;
+		double x = a.pixels[p], y = b.pixels[p] / scales[nsc > 1 ? p % a.channels : 0];
 		if (!(x > lo && x < hi) || !isfinite(y))
 			continue;
 		sum += fabs(y - x) / x;
@@ -518,13 +534,14 @@ main(int argc, char **argv)
 		cmd_scene(&o);
 	} else if (!strcmp(cmd, "brackets") && (argc == 6 || argc == 7)) {
 		cmd_brackets(argv[2], (int)mb_opt_int(argv[3], 2, 16, "n"),
-			(int)mb_opt_int(argv[4], 8, 16, "bits"),
-			mb_opt_real(argv[5], 0.3, 4, "gamma"),
+			(int)mb_opt_int(argv[4], 8, 16, "bits"), argv[5],
 			argc == 7 ? (int)mb_opt_int(argv[6], 8, 8192, "width") : 64);
 	} else if (!strcmp(cmd, "img-err") && argc == 4) {
 		cmd_img_err(argv[2], argv[3], 0);
 	} else if (!strcmp(cmd, "img-err-scaled") && argc == 4) {
 		cmd_img_err(argv[2], argv[3], 1);
+	} else if (!strcmp(cmd, "img-err-chscaled") && argc == 4) {
+		cmd_img_err(argv[2], argv[3], 2);
 	} else if (!strcmp(cmd, "hdr-err") && argc == 4) {
 		cmd_err(argv[2], argv[3], 0);
 	} else if (!strcmp(cmd, "refl-err") && argc == 4) {
