@@ -87,9 +87,11 @@ cmp_ranked(const void *a, const void *b)
 	return x->i < y->i ? -1 : x->i > y->i;
 }
 
-/* Picks up to MAX_SAMPLES candidates of one set evenly spread in rank of
- * their mean value (so every part of the curve is seen), skipping those
- * saturated or black in every exposure. */
+/* Picks up to MAX_SAMPLES candidates of one set spread evenly over the
+ * range of their mean value (so that every part of the curve is seen, the
+ * few bright pixels of a dark scene as much as the many dark ones), the
+ * nearest unpicked candidate to each of MAX_SAMPLES evenly spaced values,
+ * skipping those saturated or black in every exposure. */
 static size_t
 pick_samples(const struct samples *s, int bits, uint16_t **zo, double **to)
 {
@@ -111,11 +113,32 @@ pick_samples(const struct samples *s, int bits, uint16_t **zo, double **to)
 	size_t ns = m < MAX_SAMPLES ? m : MAX_SAMPLES;
 	uint16_t *z = mb_mallocarray(ns * s->nexp + 1, sizeof *z);
 	double *t = mb_mallocarray(ns * s->nexp + 1, sizeof *t);
+	unsigned char *taken = mb_calloc(m ? m : 1, 1);
+	double lo = m ? rk[0].key : 0, hi = m ? rk[m - 1].key : 0;
 	for (size_t k = 0; k < ns; k++) {
-		size_t i = rk[(size_t)((k + 0.5) * m / ns)].i;
+		double want = lo + (k + 0.5) * (hi - lo) / ns;
+		size_t a = 0, b = m; /* the first key >= want */
+		while (a < b) {
+			size_t c = a + (b - a) / 2;
+			if (rk[c].key < want)
+				a = c + 1;
+			else
+				b = c;
+		}
+		/* the nearest unpicked on either side (ns <= m: one exists) */
+		size_t up = a, dn = a;
+		while (up < m && taken[up])
+			up++;
+		while (dn > 0 && (dn == m || taken[dn]))
+			dn--;
+		int dn_ok = dn < m && !taken[dn];
+		size_t pick = up < m && (!dn_ok || rk[up].key - want <= want - rk[dn].key) ? up : dn;
+		taken[pick] = 1;
+		size_t i = rk[pick].i;
 		memcpy(&z[k * s->nexp], &s->z[i * s->nexp], s->nexp * sizeof *z);
 		memcpy(&t[k * s->nexp], &s->t[i * s->nexp], s->nexp * sizeof *t);
 	}
+	free(taken);
 	free(rk);
 	*zo = z;
 	*to = t;

@@ -37,7 +37,7 @@ static const char usage[] =
 	"mb-synth photos [-VX] -t truth.mbs [-N lights] [-s seed] [-l light_res] "
 	"[-e envmap] [-E scale] [-d radius] [-D distance] [-v degrees] [-c distance] "
 	"[-S size] [-f focal] [-x sensor] [-W width] [-H height] [-b radius] [-a r0] "
-	"[-B brackets] [-k stops] [-q bits] [-A super] [-n sigma] [-j threads] -o dir";
+	"[-B brackets] [-k stops] [-g gamma[,g,b]] [-q bits] [-A super] [-n sigma] [-j threads] -o dir";
 
 struct options {
 	const char *truth, *dir, *envmap;
@@ -45,6 +45,7 @@ struct options {
 	int nlights, light_res, width, height, brackets, bits, super, threads, hdr, verbose;
 	double env_scale, disk_radius, plane_dist, view_deg, cam_dist, size, focal, sensor;
 	double ball_radius, ball_r0, stops, noise;
+	double gamma[3]; /* the camera's response, per channel R, G, B */
 };
 
 static double
@@ -486,31 +487,35 @@ photo_block(void *arg, int block, void *scratch)
 		}
 }
 
-/* the camera's response: z / zmax = f(X) = X^(1/2.2), X relative exposure */
+/* the camera's response in channel c: z / zmax = f(X) = X^(1/gamma_c), X
+ * the relative exposure */
 static double
-response_f(double x)
+response_f(const struct options *o, int c, double x)
 {
-	return pow(x, 1 / 2.2);
-}
-static double
-response_finv(double z)
-{
-	return pow(z, 2.2);
+	return pow(x, 1 / o->gamma[c]);
 }
 
+/* response.txt: one curve when the channels share it (as before -g), else
+ * one per channel, each true to its full scale (g of the top level 0, not
+ * pinned at mid-grey as mb-hdr -c pins what it recovers) */
 static void
-write_response(const char *path, int bits)
+write_response(const char *path, const struct options *o)
 {
 	struct mb_response r;
+	int bits = o->bits;
 	double top = (double)((1 << bits) - 1);
 	memset(&r, 0, sizeof r);
 	r.bits = bits;
 	r.levels = bits >= 8 ? 256 : 1 << bits;
+	r.channels = o->gamma[0] == o->gamma[1] && o->gamma[1] == o->gamma[2] ? 1 : 3;
 	double sp = (double)(1 << bits) / r.levels;
-	for (int k = 0; k < r.levels; k++) {
-		double z = ((k + 0.5) * sp - 0.5) / top;
-		r.channels = 1;
-		r.g[0][k] = log(response_finv(fmax(z, 0.25 / top)));
+	for (int c = 0; c < r.channels; c++) {
+		if (r.channels > 1)
+			snprintf(r.names[c], sizeof r.names[c], "%s", (const char *[]){ "R", "G", "B" }[c]);
+		for (int k = 0; k < r.levels; k++) {
+			double z = ((k + 0.5) * sp - 0.5) / top;
+			r.g[c][k] = o->gamma[c] * log(fmax(z, 0.25 / top));
+		}
 	}
 	mb_response_save(path, &r);
 }
@@ -562,7 +567,7 @@ write_photos(const struct scene *s, const struct options *o, uint64_t seed, doub
 				if (o->noise > 0)
 					x *= 1 + o->noise * mb_rng_normal(&rng);
 				x = x < 0 ? 0 : x > 1 ? 1 : x;
-				ldr[k] = (float)(floor(response_f(x) * top + 0.5) / top);
+				ldr[k] = (float)(floor(response_f(o, (int)(k % 3), x) * top + 0.5) / top);
 			}
 			snprintf(name, sizeof name, "photo-%03d-%d.tif", j, e);
 			char *p = mb_path_join(o->dir, name);
@@ -696,9 +701,10 @@ parse_options(int argc, char **argv, struct options *o)
 		.brackets = 3,
 		.stops = 2,
 		.bits = 8,
+		.gamma = { 2.2, 2.2, 2.2 },
 		.super = 3,
 		.threads = 2 };
-	while ((c = getopt(argc, argv, "VXt:N:s:l:e:E:d:D:v:c:S:f:x:W:H:b:a:B:k:q:A:n:j:o:")) !=
+	while ((c = getopt(argc, argv, "VXt:N:s:l:e:E:d:D:v:c:S:f:x:W:H:b:a:B:k:g:q:A:n:j:o:")) !=
 		-1) {
 		switch (c) {
 		case 'V': o->verbose = 1; break;
@@ -722,6 +728,14 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'a': o->ball_r0 = mb_opt_real(optarg, 0.01, 1, "-a"); break;
 		case 'B': o->brackets = (int)mb_opt_int(optarg, 1, 16, "-B"); break;
 		case 'k': o->stops = mb_opt_real(optarg, 0.25, 8, "-k"); break;
+		case 'g': {
+			int ng = mb_opt_reals(optarg, o->gamma, 3, 0.25, 4, "-g");
+			if (ng == 2)
+				mb_usage_error("-g: one gamma or three (R,G,B)");
+			if (ng == 1)
+				o->gamma[1] = o->gamma[2] = o->gamma[0];
+			break;
+		}
 		case 'q': o->bits = (int)mb_opt_int(optarg, 8, 16, "-q"); break;
 		case 'A': o->super = (int)mb_opt_int(optarg, 1, 16, "-A"); break;
 		case 'n': o->noise = mb_opt_real(optarg, 0, 1, "-n"); break;
@@ -770,7 +784,7 @@ mb_synth_photos(int argc, char **argv)
 	write_keys(&s, &o, "keys-view.mbs", s.key_view, "texel");
 	write_photos(&s, &o, mb_sim_splitmix(seed + 2), &t0);
 	char *rp = mb_path_join(o.dir, "response.txt");
-	write_response(rp, o.bits);
+	write_response(rp, &o);
 	free(rp);
 	char *cp = mb_path_join(o.dir, "camera.txt");
 	mb_camera_save(cp, &s.cam, "the true camera of mb-synth photos");
