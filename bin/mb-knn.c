@@ -12,7 +12,7 @@
 #include "boot/mb-knn.h"
 
 static const char usage[] =
-	"mb-knn [-k n] [-x | -a | -F] [-e energy] [-t trees] [-c checks] [-r candidates]\n"
+	"mb-knn [-n] [-k n] [-x | -a | -F] [-e energy] [-t trees] [-c checks] [-r candidates]\n"
 	"              [-o factor] [-j threads] match.mbs";
 
 #define BLOCK 8192        /* records searched at once */
@@ -25,6 +25,7 @@ struct options {
 	double energy;  /* -e; 0: the forest on all coordinates */
 	int candidates; /* -r; 0: mb_knn_default_candidates(k) */
 	double outlier; /* -o; 0 keeps every neighbour */
+	int print_k;    /* -n: print k and stop */
 	const char *match;
 };
 
@@ -41,8 +42,9 @@ parse_options(int argc, char **argv, struct options *o)
 		.outlier = 5 };
 	int c;
 	int nsearch = 0;
-	while ((c = getopt(argc, argv, "k:xaFe:t:c:r:o:j:")) != -1) {
+	while ((c = getopt(argc, argv, "nk:xaFe:t:c:r:o:j:")) != -1) {
 		switch (c) {
+		case 'n': o->print_k = 1; break;
 		case 'k': o->k = (int)mb_opt_int(optarg, 1, 4096, "-k"); break;
 		case 'x':
 			o->search = MB_KNN_EXACT;
@@ -307,12 +309,30 @@ free_search(struct search *s)
 	mbs_free_table(s->match);
 }
 
+/* -n: the k a search would take, from the table's header alone (its COUNT),
+ * for what must know k before any neighbour is found (mb.mk's tiles). */
+static void
+print_k(const struct options *o)
+{
+	struct mbs_reader *r = mbs_open(o->match);
+	int64_t m = mbs_reader_header(r)->count;
+	if (m < 0)
+		mb_die("%s: no COUNT", mbs_reader_name(r));
+	printf("%d\n", o->k ? o->k : mb_knn_default_k((size_t)m));
+	mbs_close(r);
+	mb_close_stdout();
+}
+
 int
 main(int argc, char **argv)
 {
 	mb_init(argc, argv, usage);
 	struct options o;
 	parse_options(argc, argv, &o);
+	if (o.print_k) {
+		print_k(&o);
+		return 0;
+	}
 	struct search s;
 	build_search(&s, &o);
 	mb_knn_each_stream(process_stream, &s);

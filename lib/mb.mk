@@ -13,7 +13,7 @@
 # most likely a misspelling: make would ignore it, so it is named here with
 # the nearest of these (edit distance, awk below).
 mb_known := CAPTURES K N ENLARGE CULL RESOLUTION RECTIFY VIEW_TRANSPORT ERRMAP_BV POSE NDF \
-	LLE SUM_WEIGHT KNN VIEW LIGHT PREVIEW TAU_N MB_SYNTH EXPORT MB_TOOLS GRAB MB_OWN
+	LLE SUM_WEIGHT KNN VIEW LIGHT PREVIEW TAU_N MB_SYNTH EXPORT MB_TOOLS GRAB MB_OWN TILES RUN
 mb_set := $(foreach v,$(.VARIABLES),$(if $(filter file command%,$(origin $(v))),$(v)))
 mb_unknown := $(filter-out $(mb_known) $(MB_OWN) MAKEFILE_LIST MAKEFLAGS MFLAGS GNUMAKEFLAGS MAKEFILES CURDIR SHELL VPATH .% mb_known,$(mb_set))
 ifneq ($(mb_unknown),)
@@ -51,6 +51,8 @@ TAU_N      ?=
 MB_SYNTH   ?=
 EXPORT     ?=
 MB_TOOLS   ?=
+TILES      ?=
+RUN        ?=
 
 mb_ := $(if $(MB_TOOLS),$(abspath $(MB_TOOLS))/,)
 C := $(CAPTURES)
@@ -98,7 +100,8 @@ mb_changed := $(call mb_opt,K,$(K)) $(call mb_opt,N,$(N)) $(call mb_opt,ENLARGE,
 	$(call mb_opt,RESOLUTION,$(RESOLUTION)) $(call mb_opt,POSE,$(POSE)) $(call mb_opt,NDF,$(NDF)) \
 	$(call mb_opt,LLE,$(LLE) $(SUM_WEIGHT)) $(call mb_opt,KNN,$(KNN)) $(call mb_opt,TAU_N,$(TAU_N)) \
 	$(call mb_opt,RENDER,$(VIEW) $(LIGHT) $(PREVIEW)) $(call mb_opt,RECTIFY,$(RECTIFY)) \
-	$(call mb_opt,VIEW_TRANSPORT,$(VIEW_TRANSPORT)) $(call mb_opt,ERRMAP_BV,$(ERRMAP_BV))
+	$(call mb_opt,VIEW_TRANSPORT,$(VIEW_TRANSPORT)) $(call mb_opt,ERRMAP_BV,$(ERRMAP_BV)) \
+	$(call mb_opt,TILES,$(TILES))
 $(foreach s,$(strip $(mb_changed)),$(eval .mb/$(s): mb-option-changed))
 endif
 .PHONY: mb-option-changed
@@ -227,7 +230,7 @@ ukeys.mbs: svd.mbs $(KEYS) $(REPS) $(CAMERA) .mb/VIEW_TRANSPORT
 	$(mb_tmp) $(mb_)mb-proj $(UKEYS_VIEW) svd.mbs $(REPS) <$(KEYS) >$@.tmp && mv $@.tmp $@
 else
 ukeys.mbs: svd.mbs $(KEYS)
-	$(mb_tmp) $(mb_)mb-proj svd.mbs $(KEYS) >$@.tmp && mv $@.tmp $@
+	$(mb_tmp) $(mb_)mb-proj svd.mbs <$(KEYS) >$@.tmp && mv $@.tmp $@
 endif
 
 # local dimensionality and the k it suggests (sec. 3.3)
@@ -236,12 +239,19 @@ dim.txt: $(REPS)
 
 # neighbours in the uniform key space (k: K, mb-dim's for auto, else
 # mb-knn's default), then weights (eq. 11-12, soft, convex ...)
-nbrs.mbs: match.mbs ukeys.mbs .mb/K .mb/KNN $(if $(filter auto,$(K)),dim.txt)
-	$(mb_tmp) $(mb_)mb-knn $(if $(filter auto,$(K)),-k $$(awk '$$1 == "k_auto" { print $$2 }' dim.txt),$(if $(K),-k $(K))) \
-		$(KNN) match.mbs <ukeys.mbs >$@.tmp && mv $@.tmp $@
+KNN_ARGS = $(if $(filter auto,$(K)),-k $$(awk '$$1 == "k_auto" { print $$2 }' dim.txt),$(if $(K),-k $(K))) $(KNN)
+KNN_NEEDS = match.mbs .mb/K .mb/KNN $(if $(filter auto,$(K)),dim.txt)
+ifeq ($(strip $(TILES)),)
+nbrs.mbs: ukeys.mbs $(KNN_NEEDS)
+	$(mb_tmp) $(mb_)mb-knn $(KNN_ARGS) match.mbs <ukeys.mbs >$@.tmp && mv $@.tmp $@
 
 k.txt: nbrs.mbs
 	$(mb_tmp) $(mb_)mb-info -k K nbrs.mbs >$@.tmp && mv $@.tmp $@
+else
+# tiles find no neighbours before their weights: k from the table's size
+k.txt: $(KNN_NEEDS)
+	$(mb_tmp) $(mb_)mb-knn -n $(KNN_ARGS) match.mbs >$@.tmp && mv $@.tmp $@
+endif
 
 # the reconstruction tried on the representatives themselves, each left out
 # in turn (mb-loo(1)): an error estimate without ground truth, and the sum
@@ -250,14 +260,42 @@ loo.txt: match.mbs $(REPS) k.txt
 	$(mb_tmp) $(mb_)mb-loo -k $$(cat k.txt) match.mbs $(REPS) >$@.tmp && mv $@.tmp $@
 
 LOO_SUM := $(and $(filter soft,$(LLE)),$(filter auto,$(SUM_WEIGHT)),$(if $(strip $(ENLARGE)),,yes))
-weights.mbs: match.mbs nbrs.mbs .mb/LLE $(if $(LOO_SUM),loo.txt)
-	$(mb_tmp) $(mb_)mb-lle -m $(LLE) $(if $(LOO_SUM),-s $$(awk '$$1 == "loo_sum_weight" { print $$2 }' loo.txt),$(if $(filter-out auto,$(SUM_WEIGHT)),$(if $(filter soft,$(LLE)),-s $(SUM_WEIGHT)))) \
-		match.mbs <nbrs.mbs >$@.tmp && mv $@.tmp $@
+LLE_ARGS = -m $(LLE) $(if $(LOO_SUM),-s $$(awk '$$1 == "loo_sum_weight" { print $$2 }' loo.txt),$(if $(filter-out auto,$(SUM_WEIGHT)),$(if $(filter soft,$(LLE)),-s $(SUM_WEIGHT))))
+LLE_NEEDS = match.mbs .mb/LLE $(if $(LOO_SUM),loo.txt)
+ifeq ($(strip $(TILES)),)
+weights.mbs: nbrs.mbs $(LLE_NEEDS)
+	$(mb_tmp) $(mb_)mb-lle $(LLE_ARGS) match.mbs <nbrs.mbs >$@.tmp && mv $@.tmp $@
 
 # the SVBRDF: streams and EXRs (mbsvbrdf(5)); with ENLARGE also the normal
 # and tangent maps
 svbrdf/svbrdf.mbs: weights.mbs match.mbs $(REPS)
 	$(mb_)mb-maps -o svbrdf $(REPS) match.mbs <weights.mbs
+else
+# Tiles (mb.mk(7), TILES and RUN): band i of the keys' rows (mb-tile(1))
+# goes through the same tools, with the same arguments, as the whole would,
+# each band a target of its own started through $(RUN): its band on
+# standard input, its weights on standard output, written here under
+# $@.tmp and renamed once whole.  The keys are cut before mb-proj, which
+# works texel by texel, unless it carries each texel's view (-C), which
+# needs the whole grid: then after it.  mb-tile -j puts the bands back into
+# the stream the untiled build's weights.mbs holds, byte for byte, for
+# mb-maps; so every output is the untiled build's.
+ifeq ($(shell echo '$(strip $(TILES))' | grep -Ex '[1-9][0-9]{0,5}'),)
+$(error TILES = $(TILES): expected a number of tiles, 1 or more)
+endif
+TILE_SRC := $(if $(UKEYS_VIEW),ukeys.mbs,$(KEYS))
+TILE_PROJ := $(if $(UKEYS_VIEW),,$(mb_)mb-proj svd.mbs |)
+TILE_IDS := $(shell i=0; while [ $$i -lt $(TILES) ]; do echo $$i; i=$$((i + 1)); done)
+TILE_OUT := $(TILE_IDS:%=tiles/weights-%.mbs)
+$(TILE_OUT): tiles/weights-%.mbs: $(TILE_SRC) svd.mbs $(KNN_NEEDS) $(LLE_NEEDS) .mb/TILES
+	@mkdir -p tiles
+	$(mb_tmp) k="$(KNN_ARGS)"; l="$(LLE_ARGS)"; $(mb_)mb-tile -b $*/$(TILES) $(TILE_SRC) | \
+	  MB_TILE=$* MB_TILES=$(TILES) $(or $(RUN),sh -c) \
+	  "$(TILE_PROJ) $(mb_)mb-knn $$k match.mbs | $(mb_)mb-lle $$l match.mbs" >$@.tmp && mv $@.tmp $@
+
+svbrdf/svbrdf.mbs: $(TILE_OUT) match.mbs $(REPS)
+	$(mb_)mb-tile -j $(TILE_OUT) | $(mb_)mb-maps -o svbrdf $(REPS) match.mbs
+endif
 
 # ---- in the terms renderers take (mb-fit(1), mb-export(1)) ----
 
@@ -412,6 +450,6 @@ clean-mb:
 	rm -rf .mb svd.mbs match.mbs refs.mbs ukeys.mbs nbrs.mbs weights.mbs k.txt loo.txt dim.txt tau.txt tau-advice.txt \
 		tau-N.txt tau-N.lights tau-N.svd tau-N.match lights-*.mbs keys-*.mbs \
 		svbrdf render report eval.txt render.txt key.txt report.txt error.exr *.tmp \
-		fit fit.txt export \
+		fit fit.txt export tiles \
 		$(if $(filter lights.mbs,$(LIGHTS_SRC)),photos.mk hdr.list hdr camera.txt pose.txt lights.mbs keys.mbs) \
 		$(if $(filter reps.mbs,$(REPS)),probe-hdr.mbs slices.mbs reps.mbs)
