@@ -11,14 +11,15 @@
 # The Debian packages mb needs: this is the one list.  The first line builds and
 # runs the tools; the second is only for the tests (independent readers of our
 # outputs, the man-page linter, the glTF validator, the index apropos reads,
-# the plot of mb.mk's report); the third only for `make validate` (Blender
+# the plot of mb.mk's report, the sshd, rsync and GNU Parallel of the
+# tiles over ssh); the third only for `make validate` (Blender
 # renders mb-export's glTF; its glTF importer needs numpy, which Debian's
 # blender does not pull in).  `make deps` installs what is missing when run
 # as root, and otherwise says exactly what to install; a|b is either package,
 # a by default.  A package counts as there when an installed one provides it
 # (a nodejs built with its own npm provides npm and conflicts with Debian's).
 DEBS_BUILD := gcc make pkg-config zlib1g-dev libopenexr-dev libtiff-dev libflann-dev liblapacke-dev libopenblas-dev
-DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux libxml2-utils nodejs npm man-db gnuplot-nox|gnuplot-qt
+DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux libxml2-utils nodejs npm man-db gnuplot-nox|gnuplot-qt openssh-server openssh-client rsync parallel
 DEBS_VALIDATE := blender python3-numpy
 DEBS       := $(DEBS_BUILD) $(DEBS_TEST) $(if $(filter validate,$(MAKECMDGOALS)),$(DEBS_VALIDATE))
 
