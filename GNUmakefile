@@ -4,6 +4,8 @@
 #   make check      run the test suite (SAN=1: under ASan + UBSan; -j2 two at a time)
 #   make validate   accuracy figures, one "name value" a line
 #   make bench      speed figures, ours against a baseline in the same run
+#   make fuzz       each fuzz target of tests/fuzz/ for FUZZ_TIME seconds (60),
+#                   libFuzzer (clang) or FUZZER=afl (AFL++); figures "name value"
 #   make demo       the whole chain on the built-in virtual material
 #   make install    PREFIX (/usr/local) and DESTDIR honoured
 #   make clean
@@ -13,14 +15,17 @@
 # outputs, the man-page linter, the glTF validator, the index apropos reads,
 # the plot of mb.mk's report); the third only for `make validate` (Blender
 # renders mb-export's glTF; its glTF importer needs numpy, which Debian's
-# blender does not pull in).  `make deps` installs what is missing when run
+# blender does not pull in); the fourth only for `make fuzz` (the compilers
+# of the two fuzzers).  `make deps` installs what is missing when run
 # as root, and otherwise says exactly what to install; a|b is either package,
 # a by default.  A package counts as there when an installed one provides it
 # (a nodejs built with its own npm provides npm and conflicts with Debian's).
 DEBS_BUILD := gcc make pkg-config zlib1g-dev libopenexr-dev libtiff-dev libflann-dev liblapacke-dev libopenblas-dev
 DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux libxml2-utils nodejs npm man-db gnuplot-nox|gnuplot-qt
 DEBS_VALIDATE := blender python3-numpy
-DEBS       := $(DEBS_BUILD) $(DEBS_TEST) $(if $(filter validate,$(MAKECMDGOALS)),$(DEBS_VALIDATE))
+DEBS_FUZZ  := clang afl++
+DEBS       := $(DEBS_BUILD) $(DEBS_TEST) $(if $(filter validate,$(MAKECMDGOALS)),$(DEBS_VALIDATE)) \
+	$(if $(filter fuzz fuzz-build,$(MAKECMDGOALS)),$(DEBS_FUZZ))
 
 PREFIX  ?= /usr/local
 DESTDIR ?=
@@ -66,17 +71,23 @@ TESTS     := $(sort $(basename $(notdir $(wildcard tests/*.test))))
 MAN1      := $(sort $(wildcard man/*.1))
 MAN5      := $(sort $(wildcard formats/*.5))
 MAN7      := $(sort $(wildcard man/*.7))
+# Fuzz targets: tests/fuzz/NAME.c each, beside the shared fuzz.c and the
+# plain driver replay.c (tests/fuzz/fuzz.h says how they fit together).
+FUZZ_NAMES  := $(sort $(basename $(notdir $(filter-out tests/fuzz/fuzz.c tests/fuzz/replay.c,$(wildcard tests/fuzz/*.c)))))
+FUZZ_REPLAY := $(FUZZ_NAMES:%=obj/fuzz/replay/%)
+FUZZ_LF     := $(FUZZ_NAMES:%=obj/fuzz/libfuzzer/%)
+FUZZ_AFL    := $(FUZZ_NAMES:%=obj/fuzz/afl/%)
 
-.PHONY: all deps check validate bench demo install uninstall clean lint FORCE
+.PHONY: all deps check validate bench demo install uninstall clean lint fuzz fuzz-build FORCE
 .DELETE_ON_ERROR:
 
-all: $(TOOLS) $(TEST_BIN) $(TEST_SO)
+all: $(TOOLS) $(TEST_BIN) $(TEST_SO) $(FUZZ_REPLAY)
 
 # Only the goals behind the README's commands install packages (`make deps`
 # alone does too); a plain build does not ask dpkg on every run.  Everything
 # compiled waits for them, so that under make -j nothing compiles before the
 # headers of a fresh machine's packages are there.
-ifneq ($(filter check demo validate bench install,$(MAKECMDGOALS)),)
+ifneq ($(filter check demo validate bench install fuzz fuzz-build,$(MAKECMDGOALS)),)
 NEED_DEPS := deps
 endif
 
@@ -136,7 +147,57 @@ tests/tools/%: tests/tools/%.c $(LIB) obj/conf
 tests/preload/%.so: tests/preload/%.c obj/conf
 	$(CC) $(CPPFLAGS_MB) $(WARN) $(CFLAGS) $(DEPFLAGS) -fPIC -shared -pthread -o $@ $< -ldl -lm
 
--include $(LIB_OBJ:=.d) $(SIM_OBJ:=.d) $(TOOLS:=.d) $(TEST_BIN:=.d) $(TEST_SO:=.d)
+# The fuzz targets, three builds of the same harnesses, each linked with
+# the wrappers of tests/fuzz/fuzz.c (FUZZ_WRAP; the LED target also
+# simulates its serial line, FUZZ_WRAP_LED): the replay driver with the
+# library as built above (`make check`: plain, or SAN=1), libFuzzer with
+# clang's ASan and UBSan, and AFL++'s afl-clang-fast with its libFuzzer
+# driver (persistent mode).  The fuzzers' builds of the library are objects
+# of their own under obj/fuzz/.
+FUZZ_WRAP := -Wl,--wrap=mb_die,--wrap=mb_warn,--wrap=mb_malloc,--wrap=mb_calloc,--wrap=mb_mallocarray,--wrap=mb_realloc,--wrap=mb_reallocarray,--wrap=mb_bigarray,--wrap=mb_strdup,--wrap=free,--wrap=fopen,--wrap=fclose
+FUZZ_WRAP_LED := -Wl,--wrap=open,--wrap=read,--wrap=write,--wrap=poll,--wrap=tcgetattr,--wrap=tcsetattr,--wrap=tcflush
+fuzz_wrap = $(FUZZ_WRAP) $(if $(filter led,$(notdir $@)),$(FUZZ_WRAP_LED))
+FUZZ_CC_LF  := clang
+FUZZ_CC_AFL := afl-clang-fast
+FUZZ_SAN_LF := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
+FUZZ_CFLAGS := $(CPPFLAGS_MB) $(WARN) -O1 -g -pthread
+FUZZ_LIB_LF  := $(LIB_SRC:lib/%.c=obj/fuzz/lib-libfuzzer/%.o)
+FUZZ_LIB_AFL := $(LIB_SRC:lib/%.c=obj/fuzz/lib-afl/%.o)
+obj/fuzz/libmb-libfuzzer.a: $(FUZZ_LIB_LF)
+	rm -f $@
+	ar rcs $@ $^
+obj/fuzz/libmb-afl.a: $(FUZZ_LIB_AFL)
+	rm -f $@
+	ar rcs $@ $^
+
+obj/fuzz/replay/%: tests/fuzz/%.c tests/fuzz/fuzz.c tests/fuzz/replay.c tests/fuzz/fuzz.h $(LIB) obj/conf
+	@mkdir -p $(@D)
+	$(CC) $(ALL_CFLAGS) -Itests/fuzz $(ALL_LDFLAGS) $(fuzz_wrap) -o $@ $< tests/fuzz/fuzz.c tests/fuzz/replay.c $(LIB) $(LDLIBS_MB)
+
+obj/fuzz/lib-libfuzzer/%.o: lib/%.c | $(NEED_DEPS)
+	@mkdir -p $(@D)
+	$(FUZZ_CC_LF) $(FUZZ_CFLAGS) -fsanitize=fuzzer-no-link $(FUZZ_SAN_LF) $(DEPFLAGS) -c -o $@ $<
+obj/fuzz/lib-afl/%.o: lib/%.c | $(NEED_DEPS)
+	@mkdir -p $(@D)
+	$(FUZZ_CC_AFL) $(FUZZ_CFLAGS) $(DEPFLAGS) -c -o $@ $<
+obj/fuzz/libfuzzer/%: tests/fuzz/%.c tests/fuzz/fuzz.c tests/fuzz/fuzz.h obj/fuzz/libmb-libfuzzer.a
+	@mkdir -p $(@D)
+	$(FUZZ_CC_LF) $(FUZZ_CFLAGS) -Itests/fuzz -fsanitize=fuzzer $(FUZZ_SAN_LF) $(fuzz_wrap) -o $@ $< tests/fuzz/fuzz.c obj/fuzz/libmb-libfuzzer.a $(LDLIBS_MB)
+obj/fuzz/afl/%: tests/fuzz/%.c tests/fuzz/fuzz.c tests/fuzz/fuzz.h obj/fuzz/libmb-afl.a
+	@mkdir -p $(@D)
+	$(FUZZ_CC_AFL) $(FUZZ_CFLAGS) -Itests/fuzz $(fuzz_wrap) -o $@ $< tests/fuzz/fuzz.c obj/fuzz/libmb-afl.a /usr/lib/afl/libAFLDriver.a $(LDLIBS_MB)
+
+# FUZZER=libfuzzer (the default) or afl; FUZZ_TIME seconds a target (60);
+# FUZZ_TARGETS a subset of $(FUZZ_NAMES).  tests/fuzz.sh runs them one after
+# the other and prints the figures.
+FUZZER       ?= libfuzzer
+FUZZ_TIME    ?= 60
+FUZZ_TARGETS ?= $(FUZZ_NAMES)
+fuzz-build: $(if $(filter afl,$(FUZZER)),$(FUZZ_AFL),$(FUZZ_LF))
+fuzz: fuzz-build $(NEED_DEPS)
+	@FUZZER=$(FUZZER) FUZZ_TIME=$(FUZZ_TIME) sh tests/fuzz.sh $(FUZZ_TARGETS)
+
+-include $(LIB_OBJ:=.d) $(SIM_OBJ:=.d) $(TOOLS:=.d) $(TEST_BIN:=.d) $(TEST_SO:=.d) $(FUZZ_LIB_LF:=.d) $(FUZZ_LIB_AFL:=.d)
 
 # Missing packages: installed when we are root, otherwise named exactly.
 deps:

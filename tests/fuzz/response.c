@@ -1,0 +1,28 @@
+/*
+ * response.c - fuzz target: a camera response curve (formats/mbhdr.5,
+ * RESPONSE FILE) through mb_response_load, as mb-hdr -r reads one, then
+ * into a merger, which turns the curve into per-value tables.
+ */
+#include "fuzz.h"
+#include "probe/mb-hdr.h"
+
+static const char *path;
+
+static void
+load(void *arg)
+{
+	(void)arg;
+	struct mb_response r;
+	struct mb_merger m;
+	mb_response_load(path, &r);
+	mb_merger_init(&m, &r, 0.02, 0.95);
+	mb_merger_free(&m);
+}
+
+int
+LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+	path = fuzz_file(data, size, "response.mbhdr");
+	fuzz_try(load, NULL, path);
+	return 0;
+}
