@@ -161,8 +161,11 @@ FUZZ_CC_LF  := clang
 FUZZ_CC_AFL := afl-clang-fast
 FUZZ_SAN_LF := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
 FUZZ_CFLAGS := $(CPPFLAGS_MB) $(WARN) -O1 -g -pthread
-FUZZ_LIB_LF  := $(LIB_SRC:lib/%.c=obj/fuzz/lib-libfuzzer/%.o)
-FUZZ_LIB_AFL := $(LIB_SRC:lib/%.c=obj/fuzz/lib-afl/%.o)
+# Only the layers the readers are in (AFL++ 4.04c's pass also crashes on
+# lib/boot/lle.c).
+FUZZ_LIB_SRC := $(filter $(foreach l,core stream image la brdf probe photo,lib/$(l)/%),$(LIB_SRC))
+FUZZ_LIB_LF  := $(FUZZ_LIB_SRC:lib/%.c=obj/fuzz/lib-libfuzzer/%.o)
+FUZZ_LIB_AFL := $(FUZZ_LIB_SRC:lib/%.c=obj/fuzz/lib-afl/%.o)
 obj/fuzz/libmb-libfuzzer.a: $(FUZZ_LIB_LF)
 	rm -f $@
 	ar rcs $@ $^
