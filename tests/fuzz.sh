@@ -26,8 +26,10 @@ for t in "$@"; do
 	libfuzzer)
 		# libtiff and OpenEXR keep what they allocated when a reader
 		# dies inside them (fuzz.c): no leak checks for the images
+		# (nor at exit: ASan would report them all, and libFuzzer then
+		# saves an empty "crash")
 		case $t in exr|tiff|rgbe) leaks=0 ;; *) leaks=1 ;; esac
-		obj/fuzz/libfuzzer/$t -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 \
+		ASAN_OPTIONS=detect_leaks=$leaks${ASAN_OPTIONS:+:$ASAN_OPTIONS} obj/fuzz/libfuzzer/$t -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 \
 			-detect_leaks=$leaks -print_final_stats=1 -artifact_prefix="$work/artifacts/" \
 			"$work/corpus" "tests/fuzz/corpus/$t" >"$work/log" 2>&1
 		execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$work/log" | tail -1)
