@@ -15,7 +15,9 @@
 mb_known := CAPTURES K N ENLARGE CULL RESOLUTION RECTIFY VIEW_TRANSPORT ERRMAP_BV POSE NDF \
 	LLE SUM_WEIGHT KNN VIEW LIGHT PREVIEW TAU_N MB_SYNTH EXPORT MB_TOOLS GRAB MB_OWN \
 	EVAL_SAMPLES ERROR_RANGE DIFF_RANGE ENV TILES RUN
-mb_set := $(foreach v,$(.VARIABLES),$(if $(filter file command%,$(origin $(v))),$(v)))
+# (command-line variables only in a make that is not a sub-make: a parent
+# make passes its own command line down)
+mb_set := $(foreach v,$(.VARIABLES),$(if $(filter file $(if $(filter 0,$(MAKELEVEL)),command%),$(origin $(v))),$(v)))
 mb_unknown := $(filter-out $(mb_known) $(MB_OWN) MAKEFILE_LIST MAKEFLAGS MFLAGS GNUMAKEFLAGS MAKEFILES CURDIR SHELL VPATH .% mb_known,$(mb_set))
 ifneq ($(mb_unknown),)
 $(foreach v,$(mb_unknown),$(warning $(v) is set, but mb.mk(7) has no such variable$(shell \
