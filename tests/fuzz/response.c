@@ -15,7 +15,7 @@ load(void *arg)
 	struct mb_response r;
 	struct mb_merger m;
 	mb_response_load(path, &r);
-	mb_merger_init(&m, &r, 0.02, 0.95);
+	mb_merger_init(&m, &r, r.channels > 1 ? r.channels : 3, 0.02, 0.95);
 	mb_merger_free(&m);
 }
 
