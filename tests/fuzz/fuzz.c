@@ -19,6 +19,7 @@
 #include <unistd.h>
 
 #include "fuzz.h"
+#include "image/mb-image.h"
 
 void *__real_mb_malloc(size_t n);
 void *__real_mb_calloc(size_t count, size_t size);
@@ -293,4 +294,20 @@ fuzz_file(const uint8_t *data, size_t size, const char *stem_ext)
 	}
 	close(fd);
 	return path;
+}
+
+static void
+image_load(void *path)
+{
+	struct mb_image img;
+	mb_image_load(path, &img);
+	mb_image_free(&img);
+}
+
+void
+fuzz_image(const uint8_t *data, size_t size, const char *stem_ext, int format)
+{
+	const char *path = fuzz_file(data, size, stem_ext);
+	if ((int)mb_image_format_of(path) == format)
+		fuzz_try(image_load, (void *)path, path);
 }

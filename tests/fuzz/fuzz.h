@@ -22,4 +22,10 @@ const char *fuzz_file(const uint8_t *data, size_t size, const char *stem_ext);
  * which the fuzzers report as a crash. */
 int fuzz_try(void (*fn)(void *), void *arg, const char *name);
 
+/* The image targets: the input as a file named stem_ext loaded by
+ * mb_image_load, the loader every tool calls, when its first bytes make
+ * `format` (an MB_IMG_* of image/mb-image.h); other inputs are left to
+ * the target of their own format. */
+void fuzz_image(const uint8_t *data, size_t size, const char *stem_ext, int format);
+
 #endif

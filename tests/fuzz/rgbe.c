@@ -1,27 +1,13 @@
 /*
- * rgbe.c - fuzz target: an image through mb_image_load, the loader every
- * tool calls (Radiance RGBE: flat and run-length scanlines, EXPOSURE).  Inputs whose first bytes make another format are left
- * to that format's target.
+ * rgbe.c - fuzz target: an image through mb_image_load (Radiance RGBE: flat and run-length scanlines, EXPOSURE);
+ * fuzz_image leaves inputs of another format to that format's target.
  */
 #include "fuzz.h"
 #include "image/mb-image.h"
 
-static const char *path;
-
-static void
-load(void *arg)
-{
-	(void)arg;
-	struct mb_image img;
-	mb_image_load(path, &img);
-	mb_image_free(&img);
-}
-
 int
 LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-	path = fuzz_file(data, size, "image.hdr");
-	if (mb_image_format_of(path) == MB_IMG_RGBE)
-		fuzz_try(load, NULL, path);
+	fuzz_image(data, size, "image.hdr", MB_IMG_RGBE);
 	return 0;
 }
