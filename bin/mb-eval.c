@@ -200,8 +200,9 @@ truth_vector(const struct eval *e, const struct mb_truth *t, float *out)
 	mb_truth_model_free(&m);
 }
 
-/* sum a[k] b[k] in double, in a fixed order (four partial sums) */
-static double
+/* sum a[k] b[k] in double, in a fixed order (four partial sums, which
+ * the clones keep as the four lanes of one vector: the same floats) */
+__attribute__((target_clones("avx2", "default"), optimize("vect-cost-model=dynamic"))) static double
 dot_f(const float *a, const float *b, size_t n)
 {
 	double s0 = 0, s1 = 0, s2 = 0, s3 = 0;

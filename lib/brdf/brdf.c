@@ -4,6 +4,7 @@
  * lights.  Fresnel, frames, light sets and records have files of their own.
  */
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -67,6 +68,85 @@ add_cell(double *mom, struct group *gr, int g, int gg, const int *blk, const int
 	m[2] += dw * h[2];
 	if (c < q->mindot)
 		q->mindot = c;
+}
+
+/*
+ * The nodes' directions, the same for every table: worked out once per
+ * process, node (i, j) at 3 (j (K+1) + i).
+ */
+#define NODES ((MB_AREA_RES + 1) * (MB_AREA_RES + 1))
+static double node_dir[3 * NODES];
+static pthread_once_t node_once = PTHREAD_ONCE_INIT;
+
+static void
+node_dirs(void)
+{
+	for (int j = 0; j <= MB_AREA_RES; j++)
+		for (int i = 0; i <= MB_AREA_RES; i++)
+			mb_sc_to_dir((double)i / MB_AREA_RES, (double)j / MB_AREA_RES,
+				node_dir + 3 * ((size_t)j * (MB_AREA_RES + 1) + i));
+}
+
+/*
+ * A(k) at LANES nodes at a time.  Each lane adds exactly the terms the
+ * one-node loop would, in the same order (a group's moment to a, a cut
+ * group's blocks' x + |x| to a2); a lane a term does not concern adds it
+ * times 0, and 1 x v = v, 0 x v = +-0 and s + +-0 = s for every sum s but
+ * -0 (neither sum is ever -0: both start at +0), so every node's value is
+ * the same float as one node at a time.  (ISO C mode: no contraction into
+ * fused multiply-adds.)
+ */
+#define LANES 8
+typedef double vd __attribute__((vector_size(8 * LANES)));
+typedef long long vl __attribute__((vector_size(8 * LANES)));
+
+__attribute__((target_clones("avx512f", "avx2", "default"))) static void
+area_nodes(const struct group *gr, int ngr, const double *list, float *area)
+{
+	const vd one = { 1, 1, 1, 1, 1, 1, 1, 1 };
+	const vl sign = ~(vl){ 0 } << 63;
+
+	pthread_once(&node_once, node_dirs);
+	for (int n0 = 0; n0 < NODES; n0 += LANES) {
+		vd x, y, z, a = { 0 }, a2 = { 0 };
+		int nl = NODES - n0 < LANES ? NODES - n0 : LANES;
+		for (int l = 0; l < LANES; l++) {
+			/* past the last node: lanes repeat it, and are not stored */
+			const double *d = node_dir + 3 * (size_t)(n0 + (l < nl ? l : nl - 1));
+			x[l] = d[0];
+			y[l] = d[1];
+			z[l] = d[2];
+		}
+		for (int q = 0; q < ngr; q++) {
+			const struct group *p = gr + q;
+			double cmin, cmax;
+			vd c, hi, wf, wc;
+			if (p->count == 0)
+				continue;
+			c = x * p->axis[0] + y * p->axis[1] + z * p->axis[2];
+			cmin = cmax = c[0];
+			for (int l = 1; l < LANES; l++) {
+				cmin = c[l] < cmin ? c[l] : cmin;
+				cmax = c[l] > cmax ? c[l] : cmax;
+			}
+			if (cmax <= -p->sinr)
+				continue; /* below every lane's horizon */
+			hi = p->sinr - (vd){ 0 };
+			wf = (vd)((vl)one & (c >= hi));
+			if (cmax >= p->sinr)
+				a += wf * (x * p->m[0] + y * p->m[1] + z * p->m[2]);
+			if (cmin < p->sinr) {
+				const double *m = list + 3 * p->first;
+				wc = (vd)((vl)one & (c > -hi)) - wf;
+				for (int e = 0; e < p->count; e++, m += 3) {
+					vd t = x * m[0] + y * m[1] + z * m[2];
+					a2 += wc * (t + (vd)((vl)t & ~sign));
+				}
+			}
+		}
+		for (int l = 0; l < nl; l++)
+			area[n0 + l] = (float)(a[l] + 0.5 * a2[l]);
+	}
 }
 
 static void
@@ -142,31 +222,7 @@ area_table(struct mb_brdf *b)
 	free(b->area);
 	b->area_res = k;
 	b->area = mb_mallocarray((size_t)(k + 1) * (k + 1), sizeof(float));
-	for (int j = 0; j <= k; j++)
-		for (int i = 0; i <= k; i++) {
-			double dir[3], a = 0, a2 = 0;
-			mb_sc_to_dir((double)i / k, (double)j / k, dir);
-			for (int q = 0; q < ngr; q++) {
-				const struct group *p = gr + q;
-				double c;
-				if (p->count == 0)
-					continue;
-				c = dir[0] * p->axis[0] + dir[1] * p->axis[1] + dir[2] * p->axis[2];
-				if (c >= p->sinr) {
-					a += dir[0] * p->m[0] + dir[1] * p->m[1] + dir[2] * p->m[2];
-				} else if (c > -p->sinr) {
-					const double *m = list + 3 * p->first;
-					/* 2 max(x, 0) = x + |x|, exactly and without a
-					 * branch the horizon makes unpredictable */
-					for (int e = 0; e < p->count; e++, m += 3) {
-						double x = dir[0] * m[0] + dir[1] * m[1] +
-							dir[2] * m[2];
-						a2 += x + fabs(x);
-					}
-				}
-			}
-			b->area[(size_t)j * (k + 1) + i] = (float)(a + 0.5 * a2);
-		}
+	area_nodes(gr, ngr, list, b->area);
 	free(gr);
 	free(blk);
 	free(row);
