@@ -8,6 +8,7 @@
 #                   libFuzzer (clang) or FUZZER=afl (AFL++); figures "name value"
 #   make demo       the whole chain on the built-in virtual material
 #   make install    PREFIX (/usr/local) and DESTDIR honoured
+#   make ISA=avx2   any of these with the vector kernels an AVX2-only host runs
 #   make clean
 
 # The Debian packages mb needs: this is the one list.  The first line builds and
@@ -40,6 +41,14 @@ CFLAGS  ?= $(OPT) -g
 WARN    := -Wall -Wextra
 CPPFLAGS_MB := -std=c11 -D_GNU_SOURCE -DMB_VERSION='"$(VERSION)"' -Ilib -I/usr/include/OpenEXR
 LDLIBS_MB := -lOpenEXRCore-3_1 -ltiff -lflann -llapacke -lopenblas -lz -lpthread -lm
+
+# ISA=avx2: the vector kernels without their AVX-512 clones, to measure on a
+# machine with AVX-512 what an AVX2-only host runs (lib/core/mb-core.h).
+ifeq ($(ISA),avx2)
+CPPFLAGS_MB += -DMB_ISA_AVX2
+else ifneq ($(ISA),)
+$(error ISA=$(ISA): the only choice is ISA=avx2 (or none: every clone))
+endif
 
 ifeq ($(SAN),1)
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined

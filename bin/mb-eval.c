@@ -202,7 +202,7 @@ truth_vector(const struct eval *e, const struct mb_truth *t, float *out)
 
 /* sum a[k] b[k] in double, in a fixed order (four partial sums, which
  * the clones keep as the four lanes of one vector: the same floats) */
-__attribute__((target_clones("avx2", "default"), optimize("vect-cost-model=dynamic"))) static double
+MB_CLONES __attribute__((optimize("vect-cost-model=dynamic"))) static double
 dot_f(const float *a, const float *b, size_t n)
 {
 	double s0 = 0, s1 = 0, s2 = 0, s3 = 0;

@@ -11,6 +11,12 @@ OPENBLAS_NUM_THREADS=${OPENBLAS_NUM_THREADS:-1}
 export OPENBLAS_NUM_THREADS
 kind=$1
 status=0
+# what the figures were measured on: the kernels' clone (mb-core.h) and the
+# processor, so that figures of two hosts can be told apart
+if [ "$kind" = bench ]; then
+	echo "bench_vector_kernels $(mb-info --version | sed 's/.*vector kernels //')"
+	echo "bench_cpu $(awk -F': *' '$1 ~ /^model name/ { gsub(/ +/, "_", $2); print $2; exit }' /proc/cpuinfo 2>/dev/null)"
+fi
 for s in "$TOP"/tests/$kind/*.sh; do
 	[ -f "$s" ] || continue
 	dir="$TOP/tests/out/$kind/$(basename "$s" .sh)"

@@ -101,12 +101,7 @@ typedef float lanes4 __attribute__((vector_size(4 * sizeof(float))));
 typedef double dlanes8 __attribute__((vector_size(8 * sizeof(double))));
 typedef double dlanes4 __attribute__((vector_size(4 * sizeof(double))));
 
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define KERNEL \
-	__attribute__((target_clones("avx512f", "fma", "default"), optimize("fp-contract=fast")))
-#else
-#define KERNEL
-#endif
+#define KERNEL MB_CLONES_FMA
 
 static inline float
 sum16(lanes16 v)

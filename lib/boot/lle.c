@@ -165,8 +165,7 @@ nearest(int dim, int n, const float *key, const float *const *cand, double *w)
  */
 typedef double v8d __attribute__((vector_size(64)));
 
-__attribute__((target_clones("avx512f", "arch=haswell", "default"),
-	optimize("fp-contract=fast"))) static void
+MB_CLONES_FMA static void
 gram(const double *a, size_t nr, size_t stride, size_t n1, double *c)
 {
 	for (size_t j0 = 0; j0 < nr; j0 += 4)
@@ -224,7 +223,7 @@ typedef float v8f __attribute__((vector_size(32)));
 
 /* row = c - key in double, 8 at a time (the same values as one at a time:
  * each is one exact conversion and one rounded subtraction). */
-__attribute__((target_clones("avx512f", "arch=haswell", "default"))) static void
+MB_CLONES static void
 diff_row(double *row, const float *c, const float *key, size_t d)
 {
 	size_t i = 0;

@@ -150,7 +150,7 @@ mb_svbrdf_get(const struct mb_svbrdf_fields *f, const void *rec, size_t n, int *
  * element's own multiply and add, so the clones give the same floats);
  * every element still sums its slots in slot order, in double, so the
  * values are those of the element-by-element sum. */
-__attribute__((target_clones("avx512f", "avx2", "default"), optimize("vect-cost-model=dynamic"))) void
+MB_CLONES __attribute__((optimize("vect-cost-model=dynamic"))) void
 mb_svbrdf_mix(int k, const float *const *vec, const float *w, size_t dim, float *out)
 {
 	enum { BLOCK = 512 };

@@ -100,7 +100,7 @@ node_dirs(void)
 typedef double vd __attribute__((vector_size(8 * LANES)));
 typedef long long vl __attribute__((vector_size(8 * LANES)));
 
-__attribute__((target_clones("avx512f", "avx2", "default"))) static void
+MB_CLONES static void
 area_nodes(const struct group *gr, int ngr, const double *list, float *area)
 {
 	const vd one = { 1, 1, 1, 1, 1, 1, 1, 1 };

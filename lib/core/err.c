@@ -72,7 +72,7 @@ mb_init(int argc, char **argv, const char *usage)
 		exit(0);
 	}
 	if (argc > 1 && strcmp(argv[1], "--version") == 0) {
-		printf("%s (mb) %s\n", progname, MB_VERSION);
+		printf("%s (mb) %s, vector kernels %s\n", progname, MB_VERSION, mb_isa());
 		mb_close_stdout();
 		exit(0);
 	}

@@ -147,6 +147,33 @@ void mb_run_blocks(const struct mb_blocks *b, int threads);
 #define MB_MAX_THREADS 256
 int mb_opt_threads(const char *s);
 
+/*
+ * isa.c: kernels compiled for the vector widths of x86-64, the widest the
+ * processor has taken at run time by its features (never by its model: a
+ * clone "arch=haswell" is taken by Intel processors of that family only,
+ * never by an AMD one with the same instructions).  MB_CLONES keeps every
+ * operation as written, so each clone gives the same floats (ISO C: no
+ * contraction); MB_CLONES_FMA lets the compiler fuse multiply-adds, whose
+ * last bits then depend on the processor.  `make ISA=avx2` (MB_ISA_AVX2)
+ * leaves the avx512f clones out, so that a machine with AVX-512 runs what
+ * an AVX2-only host runs.  Other compilers and processors: one version.
+ */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#ifdef MB_ISA_AVX2
+#define MB_CLONE_LIST "arch=x86-64-v3", "default"
+#else
+#define MB_CLONE_LIST "avx512f", "arch=x86-64-v3", "default"
+#endif
+#define MB_CLONES __attribute__((target_clones(MB_CLONE_LIST)))
+#define MB_CLONES_FMA __attribute__((target_clones(MB_CLONE_LIST), optimize("fp-contract=fast")))
+#else
+#define MB_CLONES
+#define MB_CLONES_FMA
+#endif
+/* the clone MB_CLONES kernels run here: "avx512f", "x86-64-v3" (AVX2 and
+ * FMA) or "default" */
+const char *mb_isa(void);
+
 /* arena.c: a thread's scratch for mb_run_blocks in one allocation, so that
  * scratch_free can be free().  bytes is the sum of mb_arena_size(count, size)
  * over the pieces; mb_arena_take then gives them in turn, zeroed and each
