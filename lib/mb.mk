@@ -308,14 +308,12 @@ endif
 
 # ---- in the terms renderers take (mb-fit(1), mb-export(1)) ----
 
-# one GGX lobe, base and index a texel, and its maps
-fit/fit.mbs: svbrdf/svbrdf.mbs
-	$(mb_)mb-fit -m fit -o $@ svbrdf/reps.mbs svbrdf/svbrdf.mbs
+# one GGX lobe, base and index a texel, and its maps; and from the same run
+# (the representatives fitted once, not twice) fit.txt, how much of the
+# SVBRDF the fit keeps on 256 texels
+fit/fit.mbs fit.txt &: svbrdf/svbrdf.mbs
+	$(mb_)mb-fit -m fit -E fit.txt -n 256 -o fit/fit.mbs svbrdf/reps.mbs svbrdf/svbrdf.mbs
 fit: fit/fit.mbs
-
-# how much of the SVBRDF the fit keeps, on 256 texels
-fit.txt: fit/fit.mbs
-	exec $(mb_)mb-fit -E $@ -n 256 svbrdf/reps.mbs svbrdf/svbrdf.mbs >/dev/null
 
 # glTF and MaterialX, built whole in a temporary folder by mb-export and
 # renamed into place; the quad at the camera's SAMPLE size when known
@@ -333,18 +331,22 @@ tau.txt: match.mbs $(REPS)
 
 # tau for the first n keys, for a few n: how many photos are enough.  On
 # the representatives as captured (not enlarged): the question is about the
-# lighting, and this keeps it cheap.
-tau-N.txt: $(LIGHTS) $(REPS) .mb/TAU_N
+# lighting, and this keeps it cheap.  For all the keys, unenlarged, the
+# projection is the pipeline's own match.mbs, so it is not made again.
+TAU_N_ALL := $(if $(strip $(ENLARGE)),,match.mbs)
+tau-N.txt: $(LIGHTS) $(REPS) .mb/TAU_N $(TAU_N_ALL)
 	@trap 'rm -f $@.tmp tau-N.lights tau-N.svd tau-N.match' EXIT; trap 'exit 143' TERM; trap 'exit 130' INT; trap 'exit 129' HUP; \
 	n=$$($(mb_)mb-info $(LIGHTS) | awk '$$1 == "records" { print $$2 }'); \
 	list='$(TAU_N)'; [ -n "$$list" ] || list="$$(( (n + 3) / 4 )) $$(( (n + 1) / 2 )) $$(( (3 * n + 3) / 4 )) $$n"; \
 	echo "# N tau_g tau_l" >$@.tmp; \
 	for m in $$list; do \
 	  [ "$$m" -le "$$n" ] || continue; \
+	  match=tau-N.match; \
+	  if [ "$$m" -eq "$$n" ] && [ -n "$(TAU_N_ALL)" ]; then match=match.mbs; else \
 	  $(mb_)mb-cat -r 0:$$m -k N=$$m $(LIGHTS) >tau-N.lights && \
 	  $(mb_)mb-svd tau-N.lights >tau-N.svd 2>/dev/null && \
-	  $(mb_)mb-proj -r tau-N.svd $(REPS) >tau-N.match && \
-	  $(mb_)mb-tau tau-N.match $(REPS) 2>/dev/null | \
+	  $(mb_)mb-proj -r tau-N.svd $(REPS) >tau-N.match || exit 1; fi; \
+	  $(mb_)mb-tau $$match $(REPS) 2>/dev/null | \
 	    awk -v m=$$m '$$1 == "tau_g" { g = $$2 } $$1 == "tau_l" { l = $$2 } END { print m, g, l }' >>$@.tmp || exit 1; \
 	done; rm -f tau-N.lights tau-N.svd tau-N.match; mv $@.tmp $@
 

@@ -98,6 +98,12 @@ void mb_sc_from_polar(double r, double s, double *u, double *v);
  * sub x sub: element (j n + i) sub^2 + sj sub + si, 3 doubles each, in a
  * new array (brdfvec.c, the BRDF vector's lights and sub-lights). */
 double *mb_sc_grid_centres(int n, int sub);
+/* sc-samples.c: the s x s midpoints of cell (i, j) of an n x n table, the
+ * directions of mb_sc_to_dir((i + (si + 0.5)/s)/n, (j + (sj + 0.5)/s)/n) at
+ * 3 (sj s + si), made once per process and shared by threads; NULL for
+ * tables larger than 512 a side, s > 8, or when the 256 MB kept are full:
+ * then the caller makes them itself. */
+const double *mb_sc_cell_samples(int n, int s, int i, int j);
 
 /* ---- ndf.c: tabulated normal distribution functions ---- */
 

@@ -280,11 +280,16 @@ static double
 cell_mean(const struct lobe *l, int i, int j, int n, int s)
 {
 	double sum = 0, h[3];
+	const double *kept = mb_sc_cell_samples(n, s, i, j);
 
 	for (int sj = 0; sj < s; sj++)
 		for (int si = 0; si < s; si++) {
-			mb_sc_to_dir((i + (si + 0.5) / s) / n, (j + (sj + 0.5) / s) / n, h);
-			sum += lobe_eval(l, h);
+			if (kept)
+				sum += lobe_eval(l, kept + 3 * ((size_t)sj * s + si));
+			else {
+				mb_sc_to_dir((i + (si + 0.5) / s) / n, (j + (sj + 0.5) / s) / n, h);
+				sum += lobe_eval(l, h);
+			}
 		}
 	return sum / ((double)s * s);
 }

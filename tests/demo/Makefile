@@ -8,7 +8,7 @@
 # corners and ball read off a photo, the texel grid the truth has.  `make demo` at the top of the source
 # tree runs it.
 # the Makefile's own variables (mb.mk warns of any other it does not know)
-MB_OWN     = CORNERS BALL MB_MK
+MB_OWN     = CORNERS BALL MB_MK MB_DATA
 CORNERS    != cat captures/corners.txt 2>/dev/null
 BALL       != cat captures/ball.txt 2>/dev/null
 POSE        = -f 100 -x 22.5 -i 1024,683 -s 0.2,0.2 -b $(BALL) -c $(CORNERS)
