@@ -100,6 +100,23 @@ node_dirs(void)
 typedef double vd __attribute__((vector_size(8 * LANES)));
 typedef long long vl __attribute__((vector_size(8 * LANES)));
 
+/* the least and greatest lane, folded in the vector registers (a loop over
+ * the lanes would take them out one by one) */
+#define FOLD(v, a, b, c, d, e, f, g, h) __builtin_shufflevector(v, v, a, b, c, d, e, f, g, h)
+#define LESS(x, y) ((vd)(((vl)(x) & ((x) < (y))) | ((vl)(y) & ~((x) < (y)))))
+#define MORE(x, y) ((vd)(((vl)(x) & ((x) > (y))) | ((vl)(y) & ~((x) > (y)))))
+static inline __attribute__((always_inline)) void
+lanes_range(vd c, double *lo, double *hi)
+{
+	vd a = LESS(c, FOLD(c, 4, 5, 6, 7, 0, 1, 2, 3)), b = MORE(c, FOLD(c, 4, 5, 6, 7, 0, 1, 2, 3));
+	a = LESS(a, FOLD(a, 2, 3, 0, 1, 6, 7, 4, 5));
+	b = MORE(b, FOLD(b, 2, 3, 0, 1, 6, 7, 4, 5));
+	a = LESS(a, FOLD(a, 1, 0, 3, 2, 5, 4, 7, 6));
+	b = MORE(b, FOLD(b, 1, 0, 3, 2, 5, 4, 7, 6));
+	*lo = a[0];
+	*hi = b[0];
+}
+
 MB_CLONES static void
 area_nodes(const struct group *gr, int ngr, const double *list, float *area)
 {
@@ -124,11 +141,7 @@ area_nodes(const struct group *gr, int ngr, const double *list, float *area)
 			if (p->count == 0)
 				continue;
 			c = x * p->axis[0] + y * p->axis[1] + z * p->axis[2];
-			cmin = cmax = c[0];
-			for (int l = 1; l < LANES; l++) {
-				cmin = c[l] < cmin ? c[l] : cmin;
-				cmax = c[l] > cmax ? c[l] : cmax;
-			}
+			lanes_range(c, &cmin, &cmax);
 			if (cmax <= -p->sinr)
 				continue; /* below every lane's horizon */
 			hi = p->sinr - (vd){ 0 };
@@ -182,9 +195,9 @@ area_table(struct mb_brdf *b)
 	for (int pass = 0; pass < 2; pass++)
 		for (int j = 0; j < n; j++) {
 			int i0, i1;
-			mb_sc_wedge_row(n, j, &i0, &i1, row);
+			const double *r = mb_sc_wedge_row_kept(n, j, &i0, &i1, row);
 			for (int i = i0; i < i1; i++) {
-				const double *p = row + 3 * (i - i0);
+				const double *p = r + 3 * (i - i0);
 				if (pass == 0) {
 					double dv = d[(size_t)j * n + i];
 					if (dv != 0)

@@ -104,6 +104,10 @@ double *mb_sc_grid_centres(int n, int sub);
  * tables larger than 512 a side, s > 8, or when the 256 MB kept are full:
  * then the caller makes them itself. */
 const double *mb_sc_cell_samples(int n, int s, int i, int j);
+/* mb_sc_wedge_row's i0, i1 and directions of row j, from the rows of the
+ * n x n table made once per process (returned), or made into row (room for
+ * n directions, returned) when they cannot be kept. */
+const double *mb_sc_wedge_row_kept(int n, int j, int *i0, int *i1, double *row);
 
 /* ---- ndf.c: tabulated normal distribution functions ---- */
 

@@ -306,9 +306,10 @@ centres(const struct lobe *l, int n, const double axes[][3], int naxes, double c
 	for (int pass = 0; pass < 2; pass++)
 		for (int j = 0; j < n; j++) {
 			int i0, i1;
-			mb_sc_wedge_row(n, j, &i0, &i1, row);
+			const double *r = mb_sc_wedge_row_kept(n, j, &i0, &i1, row);
 			for (int i = i0; i < i1; i++) {
-				double h[3], *q = row + 3 * (i - i0);
+				double h[3];
+				const double *q = r + 3 * (i - i0);
 				size_t cell;
 				if (pass == 0) {
 					h[0] = q[0];

@@ -4,7 +4,9 @@
  * midpoints of the cells where it varies fast; every table of the same
  * resolution asks for the same cells' midpoints, and each costs a sine and
  * a cosine.  A truth texel is one table, and mb-render and mb-eval tabulate
- * thousands: kept, each cell's midpoints are made once per process.
+ * thousands: kept, each cell's midpoints are made once per process.  The
+ * same holds for the cell centres of the wedge rows (mb_sc_wedge_row),
+ * which every tabulation and every shadowing table walks.
  */
 #include <pthread.h>
 #include <stdatomic.h>
@@ -82,4 +84,58 @@ mb_sc_cell_samples(int n, int s, int i, int j)
 	}
 	pthread_mutex_unlock(&lock);
 	return d;
+}
+
+/* the wedge rows of up to ROWS_SLOTS resolutions */
+#define ROWS_SLOTS 4
+
+static const double *
+mb_sc_wedge_table(int n)
+{
+	static struct {
+		int n;
+		_Atomic(double *) d;
+	} rows[ROWS_SLOTS];
+	static _Atomic int nrows;
+	int k, have = atomic_load_explicit(&nrows, memory_order_acquire);
+	double *d = NULL;
+
+	if (n < 1 || n > SC_RES_MAX)
+		return NULL;
+	for (k = 0; k < have; k++)
+		if (rows[k].n == n)
+			return atomic_load_explicit(&rows[k].d, memory_order_acquire);
+	pthread_mutex_lock(&lock);
+	have = atomic_load_explicit(&nrows, memory_order_relaxed);
+	for (k = 0; k < have; k++)
+		if (rows[k].n == n)
+			d = atomic_load_explicit(&rows[k].d, memory_order_relaxed);
+	if (k == have && have < ROWS_SLOTS &&
+		bytes + (size_t)3 * n * n * sizeof *d <= SC_BYTES_MAX) {
+		int i0, i1;
+		d = mb_mallocarray((size_t)3 * n * n, sizeof *d);
+		for (int j = 0; j < n; j++)
+			mb_sc_wedge_row(n, j, &i0, &i1, d + (size_t)3 * n * j);
+		bytes += (size_t)3 * n * n * sizeof *d;
+		rows[have].n = n;
+		atomic_store_explicit(&rows[have].d, d, memory_order_release);
+		atomic_store_explicit(&nrows, have + 1, memory_order_release);
+	}
+	pthread_mutex_unlock(&lock);
+	return d;
+}
+
+const double *
+mb_sc_wedge_row_kept(int n, int j, int *i0, int *i1, double *row)
+{
+	const double *t = mb_sc_wedge_table(n);
+	int lo = j < n - 1 - j ? j : n - 1 - j;
+
+	if (!t) {
+		mb_sc_wedge_row(n, j, i0, i1, row);
+		return row;
+	}
+	*i0 = lo;
+	*i1 = n - lo;
+	return t + (size_t)3 * n * j;
 }
