@@ -22,7 +22,7 @@
 # as root, and otherwise says exactly what to install; a|b is either package,
 # a by default.  A package counts as there when an installed one provides it
 # (a nodejs built with its own npm provides npm and conflicts with Debian's).
-DEBS_BUILD := gcc make pkg-config zlib1g-dev libopenexr-dev libtiff-dev libflann-dev liblapacke-dev libopenblas-dev
+DEBS_BUILD := gcc make pkg-config zlib1g-dev libopenexr-dev libtiff-dev libdeflate-dev libflann-dev liblapacke-dev libopenblas-dev
 DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux libxml2-utils nodejs npm man-db gnuplot-nox|gnuplot-qt chromium \
 	openssh-server openssh-client rsync parallel
 DEBS_VALIDATE := blender python3-numpy python3-opencv
@@ -39,7 +39,7 @@ OPT     ?= -O2
 CFLAGS  ?= $(OPT) -g
 WARN    := -Wall -Wextra
 CPPFLAGS_MB := -std=c11 -D_GNU_SOURCE -DMB_VERSION='"$(VERSION)"' -Ilib -I/usr/include/OpenEXR
-LDLIBS_MB := -lOpenEXRCore-3_1 -ltiff -lflann -llapacke -lopenblas -lz -lpthread -lm
+LDLIBS_MB := -lOpenEXRCore-3_1 -ltiff -ldeflate -lflann -llapacke -lopenblas -lz -lpthread -lm
 
 ifeq ($(SAN),1)
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined

@@ -14,7 +14,7 @@
 
 static const char usage[] = "mb-hdr [-ax] [-r response] [-l low] [-s high] "
 			    "[-c response_out [-L lambda]] [-e times | -E list] [-o out.exr] "
-			    "[frames.mbs | image.tif ...]";
+			    "[-j threads] [frames.mbs | image.tif ...]";
 
 #define MAX_BRACKET 32
 #define MAX_SAMPLES 600
@@ -25,6 +25,7 @@ struct options {
 	int tiff;   /* TIFF brackets, not a frame stream */
 	int shared; /* -a: one curve for every channel */
 	int linear; /* -x: float brackets, taken as linear */
+	int threads; /* -j */
 	int nfiles;
 	char **files;
 };
@@ -145,28 +146,43 @@ pick_samples(const struct samples *s, int bits, uint16_t **zo, double **to)
 	return ns;
 }
 
-/* One curve per set (channels of them, named by names), solved and saved. */
+struct pick_job {
+	const struct samples *sets;
+	int bits;
+	uint16_t *z[MB_RESPONSE_MAX_CHANNELS];
+	double *t[MB_RESPONSE_MAX_CHANNELS];
+	size_t ns[MB_RESPONSE_MAX_CHANNELS];
+};
+
+static void
+pick_block(void *ctx, int c, void *scratch)
+{
+	struct pick_job *jb = ctx;
+	(void)scratch;
+	jb->ns[c] = pick_samples(&jb->sets[c], jb->bits, &jb->z[c], &jb->t[c]);
+}
+
+/* One curve per set (channels of them, named by names), solved and saved;
+ * the channels' samples picked and their curves solved a thread each. */
 static void
 calibrate(const struct options *o, const struct samples *sets, int channels,
-	const char *const *names, int bits)
+	const char *const *names, int bits, struct mb_response *r)
 {
-	uint16_t *z[MB_RESPONSE_MAX_CHANNELS] = { 0 };
-	double *t[MB_RESPONSE_MAX_CHANNELS] = { 0 };
-	size_t ns[MB_RESPONSE_MAX_CHANNELS] = { 0 };
-	for (int c = 0; c < channels; c++) {
+	for (int c = 0; c < channels; c++)
 		if (sets[c].n == 0)
 			mb_die("calibration: no pixels");
-		ns[c] = pick_samples(&sets[c], bits, &z[c], &t[c]);
-	}
-	struct mb_response r;
-	if (mb_response_recover_channels(&r, bits, channels, names, ns, sets[0].nexp,
-		    (const uint16_t *const *)z, (const double *const *)t, o->lambda))
-		mb_die("calibration: the system is singular (%zu samples of %d exposures)", ns[0],
-			sets[0].nexp);
-	mb_response_save(o->calibrate, &r);
+	struct pick_job jb = { .sets = sets, .bits = bits };
+	mb_run_blocks(&(struct mb_blocks){ .nblocks = channels, .run = pick_block, .ctx = &jb },
+		o->threads);
+	if (mb_response_recover_channels(r, bits, channels, names, jb.ns, sets[0].nexp,
+		    (const uint16_t *const *)jb.z, (const double *const *)jb.t, o->lambda,
+		    o->threads))
+		mb_die("calibration: the system is singular (%zu samples of %d exposures)",
+			jb.ns[0], sets[0].nexp);
+	mb_response_save(o->calibrate, r);
 	for (int c = 0; c < channels; c++) {
-		free(z[c]);
-		free(t[c]);
+		free(jb.z[c]);
+		free(jb.t[c]);
 	}
 }
 
@@ -267,7 +283,7 @@ frames_mode(const struct options *o, const char *path)
 			if (o->calibrate) {
 				add_samples(&smp, 1, g.n, fr, g.t, f.npix, 61);
 			} else {
-				mb_merge(&mg, g.n, fr, g.t, f.npix, rad, flags);
+				mb_merge(&mg, g.n, fr, g.t, f.npix, rad, flags, o->threads);
 				memset(orec, 0, oh.record_size);
 				for (int k = 0; k < npass; k++)
 					memcpy(orec + oh.fields[pass_out[k]].offset,
@@ -305,7 +321,7 @@ frames_mode(const struct options *o, const char *path)
 		g.n++;
 	}
 	if (o->calibrate)
-		calibrate(o, &smp, 1, NULL, f.bits);
+		calibrate(o, &smp, 1, NULL, f.bits, &resp);
 	else
 		mbs_finish(w);
 	mbs_close(rd);
@@ -406,14 +422,15 @@ bracket_bits(const struct mb_image *img)
 	return img->bits == 8 || img->bits == 16 ? img->bits : 16;
 }
 
-static void
-tiff_mode(const struct options *o, int n, char **names)
+/* The bracket's exposure times: from -e, or the list of -E (which names
+ * the images too), or none yet (EXIF); the image count. */
+static int
+bracket_times(const struct options *o, int n, char ***names, double *t, char ***list)
 {
-	double t[MAX_BRACKET];
-	char **list = NULL;
+	*list = NULL;
 	if (o->list) {
-		n = read_list(o->list, &list, t);
-		names = list;
+		n = read_list(o->list, list, t);
+		*names = *list;
 	} else if (o->times) {
 		char *copy = mb_strdup(o->times), *save = NULL;
 		int k = 0;
@@ -429,14 +446,22 @@ tiff_mode(const struct options *o, int n, char **names)
 	}
 	if (n > MAX_BRACKET)
 		mb_usage_error("more than %d images", MAX_BRACKET);
-	struct mb_image img[MAX_BRACKET];
-	uint16_t *codes[MAX_BRACKET];
+	return n;
+}
+
+/* Each bracket read once, its integer samples kept as they are (no float
+ * copy: mb_image_load_codes); only floats taken as linear (-x) are
+ * converted.  img keeps each image's size, names and depth; returns the
+ * samples an image. */
+static size_t
+load_brackets(const struct options *o, int n, char **names, double *t, struct mb_image *img,
+	uint16_t **codes)
+{
 	size_t nval = 0;
 	for (int j = 0; j < n; j++) {
 		check_bracket(o, names[j]);
-		mb_image_load(names[j], &img[j]);
-		int integer = mb_image_format_of(names[j]) == MB_IMG_TIFF &&
-			(img[j].bits == 8 || img[j].bits == 16);
+		mb_image_load_codes(names[j], &img[j]);
+		int integer = mb_image_format_of(names[j]) == MB_IMG_TIFF && img[j].codes;
 		if (!integer && !o->linear)
 			mb_die("%s: a bracket needs 8- or 16-bit integer samples, not %d-bit float "
 			       "(-x takes float brackets as linear)",
@@ -451,65 +476,122 @@ tiff_mode(const struct options *o, int n, char **names)
 			t[j] = img[j].exposure_time;
 		}
 		nval = (size_t)img[j].width * img[j].height * img[j].channels;
+		if (img[j].codes) {
+			codes[j] = img[j].codes;
+			img[j].codes = NULL;
+			continue;
+		}
 		double top = (double)((1L << bracket_bits(&img[j])) - 1);
 		codes[j] = mb_mallocarray(nval, sizeof **codes);
 		for (size_t p = 0; p < nval; p++)
 			codes[j][p] = (uint16_t)lrint(fmin(fmax(img[j].pixels[p], 0), 1) * top);
+		free(img[j].pixels);
+		img[j].pixels = NULL;
 	}
-	int bits = bracket_bits(&img[0]), nch = img[0].channels;
-	if (o->calibrate) {
-		struct samples smp[MB_RESPONSE_MAX_CHANNELS] = { 0 };
-		int curves = o->shared ? 1 : nch;
-		if (curves > MB_RESPONSE_MAX_CHANNELS)
-			mb_die("%s: %d channels (at most %d curves; -a shares one)", names[0], nch,
-				MB_RESPONSE_MAX_CHANNELS);
-		/* about 20000 candidates a curve; a stride prime to the channel
-		 * count visits every channel */
-		size_t stride = nval / (20000 * (size_t)curves);
-		stride = stride > 1 ? stride : 1;
-		while (stride > 1 && gcd(stride, (size_t)nch) != 1)
-			stride++;
-		add_samples(smp, curves, n, (const uint16_t *const *)codes, t, nval, stride);
-		calibrate(o, smp, curves, (const char *const *)img[0].names, bits);
-		free_samples(smp, curves);
+	return nval;
+}
+
+/* -c on TIFF brackets: the curves, saved, into r */
+static void
+calibrate_brackets(const struct options *o, int n, const char *name0, const struct mb_image *img0,
+	const uint16_t *const *codes, const double *t, size_t nval, struct mb_response *r)
+{
+	struct samples smp[MB_RESPONSE_MAX_CHANNELS] = { 0 };
+	int nch = img0->channels, curves = o->shared ? 1 : nch;
+	if (curves > MB_RESPONSE_MAX_CHANNELS)
+		mb_die("%s: %d channels (at most %d curves; -a shares one)", name0, nch,
+			MB_RESPONSE_MAX_CHANNELS);
+	/* about 20000 candidates a curve; a stride prime to the channel count
+	 * visits every channel */
+	size_t stride = nval / (20000 * (size_t)curves);
+	stride = stride > 1 ? stride : 1;
+	while (stride > 1 && gcd(stride, (size_t)nch) != 1)
+		stride++;
+	add_samples(smp, curves, n, codes, t, nval, stride);
+	calibrate(o, smp, curves, (const char *const *)img0->names, bracket_bits(img0), r);
+	free_samples(smp, curves);
+}
+
+/* The merge through resp to -o, or a spatial stream on stdout, in bands
+ * of rows (about 2^20 samples each) merged and written in turn: no image of
+ * the whole result is held. */
+static void
+merge_brackets(const struct options *o, int n, const struct mb_image *img0,
+	const uint16_t *const *frames, const double *t, const struct mb_response *resp)
+{
+	struct mb_merger mg;
+	mb_merger_init(&mg, resp, img0->channels, o->low, o->high);
+	int width = img0->width, height = img0->height;
+	size_t nch = (size_t)img0->channels, row = (size_t)width * nch;
+	int band = (int)(((size_t)1 << 20) / row);
+	band = band < 1 ? 1 : band > height ? height : band;
+	float *rad = mb_mallocarray((size_t)band * row, sizeof *rad);
+	uint8_t *flags = o->out ? NULL : mb_malloc((size_t)band * row);
+	struct mb_image_writer *iw = NULL;
+	struct mbs_writer *sw = NULL;
+	struct mbs_header h;
+	unsigned char *rec = NULL;
+	if (o->out) {
+		iw = mb_image_writer_open(o->out, MB_IMG_UNKNOWN, width, height, (int)nch,
+			(const char *const *)img0->names,
+			&(struct mb_image_opts){ .history = mb_cmdline(), .threads = o->threads });
 	} else {
-		struct mb_response resp;
-		load_response(o, bits, nch, img[0].names, &resp);
-		struct mb_merger mg;
-		mb_merger_init(&mg, &resp, nch, o->low, o->high);
-		struct mb_image out;
-		mb_image_alloc(&out, img[0].width, img[0].height, img[0].channels,
-			(const char *const *)img[0].names);
-		uint8_t *flags = mb_malloc(nval);
-		mb_merge(&mg, n, (const uint16_t *const *)codes, t, nval, out.pixels, flags);
-		if (o->out) {
-			mb_image_save(o->out, &out, NULL);
-		} else {
-			struct mbs_header h;
-			mbs_header_init(&h);
-			mbs_history(&h, mb_cmdline());
-			h.width = out.width;
-			h.height = out.height;
-			h.count = (int64_t)out.width * out.height;
-			mbs_set(&h, "RESPONSE", "%s", o->response ? o->response : "linear");
-			mbs_add_field(&h, "radiance", MBS_F32, (size_t)out.channels);
-			mbs_add_field(&h, "flags", MBS_U8, (size_t)out.channels);
-			struct mbs_writer *w = mbs_create(NULL, &h);
-			unsigned char *rec = mb_malloc(h.record_size);
-			size_t c = (size_t)out.channels;
-			for (size_t p = 0; p < (size_t)out.width * out.height; p++) {
-				mbs_put_f32(&h.fields[0], rec, &out.pixels[p * c]);
-				memcpy(rec + h.fields[1].offset, &flags[p * c], c);
-				mbs_write(w, rec);
-			}
-			mbs_finish(w);
-			free(rec);
-			mbs_header_free(&h);
-		}
-		free(flags);
-		mb_image_free(&out);
-		mb_merger_free(&mg);
+		mbs_header_init(&h);
+		mbs_history(&h, mb_cmdline());
+		h.width = width;
+		h.height = height;
+		h.count = (int64_t)width * height;
+		mbs_set(&h, "RESPONSE", "%s", o->response ? o->response : "linear");
+		mbs_add_field(&h, "radiance", MBS_F32, nch);
+		mbs_add_field(&h, "flags", MBS_U8, nch);
+		sw = mbs_create(NULL, &h);
+		rec = mb_malloc(h.record_size);
 	}
+	for (int y = 0; y < height; y += band) {
+		int rows = height - y < band ? height - y : band;
+		const uint16_t *fr[MAX_BRACKET];
+		for (int j = 0; j < n; j++)
+			fr[j] = frames[j] + (size_t)y * row;
+		mb_merge(&mg, n, fr, t, (size_t)rows * row, rad, flags, o->threads);
+		if (iw) {
+			mb_image_writer_rows(iw, rad, rows);
+			continue;
+		}
+		for (size_t p = 0; p < (size_t)rows * width; p++) {
+			mbs_put_f32(&h.fields[0], rec, &rad[p * nch]);
+			memcpy(rec + h.fields[1].offset, &flags[p * nch], nch);
+			mbs_write(sw, rec);
+		}
+	}
+	if (iw) {
+		mb_image_writer_close(iw);
+	} else {
+		mbs_finish(sw);
+		mbs_header_free(&h);
+	}
+	free(rec);
+	free(rad);
+	free(flags);
+	mb_merger_free(&mg);
+}
+
+static void
+tiff_mode(const struct options *o, int n, char **names)
+{
+	double t[MAX_BRACKET];
+	char **list;
+	n = bracket_times(o, n, &names, t, &list);
+	struct mb_image img[MAX_BRACKET];
+	uint16_t *codes[MAX_BRACKET];
+	size_t nval = load_brackets(o, n, names, t, img, codes);
+	const uint16_t *const *frames = (const uint16_t *const *)codes;
+	struct mb_response resp;
+	if (o->calibrate)
+		calibrate_brackets(o, n, names[0], &img[0], frames, t, nval, &resp);
+	else
+		load_response(o, bracket_bits(&img[0]), img[0].channels, img[0].names, &resp);
+	if (!o->calibrate || o->out)
+		merge_brackets(o, n, &img[0], frames, t, &resp);
 	for (int j = 0; j < n; j++) {
 		free(codes[j]);
 		mb_image_free(&img[j]);
@@ -524,10 +606,12 @@ tiff_mode(const struct options *o, int n, char **names)
 static void
 parse_options(int argc, char **argv, struct options *o)
 {
-	static const struct options defaults = { .low = 0.005, .high = 0.98, .lambda = 20 };
+	static const struct options defaults = {
+		.low = 0.005, .high = 0.98, .lambda = 20, .threads = 2
+	};
 	int c;
 	*o = defaults;
-	while ((c = getopt(argc, argv, "axr:l:s:c:L:e:E:o:")) != -1) {
+	while ((c = getopt(argc, argv, "axr:l:s:c:L:e:E:o:j:")) != -1) {
 		switch (c) {
 		case 'a': o->shared = 1; break;
 		case 'x': o->linear = 1; break;
@@ -539,6 +623,7 @@ parse_options(int argc, char **argv, struct options *o)
 		case 'e': o->times = optarg; break;
 		case 'E': o->list = optarg; break;
 		case 'o': o->out = optarg; break;
+		case 'j': o->threads = mb_opt_threads(optarg); break;
 		default: mb_usage();
 		}
 	}
@@ -560,8 +645,6 @@ parse_options(int argc, char **argv, struct options *o)
 			mb_usage_error("-E names the images; no file arguments");
 		if (!o->list && o->nfiles == 0)
 			mb_usage_error("no images");
-		if (o->out && o->calibrate)
-			mb_usage_error("-c writes a response, not an image (-o)");
 	} else if (o->out) {
 		mb_usage_error("-o is for TIFF brackets; frame streams go to stdout");
 	}
@@ -573,6 +656,7 @@ main(int argc, char **argv)
 	struct options o = { 0 };
 	mb_init(argc, argv, usage);
 	parse_options(argc, argv, &o);
+	mb_blas_threads(1); /* the threads are -j's: curves the same for any count */
 	if (o.tiff)
 		tiff_mode(&o, o.nfiles, o.files);
 	else

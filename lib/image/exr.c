@@ -18,6 +18,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <libdeflate.h>
 #include <openexr.h>
 
 #include "core/mb-core.h"
@@ -405,17 +406,27 @@ mb_exr_load(const char *path, struct mb_image *img)
 
 /* ---- writing ---- */
 
+/* Chunks are compressed on up to threads threads, a block of them at a
+ * time, and written in order by the caller's thread: each chunk's bytes do
+ * not depend on the others', so the file is the same for any count. */
 struct mb_image_backend {
 	struct stream s;
 	char *tmp, *path;
 	exr_context_t ctx;
-	exr_encode_pipeline_t encode;
-	int have_encode;
+	exr_encode_pipeline_t *encode; /* one per chunk of a block */
+	exr_result_t *rc;              /* of each chunk's encoding */
+	int zip;                       /* ZIP chunks compressed here (zip_chunk) */
+	unsigned char **zbuf;          /* each chunk's compressed bytes (zip) */
+	size_t *zcap, *zbytes;
+	int slots;       /* chunks a block (a row of tiles when tiled) */
+	int have_encode; /* pipelines initialised */
+	int threads;
 	int width, height, channels;
 	int tiled, tile, uint_out;
 	int lines;      /* rows per chunk (scanline) or tile height */
+	int block_lines; /* rows a block holds: slots chunks, or a row of tiles */
 	int *column;    /* file channel i is column column[i] of the caller's rows */
-	float *block;   /* one chunk of rows (or one row of tiles), caller's layout */
+	float *block;   /* block_lines rows, caller's layout */
 	int block_rows; /* rows held in block */
 	int y;          /* first row of block */
 };
@@ -523,6 +534,7 @@ mb_exr_open(const char *tmp, const char *path, int width, int height, int channe
 	if (comp == EXR_COMPRESSION_ZIP &&
 		(rc = exr_set_zip_compression_level(b->ctx, part, 4)) != EXR_ERR_SUCCESS)
 		write_fail(b, rc, "cannot set the ZIP level");
+	b->zip = comp == EXR_COMPRESSION_ZIP;
 	int long_names = 0;
 	for (int c = 0; c < channels; c++)
 		if (strlen(names[c]) > 31)
@@ -570,35 +582,150 @@ mb_exr_open(const char *tmp, const char *path, int width, int height, int channe
 		if (b->column[i] < 0)
 			write_fail(b, EXR_ERR_UNKNOWN, "channel list");
 	}
+	b->threads = opts->threads > 1 ? opts->threads : 1;
+	if (b->tiled) {
+		b->slots = (width + b->tile - 1) / b->tile;
+		b->block_lines = b->tile;
+	} else {
+		/* four chunks a thread: enough work a block for each thread */
+		b->slots = b->threads > 1 ? 4 * b->threads : 1;
+		b->block_lines = b->slots * b->lines;
+	}
+	b->encode = mb_calloc((size_t)b->slots, sizeof *b->encode);
+	b->rc = mb_calloc((size_t)b->slots, sizeof *b->rc);
+	b->zbuf = mb_calloc((size_t)b->slots, sizeof *b->zbuf);
+	b->zcap = mb_calloc((size_t)b->slots, sizeof *b->zcap);
+	b->zbytes = mb_calloc((size_t)b->slots, sizeof *b->zbytes);
 	b->block = mb_mallocarray(
-		(size_t)b->lines * (size_t)width, (size_t)channels * sizeof(float));
+		(size_t)b->block_lines * (size_t)width, (size_t)channels * sizeof(float));
 	return b;
 }
 
-/* Encodes and writes one chunk whose pixels start at data, rows of the
- * block's full width. */
+/* Prepares pipeline k for one chunk whose pixels start at data, rows of
+ * the block's full width: packing and compression only, the writing left
+ * to write_chunk (so no ordering wait either). */
 static void
-encode_chunk(struct mb_image_backend *b, const exr_chunk_info_t *cinfo, const void *data)
+prepare_chunk(struct mb_image_backend *b, int k, const exr_chunk_info_t *cinfo, const void *data)
 {
-	exr_result_t rc;
-	rc = b->have_encode ? exr_encoding_update(b->ctx, 0, cinfo, &b->encode)
-			    : exr_encoding_initialize(b->ctx, 0, cinfo, &b->encode);
+	exr_encode_pipeline_t *e = &b->encode[k];
+	exr_result_t rc = b->have_encode > k ? exr_encoding_update(b->ctx, 0, cinfo, e)
+					     : exr_encoding_initialize(b->ctx, 0, cinfo, e);
 	if (rc != EXR_ERR_SUCCESS)
 		write_fail(b, rc, "cannot encode");
-	b->have_encode = 1;
+	if (b->have_encode <= k)
+		b->have_encode = k + 1;
 	size_t stride = (size_t)b->channels * 4;
-	for (int i = 0; i < b->encode.channel_count; i++) {
-		exr_coding_channel_info_t *ch = &b->encode.channels[i];
+	for (int i = 0; i < e->channel_count; i++) {
+		exr_coding_channel_info_t *ch = &e->channels[i];
 		ch->encode_from_ptr = (const uint8_t *)data + (size_t)b->column[i] * 4;
 		ch->user_pixel_stride = (int32_t)stride;
 		ch->user_line_stride = (int32_t)(stride * (size_t)b->width);
 		ch->user_data_type = b->uint_out ? EXR_PIXEL_UINT : EXR_PIXEL_FLOAT;
 		ch->user_bytes_per_element = 4;
 	}
-	rc = exr_encoding_choose_default_routines(b->ctx, 0, &b->encode);
+	rc = exr_encoding_choose_default_routines(b->ctx, 0, e);
 	if (rc != EXR_ERR_SUCCESS)
 		write_fail(b, rc, "cannot encode");
-	rc = exr_encoding_run(b->ctx, 0, &b->encode);
+	e->yield_until_ready_fn = NULL;
+	e->write_fn = NULL;
+	if (b->zip)
+		e->compress_fn = NULL; /* packed only: zip_chunk compresses */
+}
+
+/*
+ * EXR's ZIP compression of a packed chunk (OpenEXR's file layout: the
+ * bytes split into those at even and those at odd offsets, one half after
+ * the other, then each byte replaced by its difference from the one before
+ * plus 128, modulo 256, then one zlib stream), by libdeflate rather than
+ * the OpenEXR library's zlib: the same format, level 4 as before (callgrind
+ * on mb-hdr's 1600 x 1200 RGB float merge, the whole EXR writing: 0.90 G
+ * instructions instead of 1.65 G, the file 13% smaller).
+ * A chunk that does not shrink is stored as it is, as the format says.
+ */
+struct zip_scratch {
+	struct libdeflate_compressor *z;
+	unsigned char *tmp;
+	size_t cap;
+};
+
+static void *
+zip_scratch_new(void *ctx)
+{
+	(void)ctx;
+	struct zip_scratch *zs = mb_calloc(1, sizeof *zs);
+	zs->z = libdeflate_alloc_compressor(4);
+	if (!zs->z)
+		mb_die("cannot make a deflate compressor: out of memory");
+	return zs;
+}
+
+static void
+zip_scratch_free(void *p)
+{
+	struct zip_scratch *zs = p;
+	libdeflate_free_compressor(zs->z);
+	free(zs->tmp);
+	free(zs);
+}
+
+static void
+zip_chunk(struct mb_image_backend *b, int k, struct zip_scratch *zs)
+{
+	const exr_encode_pipeline_t *e = &b->encode[k];
+	const unsigned char *in = e->packed_buffer;
+	size_t n = (size_t)e->packed_bytes, half = (n + 1) / 2;
+	if (zs->cap < n) {
+		free(zs->tmp);
+		zs->tmp = mb_malloc(n);
+		zs->cap = n;
+	}
+	/* the halves and the differences in one pass, each byte from the
+	 * packed ones (no dependence from one byte to the next) */
+	unsigned char *t = zs->tmp;
+	if (n)
+		t[0] = in[0];
+	for (size_t i = 1; i < half; i++)
+		t[i] = (unsigned char)(in[2 * i] - in[2 * i - 2] + 128);
+	if (n > 1)
+		t[half] = (unsigned char)(in[1] - in[2 * half - 2] + 128);
+	for (size_t i = 1; i < n / 2; i++)
+		t[half + i] = (unsigned char)(in[2 * i + 1] - in[2 * i - 1] + 128);
+	size_t bound = libdeflate_zlib_compress_bound(zs->z, n);
+	if (b->zcap[k] < bound) {
+		free(b->zbuf[k]);
+		b->zbuf[k] = mb_malloc(bound);
+		b->zcap[k] = bound;
+	}
+	size_t got = libdeflate_zlib_compress(zs->z, t, n, b->zbuf[k], bound);
+	if (got == 0 || got >= n) {
+		memcpy(b->zbuf[k], in, n);
+		got = n;
+	}
+	b->zbytes[k] = got;
+}
+
+static void
+encode_block(void *ctx, int k, void *scratch)
+{
+	struct mb_image_backend *b = ctx;
+	b->rc[k] = exr_encoding_run(b->ctx, 0, &b->encode[k]);
+	if (b->zip && b->rc[k] == EXR_ERR_SUCCESS && b->encode[k].packed_bytes > 0)
+		zip_chunk(b, k, scratch);
+}
+
+/* The compressed chunk of pipeline k to the file, in the file's order. */
+static void
+write_chunk(struct mb_image_backend *b, int k)
+{
+	exr_encode_pipeline_t *e = &b->encode[k];
+	if (b->rc[k] != EXR_ERR_SUCCESS)
+		write_fail(b, b->rc[k], "cannot write pixels");
+	const void *data = b->zip ? b->zbuf[k] : e->compressed_buffer;
+	uint64_t bytes = b->zip ? b->zbytes[k] : e->compressed_bytes;
+	exr_result_t rc = b->tiled
+		? exr_write_tile_chunk(b->ctx, 0, e->chunk.start_x, e->chunk.start_y,
+			  e->chunk.level_x, e->chunk.level_y, data, bytes)
+		: exr_write_scanline_chunk(b->ctx, 0, e->chunk.start_y, data, bytes);
 	if (rc != EXR_ERR_SUCCESS)
 		write_fail(b, rc, "cannot write pixels");
 }
@@ -610,22 +737,34 @@ flush_block(struct mb_image_backend *b)
 	exr_chunk_info_t cinfo;
 	if (b->block_rows == 0)
 		return;
+	int n = 0;
 	if (!b->tiled) {
-		rc = exr_write_scanline_chunk_info(b->ctx, 0, b->y, &cinfo);
-		if (rc != EXR_ERR_SUCCESS)
-			write_fail(b, rc, "cannot write pixels");
-		encode_chunk(b, &cinfo, b->block);
+		for (int r = 0; r < b->block_rows; r += b->lines, n++) {
+			rc = exr_write_scanline_chunk_info(b->ctx, 0, b->y + r, &cinfo);
+			if (rc != EXR_ERR_SUCCESS)
+				write_fail(b, rc, "cannot write pixels");
+			prepare_chunk(b, n, &cinfo,
+				b->block + (size_t)r * (size_t)b->width * (size_t)b->channels);
+		}
 	} else {
 		int ty = b->y / b->tile;
-		for (int tx = 0; tx * b->tile < b->width; tx++) {
+		for (int tx = 0; tx * b->tile < b->width; tx++, n++) {
 			rc = exr_write_tile_chunk_info(b->ctx, 0, tx, ty, 0, 0, &cinfo);
 			if (rc != EXR_ERR_SUCCESS)
 				write_fail(b, rc, "cannot write tiles");
 			const float *origin = b->block +
 				(size_t)tx * (size_t)b->tile * (size_t)b->channels;
-			encode_chunk(b, &cinfo, origin);
+			prepare_chunk(b, n, &cinfo, origin);
 		}
 	}
+	mb_run_blocks(&(struct mb_blocks){ .nblocks = n,
+			      .run = encode_block,
+			      .scratch_new = b->zip ? zip_scratch_new : NULL,
+			      .scratch_free = b->zip ? zip_scratch_free : NULL,
+			      .ctx = b },
+		b->threads);
+	for (int k = 0; k < n; k++)
+		write_chunk(b, k);
 	b->y += b->block_rows;
 	b->block_rows = 0;
 }
@@ -650,7 +789,7 @@ mb_exr_rows(struct mb_image_backend *b, const float *rows, int nrows)
 			memcpy(dst, src, row_floats * sizeof *dst);
 		}
 		b->block_rows++;
-		if (b->block_rows == b->lines || b->y + b->block_rows == b->height)
+		if (b->block_rows == b->block_lines || b->y + b->block_rows == b->height)
 			flush_block(b);
 	}
 }
@@ -658,8 +797,8 @@ mb_exr_rows(struct mb_image_backend *b, const float *rows, int nrows)
 void
 mb_exr_close(struct mb_image_backend *b, int finish)
 {
-	if (b->have_encode)
-		exr_encoding_destroy(b->ctx, &b->encode);
+	for (int k = 0; k < b->have_encode; k++)
+		exr_encoding_destroy(b->ctx, &b->encode[k]);
 	b->have_encode = 0;
 	exr_result_t rc = EXR_ERR_SUCCESS;
 	if (b->ctx)
@@ -675,6 +814,13 @@ mb_exr_close(struct mb_image_backend *b, int finish)
 	}
 	free(b->column);
 	free(b->block);
+	free(b->encode);
+	free(b->rc);
+	for (int k = 0; b->zbuf && k < b->slots; k++)
+		free(b->zbuf[k]);
+	free(b->zbuf);
+	free(b->zcap);
+	free(b->zbytes);
 	free(b->tmp);
 	free(b->path);
 	free(b);

@@ -112,8 +112,10 @@ mb_image_bytes(const struct mb_image *img)
 	return (size_t)img->width * (size_t)img->height * (size_t)img->channels * sizeof(float);
 }
 
-void
-mb_image_hold_rows(struct mb_image *img, int *held, int rows)
+/* grows *p, rows of width x channels samples of size bytes, to at least
+ * rows rows of the height, zeroing the new ones */
+static void
+hold(void **p, size_t size, const struct mb_image *img, int *held, int rows)
 {
 	if (rows > img->height)
 		rows = img->height;
@@ -124,11 +126,26 @@ mb_image_hold_rows(struct mb_image *img, int *held, int rows)
 	int want = *held > img->height / 2 ? img->height : 2 * *held;
 	if (want < rows)
 		want = rows;
-	size_t row = (size_t)img->width * (size_t)img->channels;
-	img->pixels = mb_reallocarray(img->pixels, (size_t)want * row, sizeof *img->pixels);
-	memset(img->pixels + (size_t)*held * row, 0,
-		(size_t)(want - *held) * row * sizeof *img->pixels);
+	size_t row = (size_t)img->width * (size_t)img->channels * size;
+	*p = mb_reallocarray(*p, (size_t)want, row);
+	memset((unsigned char *)*p + (size_t)*held * row, 0, (size_t)(want - *held) * row);
 	*held = want;
+}
+
+void
+mb_image_hold_rows(struct mb_image *img, int *held, int rows)
+{
+	void *p = img->pixels;
+	hold(&p, sizeof *img->pixels, img, held, rows);
+	img->pixels = p;
+}
+
+void
+mb_image_hold_code_rows(struct mb_image *img, int *held, int rows)
+{
+	void *p = img->codes;
+	hold(&p, sizeof *img->codes, img, held, rows);
+	img->codes = p;
 }
 
 void
@@ -139,11 +156,12 @@ mb_image_free(struct mb_image *img)
 			free(img->names[i]);
 	free(img->names);
 	free(img->pixels);
+	free(img->codes);
 	memset(img, 0, sizeof *img);
 }
 
-void
-mb_image_load(const char *path, struct mb_image *img)
+static void
+load(const char *path, struct mb_image *img, int codes)
 {
 	memset(img, 0, sizeof *img);
 	FILE *f = fopen(path, "rb");
@@ -153,11 +171,23 @@ mb_image_load(const char *path, struct mb_image *img)
 	const char *outer = mb_mem_file(path);
 	switch (mb_image_format_of(path)) {
 	case MB_IMG_EXR: mb_exr_load(path, img); break;
-	case MB_IMG_TIFF: mb_tiff_load(path, img); break;
+	case MB_IMG_TIFF: (codes ? mb_tiff_load_codes : mb_tiff_load)(path, img); break;
 	case MB_IMG_RGBE: mb_rgbe_load(path, img); break;
 	default: mb_die("%s: not an OpenEXR, TIFF or Radiance RGBE image", path);
 	}
 	mb_mem_file(outer);
+}
+
+void
+mb_image_load(const char *path, struct mb_image *img)
+{
+	load(path, img, 0);
+}
+
+void
+mb_image_load_codes(const char *path, struct mb_image *img)
+{
+	load(path, img, 1);
 }
 
 struct mb_image_writer {

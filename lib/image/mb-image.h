@@ -34,6 +34,9 @@ struct mb_image {
 	/* TIFF only, when present in the file: EXIF ExposureTime in seconds, else 0 */
 	double exposure_time;
 	int bits; /* bits per sample in the file read (8, 16, 32; 16 for EXR half) */
+	/* mb_image_load_codes of an 8- or 16-bit integer TIFF: its samples as
+	 * they are in the file, interleaved (pixels is then NULL); else NULL */
+	uint16_t *codes;
 };
 
 #define MB_IMAGE_NO_COMPRESSION (-1)
@@ -52,6 +55,9 @@ struct mb_image_opts {
 	 * ImageDescription.  NULL: none.  At most MB_IMAGE_HISTORY_MAX bytes
 	 * (mb_image_history makes one from a stream header). */
 	const char *history;
+	/* EXR: chunks compressed on up to this many threads (0: one); the
+	 * file is the same for any count */
+	int threads;
 };
 #define MB_IMAGE_HISTORY_MAX 65000
 
@@ -69,6 +75,10 @@ enum mb_image_format mb_image_format_by_name(const char *path);
  * R G B A.  A file that claims more than its bytes can hold is refused before
  * its pixels are allocated, and so is an image over MB_MEM_LIMIT. */
 void mb_image_load(const char *path, struct mb_image *img);
+/* The same, except that an 8- or 16-bit unsigned integer TIFF keeps its
+ * samples as the integers they are, in img->codes, with no float copy (a
+ * camera's bracket: mb-hdr); other images load as floats into pixels. */
+void mb_image_load_codes(const char *path, struct mb_image *img);
 void mb_image_free(struct mb_image *img);
 /* Allocates pixels and names for a width x height x channels image.  Names
  * may be NULL (then Y / Y A / R G B / R G B A / c0 c1 ... by count). */
@@ -81,6 +91,8 @@ mb_image_alloc(struct mb_image *img, int width, int height, int channels, const 
 void mb_image_alloc_names(
 	struct mb_image *img, int width, int height, int channels, const char *const *names);
 void mb_image_hold_rows(struct mb_image *img, int *held, int rows);
+/* The same for codes (mb_image_load_codes). */
+void mb_image_hold_code_rows(struct mb_image *img, int *held, int rows);
 /* The bytes of the image's pixels, for mb_mem_admit. */
 size_t mb_image_bytes(const struct mb_image *img);
 
@@ -116,6 +128,7 @@ void mb_image_save(const char *path, const struct mb_image *img, const struct mb
 struct mb_image_backend;
 void mb_exr_load(const char *path, struct mb_image *img);
 void mb_tiff_load(const char *path, struct mb_image *img);
+void mb_tiff_load_codes(const char *path, struct mb_image *img);
 void mb_rgbe_load(const char *path, struct mb_image *img);
 struct mb_image_backend *mb_exr_open(const char *tmp, const char *path, int width, int height,
 	int channels, const char *const *names, const struct mb_image_opts *opts);

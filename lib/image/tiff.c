@@ -184,6 +184,32 @@ sample_value(const unsigned char *buf, size_t i, int bits)
 	}
 }
 
+/* n samples from sample src of a decoded row, tile row or plane to the
+ * image's sample at, then every step-th: as they are (codes) or as floats
+ * scaled to [0, 1] */
+static void
+put_samples(struct mb_image *img, int codes, size_t at, size_t step, const unsigned char *buf,
+	size_t src, size_t n, int bits)
+{
+	if (codes && bits == 8 && step == 1) {
+		uint16_t *d = img->codes + at;
+		for (size_t i = 0; i < n; i++)
+			d[i] = buf[src + i];
+	} else if (codes && bits == 8) {
+		uint16_t *d = img->codes + at;
+		for (size_t i = 0; i < n; i++)
+			d[i * step] = buf[src + i];
+	} else if (codes) {
+		uint16_t *d = img->codes + at;
+		for (size_t i = 0; i < n; i++)
+			memcpy(&d[i * step], buf + 2 * (src + i), 2);
+	} else {
+		float *d = img->pixels + at;
+		for (size_t i = 0; i < n; i++)
+			d[i * step] = sample_value(buf, src + i, bits);
+	}
+}
+
 /* The most decoding can make of a byte, by compression: none copies it;
  * PackBits repeats one byte 128 times from 2; an LZW code of 9 to 12 bits
  * stands for at most 4096 bytes; deflate's longest match, 258 bytes, costs 2
@@ -273,8 +299,18 @@ check_claims(TIFF *tif, const char *path, uint32_t width, uint32_t height)
 			path, total, (unsigned long long)file, compression, ratio);
 }
 
-void
-mb_tiff_load(const char *path, struct mb_image *img)
+static void
+hold_rows(struct mb_image *img, int codes, int *held, int rows)
+{
+	if (codes)
+		mb_image_hold_code_rows(img, held, rows);
+	else
+		mb_image_hold_rows(img, held, rows);
+}
+
+/* codes: 8- and 16-bit unsigned samples into img->codes, as they are */
+static void
+load(const char *path, struct mb_image *img, int codes)
 {
 	struct handler_data h = { path, NULL, -1, 0 };
 	TIFF *tif = open_tiff(path, "r", &h);
@@ -308,7 +344,9 @@ mb_tiff_load(const char *path, struct mb_image *img)
 
 	check_claims(tif, path, width, height);
 	mb_image_alloc_names(img, (int)width, (int)height, spp, NULL);
-	mb_mem_admit(mb_image_bytes(img));
+	codes = codes && format == SAMPLEFORMAT_UINT;
+	mb_mem_admit(codes ? mb_image_bytes(img) / sizeof(float) * sizeof(uint16_t)
+			   : mb_image_bytes(img));
 	int held = 0; /* rows of pixels allocated: they grow as the data comes */
 	img->bits = bits;
 	size_t nch = spp, bps = bits / 8;
@@ -327,29 +365,23 @@ mb_tiff_load(const char *path, struct mb_image *img)
 		for (int plane = 0; plane < planes; plane++)
 			for (uint32_t ty = 0; ty < height; ty += th)
 				for (uint32_t tx = 0; tx < width; tx += tw) {
-					mb_image_hold_rows(img, &held,
+					hold_rows(img, codes, &held,
 						(int)(height - ty < th ? height : ty + th));
 					if (TIFFReadTile(tif, buf, tx, ty, 0, (uint16_t)plane) < 0)
 						mb_die("%s: cannot read the tile at %u, %u", path,
 							tx, ty);
 					uint32_t w = width - tx < tw ? width - tx : tw;
 					uint32_t hgt = height - ty < th ? height - ty : th;
-					for (uint32_t y = 0; y < hgt; y++)
-						for (uint32_t x = 0; x < w; x++) {
-							float *px = img->pixels +
-								((size_t)(ty + y) * width + tx +
-									x) *
-									nch;
-							size_t src = ((size_t)y * tw + x) *
-								per_pixel;
-							if (planes > 1)
-								px[plane] = sample_value(
-									buf, src, bits);
-							else
-								for (size_t c = 0; c < nch; c++)
-									px[c] = sample_value(
-										buf, src + c, bits);
-						}
+					for (uint32_t y = 0; y < hgt; y++) {
+						size_t at = ((size_t)(ty + y) * width + tx) * nch;
+						size_t src = (size_t)y * tw * per_pixel;
+						if (planes > 1)
+							put_samples(img, codes, at + (size_t)plane,
+								nch, buf, src, w, bits);
+						else
+							put_samples(img, codes, at, 1, buf, src,
+								(size_t)w * nch, bits);
+					}
 				}
 		free(buf);
 	} else {
@@ -362,16 +394,14 @@ mb_tiff_load(const char *path, struct mb_image *img)
 			for (uint32_t y = 0; y < height; y++) {
 				if (TIFFReadScanline(tif, buf, y, (uint16_t)plane) < 0)
 					mb_die("%s: cannot read row %u", path, y);
-				mb_image_hold_rows(img, &held, (int)y + 1);
-				float *row = img->pixels + (size_t)y * width * nch;
-				for (uint32_t x = 0; x < width; x++)
-					if (planes > 1)
-						row[x * nch + (size_t)plane] = sample_value(
-							buf, x, bits);
-					else
-						for (size_t c = 0; c < nch; c++)
-							row[x * nch + c] = sample_value(
-								buf, x * nch + c, bits);
+				hold_rows(img, codes, &held, (int)y + 1);
+				size_t at = (size_t)y * width * nch;
+				if (planes > 1)
+					put_samples(img, codes, at + (size_t)plane, nch, buf, 0,
+						width, bits);
+				else
+					put_samples(img, codes, at, 1, buf, 0, (size_t)width * nch,
+						bits);
 			}
 		free(buf);
 	}
@@ -395,6 +425,18 @@ mb_tiff_load(const char *path, struct mb_image *img)
 			img->exposure_time = t;
 	}
 	TIFFClose(tif);
+}
+
+void
+mb_tiff_load(const char *path, struct mb_image *img)
+{
+	load(path, img, 0);
+}
+
+void
+mb_tiff_load_codes(const char *path, struct mb_image *img)
+{
+	load(path, img, 1);
 }
 
 /* ---- writing ---- */

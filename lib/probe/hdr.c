@@ -2,6 +2,7 @@
  * hdr.c - frame streams and the weighted merge of exposure brackets
  * (Debevec & Malik 1997; mb-hdr.h).  Response curves are in response.c.
  */
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -98,9 +99,95 @@ mb_merger_free(struct mb_merger *m)
 	m->x = m->w = NULL;
 }
 
+/* The merge in blocks of pixels (all their channels), each block on one
+ * thread, through tables of w(z) x(z) per channel and w(z). */
+#define MERGE_BLOCK_PIXELS 2048
+#define MAX_MERGE_EXPOSURES 64 /* of the pairs' tables; more merge without */
+
+struct merge_job {
+	const struct mb_merger *m;
+	int nexp, jshort, jlong;
+	const uint16_t *const *frames;
+	const double *t;
+	size_t npix;
+	float *radiance;
+	uint8_t *flags;
+	const double *wx; /* channels x 2^bits: w(z) x(z), exact in double */
+	const double *w;  /* 2^bits: w(z) */
+	/* small depths: per exposure j and channel c, the pairs w(z) x(z),
+	 * w(z) t_j at [((j * channels + c) << bits | z) * 2]; else NULL */
+	const double *pairs;
+};
+
+/* No exposure has weight: the shortest exposure's estimate if saturated,
+ * else the longest's. */
+static double
+unweighted(const struct merge_job *jb, const float *x, size_t p, uint8_t *flag)
+{
+	uint16_t zmax = (uint16_t)((1u << jb->m->bits) - 1);
+	uint16_t zs = jb->frames[jb->jshort][p];
+	if (zs > zmax)
+		zs = zmax;
+	if (zs >= jb->m->hi) {
+		*flag = MB_HDR_SATURATED;
+		return x[zs] / jb->t[jb->jshort];
+	}
+	uint16_t zl = jb->frames[jb->jlong][p];
+	if (zl > zmax)
+		zl = zmax;
+	*flag = MB_HDR_DARK;
+	return x[zl] / jb->t[jb->jlong];
+}
+
+static void
+merge_block(void *ctx, int block, void *scratch)
+{
+	const struct merge_job *jb = ctx;
+	const struct mb_merger *m = jb->m;
+	(void)scratch;
+	size_t nch = (size_t)m->channels, p0 = (size_t)block * MERGE_BLOCK_PIXELS * nch;
+	size_t p1 = p0 + MERGE_BLOCK_PIXELS * nch < jb->npix ? p0 + MERGE_BLOCK_PIXELS * nch
+							     : jb->npix;
+	uint16_t zmax = (uint16_t)((1u << m->bits) - 1);
+	size_t nz = (size_t)zmax + 1;
+	int nexp = jb->nexp;
+	const uint16_t *const *fr = jb->frames;
+	const double *t = jb->t, *w = jb->w;
+	/* channel by channel, the sums in the order of j: sum_j w(z_j) x(z_j)
+	 * over sum_j w(z_j) t_j */
+	for (size_t c = 0; c < nch && p0 + c < p1; c++) {
+		const double *wx = jb->wx + c * nz, *x2[MAX_MERGE_EXPOSURES];
+		for (int j = 0; jb->pairs && j < nexp; j++)
+			x2[j] = jb->pairs + ((size_t)j * nch + c) * nz * 2;
+		for (size_t p = p0 + c; p < p1; p += nch) {
+			double num = 0, den = 0;
+			if (jb->pairs) {
+				for (int j = 0; j < nexp; j++) {
+					uint16_t z = fr[j][p];
+					z = z < zmax ? z : zmax;
+					num += x2[j][2 * z];
+					den += x2[j][2 * z + 1];
+				}
+			} else {
+				for (int j = 0; j < nexp; j++) {
+					uint16_t z = fr[j][p];
+					z = z < zmax ? z : zmax;
+					num += wx[z];
+					den += w[z] * t[j];
+				}
+			}
+			uint8_t flag = MB_HDR_OK;
+			double e = den > 0 ? num / den : unweighted(jb, m->x + c * nz, p, &flag);
+			jb->radiance[p] = (float)e;
+			if (jb->flags)
+				jb->flags[p] = flag;
+		}
+	}
+}
+
 void
 mb_merge(const struct mb_merger *m, int nexp, const uint16_t *const *frames, const double *t,
-	size_t npix, float *radiance, uint8_t *flags)
+	size_t npix, float *radiance, uint8_t *flags, int threads)
 {
 	int jshort = 0, jlong = 0;
 	for (int j = 1; j < nexp; j++) {
@@ -109,40 +196,39 @@ mb_merge(const struct mb_merger *m, int nexp, const uint16_t *const *frames, con
 		if (t[j] > t[jlong])
 			jlong = j;
 	}
-	uint16_t zmax = (uint16_t)((1u << m->bits) - 1);
-	size_t nz = (size_t)zmax + 1;
-	for (size_t p = 0; p < npix; p++) {
-		const float *x = m->x + (m->channels > 1 ? p % m->channels : 0) * nz;
-		double num = 0, den = 0;
-		for (int j = 0; j < nexp; j++) {
-			uint16_t z = frames[j][p];
-			if (z > zmax)
-				z = zmax;
-			double w = m->w[z];
-			num += w * x[z];
-			den += w * t[j];
-		}
-		uint8_t flag = MB_HDR_OK;
-		double e;
-		if (den > 0) {
-			e = num / den;
-		} else {
-			uint16_t zs = frames[jshort][p];
-			if (zs > zmax)
-				zs = zmax;
-			if (zs >= m->hi) {
-				flag = MB_HDR_SATURATED;
-				e = x[zs] / t[jshort];
-			} else {
-				uint16_t zl = frames[jlong][p];
-				if (zl > zmax)
-					zl = zmax;
-				flag = MB_HDR_DARK;
-				e = x[zl] / t[jlong];
-			}
-		}
-		radiance[p] = (float)e;
-		if (flags)
-			flags[p] = flag;
+	size_t nz = (size_t)1 << m->bits;
+	double *wx = mb_mallocarray(nz * (size_t)m->channels, sizeof *wx);
+	double *w = mb_mallocarray(nz, sizeof *w);
+	for (size_t z = 0; z < nz; z++)
+		w[z] = m->w[z];
+	for (size_t k = 0; k < nz * (size_t)m->channels; k++)
+		wx[k] = (double)m->w[k % nz] * m->x[k];
+	/* the pairs while they fit in a processor's cache (8-bit codes: 256 x
+	 * 16 bytes an exposure and channel): the same products, fetched
+	 * together */
+	double *pairs = NULL;
+	size_t npairs = (size_t)nexp * (size_t)m->channels * nz;
+	if (npairs <= ((size_t)1 << 14) && nexp <= MAX_MERGE_EXPOSURES) {
+		pairs = mb_mallocarray(2 * npairs, sizeof *pairs);
+		for (int j = 0; j < nexp; j++)
+			for (size_t c = 0; c < (size_t)m->channels; c++)
+				for (size_t z = 0; z < nz; z++) {
+					double *q = pairs +
+						(((size_t)j * m->channels + c) * nz + z) * 2;
+					q[0] = wx[c * nz + z];
+					q[1] = w[z] * t[j];
+				}
 	}
+	struct merge_job jb = { m, nexp, jshort, jlong, frames, t, npix, radiance, flags, wx, w,
+		pairs };
+	size_t per_block = MERGE_BLOCK_PIXELS * (size_t)m->channels;
+	size_t nblocks = (npix + per_block - 1) / per_block;
+	if (nblocks > INT_MAX)
+		mb_die("mb_merge: %zu samples", npix);
+	mb_run_blocks(
+		&(struct mb_blocks){ .nblocks = (int)nblocks, .run = merge_block, .ctx = &jb },
+		threads);
+	free(wx);
+	free(w);
+	free(pairs);
 }

@@ -61,12 +61,14 @@ void mb_response_save(const char *path, const struct mb_response *r);
  * one another at the middle level (the same g there: the same irradiance
  * gives the same value in every channel at mid-grey), and together so that
  * the largest g of the top level is 0 (full scale is relative exposure 1).
- * names: channels names (NULL for one curve).  Returns 0 or -1 (too few
+ * names: channels names (NULL for one curve).  The channels are solved on
+ * up to threads threads, one each (call mb_blas_threads(1) first: the
+ * result is then the same for any count).  Returns 0 or -1 (too few
  * samples, one exposure only, or the solver failed).
  */
 int mb_response_recover_channels(struct mb_response *r, int bits, int channels,
 	const char *const *names, const size_t *nsamp, int nexp, const uint16_t *const *z,
-	const double *const *t, double lambda);
+	const double *const *t, double lambda, int threads);
 /* The same for one curve. */
 int mb_response_recover(struct mb_response *r, int bits, size_t nsamp, int nexp, const uint16_t *z,
 	const double *t, double lambda);
@@ -90,9 +92,10 @@ void mb_merger_free(struct mb_merger *m);
  * less noisy exposures).  Where no exposure has weight: the shortest
  * exposure's estimate, flagged MB_HDR_SATURATED if it is saturated, else the
  * longest's, flagged MB_HDR_DARK.  flags may be NULL.  npix counts samples:
- * sample p is of channel p % channels.
+ * sample p is of channel p % channels.  On up to threads threads, blocks of
+ * samples each; the result is the same for any count.
  */
 void mb_merge(const struct mb_merger *m, int nexp, const uint16_t *const *frames, const double *t,
-	size_t npix, float *radiance, uint8_t *flags);
+	size_t npix, float *radiance, uint8_t *flags, int threads);
 
 #endif

@@ -270,10 +270,29 @@ out:
 	return rc;
 }
 
+struct recover_job {
+	struct mb_response *r;
+	int bits, nexp;
+	const size_t *nsamp;
+	const uint16_t *const *z;
+	const double *const *t;
+	double lambda;
+	int rc[MB_RESPONSE_MAX_CHANNELS];
+};
+
+static void
+recover_block(void *ctx, int c, void *scratch)
+{
+	struct recover_job *jb = ctx;
+	(void)scratch;
+	jb->rc[c] = recover_one(
+		jb->r->g[c], jb->bits, jb->nsamp[c], jb->nexp, jb->z[c], jb->t[c], jb->lambda);
+}
+
 int
 mb_response_recover_channels(struct mb_response *r, int bits, int channels,
 	const char *const *names, const size_t *nsamp, int nexp, const uint16_t *const *z,
-	const double *const *t, double lambda)
+	const double *const *t, double lambda, int threads)
 {
 	if (channels < 1 || channels > MB_RESPONSE_MAX_CHANNELS)
 		return -1;
@@ -282,12 +301,16 @@ mb_response_recover_channels(struct mb_response *r, int bits, int channels,
 	r->levels = levels_of(bits);
 	r->channels = channels;
 	int L = r->levels;
-	for (int c = 0; c < channels; c++) {
+	for (int c = 0; c < channels; c++)
 		if (channels > 1)
 			snprintf(r->names[c], MB_RESPONSE_NAME_MAX, "%s", names[c]);
-		if (recover_one(r->g[c], bits, nsamp[c], nexp, z[c], t[c], lambda))
+	/* the channels' curves are independent: one thread each */
+	struct recover_job jb = { r, bits, nexp, nsamp, z, t, lambda, { 0 } };
+	mb_run_blocks(&(struct mb_blocks){ .nblocks = channels, .run = recover_block, .ctx = &jb },
+		threads);
+	for (int c = 0; c < channels; c++)
+		if (jb.rc[c])
 			return -1;
-	}
 	/* brackets fix each curve only up to a constant (the unit of E in that
 	 * channel): the same g at the middle level in every channel (mid-grey
 	 * stays grey: the camera's own white balance is kept), then one offset
@@ -310,5 +333,5 @@ int
 mb_response_recover(struct mb_response *r, int bits, size_t nsamp, int nexp, const uint16_t *z,
 	const double *t, double lambda)
 {
-	return mb_response_recover_channels(r, bits, 1, NULL, &nsamp, nexp, &z, &t, lambda);
+	return mb_response_recover_channels(r, bits, 1, NULL, &nsamp, nexp, &z, &t, lambda, 1);
 }
