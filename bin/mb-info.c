@@ -1,4 +1,4 @@
-/* mb-info - show what an mb stream is and how it was made. */
+/* mb-info - show what an mb stream or image is and how it was made. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -81,9 +81,88 @@ scan_records(struct mbs_reader *r)
 	free(st);
 }
 
+/* An image (EXR, TIFF, RGBE): its size, what it says made it, and (not
+ * with -H) each channel's figures as for a stream's fields. */
+static void
+info_image(const char *path, enum mb_image_format fmt, const struct options *o)
+{
+	static const char *const fmt_name[] = { "unknown", "exr", "tiff", "rgbe" };
+	struct mb_image img;
+	mb_image_load(path, &img);
+	if (o->key) {
+		char buf[32] = "";
+		const char *v = NULL;
+		if (!strcmp(o->key, "WIDTH") || !strcmp(o->key, "HEIGHT") ||
+			!strcmp(o->key, "CHANNELS")) {
+			snprintf(buf, sizeof buf, "%d",
+				o->key[0] == 'W'           ? img.width
+					: o->key[0] == 'H' ? img.height
+							   : img.channels);
+			v = buf;
+		} else if (!strcmp(o->key, "SOFTWARE")) {
+			v = img.software;
+		} else if (!strcmp(o->key, "HISTORY")) {
+			v = img.history;
+		}
+		if (!v)
+			mb_die("%s: image has no %s", path, o->key);
+		printf("%s\n", v);
+		mb_image_free(&img);
+		return;
+	}
+	printf("file %s image %s\nwidth %d\nheight %d\nchannels %d", path, fmt_name[fmt], img.width,
+		img.height, img.channels);
+	for (int c = 0; c < img.channels; c++)
+		printf(" %s", img.names[c]);
+	printf("\nbits %d\n", img.bits);
+	if (img.software)
+		printf("software %s\n", img.software);
+	for (const char *p = img.history; p && *p;) {
+		size_t n = strcspn(p, "\n");
+		printf("history %.*s\n", (int)n, p);
+		p += n + (p[n] == '\n');
+	}
+	for (int c = 0; !o->header_only && c < img.channels; c++) {
+		struct field_stats st = { HUGE_VAL, -HUGE_VAL, 0, 0, 0, 0 };
+		size_t n = (size_t)img.width * img.height;
+		for (size_t i = 0; i < n; i++) {
+			double v = img.pixels[i * img.channels + c];
+			if (isnan(v)) {
+				st.nan++;
+			} else if (isinf(v)) {
+				st.inf++;
+			} else {
+				st.min = v < st.min ? v : st.min;
+				st.max = v > st.max ? v : st.max;
+				st.sum += v;
+				st.n++;
+			}
+		}
+		printf("channel %s", img.names[c]);
+		if (st.n)
+			printf(" min %.9g max %.9g mean %.9g", st.min, st.max,
+				st.sum / (double)st.n);
+		else
+			printf(" min - max - mean -");
+		printf(" nan %zu inf %zu\n", st.nan, st.inf);
+	}
+	mb_image_free(&img);
+}
+
 static int
 info_file(const char *path, const struct options *o)
 {
+	/* an image by its first bytes, unless named as a stream: a file
+	 * called .mbs that is not one is a bad stream, whatever it holds */
+	size_t n = strlen(path);
+	int named_stream = n >= 4 && !strcmp(path + n - 4, ".mbs");
+	enum mb_image_format fmt = strcmp(path, "-") && !named_stream
+		? mb_image_format_by_magic(path)
+		: MB_IMG_UNKNOWN;
+	if (fmt != MB_IMG_UNKNOWN) {
+		info_image(path, fmt, o);
+		return 0;
+	}
 	struct mbs_reader *r = o->header_only || o->key ? mbs_open_header(path) : mbs_open(path);
 	int status = 0;
 	do {

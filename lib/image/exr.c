@@ -305,6 +305,29 @@ read_chunks(struct reader *r, exr_storage_t storage, const exr_attr_box2i_t *dw,
 	}
 }
 
+/* a string attribute of the first part, copied; NULL when absent (looked
+ * up by index: a lookup by a name not there would report an error) */
+static char *
+string_attr(exr_const_context_t ctx, const char *name)
+{
+	int32_t n = 0;
+	if (exr_get_attribute_count(ctx, 0, &n) != EXR_ERR_SUCCESS)
+		return NULL;
+	for (int32_t i = 0; i < n; i++) {
+		const exr_attribute_t *a;
+		if (exr_get_attribute_by_index(ctx, 0, EXR_ATTR_LIST_FILE_ORDER, i, &a) !=
+				EXR_ERR_SUCCESS ||
+			strcmp(a->name, name) || a->type != EXR_ATTR_STRING || !a->string ||
+			a->string->length < 0)
+			continue;
+		char *s = mb_malloc((size_t)a->string->length + 1);
+		memcpy(s, a->string->str, (size_t)a->string->length);
+		s[a->string->length] = 0;
+		return s;
+	}
+	return NULL;
+}
+
 void
 mb_exr_load(const char *path, struct mb_image *img)
 {
@@ -377,6 +400,8 @@ mb_exr_load(const char *path, struct mb_image *img)
 	free(names);
 	r.img = img;
 	img->bits = all_half ? 16 : 32;
+	img->history = string_attr(r.ctx, "mbHistory");
+	img->software = string_attr(r.ctx, "software");
 	struct stat st;
 	if (fstat(r.s.fd, &st) != 0)
 		read_fail(&r, EXR_ERR_SUCCESS, strerror(errno));

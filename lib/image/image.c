@@ -28,7 +28,7 @@ mb_image_format_by_name(const char *path)
 }
 
 enum mb_image_format
-mb_image_format_of(const char *path)
+mb_image_format_by_magic(const char *path)
 {
 	unsigned char magic[10];
 	size_t n = 0;
@@ -44,7 +44,14 @@ mb_image_format_of(const char *path)
 	if ((n >= 10 && memcmp(magic, "#?RADIANCE", 10) == 0) ||
 		(n >= 6 && memcmp(magic, "#?RGBE", 6) == 0))
 		return MB_IMG_RGBE;
-	return mb_image_format_by_name(path);
+	return MB_IMG_UNKNOWN;
+}
+
+enum mb_image_format
+mb_image_format_of(const char *path)
+{
+	enum mb_image_format f = mb_image_format_by_magic(path);
+	return f != MB_IMG_UNKNOWN ? f : mb_image_format_by_name(path);
 }
 
 void
@@ -157,6 +164,8 @@ mb_image_free(struct mb_image *img)
 	free(img->names);
 	free(img->pixels);
 	free(img->codes);
+	free(img->history);
+	free(img->software);
 	memset(img, 0, sizeof *img);
 }
 

@@ -7,7 +7,8 @@
  * allocating; exr.c, tiff.c and rgbe.c are the back ends.  It knows nothing
  * of streams (mb-cat converts between the two).
  *
- * In memory an image is float32, channels interleaved, rows top to bottom.
+ * In memory an image is float32 (or, through mb_image_load_codes, a camera's
+ * integer samples), channels interleaved, rows top to bottom.
  * Readers load the whole image (photos and maps are inputs, not streams),
  * but only what the file can hold: each checks the claims of its header,
  * strips, tiles or chunks against the bytes present before it allocates,
@@ -37,6 +38,13 @@ struct mb_image {
 	/* mb_image_load_codes of an 8- or 16-bit integer TIFF: its samples as
 	 * they are in the file, interleaved (pixels is then NULL); else NULL */
 	uint16_t *codes;
+	/* what the file says made it, NUL-terminated, NULL when it says
+	 * nothing: history is EXR's mbHistory attribute, TIFF's
+	 * ImageDescription, or an RGBE header's other lines (its history and
+	 * variables but FORMAT, EXPOSURE and SOFTWARE, one a line, as they
+	 * stand);
+	 * software EXR's software, TIFF's Software, RGBE's SOFTWARE= */
+	char *history, *software;
 };
 
 #define MB_IMAGE_NO_COMPRESSION (-1)
@@ -52,8 +60,11 @@ struct mb_image_opts {
 	double exposure_time; /* TIFF only: EXIF ExposureTime in seconds; 0 = none */
 	/* EXR: the string attribute mbHistory (every file also gets
 	 * chromaticities, Rec. 709 / D65, and software "mb VERSION"); TIFF:
-	 * ImageDescription.  NULL: none.  At most MB_IMAGE_HISTORY_MAX bytes
-	 * (mb_image_history makes one from a stream header). */
+	 * ImageDescription; RGBE: header lines after SOFTWARE=mb VERSION, one
+	 * a line of the history, a line that looks like a variable (KEY=...)
+	 * indented by a tab so that no reader takes it for the picture's own
+	 * EXPOSURE= or FORMAT=.  NULL: none.  At most MB_IMAGE_HISTORY_MAX
+	 * bytes (mbs_history_text makes one from a stream header). */
 	const char *history;
 	/* EXR: chunks compressed on up to this many threads (0: one); the
 	 * file is the same for any count */
@@ -62,8 +73,10 @@ struct mb_image_opts {
 #define MB_IMAGE_HISTORY_MAX 65000
 
 /* The format of a path: by its first bytes when it exists, else by extension
- * (.exr, .tif/.tiff, .hdr/.pic/.rgbe). */
+ * (.exr, .tif/.tiff, .hdr/.pic/.rgbe); by_magic: by the first bytes only
+ * (MB_IMG_UNKNOWN for a file that is no image, or none). */
 enum mb_image_format mb_image_format_of(const char *path);
+enum mb_image_format mb_image_format_by_magic(const char *path);
 enum mb_image_format mb_image_format_by_name(const char *path);
 
 /* Loads an image, dying with "prog: path: reason" on any problem.  EXR: float,
@@ -71,7 +84,9 @@ enum mb_image_format mb_image_format_by_name(const char *path);
  * bit unsigned integer and 32-bit float, strips and tiles, 1-4 channels,
  * contiguous or separate planes; integer samples scale to [0, 1].  RGBE: flat
  * and run-length encoded scanlines, -Y +X orientation; the EXPOSURE key is
- * divided out.  Channel names: EXR's own; TIFF and RGBE get Y, YA, R G B,
+ * divided out; a mantissa m of exponent e reads as (m + 1/2) 2^(e - 136),
+ * Radiance's convention, or m 2^(e - 136) when MB_RGBE_MANTISSA=floor (see
+ * lib/image/rgbe.c, mb(7)).  Channel names: EXR's own; TIFF and RGBE get Y, YA, R G B,
  * R G B A.  A file that claims more than its bytes can hold is refused before
  * its pixels are allocated, and so is an image over MB_MEM_LIMIT. */
 void mb_image_load(const char *path, struct mb_image *img);

@@ -4,11 +4,17 @@
  * A pixel is three 8-bit mantissas sharing an exponent byte e; the value of a
  * mantissa m is (m + 0.5) * 2^(e - 136) when e > 0 and 0 when e = 0.  The
  * half is Radiance's choice (colr_color): it decodes a mantissa to the centre
- * of the interval that the truncating encoder maps to it, so encoding and
- * decoding are unbiased.  (OpenImageIO decodes m * 2^(e - 136), half a step
- * lower; tests/image.test measures exactly that difference.)
+ * of the interval that the truncating encoder (Radiance's, OpenImageIO's,
+ * pfstools', ours) maps to it, so encoding and decoding are unbiased.
+ * OpenImageIO and pfstools decode m * 2^(e - 136), half a step lower: 0.26%
+ * darker on average over mantissas 128..255 (tests/image.test measures that
+ * difference exactly).  MB_RGBE_MANTISSA=floor makes mb read as they do, and
+ * write rounded mantissas, so that what they read of mb's pictures is
+ * unbiased too; centre (the default) is Radiance's pair, truncate and
+ * decode to the centre.
  */
 #include <errno.h>
+#include <pthread.h>
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
@@ -29,8 +35,34 @@
 #define SCALE_MIN 0x1p-40
 #define SCALE_MAX 0x1p40
 
+/* MB_RGBE_MANTISSA, read once: 0 centre (unset or empty), 1 floor */
+static int mantissa_floor = -1;
+static const char *mantissa_error;
+static pthread_once_t mantissa_once = PTHREAD_ONCE_INIT;
+
 static void
-rgbe_to_float(const unsigned char *p, float *out)
+read_mantissa(void)
+{
+	const char *s = getenv("MB_RGBE_MANTISSA");
+	if (!s || !*s || !strcmp(s, "centre"))
+		mantissa_floor = 0;
+	else if (!strcmp(s, "floor"))
+		mantissa_floor = 1;
+	else
+		mantissa_error = s;
+}
+
+static int
+floor_mantissas(void)
+{
+	pthread_once(&mantissa_once, read_mantissa);
+	if (mantissa_error)
+		mb_die("MB_RGBE_MANTISSA: '%s' is not centre or floor", mantissa_error);
+	return mantissa_floor;
+}
+
+static void
+rgbe_to_float(const unsigned char *p, float *out, double half)
 {
 	if (p[3] == 0) {
 		out[0] = out[1] = out[2] = 0.0f;
@@ -38,11 +70,12 @@ rgbe_to_float(const unsigned char *p, float *out)
 	}
 	double scale = ldexp(1.0, (int)p[3] - (128 + 8));
 	for (int i = 0; i < 3; i++)
-		out[i] = (float)((p[i] + 0.5) * scale);
+		out[i] = (float)((p[i] + half) * scale);
 }
 
+/* round: mantissas to the nearest (floor readers) rather than truncated */
 static void
-float_to_rgbe(const float *in, unsigned char *p)
+float_to_rgbe(const float *in, unsigned char *p, int round)
 {
 	double v[3];
 	for (int i = 0; i < 3; i++)
@@ -62,8 +95,17 @@ float_to_rgbe(const float *in, unsigned char *p)
 		return;
 	}
 	double d = frac * 256.0 / max;
+	if (round && frac * 256.0 + 0.5 >= 256.0) {
+		/* the largest would round to 256: one exponent up, 128 */
+		if (++e > 127) {
+			p[0] = p[1] = p[2] = 255;
+			p[3] = 255;
+			return;
+		}
+		d *= 0.5;
+	}
 	for (int i = 0; i < 3; i++) {
-		double m = v[i] * d;
+		double m = v[i] * d + (round ? 0.5 : 0);
 		p[i] = (unsigned char)(m >= 255.0 ? 255 : m);
 	}
 	p[3] = (unsigned char)(e + 128);
@@ -194,8 +236,13 @@ mb_rgbe_load(const char *path, struct mb_image *img)
 	FILE *f = fopen(path, "rb");
 	if (!f)
 		mb_die("%s:", path);
-	char line[512];
+	char line[4096];
 	size_t total = 0;
+	double half = floor_mantissas() ? 0 : 0.5;
+	/* the other lines, as they stand, for img->history (within the
+	 * header's HEADER_MAX bytes) */
+	char *hist = NULL, *software = NULL;
+	size_t hlen = 0;
 	if (read_line(f, line, sizeof line, &total, path) < 0 ||
 		(strcmp(line, "#?RADIANCE") != 0 && strcmp(line, "#?RGBE") != 0)) {
 		fclose(f);
@@ -233,6 +280,16 @@ mb_rgbe_load(const char *path, struct mb_image *img)
 				mb_die("%s: bad EXPOSURE '%s'", path, line + 9);
 			}
 			exposure *= e; /* successive EXPOSURE keys multiply */
+		} else if (strncmp(line, "SOFTWARE=", 9) == 0) {
+			free(software);
+			software = mb_strdup(line + 9 + strspn(line + 9, " \t"));
+		} else {
+			size_t n = strlen(line);
+			hist = mb_realloc(hist, hlen + n + 2);
+			if (hlen)
+				hist[hlen++] = '\n';
+			memcpy(hist + hlen, line, n + 1);
+			hlen += n;
 		}
 	}
 	if (read_line(f, line, sizeof line, &total, path) < 0) {
@@ -273,6 +330,8 @@ mb_rgbe_load(const char *path, struct mb_image *img)
 		mb_die("%s: cannot seek in the picture:", path);
 	}
 	mb_image_alloc_names(img, (int)width, (int)height, 3, NULL);
+	img->history = hist;
+	img->software = software;
 	mb_mem_admit(mb_image_bytes(img));
 	img->pixels = mb_mallocarray((size_t)width * (size_t)height, 3 * sizeof *img->pixels);
 	img->bits = 8;
@@ -280,7 +339,7 @@ mb_rgbe_load(const char *path, struct mb_image *img)
 		read_row(f, scan, (int)width, path, y, (int)height);
 		float *out = img->pixels + (size_t)y * (size_t)width * 3;
 		for (int x = 0; x < width; x++) {
-			rgbe_to_float(scan + 4 * x, out + 3 * x);
+			rgbe_to_float(scan + 4 * x, out + 3 * x, half);
 			for (int c = 0; c < 3; c++) {
 				double v = out[3 * x + c] * scale;
 				if (!(v <= FLT_MAX)) {
@@ -303,6 +362,7 @@ struct mb_image_backend {
 	FILE *f;
 	char *tmp, *path;
 	int width, channels;
+	int round; /* MB_RGBE_MANTISSA=floor: rounded mantissas */
 	unsigned char *scan, *packed;
 };
 
@@ -316,11 +376,42 @@ write_failed(struct mb_image_backend *b)
 	mb_die("%s: write error:", b->path);
 }
 
+/* The history as header lines (mb-image.h, struct mb_image_opts): blank
+ * lines left out (one would end the header), a line that looks like a
+ * variable indented by a tab, and lines beyond what the reader takes of a
+ * header (HEADER_MAX) counted in a last line instead. */
+static void
+write_history(struct mb_image_backend *b, const char *history)
+{
+	size_t used = 64, left_out = 0; /* the magic, SOFTWARE=, FORMAT=, resolution */
+	for (const char *p = history; p && *p;) {
+		size_t n = strcspn(p, "\n");
+		const char *line = p;
+		p += n + (p[n] == '\n');
+		while (n && line[n - 1] == '\r')
+			n--;
+		if (n == 0)
+			continue;
+		if (used + n + 2 + 32 > HEADER_MAX) {
+			left_out++;
+			continue;
+		}
+		size_t key = strspn(
+			line, "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz_0123456789");
+		int variable = key > 0 && key < n && line[key] == '=';
+		if (fprintf(b->f, "%s%.*s\n", variable ? "\t" : "", (int)n, line) < 0)
+			write_failed(b);
+		used += n + 2;
+	}
+	if (left_out && fprintf(b->f, "[%zu more lines]\n", left_out) < 0)
+		write_failed(b);
+}
+
 struct mb_image_backend *
 mb_rgbe_open(const char *tmp, const char *path, int width, int height, int channels,
 	const char *const *names, const struct mb_image_opts *opts)
 {
-	(void)names, (void)opts; /* RGBE has neither channel names nor options */
+	(void)names; /* RGBE has no channel names */
 	if (channels != 1 && channels != 3)
 		mb_die("%s: RGBE pictures hold 3 channels (or 1, written as grey), not %d", path,
 			channels);
@@ -335,8 +426,11 @@ mb_rgbe_open(const char *tmp, const char *path, int width, int height, int chann
 	b->f = fopen(tmp, "wb");
 	if (!b->f)
 		mb_die("%s:", tmp);
-	if (fprintf(b->f, "#?RADIANCE\n# written by mb %s\nFORMAT=32-bit_rle_rgbe\n\n-Y %d +X %d\n",
-		    MB_VERSION, height, width) < 0)
+	b->round = floor_mantissas();
+	if (fprintf(b->f, "#?RADIANCE\nSOFTWARE=mb %s\n", MB_VERSION) < 0)
+		write_failed(b);
+	write_history(b, opts->history);
+	if (fprintf(b->f, "FORMAT=32-bit_rle_rgbe\n\n-Y %d +X %d\n", height, width) < 0)
 		write_failed(b);
 	return b;
 }
@@ -393,7 +487,7 @@ mb_rgbe_rows(struct mb_image_backend *b, const float *rows, int nrows)
 			rgb[0] = p[0];
 			rgb[1] = b->channels == 3 ? p[1] : p[0];
 			rgb[2] = b->channels == 3 ? p[2] : p[0];
-			float_to_rgbe(rgb, b->scan + 4 * x);
+			float_to_rgbe(rgb, b->scan + 4 * x, b->round);
 		}
 		if (w < RLE_MIN_WIDTH || w > RLE_MAX_WIDTH) {
 			if (fwrite(b->scan, 4, (size_t)w, b->f) != (size_t)w)

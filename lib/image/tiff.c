@@ -406,6 +406,13 @@ load(const char *path, struct mb_image *img, int codes)
 		free(buf);
 	}
 
+	/* what made it, before the EXIF directory replaces the image's */
+	char *text = NULL;
+	if (TIFFGetField(tif, TIFFTAG_IMAGEDESCRIPTION, &text) && text)
+		img->history = mb_strdup(text);
+	text = NULL;
+	if (TIFFGetField(tif, TIFFTAG_SOFTWARE, &text) && text)
+		img->software = mb_strdup(text);
 	/* EXIF last: reading its directory replaces the image's */
 	toff_t exif;
 	if (TIFFGetField(tif, TIFFTAG_EXIFIFD, &exif) && TIFFReadEXIFDirectory(tif, exif)) {

@@ -127,10 +127,13 @@ gen(int argc, char **argv)
  *   max_rel      largest |a - ref| / |ref| over nonzero ref
  *   max_relpix   largest |a - ref| / (largest |ref| of the pixel), RGBE's measure
  *   mean_relpix  its mean over all pixels
+ *   mean_signed_relpix  the mean over samples of (a - ref) / (largest |ref|
+ *                of the pixel): a bias, as of an RGBE mantissa convention
  *   bad          samples outside |a - ref| <= rel |ref| + abs */
 struct figures {
 	double max_abs, max_rel, max_relpix, sum_relpix, min_signed;
-	long long bad, pixels;
+	double sum_signed; /* of (a - ref) / the pixel's largest |ref|, every sample */
+	long long bad, pixels, samples;
 };
 
 static void
@@ -155,6 +158,9 @@ account(struct figures *f, const float *a, const double *ref, int c, double rel,
 	double r = pixmax > 0 ? pixdiff / pixmax : pixdiff > 0 ? 1 : 0;
 	if (r > f->max_relpix)
 		f->max_relpix = r;
+	for (int k = 0; k < c && pixmax > 0; k++)
+		f->sum_signed += (a[k] - ref[k]) / pixmax;
+	f->samples += c;
 	f->sum_relpix += r;
 	f->pixels++;
 }
@@ -163,9 +169,10 @@ static void
 print_figures(const struct figures *f)
 {
 	printf("max_abs %.9g\nmax_rel %.9g\nmax_relpix %.9g\nmean_relpix %.9g\nmin_signed "
-	       "%.9g\nbad %lld\n",
+	       "%.9g\nmean_signed_relpix %.9g\nbad %lld\n",
 		f->max_abs, f->max_rel, f->max_relpix,
-		f->pixels ? f->sum_relpix / (double)f->pixels : 0, f->min_signed, f->bad);
+		f->pixels ? f->sum_relpix / (double)f->pixels : 0, f->min_signed,
+		f->samples ? f->sum_signed / (double)f->samples : 0, f->bad);
 }
 
 /* The writer's default names, as image.c gives them */
