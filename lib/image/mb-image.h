@@ -7,7 +7,8 @@
  * allocating; exr.c, tiff.c and rgbe.c are the back ends.  It knows nothing
  * of streams (mb-cat converts between the two).
  *
- * In memory an image is float32, channels interleaved, rows top to bottom.
+ * In memory an image is float32 (or, through mb_image_load_codes, a camera's
+ * integer samples), channels interleaved, rows top to bottom.
  * Readers load the whole image (photos and maps are inputs, not streams),
  * but only what the file can hold: each checks the claims of its header,
  * strips, tiles or chunks against the bytes present before it allocates,
@@ -34,6 +35,16 @@ struct mb_image {
 	/* TIFF only, when present in the file: EXIF ExposureTime in seconds, else 0 */
 	double exposure_time;
 	int bits; /* bits per sample in the file read (8, 16, 32; 16 for EXR half) */
+	/* mb_image_load_codes of an 8- or 16-bit integer TIFF: its samples as
+	 * they are in the file, interleaved (pixels is then NULL); else NULL */
+	uint16_t *codes;
+	/* what the file says made it, NUL-terminated, NULL when it says
+	 * nothing: history is EXR's mbHistory attribute, TIFF's
+	 * ImageDescription, or an RGBE header's other lines (its history and
+	 * variables but FORMAT, EXPOSURE and SOFTWARE, one a line, as they
+	 * stand);
+	 * software EXR's software, TIFF's Software, RGBE's SOFTWARE= */
+	char *history, *software;
 };
 
 #define MB_IMAGE_NO_COMPRESSION (-1)
@@ -49,15 +60,23 @@ struct mb_image_opts {
 	double exposure_time; /* TIFF only: EXIF ExposureTime in seconds; 0 = none */
 	/* EXR: the string attribute mbHistory (every file also gets
 	 * chromaticities, Rec. 709 / D65, and software "mb VERSION"); TIFF:
-	 * ImageDescription.  NULL: none.  At most MB_IMAGE_HISTORY_MAX bytes
-	 * (mb_image_history makes one from a stream header). */
+	 * ImageDescription; RGBE: header lines after SOFTWARE=mb VERSION, one
+	 * a line of the history, a line that looks like a variable (KEY=...)
+	 * indented by a tab so that no reader takes it for the picture's own
+	 * EXPOSURE= or FORMAT=.  NULL: none.  At most MB_IMAGE_HISTORY_MAX
+	 * bytes (mbs_history_text makes one from a stream header). */
 	const char *history;
+	/* EXR: chunks compressed on up to this many threads (0: one); the
+	 * file is the same for any count */
+	int threads;
 };
 #define MB_IMAGE_HISTORY_MAX 65000
 
 /* The format of a path: by its first bytes when it exists, else by extension
- * (.exr, .tif/.tiff, .hdr/.pic/.rgbe). */
+ * (.exr, .tif/.tiff, .hdr/.pic/.rgbe); by_magic: by the first bytes only
+ * (MB_IMG_UNKNOWN for a file that is no image, or none). */
 enum mb_image_format mb_image_format_of(const char *path);
+enum mb_image_format mb_image_format_by_magic(const char *path);
 enum mb_image_format mb_image_format_by_name(const char *path);
 
 /* Loads an image, dying with "prog: path: reason" on any problem.  EXR: float,
@@ -65,10 +84,16 @@ enum mb_image_format mb_image_format_by_name(const char *path);
  * bit unsigned integer and 32-bit float, strips and tiles, 1-4 channels,
  * contiguous or separate planes; integer samples scale to [0, 1].  RGBE: flat
  * and run-length encoded scanlines, -Y +X orientation; the EXPOSURE key is
- * divided out.  Channel names: EXR's own; TIFF and RGBE get Y, YA, R G B,
+ * divided out; a mantissa m of exponent e reads as (m + 1/2) 2^(e - 136),
+ * Radiance's convention, or m 2^(e - 136) when MB_RGBE_MANTISSA=floor (see
+ * lib/image/rgbe.c, mb(7)).  Channel names: EXR's own; TIFF and RGBE get Y, YA, R G B,
  * R G B A.  A file that claims more than its bytes can hold is refused before
  * its pixels are allocated, and so is an image over MB_MEM_LIMIT. */
 void mb_image_load(const char *path, struct mb_image *img);
+/* The same, except that an 8- or 16-bit unsigned integer TIFF keeps its
+ * samples as the integers they are, in img->codes, with no float copy (a
+ * camera's bracket: mb-hdr); other images load as floats into pixels. */
+void mb_image_load_codes(const char *path, struct mb_image *img);
 void mb_image_free(struct mb_image *img);
 /* Allocates pixels and names for a width x height x channels image.  Names
  * may be NULL (then Y / Y A / R G B / R G B A / c0 c1 ... by count). */
@@ -81,6 +106,8 @@ mb_image_alloc(struct mb_image *img, int width, int height, int channels, const 
 void mb_image_alloc_names(
 	struct mb_image *img, int width, int height, int channels, const char *const *names);
 void mb_image_hold_rows(struct mb_image *img, int *held, int rows);
+/* The same for codes (mb_image_load_codes). */
+void mb_image_hold_code_rows(struct mb_image *img, int *held, int rows);
 /* The bytes of the image's pixels, for mb_mem_admit. */
 size_t mb_image_bytes(const struct mb_image *img);
 
@@ -116,6 +143,7 @@ void mb_image_save(const char *path, const struct mb_image *img, const struct mb
 struct mb_image_backend;
 void mb_exr_load(const char *path, struct mb_image *img);
 void mb_tiff_load(const char *path, struct mb_image *img);
+void mb_tiff_load_codes(const char *path, struct mb_image *img);
 void mb_rgbe_load(const char *path, struct mb_image *img);
 struct mb_image_backend *mb_exr_open(const char *tmp, const char *path, int width, int height,
 	int channels, const char *const *names, const struct mb_image_opts *opts);
