@@ -14,7 +14,8 @@
 # runs the tools; the second is only for the tests (independent readers of our
 # outputs, the man-page linter, the glTF validator, the index apropos reads,
 # the plot of mb.mk's report, the browser that opens its page, the sshd,
-# rsync and GNU Parallel of the tiles over ssh); the third only for `make
+# rsync and GNU Parallel of the tiles over ssh, the Slurm and munge daemons
+# of the tiles under Slurm); the third only for `make
 # validate` (Blender renders mb-export's glTF; its glTF importer needs
 # numpy, which Debian's blender does not pull in; OpenCV's Robertson is the
 # reference of tests/validate/hdr.sh); the fourth only for `make fuzz` (the
@@ -24,7 +25,7 @@
 # (a nodejs built with its own npm provides npm and conflicts with Debian's).
 DEBS_BUILD := gcc make pkg-config zlib1g-dev libopenexr-dev libtiff-dev libflann-dev liblapacke-dev libopenblas-dev
 DEBS_TEST  := mandoc openimageio-tools pfstools v4l-utils tmux libxml2-utils nodejs npm man-db gnuplot-nox|gnuplot-qt chromium \
-	openssh-server openssh-client rsync parallel
+	openssh-server openssh-client rsync parallel slurm-wlm munge
 DEBS_VALIDATE := blender python3-numpy python3-opencv
 DEBS_FUZZ  := clang afl++
 DEBS       := $(DEBS_BUILD) $(DEBS_TEST) $(if $(filter validate,$(MAKECMDGOALS)),$(DEBS_VALIDATE)) \

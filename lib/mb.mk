@@ -161,15 +161,33 @@ ifneq ($(and $(wildcard $(C)/photos.txt),$(if $(MB_SYNTH),,yes)),)
 LIGHTS_SRC := lights.mbs
 KEYS_SRC := keys.mbs
 RESPONSE := $(wildcard $(C)/response.txt)
+# photos.mk: a target per photo whose recipe is $(call mb_hdr,bracket)
+# (file names relative to $(C), a comma as $(comma)), so that how a photo
+# is merged is read from this file at each run
 photos.mk: $(C)/photos.txt
-	$(mb_tmp) awk -v c='$(C)' -v r='$(if $(RESPONSE),-r $(abspath $(RESPONSE)))' \
-	  'NF { n = sprintf("hdr/photo-%03d.exr", j++); all = all " " n; deps = ""; \
-	        for (i = 1; i <= NF; i++) deps = deps " " c "/" $$i; \
+	$(mb_tmp) awk -v c='$(C)' \
+	  'NF { n = sprintf("hdr/photo-%03d.exr", j++); all = all " " n; deps = ""; b = ""; \
+	        for (i = 1; i <= NF; i++) { deps = deps " " c "/" $$i; f = $$i; \
+	          gsub(/\$$/, "$$$$", f); gsub(/,/, "$$(comma)", f); b = b (i > 1 ? " " : "") f } \
 	        print n ":" deps " $(RESPONSE)"; \
 	        print "\t@mkdir -p hdr"; \
-	        print "\tcd " c " && exec $$(mb_)mb-hdr " r " -o $$(CURDIR)/" n " " $$0 } \
+	        print "\t$$(call mb_hdr," b ")" } \
 	   END { print "HDR_PHOTOS :=" all }' $(C)/photos.txt >$@.tmp && mv $@.tmp $@
 include photos.mk
+
+# One photo's bracket $(1) merged into $@.  Without RUN, mb-hdr is exec'd
+# in $(C) and writes $@ itself.  With RUN, the merge is started through it
+# as a tile is: the bracket (and response.txt) goes to the node on standard
+# input as a tar stream, unpacked into a temporary folder there, and the
+# EXR comes back on standard output, so no shared folder is assumed.  The
+# EXR holds no path nor command line: the same bytes either way.
+mb_hdr = $(if $(strip $(RUN)),$(mb_hdr_run),cd $(C) && exec $(mb_)mb-hdr \
+	$(if $(RESPONSE),-r $(abspath $(RESPONSE))) -o $(CURDIR)/$@ $(1))
+mb_hdr_run = $(mb_tmp) (cd $(C) && exec tar cf - $(if $(RESPONSE),$(notdir $(RESPONSE))) $(1)) | \
+	$(RUN) 'set -e; d=$$(mktemp -d); trap "rm -rf $$d" EXIT; trap "exit 129" HUP; trap "exit 130" INT; \
+	  trap "exit 143" TERM; tar xf - -C $$d; cd $$d; \
+	  $(mb_)mb-hdr $(if $(RESPONSE),-r $(notdir $(RESPONSE))) -o photo.exr $(1); cat photo.exr' \
+	>$@.tmp && mv $@.tmp $@
 
 hdr.list: photos.mk
 	$(mb_tmp) printf '%s\n' $(HDR_PHOTOS) >$@.tmp && mv $@.tmp $@
@@ -284,11 +302,13 @@ else
 # goes through the same tools, with the same arguments, as the whole would,
 # each band a target of its own started through $(RUN): its band on
 # standard input, its weights on standard output, written here under
-# $@.tmp and renamed once whole.  The keys are cut before mb-proj, which
-# works texel by texel, unless it carries each texel's view (-C), which
-# needs the whole grid: then after it.  mb-tile -j puts the bands back into
-# the stream the untiled build's weights.mbs holds, byte for byte, for
-# mb-maps; so every output is the untiled build's.
+# $@.tmp and renamed once whole (a band left by an earlier run under
+# another TILES is removed first, so a failed tile leaves nothing).  The
+# keys are cut before mb-proj, which works texel by texel, unless it
+# carries each texel's view (-C), which needs the whole grid: then after
+# it.  mb-tile -j puts the bands back into the stream the untiled build's
+# weights.mbs holds, byte for byte, for mb-maps; so every output is the
+# untiled build's.
 ifeq ($(shell echo '$(strip $(TILES))' | grep -Ex '[1-9][0-9]{0,5}'),)
 $(error TILES = $(TILES): expected a number of tiles, 1 or more)
 endif
@@ -298,7 +318,7 @@ TILE_IDS := $(shell i=0; while [ $$i -lt $(TILES) ]; do echo $$i; i=$$((i + 1));
 TILE_OUT := $(TILE_IDS:%=tiles/weights-%.mbs)
 $(TILE_OUT): tiles/weights-%.mbs: $(TILE_SRC) svd.mbs $(KNN_NEEDS) $(LLE_NEEDS) .mb/TILES
 	@mkdir -p tiles
-	$(mb_tmp) k="$(KNN_ARGS)"; l="$(LLE_ARGS)"; $(mb_)mb-tile -b $*/$(TILES) $(TILE_SRC) | \
+	$(mb_tmp) rm -f $@; k="$(KNN_ARGS)"; l="$(LLE_ARGS)"; $(mb_)mb-tile -b $*/$(TILES) $(TILE_SRC) | \
 	  MB_TILE=$* MB_TILES=$(TILES) $(or $(RUN),sh -c) \
 	  "$(TILE_PROJ) $(mb_)mb-knn $$k match.mbs | $(mb_)mb-lle $$l match.mbs" >$@.tmp && mv $@.tmp $@
 
