@@ -175,16 +175,16 @@ photos.mk: $(C)/photos.txt
 	   END { print "HDR_PHOTOS :=" all }' $(C)/photos.txt >$@.tmp && mv $@.tmp $@
 include photos.mk
 
-# One photo's bracket $(1) merged into $@.  Without RUN, mb-hdr is exec'd
-# in $(C) and writes $@ itself.  With RUN, the merge is started through it
-# as a tile is: the bracket (and response.txt) goes to the node on standard
-# input as a tar stream, unpacked into a temporary folder there, and the
-# EXR comes back on standard output, so no shared folder is assumed.  The
-# EXR holds no path nor command line: the same bytes either way.
-mb_hdr = $(if $(strip $(RUN)),$(mb_hdr_run),cd $(C) && exec $(mb_)mb-hdr \
-	$(if $(RESPONSE),-r $(abspath $(RESPONSE))) -o $(CURDIR)/$@ $(1))
-mb_hdr_run = $(mb_tmp) (cd $(C) && exec tar cf - $(if $(RESPONSE),$(notdir $(RESPONSE))) $(1)) | \
-	$(RUN) 'set -e; d=$$(mktemp -d); trap "rm -rf $$d" EXIT; trap "exit 129" HUP; trap "exit 130" INT; \
+# One photo's bracket $(1) merged into $@, started through $(RUN) as a tile
+# is (or sh -c without it): the bracket (and response.txt) goes to the node
+# on standard input as a tar stream, unpacked into a temporary folder there,
+# and the EXR comes back on standard output, so no shared folder is assumed.
+# The same command runs in the same kind of folder either way, so the EXR's
+# history (its command line) and every byte are the same with RUN or
+# without.
+mb_hdr = $(mb_tmp) tar cf - $(if $(RESPONSE),-C $(dir $(abspath $(RESPONSE))) $(notdir $(RESPONSE))) \
+	  -C $(abspath $(C)) $(1) | \
+	$(or $(RUN),sh -c) 'set -e; d=$$(mktemp -d); trap "rm -rf $$d" EXIT; trap "exit 129" HUP; trap "exit 130" INT; \
 	  trap "exit 143" TERM; tar xf - -C $$d; cd $$d; \
 	  $(mb_)mb-hdr $(if $(RESPONSE),-r $(notdir $(RESPONSE))) -o photo.exr $(1); cat photo.exr' \
 	>$@.tmp && mv $@.tmp $@
