@@ -3,7 +3,9 @@
 #
 # Runs every tests/*.test (or those named as arguments) in its own empty
 # directory under tests/out/, the built tree first on PATH, and prints one line
-# a test and a closing "N passed, N failed, N skipped".
+# a test and a closing "N passed, N failed, N skipped".  A test's line and
+# tests/out/NAME/time give its wall-clock and processor seconds (the
+# processor's is what a test costs: the wall clock's depends on the load).
 #
 # `make check` runs each test as a target of its own (so that `make -j2 check`
 # runs them side by side) through the two forms
@@ -43,11 +45,16 @@ one() {
 	nice=10
 	grep -q '^# mb-test: paced' "$t" && nice=0
 	start=$(date +%s)
-	(cd "$dir" && nice -n $nice sh "$t") >"$dir/log" 2>&1
+	# the test's processor time (user + system of all it waited for), from
+	# the shell's times: the second line is the children's
+	(cd "$dir" && nice -n $nice sh "$t"; rc=$?; times >"$dir/times"; exit $rc) >"$dir/log" 2>&1
 	rc=$?
 	secs=$(( $(date +%s) - start ))
+	cpu=$(awk 'NR == 2 { t = 0; for (i = 1; i <= 2; i++) { split($i, p, "m"); t += p[1] * 60 + p[2] }
+		printf "%.0f", t }' "$dir/times" 2>/dev/null)
+	echo "$secs ${cpu:-?}" >"$dir/time"
 	case $rc in
-	0)  echo pass >"$dir/status"; echo "pass $1 (${secs}s)" ;;
+	0)  echo pass >"$dir/status"; echo "pass $1 (${secs}s, cpu ${cpu:-?}s)" ;;
 	77) echo skip >"$dir/status"; echo "skip $1: $(grep SKIP "$dir/log" | head -1)" ;;
 	*)  echo fail >"$dir/status"
 	    printf 'FAIL %s (exit %s)\n%s\n' "$1" "$rc" "$(sed 's/^/    /' "$dir/log" | tail -15)" ;;
