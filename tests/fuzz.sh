@@ -8,7 +8,9 @@
 #   NAME.crashes   crashes and sanitizer reports (libFuzzer also counts
 #                  ooms: an allocation over -rss_limit_mb, 2048)
 #   NAME.hangs     inputs that ran longer than 10 s
-# libFuzzer also reports leaks (as crashes) but for the image targets.
+#   NAME.peak_rss_mb  libFuzzer's peak resident memory (a reader that
+#                  leaks on bad input makes it grow with the run)
+# libFuzzer also reports leaks (as crashes).
 # Each target starts from the seeds tests/fuzz/corpus/NAME/ and the corpus
 # of its earlier runs, obj/fuzz/work/FUZZER/NAME/corpus/.  Every reproducer
 # is copied to tests/fuzz/crashes/NAME/, which tests/fuzz-replay.test
@@ -24,21 +26,20 @@ for t in "$@"; do
 	mkdir -p "$work/corpus" "$work/artifacts"
 	case $fuzzer in
 	libfuzzer)
-		# libtiff and OpenEXR keep what they allocated when a reader
-		# dies inside them (fuzz.c): no leak checks for the images
-		# (nor at exit: ASan would report them all, and libFuzzer then
-		# saves an empty "crash")
-		case $t in exr|tiff|rgbe) leaks=0 ;; *) leaks=1 ;; esac
-		ASAN_OPTIONS=detect_leaks=$leaks${ASAN_OPTIONS:+:$ASAN_OPTIONS} obj/fuzz/libfuzzer/$t -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 \
-			-detect_leaks=$leaks -print_final_stats=1 -artifact_prefix="$work/artifacts/" \
+		# leaks checked in every target: the image readers release
+		# libtiff's and OpenEXR's state before they die (lib/image)
+		obj/fuzz/libfuzzer/$t -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 \
+			-detect_leaks=1 -print_final_stats=1 -artifact_prefix="$work/artifacts/" \
 			"$work/corpus" "tests/fuzz/corpus/$t" >"$work/log" 2>&1
 		execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$work/log" | tail -1)
 		cov=$(sed -n 's/.* cov: \([0-9]*\) .*/\1/p' "$work/log" | tail -1)
 		corpus=$(ls "$work/corpus" "tests/fuzz/corpus/$t" | grep -vc ':$\|^$')
+		rss=$(sed -n 's/^stat::peak_rss_mb: *//p' "$work/log" | tail -1)
 		crashes=$(ls "$work/artifacts" | grep -c '^crash-\|^leak-\|^oom-')
 		hangs=$(ls "$work/artifacts" | grep -c '^timeout-\|^slow-unit-')
 		;;
 	afl)
+		rss=
 		rm -rf "$work/out"
 		AFL_NO_UI=1 AFL_SKIP_CPUFREQ=1 AFL_I_DONT_CARE_ABOUT_MISSING_CRASHES=1 \
 		AFL_NO_AFFINITY=1 AFL_SKIP_CRASHES=1 \
@@ -70,5 +71,6 @@ for t in "$@"; do
 	[ "${crashes:-0}" = 0 ] && [ "${hangs:-0}" = 0 ] || bad=1
 	printf '%s.execs %s\n%s.corpus %s\n%s.coverage %s\n%s.crashes %s\n%s.hangs %s\n' \
 		"$t" "$execs" "$t" "${corpus:-0}" "$t" "${cov:-0}" "$t" "${crashes:-0}" "$t" "${hangs:-0}"
+	[ -z "$rss" ] || printf '%s.peak_rss_mb %s\n' "$t" "$rss"
 done
 exit $bad

@@ -140,6 +140,25 @@ struct reader {
 	uint64_t size; /* of the file */
 };
 
+/* what the load holds, released: in a process that goes on after a death
+ * (the fuzz harness, tests/fuzz/fuzz.c) nothing else would */
+static void
+read_release(struct reader *r)
+{
+	if (r->have_decode)
+		exr_decoding_destroy(r->ctx, &r->decode);
+	r->have_decode = 0;
+	if (r->ctx)
+		exr_finish(&r->ctx);
+	r->ctx = NULL;
+	if (r->s.fd >= 0)
+		close(r->s.fd);
+	r->s.fd = -1;
+	if (r->img)
+		mb_image_free(r->img);
+	r->img = NULL;
+}
+
 static _Noreturn void
 read_fail(struct reader *r, exr_result_t rc, const char *what)
 {
@@ -149,14 +168,7 @@ read_fail(struct reader *r, exr_result_t rc, const char *what)
 			r->s.msg[0] ? r->s.msg : exr_get_default_error_message(rc));
 	else
 		snprintf(msg, sizeof msg, "%s", what);
-	if (r->have_decode)
-		exr_decoding_destroy(r->ctx, &r->decode);
-	if (r->ctx)
-		exr_finish(&r->ctx);
-	if (r->s.fd >= 0)
-		close(r->s.fd);
-	if (r->img)
-		mb_image_free(r->img);
+	read_release(r);
 	mb_die("%s: %s", r->s.path, msg);
 }
 
@@ -333,13 +345,9 @@ mb_exr_load(const char *path, struct mb_image *img)
 	if ((rc = exr_get_channels(r.ctx, 0, &chlist)) != EXR_ERR_SUCCESS)
 		read_fail(&r, rc, "");
 	int nch = chlist->num_channels;
-	if (width < 1 || height < 1 || width > MB_IMAGE_MAX_DIM || height > MB_IMAGE_MAX_DIM ||
-		(size_t)width * (size_t)height > MB_IMAGE_MAX_PIXELS || nch < 1 ||
-		nch > MB_IMAGE_MAX_CHANNELS) {
-		exr_finish(&r.ctx);
-		close(r.s.fd);
-		mb_image_check_size(path, width, height, nch);
-	}
+	char why[128];
+	if (mb_image_size_check(width, height, nch, why, sizeof why))
+		read_fail(&r, EXR_ERR_SUCCESS, why);
 	int all_half = 1;
 	for (int c = 0; c < nch; c++) {
 		const exr_attr_chlist_entry_t *e = &chlist->entries[c];
@@ -395,7 +403,13 @@ mb_exr_load(const char *path, struct mb_image *img)
 	/* every chunk's claim checked against its bytes, then the pixels,
 	 * allocated as the chunks are decoded */
 	read_chunks(&r, storage, &dw, comp, 0);
-	mb_mem_admit(mb_image_bytes(img));
+	/* over the ceiling: released first, then mb_mem_admit's message */
+	size_t limit = mb_mem_limit();
+	if (limit && mb_image_bytes(img) > limit) {
+		size_t bytes = mb_image_bytes(img);
+		read_release(&r);
+		mb_mem_admit(bytes);
+	}
 	read_chunks(&r, storage, &dw, comp, 1);
 	if (r.have_decode)
 		exr_decoding_destroy(r.ctx, &r.decode);

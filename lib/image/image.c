@@ -47,21 +47,32 @@ mb_image_format_of(const char *path)
 	return mb_image_format_by_name(path);
 }
 
+int
+mb_image_size_check(long long width, long long height, long long channels, char *why, size_t size)
+{
+	if (width < 1 || height < 1)
+		snprintf(why, size, "image size %lld x %lld is empty or negative", width, height);
+	else if (width > MB_IMAGE_MAX_DIM || height > MB_IMAGE_MAX_DIM)
+		snprintf(why, size, "image size %lld x %lld exceeds the limit of %d a side", width,
+			height, MB_IMAGE_MAX_DIM);
+	/* both sides are below 2^18 here, so the product cannot overflow */
+	else if ((size_t)width * (size_t)height > MB_IMAGE_MAX_PIXELS)
+		snprintf(why, size, "image size %lld x %lld exceeds the limit of %zu pixels", width,
+			height, MB_IMAGE_MAX_PIXELS);
+	else if (channels < 1 || channels > MB_IMAGE_MAX_CHANNELS)
+		snprintf(why, size, "%lld channels (1 to %d are supported)", channels,
+			MB_IMAGE_MAX_CHANNELS);
+	else
+		return 0;
+	return -1;
+}
+
 void
 mb_image_check_size(const char *path, long long width, long long height, long long channels)
 {
-	if (width < 1 || height < 1)
-		mb_die("%s: image size %lld x %lld is empty or negative", path, width, height);
-	if (width > MB_IMAGE_MAX_DIM || height > MB_IMAGE_MAX_DIM)
-		mb_die("%s: image size %lld x %lld exceeds the limit of %d a side", path, width,
-			height, MB_IMAGE_MAX_DIM);
-	/* both sides are below 2^18 here, so the product cannot overflow */
-	if ((size_t)width * (size_t)height > MB_IMAGE_MAX_PIXELS)
-		mb_die("%s: image size %lld x %lld exceeds the limit of %zu pixels", path, width,
-			height, MB_IMAGE_MAX_PIXELS);
-	if (channels < 1 || channels > MB_IMAGE_MAX_CHANNELS)
-		mb_die("%s: %lld channels (1 to %d are supported)", path, channels,
-			MB_IMAGE_MAX_CHANNELS);
+	char why[128];
+	if (mb_image_size_check(width, height, channels, why, sizeof why))
+		mb_die("%s: %s", path, why);
 }
 
 static const char *

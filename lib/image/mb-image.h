@@ -137,7 +137,12 @@ void mb_rgbe_close(struct mb_image_backend *b, int finish);
 struct tiff;
 void
 mb_tiff_set_layout(struct tiff *tif, int width, int height, int channels, int bits, int planar);
-/* The checks every reader makes before allocating: dies "path: ..." */
+/* The checks every reader makes before allocating: 0 when the size is
+ * within the limits, else -1 with the reason in why ("image size ...");
+ * mb_image_check_size dies "path: reason".  The first is for a reader that
+ * must release a library's handle before it dies. */
+int
+mb_image_size_check(long long width, long long height, long long channels, char *why, size_t size);
 void mb_image_check_size(const char *path, long long width, long long height, long long channels);
 
 #endif

@@ -5,6 +5,12 @@
  * libtiff reports through handlers: ours are installed per file (TIFFOpenExt),
  * an error becomes one "path: reason" line and the end of the program (a
  * half-written temporary file is removed first), warnings are dropped.
+ * While reading, the handler only records the first error and libtiff's
+ * call returns its failure: the reader then releases the TIFF and its
+ * buffers and dies (read_fail).  Dying inside the handler would jump over
+ * libtiff's own clean-up, and nothing would close the TIFF: in a process
+ * that goes on after a death (the fuzz harness, tests/fuzz/fuzz.c) each bad
+ * file leaked libtiff's state.
  */
 #include <errno.h>
 #include <fcntl.h>
@@ -26,6 +32,8 @@ struct handler_data {
 	const char *tmp; /* removed on error while writing */
 	int fd;
 	int io_errno; /* of the last failed read or write: libtiff's messages omit it */
+	int reading;
+	char msg[512]; /* reading: libtiff's first error, "" while none */
 };
 
 static int
@@ -40,6 +48,11 @@ on_error(TIFF *tif, void *user, const char *module, const char *fmt, va_list ap)
 	for (char *p = msg; *p; p++)
 		if (*p == '\n' || *p == '\r')
 			*p = ' ';
+	if (h->reading) {
+		if (!h->msg[0])
+			snprintf(h->msg, sizeof h->msg, "%s", msg);
+		return 1; /* handled: libtiff's own print is not wanted */
+	}
 	if (h->tmp)
 		unlink(h->tmp);
 	mb_die("%s: TIFF: %s", h->path, msg);
@@ -159,12 +172,78 @@ open_tiff(const char *name, const char *mode, struct handler_data *h)
 	TIFFOpenOptionsFree(o);
 	if (!tif) {
 		io_close(h);
+		if (h->msg[0])
+			mb_die("%s: TIFF: %s", h->path, h->msg);
 		mb_die("%s: cannot open as TIFF", h->path);
 	}
 	return tif;
 }
 
 /* ---- reading ---- */
+
+struct reader {
+	struct handler_data h;
+	TIFF *tif;
+	unsigned char *buf;   /* a strip's or tile's samples */
+	struct mb_image *img; /* once its names are allocated */
+};
+
+/* what the load holds, released (libtiff's descriptor is closed with it) */
+static void
+release(struct reader *r)
+{
+	if (r->tif)
+		TIFFClose(r->tif);
+	r->tif = NULL;
+	free(r->buf);
+	r->buf = NULL;
+	if (r->img)
+		mb_image_free(r->img);
+	r->img = NULL;
+}
+
+/* A failed load: libtiff's first error if it reported one, else the
+ * message fmt makes (with strerror when it ends in ':', as mb_die's),
+ * after everything is released. */
+static _Noreturn void __attribute__((format(printf, 2, 3)))
+read_fail(struct reader *r, const char *fmt, ...)
+{
+	int saved = errno;
+	char msg[1024];
+	if (r->h.msg[0]) {
+		snprintf(msg, sizeof msg, "%s: TIFF: %s", r->h.path, r->h.msg);
+	} else {
+		va_list ap;
+		va_start(ap, fmt);
+		int n = vsnprintf(msg, sizeof msg, fmt, ap);
+		va_end(ap);
+		size_t len = strlen(fmt);
+		if (n >= 0 && (size_t)n < sizeof msg && len && fmt[len - 1] == ':')
+			snprintf(msg + n, sizeof msg - (size_t)n, " %s", strerror(saved));
+	}
+	release(r);
+	mb_die("%s", msg);
+}
+
+/* dies (released) when libtiff reported an error since the last look:
+ * after the calls whose failure libtiff says only through its handler */
+static void
+read_check(struct reader *r)
+{
+	if (r->h.msg[0])
+		read_fail(r, "%s", r->h.msg);
+}
+
+/* mb_mem_admit after the release, when n is over the ceiling */
+static void
+read_admit(struct reader *r, size_t n)
+{
+	size_t limit = mb_mem_limit();
+	if (limit && n > limit) {
+		release(r);
+		mb_mem_admit(n);
+	}
+}
 
 static float
 sample_value(const unsigned char *buf, size_t i, int bits)
@@ -209,38 +288,41 @@ max_ratio(uint16_t compression)
  * Checked before any pixel is allocated: a 174-byte file declared tiles of
  * 2^20 x 2^20 pixels, one of 327 bytes 32772 x 29955 RGB samples. */
 static void
-check_claims(TIFF *tif, const char *path, uint32_t width, uint32_t height)
+check_claims(struct reader *r, uint32_t width, uint32_t height)
 {
+	TIFF *tif = r->tif;
+	const char *path = r->h.path;
 	uint16_t compression = COMPRESSION_NONE;
 	TIFFGetFieldDefaulted(tif, TIFFTAG_COMPRESSION, &compression);
 	double ratio = max_ratio(compression);
 	struct stat st;
-	if (fstat(((struct handler_data *)TIFFClientdata(tif))->fd, &st) != 0)
-		mb_die("%s:", path);
+	if (fstat(r->h.fd, &st) != 0)
+		read_fail(r, "%s:", path);
 	uint64_t file = (uint64_t)st.st_size;
 	int tiled = TIFFIsTiled(tif);
 	uint32_t tw = width, th = height;
 	if (tiled) {
 		if (!TIFFGetField(tif, TIFFTAG_TILEWIDTH, &tw) ||
 			!TIFFGetField(tif, TIFFTAG_TILELENGTH, &th) || tw == 0 || th == 0)
-			mb_die("%s: tiled TIFF without tile size", path);
+			read_fail(r, "%s: tiled TIFF without tile size", path);
 		uint64_t wmax = ((uint64_t)width + 15) / 16 * 16,
 			 hmax = ((uint64_t)height + 15) / 16 * 16;
 		if ((tw > wmax && tw > 256) || (th > hmax && th > 256))
-			mb_die("%s: tiles of %u x %u pixels for an image of %u x %u", path, tw, th,
-				width, height);
+			read_fail(r, "%s: tiles of %u x %u pixels for an image of %u x %u", path,
+				tw, th, width, height);
 	} else {
 		uint32_t rps = height;
 		TIFFGetFieldDefaulted(tif, TIFFTAG_ROWSPERSTRIP, &rps);
 		th = rps == 0 || rps > height ? height : rps;
 	}
 	uint32_t n = tiled ? TIFFNumberOfTiles(tif) : TIFFNumberOfStrips(tif);
+	read_check(r);
 	uint64_t *offsets = NULL, *counts = NULL;
 	if (!TIFFGetField(tif, tiled ? TIFFTAG_TILEOFFSETS : TIFFTAG_STRIPOFFSETS, &offsets) ||
 		!TIFFGetField(
 			tif, tiled ? TIFFTAG_TILEBYTECOUNTS : TIFFTAG_STRIPBYTECOUNTS, &counts) ||
 		!offsets || !counts || n == 0)
-		mb_die("%s: TIFF without %s offsets or byte counts", path,
+		read_fail(r, "%s: TIFF without %s offsets or byte counts", path,
 			tiled ? "tile" : "strip");
 	const char *what = tiled ? "tile" : "strip";
 	uint32_t per_plane = (height + th - 1) / th;
@@ -254,61 +336,69 @@ check_claims(TIFF *tif, const char *path, uint32_t width, uint32_t height)
 			uint32_t rows = height - first < th ? height - first : th;
 			decoded = TIFFVStripSize64(tif, rows);
 		}
+		read_check(r);
 		if (decoded == 0)
-			mb_die("%s: bad %s size", path, what);
+			read_fail(r, "%s: bad %s size", path, what);
 		uint64_t present = offsets[i] < file ? file - offsets[i] : 0;
 		if (counts[i] < present)
 			present = counts[i];
 		/* 256: a compressed stream's own header and end */
 		if ((double)decoded > ratio * (double)present + 256)
-			mb_die("%s: %s %u claims %llu bytes of samples from %llu in the file "
-			       "(compression %u expands at most %g:1)",
+			read_fail(r,
+				"%s: %s %u claims %llu bytes of samples from %llu in the file "
+				"(compression %u expands at most %g:1)",
 				path, what, i, (unsigned long long)decoded,
 				(unsigned long long)present, compression, ratio);
 		total += (double)decoded;
 	}
 	if (total > ratio * (double)file + 256.0 * n)
-		mb_die("%s: %.0f bytes of samples cannot come from a file of %llu bytes "
-		       "(compression %u expands at most %g:1)",
+		read_fail(r,
+			"%s: %.0f bytes of samples cannot come from a file of %llu bytes "
+			"(compression %u expands at most %g:1)",
 			path, total, (unsigned long long)file, compression, ratio);
 }
 
 void
 mb_tiff_load(const char *path, struct mb_image *img)
 {
-	struct handler_data h = { path, NULL, -1, 0 };
-	TIFF *tif = open_tiff(path, "r", &h);
+	struct reader r = { .h = { .path = path, .fd = -1, .reading = 1 } };
+	TIFF *tif = r.tif = open_tiff(path, "r", &r.h);
 	uint32_t width = 0, height = 0;
 	uint16_t spp = 1, bits = 1, format = SAMPLEFORMAT_UINT, planar = PLANARCONFIG_CONTIG,
 		 photo = 0;
 	if (!TIFFGetField(tif, TIFFTAG_IMAGEWIDTH, &width) ||
 		!TIFFGetField(tif, TIFFTAG_IMAGELENGTH, &height))
-		mb_die("%s: TIFF without image size", path);
+		read_fail(&r, "%s: TIFF without image size", path);
 	TIFFGetFieldDefaulted(tif, TIFFTAG_SAMPLESPERPIXEL, &spp);
 	TIFFGetFieldDefaulted(tif, TIFFTAG_BITSPERSAMPLE, &bits);
 	TIFFGetFieldDefaulted(tif, TIFFTAG_SAMPLEFORMAT, &format);
 	TIFFGetFieldDefaulted(tif, TIFFTAG_PLANARCONFIG, &planar);
 	if (!TIFFGetField(tif, TIFFTAG_PHOTOMETRIC, &photo))
 		photo = spp >= 3 ? PHOTOMETRIC_RGB : PHOTOMETRIC_MINISBLACK;
-	mb_image_check_size(path, width, height, spp);
+	read_check(&r);
+	char why[128];
+	if (mb_image_size_check(width, height, spp, why, sizeof why))
+		read_fail(&r, "%s: %s", path, why);
 	if (spp > 4)
-		mb_die("%s: %u samples per pixel (1 to 4 are supported)", path, spp);
+		read_fail(&r, "%s: %u samples per pixel (1 to 4 are supported)", path, spp);
 	if (!((format == SAMPLEFORMAT_UINT && (bits == 8 || bits == 16)) ||
 		    (format == SAMPLEFORMAT_IEEEFP && bits == 32)))
-		mb_die("%s: %u-bit %s samples are not supported (8/16-bit unsigned, 32-bit float)",
+		read_fail(&r,
+			"%s: %u-bit %s samples are not supported (8/16-bit unsigned, 32-bit float)",
 			path, bits,
 			format == SAMPLEFORMAT_IEEEFP        ? "float"
 				: format == SAMPLEFORMAT_INT ? "signed"
 							     : "unsigned");
 	if (photo != PHOTOMETRIC_MINISBLACK && photo != PHOTOMETRIC_RGB)
-		mb_die("%s: photometric interpretation %u is not supported (grey or RGB)", path,
-			photo);
+		read_fail(&r, "%s: photometric interpretation %u is not supported (grey or RGB)",
+			path, photo);
 	if (planar != PLANARCONFIG_CONTIG && planar != PLANARCONFIG_SEPARATE)
-		mb_die("%s: bad planar configuration %u", path, planar);
+		read_fail(&r, "%s: bad planar configuration %u", path, planar);
 
-	check_claims(tif, path, width, height);
+	check_claims(&r, width, height);
 	mb_image_alloc_names(img, (int)width, (int)height, spp, NULL);
-	mb_mem_admit(mb_image_bytes(img));
+	r.img = img;
+	read_admit(&r, mb_image_bytes(img));
 	int held = 0; /* rows of pixels allocated: they grow as the data comes */
 	img->bits = bits;
 	size_t nch = spp, bps = bits / 8;
@@ -319,19 +409,22 @@ mb_tiff_load(const char *path, struct mb_image *img)
 		uint32_t tw = 0, th = 0;
 		if (!TIFFGetField(tif, TIFFTAG_TILEWIDTH, &tw) ||
 			!TIFFGetField(tif, TIFFTAG_TILELENGTH, &th) || tw == 0 || th == 0)
-			mb_die("%s: tiled TIFF without tile size", path);
+			read_fail(&r, "%s: tiled TIFF without tile size", path);
 		tmsize_t size = TIFFTileSize(tif);
 		if (size <= 0 || (size_t)size < (size_t)tw * th * per_pixel * bps)
-			mb_die("%s: bad tile size", path);
-		unsigned char *buf = mb_malloc((size_t)size);
+			read_fail(&r, "%s: bad tile size", path);
+		read_admit(&r, (size_t)size);
+		unsigned char *buf = r.buf = mb_malloc((size_t)size);
 		for (int plane = 0; plane < planes; plane++)
 			for (uint32_t ty = 0; ty < height; ty += th)
 				for (uint32_t tx = 0; tx < width; tx += tw) {
 					mb_image_hold_rows(img, &held,
 						(int)(height - ty < th ? height : ty + th));
-					if (TIFFReadTile(tif, buf, tx, ty, 0, (uint16_t)plane) < 0)
-						mb_die("%s: cannot read the tile at %u, %u", path,
-							tx, ty);
+					if (TIFFReadTile(tif, buf, tx, ty, 0, (uint16_t)plane) <
+							0 ||
+						r.h.msg[0])
+						read_fail(&r, "%s: cannot read the tile at %u, %u",
+							path, tx, ty);
 					uint32_t w = width - tx < tw ? width - tx : tw;
 					uint32_t hgt = height - ty < th ? height - ty : th;
 					for (uint32_t y = 0; y < hgt; y++)
@@ -351,17 +444,18 @@ mb_tiff_load(const char *path, struct mb_image *img)
 										buf, src + c, bits);
 						}
 				}
-		free(buf);
 	} else {
 		tmsize_t size = TIFFScanlineSize(tif);
 		if (size <= 0 || (size_t)size < (size_t)width * per_pixel * bps)
-			mb_die("%s: bad scanline size", path);
-		unsigned char *buf = mb_malloc((size_t)size);
+			read_fail(&r, "%s: bad scanline size", path);
+		read_admit(&r, (size_t)size);
+		unsigned char *buf = r.buf = mb_malloc((size_t)size);
 		/* planes outer, rows inner: the order TIFFReadScanline can follow */
 		for (int plane = 0; plane < planes; plane++)
 			for (uint32_t y = 0; y < height; y++) {
-				if (TIFFReadScanline(tif, buf, y, (uint16_t)plane) < 0)
-					mb_die("%s: cannot read row %u", path, y);
+				if (TIFFReadScanline(tif, buf, y, (uint16_t)plane) < 0 ||
+					r.h.msg[0])
+					read_fail(&r, "%s: cannot read row %u", path, y);
 				mb_image_hold_rows(img, &held, (int)y + 1);
 				float *row = img->pixels + (size_t)y * width * nch;
 				for (uint32_t x = 0; x < width; x++)
@@ -373,8 +467,9 @@ mb_tiff_load(const char *path, struct mb_image *img)
 							row[x * nch + c] = sample_value(
 								buf, x * nch + c, bits);
 			}
-		free(buf);
 	}
+	free(r.buf);
+	r.buf = NULL;
 
 	/* EXIF last: reading its directory replaces the image's */
 	toff_t exif;
@@ -394,6 +489,7 @@ mb_tiff_load(const char *path, struct mb_image *img)
 		if (t > 0 && isfinite(t))
 			img->exposure_time = t;
 	}
+	read_check(&r);
 	TIFFClose(tif);
 }
 

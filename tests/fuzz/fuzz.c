@@ -7,8 +7,8 @@
  * library allocates or opens while a harness runs is recorded, so that a
  * death releases it (a process that leaked a reader per input would run out
  * of descriptors within a second).  Memory libtiff or OpenEXR allocate
- * themselves is not seen and leaks on a death: the fuzzers run with leak
- * detection off.
+ * themselves is not seen here: the image readers release it before they
+ * die (lib/image/tiff.c, exr.c), and the fuzzers check for leaks.
  */
 #include <fcntl.h>
 #include <setjmp.h>
