@@ -67,3 +67,42 @@ same_pixels() {
 	mb-cat -i "$2" | mb-cat -t | sed '1,/^$/d' >"$2.px" || fail "cannot read $2"
 	cmp -s "$1.px" "$2.px"
 }
+
+# oiiotool, OpenImageIO's, the independent reader of many tests, links some
+# 260 libraries: it takes 0.4 s to start on a quiet machine and more than a
+# second on a loaded one, so the tests read many files with one of it.
+#
+# oiio_dumps FILE...: the pixels of each FILE as oiiotool reads them, its
+# --dumpdata lines ("Pixel (x, y): v ..."), in the file oiio_path FILE
+# names (in the current folder: FILE's slashes made underscores, .oiio
+# appended); alpha is read unassociated, as PNG and our TIFFs store it
+# (oiiotool would premultiply it).
+oiio_path() { printf '%s.oiio' "$1" | tr / _; }
+oiio_dumps() {
+	_files=$*
+	# --iconfig holds for the next input only
+	for _f in $_files; do
+		rm -f "$(oiio_path "$_f")"
+		shift
+		set -- "$@" --iconfig oiio:UnassociatedAlpha 1 "$_f"
+	done
+	oiiotool --dumpdata "$@" >oiio-dump.txt 2>oiio-dump.err ||
+		fail "oiiotool cannot read one of $_files: $(tail -3 oiio-dump.err)"
+	# each file's pixels follow a line that names it: "NAME : W x H, ..."
+	awk '$1 != "Pixel" { if (out != "") close(out); out = $1 ".oiio"; gsub("/", "_", out)
+			printf "" > out; next }
+		{ print > out }' oiio-dump.txt
+	for _f in $_files; do
+		[ -s "$(oiio_path "$_f")" ] || fail "oiiotool dumped no pixels of $_f"
+	done
+}
+
+# oiio_opens FILE...: oiiotool opens every FILE (one oiiotool; the one it
+# cannot open named after a second look, one at a time)
+oiio_opens() {
+	oiiotool --info "$@" >/dev/null 2>&1 && return
+	for _f in "$@"; do
+		oiiotool --info "$_f" >/dev/null 2>&1 || fail "oiiotool cannot open $_f"
+	done
+	fail "oiiotool cannot open all of $* at once"
+}
