@@ -224,7 +224,14 @@ deps:
 # One target a test, so that `make -j2 check` runs them side by side; each
 # records its outcome under tests/out/NAME/ and never fails the make itself,
 # so one failure does not stop the others.  The summary line comes last.
-check: $(TESTS:%=check-%)
+# make starts them in the order of check's prerequisites: the longest
+# first (processor seconds under SAN=1, tests/out/NAME/time; the paced
+# mb-grab by its wall clock), so that none of them starts late and then
+# runs alone at the end while the other slot has nothing left to do.
+TESTS_LONG  := man-examples mb-mk stream-bad signals mb-grab install mb-render report-html \
+	mb-fit mb-refl mb-eval mb-export truth-kinds mb-loo tiles-ssh image
+TESTS_ORDER := $(filter $(TESTS),$(TESTS_LONG)) $(filter-out $(TESTS_LONG),$(TESTS))
+check: $(TESTS_ORDER:%=check-%)
 	@sh tests/run.sh --summary $(TESTS)
 
 check-%: all
