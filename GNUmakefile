@@ -240,10 +240,17 @@ check-%: all
 # The Khronos glTF Validator that mb-export's test runs (npm package
 # gltf-validator, the version pinned in tests/tools/package-lock.json),
 # installed from the npm registry on first use.  A failed install does not
-# stop make: the test then fails, saying what is missing.
+# stop make: the test then fails, saying what is missing.  The packages
+# come first (order only: deps is phony, and as a plain prerequisite it
+# made npm ci run again at every make check).  Under `make check` every
+# test waits for the validator: a test whose prerequisite is still being
+# made is started last by make, whatever its place in check's list.
 VALIDATOR := tests/tools/node_modules/gltf-validator/package.json
 check-mb-export check-man-examples: $(VALIDATOR)
-$(VALIDATOR): tests/tools/package.json tests/tools/package-lock.json $(NEED_DEPS)
+ifneq ($(filter check,$(MAKECMDGOALS)),)
+$(TESTS:%=check-%): $(VALIDATOR)
+endif
+$(VALIDATOR): tests/tools/package.json tests/tools/package-lock.json | $(NEED_DEPS)
 	@cd tests/tools && npm ci --no-audit --no-fund --loglevel=error >/dev/null || \
 	  echo "mb: npm ci in tests/tools failed: the glTF Validator is missing" >&2
 
