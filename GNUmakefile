@@ -234,7 +234,14 @@ deps:
 # One target a test, so that `make -j2 check` runs them side by side; each
 # records its outcome under tests/out/NAME/ and never fails the make itself,
 # so one failure does not stop the others.  The summary line comes last.
-check: $(TESTS:%=check-%)
+# make starts them in the order of check's prerequisites: the longest
+# first (processor seconds under SAN=1, tests/out/NAME/time; the paced
+# mb-grab by its wall clock), so that none of them starts late and then
+# runs alone at the end while the other slot has nothing left to do.
+TESTS_LONG  := man-examples mb-mk stream-bad signals mb-grab install mb-render report-html \
+	mb-fit mb-refl mb-eval mb-export truth-kinds mb-loo tiles-ssh image
+TESTS_ORDER := $(filter $(TESTS),$(TESTS_LONG)) $(filter-out $(TESTS_LONG),$(TESTS))
+check: $(TESTS_ORDER:%=check-%)
 	@sh tests/run.sh --summary $(TESTS)
 
 check-%: all
@@ -243,10 +250,17 @@ check-%: all
 # The Khronos glTF Validator that mb-export's test runs (npm package
 # gltf-validator, the version pinned in tests/tools/package-lock.json),
 # installed from the npm registry on first use.  A failed install does not
-# stop make: the test then fails, saying what is missing.
+# stop make: the test then fails, saying what is missing.  The packages
+# come first (order only: deps is phony, and as a plain prerequisite it
+# made npm ci run again at every make check).  Under `make check` every
+# test waits for the validator: a test whose prerequisite is still being
+# made is started last by make, whatever its place in check's list.
 VALIDATOR := tests/tools/node_modules/gltf-validator/package.json
 check-mb-export check-man-examples: $(VALIDATOR)
-$(VALIDATOR): tests/tools/package.json tests/tools/package-lock.json $(NEED_DEPS)
+ifneq ($(filter check,$(MAKECMDGOALS)),)
+$(TESTS:%=check-%): $(VALIDATOR)
+endif
+$(VALIDATOR): tests/tools/package.json tests/tools/package-lock.json | $(NEED_DEPS)
 	@cd tests/tools && npm ci --no-audit --no-fund --loglevel=error >/dev/null || \
 	  echo "mb: npm ci in tests/tools failed: the glTF Validator is missing" >&2
 
