@@ -8,29 +8,34 @@
 #include "boot/knn-internal.h"
 
 /* Exact duplicates: rows of equal hash are compared.  The hash runs 16
- * independent lanes over the row's bits, so that it vectorises. */
+ * independent lanes over the row's bits, so that it vectorises; they are
+ * held as two halves of 8 (see sum16 in knn-internal.h). */
 struct row_hash {
 	uint64_t hash;
 	int32_t row;
 };
 
-typedef uint32_t words16 __attribute__((vector_size(16 * sizeof(uint32_t))));
+typedef uint32_t words8 __attribute__((vector_size(8 * sizeof(uint32_t))));
 
 KERNEL static uint64_t
 hash_row(const float *v, int dim)
 {
-	words16 h = { 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16 };
+	words8 lo = { 1, 2, 3, 4, 5, 6, 7, 8 }, hi = { 9, 10, 11, 12, 13, 14, 15, 16 };
 	int j = 0;
 	for (; j + 16 <= dim; j += 16) {
-		words16 x;
+		words8 x, y;
 		memcpy(&x, v + j, sizeof x);
-		h ^= x;
-		h *= 0x9e3779b1u;
-		h ^= h >> 15;
+		memcpy(&y, v + j + 8, sizeof y);
+		lo ^= x;
+		hi ^= y;
+		lo *= 0x9e3779b1u;
+		hi *= 0x9e3779b1u;
+		lo ^= lo >> 15;
+		hi ^= hi >> 15;
 	}
 	uint64_t r = 0xcbf29ce484222325u;
 	for (int l = 0; l < 16; l++)
-		r = (r ^ h[l]) * 0x100000001b3u;
+		r = (r ^ (l < 8 ? lo[l] : hi[l - 8])) * 0x100000001b3u;
 	for (; j < dim; j++) {
 		uint32_t b;
 		memcpy(&b, v + j, sizeof b);

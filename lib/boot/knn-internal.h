@@ -98,17 +98,17 @@ struct branch_heap {
 typedef float lanes16 __attribute__((vector_size(16 * sizeof(float))));
 typedef float lanes8 __attribute__((vector_size(8 * sizeof(float))));
 typedef float lanes4 __attribute__((vector_size(4 * sizeof(float))));
-typedef double dlanes8 __attribute__((vector_size(8 * sizeof(double))));
 typedef double dlanes4 __attribute__((vector_size(4 * sizeof(double))));
 
 #define KERNEL MB_CLONES_FMA
 
+/* The sum of 16 lanes held as two halves of 8, in a fixed order.  Kernels
+ * keep 16 lanes as two halves: GCC lowers a 16-lane type through memory on a
+ * processor whose registers hold 8 (AVX2), which made mb-knn's scans there
+ * 3x slower than the vector width explains. */
 static inline float
-sum16(lanes16 v)
+sum16(lanes8 lo, lanes8 hi)
 {
-	lanes8 lo, hi;
-	memcpy(&lo, &v, sizeof lo);
-	memcpy(&hi, (const char *)&v + sizeof lo, sizeof hi);
 	lo += hi;
 	lanes4 l4, h4;
 	memcpy(&l4, &lo, sizeof l4);

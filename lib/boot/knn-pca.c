@@ -17,17 +17,22 @@
 KERNEL static double
 centre_vector(const float *x, const float *centre, int dim, float *work)
 {
-	lanes16 acc = { 0 };
+	lanes8 lo = { 0 }, hi = { 0 };
 	int j = 0;
 	for (; j + LANES <= dim; j += LANES) {
-		lanes16 a, c;
+		lanes8 a, b, c, d;
 		memcpy(&a, x + j, sizeof a);
+		memcpy(&b, x + j + 8, sizeof b);
 		memcpy(&c, centre + j, sizeof c);
+		memcpy(&d, centre + j + 8, sizeof d);
 		a -= c;
+		b -= d;
 		memcpy(work + j, &a, sizeof a);
-		acc += a * a;
+		memcpy(work + j + 8, &b, sizeof b);
+		lo += a * a;
+		hi += b * b;
 	}
-	double s = sum16(acc);
+	double s = sum16(lo, hi);
 	for (; j < dim; j++) {
 		work[j] = x[j] - centre[j];
 		s += (double)work[j] * work[j];
@@ -38,9 +43,46 @@ centre_vector(const float *x, const float *centre, int dim, float *work)
 /* out (4 x kernel_lanes) = four centred vectors (work, 4 x dim) times the
  * basis (dim x kernel_lanes), each basis chunk loaded once for the four.
  * Every vector has its own sums, taken in the order of j: its point does not
- * depend on the other three. */
+ * depend on the other three, nor on how many chunks are summed at once.
+ * The wide kernel keeps 4 x 4 chunks of sums, the 16 of AVX-512's 32
+ * registers; the narrow one 4 x 1, which fit AVX2's 16 registers of 8
+ * floats, where the wide one's spilled at every j (AVX2 host, paper-scale
+ * benchmark: 62% of mb-knn's time in it, against 4% with AVX-512). */
 KERNEL static void
-project_centred4(const float *work, const float *basis, int dim, int kernel_lanes, float *out)
+project_centred4_narrow(
+	const float *work, const float *basis, int dim, int kernel_lanes, float *out)
+{
+	const float *w[4] = { work, work + dim, work + 2 * dim, work + 3 * dim };
+	for (int c0 = 0; c0 < kernel_lanes; c0 += LANES) {
+		/* in halves of 8 lanes: GCC lowers a 16-lane type through memory
+		 * where the processor's registers are 8 */
+		lanes8 lo0 = { 0 }, hi0 = { 0 }, lo1 = { 0 }, hi1 = { 0 }, lo2 = { 0 }, hi2 = { 0 },
+		       lo3 = { 0 }, hi3 = { 0 };
+		const float *b = basis + c0;
+		for (int j = 0; j < dim; j++, b += kernel_lanes) {
+			lanes8 vl, vh;
+			memcpy(&vl, b, sizeof vl);
+			memcpy(&vh, b + 8, sizeof vh);
+			lanes8 s0 = w[0][j] - (lanes8){ 0 }, s1 = w[1][j] - (lanes8){ 0 },
+			       s2 = w[2][j] - (lanes8){ 0 }, s3 = w[3][j] - (lanes8){ 0 };
+			lo0 += s0 * vl;
+			hi0 += s0 * vh;
+			lo1 += s1 * vl;
+			hi1 += s1 * vh;
+			lo2 += s2 * vl;
+			hi2 += s2 * vh;
+			lo3 += s3 * vl;
+			hi3 += s3 * vh;
+		}
+		lanes8 r[8] = { lo0, hi0, lo1, hi1, lo2, hi2, lo3, hi3 };
+		for (int q = 0; q < 4; q++)
+			memcpy(out + (size_t)q * (size_t)kernel_lanes + (size_t)c0, &r[2 * q],
+				2 * sizeof r[0]);
+	}
+}
+
+KERNEL static void
+project_centred4_wide(const float *work, const float *basis, int dim, int kernel_lanes, float *out)
 {
 	const float *w0 = work, *w1 = w0 + dim, *w2 = w1 + dim, *w3 = w2 + dim;
 	for (int c0 = 0; c0 < kernel_lanes; c0 += 4 * LANES) {
@@ -160,7 +202,10 @@ project_points4(const struct pca *pc, const float *const x[4], int dim, float *w
 	double n2[4];
 	for (int q = 0; q < 4; q++)
 		n2[q] = centre_vector(x[q], pc->centre, dim, work + (size_t)q * (size_t)dim);
-	project_centred4(work, pc->basis, dim, pc->kernel_lanes, kernel_out);
+	if (mb_isa_wide())
+		project_centred4_wide(work, pc->basis, dim, pc->kernel_lanes, kernel_out);
+	else
+		project_centred4_narrow(work, pc->basis, dim, pc->kernel_lanes, kernel_out);
 	for (int q = 0; q < 4; q++)
 		finish_point(pc, n2[q], kernel_out + (size_t)q * (size_t)pc->kernel_lanes,
 			point + (size_t)q * (size_t)pc->lanes);

@@ -25,11 +25,14 @@ bound_distance2(const float *a, const float *b, int nchunks, float limit)
 {
 	float s = 0;
 	for (int c = 0; c < nchunks; c++) {
-		lanes16 x, y;
-		memcpy(&x, a + c * LANES, sizeof x);
-		memcpy(&y, b + c * LANES, sizeof y);
-		x -= y;
-		s += sum16(x * x);
+		lanes8 xl, xh, yl, yh;
+		memcpy(&xl, a + c * LANES, sizeof xl);
+		memcpy(&xh, a + c * LANES + 8, sizeof xh);
+		memcpy(&yl, b + c * LANES, sizeof yl);
+		memcpy(&yh, b + c * LANES + 8, sizeof yh);
+		xl -= yl;
+		xh -= yh;
+		s += sum16(xl * xl, xh * xh);
 		if (!(s < limit))
 			break;
 	}
@@ -110,13 +113,19 @@ KERNEL static void
 scan_leaf(struct pca_state *s, const struct kd_tree *t, const struct kd_node *leaf)
 {
 	const float *h = t->heads + (size_t)(-1 - leaf->dim) * LANES * LANES;
-	lanes16 acc = { 0 };
+	lanes8 lo = { 0 }, hi = { 0 };
 	for (int j = 0; j < LANES; j++) {
-		lanes16 v;
-		memcpy(&v, h + j * LANES, sizeof v);
-		v -= s->q[j];
-		acc += v * v;
+		lanes8 vl, vh;
+		memcpy(&vl, h + j * LANES, sizeof vl);
+		memcpy(&vh, h + j * LANES + 8, sizeof vh);
+		vl -= s->q[j];
+		vh -= s->q[j];
+		lo += vl * vl;
+		hi += vh * vh;
 	}
+	float acc[LANES];
+	memcpy(acc, &lo, sizeof lo);
+	memcpy(acc + 8, &hi, sizeof hi);
 	size_t ut = (size_t)s->idx->pca->lanes - LANES;
 	for (int32_t i = leaf->a; i < leaf->b; i++) {
 		int32_t point = t->ind[i];

@@ -74,48 +74,45 @@
 
 #include "boot/knn-internal.h"
 
-/* |a - b|^2 in double over dim elements; four partial sums, so that the
- * additions do not wait on each other. */
+/* |a - b|^2 in double over dim elements; four partial sums of 8 lanes, so
+ * that the additions do not wait on each other, each held as two halves of
+ * 4 (registers of AVX2; see sum16). */
+/* a - b in double, lanes 0-3 (a macro: a function returning a 4-double
+ * vector would have another ABI in the plain x86-64 clone) */
+#define DIFF4(a, b)                                                             \
+	({                                                                      \
+		lanes4 x_, y_;                                                  \
+		memcpy(&x_, (a), sizeof x_);                                    \
+		memcpy(&y_, (b), sizeof y_);                                    \
+		__builtin_convertvector(x_, dlanes4) - __builtin_convertvector(y_, dlanes4); \
+	})
+
 KERNEL double
 knn_exact_distance2(const float *a, const float *b, int dim)
 {
-	dlanes8 acc0 = { 0 }, acc1 = { 0 }, acc2 = { 0 }, acc3 = { 0 };
+	dlanes4 l0 = { 0 }, h0 = { 0 }, l1 = { 0 }, h1 = { 0 }, l2 = { 0 }, h2 = { 0 },
+		l3 = { 0 }, h3 = { 0 };
 	int j = 0;
 	for (; j + 32 <= dim; j += 32) {
-		lanes8 x0, x1, x2, x3, y0, y1, y2, y3;
-		memcpy(&x0, a + j, sizeof x0);
-		memcpy(&x1, a + j + 8, sizeof x1);
-		memcpy(&x2, a + j + 16, sizeof x2);
-		memcpy(&x3, a + j + 24, sizeof x3);
-		memcpy(&y0, b + j, sizeof y0);
-		memcpy(&y1, b + j + 8, sizeof y1);
-		memcpy(&y2, b + j + 16, sizeof y2);
-		memcpy(&y3, b + j + 24, sizeof y3);
-		dlanes8 d0 = __builtin_convertvector(x0, dlanes8) -
-			__builtin_convertvector(y0, dlanes8);
-		dlanes8 d1 = __builtin_convertvector(x1, dlanes8) -
-			__builtin_convertvector(y1, dlanes8);
-		dlanes8 d2 = __builtin_convertvector(x2, dlanes8) -
-			__builtin_convertvector(y2, dlanes8);
-		dlanes8 d3 = __builtin_convertvector(x3, dlanes8) -
-			__builtin_convertvector(y3, dlanes8);
-		acc0 += d0 * d0;
-		acc1 += d1 * d1;
-		acc2 += d2 * d2;
-		acc3 += d3 * d3;
+		dlanes4 d0l = DIFF4(a + j, b + j), d0h = DIFF4(a + j + 4, b + j + 4);
+		dlanes4 d1l = DIFF4(a + j + 8, b + j + 8), d1h = DIFF4(a + j + 12, b + j + 12);
+		dlanes4 d2l = DIFF4(a + j + 16, b + j + 16), d2h = DIFF4(a + j + 20, b + j + 20);
+		dlanes4 d3l = DIFF4(a + j + 24, b + j + 24), d3h = DIFF4(a + j + 28, b + j + 28);
+		l0 += d0l * d0l;
+		h0 += d0h * d0h;
+		l1 += d1l * d1l;
+		h1 += d1h * d1h;
+		l2 += d2l * d2l;
+		h2 += d2h * d2h;
+		l3 += d3l * d3l;
+		h3 += d3h * d3h;
 	}
 	for (; j + 8 <= dim; j += 8) {
-		lanes8 x, y;
-		memcpy(&x, a + j, sizeof x);
-		memcpy(&y, b + j, sizeof y);
-		dlanes8 d = __builtin_convertvector(x, dlanes8) -
-			__builtin_convertvector(y, dlanes8);
-		acc0 += d * d;
+		dlanes4 dl = DIFF4(a + j, b + j), dh = DIFF4(a + j + 4, b + j + 4);
+		l0 += dl * dl;
+		h0 += dh * dh;
 	}
-	dlanes8 sum = (acc0 + acc1) + (acc2 + acc3);
-	dlanes4 lo, hi;
-	memcpy(&lo, &sum, sizeof lo);
-	memcpy(&hi, (const char *)&sum + sizeof lo, sizeof hi);
+	dlanes4 lo = (l0 + l1) + (l2 + l3), hi = (h0 + h1) + (h2 + h3);
 	lo += hi;
 	double s = (lo[0] + lo[2]) + (lo[1] + lo[3]);
 	for (; j < dim; j++) {

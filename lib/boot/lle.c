@@ -165,8 +165,67 @@ nearest(int dim, int n, const float *key, const float *const *cand, double *w)
  */
 typedef double v8d __attribute__((vector_size(64)));
 
+/* the sum of one pair's 8 lanes, in the same order everywhere; _halves:
+ * the lanes held as two halves of 4 */
+static inline double
+lanes_sum(v8d t)
+{
+	return ((t[0] + t[4]) + (t[1] + t[5])) + ((t[2] + t[6]) + (t[3] + t[7]));
+}
+typedef double v4d __attribute__((vector_size(32)));
+static inline double
+lanes_sum_halves(v4d lo, v4d hi)
+{
+	return ((lo[0] + hi[0]) + (lo[1] + hi[1])) + ((lo[2] + hi[2]) + (lo[3] + hi[3]));
+}
+
+/* gram_wide's sums in tiles of 2 x 2 rows, each pair's 8 lanes as two
+ * halves of 4: eight registers of 4 doubles, which AVX2 has (GCC lowers an
+ * 8-double type through memory there, and the 4 x 4 tile spilled at every
+ * step: mb-lle 3.5x slower than with AVX-512 on the same texels).  Each
+ * pair's lanes are summed as gram_wide sums them. */
 MB_CLONES_FMA static void
-gram(const double *a, size_t nr, size_t stride, size_t n1, double *c)
+gram_narrow(const double *a, size_t nr, size_t stride, size_t n1, double *c)
+{
+	for (size_t j0 = 0; j0 < nr; j0 += 2)
+		for (size_t i0 = 0; i0 <= j0; i0 += 2) {
+			const double *x0 = a + i0 * stride, *x1 = x0 + stride;
+			const double *y0 = a + j0 * stride, *y1 = y0 + stride;
+			/* sQR: row j0 + Q with row i0 + R, lanes 0-3 (l) and 4-7 (h) */
+			v4d l00 = { 0 }, h00 = { 0 }, l01 = { 0 }, h01 = { 0 }, l10 = { 0 },
+			    h10 = { 0 }, l11 = { 0 }, h11 = { 0 };
+			for (size_t e = 0; e < stride; e += 8) {
+				v4d a0l, a0h, a1l, a1h, b0l, b0h, b1l, b1h;
+				memcpy(&a0l, x0 + e, sizeof a0l);
+				memcpy(&a0h, x0 + e + 4, sizeof a0h);
+				memcpy(&a1l, x1 + e, sizeof a1l);
+				memcpy(&a1h, x1 + e + 4, sizeof a1h);
+				memcpy(&b0l, y0 + e, sizeof b0l);
+				memcpy(&b0h, y0 + e + 4, sizeof b0h);
+				memcpy(&b1l, y1 + e, sizeof b1l);
+				memcpy(&b1h, y1 + e + 4, sizeof b1h);
+				l00 += a0l * b0l;
+				h00 += a0h * b0h;
+				l01 += a1l * b0l;
+				h01 += a1h * b0h;
+				l10 += a0l * b1l;
+				h10 += a0h * b1h;
+				l11 += a1l * b1l;
+				h11 += a1h * b1h;
+			}
+			double sum[2][2] = { { lanes_sum_halves(l00, h00), lanes_sum_halves(l01, h01) },
+				{ lanes_sum_halves(l10, h10), lanes_sum_halves(l11, h11) } };
+			for (size_t q = 0; q < 2; q++)
+				for (size_t r = 0; r < 2; r++) {
+					size_t i = i0 + r, jj = j0 + q;
+					if (i <= jj && jj < n1)
+						c[jj * n1 + i] = sum[q][r];
+				}
+		}
+}
+
+MB_CLONES_FMA static void
+gram_wide(const double *a, size_t nr, size_t stride, size_t n1, double *c)
 {
 	for (size_t j0 = 0; j0 < nr; j0 += 4)
 		for (size_t i0 = 0; i0 <= j0; i0 += 4) {
@@ -210,28 +269,34 @@ gram(const double *a, size_t nr, size_t stride, size_t n1, double *c)
 			for (size_t q = 0; q < 4; q++)
 				for (size_t r = 0; r < 4; r++) {
 					size_t i = i0 + r, jj = j0 + q;
-					if (i <= jj && jj < n1) {
-						v8d t = sum[q][r];
-						c[jj * n1 + i] = ((t[0] + t[4]) + (t[1] + t[5])) +
-							((t[2] + t[6]) + (t[3] + t[7]));
-					}
+					if (i <= jj && jj < n1)
+						c[jj * n1 + i] = lanes_sum(sum[q][r]);
 				}
 		}
 }
 
-typedef float v8f __attribute__((vector_size(32)));
+static void
+gram(const double *a, size_t nr, size_t stride, size_t n1, double *c)
+{
+	if (mb_isa_wide())
+		gram_wide(a, nr, stride, n1, c);
+	else
+		gram_narrow(a, nr, stride, n1, c);
+}
 
-/* row = c - key in double, 8 at a time (the same values as one at a time:
+typedef float v4f __attribute__((vector_size(16)));
+
+/* row = c - key in double, 4 at a time (the same values as one at a time:
  * each is one exact conversion and one rounded subtraction). */
 MB_CLONES static void
 diff_row(double *row, const float *c, const float *key, size_t d)
 {
 	size_t i = 0;
-	for (; i + 8 <= d; i += 8) {
-		v8f a, b;
+	for (; i + 4 <= d; i += 4) {
+		v4f a, b;
 		memcpy(&a, c + i, sizeof a);
 		memcpy(&b, key + i, sizeof b);
-		v8d x = __builtin_convertvector(a, v8d) - __builtin_convertvector(b, v8d);
+		v4d x = __builtin_convertvector(a, v4d) - __builtin_convertvector(b, v4d);
 		memcpy(row + i, &x, sizeof x);
 	}
 	for (; i < d; i++)

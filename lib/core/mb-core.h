@@ -154,15 +154,18 @@ int mb_opt_threads(const char *s);
  * never by an AMD one with the same instructions).  MB_CLONES keeps every
  * operation as written, so each clone gives the same floats (ISO C: no
  * contraction); MB_CLONES_FMA lets the compiler fuse multiply-adds, whose
- * last bits then depend on the processor.  `make ISA=avx2` (MB_ISA_AVX2)
- * leaves the avx512f clones out, so that a machine with AVX-512 runs what
- * an AVX2-only host runs.  Other compilers and processors: one version.
+ * last bits could depend on the processor: the AVX-512 clone is x86-64-v4
+ * (AVX-512 with its 8-lane forms and FMA), not plain "avx512f", whose
+ * 8-lane operations cannot fuse, so that a kernel written in 8 lanes fuses
+ * in both clones alike.  `make ISA=avx2` (MB_ISA_AVX2) leaves the AVX-512
+ * clones out, so that a machine with AVX-512 runs what an AVX2-only host
+ * runs.  Other compilers and processors: one version.
  */
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 #ifdef MB_ISA_AVX2
 #define MB_CLONE_LIST "arch=x86-64-v3", "default"
 #else
-#define MB_CLONE_LIST "avx512f", "arch=x86-64-v3", "default"
+#define MB_CLONE_LIST "arch=x86-64-v4", "arch=x86-64-v3", "default"
 #endif
 #define MB_CLONES __attribute__((target_clones(MB_CLONE_LIST)))
 #define MB_CLONES_FMA __attribute__((target_clones(MB_CLONE_LIST), optimize("fp-contract=fast")))
@@ -170,9 +173,14 @@ int mb_opt_threads(const char *s);
 #define MB_CLONES
 #define MB_CLONES_FMA
 #endif
-/* the clone MB_CLONES kernels run here: "avx512f", "x86-64-v3" (AVX2 and
- * FMA) or "default" */
+/* the clone MB_CLONES kernels run here: "x86-64-v4" (AVX-512), "x86-64-v3"
+ * (AVX2 and FMA) or "default" */
 const char *mb_isa(void);
+/* 1 when that is "x86-64-v4": 32 vector registers of 16 floats.  A kernel
+ * whose tile of sums fits those registers but not AVX2's 16 of 8 floats
+ * (which then spill to memory at every step) has a narrower twin for the
+ * others, with the same sums lane by lane (so the same floats). */
+int mb_isa_wide(void);
 
 /* arena.c: a thread's scratch for mb_run_blocks in one allocation, so that
  * scratch_free can be free().  bytes is the sum of mb_arena_size(count, size)

@@ -5,7 +5,9 @@
  *   t-knn keys N DIM SEED [random|manifold]    uniform keys (ukey, extra)
  *   t-knn brute match.mbs < nbrs.mbs     prints "mismatches n": neighbours
  *                                        differing from a plain double scan
- *   t-knn recall exact.mbs < approx.mbs  prints "recall r"
+ *   t-knn recall exact.mbs < approx.mbs  prints "recall r" (the exact
+ *       neighbours found) and "recall_dist r" (the ranks whose neighbour is
+ *       as near as the exact one's: ties at other indices count)
  *   t-knn convex match.mbs keys.mbs < w.mbs   prints "convex_dw d" and
  *                                        "convex_dobj o": the largest weight
  *                                        and objective difference against an
@@ -196,18 +198,28 @@ recall(const char *exact_path)
 	struct mbs_reader *r = mbs_open("-");
 	const struct mbs_field *ef = mbs_need_field(&e->hdr, "nbr", 0, exact_path);
 	const struct mbs_field *af = mbs_need_field(&r->hdr, "nbr", ef->count, "stdin");
-	size_t k = ef->count, found = 0, total = 0, i = 0;
+	const struct mbs_field *ed = mbs_need_field(&e->hdr, "nbr_dist", ef->count, exact_path);
+	const struct mbs_field *ad = mbs_need_field(&r->hdr, "nbr_dist", ef->count, "stdin");
+	size_t k = ef->count, found = 0, near = 0, total = 0, i = 0;
 	int64_t *a = mb_mallocarray(k, sizeof *a), *x = mb_mallocarray(k, sizeof *x);
+	double *da = mb_mallocarray(k, sizeof *da), *dx = mb_mallocarray(k, sizeof *dx);
 	const void *rec;
 	while ((rec = mbs_read(r))) {
 		if (i >= e->n)
 			mb_die("stdin: more records than %s", exact_path);
+		const void *xr = mbs_table_record(e, i++);
 		mbs_get_i64(af, rec, a);
-		mbs_get_i64(ef, mbs_table_record(e, i++), x);
+		mbs_get_i64(ef, xr, x);
+		mbs_get_f64(ad, rec, da);
+		mbs_get_f64(ed, xr, dx);
 		for (size_t s = 0; s < k; s++) {
 			if (x[s] < 0)
 				continue;
 			total++;
+			/* by distance: the s-th found is no farther than the s-th
+			 * exact one (a tie at another index counts) */
+			if (a[s] >= 0 && da[s] <= dx[s] * (1 + 1e-6))
+				near++;
 			for (size_t t = 0; t < k; t++)
 				if (a[t] == x[s]) {
 					found++;
@@ -216,6 +228,9 @@ recall(const char *exact_path)
 		}
 	}
 	printf("recall %.4f\n", total ? (double)found / (double)total : 0.0);
+	printf("recall_dist %.4f\n", total ? (double)near / (double)total : 0.0);
+	free(da);
+	free(dx);
 	mbs_close(r);
 	mbs_free_table(e);
 	free(a);
