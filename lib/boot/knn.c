@@ -244,7 +244,9 @@ mb_knn_keep_best(float *cd, int32_t *ci, int *count, int keep, float d, int32_t 
 int
 mb_knn_default_candidates(int k)
 {
-	int extra = k / 2 > 2 ? k / 2 : 2;
+	int extra = k < 32 ? 2 * k : 64;
+	if (extra < 2)
+		extra = 2;
 	return k > INT32_MAX / 2 ? k : k + extra;
 }
 

@@ -67,7 +67,8 @@ struct mb_knn_projection {
 	int candidates;
 };
 
-/* k + k / 2, at least k + 2: the default candidates for k neighbours */
+/* 3k up to k = 32, then k + 64; at least k + 2: the default candidates for
+ * k neighbours (mb-knn(1) -r) */
 int mb_knn_default_candidates(int k);
 
 struct mb_knn;

@@ -41,6 +41,22 @@
 #                   10 -o 0 with its default search, against mb-knn -x -o 0:
 #                   outliers kept, so the search alone is measured; t-knn
 #                   recall), untimed
+#   knn_recall_dist the same counted by distance (t-knn recall_dist: a
+#                   neighbour as near as the exact one of its rank counts)
+# The baseline, FLANN's randomised kd-forest (mb-knn -F, 4 trees on all
+# coordinates) on the same table and keys at equal recall by distance:
+#   flann_checks, flann_recall_dist
+#                   the checks (512, doubled until its recall by distance
+#                   reaches ours, at most 65536) and the recall they give
+#   knn_search_us, flann_search_us
+#                   CPU microseconds per key of either search on TSAMPLE
+#                   keys (after the sample's), its one-key run subtracted
+#   knn_build_s, flann_build_s
+#                   CPU seconds of that one-key run (table read, build)
+#   knn_speedup_vs_flann_equal_recall
+#                   flann_search_us / knn_search_us
+# (FLANN shuffles its trees from the system's random device: its figures
+# move a little from run to run.)
 #
 # Measured on this 2-core machine on 2026-12-17, two runs: proj 11.7 s,
 # knn 46.3-47.7, lle 23.8-25.5, maps 13.7-14.0 CPU s, pipeline 45.8-46.8,
@@ -54,12 +70,43 @@
 set -e
 runs=${PAPER_SCALE_RUNS:-small paper_scale}
 SAMPLE=${PAPER_SCALE_SAMPLE:-2000}
+TSAMPLE=${PAPER_SCALE_TSAMPLE:-20000}
 now() { date +%s.%N; }
 cpu() { awk '$1 == "cpu" { print $2 + $3 }' "$1"; }
 rss() { awk '$1 == "maxrss" { print $2 }' "$1"; }
 t-proj lights 32 200 1 >lights.mbs
 mb-svd lights.mbs >svd.mbs 2>/dev/null
 t-proj reps 64 30 1 >reps.mbs
+# search_us OPTS...: "US BUILD": CPU microseconds per key of mb-knn OPTS on
+# the TSAMPLE keys of tsample.mbs less its run on one key, and that one-key
+# run's CPU seconds (the table's read, the build, KNN_MEAN_DIST)
+search_us() {
+	maxrss mb-knn -k 10 -o 0 "$@" match.mbs <one.mbs 2>rss.one >/dev/null || exit 1
+	maxrss mb-knn -k 10 -o 0 "$@" match.mbs <tsample.mbs 2>rss.all >/dev/null || exit 1
+	awk -v a="$(cpu rss.all)" -v b="$(cpu rss.one)" -v n="$TSAMPLE" \
+		'BEGIN { printf "%.1f %.1f\n", (a - b) / n * 1e6, b }'
+}
+# flann P RECALL: FLANN's forest (-F) on the same table and keys, its
+# checks doubled from 512 until its recall by distance reaches RECALL
+# (ours): FLANN returns any of equally near vectors, so recall by index
+# would count ties against it), then both searches' CPU time per key
+flann() {
+	c=512
+	while :; do
+		mb-knn -F -c $c -k 10 -o 0 match.mbs <sample.mbs 2>/dev/null >flann.mbs || exit 1
+		fr=$(t-knn recall exact.mbs <flann.mbs | awk '$1 == "recall_dist" { print $2 }')
+		awk -v a="$fr" -v b="$2" 'BEGIN { exit !(a >= b) }' && break
+		[ $c -ge 65536 ] && break
+		c=$((c * 2))
+	done
+	ours=$(search_us) && theirs=$(search_us -F -c $c) || exit 1
+	rm -f flann.mbs rss.one rss.all
+	printf '%s_knn_recall_dist %s\n%s_flann_checks %s\n%s_flann_recall_dist %s\n' "$1" "$2" "$1" $c "$1" "$fr"
+	printf '%s_knn_search_us %s\n%s_flann_search_us %s\n' "$1" "${ours% *}" "$1" "${theirs% *}"
+	printf '%s_knn_build_s %s\n%s_flann_build_s %s\n' "$1" "${ours#* }" "$1" "${theirs#* }"
+	awk -v p="$1" -v a="${ours% *}" -v b="${theirs% *}" \
+		'BEGIN { if (a > 0) printf "%s_knn_speedup_vs_flann_equal_recall %.1f\n", p, b / a }'
+}
 run() {
 	p=$1 W=$2 nrm=$3 need_gb=$4
 	free_gb=$(df -Pk . | awk 'NR == 2 { print int($4 / 1048576) }')
@@ -74,6 +121,8 @@ run() {
 	t-proj ukeys "$W" "$W" match.mbs 5 >ukeys.mbs
 	mid=$((W * W / 2))
 	mb-cat -r "$mid:$((mid + SAMPLE))" ukeys.mbs >sample.mbs
+	mb-cat -r "$mid:$((mid + TSAMPLE))" ukeys.mbs >tsample.mbs
+	mb-cat -r "$mid:$((mid + 1))" ukeys.mbs >one.mbs
 	t2=$(now)
 	rm -f st.knn st.lle st.maps
 	# each stage's exit status kept in st.NAME (a pipeline's is its last's)
@@ -93,8 +142,11 @@ run() {
 	rm -rf ukeys.mbs sv
 	mb-knn -k 10 -o 0 match.mbs <sample.mbs >approx.mbs 2>/dev/null
 	mb-knn -x -k 10 -o 0 match.mbs <sample.mbs >exact.mbs 2>/dev/null
-	recall=$(t-knn recall exact.mbs <approx.mbs | awk '$1 == "recall" { print $2 }')
-	rm -f match.mbs refs.mbs sample.mbs approx.mbs exact.mbs
+	t-knn recall exact.mbs <approx.mbs >recall.txt
+	recall=$(awk '$1 == "recall" { print $2 }' recall.txt)
+	rdist=$(awk '$1 == "recall_dist" { print $2 }' recall.txt)
+	flann "$p" "$rdist"
+	rm -f match.mbs refs.mbs sample.mbs tsample.mbs one.mbs approx.mbs exact.mbs recall.txt
 	awk -v p="$p" -v t0="$t0" -v t1="$t1" -v t2="$t2" -v t3="$t3" -v recall="$recall" \
 		-v knn="$(cpu rss.knn)" -v lle="$(cpu rss.lle)" -v maps="$(cpu rss.maps)" \
 		-v projcpu="$(cpu rss.proj)" -v rproj="$(rss rss.proj)" -v rknn="$(rss rss.knn)" \
