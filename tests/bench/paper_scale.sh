@@ -46,7 +46,7 @@
 # The baseline, FLANN's randomised kd-forest (mb-knn -F, 4 trees on all
 # coordinates) on the same table and keys at equal recall by distance:
 #   flann_checks, flann_recall_dist
-#                   the checks (512, doubled until its recall by distance
+#                   the checks (64, doubled until its recall by distance
 #                   reaches ours, at most 65536) and the recall they give
 #   knn_search_us, flann_search_us
 #                   CPU microseconds per key of either search on TSAMPLE
@@ -87,11 +87,11 @@ search_us() {
 		'BEGIN { printf "%.1f %.1f\n", (a - b) / n * 1e6, b }'
 }
 # flann P RECALL: FLANN's forest (-F) on the same table and keys, its
-# checks doubled from 512 until its recall by distance reaches RECALL
+# checks doubled from 64 until its recall by distance reaches RECALL
 # (ours): FLANN returns any of equally near vectors, so recall by index
 # would count ties against it), then both searches' CPU time per key
 flann() {
-	c=512
+	c=64
 	while :; do
 		mb-knn -F -c $c -k 10 -o 0 match.mbs <sample.mbs 2>/dev/null >flann.mbs || exit 1
 		fr=$(t-knn recall exact.mbs <flann.mbs | awk '$1 == "recall_dist" { print $2 }')
