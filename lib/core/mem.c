@@ -101,6 +101,16 @@ mb_mul_overflow(size_t x, size_t y, size_t *out)
 	return 0;
 }
 
+/* count x size in bytes, or death when that overflows a size_t */
+static size_t
+array_bytes(size_t count, size_t size)
+{
+	size_t n;
+	if (mb_mul_overflow(count, size, &n))
+		mem_die("allocation of %zu x %zu bytes overflows", count, size);
+	return n;
+}
+
 void *
 mb_malloc(size_t n)
 {
@@ -114,9 +124,7 @@ mb_malloc(size_t n)
 void *
 mb_calloc(size_t count, size_t size)
 {
-	size_t n;
-	if (mb_mul_overflow(count, size, &n))
-		mem_die("allocation of %zu x %zu bytes overflows", count, size);
+	size_t n = array_bytes(count, size);
 	mb_mem_admit(n);
 	void *p = calloc(count ? count : 1, size ? size : 1);
 	if (!p)
@@ -127,9 +135,7 @@ mb_calloc(size_t count, size_t size)
 void *
 mb_mallocarray(size_t count, size_t size)
 {
-	size_t n;
-	if (mb_mul_overflow(count, size, &n))
-		mem_die("allocation of %zu x %zu bytes overflows", count, size);
+	size_t n = array_bytes(count, size);
 	return mb_malloc(n);
 }
 
@@ -146,9 +152,7 @@ mb_realloc(void *p, size_t n)
 void *
 mb_reallocarray(void *p, size_t count, size_t size)
 {
-	size_t n;
-	if (mb_mul_overflow(count, size, &n))
-		mem_die("allocation of %zu x %zu bytes overflows", count, size);
+	size_t n = array_bytes(count, size);
 	return mb_realloc(p, n);
 }
 
@@ -169,10 +173,8 @@ mb_strdup(const char *s)
 void *
 mb_bigarray(size_t count, size_t size)
 {
-	size_t n;
+	size_t n = array_bytes(count, size);
 	void *p;
-	if (mb_mul_overflow(count, size, &n))
-		mem_die("allocation of %zu x %zu bytes overflows", count, size);
 	if (n < 4 * HUGE_PAGE)
 		return mb_malloc(n);
 	mb_mem_admit(n);
