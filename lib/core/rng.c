@@ -54,6 +54,15 @@ mb_rng_normal(struct mb_rng *r)
 	return sqrt(-2.0 * log(u)) * cos(2.0 * MB_PI * v);
 }
 
+double *
+mb_rng_normals(struct mb_rng *r, size_t count)
+{
+	double *a = mb_mallocarray(count + 1, sizeof *a);
+	for (size_t i = 0; i < count; i++)
+		a[i] = mb_rng_normal(r);
+	return a;
+}
+
 uint64_t
 mb_rng_below(struct mb_rng *r, uint64_t n)
 {

@@ -25,10 +25,7 @@ static struct mb_rng rng;
 static double *
 random_matrix(int m, int n)
 {
-	double *a = mb_mallocarray((size_t)m * n + 1, sizeof *a);
-	for (size_t i = 0; i < (size_t)m * n; i++)
-		a[i] = mb_rng_normal(&rng);
-	return a;
+	return mb_rng_normals(&rng, (size_t)m * n);
 }
 
 /* m x n of rank r: (m x r)(r x n) */
