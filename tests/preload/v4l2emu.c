@@ -667,6 +667,15 @@ find_ctrl(uint32_t id, int next)
 	return NULL;
 }
 
+/* The control a query's id asks for: its flags stripped, the one after it
+ * when any of the next_flags (those the query honours) is set. */
+static const struct ctrl *
+queried_ctrl(uint32_t id, uint32_t next_flags)
+{
+	return find_ctrl(id & ~(V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND),
+		(id & next_flags) != 0);
+}
+
 static int
 get_ctrl(uint32_t id, int *v)
 {
@@ -833,9 +842,7 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 	case VIDIOC_S_INPUT: return *(int *)arg == 0 ? 0 : EINVAL;
 	case VIDIOC_QUERYCTRL: {
 		struct v4l2_queryctrl *q = arg;
-		int next = (q->id & V4L2_CTRL_FLAG_NEXT_CTRL) != 0;
-		const struct ctrl *c = find_ctrl(
-			q->id & ~(V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND), next);
+		const struct ctrl *c = queried_ctrl(q->id, V4L2_CTRL_FLAG_NEXT_CTRL);
 		if (!c)
 			return EINVAL;
 		memset(q, 0, sizeof *q);
@@ -850,9 +857,8 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 	}
 	case VIDIOC_QUERY_EXT_CTRL: {
 		struct v4l2_query_ext_ctrl *q = arg;
-		int next = (q->id & (V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND)) != 0;
-		const struct ctrl *c = find_ctrl(
-			q->id & ~(V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND), next);
+		const struct ctrl *c =
+			queried_ctrl(q->id, V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND);
 		if (!c)
 			return EINVAL;
 		memset(q, 0, sizeof *q);
