@@ -75,18 +75,20 @@ $py "$TOP/tests/validate/hdr.py" $gammas ph/list ho/list ho/photo-000.exr \
 	L2=ph/L2.txt L20=ph/mb.txt L100=ph/L100.txt L500=ph/L500.txt \
 	merge:mb=ho/merge-mb.tif merge:true=ho/merge-true.tif >figs
 fig() { awk -v n="$1" '$1 == n { print $2 }' figs; }
-for c in r g b; do
-	echo "hdr_curve_rel_err_$c $(fig hdr_curve_rel_err_${c}_mb)"
-done
-for c in r g b; do
-	echo "hdr_curve_rel_err_${c}_opencv $(fig hdr_curve_rel_err_${c}_opencv)"
-done
-for w in mb opencv true shared; do
-	for c in r g b; do
-		case $w in mb) n=hdr_spread_$c ;; *) n=hdr_spread_${c}_$w ;; esac
-		echo "$n $(fig hdr_spread_${c}_$w)"
+# per_channel FIGURE WHO...: FIGURE_C_WHO of each WHO and channel, printed as
+# FIGURE_C for mb's own
+per_channel() {
+	f=$1
+	shift
+	for w; do
+		for c in r g b; do
+			case $w in mb) n=${f}_$c ;; *) n=${f}_${c}_$w ;; esac
+			echo "$n $(fig ${f}_${c}_$w)"
+		done
 	done
-done
+}
+per_channel hdr_curve_rel_err mb opencv
+per_channel hdr_spread mb opencv true shared
 # ratio FIGURE NAME: the largest over channels of FIGURE_C_NAME over FIGURE_C_opencv
 ratio() {
 	awk -v f="$1" -v w="$2" '{ v[$1] = $2 } END {
@@ -102,12 +104,7 @@ echo "hdr_spread_ratio_vs_opencv $(ratio hdr_spread mb)"
 echo "hdr_spread_ratio_true_vs_opencv $(ratio hdr_spread true)"
 echo "hdr_spread_ratio_insample_vs_opencv $(ratio hdr_spread_insample mb)"
 echo "hdr_spread_ratio_insample_true_vs_opencv $(ratio hdr_spread_insample true)"
-for w in mb opencv true opencv_true; do
-	for c in r g b; do
-		case $w in mb) n=hdr_merge_rms_$c ;; *) n=hdr_merge_rms_${c}_$w ;; esac
-		echo "$n $(fig hdr_merge_rms_${c}_$w)"
-	done
-done
+per_channel hdr_merge_rms mb opencv true opencv_true
 echo "hdr_merge_rms_ratio_vs_opencv $(ratio hdr_merge_rms mb)"
 for w in shared L2 L20 L100 L500; do
 	echo "hdr_curve_rel_err_max_$w $(awk -v w=$w '$1 ~ "^hdr_curve_rel_err_._" w "$" && $2 > m { m = $2 } END { print m }' figs)"

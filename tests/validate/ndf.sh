@@ -27,6 +27,7 @@
 #   ndf_ior_determined               their fraction (the rest keep 1.33)
 #   ndf_points_left_out              points whose fit failed
 set -eu
+. "$TOP/tests/validate/ndf-fit.subr"
 cat >truth.txt <<'TRUTH'
 #?MBS-TEXT 1
 MATERIAL=ndf-validation
@@ -58,19 +59,9 @@ FIELD=normal f32[3]
 TRUTH
 names="ggx0.5 ggx0.2 ggx0.08 ggx0.03 ggx0.01 beckmann0.4 beckmann0.15 beckmann0.05 aniso0 aniso30 aniso75 beckmann_aniso120 satin0 satin45"
 mb-cat -T truth.txt >truth.mbs
-pts=
-for i in 0 1 2 3 4 5 6 7 8 9 10 11 12 13; do pts="$pts -p $i,0"; done
-mb-synth probe -t truth.mbs $pts -c device.cal -o scene.mbs
-mb-hdr scene.mbs | mb-refl -t 1e9 -c device.cal >slices.mbs
-mb-ndf -v slices.mbs >reps.mbs 2>ndf.log
-t-ndf err truth.mbs reps.mbs >err.txt
-awk '{ print $2 }' err.txt | sort -g >cov.txt
-awk '{ print $3 }' err.txt | sort -g >full.txt
-med() { awk '{ v[NR] = $1 } END { if (NR % 2) print v[(NR + 1) / 2]; else print (v[NR / 2] + v[NR / 2 + 1]) / 2 }' "$1"; }
-echo "ndf_brdf_rel_l2_median $(med cov.txt)"
-echo "ndf_brdf_rel_l2_max $(tail -1 cov.txt)"
-echo "ndf_brdf_rel_l2_median_full $(med full.txt)"
-echo "ndf_brdf_rel_l2_max_full $(tail -1 full.txt)"
+ndf_fit 14
+med_max ndf_brdf_rel_l2 "" cov.txt
+med_max ndf_brdf_rel_l2 _full full.txt
 # mb-eval on the fitted points: a truth of those texels in the order of
 # reps.mbs, each weighting its own representative by 1 (no oracle: across
 # materials it would mean nothing here)
@@ -85,8 +76,7 @@ awk 'END { print "#?MBS-TEXT 1"; print "NREPS=" NR; print "WIDTH=" NR; print "HE
 	for (i = 0; i < NR; i++) print i, 1 }' points.txt | mb-cat -T >fit-svbrdf.mbs
 mb-eval -O -n 0 fit-truth.mbs fit-svbrdf.mbs reps.mbs >eval.txt
 awk '$1 ~ /^brdf_rel_l2_70_mat/ { print $2 }' eval.txt | sort -g >in70.txt
-echo "ndf_brdf_rel_l2_median_70 $(med in70.txt)"
-echo "ndf_brdf_rel_l2_max_70 $(tail -1 in70.txt)"
+med_max ndf_brdf_rel_l2 _70 in70.txt
 echo "ndf_grazing_ratio_median $(awk '$1 == "grazing_ratio_median" { print $2 }' eval.txt)"
 echo "ndf_grazing_ratio_p95 $(awk '$1 == "grazing_ratio_p95" { print $2 }' eval.txt)"
 awk -v names="$names" 'BEGIN { split(names, n, " ") } { print "ndf_brdf_rel_l2_" n[$1 + 1], $2 }' err.txt

@@ -24,6 +24,7 @@
 #                                       its covered-region error
 #   ndf_oom_points_left_out             points whose fit failed
 set -eu
+. "$TOP/tests/validate/ndf-fit.subr"
 t-truth measured velvet.bin
 cs=0.785398
 cat >truth.txt <<TRUTH
@@ -58,19 +59,9 @@ FIELD=param f32[8]
 TRUTH
 names="aluminium gold copper silver chromium nickel carpaint phenolic plaster glossy_rough velvet measured_velvet"
 mb-cat -T truth.txt >truth.mbs
-pts=
-for i in 0 1 2 3 4 5 6 7 8 9 10 11; do pts="$pts -p $i,0"; done
-mb-synth probe -t truth.mbs $pts -e 0.004,0.0005,0.0000625,0.0000078 -c device.cal -o scene.mbs
-mb-hdr scene.mbs | mb-refl -t 1e9 -c device.cal >slices.mbs
-mb-ndf -v slices.mbs >reps.mbs 2>ndf.log
-t-ndf err truth.mbs reps.mbs >err.txt
-awk '{ print $2 }' err.txt | sort -g >cov.txt
-awk '{ print $3 }' err.txt | sort -g >full.txt
-med() { awk '{ v[NR] = $1 } END { if (NR % 2) print v[(NR + 1) / 2]; else print (v[NR / 2] + v[NR / 2 + 1]) / 2 }' "$1"; }
-echo "ndf_oom_brdf_rel_l2_median $(med full.txt)"
-echo "ndf_oom_brdf_rel_l2_max $(tail -1 full.txt)"
-echo "ndf_oom_brdf_rel_l2_median_covered $(med cov.txt)"
-echo "ndf_oom_brdf_rel_l2_max_covered $(tail -1 cov.txt)"
+ndf_fit 12 -e 0.004,0.0005,0.0000625,0.0000078
+med_max ndf_oom_brdf_rel_l2 "" full.txt
+med_max ndf_oom_brdf_rel_l2 _covered cov.txt
 awk -v names="$names" 'BEGIN { split(names, n, " ") } { print "ndf_oom_brdf_rel_l2_" n[$1 + 1], $3 }' err.txt
 awk -v names="$names" 'BEGIN { split(names, n, " ") } { print "ndf_oom_brdf_rel_l2_covered_" n[$1 + 1], $2 }' err.txt
 awk '{ r = $2 > 0 ? $3 / $2 : ($3 > 0 ? 1e30 : 1); if (r > m) m = r } END { printf "ndf_oom_hemi_over_probe_max %.4g\n", m }' err.txt
