@@ -13,12 +13,12 @@
  *
  * Least squares on P goes through the Cholesky factor R (R^T R = A_P^T A_P),
  * updated as columns come and go (a new column appends one row to R, a
- * removed one is restored to triangular by Givens rotations), so an outer
- * step costs O(m n + |P|^2) rather than a factorisation.  Normal equations
- * square the condition number, so every solve is followed by one step of
- * iterative refinement with the residual taken from A itself (Bjorck's
- * corrected semi-normal equations), which recovers QR-level accuracy for
- * the conditioning LLE weights meet.  A column whose new diagonal element of
+ * removed one is restored to triangular by Givens rotations: active-set.c,
+ * shared with nnls-gram.c), so an outer step costs O(m n + |P|^2) rather
+ * than a factorisation.  Normal equations square the condition number, so
+ * every solve is followed by one step of iterative refinement with the
+ * residual taken from A itself (Bjorck's corrected semi-normal equations),
+ * which recovers QR-level accuracy for the conditioning LLE weights meet.  A column whose new diagonal element of
  * R would be below DEPENDENT_REL of its norm is numerically in the span of P
  * and is not admitted.
  *
@@ -48,13 +48,14 @@
 #include <cblas.h>
 
 #include "la/mb-la.h"
+#include "la/nnls-internal.h"
 #include "core/mb-core.h"
 
 /* See above: columns closer than about 3e-6 rad to the span of P stay out. */
 #define DEPENDENT_REL 1e-11
 
 struct nnls {
-	int m, n, ld; /* ld: leading dimension of r_fac, the most columns P may hold */
+	int m, n;
 	int constrained;
 	double rho; /* weight of the augmented row (0 when unconstrained) */
 	const double *b;
@@ -62,14 +63,9 @@ struct nnls {
 	double *atb;                 /* augmented A^T b */
 	double *norm2;               /* augmented squared column norms */
 	double *w;                   /* dual */
-	double *r_fac;               /* R, upper triangular, ld x ld row-major */
-	double *z, *u, *v, *g, *res; /* by position in P; res has m entries */
-	int *pidx;                   /* position in P -> column */
-	int *state;                  /* column -> OUT, IN_P or REJECTED */
-	int p;
+	double *u, *v, *g, *res;     /* by position in P; res has m entries */
+	struct mb_pset ps;           /* R ld x ld, ld the most columns P may hold */
 };
-
-enum { OUT, IN_P, REJECTED };
 
 static int
 min_int(int a, int b)
@@ -99,19 +95,20 @@ mb_nnls_work_size(int m, int n)
 static void
 carve(struct nnls *s, double *work)
 {
-	size_t mm = (size_t)s->m, nn = (size_t)s->n, ld = (size_t)s->ld;
+	struct mb_pset *ps = &s->ps;
+	size_t mm = (size_t)s->m, nn = (size_t)s->n, ld = (size_t)ps->ld;
 	s->at = work;
 	s->atb = s->at + nn * mm;
 	s->norm2 = s->atb + nn;
 	s->w = s->norm2 + nn;
-	s->r_fac = s->w + nn;
-	s->z = s->r_fac + ld * ld;
-	s->u = s->z + ld;
+	ps->r_fac = s->w + nn;
+	ps->z = ps->r_fac + ld * ld;
+	s->u = ps->z + ld;
 	s->v = s->u + ld;
 	s->g = s->v + ld;
 	s->res = s->g + ld;
-	s->pidx = (int *)(s->res + mm);
-	s->state = s->pidx + ld;
+	ps->pidx = (int *)(s->res + mm);
+	ps->state = ps->pidx + ld;
 }
 
 static double
@@ -123,81 +120,19 @@ dot(int len, const double *x, const double *y)
 	return sum;
 }
 
-#define R(s, i, j) ((s)->r_fac[(size_t)(i) * (size_t)(s)->ld + (size_t)(j)])
-
-/* out = G^-1 in on P, through R^T R = G (out may be in) */
-static void
-chol_solve(const struct nnls *s, const double *in, double *out)
-{
-	int p = s->p;
-	for (int i = 0; i < p; i++) {
-		double t = in[i];
-		for (int l = 0; l < i; l++)
-			t -= R(s, l, i) * out[l];
-		out[i] = t / R(s, i, i);
-	}
-	for (int i = p - 1; i >= 0; i--) {
-		double t = out[i];
-		for (int l = i + 1; l < p; l++)
-			t -= R(s, i, l) * out[l];
-		out[i] = t / R(s, i, i);
-	}
-}
-
 /* Admits column t to P, extending R; returns -1 (P unchanged) if t is
  * numerically dependent on P. */
 static int
 add_column(struct nnls *s, int t)
 {
-	int p = s->p, m = s->m;
-	if (p >= s->ld)
+	struct mb_pset *ps = &s->ps;
+	int m = s->m;
+	if (ps->p >= ps->ld)
 		return -1;
 	const double *at_t = s->at + (size_t)t * m;
-	double d = s->norm2[t];
-	for (int i = 0; i < p; i++) {
-		double y = dot(m, s->at + (size_t)s->pidx[i] * m, at_t) + s->rho;
-		for (int l = 0; l < i; l++)
-			y -= R(s, l, i) * R(s, l, p);
-		y /= R(s, i, i);
-		R(s, i, p) = y;
-		d -= y * y;
-	}
-	if (!(d > DEPENDENT_REL * s->norm2[t]))
-		return -1;
-	R(s, p, p) = sqrt(d);
-	s->pidx[p] = t;
-	s->state[t] = IN_P;
-	s->p = p + 1;
-	return 0;
-}
-
-/* Removes position k from P, re-triangularising R with Givens rotations. */
-static void
-remove_position(struct nnls *s, int k)
-{
-	int p = s->p;
-	s->state[s->pidx[k]] = OUT;
-	for (int j = k; j < p - 1; j++) {
-		s->pidx[j] = s->pidx[j + 1];
-		for (int i = 0; i <= j + 1; i++)
-			R(s, i, j) = R(s, i, j + 1);
-	}
-	/* columns k..p-2 now have one subdiagonal entry each */
-	for (int j = k; j < p - 1; j++) {
-		double a = R(s, j, j), bsub = R(s, j + 1, j);
-		double h = hypot(a, bsub);
-		if (h == 0)
-			continue;
-		double c = a / h, sn = bsub / h;
-		R(s, j, j) = h;
-		R(s, j + 1, j) = 0;
-		for (int l = j + 1; l < p - 1; l++) {
-			double t1 = R(s, j, l), t2 = R(s, j + 1, l);
-			R(s, j, l) = c * t1 + sn * t2;
-			R(s, j + 1, l) = c * t2 - sn * t1;
-		}
-	}
-	s->p = p - 1;
+	for (int i = 0; i < ps->p; i++)
+		MB_PSET_R(ps, i, ps->p) = dot(m, s->at + (size_t)ps->pidx[i] * m, at_t) + s->rho;
+	return mb_pset_admit(ps, t, s->norm2[t], DEPENDENT_REL);
 }
 
 /* res = b - A_P z; returns the augmented row's 1 - sum(z) */
@@ -207,8 +142,8 @@ residual(const struct nnls *s, const double *z)
 	int m = s->m;
 	memcpy(s->res, s->b, (size_t)m * sizeof *s->res);
 	double sum = 0;
-	for (int k = 0; k < s->p; k++) {
-		const double *col = s->at + (size_t)s->pidx[k] * m;
+	for (int k = 0; k < s->ps.p; k++) {
+		const double *col = s->at + (size_t)s->ps.pidx[k] * m;
 		double zk = z[k];
 		sum += zk;
 		for (int i = 0; i < m; i++)
@@ -217,24 +152,24 @@ residual(const struct nnls *s, const double *z)
 	return 1 - sum;
 }
 
-/* Least squares on P (with sum(z) = 1 when constrained) into s->z, one
+/* Least squares on P (with sum(z) = 1 when constrained) into s->ps.z, one
  * refinement step included; returns lambda (0 when unconstrained). */
 static double
 solve_passive(struct nnls *s)
 {
-	int p = s->p;
-	double *z = s->z, *u = s->u, *v = s->v, *g = s->g;
+	int p = s->ps.p;
+	double *z = s->ps.z, *u = s->u, *v = s->v, *g = s->g;
 	double lambda = 0, sum_v = 0;
 	for (int k = 0; k < p; k++)
-		u[k] = s->atb[s->pidx[k]];
-	chol_solve(s, u, u);
+		u[k] = s->atb[s->ps.pidx[k]];
+	mb_pset_chol_solve(&s->ps, u, u);
 	if (s->constrained) {
 		double sum_u = 0;
 		for (int k = 0; k < p; k++) {
 			v[k] = 1;
 			sum_u += u[k];
 		}
-		chol_solve(s, v, v);
+		mb_pset_chol_solve(&s->ps, v, v);
 		for (int k = 0; k < p; k++)
 			sum_v += v[k];
 		lambda = (sum_u - 1) / sum_v;
@@ -246,9 +181,9 @@ solve_passive(struct nnls *s)
 	 * h = 1 - 1^T z, then the same solve for the correction */
 	double extra = residual(s, z);
 	for (int k = 0; k < p; k++)
-		g[k] = dot(s->m, s->at + (size_t)s->pidx[k] * s->m, s->res) + s->rho * extra -
+		g[k] = dot(s->m, s->at + (size_t)s->ps.pidx[k] * s->m, s->res) + s->rho * extra -
 			lambda;
-	chol_solve(s, g, g);
+	mb_pset_chol_solve(&s->ps, g, g);
 	if (s->constrained) {
 		double sum_g = 0;
 		for (int k = 0; k < p; k++)
@@ -291,11 +226,11 @@ active_set(struct nnls *s, double *x)
 	for (int iter = 0;;) {
 		/* dual w = A~^T (b~ - A~ x) - lambda over the held columns */
 		double xsum = 0;
-		for (int k = 0; k < s->p; k++) {
-			s->z[k] = x[s->pidx[k]];
-			xsum += s->z[k];
+		for (int k = 0; k < s->ps.p; k++) {
+			s->ps.z[k] = x[s->ps.pidx[k]];
+			xsum += s->ps.z[k];
 		}
-		double extra = residual(s, s->z);
+		double extra = residual(s, s->ps.z);
 		if (m > 0)
 			cblas_dgemv(CblasRowMajor, CblasNoTrans, n, m, 1.0, s->at, m, s->res, 1,
 				0.0, s->w, 1);
@@ -307,7 +242,7 @@ active_set(struct nnls *s, double *x)
 		int t = -1;
 		double wmax = tol;
 		for (int j = 0; j < n; j++) {
-			if (s->state[j] != OUT)
+			if (s->ps.state[j] != MB_PSET_OUT)
 				continue;
 			double wj = s->w[j] + s->rho * extra - lambda;
 			if (wj > wmax) {
@@ -318,56 +253,21 @@ active_set(struct nnls *s, double *x)
 		if (t < 0)
 			break;
 		if (add_column(s, t) != 0) {
-			s->state[t] = REJECTED;
+			s->ps.state[t] = MB_PSET_REJECTED;
 			continue;
 		}
 		double new_lambda = solve_passive(s);
-		if (!(s->z[s->p - 1] > 0)) {
-			/* rounding made a barely ascending column useless */
-			remove_position(s, s->p - 1);
-			s->state[t] = REJECTED;
+		if (!mb_pset_keep_new(&s->ps, t))
 			continue;
-		}
-		for (int j = 0; j < n; j++)
-			if (s->state[j] == REJECTED)
-				s->state[j] = OUT;
 		if (++iter > max_iter)
 			return -1;
-
 		/* inner loop: step back to the boundary until z is feasible */
-		for (;;) {
-			int kmin = -1;
-			double alpha = 2;
-			for (int k = 0; k < s->p; k++) {
-				if (s->z[k] > 0)
-					continue;
-				double xk = x[s->pidx[k]];
-				double ak = xk / (xk - s->z[k]);
-				if (ak < alpha) {
-					alpha = ak;
-					kmin = k;
-				}
-			}
-			if (kmin < 0)
-				break;
-			for (int k = 0; k < s->p; k++) {
-				double *xk = &x[s->pidx[k]];
-				*xk += alpha * (s->z[k] - *xk);
-			}
-			x[s->pidx[kmin]] = 0;
-			for (int k = s->p - 1; k >= 0; k--)
-				if (!(x[s->pidx[k]] > 0)) {
-					x[s->pidx[k]] = 0;
-					remove_position(s, k);
-				}
-			if (s->p == 0)
-				break;
+		while (mb_pset_step_back(&s->ps, x))
 			new_lambda = solve_passive(s);
-		}
-		for (int k = 0; k < s->p; k++)
-			x[s->pidx[k]] = s->z[k];
+		for (int k = 0; k < s->ps.p; k++)
+			x[s->ps.pidx[k]] = s->ps.z[k];
 		lambda = new_lambda;
-		if (s->p == 0) /* only unconstrained: back at x = 0 */
+		if (s->ps.p == 0) /* only unconstrained: back at x = 0 */
 			lambda = 0;
 	}
 	if (s->constrained) {
@@ -401,10 +301,9 @@ mb_nnls(int m, int n, const double *a, const double *b, double *x, int sum_to_on
 		work = own = mb_mallocarray(mb_nnls_work_size(m, n), sizeof *work);
 	struct nnls s = { .m = m,
 		.n = n,
-		.ld = max_passive(m, n),
 		.constrained = sum_to_one != 0,
 		.b = b,
-		.p = 0 };
+		.ps = { .n = n, .ld = max_passive(m, n), .p = 0 } };
 	carve(&s, work);
 	double total2 = 0;
 	for (int i = 0; i < m; i++)
@@ -415,7 +314,7 @@ mb_nnls(int m, int n, const double *a, const double *b, double *x, int sum_to_on
 		s.norm2[j] = dot(m, col, col);
 		s.atb[j] = dot(m, col, b);
 		total2 += s.norm2[j];
-		s.state[j] = OUT;
+		s.ps.state[j] = MB_PSET_OUT;
 	}
 	if (s.constrained) {
 		s.rho = total2 > 0 ? total2 / n : 1;
