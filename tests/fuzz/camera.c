@@ -5,20 +5,11 @@
 #include "fuzz.h"
 #include "photo/mb-camera.h"
 
-static const char *path;
-
 static void
-load(void *arg)
+load(const char *path)
 {
-	(void)arg;
 	struct mb_camera c;
 	mb_camera_load(path, &c);
 }
 
-int
-LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
-{
-	path = fuzz_file(data, size, "camera.mbcamera");
-	fuzz_try(load, NULL, path);
-	return 0;
-}
+FUZZ_FILE_TARGET("camera.mbcamera", load)

@@ -5,20 +5,11 @@
 #include "fuzz.h"
 #include "probe/mb-device.h"
 
-static const char *path;
-
 static void
-load(void *arg)
+load(const char *path)
 {
-	(void)arg;
 	struct mb_device d;
 	mb_device_load(path, &d);
 }
 
-int
-LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
-{
-	path = fuzz_file(data, size, "device.mbdevice");
-	fuzz_try(load, NULL, path);
-	return 0;
-}
+FUZZ_FILE_TARGET("device.mbdevice", load)

@@ -296,6 +296,25 @@ fuzz_file(const uint8_t *data, size_t size, const char *stem_ext)
 	return path;
 }
 
+struct file_load {
+	void (*load)(const char *path);
+	const char *path;
+};
+
+static void
+run_file_load(void *arg)
+{
+	const struct file_load *f = arg;
+	f->load(f->path);
+}
+
+void
+fuzz_load(const uint8_t *data, size_t size, const char *stem_ext, void (*load)(const char *path))
+{
+	struct file_load f = { load, fuzz_file(data, size, stem_ext) };
+	fuzz_try(run_file_load, &f, f.path);
+}
+
 static void
 image_load(void *path)
 {

@@ -22,6 +22,18 @@ const char *fuzz_file(const uint8_t *data, size_t size, const char *stem_ext);
  * which the fuzzers report as a crash. */
 int fuzz_try(void (*fn)(void *), void *arg, const char *name);
 
+/* The input in the file fuzz_file names by stem_ext, given to load(path)
+ * under fuzz_try: the whole of a harness of one file reader. */
+void fuzz_load(const uint8_t *data, size_t size, const char *stem_ext, void (*load)(const char *path));
+
+/* Defines LLVMFuzzerTestOneInput as fuzz_load of stem_ext and load. */
+#define FUZZ_FILE_TARGET(stem_ext, load)                             \
+	int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) \
+	{                                                            \
+		fuzz_load(data, size, stem_ext, load);               \
+		return 0;                                            \
+	}
+
 /* The image targets: the input as a file named stem_ext loaded by
  * mb_image_load, the loader every tool calls, when its first bytes make
  * `format` (an MB_IMG_* of image/mb-image.h); other inputs are left to

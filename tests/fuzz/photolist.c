@@ -5,21 +5,12 @@
 #include "fuzz.h"
 #include "photo/mb-rectify.h"
 
-static const char *path;
-
 static void
-load(void *arg)
+load(const char *path)
 {
-	(void)arg;
 	int n;
 	char **photos = mb_photo_list(path, 0, NULL, &n);
 	mb_photo_list_free(path, photos, n);
 }
 
-int
-LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
-{
-	path = fuzz_file(data, size, "photos.list");
-	fuzz_try(load, NULL, path);
-	return 0;
-}
+FUZZ_FILE_TARGET("photos.list", load)

@@ -6,12 +6,9 @@
 #include "fuzz.h"
 #include "probe/mb-hdr.h"
 
-static const char *path;
-
 static void
-load(void *arg)
+load(const char *path)
 {
-	(void)arg;
 	struct mb_response r;
 	struct mb_merger m;
 	mb_response_load(path, &r);
@@ -19,10 +16,4 @@ load(void *arg)
 	mb_merger_free(&m);
 }
 
-int
-LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
-{
-	path = fuzz_file(data, size, "response.mbhdr");
-	fuzz_try(load, NULL, path);
-	return 0;
-}
+FUZZ_FILE_TARGET("response.mbhdr", load)
