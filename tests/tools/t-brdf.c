@@ -564,6 +564,21 @@ norm2(const float *a, size_t n)
 	return s;
 }
 
+/* a and b isotropic GGX of roughness alpha_a and alpha_b (diffuse rd,
+ * specular colour 1, index eta) and their vectors va and vb, unframed */
+static void
+ggx_pair(const struct mb_brdfvec *v, double alpha_a, double alpha_b, const float rd[3],
+	double eta, struct mb_brdf *a, struct mb_brdf *b, float *va, float *vb)
+{
+	static const float one[3] = { 1, 1, 1 };
+	struct mb_ndf_param pa = { MB_NDF_GGX, alpha_a, alpha_a, 0, 0 },
+			    pb = { MB_NDF_GGX, alpha_b, alpha_b, 0, 0 };
+	mb_brdf_analytic(a, MB_NDF_RES_DEFAULT, &pa, rd, one, eta);
+	mb_brdf_analytic(b, MB_NDF_RES_DEFAULT, &pb, rd, one, eta);
+	mb_brdfvec_fill(v, a, NULL, va);
+	mb_brdfvec_fill(v, b, NULL, vb);
+}
+
 static void
 cmd_vec(void)
 {
@@ -577,12 +592,7 @@ cmd_vec(void)
 	float *va = mb_mallocarray(v.size, sizeof(float));
 	float *vb = mb_mallocarray(v.size, sizeof(float));
 	float *vc = mb_mallocarray(v.size, sizeof(float));
-	struct mb_ndf_param p1 = { MB_NDF_GGX, 0.1, 0.1, 0, 0 },
-			    p2 = { MB_NDF_GGX, 0.2, 0.2, 0, 0 };
-	mb_brdf_analytic(&a, MB_NDF_RES_DEFAULT, &p1, rd, one, 1.5);
-	mb_brdf_analytic(&b, MB_NDF_RES_DEFAULT, &p2, rd, one, 1.5);
-	mb_brdfvec_fill(&v, &a, NULL, va);
-	mb_brdfvec_fill(&v, &b, NULL, vb);
+	ggx_pair(&v, 0.1, 0.2, rd, 1.5, &a, &b, va, vb);
 	mb_frame_make(R, n0, 0);
 	mb_brdfvec_fill(&v, &a, R, vc);
 	printf("vec_size %zu\n", v.size);
@@ -632,12 +642,7 @@ cmd_vec(void)
 	mb_brdf_free(&b);
 
 	/* near-mirror lobes, specular only, F = 1: alpha 0.002 against 0.01 */
-	struct mb_ndf_param m1 = { MB_NDF_GGX, 0.002, 0.002, 0, 0 },
-			    m2 = { MB_NDF_GGX, 0.01, 0.01, 0, 0 };
-	mb_brdf_analytic(&a, MB_NDF_RES_DEFAULT, &m1, zero, one, 0);
-	mb_brdf_analytic(&b, MB_NDF_RES_DEFAULT, &m2, zero, one, 0);
-	mb_brdfvec_fill(&v, &a, NULL, va);
-	mb_brdfvec_fill(&v, &b, NULL, vb);
+	ggx_pair(&v, 0.002, 0.01, zero, 0, &a, &b, va, vb);
 	printf("mirror_norm_ratio %.4g\n", sqrt(norm2(va, v.size) / norm2(vb, v.size)));
 	printf("mirror_relerr %.4g\n", mb_brdfvec_relerr(va, vb, v.size));
 	/* energy seen by the vector: for every view, sum over light cells of
