@@ -31,6 +31,31 @@ stale_pid(const char *name, const char *base)
 	return pid;
 }
 
+/* fn(dir/NAME, NAME, arg) for every entry NAME of dir but "." and ".."; none
+ * when dir cannot be read */
+static void
+each_entry(const char *dir, void (*fn)(const char *path, const char *name, void *arg), void *arg)
+{
+	DIR *d = opendir(dir);
+	struct dirent *e;
+	while (d && (e = readdir(d))) {
+		if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
+			continue;
+		char *p = mb_path_join(dir, e->d_name);
+		fn(p, e->d_name, arg);
+		free(p);
+	}
+	if (d)
+		closedir(d);
+}
+
+static void
+unlink_entry(const char *path, const char *name, void *arg)
+{
+	(void)name, (void)arg;
+	unlink(path);
+}
+
 /* A dead run's temporary file or folder (mb-export's dir.tmp.PID, which
  * holds only the files it wrote): removed, the folder's files first. */
 static void
@@ -40,25 +65,24 @@ remove_stale(const char *path)
 	if (lstat(path, &st) != 0)
 		return;
 	if (S_ISDIR(st.st_mode)) {
-		DIR *d = opendir(path);
-		struct dirent *e;
-		while (d && (e = readdir(d))) {
-			if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
-				continue;
-			char *p = mb_path_join(path, e->d_name);
-			unlink(p);
-			free(p);
-		}
-		if (d)
-			closedir(d);
+		each_entry(path, unlink_entry, NULL);
 		rmdir(path);
 	} else {
 		unlink(path);
 	}
 }
 
-/* NAME.tmp.PID beside path of a process that no longer exists (kill 0:
- * ESRCH; a live one, or one of another user, stays) */
+/* remove_stale(path) when name is base.tmp.PID of a process that no longer
+ * exists (kill 0: ESRCH; a live one, or one of another user, stays) */
+static void
+remove_if_stale(const char *path, const char *name, void *base)
+{
+	long pid = stale_pid(name, base);
+	if (pid && pid != (long)getpid() && kill((pid_t)pid, 0) != 0 && errno == ESRCH)
+		remove_stale(path);
+}
+
+/* every NAME.tmp.PID of a dead process beside path (NAME its base name) */
 static void
 sweep_stale(const char *path)
 {
@@ -67,18 +91,7 @@ sweep_stale(const char *path)
 	char *dir = slash ? mb_strdup(path) : mb_strdup(".");
 	if (slash)
 		dir[slash - path > 0 ? slash - path : 1] = 0;
-	DIR *d = opendir(dir);
-	struct dirent *e;
-	while (d && (e = readdir(d))) {
-		long pid = stale_pid(e->d_name, base);
-		if (pid && pid != (long)getpid() && kill((pid_t)pid, 0) != 0 && errno == ESRCH) {
-			char *p = mb_path_join(dir, e->d_name);
-			remove_stale(p);
-			free(p);
-		}
-	}
-	if (d)
-		closedir(d);
+	each_entry(dir, remove_if_stale, (void *)base);
 	free(dir);
 }
 
