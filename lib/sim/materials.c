@@ -373,33 +373,25 @@ velvet(struct mb_truth *t, double n)
 	set_kind(t, MB_TRUTH_FABRIC, p, 6);
 }
 
+/* metallic paint with its coat whole */
 static void
-mat_carpaint(uint64_t seed, double x, double y, struct mb_truth *t)
+carpaint_coated(struct mb_truth *t, double n)
 {
-	carpaint(t, mb_sim_fbm(seed + 101, 3 * x, 3 * y, 3), 1);
-	t->material = 0;
+	carpaint(t, n, 1);
 }
 
-static void
-mat_phenolic(uint64_t seed, double x, double y, struct mb_truth *t)
-{
-	phenolic(t, mb_sim_fbm(seed + 102, 3 * x, 3 * y, 3));
-	t->material = 0;
-}
-
-static void
-mat_plaster(uint64_t seed, double x, double y, struct mb_truth *t)
-{
-	plaster(t, mb_sim_fbm(seed + 103, 3 * x, 3 * y, 3));
-	t->material = 0;
-}
-
-static void
-mat_velvet(uint64_t seed, double x, double y, struct mb_truth *t)
-{
-	velvet(t, mb_sim_fbm(seed + 104, 3 * x, 3 * y, 3));
-	t->material = 0;
-}
+/* a material of one kind across the sample, set(t, n) by noise n of its own
+ * seed offset */
+#define NOISE_MATERIAL(fn, set, offset)                                       \
+	static void fn(uint64_t seed, double x, double y, struct mb_truth *t) \
+	{                                                                     \
+		set(t, mb_sim_fbm(seed + (offset), 3 * x, 3 * y, 3));         \
+		t->material = 0;                                              \
+	}
+NOISE_MATERIAL(mat_carpaint, carpaint_coated, 101)
+NOISE_MATERIAL(mat_phenolic, phenolic, 102)
+NOISE_MATERIAL(mat_plaster, plaster, 103)
+NOISE_MATERIAL(mat_velvet, velvet, 104)
 
 /* the table of mb-synth -F 0, as it is (base all zero) */
 static void
