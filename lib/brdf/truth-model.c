@@ -330,40 +330,78 @@ sub_dir(int ni, size_t k, int s, int si, int sj, double d[3])
 	mb_sc_to_dir((i + (si + 0.5) / s) / ni, (j + (sj + 0.5) / s) / ni, d);
 }
 
+/* What a vector element sums over the sub-cells of light cell k for view o
+ * (lo: o in the model's frame), added to acc. */
+struct cell_sum {
+	void (*add)(const struct cell_sum *c, const double *o, const double lo[3], size_t k,
+		double acc[3]);
+	const struct mb_truth_model *m;
+	const double *R;
+	int ni, s;        /* light grid side; s x s sub-cells */
+	double fp;        /* footprint of a microfacet read */
+	const double *li; /* local sub-cell directions of every light cell */
+};
+
+/* out[a, k] += o_z l_z (the sum over cell k's s x s sub-cells) / s^2 */
+static void
+add_cells(const struct mb_brdfvec *v, const struct cell_sum *c, float *out)
+{
+	size_t nl = (size_t)v->ni * v->ni, nv = (size_t)v->no * v->no;
+	for (size_t a = 0; a < nv; a++) {
+		const double *o = v->views + 3 * a;
+		double lo[3];
+		mb_frame_to_local(c->R, o, lo);
+		for (size_t k = 0; k < nl; k++) {
+			double acc[3] = { 0, 0, 0 }, w = o[2] * v->lights[3 * k + 2];
+			c->add(c, o, lo, k, acc);
+			for (int q = 0; q < 3; q++)
+				out[3 * (a * nl + k) + q] += (float)(w * acc[q] / (c->s * c->s));
+		}
+	}
+}
+
+/* base (through the coat) and coat, each read at the footprint */
+static void
+microfacet_cell(const struct cell_sum *c, const double *o, const double lo[3], size_t k,
+	double acc[3])
+{
+	for (int sj = 0; sj < c->s; sj++)
+		for (int si = 0; si < c->s; si++) {
+			double i[3], b[3];
+			sub_dir(c->ni, k, c->s, si, sj, i);
+			microfacet_part(c->m, c->R, o, lo, i, c->fp, b);
+			for (int q = 0; q < 3; q++)
+				acc[q] += b[q];
+		}
+}
+
+static void
+extras_cell(const struct cell_sum *c, const double *o, const double lo[3], size_t k,
+	double acc[3])
+{
+	(void)o;
+	int ns = c->s * c->s;
+	for (int q = 0; q < ns; q++)
+		extras_local(c->m, lo, c->li + 3 * (k * ns + q), acc);
+}
+
 /* base (through the coat) and coat at sb x sb sub-cells, each read at
  * footprint fp, added to out */
 static void
 vec_microfacet(
 	const struct mb_truth_model *m, const struct mb_brdfvec *v, int sb, double fp, float *out)
 {
-	const double *R = model_frame(m);
-	size_t nl = (size_t)v->ni * v->ni, nv = (size_t)v->no * v->no;
-
-	for (size_t a = 0; a < nv; a++) {
-		const double *o = v->views + 3 * a;
-		double lo[3];
-		mb_frame_to_local(R, o, lo);
-		for (size_t k = 0; k < nl; k++) {
-			double acc[3] = { 0, 0, 0 }, w = o[2] * v->lights[3 * k + 2];
-			for (int sj = 0; sj < sb; sj++)
-				for (int si = 0; si < sb; si++) {
-					double i[3], b[3];
-					sub_dir(v->ni, k, sb, si, sj, i);
-					microfacet_part(m, R, o, lo, i, fp, b);
-					for (int q = 0; q < 3; q++)
-						acc[q] += b[q];
-				}
-			for (int q = 0; q < 3; q++)
-				out[3 * (a * nl + k) + q] += (float)(w * acc[q] / (sb * sb));
-		}
-	}
+	struct cell_sum c = {
+		.add = microfacet_cell, .m = m, .R = model_frame(m), .ni = v->ni, .s = sb, .fp = fp
+	};
+	add_cells(v, &c, out);
 }
 
 static void
 vec_extras(const struct mb_truth_model *m, const struct mb_brdfvec *v, int se, float *out)
 {
 	const double *R = model_frame(m);
-	size_t nl = (size_t)v->ni * v->ni, nv = (size_t)v->no * v->no;
+	size_t nl = (size_t)v->ni * v->ni;
 	double *li = mb_mallocarray(nl * se * se * 3, sizeof *li);
 
 	/* the light side once: local sub-cell directions */
@@ -374,18 +412,8 @@ vec_extras(const struct mb_truth_model *m, const struct mb_brdfvec *v, int se, f
 				sub_dir(v->ni, k, se, si, sj, d);
 				mb_frame_to_local(R, d, li + 3 * ((k * se + sj) * se + si));
 			}
-	for (size_t a = 0; a < nv; a++) {
-		const double *o = v->views + 3 * a;
-		double lo[3];
-		mb_frame_to_local(R, o, lo);
-		for (size_t k = 0; k < nl; k++) {
-			double acc[3] = { 0, 0, 0 }, w = o[2] * v->lights[3 * k + 2];
-			for (int q = 0; q < se * se; q++)
-				extras_local(m, lo, li + 3 * (k * se * se + q), acc);
-			for (int c = 0; c < 3; c++)
-				out[3 * (a * nl + k) + c] += (float)(w * acc[c] / (se * se));
-		}
-	}
+	struct cell_sum c = { .add = extras_cell, .m = m, .R = R, .ni = v->ni, .s = se, .li = li };
+	add_cells(v, &c, out);
 	free(li);
 }
 
