@@ -30,6 +30,19 @@ mb_pset_chol_solve(const struct mb_pset *s, const double *in, double *out)
 }
 
 int
+mb_pset_entering(const struct mb_pset *s, const double *w, double tol)
+{
+	int t = -1;
+	double wmax = tol;
+	for (int j = 0; j < s->n; j++)
+		if (s->state[j] == MB_PSET_OUT && w[j] > wmax) {
+			wmax = w[j];
+			t = j;
+		}
+	return t;
+}
+
+int
 mb_pset_admit(struct mb_pset *s, int t, double gtt, double dependent_rel)
 {
 	int p = s->p;
@@ -42,8 +55,10 @@ mb_pset_admit(struct mb_pset *s, int t, double gtt, double dependent_rel)
 		R(s, i, p) = y;
 		d -= y * y;
 	}
-	if (!(d > dependent_rel * gtt))
+	if (!(d > dependent_rel * gtt)) {
+		s->state[t] = MB_PSET_REJECTED;
 		return -1;
+	}
 	R(s, p, p) = sqrt(d);
 	s->pidx[p] = t;
 	s->state[t] = MB_PSET_IN;

@@ -21,8 +21,8 @@
 #include "la/mb-la.h"
 #include "core/mb-core.h"
 
-static int
-all_finite(size_t count, const double *v)
+int
+mb_all_finite(size_t count, const double *v)
 {
 	for (size_t i = 0; i < count; i++)
 		if (!isfinite(v[i]))
@@ -41,7 +41,7 @@ mb_svd(int m, int n, const double *a, double *u, double *s, double *vt)
 	size_t count = (size_t)m * (size_t)n;
 	/* LAPACKE's own NaN check would report it as a bad argument; to the
 	 * caller a non-finite input is a factorisation that cannot be had. */
-	if (!all_finite(count, a))
+	if (!mb_all_finite(count, a))
 		return -1;
 
 	int want_vectors = u != NULL || vt != NULL;
@@ -246,7 +246,7 @@ mb_pinv_sym_work(int n, const double *a, double *ainv, double rel_eps, double *w
 	if (n == 0)
 		return 0;
 	size_t nn = (size_t)n * (size_t)n;
-	if (!all_finite(nn, a)) {
+	if (!mb_all_finite(nn, a)) {
 		for (size_t i = 0; i < nn; i++)
 			ainv[i] = NAN;
 		return 0;

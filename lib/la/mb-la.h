@@ -11,6 +11,10 @@
 
 #include <stddef.h>
 
+/* 1 when every one of the count values of v is finite, else 0 (the
+ * functions here take a NaN or infinity for a failure, not a value). */
+int mb_all_finite(size_t count, const double *v);
+
 /* Thin SVD of the m x n matrix a (not modified): a = u diag(s) vt, with
  * r = min(m, n), u m x r, s r (descending), vt r x n.  Any of u, vt may be
  * NULL when not wanted.  Returns 0, or -1 if LAPACK did not converge or a

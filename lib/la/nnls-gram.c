@@ -34,7 +34,7 @@
 
 struct gram {
 	const double *g, *c;
-	double *t1;        /* by position in P */
+	double *t1;        /* by position in P; the duals by column */
 	struct mb_pset ps; /* R n x n: P may hold every column */
 };
 
@@ -49,7 +49,7 @@ mb_nnls_gram_work_size(int n)
 	return nn * nn + 2 * nn + (2 * nn * sizeof(int) + sizeof(double) - 1) / sizeof(double);
 }
 
-/* Admits column t; -1 (P unchanged) if it is dependent on P. */
+/* Admits column t; -1 (P unchanged, t rejected) if it is dependent on P. */
 static int
 add_column(struct gram *s, int t)
 {
@@ -99,25 +99,19 @@ active_set(struct gram *s, double *x)
 		/* w_j sums n + 1 terms of size up to cmax and gmax |x|_1: below
 		 * this it is rounding, not a direction */
 		double tol = 10.0 * (n + 1) * DBL_EPSILON * (cmax + gmax * xsum);
-		int t = -1;
-		double wmax = tol;
 		for (int j = 0; j < n; j++) {
 			if (ps->state[j] != MB_PSET_OUT)
 				continue;
 			double wj = s->c[j];
 			for (int k = 0; k < ps->p; k++)
 				wj -= GM(s, j, ps->pidx[k]) * x[ps->pidx[k]];
-			if (wj > wmax) {
-				wmax = wj;
-				t = j;
-			}
+			s->t1[j] = wj; /* t1 is free until solve_passive */
 		}
+		int t = mb_pset_entering(ps, s->t1, tol);
 		if (t < 0)
 			break;
-		if (add_column(s, t) != 0) {
-			ps->state[t] = MB_PSET_REJECTED;
+		if (add_column(s, t) != 0)
 			continue;
-		}
 		solve_passive(s);
 		if (!mb_pset_keep_new(ps, t))
 			continue;
@@ -136,12 +130,8 @@ mb_nnls_gram(int n, const double *g, const double *c, double *x, double *work)
 {
 	if (n < 0)
 		mb_die("mb_nnls_gram: bad size %d", n);
-	for (size_t i = 0; i < (size_t)n * (size_t)n; i++)
-		if (!isfinite(g[i]))
-			return -1;
-	for (int j = 0; j < n; j++)
-		if (!isfinite(c[j]))
-			return -1;
+	if (!mb_all_finite((size_t)n * (size_t)n, g) || !mb_all_finite((size_t)n, c))
+		return -1;
 	if (n == 0)
 		return 0;
 	double *own = NULL;

@@ -28,10 +28,16 @@ struct mb_pset {
 /* out = G_PP^-1 in through R^T R = G_PP (out may be in) */
 void mb_pset_chol_solve(const struct mb_pset *s, const double *in, double *out);
 
+/* The column to free next: of those out of P (and not rejected), the first
+ * whose dual w[j] is largest and above tol (below it is rounding, not a
+ * direction); -1 when there is none.  w is read only there. */
+int mb_pset_entering(const struct mb_pset *s, const double *w, double tol);
+
 /* Admits column t to P, its cross products G_{P_i t} already in R's column p
  * (rows 0 to p - 1) and its own G_tt given: extends R, or returns -1 with P
- * unchanged when what is left of G_tt is not above dependent_rel of it (t is
- * numerically in the span of P).  The caller makes sure p < ld. */
+ * unchanged and t rejected when what is left of G_tt is not above
+ * dependent_rel of it (t is numerically in the span of P).  The caller makes
+ * sure p < ld. */
 int mb_pset_admit(struct mb_pset *s, int t, double gtt, double dependent_rel);
 
 /* Removes position k from P; Givens rotations make R triangular again. */

@@ -120,15 +120,17 @@ dot(int len, const double *x, const double *y)
 	return sum;
 }
 
-/* Admits column t to P, extending R; returns -1 (P unchanged) if t is
- * numerically dependent on P. */
+/* Admits column t to P, extending R; returns -1 (P unchanged, t rejected)
+ * if P is full or t is numerically dependent on P. */
 static int
 add_column(struct nnls *s, int t)
 {
 	struct mb_pset *ps = &s->ps;
 	int m = s->m;
-	if (ps->p >= ps->ld)
+	if (ps->p >= ps->ld) {
+		ps->state[t] = MB_PSET_REJECTED;
 		return -1;
+	}
 	const double *at_t = s->at + (size_t)t * m;
 	for (int i = 0; i < ps->p; i++)
 		MB_PSET_R(ps, i, ps->p) = dot(m, s->at + (size_t)ps->pidx[i] * m, at_t) + s->rho;
@@ -239,23 +241,13 @@ active_set(struct nnls *s, double *x)
 		/* w is a sum of m + |P| products of size ~ colmax * (|b| +
 		 * colmax |x|_1); below this it is rounding, not a direction */
 		double tol = 10.0 * (m + n + 1) * DBL_EPSILON * colmax * (bnorm + colmax * xsum);
-		int t = -1;
-		double wmax = tol;
-		for (int j = 0; j < n; j++) {
-			if (s->ps.state[j] != MB_PSET_OUT)
-				continue;
-			double wj = s->w[j] + s->rho * extra - lambda;
-			if (wj > wmax) {
-				wmax = wj;
-				t = j;
-			}
-		}
+		for (int j = 0; j < n; j++)
+			s->w[j] = s->w[j] + s->rho * extra - lambda;
+		int t = mb_pset_entering(&s->ps, s->w, tol);
 		if (t < 0)
 			break;
-		if (add_column(s, t) != 0) {
-			s->ps.state[t] = MB_PSET_REJECTED;
+		if (add_column(s, t) != 0)
 			continue;
-		}
 		double new_lambda = solve_passive(s);
 		if (!mb_pset_keep_new(&s->ps, t))
 			continue;
@@ -289,12 +281,8 @@ mb_nnls(int m, int n, const double *a, const double *b, double *x, int sum_to_on
 		mb_die("mb_nnls: bad matrix shape %d x %d", m, n);
 	if (n == 0)
 		return sum_to_one ? -1 : 0; /* nothing sums to 1 */
-	for (size_t i = 0; i < (size_t)m * (size_t)n; i++)
-		if (!isfinite(a[i]))
-			return -1;
-	for (int i = 0; i < m; i++)
-		if (!isfinite(b[i]))
-			return -1;
+	if (!mb_all_finite((size_t)m * (size_t)n, a) || !mb_all_finite((size_t)m, b))
+		return -1;
 
 	double *own = NULL;
 	if (work == NULL)
