@@ -599,9 +599,7 @@ prescan(int nfiles, char **files, int *nstreams, const struct options *o)
 	for (int i = 0; i < nfiles; i++) {
 		if (strcmp(files[i], "-") == 0)
 			return -1;
-		FILE *fp = fopen(files[i], "rb");
-		if (!fp)
-			mb_die("%s:", files[i]);
+		FILE *fp = mb_fopen(files[i], "rb", NULL);
 		struct mbs_header h;
 		char err[512];
 		int rc;

@@ -142,9 +142,7 @@ static int
 is_stream(const char *path)
 {
 	char magic[5];
-	FILE *f = fopen(path, "rb");
-	if (!f)
-		mb_die("%s:", path);
+	FILE *f = mb_fopen(path, "rb", NULL);
 	size_t n = fread(magic, 1, sizeof magic, f);
 	fclose(f);
 	return n == 5 && memcmp(magic, MBS_MAGIC, 5) == 0;

@@ -110,10 +110,7 @@ FILE *
 mb_atomic_open(const char *path, char **tmp)
 {
 	*tmp = mb_tmpfile_name(path);
-	FILE *fp = fopen(*tmp, "w");
-	if (!fp)
-		mb_die("%s:", path);
-	return fp;
+	return mb_fopen(*tmp, "w", path);
 }
 
 void

@@ -112,6 +112,9 @@ void mb_free_all(int n, ...);
 char *mb_path_join(const char *dir, const char *name);
 /* a folder that may be there already; dies "dir: reason" if it cannot be */
 void mb_path_mkdir(const char *dir);
+/* fopen(path, mode), or death "name: reason" (name NULL: path; a temporary
+ * file is named by the final one) */
+FILE *mb_fopen(const char *path, const char *mode, const char *name);
 /* x*y with overflow detection: returns 0 and sets *out, or -1 on overflow */
 int mb_mul_overflow(size_t x, size_t y, size_t *out);
 

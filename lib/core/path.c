@@ -1,7 +1,8 @@
 /*
  * path.c - file names made from a folder and a name: the tools that write or
  * read a folder of outputs (mb-synth's modes, mb-maps, the test drivers) all
- * spell "dir/name" the same way, and make their folder the same way.
+ * spell "dir/name" the same way, and make their folder the same way; and
+ * files opened or death, the one message every reader and writer gives.
  */
 #include <stdio.h>
 #include <string.h>
@@ -26,4 +27,13 @@ mb_path_mkdir(const char *dir)
 		if (stat(dir, &st) != 0 || !S_ISDIR(st.st_mode))
 			mb_die("%s:", dir);
 	}
+}
+
+FILE *
+mb_fopen(const char *path, const char *mode, const char *name)
+{
+	FILE *fp = fopen(path, mode);
+	if (!fp)
+		mb_die("%s:", name ? name : path);
+	return fp;
 }

@@ -184,10 +184,7 @@ static void
 load(const char *path, struct mb_image *img, int codes)
 {
 	memset(img, 0, sizeof *img);
-	FILE *f = fopen(path, "rb");
-	if (!f)
-		mb_die("%s:", path);
-	fclose(f);
+	fclose(mb_fopen(path, "rb", NULL)); /* one message for a file that cannot be read */
 	const char *outer = mb_mem_file(path);
 	switch (mb_image_format_of(path)) {
 	case MB_IMG_EXR: mb_exr_load(path, img); break;

@@ -233,9 +233,7 @@ read_row(FILE *f, unsigned char *line, int width, const char *path, int y, int h
 void
 mb_rgbe_load(const char *path, struct mb_image *img)
 {
-	FILE *f = fopen(path, "rb");
-	if (!f)
-		mb_die("%s:", path);
+	FILE *f = mb_fopen(path, "rb", NULL);
 	char line[4096];
 	size_t total = 0;
 	double half = floor_mantissas() ? 0 : 0.5;
@@ -423,9 +421,7 @@ mb_rgbe_open(const char *tmp, const char *path, int width, int height, int chann
 	b->scan = mb_mallocarray((size_t)width, 4);
 	/* worst case of the encoding: a count byte for every 128 literals */
 	b->packed = mb_mallocarray((size_t)width + width / 128 + 2, 4);
-	b->f = fopen(tmp, "wb");
-	if (!b->f)
-		mb_die("%s:", tmp);
+	b->f = mb_fopen(tmp, "wb", NULL);
 	b->round = floor_mantissas();
 	if (fprintf(b->f, "#?RADIANCE\nSOFTWARE=mb %s\n", MB_VERSION) < 0)
 		write_failed(b);

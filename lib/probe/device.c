@@ -129,9 +129,7 @@ key_in_range(int k, const double *v)
 void
 mb_device_load(const char *path, struct mb_device *d)
 {
-	FILE *fp = fopen(path, "r");
-	if (!fp)
-		mb_die("%s:", path);
+	FILE *fp = mb_fopen(path, "r", NULL);
 	char line[1024];
 	int lineno = 0, nleds = 0, seen = 0;
 	memset(d, 0, sizeof *d);

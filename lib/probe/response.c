@@ -144,9 +144,7 @@ void
 mb_response_save(const char *path, const struct mb_response *r)
 {
 	char *tmp = mb_tmpfile_name(path);
-	FILE *fp = fopen(tmp, "w");
-	if (!fp)
-		mb_die("%s:", path);
+	FILE *fp = mb_fopen(tmp, "w", path);
 	fprintf(fp, "#?MBRESPONSE 2\n# camera response, formats/mbhdr.5\n# %s\n", mb_cmdline());
 	fprintf(fp, "BITS=%d\nLEVELS=%d\nCHANNELS=", r->bits, r->levels);
 	if (r->channels == 1)

@@ -95,9 +95,7 @@ open_reader(const char *path, int header_only)
 		if (!stdin_buf)
 			stdin_buf = big_buffer(stdin);
 	} else {
-		r->fp = fopen(path, "rb");
-		if (!r->fp)
-			mb_die("%s:", path);
+		r->fp = mb_fopen(path, "rb", NULL);
 		r->name = mb_strdup(path);
 		r->iobuf = big_buffer(r->fp);
 	}
@@ -400,9 +398,7 @@ mbs_create(const char *path, const struct mbs_header *h)
 	} else {
 		w->path = mb_strdup(path);
 		w->tmp = mb_tmpfile_name(path);
-		w->fp = fopen(w->tmp, "wb");
-		if (!w->fp)
-			mb_die("%s:", path);
+		w->fp = mb_fopen(w->tmp, "wb", path);
 		w->iobuf = big_buffer(w->fp);
 	}
 	if (h->nfields == 0)
