@@ -129,65 +129,27 @@ write(int fd, const void *buf, size_t n)
 	return real_write(fd, buf, n);
 }
 
-ssize_t
-pwrite(int fd, const void *buf, size_t n, off_t off)
-{
-	static ssize_t (*real)(int, const void *, size_t, off_t);
-	if (!real)
-		real = (ssize_t (*)(int, const void *, size_t, off_t))dlsym(RTLD_NEXT, "pwrite");
-	output_call(fd);
-	return real(fd, buf, n, off);
-}
+/* name(params), an output function: output_call(fd) then the real one
+ * (types: its parameter types), looked up once */
+#define OUTPUT_FN(ret, name, params, types, fd, args)                 \
+	ret name params                                               \
+	{                                                             \
+		static ret(*real) types;                              \
+		if (!real)                                            \
+			real = (ret(*) types)dlsym(RTLD_NEXT, #name); \
+		output_call(fd);                                      \
+		return real args;                                     \
+	}
 
-ssize_t
-pwrite64(int fd, const void *buf, size_t n, off_t off)
-{
-	static ssize_t (*real)(int, const void *, size_t, off_t);
-	if (!real)
-		real = (ssize_t (*)(int, const void *, size_t, off_t))dlsym(RTLD_NEXT, "pwrite64");
-	output_call(fd);
-	return real(fd, buf, n, off);
-}
-
-size_t
-fwrite(const void *p, size_t size, size_t n, FILE *fp)
-{
-	static size_t (*real)(const void *, size_t, size_t, FILE *);
-	if (!real)
-		real = (size_t (*)(const void *, size_t, size_t, FILE *))dlsym(RTLD_NEXT, "fwrite");
-	output_call(fileno(fp));
-	return real(p, size, n, fp);
-}
-
-int
-fputs(const char *s, FILE *fp)
-{
-	static int (*real)(const char *, FILE *);
-	if (!real)
-		real = (int (*)(const char *, FILE *))dlsym(RTLD_NEXT, "fputs");
-	output_call(fileno(fp));
-	return real(s, fp);
-}
-
-int
-fputc(int c, FILE *fp)
-{
-	static int (*real)(int, FILE *);
-	if (!real)
-		real = (int (*)(int, FILE *))dlsym(RTLD_NEXT, "fputc");
-	output_call(fileno(fp));
-	return real(c, fp);
-}
-
-int
-putc(int c, FILE *fp)
-{
-	static int (*real)(int, FILE *);
-	if (!real)
-		real = (int (*)(int, FILE *))dlsym(RTLD_NEXT, "putc");
-	output_call(fileno(fp));
-	return real(c, fp);
-}
+OUTPUT_FN(ssize_t, pwrite, (int fd, const void *buf, size_t n, off_t off),
+	(int, const void *, size_t, off_t), fd, (fd, buf, n, off))
+OUTPUT_FN(ssize_t, pwrite64, (int fd, const void *buf, size_t n, off_t off),
+	(int, const void *, size_t, off_t), fd, (fd, buf, n, off))
+OUTPUT_FN(size_t, fwrite, (const void *p, size_t size, size_t n, FILE *fp),
+	(const void *, size_t, size_t, FILE *), fileno(fp), (p, size, n, fp))
+OUTPUT_FN(int, fputs, (const char *s, FILE *fp), (const char *, FILE *), fileno(fp), (s, fp))
+OUTPUT_FN(int, fputc, (int c, FILE *fp), (int, FILE *), fileno(fp), (c, fp))
+OUTPUT_FN(int, putc, (int c, FILE *fp), (int, FILE *), fileno(fp), (c, fp))
 
 int
 fprintf(FILE *fp, const char *fmt, ...)
@@ -211,15 +173,7 @@ fflush(FILE *fp)
 	return real(fp);
 }
 
-int
-fclose(FILE *fp)
-{
-	static int (*real)(FILE *);
-	if (!real)
-		real = (int (*)(FILE *))dlsym(RTLD_NEXT, "fclose");
-	output_call(fileno(fp));
-	return real(fp);
-}
+OUTPUT_FN(int, fclose, (FILE *fp), (FILE *), fileno(fp), (fp))
 
 int
 rename(const char *from, const char *to)
