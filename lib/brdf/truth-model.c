@@ -362,8 +362,8 @@ add_cells(const struct mb_brdfvec *v, const struct cell_sum *c, float *out)
 
 /* base (through the coat) and coat, each read at the footprint */
 static void
-microfacet_cell(const struct cell_sum *c, const double *o, const double lo[3], size_t k,
-	double acc[3])
+microfacet_cell(
+	const struct cell_sum *c, const double *o, const double lo[3], size_t k, double acc[3])
 {
 	for (int sj = 0; sj < c->s; sj++)
 		for (int si = 0; si < c->s; si++) {
@@ -376,8 +376,7 @@ microfacet_cell(const struct cell_sum *c, const double *o, const double lo[3], s
 }
 
 static void
-extras_cell(const struct cell_sum *c, const double *o, const double lo[3], size_t k,
-	double acc[3])
+extras_cell(const struct cell_sum *c, const double *o, const double lo[3], size_t k, double acc[3])
 {
 	(void)o;
 	int ns = c->s * c->s;

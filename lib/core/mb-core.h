@@ -234,8 +234,8 @@ struct mb_rng {
 };
 void mb_rng_seed(struct mb_rng *r, uint64_t seed);
 uint64_t mb_rng_u64(struct mb_rng *r);
-double mb_rng_uniform(struct mb_rng *r);             /* [0, 1) */
-double mb_rng_normal(struct mb_rng *r);              /* N(0, 1) */
+double mb_rng_uniform(struct mb_rng *r); /* [0, 1) */
+double mb_rng_normal(struct mb_rng *r);  /* N(0, 1) */
 /* count N(0, 1) draws in order, in a malloc'd array of at least one element
  * (so that count 0 still gives a pointer to free); dies when out of memory */
 double *mb_rng_normals(struct mb_rng *r, size_t count);

@@ -59,12 +59,12 @@ struct nnls {
 	int constrained;
 	double rho; /* weight of the augmented row (0 when unconstrained) */
 	const double *b;
-	double *at;                  /* A^T, n x m: column j of A contiguous */
-	double *atb;                 /* augmented A^T b */
-	double *norm2;               /* augmented squared column norms */
-	double *w;                   /* dual */
-	double *u, *v, *g, *res;     /* by position in P; res has m entries */
-	struct mb_pset ps;           /* R ld x ld, ld the most columns P may hold */
+	double *at;              /* A^T, n x m: column j of A contiguous */
+	double *atb;             /* augmented A^T b */
+	double *norm2;           /* augmented squared column norms */
+	double *w;               /* dual */
+	double *u, *v, *g, *res; /* by position in P; res has m entries */
+	struct mb_pset ps;       /* R ld x ld, ld the most columns P may hold */
 };
 
 static int

@@ -24,7 +24,8 @@ int fuzz_try(void (*fn)(void *), void *arg, const char *name);
 
 /* The input in the file fuzz_file names by stem_ext, given to load(path)
  * under fuzz_try: the whole of a harness of one file reader. */
-void fuzz_load(const uint8_t *data, size_t size, const char *stem_ext, void (*load)(const char *path));
+void
+fuzz_load(const uint8_t *data, size_t size, const char *stem_ext, void (*load)(const char *path));
 
 /* Defines LLVMFuzzerTestOneInput as fuzz_load of stem_ext and load. */
 #define FUZZ_FILE_TARGET(stem_ext, load)                             \

@@ -857,8 +857,8 @@ emu_ioctl(int fd, unsigned long req, void *arg)
 	}
 	case VIDIOC_QUERY_EXT_CTRL: {
 		struct v4l2_query_ext_ctrl *q = arg;
-		const struct ctrl *c =
-			queried_ctrl(q->id, V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND);
+		const struct ctrl *c = queried_ctrl(
+			q->id, V4L2_CTRL_FLAG_NEXT_CTRL | V4L2_CTRL_FLAG_NEXT_COMPOUND);
 		if (!c)
 			return EINVAL;
 		memset(q, 0, sizeof *q);

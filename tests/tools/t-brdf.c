@@ -567,8 +567,8 @@ norm2(const float *a, size_t n)
 /* a and b isotropic GGX of roughness alpha_a and alpha_b (diffuse rd,
  * specular colour 1, index eta) and their vectors va and vb, unframed */
 static void
-ggx_pair(const struct mb_brdfvec *v, double alpha_a, double alpha_b, const float rd[3],
-	double eta, struct mb_brdf *a, struct mb_brdf *b, float *va, float *vb)
+ggx_pair(const struct mb_brdfvec *v, double alpha_a, double alpha_b, const float rd[3], double eta,
+	struct mb_brdf *a, struct mb_brdf *b, float *va, float *vb)
 {
 	static const float one[3] = { 1, 1, 1 };
 	struct mb_ndf_param pa = { MB_NDF_GGX, alpha_a, alpha_a, 0, 0 },
