@@ -27,6 +27,7 @@
 
 #include "core/mb-core.h"
 #include "core/mb-progress.h"
+#include "core/mb-vec3.h"
 #include "stream/mbs.h"
 #include "image/mb-image.h"
 #include "la/mb-la.h"

@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "core/mb-core.h"
+#include "core/mb-vec3.h"
 #include "brdf/mb-brdf.h"
 #include "boot/mb-svbrdf.h"
 #include "boot/mb-fit.h"
@@ -18,51 +19,13 @@
 #define CORE_MOMENT 0.386294361
 #define NM_ITER 160
 
-static double
-dot3(const double a[3], const double b[3])
-{
-	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-static void
-normalize3(double v[3])
-{
-	double l = sqrt(dot3(v, v));
-	if (l > 0)
-		for (int c = 0; c < 3; c++)
-			v[c] /= l;
-}
-
-static void
-cross3(const double a[3], const double b[3], double c[3])
-{
-	c[0] = a[1] * b[2] - a[2] * b[1];
-	c[1] = a[2] * b[0] - a[0] * b[2];
-	c[2] = a[0] * b[1] - a[1] * b[0];
-}
-
-/* u1, u2: a right-handed basis of the plane perpendicular to the unit n,
- * u1 the sample's x made perpendicular (y when n is near x) */
-static void
-plane_basis(const double n[3], double u1[3], double u2[3])
-{
-	double x[3] = { 1, 0, 0 };
-	if (fabs(n[0]) > 0.9)
-		x[0] = 0, x[1] = 1;
-	double d = dot3(x, n);
-	for (int c = 0; c < 3; c++)
-		u1[c] = x[c] - d * n[c];
-	normalize3(u1);
-	cross3(n, u1, u2);
-}
-
 /* the frame (columns t, b, m) of axis m with the tangent turned phi from
- * plane_basis's u1 */
+ * mb_plane_basis's u1 */
 static void
 lobe_frame(const double m[3], double phi, double L[9])
 {
 	double u1[3], u2[3], c = cos(phi), s = sin(phi);
-	plane_basis(m, u1, u2);
+	mb_plane_basis(m, u1, u2);
 	for (int r = 0; r < 3; r++) {
 		L[3 * r] = c * u1[r] + s * u2[r];
 		L[3 * r + 1] = -s * u1[r] + c * u2[r];
@@ -203,19 +166,19 @@ core_guess(const struct mb_ndf *t, const double *dir, double m[3], double x[3])
 		if (d[j] >= thr)
 			for (int c = 0; c < 3; c++)
 				m[c] += d[j] * dir[3 * j + c];
-	normalize3(m);
+	mb_normalize3(m);
 	if (!(m[2] > 0.05))
 		m[0] = m[1] = 0, m[2] = 1;
 	double u1[3], u2[3], sxx = 0, sxy = 0, syy = 0, sw = 0;
-	plane_basis(m, u1, u2);
+	mb_plane_basis(m, u1, u2);
 	for (size_t j = 0; j < n; j++) {
 		if (d[j] < thr)
 			continue;
 		const double *h = dir + 3 * j;
-		double z = dot3(h, m);
+		double z = mb_dot3(h, m);
 		if (z <= 0.05)
 			continue;
-		double sx = dot3(h, u1) / z, sy = dot3(h, u2) / z;
+		double sx = mb_dot3(h, u1) / z, sy = mb_dot3(h, u2) / z;
 		sxx += d[j] * sx * sx, sxy += d[j] * sx * sy, syy += d[j] * sy * sy;
 		sw += d[j];
 	}
@@ -262,7 +225,7 @@ mb_fit_rep(const struct mb_brdf *b, struct mb_fit_rep *f)
 	double th = atan(10 * fmax(exp(x[0]), 0.02));
 	double cmin = th >= 1.4 ? -1 : cos(th);
 	for (size_t j = 0; j < n; j++)
-		if (dot3(dir + 3 * j, m) >= cmin)
+		if (mb_dot3(dir + 3 * j, m) >= cmin)
 			idx[nidx++] = j;
 	struct objective ob = { .c = { .n = nidx,
 					.dir = dir,
@@ -396,7 +359,7 @@ mixture_sample(struct mixture *mx, const struct mb_fit_table *t, int k, const in
 			       *h = mx->h + 3 * q;
 			for (int c = 0; c < 3; c++)
 				h[c] = sx * T[c] + sy * B[c] + N[c];
-			normalize3(h);
+			mb_normalize3(h);
 			mx->area[q] = area * ax * ay;
 		}
 	}
@@ -419,7 +382,7 @@ mixture_sample(struct mixture *mx, const struct mb_fit_table *t, int k, const in
 		mx->dd += mx->area[q] * mx->d[q] * mx->d[q];
 	}
 	memcpy(mx->N, N, sizeof mx->N);
-	plane_basis(N, mx->u1, mx->u2);
+	mb_plane_basis(N, mx->u1, mx->u2);
 }
 
 /* x = (ln ax, ln ay, phi from u1): widths and frame */
@@ -487,20 +450,20 @@ mb_fit_texel(const struct mb_fit_table *t, int k, const int *rep, const float *w
 		g->spec[c] = (float)fmin(spec[c], 1);
 	}
 	double N[3], T[3], B[3];
-	if (esum > 0 && dot3(m, m) > 0) {
+	if (esum > 0 && mb_dot3(m, m) > 0) {
 		memcpy(N, m, sizeof N);
 	} else if (normal0) {
 		memcpy(N, normal0, sizeof N);
 	} else {
 		N[0] = N[1] = 0, N[2] = 1;
 	}
-	normalize3(N);
+	mb_normalize3(N);
 	if (!(N[2] > 1e-3)) {
 		/* a lobe axis at the horizon: keep the sample's normal */
 		N[0] = N[1] = 0, N[2] = 1;
 	}
 	double u1[3], u2[3];
-	plane_basis(N, u1, u2);
+	mb_plane_basis(N, u1, u2);
 	double a11 = 0, a12 = 0, a22 = 0;
 	for (int s = 0; s < k && esum > 0; s++) {
 		if (rep[s] < 0 || !(w[s] > 0))
@@ -512,9 +475,11 @@ mb_fit_texel(const struct mb_fit_table *t, int k, const int *rep, const float *w
 		slot_lobe(frames ? frames + 9 * s : NULL, f->lobe, W);
 		double ts[3] = { W[0], W[3], W[6] }, bs[3] = { W[1], W[4], W[7] },
 		       ms[3] = { W[2], W[5], W[8] };
-		double t1 = dot3(ts, u1), t2 = dot3(ts, u2), b1 = dot3(bs, u1), b2 = dot3(bs, u2);
+		double t1 = mb_dot3(ts, u1), t2 = mb_dot3(ts, u2), b1 = mb_dot3(bs, u1),
+		       b2 = mb_dot3(bs, u2);
 		double x2 = f->ax * f->ax, y2 = f->ay * f->ay;
-		double z = fmax(dot3(ms, N), 0.05), d1 = dot3(ms, u1) / z, d2 = dot3(ms, u2) / z;
+		double z = fmax(mb_dot3(ms, N), 0.05), d1 = mb_dot3(ms, u1) / z,
+		       d2 = mb_dot3(ms, u2) / z;
 		a11 += e * (x2 * t1 * t1 + y2 * b1 * b1 + 2 * d1 * d1);
 		a12 += e * (x2 * t1 * t2 + y2 * b1 * b2 + 2 * d1 * d2);
 		a22 += e * (x2 * t2 * t2 + y2 * b2 * b2 + 2 * d2 * d2);
@@ -556,7 +521,7 @@ mb_fit_texel(const struct mb_fit_table *t, int k, const int *rep, const float *w
 	if (T[0] < 0 || (T[0] == 0 && T[1] < 0))
 		for (int c = 0; c < 3; c++)
 			T[c] = -T[c];
-	cross3(N, T, B);
+	mb_cross3(N, T, B);
 	for (int c = 0; c < 3; c++) {
 		g->normal[c] = (float)N[c];
 		g->tangent[c] = (float)T[c];

@@ -9,14 +9,9 @@
 #include <string.h>
 
 #include "core/mb-core.h"
+#include "core/mb-vec3.h"
 #include "stream/mbs.h"
 #include "brdf/mb-brdf.h"
-
-static double
-dot3(const double a[3], const double b[3])
-{
-	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
 
 void
 mb_ggx_frame(const struct mb_ggx *g, double t[3], double b[3], double n[3])
@@ -25,9 +20,7 @@ mb_ggx_frame(const struct mb_ggx *g, double t[3], double b[3], double n[3])
 		n[c] = g->normal[c];
 		t[c] = g->tangent[c];
 	}
-	b[0] = n[1] * t[2] - n[2] * t[1];
-	b[1] = n[2] * t[0] - n[0] * t[2];
-	b[2] = n[0] * t[1] - n[1] * t[0];
+	mb_cross3(n, t, b);
 }
 
 /* Smith's G1 of a local direction k (k[2] > 0) for widths ax, ay */
@@ -42,9 +35,9 @@ smith_g1(const double k[3], double ax2, double ay2)
 static void
 to_local(const double t[3], const double b[3], const double n[3], const double w[3], double l[3])
 {
-	l[0] = dot3(t, w);
-	l[1] = dot3(b, w);
-	l[2] = dot3(n, w);
+	l[0] = mb_dot3(t, w);
+	l[1] = mb_dot3(b, w);
+	l[2] = mb_dot3(n, w);
 }
 
 /*
@@ -60,13 +53,13 @@ static void
 specular(const struct mb_ggx *g, const double lo[3], const double li[3], double fh, double s[3])
 {
 	double h[3] = { lo[0] + li[0], lo[1] + li[1], lo[2] + li[2] };
-	double len = sqrt(dot3(h, h));
+	double len = sqrt(mb_dot3(h, h));
 	s[0] = s[1] = s[2] = 0;
 	if (len < 1e-12)
 		return;
 	for (int c = 0; c < 3; c++)
 		h[c] /= len;
-	double oh = dot3(lo, h);
+	double oh = mb_dot3(lo, h);
 	if (oh <= 0 || h[2] <= 0)
 		return;
 	double ax2 = (double)g->alpha[0] * g->alpha[0], ay2 = (double)g->alpha[1] * g->alpha[1];
@@ -92,7 +85,7 @@ mb_ggx_eval(const struct mb_ggx *g, const double o[3], const double i[3], double
 	double fh = 0;
 	if (footprint > 0) {
 		double h[3] = { lo[0] + li[0], lo[1] + li[1], lo[2] + li[2] };
-		double len = sqrt(dot3(h, h)), oh = len > 1e-12 ? dot3(lo, h) / len : 0;
+		double len = sqrt(mb_dot3(h, h)), oh = len > 1e-12 ? mb_dot3(lo, h) / len : 0;
 		fh = oh > 0 ? footprint / (4 * oh) : 0;
 	}
 	specular(g, lo, li, fh, s);
@@ -152,8 +145,8 @@ mb_ggx_vec(const struct mb_ggx *g, const struct mb_brdfvec *v, int res, float *o
 						continue;
 					for (int c = 0; c < 3; c++)
 						h[c] = lo[c] + li[c];
-					double len = sqrt(dot3(h, h));
-					double oh = len > 1e-12 ? dot3(lo, h) / len : 0;
+					double len = sqrt(mb_dot3(h, h));
+					double oh = len > 1e-12 ? mb_dot3(lo, h) / len : 0;
 					specular(
 						g, lo, li, oh > 0 ? v->footprint / (4 * oh) : 0, s);
 					for (int c = 0; c < 3; c++)

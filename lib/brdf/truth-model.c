@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "core/mb-core.h"
+#include "core/mb-vec3.h"
 #include "brdf/mb-brdf.h"
 #include "brdf/mb-measured.h"
 #include "brdf/mb-truth.h"
@@ -193,18 +194,8 @@ extras_cap(const struct mb_truth_model *m, const double lo[3], const double i[3]
 		return;
 	}
 	/* a basis (t1, t2, i) and the cap's points by the concentric map */
-	double t1[3], t2[3], a[3] = { 1, 0, 0 }, acc[3] = { 0, 0, 0 };
-	if (fabs(i[0]) > 0.9)
-		a[0] = 0, a[1] = 1;
-	double d = a[0] * i[0] + a[1] * i[1] + a[2] * i[2], len;
-	for (int c = 0; c < 3; c++)
-		t1[c] = a[c] - d * i[c];
-	len = sqrt(t1[0] * t1[0] + t1[1] * t1[1] + t1[2] * t1[2]);
-	for (int c = 0; c < 3; c++)
-		t1[c] /= len;
-	t2[0] = i[1] * t1[2] - i[2] * t1[1];
-	t2[1] = i[2] * t1[0] - i[0] * t1[2];
-	t2[2] = i[0] * t1[1] - i[1] * t1[0];
+	double t1[3], t2[3], acc[3] = { 0, 0, 0 };
+	mb_plane_basis(i, t1, t2);
 	double h = fp / (2 * MB_PI); /* 1 - cos of the cap's half angle */
 	for (int b = 0; b < s; b++)
 		for (int q = 0; q < s; q++) {

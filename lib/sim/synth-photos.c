@@ -22,6 +22,7 @@
 #include <unistd.h>
 
 #include "core/mb-core.h"
+#include "core/mb-vec3.h"
 #include "stream/mbs.h"
 #include "image/mb-image.h"
 #include "la/mb-la.h"
@@ -47,28 +48,6 @@ struct options {
 	double ball_radius, ball_r0, stops, noise;
 	double gamma[3]; /* the camera's response, per channel R, G, B */
 };
-
-static double
-dot3(const double *a, const double *b)
-{
-	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-static void
-normalize3(double *a)
-{
-	double n = sqrt(dot3(a, a));
-	for (int k = 0; k < 3; k++)
-		a[k] /= n;
-}
-
-static void
-cross(const double *a, const double *b, double *c)
-{
-	c[0] = a[1] * b[2] - a[2] * b[1];
-	c[1] = a[2] * b[0] - a[0] * b[2];
-	c[2] = a[0] * b[1] - a[1] * b[0];
-}
 
 /* ---- the scene ---- */
 
@@ -117,7 +96,7 @@ radiance_at(const struct scene *s, int j, const double d[3], double rgb[3])
 		rgb[0] = rgb[1] = rgb[2] = 0;
 	}
 	const double *c = s->centre + 3 * j;
-	double cs = dot3(c, d);
+	double cs = mb_dot3(c, d);
 	if (cs > cos(s->ang[j] + s->disk_edge)) {
 		double w = mb_sim_disk_weight(acos(fmax(-1, fmin(1, cs))), s->ang[j], s->disk_edge);
 		for (int q = 0; q < 3; q++)
@@ -153,10 +132,10 @@ setup_camera(struct scene *s, const struct options *o)
 	C[2] = look[2] + o->cam_dist * cos(th);
 	for (int k = 0; k < 3; k++)
 		f[k] = look[k] - C[k];
-	normalize3(f);
-	cross(f, up, r);
-	normalize3(r);
-	cross(f, r, dn);
+	mb_normalize3(f);
+	mb_cross3(f, up, r);
+	mb_normalize3(r);
+	mb_cross3(f, r, dn);
 	for (int k = 0; k < 3; k++) {
 		c->R[k] = r[k];
 		c->R[3 + k] = dn[k];
@@ -185,7 +164,7 @@ setup_camera(struct scene *s, const struct options *o)
 	mb_camera_to_cam(c, s->ball, bc);
 	for (int k = 0; k < 3; k++)
 		bc[k] += c->t[k];
-	double dist = sqrt(dot3(bc, bc)), beta = asin(s->rb / dist);
+	double dist = sqrt(mb_dot3(bc, bc)), beta = asin(s->rb / dist);
 	mb_camera_project_c(c, bc, px);
 	c->ball[0] = px[0];
 	c->ball[1] = px[1];
@@ -210,12 +189,12 @@ setup_lights(struct scene *s, const struct options *o, uint64_t seed)
 	int got = 0, sup = mb_sim_light_super(o->light_res);
 	double *sub = mb_mallocarray(3 * (size_t)sup * sup, sizeof *sub);
 
-	normalize3(m);
-	cross(z, m, e1);
-	if (dot3(e1, e1) < 1e-12)
+	mb_normalize3(m);
+	mb_cross3(z, m, e1);
+	if (mb_dot3(e1, e1) < 1e-12)
 		e1[0] = 1, e1[1] = e1[2] = 0;
-	normalize3(e1);
-	cross(m, e1, e2);
+	mb_normalize3(e1);
+	mb_cross3(m, e1, e2);
 	s->n = o->nlights;
 	s->res = o->light_res;
 	s->cells = (size_t)s->res * s->res;
@@ -243,7 +222,7 @@ setup_lights(struct scene *s, const struct options *o, uint64_t seed)
 		b = (2 * b - 1) * half;
 		for (int q = 0; q < 3; q++)
 			p[q] = o->plane_dist * m[q] + a * e1[q] + b * e2[q];
-		double len = sqrt(dot3(p, p));
+		double len = sqrt(mb_dot3(p, p));
 		for (int q = 0; q < 3; q++)
 			c[q] = p[q] / len;
 		if (c[2] < sin(10 * MB_PI / 180))
@@ -342,7 +321,7 @@ keys_block(void *arg, int block, void *scratch)
 		struct mb_truth_model b;
 		for (int c = 0; c < 3; c++)
 			ov[c] = s->cam.centre[c] - P[c];
-		normalize3(ov);
+		mb_normalize3(ov);
 		mb_truth_prepare(&b, &s->texel[t], s->lib, s->truth_res);
 		for (int pass = 0; pass < 2; pass++) {
 			mb_truth_eval_lights(&b, pass ? ov : s->cam.view, cells, s->dirs, fp, rgb);
@@ -413,8 +392,8 @@ trace(const struct scene *s, int j, const double C[3], const double d[3], double
 	double oc[3], b, cc, disc, tb = -1;
 	for (int k = 0; k < 3; k++)
 		oc[k] = C[k] - s->ball[k];
-	b = dot3(oc, d);
-	cc = dot3(oc, oc) - s->rb * s->rb;
+	b = mb_dot3(oc, d);
+	cc = mb_dot3(oc, oc) - s->rb * s->rb;
 	disc = b * b - cc;
 	if (disc > 0)
 		tb = -b - sqrt(disc);
@@ -425,10 +404,10 @@ trace(const struct scene *s, int j, const double C[3], const double d[3], double
 			P[k] = C[k] + tb * d[k];
 			n[k] = (P[k] - s->ball[k]) / s->rb;
 		}
-		dn = dot3(d, n);
+		dn = mb_dot3(d, n);
 		for (int k = 0; k < 3; k++)
 			r[k] = d[k] - 2 * dn * n[k];
-		normalize3(r);
+		mb_normalize3(r);
 		radiance_at(s, j, r, rgb);
 		double f = mb_fresnel_schlick(s->r0, fmin(1, -dn));
 		for (int k = 0; k < 3; k++)

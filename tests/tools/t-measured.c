@@ -417,20 +417,14 @@ static void
 cap_mc(const struct mb_measured *m, const double o[3], const double l[3], double f, int n,
 	struct mb_rng *r, double rgb[3])
 {
-	double e1[3], e2[3], t[3] = { 1, 0, 0 }, len, one_minus_cos = f / (2 * MB_PI);
+	double e1[3], e2[3], t[3] = { 1, 0, 0 }, one_minus_cos = f / (2 * MB_PI);
 
 	if (fabs(l[0]) > 0.9)
 		t[0] = 0, t[1] = 1;
 	/* e1 = t x l normalised, e2 = l x e1 */
-	e1[0] = t[1] * l[2] - t[2] * l[1];
-	e1[1] = t[2] * l[0] - t[0] * l[2];
-	e1[2] = t[0] * l[1] - t[1] * l[0];
-	len = sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
-	for (int c = 0; c < 3; c++)
-		e1[c] /= len;
-	e2[0] = l[1] * e1[2] - l[2] * e1[1];
-	e2[1] = l[2] * e1[0] - l[0] * e1[2];
-	e2[2] = l[0] * e1[1] - l[1] * e1[0];
+	mb_cross3(t, l, e1);
+	mb_normalize3(e1);
+	mb_cross3(l, e1, e2);
 	rgb[0] = rgb[1] = rgb[2] = 0;
 	for (int k = 0; k < n; k++) {
 		double z = 1 - one_minus_cos * mb_rng_uniform(r),
