@@ -104,12 +104,18 @@ mb_brdf_is_dielectric(const struct mb_brdf *b)
 }
 
 void
-mb_brdf_set_eta(struct mb_brdf *b, double eta)
+mb_ior_set_eta(float ior[3], float kappa[3], double eta)
 {
 	for (int c = 0; c < 3; c++) {
-		b->ior[c] = (float)eta;
-		b->kappa[c] = 0;
+		ior[c] = (float)eta;
+		kappa[c] = 0;
 	}
+}
+
+void
+mb_brdf_set_eta(struct mb_brdf *b, double eta)
+{
+	mb_ior_set_eta(b->ior, b->kappa, eta);
 }
 
 void

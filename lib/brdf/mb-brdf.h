@@ -277,7 +277,9 @@ void mb_fresnel_tint(double n, double k, double *r, double *g);
 void mb_brdf_fresnel(const struct mb_brdf *b, double c, double f[3]);
 /* 1 when every channel has the same real index and k = 0 */
 int mb_brdf_is_dielectric(const struct mb_brdf *b);
-/* ior := eta, kappa := 0 in every channel */
+/* ior := eta, kappa := 0 in every channel: of a record's fields, of a
+ * representative */
+void mb_ior_set_eta(float ior[3], float kappa[3], double eta);
 void mb_brdf_set_eta(struct mb_brdf *b, double eta);
 /* NULL, or what is wrong with a record's ior and kappa */
 const char *mb_fresnel_check(const float ior[3], const float kappa[3]);

@@ -131,10 +131,7 @@ mb_truth_check_kind(const struct mb_truth *t, int nmeasured)
 void
 mb_truth_set_eta(struct mb_truth *t, double eta)
 {
-	for (int c = 0; c < 3; c++) {
-		t->ior[c] = (float)eta;
-		t->kappa[c] = 0;
-	}
+	mb_ior_set_eta(t->ior, t->kappa, eta);
 }
 
 void
