@@ -112,6 +112,9 @@ void mb_free_all(int n, ...);
 char *mb_path_join(const char *dir, const char *name);
 /* a folder that may be there already; dies "dir: reason" if it cannot be */
 void mb_path_mkdir(const char *dir);
+/* fopen(path, mode), or death "name: reason" (name NULL: path; a temporary
+ * file is named by the final one) */
+FILE *mb_fopen(const char *path, const char *mode, const char *name);
 /* x*y with overflow detection: returns 0 and sets *out, or -1 on overflow */
 int mb_mul_overflow(size_t x, size_t y, size_t *out);
 
@@ -239,8 +242,11 @@ struct mb_rng {
 };
 void mb_rng_seed(struct mb_rng *r, uint64_t seed);
 uint64_t mb_rng_u64(struct mb_rng *r);
-double mb_rng_uniform(struct mb_rng *r);             /* [0, 1) */
-double mb_rng_normal(struct mb_rng *r);              /* N(0, 1) */
+double mb_rng_uniform(struct mb_rng *r); /* [0, 1) */
+double mb_rng_normal(struct mb_rng *r);  /* N(0, 1) */
+/* count N(0, 1) draws in order, in a malloc'd array of at least one element
+ * (so that count 0 still gives a pointer to free); dies when out of memory */
+double *mb_rng_normals(struct mb_rng *r, size_t count);
 uint64_t mb_rng_below(struct mb_rng *r, uint64_t n); /* [0, n), unbiased */
 
 #endif
