@@ -12,11 +12,12 @@
 #include "boot/mb-knn.h"
 
 static const char usage[] =
-	"mb-knn [-n] [-k n] [-x | -a | -F] [-e energy] [-t trees] [-c checks] [-r candidates]\n"
+	"mb-knn [-gn] [-k n] [-x | -a | -F] [-e energy] [-t trees] [-c checks] [-r candidates]\n"
 	"              [-o factor] [-j threads] match.mbs";
 
 #define BLOCK 8192        /* records searched at once */
 #define SELF_SAMPLES 2048 /* matching vectors behind KNN_MEAN_DIST */
+#define GRAM_SUB 64       /* records whose Gram matrices one task makes */
 
 struct options {
 	int k;
@@ -26,6 +27,7 @@ struct options {
 	int candidates; /* -r; 0: mb_knn_default_candidates(k) */
 	double outlier; /* -o; 0 keeps every neighbour */
 	int print_k;    /* -n: print k and stop */
+	int gram;       /* -g: append nbr_gram */
 	const char *match;
 };
 
@@ -42,8 +44,9 @@ parse_options(int argc, char **argv, struct options *o)
 		.outlier = 5 };
 	int c;
 	int nsearch = 0;
-	while ((c = getopt(argc, argv, "nk:xaFe:t:c:r:o:j:")) != -1) {
+	while ((c = getopt(argc, argv, "gnk:xaFe:t:c:r:o:j:")) != -1) {
 		switch (c) {
+		case 'g': o->gram = 1; break;
 		case 'n': o->print_k = 1; break;
 		case 'k': o->k = (int)mb_opt_int(optarg, 1, 4096, "-k"); break;
 		case 'x':
@@ -90,28 +93,31 @@ struct search {
 	double mean_dist; /* KNN_MEAN_DIST */
 };
 
-/* Output layout: the input's fields except any earlier nbr and nbr_dist
- * (ours, replaced), then nbr and nbr_dist. */
+/* Output layout: the input's fields except any earlier nbr, nbr_dist and
+ * nbr_gram (ours, replaced), then nbr, nbr_dist and with -g nbr_gram. */
 struct layout {
 	struct mbs_header out;
-	int *from;         /* output field -> input field, -1 for ours */
-	int nbr, nbr_dist; /* output field indices */
+	int *from;                   /* output field -> input field, -1 for ours */
+	int nbr, nbr_dist, nbr_gram; /* output field indices; nbr_gram -1 without -g */
 };
 
+
 static void
-make_layout(struct layout *l, const struct mbs_header *in, int k)
+make_layout(struct layout *l, const struct mbs_header *in, int k, int gram)
 {
 	mbs_header_derive(&l->out, in);
-	int i;
-	if ((i = mbs_find_field(&l->out, "nbr")) >= 0)
-		mbs_remove_field(&l->out, i);
-	if ((i = mbs_find_field(&l->out, "nbr_dist")) >= 0)
-		mbs_remove_field(&l->out, i);
+	static const char *const ours[] = { "nbr", "nbr_dist", "nbr_gram" };
+	for (int o = 0; o < 3; o++) {
+		int i = mbs_find_field(&l->out, ours[o]);
+		if (i >= 0)
+			mbs_remove_field(&l->out, i);
+	}
 	l->nbr = mbs_add_field(&l->out, "nbr", MBS_I32, (size_t)k);
 	l->nbr_dist = mbs_add_field(&l->out, "nbr_dist", MBS_F32, (size_t)k);
+	l->nbr_gram = gram ? mbs_add_field(&l->out, "nbr_gram", MBS_F64, mb_lle_gram_elems(k)) : -1;
 	l->from = mb_mallocarray(l->out.nfields, sizeof *l->from);
 	for (size_t f = 0; f < l->out.nfields; f++)
-		l->from[f] = (int)f == l->nbr || (int)f == l->nbr_dist
+		l->from[f] = (int)f == l->nbr || (int)f == l->nbr_dist || (int)f == l->nbr_gram
 			? -1
 			: mbs_find_field(in, l->out.fields[f].name);
 }
@@ -133,6 +139,7 @@ struct block {
 	float *q;           /* their keys */
 	int32_t *nbr;
 	float *dist;
+	double *gram; /* -g: n x mb_lle_gram_elems(k) */
 };
 
 /* One stream's search: the blocks in turn and what reading, searching and
@@ -142,7 +149,8 @@ struct run {
 	const struct mbs_field *uf;
 	struct layout l;
 	const struct mb_knn *idx;
-	int dim, k;
+	const float *table; /* the matching vectors, M x dim */
+	int dim, k, threads;
 	unsigned char *raw; /* BLOCK input records */
 	struct block blocks[2];
 	struct mbs_writer *w;
@@ -181,12 +189,89 @@ read_block(void *ctx, int slot)
 	return b->n;
 }
 
+/* A task's scratch for the Gram matrices: the candidates, mb_lle_gram's rows
+ * and its matrix. */
+struct gram_scratch {
+	const float **cand;
+	int *slot;
+	double *dm, *c;
+};
+
+/* The outliers removed, then with -g each record's nbr_gram: the Gram
+ * matrix of its neighbours less its key and its key (mb_lle_gram) in the
+ * slots' order, the key last, upper triangle by columns (element (i, j), i
+ * <= j, at j (j + 1) / 2 + i), 0 where a slot is empty (mbnbr(5)). */
+struct gram_job {
+	struct run *u;
+	struct block *b;
+};
+
+static void *
+gram_scratch_new(void *ctx)
+{
+	const struct run *u = ((const struct gram_job *)ctx)->u;
+	if (!u->blocks[0].gram)
+		return NULL;
+	size_t k = (size_t)u->k, n1 = k + 1;
+	struct gram_scratch *g;
+	struct mb_arena a = mb_arena_new(mb_arena_size(1, sizeof *g) +
+		mb_arena_size(k, sizeof *g->cand) + mb_arena_size(k, sizeof *g->slot) +
+		mb_arena_size(mb_lle_gram_scratch(u->dim, u->k), sizeof *g->dm) +
+		mb_arena_size(n1 * n1, sizeof *g->c));
+	g = mb_arena_take(&a, 1, sizeof *g);
+	g->cand = mb_arena_take(&a, k, sizeof *g->cand);
+	g->slot = mb_arena_take(&a, k, sizeof *g->slot);
+	g->dm = mb_arena_take(&a, mb_lle_gram_scratch(u->dim, u->k), sizeof *g->dm);
+	g->c = mb_arena_take(&a, n1 * n1, sizeof *g->c);
+	return g;
+}
+
+static void
+finish_records(void *ctx, int task, void *scratch)
+{
+	const struct gram_job *j = ctx;
+	const struct run *u = j->u;
+	struct block *b = j->b;
+	struct gram_scratch *g = scratch;
+	size_t first = (size_t)task * GRAM_SUB,
+	       end = first + GRAM_SUB < b->n ? first + GRAM_SUB : b->n;
+	int k = u->k;
+	size_t ge = mb_lle_gram_elems(k);
+	for (size_t i = first; i < end; i++) {
+		int32_t *nb = b->nbr + i * (size_t)k;
+		mb_knn_remove_outliers(k, nb, b->dist + i * (size_t)k, u->limit);
+		if (!b->gram)
+			continue;
+		const float *key = b->q + i * (size_t)u->dim;
+		int n = 0;
+		for (int s = 0; s < k; s++)
+			if (nb[s] >= 0) {
+				g->slot[n] = s;
+				g->cand[n++] = u->table + (size_t)nb[s] * (size_t)u->dim;
+			}
+		g->slot[n] = k; /* the key */
+		double *out = b->gram + i * ge;
+		memset(out, 0, ge * sizeof *out);
+		mb_lle_gram(u->dim, n, key, g->cand, g->dm, g->c);
+		for (int q = 0; q <= n; q++)
+			for (int p = 0; p <= q; p++) {
+				size_t sp = (size_t)g->slot[p], sq = (size_t)g->slot[q];
+				out[sq * (sq + 1) / 2 + sp] =
+					g->c[(size_t)q * (size_t)(n + 1) + (size_t)p];
+			}
+	}
+}
+
 static void
 search_block(void *ctx, int slot)
 {
 	struct run *u = ctx;
 	struct block *b = &u->blocks[slot];
 	mb_knn_search(u->idx, b->q, b->n, u->k, b->nbr, b->dist);
+	struct gram_job j = { u, b };
+	mb_run_blocks(&(struct mb_blocks){ (int)((b->n + GRAM_SUB - 1) / GRAM_SUB), finish_records,
+			      gram_scratch_new, free, &j },
+		u->threads);
 }
 
 static void
@@ -195,18 +280,19 @@ write_block(void *ctx, int slot)
 	struct run *u = ctx;
 	const struct block *b = &u->blocks[slot];
 	const struct mbs_field *nf = &u->l.out.fields[u->l.nbr],
-			       *df = &u->l.out.fields[u->l.nbr_dist];
+			       *df = &u->l.out.fields[u->l.nbr_dist],
+			       *gf = u->l.nbr_gram >= 0 ? &u->l.out.fields[u->l.nbr_gram] : NULL;
 	int k = u->k;
 	int64_t nb64[4096];
 	for (size_t i = 0; i < b->n; i++) {
-		int32_t *nb = b->nbr + i * (size_t)k;
-		float *di = b->dist + i * (size_t)k;
-		mb_knn_remove_outliers(k, nb, di, u->limit);
+		const int32_t *nb = b->nbr + i * (size_t)k;
 		unsigned char *dst = b->out + i * u->l.out.record_size;
 		for (int s = 0; s < k; s++)
 			nb64[s] = nb[s];
 		mbs_put_i64(nf, dst, nb64);
-		mbs_put_f32(df, dst, di);
+		mbs_put_f32(df, dst, b->dist + i * (size_t)k);
+		if (gf)
+			mbs_put_f64(gf, dst, b->gram + i * mb_lle_gram_elems(k));
 		mbs_write(u->w, dst);
 	}
 	mb_progress_step(u->pr, (int64_t)b->n);
@@ -221,12 +307,17 @@ process_stream(struct mbs_reader *r, void *arg)
 	const struct options *o = s->o;
 	const struct mbs_table *match = s->match;
 	int dim = s->dim;
-	struct run u = { .r = r, .idx = s->idx, .dim = dim, .k = o->k };
+	struct run u = { .r = r,
+		.idx = s->idx,
+		.table = s->vectors,
+		.dim = dim,
+		.k = o->k,
+		.threads = o->threads };
 	u.uf = mbs_need_field(&r->hdr, "ukey", 0, r->name);
 	if (u.uf->count != (size_t)dim)
 		mb_die("%s: ukey has %zu elements, %s has DIM %d", r->name, u.uf->count,
 			match->name, dim);
-	make_layout(&u.l, &r->hdr, o->k);
+	make_layout(&u.l, &r->hdr, o->k, o->gram);
 	mbs_nest(&u.l.out, match->name, &match->hdr);
 	mbs_set(&u.l.out, "K", "%d", o->k);
 	mbs_set(&u.l.out, "KNN_MEAN_DIST", "%.9g", s->mean_dist);
@@ -242,6 +333,8 @@ process_stream(struct mbs_reader *r, void *arg)
 		b->q = mb_mallocarray(BLOCK, (size_t)dim * sizeof *b->q);
 		b->nbr = mb_mallocarray(BLOCK * k, sizeof *b->nbr);
 		b->dist = mb_mallocarray(BLOCK * k, sizeof *b->dist);
+		b->gram = o->gram ? mb_mallocarray(BLOCK, mb_lle_gram_elems(o->k) * sizeof *b->gram)
+				  : NULL;
 	}
 	u.raw = mb_mallocarray(BLOCK, r->hdr.record_size);
 	u.limit = o->outlier * s->mean_dist;
@@ -255,6 +348,7 @@ process_stream(struct mbs_reader *r, void *arg)
 		free(u.blocks[i].q);
 		free(u.blocks[i].nbr);
 		free(u.blocks[i].dist);
+		free(u.blocks[i].gram);
 	}
 	free(u.l.from);
 	mbs_header_free(&u.l.out);

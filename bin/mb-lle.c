@@ -10,8 +10,8 @@
 #include "boot/mb-knn.h"
 #include "boot/mb-match.h"
 
-static const char usage[] = "mb-lle [-m soft|convex|nonneg|lle|nearest|global|nnls] [-e eps] [-l "
-			    "locality] [-s sum_weight] [-j threads] match.mbs";
+static const char usage[] = "mb-lle [-g] [-m soft|convex|nonneg|lle|nearest|global|nnls] [-e eps] "
+			    "[-l locality] [-s sum_weight] [-j threads] match.mbs";
 
 #define BLOCK 4096     /* records weighed at once */
 #define READ_PIECE 256 /* records read at once: a few hundred kB */
@@ -21,6 +21,7 @@ struct options {
 	enum mb_lle_method method;
 	struct mb_lle_params par;
 	int threads;
+	int gram; /* -g: the Gram matrices from nbr_gram, the table's header only */
 	const char *match;
 };
 
@@ -31,8 +32,9 @@ parse_options(int argc, char **argv, struct options *o)
 		.par = { .eps = 1e-6, .sum_weight = MB_LLE_SOFT_DEFAULT },
 		.threads = 2 };
 	int c, m, nl = 0, ns = 0;
-	while ((c = getopt(argc, argv, "m:e:l:s:j:")) != -1) {
+	while ((c = getopt(argc, argv, "gm:e:l:s:j:")) != -1) {
 		switch (c) {
+		case 'g': o->gram = 1; break;
 		case 'm':
 			if ((m = mb_lle_method_parse(optarg)) < 0)
 				mb_usage_error("-m: unknown method '%s' (soft, convex, nonneg, "
@@ -58,6 +60,9 @@ parse_options(int argc, char **argv, struct options *o)
 		mb_usage_error("-l applies to -m soft, convex and nonneg only");
 	if (ns && o->method != MB_LLE_SOFT)
 		mb_usage_error("-s applies to -m soft only");
+	if (o->gram && o->method != MB_LLE_CONVEX && o->method != MB_LLE_NONNEG &&
+		o->method != MB_LLE_SOFT)
+		mb_usage_error("-g applies to -m soft, convex and nonneg only");
 	if (o->method != MB_LLE_SOFT)
 		o->par.sum_weight = 0;
 	if (argc - optind != 1)
@@ -77,8 +82,8 @@ struct context {
 	struct mbs_table *match; /* its header and name */
 	int dim;
 	size_t m;
-	float *vectors;     /* M x DIM */
-	const float **rows; /* M pointers into vectors */
+	float *vectors;     /* M x DIM; NULL with -g */
+	const float **rows; /* M pointers into vectors; NULL with -g */
 	double *global_a;   /* DIM x M, global methods only */
 	int k_in, k_out;    /* slots read (nbr) and written */
 };
@@ -88,6 +93,7 @@ struct block {
 	size_t n;
 	float *keys;     /* n x DIM */
 	int32_t *nbr_in; /* n x k_in (local methods) */
+	double *gram;    /* -g: n x mb_lle_gram_elems(k_in), the records' nbr_gram */
 	int32_t *nbr;    /* n x k_out */
 	float *dist, *w; /* n x k_out */
 	int *failed;     /* n */
@@ -98,7 +104,9 @@ struct scratch {
 	double *work, *w;
 	const float **cand;
 	int *slot;
+	double *c; /* -g: (n + 1)^2, one record's Gram matrix */
 };
+
 
 /* The weighing of one block: records in sub-blocks of WEIGH_SUB. */
 struct weighing {
@@ -132,12 +140,14 @@ scratch_new(void *arg)
 	struct scratch *s;
 	struct mb_arena a = mb_arena_new(mb_arena_size(1, sizeof *s) +
 		mb_arena_size(nwork, sizeof *s->work) + mb_arena_size(ncand, sizeof *s->w) +
-		mb_arena_size(ncand, sizeof *s->cand) + mb_arena_size(ncand, sizeof *s->slot));
+		mb_arena_size(ncand, sizeof *s->cand) + mb_arena_size(ncand + 1, sizeof *s->slot) +
+		mb_arena_size((ncand + 1) * (ncand + 1), sizeof *s->c));
 	s = mb_arena_take(&a, 1, sizeof *s);
 	s->work = mb_arena_take(&a, nwork, sizeof *s->work);
 	s->w = mb_arena_take(&a, ncand, sizeof *s->w);
 	s->cand = mb_arena_take(&a, ncand, sizeof *s->cand);
-	s->slot = mb_arena_take(&a, ncand, sizeof *s->slot);
+	s->slot = mb_arena_take(&a, ncand + 1, sizeof *s->slot);
+	s->c = mb_arena_take(&a, (ncand + 1) * (ncand + 1), sizeof *s->c);
 	return s;
 }
 
@@ -185,7 +195,7 @@ weigh_records(void *arg, int block, void *scratch_arg)
 			continue;
 		}
 		const int32_t *in = b->nbr_in + i * (size_t)c->k_in;
-		if (i + 1 < end) {
+		if (i + 1 < end && c->rows) {
 			/* the next texel's candidates are scattered over a table of
 			 * gigabytes: fetch them while this one is weighed */
 			const int32_t *nx = in + c->k_in;
@@ -198,7 +208,7 @@ weigh_records(void *arg, int block, void *scratch_arg)
 		for (int s = 0; s < c->k_in; s++)
 			if (in[s] >= 0) {
 				slot[n] = s;
-				cand[n++] = c->rows[in[s]];
+				cand[n++] = c->rows ? c->rows[in[s]] : NULL;
 			}
 		for (size_t s = 0; s < ko; s++)
 			wo[s] = 0;
@@ -206,7 +216,20 @@ weigh_records(void *arg, int block, void *scratch_arg)
 			b->failed[i] = 2;
 			continue;
 		}
-		if (mb_lle_weights(c->o->method, c->dim, n, key, cand, NULL, &c->o->par, w, work)) {
+		struct mb_lle_params par = c->o->par;
+		if (b->gram) {
+			/* this record's candidates' part of nbr_gram, the key last */
+			const double *packed = b->gram + i * mb_lle_gram_elems(c->k_in);
+			size_t n1 = (size_t)n + 1;
+			slot[n] = c->k_in;
+			for (size_t q = 0; q < n1; q++)
+				for (size_t p = 0; p <= q; p++) {
+					size_t sp = (size_t)slot[p], sq = (size_t)slot[q];
+					sc->c[q * n1 + p] = packed[sq * (sq + 1) / 2 + sp];
+				}
+			par.gram = sc->c;
+		}
+		if (mb_lle_weights(c->o->method, c->dim, n, key, cand, NULL, &par, w, work)) {
 			b->failed[i] = 1;
 			continue;
 		}
@@ -238,6 +261,7 @@ make_layout(struct layout *l, const struct mbs_header *in, int global, int k)
 	/* the key is read, not written: at DIM 600 it is 96% of a record, and
 	 * nothing downstream uses it (mb-lle(1)) */
 	drop_field(&l->out, "ukey");
+	drop_field(&l->out, "nbr_gram"); /* mb-knn -g's, for us alone */
 	l->nbr = l->dist = -1;
 	if (global) {
 		drop_field(&l->out, "nbr");
@@ -259,6 +283,7 @@ struct run {
 	struct mbs_reader *r;
 	const struct context *c;
 	const struct mbs_field *uf, *nf; /* nf: local methods only */
+	const struct mbs_field *gf;      /* -g: nbr_gram */
 	struct layout l;
 	struct block blk[2];
 	unsigned char *raw[2]; /* the blocks' input records */
@@ -303,6 +328,11 @@ read_block(void *arg, int slot)
 							c->m);
 					b->nbr_in[i * ki + s] = (int32_t)u->i64[s];
 				}
+			}
+			if (u->gf) {
+				if (mbs_nonfinite(u->gf, rec))
+					mbs_die_record(r, "nbr_gram has a NaN or infinite element");
+				mbs_get_f64(u->gf, rec, b->gram + i * mb_lle_gram_elems(c->k_in));
 			}
 		}
 		r->index = after;
@@ -371,6 +401,14 @@ process_stream(struct mbs_reader *r, void *arg)
 	if (!global) {
 		u.nf = mbs_need_field(&r->hdr, "nbr", 0, r->name);
 		c->k_in = c->k_out = (int)u.nf->count;
+		if (o->gram) {
+			u.gf = mbs_need_field(
+				&r->hdr, "nbr_gram", mb_lle_gram_elems(c->k_in), r->name);
+			if (!mb_lle_reduces(o->method, c->dim, c->k_in))
+				mb_die("%s: -g: DIM %d is not above K + 1 = %d, so the weights "
+				       "need the vectors, not their Gram matrix",
+					r->name, c->dim, c->k_in + 1);
+		}
 	} else {
 		c->k_in = 0;
 		/* basic solutions: at most DIM non-zero weights, DIM + 1 on the simplex */
@@ -403,6 +441,8 @@ process_stream(struct mbs_reader *r, void *arg)
 		struct block *b = &u.blk[h];
 		b->keys = mb_mallocarray(BLOCK, (size_t)c->dim * sizeof *b->keys);
 		b->nbr_in = mb_mallocarray(BLOCK * ki + 1, sizeof *b->nbr_in);
+		b->gram = u.gf ? mb_mallocarray(BLOCK, mb_lle_gram_elems(c->k_in) * sizeof *b->gram)
+			       : NULL;
 		b->nbr = mb_mallocarray(BLOCK * ko, sizeof *b->nbr);
 		b->dist = mb_mallocarray(BLOCK * ko, sizeof *b->dist);
 		b->w = mb_mallocarray(BLOCK * ko, sizeof *b->w);
@@ -418,6 +458,7 @@ process_stream(struct mbs_reader *r, void *arg)
 	for (int h = 0; h < 2; h++) {
 		free(u.blk[h].keys);
 		free(u.blk[h].nbr_in);
+		free(u.blk[h].gram);
 		free(u.blk[h].nbr);
 		free(u.blk[h].dist);
 		free(u.blk[h].w);
@@ -436,6 +477,11 @@ load_context(struct context *c, const struct options *o)
 {
 	*c = (struct context){ .o = o };
 	mb_blas_threads(1);
+	if (o->gram) { /* the header: its COUNT bounds nbr, its DIM the keys */
+		c->match = mb_match_header(o->match, &c->dim);
+		c->m = c->match->n;
+		return;
+	}
 	c->vectors = mb_match_load(o->match, &c->match, &c->dim);
 	c->m = c->match->n;
 	c->rows = mb_mallocarray(c->m, sizeof *c->rows);

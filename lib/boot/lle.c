@@ -311,9 +311,26 @@ diff_row(double *row, const float *c, const float *key, size_t d)
  * products small where neighbours are close.  dm (gram_rows_size doubles)
  * and c ((n+1)^2) are scratch; *rho gets the candidates' mean squared norm
  * and dist[p] the key's distance to candidate p. */
-static void
-reduce_rows(int dim, int n, const float *key, const float *const *cand, double *g, double *x,
-	double *dm, double *c, double *rho, double *dist)
+size_t
+mb_lle_gram_scratch(int dim, int n)
+{
+	return gram_rows_size(dim, n);
+}
+
+size_t
+mb_lle_gram_elems(int k)
+{
+	return (size_t)(k + 1) * (size_t)(k + 2) / 2;
+}
+
+int
+mb_lle_reduces(enum mb_lle_method m, int dim, int n)
+{
+	return (m == MB_LLE_CONVEX || m == MB_LLE_NONNEG || m == MB_LLE_SOFT) && dim > n + 1;
+}
+
+void
+mb_lle_gram(int dim, int n, const float *key, const float *const *cand, double *dm, double *c)
 {
 	size_t d = (size_t)dim, n1 = (size_t)n + 1, st = gram_stride(dim), nr = gram_nrows(n);
 	/* every element written once: the rows, their padding, the pad rows */
@@ -326,6 +343,18 @@ reduce_rows(int dim, int n, const float *key, const float *const *cand, double *
 		dm[(size_t)n * st + i] = key[i];
 	memset(dm + (size_t)n * st + d, 0, (st - d + (nr - n1) * st) * sizeof *dm);
 	gram(dm, nr, st, n1, c);
+}
+
+/* given: the Gram matrix of mb_lle_gram, or NULL to make it here */
+static void
+reduce_rows(int dim, int n, const float *key, const float *const *cand, const double *given,
+	double *g, double *x, double *dm, double *c, double *rho, double *dist)
+{
+	size_t n1 = (size_t)n + 1;
+	if (given)
+		memcpy(c, given, n1 * n1 * sizeof *c);
+	else
+		mb_lle_gram(dim, n, key, cand, dm, c);
 	double kk = c[n1 * n1 - 1], r2 = 0;
 	for (size_t p = 0; p < (size_t)n; p++) {
 		double dd = c[p * n1 + p], dk = c[(size_t)n * n1 + p];
@@ -428,7 +457,7 @@ mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key, const flo
 	case MB_LLE_NONNEG:
 	case MB_LLE_SOFT: {
 		int soft = m == MB_LLE_SOFT && par->sum_weight > 0;
-		int reduce = dim > n + 1;
+		int reduce = mb_lle_reduces(m, dim, n);
 		int data = reduce ? n + 1 : dim;
 		int rows = data + (locality > 0 ? n : 0) + soft;
 		double *g = work, *x = g + (size_t)rows * nn, rho = 0;
@@ -436,7 +465,7 @@ mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key, const flo
 		double *dist = scratch + gram_rows_size(dim, n), *c = dist + nn;
 		size_t dr = (size_t)data;
 		if (reduce) {
-			reduce_rows(dim, n, key, cand, g, x, scratch, c, &rho, dist);
+			reduce_rows(dim, n, key, cand, par->gram, g, x, scratch, c, &rho, dist);
 		} else {
 			for (int i = 0; i < dim; i++) {
 				x[i] = key[i];

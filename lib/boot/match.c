@@ -44,6 +44,24 @@ mb_match_load(const char *path, struct mbs_table **table, int *dim)
 	return v;
 }
 
+struct mbs_table *
+mb_match_header(const char *path, int *dim)
+{
+	struct mbs_reader *r = mbs_open(path);
+	const struct mbs_field *f = mbs_need_field(&r->hdr, "match", 0, r->name);
+	if (r->hdr.count < 1)
+		mb_die("%s: no COUNT of matching vectors in the header", r->name);
+	struct mbs_table *t = mb_calloc(1, sizeof *t);
+	t->name = r->name;
+	r->name = NULL;
+	*dim = (int)f->count;
+	t->n = (size_t)r->hdr.count;
+	t->hdr = r->hdr;
+	mbs_header_init(&r->hdr);
+	mbs_close(r);
+	return t;
+}
+
 void
 mb_match_items(struct mb_match_items *it, const struct mbs_table *mt, const struct mbs_table *rt)
 {

@@ -139,6 +139,10 @@ enum mb_lle_method {
  * MB_LLE_CONVEX). */
 struct mb_lle_params {
 	double eps, locality, sum_weight;
+	/* for one key: its candidates' Gram matrix (mb_lle_gram) when the
+	 * method reduces through one (mb_lle_reduces), used instead of cand,
+	 * which may then be NULL; NULL: made from cand */
+	const double *gram;
 };
 
 /* "lle", "convex", ... -> method, or -1 */
@@ -161,6 +165,22 @@ int mb_lle_weights(enum mb_lle_method m, int dim, int n, const float *key, const
 	const double *a, const struct mb_lle_params *par, double *w, double *work);
 /* The dim x n matrix whose column p is cand[p]. */
 double *mb_lle_global_matrix(int dim, int n, const float *const *cand);
+
+/*
+ * The reduction of convex, nonneg and soft when dim > n + 1 (mb_lle_reduces)
+ * starts from the Gram matrix of [cand_0 - key, ..., cand_{n-1} - key, key]:
+ * mb_lle_gram writes its upper triangle, c(i, j) at c[j * (n + 1) + i] for i
+ * <= j, each element from its two rows alone (so the Gram matrix of some of
+ * the candidates is the matching part of all of theirs); dm is scratch of
+ * mb_lle_gram_scratch(dim, n) doubles.  mb-knn -g writes it, so that mb-lle
+ * -g needs the table's header only.
+ */
+int mb_lle_reduces(enum mb_lle_method m, int dim, int n);
+size_t mb_lle_gram_scratch(int dim, int n);
+void mb_lle_gram(int dim, int n, const float *key, const float *const *cand, double *dm, double *c);
+/* the elements of mbnbr(5)'s nbr_gram for k slots: the upper triangle of
+ * k + 1 rows, the key last */
+size_t mb_lle_gram_elems(int k);
 
 /* |a - b|^2 over dim elements, in double: the distance the weights see. */
 double mb_lle_dist2(const float *a, const float *b, int dim);

@@ -15,6 +15,9 @@
  * but no data.  Dies on an empty table.
  */
 float *mb_match_load(const char *path, struct mbs_table **table, int *dim);
+/* The same table's header alone (n from its COUNT, no data; dies without
+ * one), for a tool that needs its size but not its vectors (mb-lle -g). */
+struct mbs_table *mb_match_header(const char *path, int *dim);
 
 /*
  * The items of a matching table as the tools that measure representatives

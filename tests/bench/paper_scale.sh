@@ -11,7 +11,7 @@
 # before the timed pipeline starts: 9.6 GB at the paper's scale).
 #
 # Timed, as a user runs it: mb-proj -r alone (2 threads), then
-#   mb-knn -k 10 match.mbs <ukeys.mbs | mb-lle match.mbs |
+#   mb-knn -g -k 10 match.mbs <ukeys.mbs | mb-lle -g match.mbs |
 #       mb-maps -o sv reps.mbs match.mbs
 # (mb-lle's default weights; k = 10 as in the paper's Fig. 7, inside the
 # flat range of its Fig. 10, since 64 neighbours of 864k references cost
@@ -30,8 +30,10 @@
 #   cpu_s           CPU seconds of all four stages
 #   peak_rss_mb     the largest peak RSS of any one tool, MiB
 #   pipeline_rss_mb the sum of the three pipeline stages' peaks (they are
-#                   resident together: mb-knn and mb-lle each hold the
-#                   2 GB of matching vectors; the sum bounds their joint
+#                   resident together: mb-knn holds the 2 GB of matching
+#                   vectors, and makes the Gram matrices mb-lle -g
+#                   weighs from (mb-knn -g), so mb-lle reads the
+#                   table's header only; the sum bounds their joint
 #                   peak from above), MiB
 #   fit_s, fit_cpu_s, fit_rss_mb
 #                   mb-fit of the result (wall and CPU seconds, peak RSS),
@@ -126,8 +128,8 @@ run() {
 	t2=$(now)
 	rm -f st.knn st.lle st.maps
 	# each stage's exit status kept in st.NAME (a pipeline's is its last's)
-	{ s=0; maxrss mb-knn -k 10 match.mbs <ukeys.mbs 2>rss.knn || s=$?; echo $s >st.knn; } |
-		{ s=0; maxrss mb-lle match.mbs 2>rss.lle || s=$?; echo $s >st.lle; } |
+	{ s=0; maxrss mb-knn -g -k 10 match.mbs <ukeys.mbs 2>rss.knn || s=$?; echo $s >st.knn; } |
+		{ s=0; maxrss mb-lle -g match.mbs 2>rss.lle || s=$?; echo $s >st.lle; } |
 		{ s=0; maxrss mb-maps -o sv reps.mbs match.mbs 2>rss.maps || s=$?; echo $s >st.maps; }
 	t3=$(now)
 	for s in knn lle maps; do
