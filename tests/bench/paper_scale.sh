@@ -64,6 +64,12 @@
 # knn 46.3-47.7, lle 23.8-25.5, maps 13.7-14.0 CPU s, pipeline 45.8-46.8,
 # total 57.5-58.5 s, peak 2301 MiB, recall 0.9343; the code of 8848762
 # (4 kB system calls on every stream) in the same session: total 83.1 s.
+# 2026-12-22, `make ISA=avx2` (the kernels an AVX2-only host runs), load
+# average 10 (so wall times say nothing): before the AVX2 kernel fixes knn
+# 124.2, lle 67.1, maps 9.8 CPU s; after them, with 3k candidates and
+# mb-knn -g | mb-lle -g, knn 100.8, lle 9.2, maps 7.6, proj 17 CPU s,
+# recall 0.9635 (by distance 0.9556), pipeline RSS summed 2441 MiB (4399
+# before), FLANN at equal recall 1024 checks, 6.9x slower per key.
 #
 # The paper-scale run needs about 15 GB of scratch disk under tests/out
 # (ukeys 9.6 GB, match.mbs 2.1 GB, svbrdf.mbs 2.3 GB).  Environment:
