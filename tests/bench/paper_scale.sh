@@ -67,7 +67,7 @@
 # 2026-12-22, `make ISA=avx2` (the kernels an AVX2-only host runs), load
 # average 10 (so wall times say nothing): before the AVX2 kernel fixes knn
 # 124.2, lle 67.1, maps 9.8 CPU s; after them, with 3k candidates and
-# mb-knn -g | mb-lle -g, knn 100.8, lle 9.2, maps 7.6, proj 17 CPU s,
+# mb-knn -g | mb-lle -g, knn 100.8, lle 9.2, maps 7.6, proj 21.4 CPU s,
 # recall 0.9635 (by distance 0.9556), pipeline RSS summed 2441 MiB (4399
 # before), FLANN at equal recall 1024 checks, 6.9x slower per key.
 #
