@@ -142,15 +142,32 @@ ftab_set(struct mb_ndffit *f, const struct mb_brdf *b)
 	}
 }
 
-/* channel c's F (3: the mean) at o.h, linear between the table's nodes */
+/* where o.h falls in the table: x = o.h FTAB and its node k */
 static inline double
-ftab(const struct mb_ndffit *f, int c, double oh)
+ftab_pos(double oh, int *k)
 {
 	double x = (oh > 1 ? 1 : oh < 0 ? 0 : oh) * FTAB;
-	int k = (int)x;
+	*k = (int)x;
+	return x;
+}
+
+/* channel c's F (3: the mean) at table position x of node k, linear
+ * between the nodes */
+static inline double
+ftab_at(const struct mb_ndffit *f, int c, double x, int k)
+{
 	if (k >= FTAB)
 		return f->ft[c][FTAB];
 	return f->ft[c][k] + (x - k) * (f->ft[c][k + 1] - f->ft[c][k]);
+}
+
+/* channel c's F (3: the mean) at o.h */
+static inline double
+ftab(const struct mb_ndffit *f, int c, double oh)
+{
+	int k;
+	double x = ftab_pos(oh, &k);
+	return ftab_at(f, c, x, k);
 }
 
 /* the prior's level from the specular's mean level at normal incidence:
@@ -785,15 +802,22 @@ eta_search(struct mb_ndffit *f, struct mb_brdf *t, const double chi[3])
 
 /* ---- a point ---- */
 
-/* the specular model per unit c_s at sample k of LED l, table t */
-static double
-model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const float *t, int ch)
+/* the specular model per unit c_s at sample k of LED l, table t, in each
+ * of the C channels (a mono point: the mean F).  The table's value and
+ * pi P(o) P(i) are the channels' own, so they are read once a sample. */
+static inline void
+model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const float *t, int C,
+	double m[3])
 {
 	const struct ledcache *c = pt->led[l];
 	const int *id = c->idx + 4 * k;
 	const float *w = c->w + 4 * k;
 	double d = w[0] * t[id[0]] + w[1] * t[id[1]] + w[2] * t[id[2]] + w[3] * t[id[3]];
-	return d * ftab(f, ch, c->oh[k]) / projected_pair(f, pt, l, k);
+	double pp = projected_pair(f, pt, l, k);
+	int node;
+	double x = ftab_pos(c->oh[k], &node);
+	for (int ch = 0; ch < C; ch++)
+		m[ch] = d * ftab_at(f, C == 3 ? ch : 3, x, node) / pp;
 }
 
 /* Over the used samples with channel c's model m_c of table t (a mono
@@ -807,8 +831,10 @@ specular_pass(const struct mb_ndffit *f, const struct point *pt, const struct mb
 	FOR_USED_SAMPLES(f, pt, l, lc, y, k)
 	{
 		const float *rho = s[l].rho + (size_t)C * lc->pix[k];
+		double mc[3];
+		model(f, pt, l, k, t, C, mc);
 		for (int c = 0; c < C; c++) {
-			double m = model(f, pt, l, k, t, C == 3 ? c : 3);
+			double m = mc[c];
 			double r = rho[c] - rho_d[c];
 			if (cs) {
 				double e = r - cs[C == 3 ? c : 0] * m;
@@ -838,8 +864,10 @@ refit_diffuse(const struct mb_ndffit *f, const struct point *pt, const struct mb
 	FOR_USED_SAMPLES(f, pt, l, lc, y, k)
 	{
 		const float *rho = s[l].rho + (size_t)C * lc->pix[k];
+		double mc[3];
+		model(f, pt, l, k, b->ndf.lev[0], C, mc);
 		for (int c = 0; c < C; c++) {
-			double m = model(f, pt, l, k, b->ndf.lev[0], C == 3 ? c : 3);
+			double m = mc[c];
 			n[c]++;
 			sm[c] += m;
 			smm[c] += m * m;
