@@ -86,6 +86,12 @@ struct ledcache {
 	float *oh;
 };
 
+/* a cell's splat: num = sum w y a, den2 = sum w a^2; side by side, since
+ * each sample adds to both */
+struct cellsum {
+	double num, den2;
+};
+
 struct etasample {
 	float y, oh, q; /* q = 1 / (pi P(o) P(i)) */
 	int cell;       /* compact index */
@@ -108,7 +114,8 @@ struct mb_ndffit {
 	int ncache;
 	struct ledcache cache[MB_DEVICE_MAX_LEDS];
 	/* per point */
-	double *num, *den, *den2, *fill; /* sum w y a, sum w, sum w a^2 */
+	struct cellsum *sum;  /* the splat's sums a cell */
+	double *den, *fill;   /* sum w (the same every round of a point) */
 	float *ohcell;                   /* per cell: the least o.h of the samples reaching it */
 	float *po;                       /* P(o) per crop pixel */
 	float *ys[MB_DEVICE_MAX_LEDS];   /* specular sum per sample; NAN unused */
@@ -288,9 +295,8 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 		for (int i = 0; i < f->R; i++)
 			mb_sc_to_dir((i + 0.5) / f->R, (j + 0.5) / f->R,
 				f->cellh + 3 * ((size_t)j * f->R + i));
-	f->num = mb_mallocarray(R2, sizeof *f->num);
+	f->sum = mb_mallocarray(R2, sizeof *f->sum);
 	f->den = mb_mallocarray(R2, sizeof *f->den);
-	f->den2 = mb_mallocarray(R2, sizeof *f->den2);
 	f->ohcell = mb_mallocarray(R2, sizeof *f->ohcell);
 	f->fill = mb_calloc(R2, sizeof *f->fill);
 	f->po = mb_mallocarray(S2, sizeof *f->po);
@@ -333,9 +339,8 @@ mb_ndffit_free(struct mb_ndffit *f)
 	free(f->view);
 	free(f->inside);
 	free(f->cellh);
-	free(f->num);
+	free(f->sum);
 	free(f->den);
-	free(f->den2);
 	free(f->ohcell);
 	free(f->fill);
 	free(f->po);
@@ -549,8 +554,8 @@ fit_fill(struct mb_ndffit *f, int first)
 	for (int j = 0; j < R; j++)
 		for (int i = 0; i < R; i++) {
 			size_t c = (size_t)j * R + i, g = (size_t)(j / B) * G + i / B;
-			if (f->den2[c] > 0)
-				f->cd[g] += f->den[c] * f->num[c] / f->den2[c];
+			if (f->sum[c].den2 > 0)
+				f->cd[g] += f->den[c] * f->sum[c].num / f->sum[c].den2;
 			f->cw[g] += f->den[c];
 		}
 	double m0 = 0, mxx = 0, myy = 0, mxy = 0;
@@ -627,16 +632,16 @@ projected_pair(const struct mb_ndffit *f, const struct point *pt, int l, int s)
 				for (int s = 0; s < c->n; s++)             \
 					if (!isnan(y[s]))
 
-/* num, den, den2 := the bilinear sums of the samples
- * for the least-squares cell values c_s D = num / den2: each sample says
- * y = c_s D(h) a with a = F(o.h) / (pi P(o) P(i)) */
+/* num, den2 := the bilinear sums of the samples for the least-squares
+ * cell values c_s D = num / den2: each sample says y = c_s D(h) a with
+ * a = F(o.h) / (pi P(o) P(i)).  (den, the sum of the weights, is the same
+ * every round: mb_ndffit_point makes it with the samples.) */
 static void
 splat(struct mb_ndffit *f, const struct point *pt)
 {
 	size_t R2 = (size_t)f->R * f->R;
-	memset(f->num, 0, R2 * sizeof *f->num);
-	memset(f->den, 0, R2 * sizeof *f->den);
-	memset(f->den2, 0, R2 * sizeof *f->den2);
+	struct cellsum *sum = f->sum;
+	memset(sum, 0, R2 * sizeof *sum);
 	FOR_USED_SAMPLES(f, pt, l, c, y, s)
 	{
 		double a = ftab(f, 3, c->oh[s]) / projected_pair(f, pt, l, s);
@@ -644,9 +649,8 @@ splat(struct mb_ndffit *f, const struct point *pt)
 		const int *id = c->idx + 4 * s;
 		const float *w = c->w + 4 * s;
 		for (int k = 0; k < 4; k++) {
-			f->num[id[k]] += w[k] * ya;
-			f->den[id[k]] += w[k];
-			f->den2[id[k]] += w[k] * aa;
+			sum[id[k]].num += w[k] * ya;
+			sum[id[k]].den2 += w[k] * aa;
 		}
 	}
 }
@@ -663,7 +667,7 @@ blend(const struct mb_ndffit *f, float *t)
 	size_t R2 = (size_t)f->R * f->R;
 	double k = f->o.prior;
 	for (size_t c = 0; c < R2; c++) {
-		double d = f->den[c], x = f->den2[c] > 0 ? f->num[c] / f->den2[c] : 0;
+		double d = f->den[c], x = f->sum[c].den2 > 0 ? f->sum[c].num / f->sum[c].den2 : 0;
 		if (!(x > 0))
 			x = f->fill[c];
 		double v = d >= k ? x : (d * x + (k - d) * f->fill[c]) / k;
@@ -970,8 +974,10 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 	double rd = 0;
 	for (int c = 0; c < C; c++)
 		rd += rho_d[c];
-	for (size_t c = 0; c < R2; c++)
+	for (size_t c = 0; c < R2; c++) {
 		f->ohcell[c] = 2;
+		f->den[c] = 0;
+	}
 	for (int l = 0; l < n; l++) {
 		const struct ledcache *lc = pt.led[l];
 		float *y = f->ys[l];
@@ -995,6 +1001,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 			y[k] = (float)(v - rd);
 			for (int q = 0; q < 4; q++) {
 				int c = lc->idx[4 * k + q];
+				f->den[c] += lc->w[4 * k + q];
 				if (lc->w[4 * k + q] > 0 && lc->oh[k] < f->ohcell[c])
 					f->ohcell[c] = lc->oh[k];
 			}
