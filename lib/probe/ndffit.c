@@ -820,35 +820,85 @@ model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const flo
 	double pp = projected_pair(f, pt, l, k);
 	int node;
 	double x = ftab_pos(c->oh[k], &node);
+#pragma GCC unroll 3
 	for (int ch = 0; ch < C; ch++)
 		m[ch] = d * ftab_at(f, C == 3 ? ch : 3, x, node) / pp;
 }
 
-/* Over the used samples with channel c's model m_c of table t (a mono
- * point: the mean F): without c_s, the sums mm[c] += m_c^2 and sy[c] +=
- * (rho_c - rho_d,c) m_c; with it, mm[0] += the squared residuals
- * rho_c - rho_d,c - c_s,c m_c. */
-static void
-specular_pass(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
-	int C, const float *t, const double *rho_d, const float *cs, double *mm, double *sy)
+/* What a pass over the used samples sums, with m_c channel c's model of
+ * the table (a mono point: the mean F) and r_c = rho_c - rho_d,c:
+ *   SUMS_FIT       mm[c] = sum m_c^2, sy[c] = sum r_c m_c (c_s, least squares)
+ *   SUMS_DIFFUSE   mm[c] too, n[c] the samples, sm[c] = sum m_c,
+ *                  sr[c] = sum rho_c, srm[c] = sum rho_c m_c (refit_diffuse)
+ *   SUMS_RESIDUAL  e2 = sum over channels of (r_c - c_s,c m_c)^2
+ * FIT and DIFFUSE of one table are one pass: the model is the costly part. */
+enum { SUMS_FIT = 1, SUMS_DIFFUSE = 2, SUMS_RESIDUAL = 4 };
+
+struct modelsums {
+	double mm[3], sy[3], n[3], sm[3], sr[3], srm[3], e2;
+};
+
+/* the pass for a constant C and what, so that the sums stay in registers
+ * (through pointers, each sample's additions went to memory and back) */
+static inline __attribute__((always_inline)) void
+model_sums_of(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
+	const int C, const float *t, const double *rho_d, const float *cs, const int what,
+	struct modelsums *out)
 {
+	double mm[3] = { 0 }, sy[3] = { 0 }, n[3] = { 0 }, sm[3] = { 0 }, sr[3] = { 0 },
+	       srm[3] = { 0 }, e2 = 0;
 	FOR_USED_SAMPLES(f, pt, l, lc, y, k)
 	{
 		const float *rho = s[l].rho + (size_t)C * lc->pix[k];
 		double mc[3];
 		model(f, pt, l, k, t, C, mc);
+#pragma GCC unroll 3
 		for (int c = 0; c < C; c++) {
 			double m = mc[c];
 			double r = rho[c] - rho_d[c];
-			if (cs) {
+			if (what & SUMS_RESIDUAL) {
 				double e = r - cs[C == 3 ? c : 0] * m;
-				mm[0] += e * e;
-			} else {
-				sy[c] += r * m;
+				e2 += e * e;
+			}
+			if (what & (SUMS_FIT | SUMS_DIFFUSE))
 				mm[c] += m * m;
+			if (what & SUMS_FIT)
+				sy[c] += r * m;
+			if (what & SUMS_DIFFUSE) {
+				n[c]++;
+				sm[c] += m;
+				sr[c] += rho[c];
+				srm[c] += rho[c] * m;
 			}
 		}
 	}
+	for (int c = 0; c < 3; c++) {
+		out->mm[c] = mm[c];
+		out->sy[c] = sy[c];
+		out->n[c] = n[c];
+		out->sm[c] = sm[c];
+		out->sr[c] = sr[c];
+		out->srm[c] = srm[c];
+	}
+	out->e2 = e2;
+}
+
+/* the sums of what (one of the three, or FIT | DIFFUSE) over the used
+ * samples, table t, c_s cs (RESIDUAL only) */
+static void
+model_sums(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
+	int C, const float *t, const double *rho_d, const float *cs, int what, struct modelsums *out)
+{
+#define MODEL_SUMS(C_, W_) model_sums_of(f, pt, s, C_, t, rho_d, cs, W_, out)
+	if (C == 3)
+		what == SUMS_FIT  ? MODEL_SUMS(3, SUMS_FIT)
+		: what == SUMS_RESIDUAL ? MODEL_SUMS(3, SUMS_RESIDUAL)
+					: MODEL_SUMS(3, SUMS_FIT | SUMS_DIFFUSE);
+	else
+		what == SUMS_FIT  ? MODEL_SUMS(1, SUMS_FIT)
+		: what == SUMS_RESIDUAL ? MODEL_SUMS(1, SUMS_RESIDUAL)
+					: MODEL_SUMS(1, SUMS_FIT | SUMS_DIFFUSE);
+#undef MODEL_SUMS
 }
 
 /*
@@ -856,29 +906,15 @@ specular_pass(const struct mb_ndffit *f, const struct point *pt, const struct mb
  * lobe's tails as diffuse (gold GGX 0.2: rho_d 0.03 of nothing), which the
  * specular's subtraction then turns into negative tails.  With the NDF and
  * F fixed each channel is rho_c = a + b m_c, least squares in (a, b), a >= 0.
- * Returns 1 when a channel's diffuse moved by more than 2% of its
- * specular level or 1e-4 (the caller refits with it), 0 when not.
+ * From the DIFFUSE sums of ms; returns 1 when a channel's diffuse moved by
+ * more than 2% of its specular level or 1e-4 (the caller refits with it),
+ * 0 when not.
  */
 static int
-refit_diffuse(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
-	int C, double *rho_d, const struct mb_brdf *b)
+refit_diffuse(const struct modelsums *ms, int C, double *rho_d)
 {
-	double n[3] = { 0 }, sm[3] = { 0 }, smm[3] = { 0 }, sr[3] = { 0 }, srm[3] = { 0 };
+	const double *n = ms->n, *sm = ms->sm, *smm = ms->mm, *sr = ms->sr, *srm = ms->srm;
 	int moved = 0;
-	FOR_USED_SAMPLES(f, pt, l, lc, y, k)
-	{
-		const float *rho = s[l].rho + (size_t)C * lc->pix[k];
-		double mc[3];
-		model(f, pt, l, k, b->ndf.lev[0], C, mc);
-		for (int c = 0; c < C; c++) {
-			double m = mc[c];
-			n[c]++;
-			sm[c] += m;
-			smm[c] += m * m;
-			sr[c] += rho[c];
-			srm[c] += rho[c] * m;
-		}
-	}
 	for (int c = 0; c < C; c++) {
 		double det = n[c] * smm[c] - sm[c] * sm[c], a, bb;
 		if (!(det > 0))
@@ -920,22 +956,30 @@ specular_values(struct mb_ndffit *f, const struct point *pt, const struct mb_ndf
 	}
 }
 
-/* c_s per channel: least squares of each channel's specular samples
- * against the unit-c_s model of the shared NDF; -1 if there is no model */
+/* c_s per channel from ms's FIT sums: least squares of each channel's
+ * specular samples against the unit-c_s model of the shared NDF; -1 if
+ * there is no model */
+static int
+cs_from_sums(const struct modelsums *ms, int C, struct mb_brdf *b)
+{
+	for (int c = 0; c < 3; c++) {
+		int q = C == 3 ? c : 0;
+		if (!(ms->mm[q] > 0))
+			return -1;
+		double v = ms->sy[q] / ms->mm[q];
+		b->c_s[c] = (float)(v > 0 ? v : 0);
+	}
+	return 0;
+}
+
+/* c_s per channel (cs_from_sums) for b's table */
 static int
 fit_cs(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s, int C,
 	const double *rho_d, struct mb_brdf *b)
 {
-	double smm[3] = { 0, 0, 0 }, sym[3] = { 0, 0, 0 };
-	specular_pass(f, pt, s, C, b->ndf.lev[0], rho_d, NULL, smm, sym);
-	for (int c = 0; c < 3; c++) {
-		int q = C == 3 ? c : 0;
-		if (!(smm[q] > 0))
-			return -1;
-		double v = sym[q] / smm[q];
-		b->c_s[c] = (float)(v > 0 ? v : 0);
-	}
-	return 0;
+	struct modelsums ms;
+	model_sums(f, pt, s, C, b->ndf.lev[0], rho_d, NULL, SUMS_FIT, &ms);
+	return cs_from_sums(&ms, C, b);
 }
 
 const char *
@@ -1102,10 +1146,11 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 
 	/* c_s per channel, then the residual of the whole model, per channel,
 	 * relative to the data */
-	double r2 = 0;
-	if (fit_cs(f, &pt, s, C, rho_d, b))
+	struct modelsums ms;
+	model_sums(f, &pt, s, C, b->ndf.lev[0], rho_d, NULL, SUMS_FIT | SUMS_DIFFUSE, &ms);
+	if (cs_from_sums(&ms, C, b))
 		return "no specular mass";
-	if (refit_diffuse(f, &pt, s, C, rho_d, b)) {
+	if (refit_diffuse(&ms, C, rho_d)) {
 		specular_values(f, &pt, s, C, rho_d);
 		if (!round_(f, &pt, b, 0) || fit_cs(f, &pt, s, C, rho_d, b))
 			return "no specular mass";
@@ -1132,8 +1177,8 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 			info->albedo_scale = fmin(info->albedo_scale, k);
 		}
 	}
-	specular_pass(f, &pt, s, C, b->ndf.lev[0], rho_d, b->c_s, &r2, NULL);
-	info->residual = r2 / total2;
+	model_sums(f, &pt, s, C, b->ndf.lev[0], rho_d, b->c_s, SUMS_RESIDUAL, &ms);
+	info->residual = ms.e2 / total2;
 	long ncov = 0;
 	for (size_t c = 0; c < R2; c++) {
 		/* 0, or 1 + the largest angle between o and h measured in
