@@ -264,15 +264,15 @@ mb_brdf_analytic(struct mb_brdf *b, int ndf_res, const struct mb_ndf_param *p, c
 	area_table(b);
 }
 
-/* bilinear between nodes; the table spans the square including its border */
+/* bilinear between nodes at k's square coordinates (u, v); the table spans
+ * the square including its border */
 static double
-area_lookup(const struct mb_brdf *b, const double k[3])
+area_at(const struct mb_brdf *b, double u, double v)
 {
 	int n = b->area_res, i0, j0;
-	double u, v, x, y;
+	double x, y;
 	const float *a = b->area;
 
-	mb_sc_from_dir(k, &u, &v);
 	x = u * n;
 	y = v * n;
 	i0 = (int)x;
@@ -285,6 +285,15 @@ area_lookup(const struct mb_brdf *b, const double k[3])
 	y -= j0;
 	a += (size_t)j0 * (n + 1) + i0;
 	return (1 - y) * ((1 - x) * a[0] + x * a[1]) + y * ((1 - x) * a[n + 1] + x * a[n + 2]);
+}
+
+static double
+area_lookup(const struct mb_brdf *b, const double k[3])
+{
+	double u, v;
+
+	mb_sc_from_dir(k, &u, &v);
+	return area_at(b, u, v);
 }
 
 double
@@ -307,6 +316,12 @@ double
 mb_brdf_projected(const struct mb_brdf *b, const double k[3])
 {
 	return k[2] > 0 ? fmax(area_lookup(b, k), k[2]) : 0;
+}
+
+double
+mb_brdf_projected_sc(const struct mb_brdf *b, const double k[3], double u, double v)
+{
+	return k[2] > 0 ? fmax(area_at(b, u, v), k[2]) : 0;
 }
 
 void

@@ -409,6 +409,9 @@ void mb_lightset_eval(
  * either is 0).
  */
 double mb_brdf_projected(const struct mb_brdf *b, const double k[3]);
+/* the same, given k's square coordinates u, v (mb_sc_from_dir): for a
+ * caller that looks the same directions up in table after table */
+double mb_brdf_projected_sc(const struct mb_brdf *b, const double k[3], double u, double v);
 void mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3], double ao,
 	double ai, double footprint, double s[3]);
 

@@ -110,6 +110,7 @@ struct mb_ndffit {
 	int S, R, nin;
 	int *inside;   /* crop pixels inside the disc */
 	double *view;  /* 3 per crop pixel */
+	double *viewsc; /* 2 per crop pixel: the view's square coordinates */
 	double *cellh; /* 3 per table cell: its centre direction */
 	int ncache;
 	struct ledcache cache[MB_DEVICE_MAX_LEDS];
@@ -281,6 +282,7 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 	f->R = o->res;
 	size_t S2 = (size_t)S * S, R2 = (size_t)f->R * f->R;
 	f->view = mb_mallocarray(3 * S2, sizeof *f->view);
+	f->viewsc = mb_mallocarray(2 * S2, sizeof *f->viewsc);
 	f->inside = mb_mallocarray(S2, sizeof *f->inside);
 	for (int j = 0; j < S; j++)
 		for (int i = 0; i < S; i++) {
@@ -289,6 +291,8 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 				f->inside[f->nin++] = j * S + i;
 			else
 				v[0] = v[1] = 0, v[2] = 1;
+			mb_sc_from_dir(v, f->viewsc + 2 * ((size_t)j * S + i),
+				f->viewsc + 2 * ((size_t)j * S + i) + 1);
 		}
 	f->cellh = mb_mallocarray(3 * R2, sizeof *f->cellh);
 	for (int j = 0; j < f->R; j++)
@@ -337,6 +341,7 @@ mb_ndffit_free(struct mb_ndffit *f)
 	for (int l = 0; l < MB_DEVICE_MAX_LEDS; l++)
 		free(f->ys[l]);
 	free(f->view);
+	free(f->viewsc);
 	free(f->inside);
 	free(f->cellh);
 	free(f->sum);
@@ -676,14 +681,15 @@ blend(const struct mb_ndffit *f, float *t)
 }
 
 /* P(o) for every pixel and P(i_l) for every LED from b's shadowing table;
- * b NULL: the cosines (S = 1, the first round) */
+ * b NULL: the cosines (S = 1, the first round).  The views' square
+ * coordinates are the same every round: they are made with the views. */
 static void
 projected(struct mb_ndffit *f, struct point *pt, const struct mb_brdf *b)
 {
 	for (int k = 0; k < f->nin; k++) {
 		int p = f->inside[k];
-		const double *o = f->view + 3 * p;
-		f->po[p] = (float)(b ? mb_brdf_projected(b, o) : o[2]);
+		const double *o = f->view + 3 * p, *sc = f->viewsc + 2 * p;
+		f->po[p] = (float)(b ? mb_brdf_projected_sc(b, o, sc[0], sc[1]) : o[2]);
 	}
 	for (int l = 0; l < pt->n; l++)
 		pt->pi[l] = b ? mb_brdf_projected(b, pt->led[l]->dir) : pt->led[l]->dir[2];
