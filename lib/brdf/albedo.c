@@ -8,35 +8,51 @@
  * narrower than a cell keeps its mass instead of being missed.
  */
 #include <math.h>
+#include <stdlib.h>
 
 #include "core/mb-core.h"
 #include "brdf/mb-brdf.h"
 
 #define ALBEDO_RES 128 /* the finest pyramid level used at most this wide */
 
-void
-mb_brdf_albedo(const struct mb_brdf *b, const double *R, const double o[3], double a[3])
+/* the pyramid level albedo integrates over */
+static int
+albedo_level(const struct mb_ndf *t)
+{
+	int lev = 0;
+	while (lev + 1 < t->nlev && t->lres[lev] > ALBEDO_RES)
+		lev++;
+	return lev;
+}
+
+/* mb_brdf_albedo, with the level's cell centres h in hdir (3 a cell) or,
+ * hdir NULL, made cell by cell */
+static void
+albedo_of(const struct mb_brdf *b, const double *R, const double o[3], const double *hdir,
+	double a[3])
 {
 	const struct mb_ndf *t = &b->ndf;
-	int lev = 0;
+	int lev = albedo_level(t);
 	double lo[3], po, spec[3] = { 0, 0, 0 };
 
 	mb_frame_to_local(R, o, lo);
 	a[0] = a[1] = a[2] = 0;
 	if (lo[2] <= 0)
 		return;
-	while (lev + 1 < t->nlev && t->lres[lev] > ALBEDO_RES)
-		lev++;
 	int n = t->lres[lev];
 	const float *d = t->lev[lev];
 	double dw = 2 * MB_PI / ((double)n * n);
 	po = mb_brdf_projected(b, lo);
 	for (int j = 0; j < n; j++)
 		for (int i = 0; i < n; i++) {
-			double dv = d[(size_t)j * n + i], h[3], li[3], oh, f[3], pi;
+			double dv = d[(size_t)j * n + i], hc[3], li[3], oh, f[3], pi;
+			const double *h = hc;
 			if (dv == 0)
 				continue;
-			mb_sc_to_dir((i + 0.5) / n, (j + 0.5) / n, h);
+			if (hdir)
+				h = hdir + 3 * ((size_t)j * n + i);
+			else
+				mb_sc_to_dir((i + 0.5) / n, (j + 0.5) / n, hc);
 			oh = lo[0] * h[0] + lo[1] * h[1] + lo[2] * h[2];
 			if (oh <= 0)
 				continue;
@@ -54,19 +70,31 @@ mb_brdf_albedo(const struct mb_brdf *b, const double *R, const double o[3], doub
 		a[c] = MB_PI * b->rho_d[c] + b->c_s[c] * spec[c];
 }
 
+void
+mb_brdf_albedo(const struct mb_brdf *b, const double *R, const double o[3], double a[3])
+{
+	albedo_of(b, R, o, NULL, a);
+}
+
 double
 mb_brdf_albedo_max(const struct mb_brdf *b, double a[3], double *theta)
 {
 	static const double th[] = { 0, 30, 50, 65, 75, 82, 87 };
 	double worst = 0;
+	/* the cells' centres once for the 25 views, not once a view */
+	int n = b->ndf.lres[albedo_level(&b->ndf)];
+	double *hdir = mb_mallocarray((size_t)n * n * 3, sizeof *hdir);
 
+	for (int j = 0; j < n; j++)
+		for (int i = 0; i < n; i++)
+			mb_sc_to_dir((i + 0.5) / n, (j + 0.5) / n, hdir + 3 * ((size_t)j * n + i));
 	a[0] = a[1] = a[2] = 0;
 	*theta = 0;
 	for (size_t q = 0; q < sizeof th / sizeof *th; q++)
 		for (int p = 0; p < (q ? 4 : 1); p++) {
 			double t = th[q] * MB_PI / 180, ph = p * MB_PI / 4, v[3], x[3];
 			double o[3] = { sin(t) * cos(ph), sin(t) * sin(ph), cos(t) };
-			mb_brdf_albedo(b, NULL, o, x);
+			albedo_of(b, NULL, o, hdir, x);
 			for (int c = 0; c < 3; c++)
 				if (x[c] > worst) {
 					worst = x[c];
@@ -77,5 +105,6 @@ mb_brdf_albedo_max(const struct mb_brdf *b, double a[3], double *theta)
 			for (int c = 0; c < 3; c++)
 				a[c] = v[c];
 		}
+	free(hdir);
 	return worst;
 }
