@@ -99,6 +99,11 @@ node_dirs(void)
 #define LANES 8
 typedef double vd __attribute__((vector_size(8 * LANES)));
 typedef long long vl __attribute__((vector_size(8 * LANES)));
+/* halves of a vd, and of a vl */
+typedef double vh __attribute__((vector_size(4 * LANES)));
+typedef long long vhl __attribute__((vector_size(4 * LANES)));
+#define LOW(v) __builtin_shufflevector(v, v, 0, 1, 2, 3)
+#define HIGH(v) __builtin_shufflevector(v, v, 4, 5, 6, 7)
 
 /* the least and greatest lane, folded in the vector registers (a loop over
  * the lanes would take them out one by one) */
@@ -117,15 +122,21 @@ lanes_range(vd c, double *lo, double *hi)
 	*hi = b[0];
 }
 
-MB_CLONES static void
-area_nodes(const struct group *gr, int ngr, const double *list, float *area)
+/* The loop over the nodes.  halves: a cut group's sums in two halves of
+ * four lanes, not one vector of eight: GCC's AVX2 code kept an eight-lane
+ * sum carried around the blocks' loop in memory (a store and reloads a
+ * block, five times slower), while AVX-512 does best with the eight.
+ * Each lane's additions are the same either way. */
+static inline __attribute__((always_inline)) void
+area_nodes_of(const struct group *gr, int ngr, const double *list, float *area, const int halves)
 {
 	const vd one = { 1, 1, 1, 1, 1, 1, 1, 1 };
 	const vl sign = ~(vl){ 0 } << 63;
+	const vhl signh = ~(vhl){ 0 } << 63;
 
-	pthread_once(&node_once, node_dirs);
 	for (int n0 = 0; n0 < NODES; n0 += LANES) {
 		vd x, y, z, a = { 0 }, a2 = { 0 };
+		vh a2lo = { 0 }, a2hi = { 0 };
 		int nl = NODES - n0 < LANES ? NODES - n0 : LANES;
 		for (int l = 0; l < LANES; l++) {
 			/* past the last node: lanes repeat it, and are not stored */
@@ -148,18 +159,61 @@ area_nodes(const struct group *gr, int ngr, const double *list, float *area)
 			wf = (vd)((vl)one & (c >= hi));
 			if (cmax >= p->sinr)
 				a += wf * (x * p->m[0] + y * p->m[1] + z * p->m[2]);
-			if (cmin < p->sinr) {
-				const double *m = list + 3 * p->first;
-				wc = (vd)((vl)one & (c > -hi)) - wf;
+			if (cmin >= p->sinr)
+				continue;
+			const double *m = list + 3 * p->first;
+			wc = (vd)((vl)one & (c > -hi)) - wf;
+			if (halves) {
+				vh xl = LOW(x), yl = LOW(y), zl = LOW(z), wl = LOW(wc);
+				vh xh = HIGH(x), yh = HIGH(y), zh = HIGH(z), wh = HIGH(wc);
+				for (int e = 0; e < p->count; e++, m += 3) {
+					vh tl = xl * m[0] + yl * m[1] + zl * m[2];
+					vh th = xh * m[0] + yh * m[1] + zh * m[2];
+					a2lo += wl * (tl + (vh)((vhl)tl & ~signh));
+					a2hi += wh * (th + (vh)((vhl)th & ~signh));
+				}
+			} else {
 				for (int e = 0; e < p->count; e++, m += 3) {
 					vd t = x * m[0] + y * m[1] + z * m[2];
 					a2 += wc * (t + (vd)((vl)t & ~sign));
 				}
 			}
 		}
-		for (int l = 0; l < nl; l++)
-			area[n0 + l] = (float)(a[l] + 0.5 * a2[l]);
+		for (int l = 0; l < nl; l++) {
+			double s2 = !halves ? a2[l] : l < LANES / 2 ? a2lo[l] : a2hi[l - LANES / 2];
+			area[n0 + l] = (float)(a[l] + 0.5 * s2);
+		}
 	}
+}
+
+MB_CLONES static void
+area_nodes_halves(const struct group *gr, int ngr, const double *list, float *area)
+{
+	area_nodes_of(gr, ngr, list, area, 1);
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(MB_ISA_AVX2)
+#define AREA_WIDE
+__attribute__((target("avx512f"))) static void
+area_nodes_wide(const struct group *gr, int ngr, const double *list, float *area)
+{
+	area_nodes_of(gr, ngr, list, area, 0);
+}
+#endif
+
+/* the kernel for this processor: the eight lanes where it has AVX-512
+ * (as mb_isa says), the halves elsewhere */
+static void
+area_nodes(const struct group *gr, int ngr, const double *list, float *area)
+{
+	pthread_once(&node_once, node_dirs);
+#ifdef AREA_WIDE
+	if (__builtin_cpu_supports("avx512f")) {
+		area_nodes_wide(gr, ngr, list, area);
+		return;
+	}
+#endif
+	area_nodes_halves(gr, ngr, list, area);
 }
 
 static void
