@@ -168,6 +168,9 @@ double mb_ndf_mass(const struct mb_ndf *t, int level);
 /* Scales level 0 to unit projected area; -1 (table untouched) if its mass
  * is not positive and finite. */
 int mb_ndf_normalize(struct mb_ndf *t);
+/* The same, given level 0's mass (mb_ndf_mass): for a caller that has
+ * just worked it out. */
+int mb_ndf_normalize_by(struct mb_ndf *t, double mass);
 /* (Re)builds levels 1.. from level 0. */
 void mb_ndf_pyramid(struct mb_ndf *t);
 /* Bilinear lookup of a level at (u,v) between cell centres; the half cell

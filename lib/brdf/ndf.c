@@ -214,10 +214,10 @@ mb_ndf_mass(const struct mb_ndf *t, int level)
 	return sum * 2 * MB_PI / ((double)n * n);
 }
 
+/* level divided by m, its mass */
 static int
-scale_level(struct mb_ndf *t, int level)
+scale_level_by(struct mb_ndf *t, int level, double m)
 {
-	double m = mb_ndf_mass(t, level);
 	size_t n = (size_t)t->lres[level] * t->lres[level];
 	float *d = t->lev[level];
 
@@ -228,10 +228,22 @@ scale_level(struct mb_ndf *t, int level)
 	return 0;
 }
 
+static int
+scale_level(struct mb_ndf *t, int level)
+{
+	return scale_level_by(t, level, mb_ndf_mass(t, level));
+}
+
 int
 mb_ndf_normalize(struct mb_ndf *t)
 {
 	return scale_level(t, 0);
+}
+
+int
+mb_ndf_normalize_by(struct mb_ndf *t, double mass)
+{
+	return scale_level_by(t, 0, mass);
 }
 
 void

@@ -704,7 +704,7 @@ round_(struct mb_ndffit *f, struct point *pt, struct mb_brdf *b, int first)
 	fit_fill(f, first);
 	blend(f, b->ndf.lev[0]);
 	double m = mb_ndf_mass(&b->ndf, 0);
-	if (!(m > 0) || !isfinite(m) || mb_ndf_normalize(&b->ndf))
+	if (!(m > 0) || !isfinite(m) || mb_ndf_normalize_by(&b->ndf, m))
 		return 0;
 	mb_brdf_prepare(b);
 	projected(f, pt, b);
