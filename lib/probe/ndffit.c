@@ -92,6 +92,13 @@ struct cellsum {
 	double num, den2;
 };
 
+/* the cell's least-squares value c_s D = num / den2; 0 without data */
+static inline double
+cell_value(const struct cellsum *s)
+{
+	return s->den2 > 0 ? s->num / s->den2 : 0;
+}
+
 struct etasample {
 	float y, oh, q; /* q = 1 / (pi P(o) P(i)) */
 	int cell;       /* compact index */
@@ -548,7 +555,8 @@ lobe_search(const struct mb_ndffit *f, int kind, double p[3], int maxeval)
 }
 
 /* Coarse data from the splat, a lobe fitted to it (GGX or Beckmann,
- * whichever fits better), and fill[] := the lobe at every cell centre. */
+ * whichever fits better), and fill[] := the lobe at the centre of every
+ * cell where blend reads it. */
 static void
 fit_fill(struct mb_ndffit *f, int first)
 {
@@ -608,8 +616,13 @@ fit_fill(struct mb_ndffit *f, int first)
 	struct lobe q;
 	lobe_set(&q, f->lobe_kind, f->lobe);
 	size_t R2 = (size_t)R * R;
-	for (size_t c = 0; c < R2; c++)
+	for (size_t c = 0; c < R2; c++) {
+		/* where blend takes the data alone (about half the cells at the
+		 * default resolution), the fill is never read */
+		if (f->den[c] >= f->o.prior && cell_value(&f->sum[c]) > 0)
+			continue;
 		f->fill[c] = scale * lobe_d(&q, f->cellh + 3 * c);
+	}
 }
 
 /* ---- the splat ---- */
@@ -672,7 +685,7 @@ blend(const struct mb_ndffit *f, float *t)
 	size_t R2 = (size_t)f->R * f->R;
 	double k = f->o.prior;
 	for (size_t c = 0; c < R2; c++) {
-		double d = f->den[c], x = f->sum[c].den2 > 0 ? f->sum[c].num / f->sum[c].den2 : 0;
+		double d = f->den[c], x = cell_value(&f->sum[c]);
 		if (!(x > 0))
 			x = f->fill[c];
 		double v = d >= k ? x : (d * x + (k - d) * f->fill[c]) / k;
