@@ -313,7 +313,7 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 	f->po = mb_mallocarray(S2, sizeof *f->po);
 	for (int l = 0; l < MB_DEVICE_MAX_LEDS; l++)
 		f->ys[l] = mb_mallocarray((size_t)f->nin, sizeof(float));
-	f->sat = mb_mallocarray(S2 + 2 * (size_t)S + 1, sizeof *f->sat);
+	f->sat = mb_mallocarray(3 * (S2 + 2 * (size_t)S + 1), sizeof *f->sat);
 	f->satc = mb_mallocarray(S2 + 2 * (size_t)S + 1, sizeof *f->satc);
 	f->tmp = mb_mallocarray(R2, sizeof *f->tmp);
 	f->cellid = mb_mallocarray(R2, sizeof *f->cellid);
@@ -371,32 +371,42 @@ mb_ndffit_free(struct mb_ndffit *f)
 
 /* ---- eq. 19: the diffuse term by a minimum filter ---- */
 
-/* min over the crop of the mean of channel c over a (2b+1)^2 box of usable
- * pixels (boxes at least half usable); HUGE_VAL if there is none */
-static double
-box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, int c, double *sum,
-	int *cnt)
+/* min over the crop of the mean of each channel c < C over a (2b+1)^2 box
+ * of usable pixels (boxes at least half usable) into best[c]; HUGE_VAL if
+ * there is none.  The channels share the boxes' counts, so they are made
+ * in one pass: sum holds C summed-area tables side by side. */
+static void
+box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, double *sum, int *cnt,
+	double best[3])
 {
 	int S = f->S, b = f->o.box, S1 = S + 1;
 	/* summed-area tables of value and count */
-	for (int i = 0; i <= S; i++)
-		sum[i] = 0, cnt[i] = 0;
+	for (int i = 0; i <= S; i++) {
+		cnt[i] = 0;
+		for (int c = 0; c < C; c++)
+			sum[(size_t)C * i + c] = 0;
+	}
 	for (int j = 0; j < S; j++) {
-		double rs = 0;
+		double rs[3] = { 0, 0, 0 };
 		int rc = 0;
-		sum[(size_t)(j + 1) * S1] = 0;
-		cnt[(size_t)(j + 1) * S1] = 0;
+		size_t row = (size_t)(j + 1) * S1, above = (size_t)j * S1;
+		cnt[row] = 0;
+		for (int c = 0; c < C; c++)
+			sum[C * row + c] = 0;
 		for (int i = 0; i < S; i++) {
 			size_t p = (size_t)j * S + i;
 			int ok = s->valid[p] == 1 || s->valid[p] == 2;
-			rs += ok ? s->rho[C * p + c] : 0;
 			rc += ok;
-			sum[(size_t)(j + 1) * S1 + i + 1] = sum[(size_t)j * S1 + i + 1] + rs;
-			cnt[(size_t)(j + 1) * S1 + i + 1] = cnt[(size_t)j * S1 + i + 1] + rc;
+			cnt[row + i + 1] = cnt[above + i + 1] + rc;
+			for (int c = 0; c < C; c++) {
+				rs[c] += ok ? s->rho[C * p + c] : 0;
+				sum[C * (row + i + 1) + c] = sum[C * (above + i + 1) + c] + rs[c];
+			}
 		}
 	}
-	double best = HUGE_VAL;
 	int need = ((2 * b + 1) * (2 * b + 1) + 1) / 2;
+	for (int c = 0; c < 3; c++)
+		best[c] = HUGE_VAL;
 	for (int j = 0; j < S; j++)
 		for (int i = 0; i < S; i++) {
 			size_t p = (size_t)j * S + i;
@@ -404,17 +414,19 @@ box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, int c
 				continue;
 			int i0 = i - b < 0 ? 0 : i - b, i1 = i + b + 1 > S ? S : i + b + 1;
 			int j0 = j - b < 0 ? 0 : j - b, j1 = j + b + 1 > S ? S : j + b + 1;
-			int n = cnt[(size_t)j1 * S1 + i1] - cnt[(size_t)j0 * S1 + i1] -
-				cnt[(size_t)j1 * S1 + i0] + cnt[(size_t)j0 * S1 + i0];
+			size_t c11 = (size_t)j1 * S1 + i1, c01 = (size_t)j0 * S1 + i1,
+			       c10 = (size_t)j1 * S1 + i0, c00 = (size_t)j0 * S1 + i0;
+			int n = cnt[c11] - cnt[c01] - cnt[c10] + cnt[c00];
 			if (n < need)
 				continue;
-			double v = (sum[(size_t)j1 * S1 + i1] - sum[(size_t)j0 * S1 + i1] -
-					   sum[(size_t)j1 * S1 + i0] + sum[(size_t)j0 * S1 + i0]) /
-				n;
-			if (v < best)
-				best = v;
+			for (int c = 0; c < C; c++) {
+				double v = (sum[C * c11 + c] - sum[C * c01 + c] - sum[C * c10 + c] +
+						   sum[C * c00 + c]) /
+					n;
+				if (v < best[c])
+					best[c] = v;
+			}
 		}
-	return best;
 }
 
 /* ---- the fill lobe ---- */
@@ -1019,16 +1031,19 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 			return "more LED directions than the device has";
 
 	/* eq. 19: rho_d per channel, the mean over LEDs of the minimum */
-	for (int c = 0; c < C; c++) {
-		int used = 0;
+	{
+		int used[3] = { 0, 0, 0 };
 		for (int l = 0; l < n; l++) {
-			double m = box_min(f, &s[l], C, c, f->sat, f->satc);
-			if (m != HUGE_VAL) {
-				rho_d[c] += m;
-				used++;
-			}
+			double m[3];
+			box_min(f, &s[l], C, f->sat, f->satc, m);
+			for (int c = 0; c < C; c++)
+				if (m[c] != HUGE_VAL) {
+					rho_d[c] += m[c];
+					used[c]++;
+				}
 		}
-		rho_d[c] = used && rho_d[c] > 0 ? rho_d[c] / used : 0;
+		for (int c = 0; c < C; c++)
+			rho_d[c] = used[c] && rho_d[c] > 0 ? rho_d[c] / used[c] : 0;
 	}
 
 	/* eq. 20: the specular samples, summed over channels (one shared NDF) */
