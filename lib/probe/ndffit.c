@@ -84,6 +84,8 @@ struct ledcache {
 	int *idx; /* 4 per sample */
 	float *w; /* 4 per sample */
 	float *oh;
+	int *fnode;    /* o.h's place in the F table (ftab_pos), */
+	double *ffrac; /* worked out once */
 };
 
 /* a cell's splat: num = sum w y a, den2 = sum w a^2; side by side, since
@@ -157,23 +159,24 @@ ftab_set(struct mb_ndffit *f, const struct mb_brdf *b)
 	}
 }
 
-/* where o.h falls in the table: x = o.h FTAB and its node k */
+/* where o.h falls in the table: its node k and the fraction t of the way
+ * to the next, x - k for x = o.h FTAB */
 static inline double
 ftab_pos(double oh, int *k)
 {
 	double x = (oh > 1 ? 1 : oh < 0 ? 0 : oh) * FTAB;
 	*k = (int)x;
-	return x;
+	return x - *k;
 }
 
-/* channel c's F (3: the mean) at table position x of node k, linear
- * between the nodes */
+/* channel c's F (3: the mean) at node k and fraction t, linear between the
+ * nodes */
 static inline double
-ftab_at(const struct mb_ndffit *f, int c, double x, int k)
+ftab_at(const struct mb_ndffit *f, int c, int k, double t)
 {
 	if (k >= FTAB)
 		return f->ft[c][FTAB];
-	return f->ft[c][k] + (x - k) * (f->ft[c][k + 1] - f->ft[c][k]);
+	return f->ft[c][k] + t * (f->ft[c][k + 1] - f->ft[c][k]);
 }
 
 /* channel c's F (3: the mean) at o.h */
@@ -181,8 +184,8 @@ static inline double
 ftab(const struct mb_ndffit *f, int c, double oh)
 {
 	int k;
-	double x = ftab_pos(oh, &k);
-	return ftab_at(f, c, x, k);
+	double t = ftab_pos(oh, &k);
+	return ftab_at(f, c, k, t);
 }
 
 /* the prior's level from the specular's mean level at normal incidence:
@@ -260,6 +263,8 @@ led_samples(struct mb_ndffit *f, const double dir[3])
 	c->idx = mb_mallocarray((size_t)f->nin * 4, sizeof *c->idx);
 	c->w = mb_mallocarray((size_t)f->nin * 4, sizeof *c->w);
 	c->oh = mb_mallocarray((size_t)f->nin, sizeof *c->oh);
+	c->fnode = mb_mallocarray((size_t)f->nin, sizeof *c->fnode);
+	c->ffrac = mb_mallocarray((size_t)f->nin, sizeof *c->ffrac);
 	c->n = 0;
 	for (int k = 0; k < f->nin; k++) {
 		int p = f->inside[k];
@@ -275,6 +280,7 @@ led_samples(struct mb_ndffit *f, const double dir[3])
 		mb_sc_from_dir(h, &u, &v);
 		bilinear(f->R, u, v, c->idx + 4 * c->n, c->w + 4 * c->n);
 		c->oh[c->n] = (float)(o[0] * h[0] + o[1] * h[1] + o[2] * h[2]);
+		c->ffrac[c->n] = ftab_pos(c->oh[c->n], c->fnode + c->n);
 		c->pix[c->n++] = p;
 	}
 	return c;
@@ -344,6 +350,8 @@ mb_ndffit_free(struct mb_ndffit *f)
 		free(f->cache[k].idx);
 		free(f->cache[k].w);
 		free(f->cache[k].oh);
+		free(f->cache[k].fnode);
+		free(f->cache[k].ffrac);
 	}
 	for (int l = 0; l < MB_DEVICE_MAX_LEDS; l++)
 		free(f->ys[l]);
@@ -674,7 +682,7 @@ splat(struct mb_ndffit *f, const struct point *pt)
 	memset(sum, 0, R2 * sizeof *sum);
 	FOR_USED_SAMPLES(f, pt, l, c, y, s)
 	{
-		double a = ftab(f, 3, c->oh[s]) / projected_pair(f, pt, l, s);
+		double a = ftab_at(f, 3, c->fnode[s], c->ffrac[s]) / projected_pair(f, pt, l, s);
 		double ya = y[s] * a, aa = a * a;
 		const int *id = c->idx + 4 * s;
 		const float *w = c->w + 4 * s;
@@ -849,11 +857,11 @@ model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const flo
 	const float *w = c->w + 4 * k;
 	double d = w[0] * t[id[0]] + w[1] * t[id[1]] + w[2] * t[id[2]] + w[3] * t[id[3]];
 	double pp = projected_pair(f, pt, l, k);
-	int node;
-	double x = ftab_pos(c->oh[k], &node);
+	int node = c->fnode[k];
+	double frac = c->ffrac[k];
 #pragma GCC unroll 3
 	for (int ch = 0; ch < C; ch++)
-		m[ch] = d * ftab_at(f, C == 3 ? ch : 3, x, node) / pp;
+		m[ch] = d * ftab_at(f, C == 3 ? ch : 3, node, frac) / pp;
 }
 
 /* What a pass over the used samples sums, with m_c channel c's model of
