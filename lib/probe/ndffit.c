@@ -102,8 +102,10 @@ cell_value(const struct cellsum *s)
 }
 
 struct etasample {
-	float y, oh, q; /* q = 1 / (pi P(o) P(i)) */
-	int cell;       /* compact index */
+	float y, q;   /* q = 1 / (pi P(o) P(i)) */
+	int cell;     /* compact index */
+	int fnode;    /* o.h's place in the F table */
+	double ffrac;
 };
 
 struct etaset {
@@ -177,15 +179,6 @@ ftab_at(const struct mb_ndffit *f, int c, int k, double t)
 	if (k >= FTAB)
 		return f->ft[c][FTAB];
 	return f->ft[c][k] + t * (f->ft[c][k + 1] - f->ft[c][k]);
-}
-
-/* channel c's F (3: the mean) at o.h */
-static inline double
-ftab(const struct mb_ndffit *f, int c, double oh)
-{
-	int k;
-	double t = ftab_pos(oh, &k);
-	return ftab_at(f, c, k, t);
 }
 
 /* the prior's level from the specular's mean level at normal incidence:
@@ -789,7 +782,8 @@ eta_collect(struct mb_ndffit *f, const struct point *pt)
 			continue;
 		struct etasample *x = &e->s[e->n++];
 		x->y = y[s];
-		x->oh = c->oh[s];
+		x->fnode = c->fnode[s];
+		x->ffrac = c->ffrac[s];
 		x->q = (float)(1 / projected_pair(f, pt, l, s));
 		x->cell = cell;
 		e->syy += (double)y[s] * y[s];
@@ -806,7 +800,7 @@ eta_cost(struct mb_ndffit *f, struct mb_brdf *b, double s, const double chi[3])
 	memset(e->saa, 0, (size_t)e->ncell * sizeof *e->saa);
 	for (size_t k = 0; k < e->n; k++) {
 		const struct etasample *x = &e->s[k];
-		double a = ftab(f, 3, x->oh) * x->q;
+		double a = ftab_at(f, 3, x->fnode, x->ffrac) * x->q;
 		e->sya[x->cell] += x->y * a;
 		e->saa[x->cell] += a * a;
 	}
