@@ -133,6 +133,10 @@ struct mb_ndffit {
 	float *ys[MB_DEVICE_MAX_LEDS];   /* specular sum per sample; NAN unused */
 	int cb, cg;                      /* coarse block size and grid */
 	double *cd, *cw, *ch;            /* coarse data, weight, centre direction */
+	/* the coarse cells with weight, in order: centre (x, y, z apart),
+	 * data (>= 0), weight, and the lobe's value there (lobe_cost) */
+	int nact;
+	double *ahx, *ahy, *ahz, *ad, *aw, *am;
 	double lobe[3];
 	int lobe_kind;
 	/* scratch, made once: the minimum filter's summed-area tables, a
@@ -324,6 +328,12 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 	f->cd = mb_mallocarray(G2, sizeof *f->cd);
 	f->cw = mb_mallocarray(G2, sizeof *f->cw);
 	f->ch = mb_mallocarray(3 * G2, sizeof *f->ch);
+	f->ahx = mb_mallocarray(6 * G2, sizeof *f->ahx);
+	f->ahy = f->ahx + G2;
+	f->ahz = f->ahy + G2;
+	f->ad = f->ahz + G2;
+	f->aw = f->ad + G2;
+	f->am = f->aw + G2;
 	for (int j = 0; j < f->cg; j++)
 		for (int i = 0; i < f->cg; i++) {
 			double u = fmin(1, (i + 0.5) * f->cb / f->R),
@@ -360,6 +370,7 @@ mb_ndffit_free(struct mb_ndffit *f)
 	free(f->cd);
 	free(f->cw);
 	free(f->ch);
+	free(f->ahx);
 	free(f->sat);
 	free(f->satc);
 	free(f->tmp);
@@ -466,24 +477,47 @@ lobe_d(const struct lobe *l, const double h[3])
 	return l->norm * exp(-q / z2) / (z2 * z2);
 }
 
+/* lobe_d of a GGX lobe l at the n cells of centres (hx, hy, hz) into m:
+ * the same operations cell by cell, in lanes (the three divisions a cell
+ * were most of the lobe search).  v is worked out in every lane, and
+ * no-trapping-math lets the compiler do so (AVX-512 alone would otherwise
+ * get lanes, by its masks); it changes no value, only which floating-point
+ * flags a lane may raise. */
+MB_CLONES __attribute__((optimize("vect-cost-model=dynamic", "no-trapping-math"))) static void
+ggx_values(const struct lobe *l, const double *restrict hx, const double *restrict hy,
+	const double *restrict hz, int n, double *restrict m)
+{
+	double ca = l->ca, sa = l->sa, ax = l->ax, ay = l->ay, norm = l->norm;
+	for (int k = 0; k < n; k++) {
+		double x = (ca * hx[k] + sa * hy[k]) / ax, y = (ca * hy[k] - sa * hx[k]) / ay;
+		double z2 = hz[k] * hz[k], q = x * x + y * y, t = z2 + q, v = norm / (t * t);
+		m[k] = hz[k] > 0 ? v : 0;
+	}
+}
+
 static double
 lobe_cost(const struct mb_ndffit *f, int kind, const double p[3], double *scale)
 {
 	struct lobe q;
-	size_t G2 = (size_t)f->cg * f->cg;
 	double sdm = 0, sm = 0, sd = 0;
+	int n = f->nact;
 	lobe_set(&q, kind, p);
 	if (!(q.ax >= 1e-3 && q.ax <= 2 && q.ay >= 1e-3 && q.ay <= 2))
 		return HUGE_VAL;
+	if (kind == MB_NDF_GGX)
+		ggx_values(&q, f->ahx, f->ahy, f->ahz, n, f->am);
+	else
+		for (int k = 0; k < n; k++) {
+			double h[3] = { f->ahx[k], f->ahy[k], f->ahz[k] };
+			f->am[k] = lobe_d(&q, h);
+		}
 	/* Hellinger-like: sqrt(D) against t sqrt(M), t in closed form, so that
 	 * the peak does not drown the tails the fill is for */
-	for (size_t g = 0; g < G2; g++) {
-		if (f->cw[g] <= 0)
-			continue;
-		double m = lobe_d(&q, f->ch + 3 * g), d = f->cd[g] > 0 ? f->cd[g] : 0;
-		sdm += f->cw[g] * sqrt(d * m);
-		sm += f->cw[g] * m;
-		sd += f->cw[g] * d;
+	for (int k = 0; k < n; k++) {
+		double m = f->am[k], d = f->ad[k], w = f->aw[k];
+		sdm += w * sqrt(d * m);
+		sm += w * m;
+		sd += w * d;
 	}
 	if (!(sm > 0))
 		return HUGE_VAL;
@@ -597,6 +631,17 @@ fit_fill(struct mb_ndffit *f, int first)
 		mxx += d * sx * sx;
 		myy += d * sy * sy;
 		mxy += d * sx * sy;
+	}
+	f->nact = 0;
+	for (size_t g = 0; g < G2; g++) {
+		if (f->cw[g] <= 0)
+			continue;
+		const double *h = f->ch + 3 * g;
+		f->ahx[f->nact] = h[0];
+		f->ahy[f->nact] = h[1];
+		f->ahz[f->nact] = h[2];
+		f->ad[f->nact] = f->cd[g] > 0 ? f->cd[g] : 0;
+		f->aw[f->nact++] = f->cw[g];
 	}
 	if (first) {
 		/* start from the slope moments (a Beckmann lobe has slope variance
