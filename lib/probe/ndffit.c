@@ -674,12 +674,35 @@ fit_fill(struct mb_ndffit *f, int first)
 	struct lobe q;
 	lobe_set(&q, f->lobe_kind, f->lobe);
 	size_t R2 = (size_t)R * R;
+	/* where blend takes the data alone (about half the cells at the
+	 * default resolution), the fill is never read; a GGX lobe is
+	 * evaluated in lanes over the others, FILL_CHUNK at a time */
+	enum { FILL_CHUNK = 256 };
+	double hx[FILL_CHUNK], hy[FILL_CHUNK], hz[FILL_CHUNK], v[FILL_CHUNK];
+	size_t at[FILL_CHUNK];
+	int n = 0;
 	for (size_t c = 0; c < R2; c++) {
-		/* where blend takes the data alone (about half the cells at the
-		 * default resolution), the fill is never read */
 		if (f->den[c] >= f->o.prior && cell_value(&f->sum[c]) > 0)
 			continue;
-		f->fill[c] = scale * lobe_d(&q, f->cellh + 3 * c);
+		if (f->lobe_kind != MB_NDF_GGX) {
+			f->fill[c] = scale * lobe_d(&q, f->cellh + 3 * c);
+			continue;
+		}
+		hx[n] = f->cellh[3 * c];
+		hy[n] = f->cellh[3 * c + 1];
+		hz[n] = f->cellh[3 * c + 2];
+		at[n++] = c;
+		if (n == FILL_CHUNK) {
+			ggx_values(&q, hx, hy, hz, n, v);
+			for (int k = 0; k < n; k++)
+				f->fill[at[k]] = scale * v[k];
+			n = 0;
+		}
+	}
+	if (n > 0) {
+		ggx_values(&q, hx, hy, hz, n, v);
+		for (int k = 0; k < n; k++)
+			f->fill[at[k]] = scale * v[k];
 	}
 }
 
