@@ -168,6 +168,9 @@ double mb_ndf_mass(const struct mb_ndf *t, int level);
 /* Scales level 0 to unit projected area; -1 (table untouched) if its mass
  * is not positive and finite. */
 int mb_ndf_normalize(struct mb_ndf *t);
+/* The same, given level 0's mass (mb_ndf_mass): for a caller that has
+ * just worked it out. */
+int mb_ndf_normalize_by(struct mb_ndf *t, double mass);
 /* (Re)builds levels 1.. from level 0. */
 void mb_ndf_pyramid(struct mb_ndf *t);
 /* Bilinear lookup of a level at (u,v) between cell centres; the half cell
@@ -411,6 +414,9 @@ void mb_lightset_eval(
  * either is 0).
  */
 double mb_brdf_projected(const struct mb_brdf *b, const double k[3]);
+/* the same, given k's square coordinates u, v (mb_sc_from_dir): for a
+ * caller that looks the same directions up in table after table */
+double mb_brdf_projected_sc(const struct mb_brdf *b, const double k[3], double u, double v);
 void mb_brdf_specular(const struct mb_brdf *b, const double o[3], const double i[3], double ao,
 	double ai, double footprint, double s[3]);
 

@@ -84,11 +84,28 @@ struct ledcache {
 	int *idx; /* 4 per sample */
 	float *w; /* 4 per sample */
 	float *oh;
+	int *fnode;    /* o.h's place in the F table (ftab_pos), */
+	double *ffrac; /* worked out once */
 };
 
+/* a cell's splat: num = sum w y a, den2 = sum w a^2; side by side, since
+ * each sample adds to both */
+struct cellsum {
+	double num, den2;
+};
+
+/* the cell's least-squares value c_s D = num / den2; 0 without data */
+static inline double
+cell_value(const struct cellsum *s)
+{
+	return s->den2 > 0 ? s->num / s->den2 : 0;
+}
+
 struct etasample {
-	float y, oh, q; /* q = 1 / (pi P(o) P(i)) */
-	int cell;       /* compact index */
+	float y, q;   /* q = 1 / (pi P(o) P(i)) */
+	int cell;     /* compact index */
+	int fnode;    /* o.h's place in the F table */
+	double ffrac;
 };
 
 struct etaset {
@@ -104,16 +121,22 @@ struct mb_ndffit {
 	int S, R, nin;
 	int *inside;   /* crop pixels inside the disc */
 	double *view;  /* 3 per crop pixel */
+	double *viewsc; /* 2 per crop pixel: the view's square coordinates */
 	double *cellh; /* 3 per table cell: its centre direction */
 	int ncache;
 	struct ledcache cache[MB_DEVICE_MAX_LEDS];
 	/* per point */
-	double *num, *den, *den2, *fill; /* sum w y a, sum w, sum w a^2 */
+	struct cellsum *sum;  /* the splat's sums a cell */
+	double *den, *fill;   /* sum w (the same every round of a point) */
 	float *ohcell;                   /* per cell: the least o.h of the samples reaching it */
 	float *po;                       /* P(o) per crop pixel */
 	float *ys[MB_DEVICE_MAX_LEDS];   /* specular sum per sample; NAN unused */
 	int cb, cg;                      /* coarse block size and grid */
 	double *cd, *cw, *ch;            /* coarse data, weight, centre direction */
+	/* the coarse cells with weight, in order: centre (x, y, z apart),
+	 * data (>= 0), weight, and the lobe's value there (lobe_cost) */
+	int nact;
+	double *ahx, *ahy, *ahz, *ad, *aw, *am;
 	double lobe[3];
 	int lobe_kind;
 	/* scratch, made once: the minimum filter's summed-area tables, a
@@ -142,15 +165,24 @@ ftab_set(struct mb_ndffit *f, const struct mb_brdf *b)
 	}
 }
 
-/* channel c's F (3: the mean) at o.h, linear between the table's nodes */
+/* where o.h falls in the table: its node k and the fraction t of the way
+ * to the next, x - k for x = o.h FTAB */
 static inline double
-ftab(const struct mb_ndffit *f, int c, double oh)
+ftab_pos(double oh, int *k)
 {
 	double x = (oh > 1 ? 1 : oh < 0 ? 0 : oh) * FTAB;
-	int k = (int)x;
+	*k = (int)x;
+	return x - *k;
+}
+
+/* channel c's F (3: the mean) at node k and fraction t, linear between the
+ * nodes */
+static inline double
+ftab_at(const struct mb_ndffit *f, int c, int k, double t)
+{
 	if (k >= FTAB)
 		return f->ft[c][FTAB];
-	return f->ft[c][k] + (x - k) * (f->ft[c][k + 1] - f->ft[c][k]);
+	return f->ft[c][k] + t * (f->ft[c][k + 1] - f->ft[c][k]);
 }
 
 /* the prior's level from the specular's mean level at normal incidence:
@@ -228,6 +260,8 @@ led_samples(struct mb_ndffit *f, const double dir[3])
 	c->idx = mb_mallocarray((size_t)f->nin * 4, sizeof *c->idx);
 	c->w = mb_mallocarray((size_t)f->nin * 4, sizeof *c->w);
 	c->oh = mb_mallocarray((size_t)f->nin, sizeof *c->oh);
+	c->fnode = mb_mallocarray((size_t)f->nin, sizeof *c->fnode);
+	c->ffrac = mb_mallocarray((size_t)f->nin, sizeof *c->ffrac);
 	c->n = 0;
 	for (int k = 0; k < f->nin; k++) {
 		int p = f->inside[k];
@@ -243,6 +277,7 @@ led_samples(struct mb_ndffit *f, const double dir[3])
 		mb_sc_from_dir(h, &u, &v);
 		bilinear(f->R, u, v, c->idx + 4 * c->n, c->w + 4 * c->n);
 		c->oh[c->n] = (float)(o[0] * h[0] + o[1] * h[1] + o[2] * h[2]);
+		c->ffrac[c->n] = ftab_pos(c->oh[c->n], c->fnode + c->n);
 		c->pix[c->n++] = p;
 	}
 	return c;
@@ -257,6 +292,7 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 	f->R = o->res;
 	size_t S2 = (size_t)S * S, R2 = (size_t)f->R * f->R;
 	f->view = mb_mallocarray(3 * S2, sizeof *f->view);
+	f->viewsc = mb_mallocarray(2 * S2, sizeof *f->viewsc);
 	f->inside = mb_mallocarray(S2, sizeof *f->inside);
 	for (int j = 0; j < S; j++)
 		for (int i = 0; i < S; i++) {
@@ -265,21 +301,22 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 				f->inside[f->nin++] = j * S + i;
 			else
 				v[0] = v[1] = 0, v[2] = 1;
+			mb_sc_from_dir(v, f->viewsc + 2 * ((size_t)j * S + i),
+				f->viewsc + 2 * ((size_t)j * S + i) + 1);
 		}
 	f->cellh = mb_mallocarray(3 * R2, sizeof *f->cellh);
 	for (int j = 0; j < f->R; j++)
 		for (int i = 0; i < f->R; i++)
 			mb_sc_to_dir((i + 0.5) / f->R, (j + 0.5) / f->R,
 				f->cellh + 3 * ((size_t)j * f->R + i));
-	f->num = mb_mallocarray(R2, sizeof *f->num);
+	f->sum = mb_mallocarray(R2, sizeof *f->sum);
 	f->den = mb_mallocarray(R2, sizeof *f->den);
-	f->den2 = mb_mallocarray(R2, sizeof *f->den2);
 	f->ohcell = mb_mallocarray(R2, sizeof *f->ohcell);
 	f->fill = mb_calloc(R2, sizeof *f->fill);
 	f->po = mb_mallocarray(S2, sizeof *f->po);
 	for (int l = 0; l < MB_DEVICE_MAX_LEDS; l++)
 		f->ys[l] = mb_mallocarray((size_t)f->nin, sizeof(float));
-	f->sat = mb_mallocarray(S2 + 2 * (size_t)S + 1, sizeof *f->sat);
+	f->sat = mb_mallocarray(3 * (S2 + 2 * (size_t)S + 1), sizeof *f->sat);
 	f->satc = mb_mallocarray(S2 + 2 * (size_t)S + 1, sizeof *f->satc);
 	f->tmp = mb_mallocarray(R2, sizeof *f->tmp);
 	f->cellid = mb_mallocarray(R2, sizeof *f->cellid);
@@ -291,6 +328,12 @@ mb_ndffit_new(const struct mb_device *d, int S, int x0, int y0, const struct mb_
 	f->cd = mb_mallocarray(G2, sizeof *f->cd);
 	f->cw = mb_mallocarray(G2, sizeof *f->cw);
 	f->ch = mb_mallocarray(3 * G2, sizeof *f->ch);
+	f->ahx = mb_mallocarray(6 * G2, sizeof *f->ahx);
+	f->ahy = f->ahx + G2;
+	f->ahz = f->ahy + G2;
+	f->ad = f->ahz + G2;
+	f->aw = f->ad + G2;
+	f->am = f->aw + G2;
 	for (int j = 0; j < f->cg; j++)
 		for (int i = 0; i < f->cg; i++) {
 			double u = fmin(1, (i + 0.5) * f->cb / f->R),
@@ -310,21 +353,24 @@ mb_ndffit_free(struct mb_ndffit *f)
 		free(f->cache[k].idx);
 		free(f->cache[k].w);
 		free(f->cache[k].oh);
+		free(f->cache[k].fnode);
+		free(f->cache[k].ffrac);
 	}
 	for (int l = 0; l < MB_DEVICE_MAX_LEDS; l++)
 		free(f->ys[l]);
 	free(f->view);
+	free(f->viewsc);
 	free(f->inside);
 	free(f->cellh);
-	free(f->num);
+	free(f->sum);
 	free(f->den);
-	free(f->den2);
 	free(f->ohcell);
 	free(f->fill);
 	free(f->po);
 	free(f->cd);
 	free(f->cw);
 	free(f->ch);
+	free(f->ahx);
 	free(f->sat);
 	free(f->satc);
 	free(f->tmp);
@@ -337,32 +383,42 @@ mb_ndffit_free(struct mb_ndffit *f)
 
 /* ---- eq. 19: the diffuse term by a minimum filter ---- */
 
-/* min over the crop of the mean of channel c over a (2b+1)^2 box of usable
- * pixels (boxes at least half usable); HUGE_VAL if there is none */
-static double
-box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, int c, double *sum,
-	int *cnt)
+/* min over the crop of the mean of each channel c < C over a (2b+1)^2 box
+ * of usable pixels (boxes at least half usable) into best[c]; HUGE_VAL if
+ * there is none.  The channels share the boxes' counts, so they are made
+ * in one pass: sum holds C summed-area tables side by side. */
+static void
+box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, double *sum, int *cnt,
+	double best[3])
 {
 	int S = f->S, b = f->o.box, S1 = S + 1;
 	/* summed-area tables of value and count */
-	for (int i = 0; i <= S; i++)
-		sum[i] = 0, cnt[i] = 0;
+	for (int i = 0; i <= S; i++) {
+		cnt[i] = 0;
+		for (int c = 0; c < C; c++)
+			sum[(size_t)C * i + c] = 0;
+	}
 	for (int j = 0; j < S; j++) {
-		double rs = 0;
+		double rs[3] = { 0, 0, 0 };
 		int rc = 0;
-		sum[(size_t)(j + 1) * S1] = 0;
-		cnt[(size_t)(j + 1) * S1] = 0;
+		size_t row = (size_t)(j + 1) * S1, above = (size_t)j * S1;
+		cnt[row] = 0;
+		for (int c = 0; c < C; c++)
+			sum[C * row + c] = 0;
 		for (int i = 0; i < S; i++) {
 			size_t p = (size_t)j * S + i;
 			int ok = s->valid[p] == 1 || s->valid[p] == 2;
-			rs += ok ? s->rho[C * p + c] : 0;
 			rc += ok;
-			sum[(size_t)(j + 1) * S1 + i + 1] = sum[(size_t)j * S1 + i + 1] + rs;
-			cnt[(size_t)(j + 1) * S1 + i + 1] = cnt[(size_t)j * S1 + i + 1] + rc;
+			cnt[row + i + 1] = cnt[above + i + 1] + rc;
+			for (int c = 0; c < C; c++) {
+				rs[c] += ok ? s->rho[C * p + c] : 0;
+				sum[C * (row + i + 1) + c] = sum[C * (above + i + 1) + c] + rs[c];
+			}
 		}
 	}
-	double best = HUGE_VAL;
 	int need = ((2 * b + 1) * (2 * b + 1) + 1) / 2;
+	for (int c = 0; c < 3; c++)
+		best[c] = HUGE_VAL;
 	for (int j = 0; j < S; j++)
 		for (int i = 0; i < S; i++) {
 			size_t p = (size_t)j * S + i;
@@ -370,17 +426,19 @@ box_min(const struct mb_ndffit *f, const struct mb_ndffit_slice *s, int C, int c
 				continue;
 			int i0 = i - b < 0 ? 0 : i - b, i1 = i + b + 1 > S ? S : i + b + 1;
 			int j0 = j - b < 0 ? 0 : j - b, j1 = j + b + 1 > S ? S : j + b + 1;
-			int n = cnt[(size_t)j1 * S1 + i1] - cnt[(size_t)j0 * S1 + i1] -
-				cnt[(size_t)j1 * S1 + i0] + cnt[(size_t)j0 * S1 + i0];
+			size_t c11 = (size_t)j1 * S1 + i1, c01 = (size_t)j0 * S1 + i1,
+			       c10 = (size_t)j1 * S1 + i0, c00 = (size_t)j0 * S1 + i0;
+			int n = cnt[c11] - cnt[c01] - cnt[c10] + cnt[c00];
 			if (n < need)
 				continue;
-			double v = (sum[(size_t)j1 * S1 + i1] - sum[(size_t)j0 * S1 + i1] -
-					   sum[(size_t)j1 * S1 + i0] + sum[(size_t)j0 * S1 + i0]) /
-				n;
-			if (v < best)
-				best = v;
+			for (int c = 0; c < C; c++) {
+				double v = (sum[C * c11 + c] - sum[C * c01 + c] - sum[C * c10 + c] +
+						   sum[C * c00 + c]) /
+					n;
+				if (v < best[c])
+					best[c] = v;
+			}
 		}
-	return best;
 }
 
 /* ---- the fill lobe ---- */
@@ -419,24 +477,47 @@ lobe_d(const struct lobe *l, const double h[3])
 	return l->norm * exp(-q / z2) / (z2 * z2);
 }
 
+/* lobe_d of a GGX lobe l at the n cells of centres (hx, hy, hz) into m:
+ * the same operations cell by cell, in lanes (the three divisions a cell
+ * were most of the lobe search).  v is worked out in every lane, and
+ * no-trapping-math lets the compiler do so (AVX-512 alone would otherwise
+ * get lanes, by its masks); it changes no value, only which floating-point
+ * flags a lane may raise. */
+MB_CLONES __attribute__((optimize("vect-cost-model=dynamic", "no-trapping-math"))) static void
+ggx_values(const struct lobe *l, const double *restrict hx, const double *restrict hy,
+	const double *restrict hz, int n, double *restrict m)
+{
+	double ca = l->ca, sa = l->sa, ax = l->ax, ay = l->ay, norm = l->norm;
+	for (int k = 0; k < n; k++) {
+		double x = (ca * hx[k] + sa * hy[k]) / ax, y = (ca * hy[k] - sa * hx[k]) / ay;
+		double z2 = hz[k] * hz[k], q = x * x + y * y, t = z2 + q, v = norm / (t * t);
+		m[k] = hz[k] > 0 ? v : 0;
+	}
+}
+
 static double
 lobe_cost(const struct mb_ndffit *f, int kind, const double p[3], double *scale)
 {
 	struct lobe q;
-	size_t G2 = (size_t)f->cg * f->cg;
 	double sdm = 0, sm = 0, sd = 0;
+	int n = f->nact;
 	lobe_set(&q, kind, p);
 	if (!(q.ax >= 1e-3 && q.ax <= 2 && q.ay >= 1e-3 && q.ay <= 2))
 		return HUGE_VAL;
+	if (kind == MB_NDF_GGX)
+		ggx_values(&q, f->ahx, f->ahy, f->ahz, n, f->am);
+	else
+		for (int k = 0; k < n; k++) {
+			double h[3] = { f->ahx[k], f->ahy[k], f->ahz[k] };
+			f->am[k] = lobe_d(&q, h);
+		}
 	/* Hellinger-like: sqrt(D) against t sqrt(M), t in closed form, so that
 	 * the peak does not drown the tails the fill is for */
-	for (size_t g = 0; g < G2; g++) {
-		if (f->cw[g] <= 0)
-			continue;
-		double m = lobe_d(&q, f->ch + 3 * g), d = f->cd[g] > 0 ? f->cd[g] : 0;
-		sdm += f->cw[g] * sqrt(d * m);
-		sm += f->cw[g] * m;
-		sd += f->cw[g] * d;
+	for (int k = 0; k < n; k++) {
+		double m = f->am[k], d = f->ad[k], w = f->aw[k];
+		sdm += w * sqrt(d * m);
+		sm += w * m;
+		sd += w * d;
 	}
 	if (!(sm > 0))
 		return HUGE_VAL;
@@ -521,7 +602,8 @@ lobe_search(const struct mb_ndffit *f, int kind, double p[3], int maxeval)
 }
 
 /* Coarse data from the splat, a lobe fitted to it (GGX or Beckmann,
- * whichever fits better), and fill[] := the lobe at every cell centre. */
+ * whichever fits better), and fill[] := the lobe at the centre of every
+ * cell where blend reads it. */
 static void
 fit_fill(struct mb_ndffit *f, int first)
 {
@@ -532,8 +614,8 @@ fit_fill(struct mb_ndffit *f, int first)
 	for (int j = 0; j < R; j++)
 		for (int i = 0; i < R; i++) {
 			size_t c = (size_t)j * R + i, g = (size_t)(j / B) * G + i / B;
-			if (f->den2[c] > 0)
-				f->cd[g] += f->den[c] * f->num[c] / f->den2[c];
+			if (f->sum[c].den2 > 0)
+				f->cd[g] += f->den[c] * f->sum[c].num / f->sum[c].den2;
 			f->cw[g] += f->den[c];
 		}
 	double m0 = 0, mxx = 0, myy = 0, mxy = 0;
@@ -549,6 +631,17 @@ fit_fill(struct mb_ndffit *f, int first)
 		mxx += d * sx * sx;
 		myy += d * sy * sy;
 		mxy += d * sx * sy;
+	}
+	f->nact = 0;
+	for (size_t g = 0; g < G2; g++) {
+		if (f->cw[g] <= 0)
+			continue;
+		const double *h = f->ch + 3 * g;
+		f->ahx[f->nact] = h[0];
+		f->ahy[f->nact] = h[1];
+		f->ahz[f->nact] = h[2];
+		f->ad[f->nact] = f->cd[g] > 0 ? f->cd[g] : 0;
+		f->aw[f->nact++] = f->cw[g];
 	}
 	if (first) {
 		/* start from the slope moments (a Beckmann lobe has slope variance
@@ -581,8 +674,36 @@ fit_fill(struct mb_ndffit *f, int first)
 	struct lobe q;
 	lobe_set(&q, f->lobe_kind, f->lobe);
 	size_t R2 = (size_t)R * R;
-	for (size_t c = 0; c < R2; c++)
-		f->fill[c] = scale * lobe_d(&q, f->cellh + 3 * c);
+	/* where blend takes the data alone (about half the cells at the
+	 * default resolution), the fill is never read; a GGX lobe is
+	 * evaluated in lanes over the others, FILL_CHUNK at a time */
+	enum { FILL_CHUNK = 256 };
+	double hx[FILL_CHUNK], hy[FILL_CHUNK], hz[FILL_CHUNK], v[FILL_CHUNK];
+	size_t at[FILL_CHUNK];
+	int n = 0;
+	for (size_t c = 0; c < R2; c++) {
+		if (f->den[c] >= f->o.prior && cell_value(&f->sum[c]) > 0)
+			continue;
+		if (f->lobe_kind != MB_NDF_GGX) {
+			f->fill[c] = scale * lobe_d(&q, f->cellh + 3 * c);
+			continue;
+		}
+		hx[n] = f->cellh[3 * c];
+		hy[n] = f->cellh[3 * c + 1];
+		hz[n] = f->cellh[3 * c + 2];
+		at[n++] = c;
+		if (n == FILL_CHUNK) {
+			ggx_values(&q, hx, hy, hz, n, v);
+			for (int k = 0; k < n; k++)
+				f->fill[at[k]] = scale * v[k];
+			n = 0;
+		}
+	}
+	if (n > 0) {
+		ggx_values(&q, hx, hy, hz, n, v);
+		for (int k = 0; k < n; k++)
+			f->fill[at[k]] = scale * v[k];
+	}
 }
 
 /* ---- the splat ---- */
@@ -610,26 +731,25 @@ projected_pair(const struct mb_ndffit *f, const struct point *pt, int l, int s)
 				for (int s = 0; s < c->n; s++)             \
 					if (!isnan(y[s]))
 
-/* num, den, den2 := the bilinear sums of the samples
- * for the least-squares cell values c_s D = num / den2: each sample says
- * y = c_s D(h) a with a = F(o.h) / (pi P(o) P(i)) */
+/* num, den2 := the bilinear sums of the samples for the least-squares
+ * cell values c_s D = num / den2: each sample says y = c_s D(h) a with
+ * a = F(o.h) / (pi P(o) P(i)).  (den, the sum of the weights, is the same
+ * every round: mb_ndffit_point makes it with the samples.) */
 static void
 splat(struct mb_ndffit *f, const struct point *pt)
 {
 	size_t R2 = (size_t)f->R * f->R;
-	memset(f->num, 0, R2 * sizeof *f->num);
-	memset(f->den, 0, R2 * sizeof *f->den);
-	memset(f->den2, 0, R2 * sizeof *f->den2);
+	struct cellsum *sum = f->sum;
+	memset(sum, 0, R2 * sizeof *sum);
 	FOR_USED_SAMPLES(f, pt, l, c, y, s)
 	{
-		double a = ftab(f, 3, c->oh[s]) / projected_pair(f, pt, l, s);
+		double a = ftab_at(f, 3, c->fnode[s], c->ffrac[s]) / projected_pair(f, pt, l, s);
 		double ya = y[s] * a, aa = a * a;
 		const int *id = c->idx + 4 * s;
 		const float *w = c->w + 4 * s;
 		for (int k = 0; k < 4; k++) {
-			f->num[id[k]] += w[k] * ya;
-			f->den[id[k]] += w[k];
-			f->den2[id[k]] += w[k] * aa;
+			sum[id[k]].num += w[k] * ya;
+			sum[id[k]].den2 += w[k] * aa;
 		}
 	}
 }
@@ -646,7 +766,7 @@ blend(const struct mb_ndffit *f, float *t)
 	size_t R2 = (size_t)f->R * f->R;
 	double k = f->o.prior;
 	for (size_t c = 0; c < R2; c++) {
-		double d = f->den[c], x = f->den2[c] > 0 ? f->num[c] / f->den2[c] : 0;
+		double d = f->den[c], x = cell_value(&f->sum[c]);
 		if (!(x > 0))
 			x = f->fill[c];
 		double v = d >= k ? x : (d * x + (k - d) * f->fill[c]) / k;
@@ -655,14 +775,15 @@ blend(const struct mb_ndffit *f, float *t)
 }
 
 /* P(o) for every pixel and P(i_l) for every LED from b's shadowing table;
- * b NULL: the cosines (S = 1, the first round) */
+ * b NULL: the cosines (S = 1, the first round).  The views' square
+ * coordinates are the same every round: they are made with the views. */
 static void
 projected(struct mb_ndffit *f, struct point *pt, const struct mb_brdf *b)
 {
 	for (int k = 0; k < f->nin; k++) {
 		int p = f->inside[k];
-		const double *o = f->view + 3 * p;
-		f->po[p] = (float)(b ? mb_brdf_projected(b, o) : o[2]);
+		const double *o = f->view + 3 * p, *sc = f->viewsc + 2 * p;
+		f->po[p] = (float)(b ? mb_brdf_projected_sc(b, o, sc[0], sc[1]) : o[2]);
 	}
 	for (int l = 0; l < pt->n; l++)
 		pt->pi[l] = b ? mb_brdf_projected(b, pt->led[l]->dir) : pt->led[l]->dir[2];
@@ -677,7 +798,7 @@ round_(struct mb_ndffit *f, struct point *pt, struct mb_brdf *b, int first)
 	fit_fill(f, first);
 	blend(f, b->ndf.lev[0]);
 	double m = mb_ndf_mass(&b->ndf, 0);
-	if (!(m > 0) || !isfinite(m) || mb_ndf_normalize(&b->ndf))
+	if (!(m > 0) || !isfinite(m) || mb_ndf_normalize_by(&b->ndf, m))
 		return 0;
 	mb_brdf_prepare(b);
 	projected(f, pt, b);
@@ -729,7 +850,8 @@ eta_collect(struct mb_ndffit *f, const struct point *pt)
 			continue;
 		struct etasample *x = &e->s[e->n++];
 		x->y = y[s];
-		x->oh = c->oh[s];
+		x->fnode = c->fnode[s];
+		x->ffrac = c->ffrac[s];
 		x->q = (float)(1 / projected_pair(f, pt, l, s));
 		x->cell = cell;
 		e->syy += (double)y[s] * y[s];
@@ -746,7 +868,7 @@ eta_cost(struct mb_ndffit *f, struct mb_brdf *b, double s, const double chi[3])
 	memset(e->saa, 0, (size_t)e->ncell * sizeof *e->saa);
 	for (size_t k = 0; k < e->n; k++) {
 		const struct etasample *x = &e->s[k];
-		double a = ftab(f, 3, x->oh) * x->q;
+		double a = ftab_at(f, 3, x->fnode, x->ffrac) * x->q;
 		e->sya[x->cell] += x->y * a;
 		e->saa[x->cell] += a * a;
 	}
@@ -785,40 +907,99 @@ eta_search(struct mb_ndffit *f, struct mb_brdf *t, const double chi[3])
 
 /* ---- a point ---- */
 
-/* the specular model per unit c_s at sample k of LED l, table t */
-static double
-model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const float *t, int ch)
+/* the specular model per unit c_s at sample k of LED l, table t, in each
+ * of the C channels (a mono point: the mean F).  The table's value and
+ * pi P(o) P(i) are the channels' own, so they are read once a sample. */
+static inline void
+model(const struct mb_ndffit *f, const struct point *pt, int l, int k, const float *t, int C,
+	double m[3])
 {
 	const struct ledcache *c = pt->led[l];
 	const int *id = c->idx + 4 * k;
 	const float *w = c->w + 4 * k;
 	double d = w[0] * t[id[0]] + w[1] * t[id[1]] + w[2] * t[id[2]] + w[3] * t[id[3]];
-	return d * ftab(f, ch, c->oh[k]) / projected_pair(f, pt, l, k);
+	double pp = projected_pair(f, pt, l, k);
+	int node = c->fnode[k];
+	double frac = c->ffrac[k];
+#pragma GCC unroll 3
+	for (int ch = 0; ch < C; ch++)
+		m[ch] = d * ftab_at(f, C == 3 ? ch : 3, node, frac) / pp;
 }
 
-/* Over the used samples with channel c's model m_c of table t (a mono
- * point: the mean F): without c_s, the sums mm[c] += m_c^2 and sy[c] +=
- * (rho_c - rho_d,c) m_c; with it, mm[0] += the squared residuals
- * rho_c - rho_d,c - c_s,c m_c. */
-static void
-specular_pass(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
-	int C, const float *t, const double *rho_d, const float *cs, double *mm, double *sy)
+/* What a pass over the used samples sums, with m_c channel c's model of
+ * the table (a mono point: the mean F) and r_c = rho_c - rho_d,c:
+ *   SUMS_FIT       mm[c] = sum m_c^2, sy[c] = sum r_c m_c (c_s, least squares)
+ *   SUMS_DIFFUSE   mm[c] too, n[c] the samples, sm[c] = sum m_c,
+ *                  sr[c] = sum rho_c, srm[c] = sum rho_c m_c (refit_diffuse)
+ *   SUMS_RESIDUAL  e2 = sum over channels of (r_c - c_s,c m_c)^2
+ * FIT and DIFFUSE of one table are one pass: the model is the costly part. */
+enum { SUMS_FIT = 1, SUMS_DIFFUSE = 2, SUMS_RESIDUAL = 4 };
+
+struct modelsums {
+	double mm[3], sy[3], n[3], sm[3], sr[3], srm[3], e2;
+};
+
+/* the pass for a constant C and what, so that the sums stay in registers
+ * (through pointers, each sample's additions went to memory and back) */
+static inline __attribute__((always_inline)) void
+model_sums_of(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
+	const int C, const float *t, const double *rho_d, const float *cs, const int what,
+	struct modelsums *out)
 {
+	double mm[3] = { 0 }, sy[3] = { 0 }, n[3] = { 0 }, sm[3] = { 0 }, sr[3] = { 0 },
+	       srm[3] = { 0 }, e2 = 0;
 	FOR_USED_SAMPLES(f, pt, l, lc, y, k)
 	{
 		const float *rho = s[l].rho + (size_t)C * lc->pix[k];
+		double mc[3];
+		model(f, pt, l, k, t, C, mc);
+#pragma GCC unroll 3
 		for (int c = 0; c < C; c++) {
-			double m = model(f, pt, l, k, t, C == 3 ? c : 3);
+			double m = mc[c];
 			double r = rho[c] - rho_d[c];
-			if (cs) {
+			if (what & SUMS_RESIDUAL) {
 				double e = r - cs[C == 3 ? c : 0] * m;
-				mm[0] += e * e;
-			} else {
-				sy[c] += r * m;
+				e2 += e * e;
+			}
+			if (what & (SUMS_FIT | SUMS_DIFFUSE))
 				mm[c] += m * m;
+			if (what & SUMS_FIT)
+				sy[c] += r * m;
+			if (what & SUMS_DIFFUSE) {
+				n[c]++;
+				sm[c] += m;
+				sr[c] += rho[c];
+				srm[c] += rho[c] * m;
 			}
 		}
 	}
+	for (int c = 0; c < 3; c++) {
+		out->mm[c] = mm[c];
+		out->sy[c] = sy[c];
+		out->n[c] = n[c];
+		out->sm[c] = sm[c];
+		out->sr[c] = sr[c];
+		out->srm[c] = srm[c];
+	}
+	out->e2 = e2;
+}
+
+/* the sums of what (one of the three, or FIT | DIFFUSE) over the used
+ * samples, table t, c_s cs (RESIDUAL only) */
+static void
+model_sums(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
+	int C, const float *t, const double *rho_d, const float *cs, int what, struct modelsums *out)
+{
+#define MODEL_SUMS(C_, W_) model_sums_of(f, pt, s, C_, t, rho_d, cs, W_, out)
+	if (C == 3)
+		what == SUMS_FIT  ? MODEL_SUMS(3, SUMS_FIT)
+		: what == SUMS_RESIDUAL ? MODEL_SUMS(3, SUMS_RESIDUAL)
+					: MODEL_SUMS(3, SUMS_FIT | SUMS_DIFFUSE);
+	else
+		what == SUMS_FIT  ? MODEL_SUMS(1, SUMS_FIT)
+		: what == SUMS_RESIDUAL ? MODEL_SUMS(1, SUMS_RESIDUAL)
+					: MODEL_SUMS(1, SUMS_FIT | SUMS_DIFFUSE);
+#undef MODEL_SUMS
 }
 
 /*
@@ -826,27 +1007,15 @@ specular_pass(const struct mb_ndffit *f, const struct point *pt, const struct mb
  * lobe's tails as diffuse (gold GGX 0.2: rho_d 0.03 of nothing), which the
  * specular's subtraction then turns into negative tails.  With the NDF and
  * F fixed each channel is rho_c = a + b m_c, least squares in (a, b), a >= 0.
- * Returns 1 when a channel's diffuse moved by more than 2% of its
- * specular level or 1e-4 (the caller refits with it), 0 when not.
+ * From the DIFFUSE sums of ms; returns 1 when a channel's diffuse moved by
+ * more than 2% of its specular level or 1e-4 (the caller refits with it),
+ * 0 when not.
  */
 static int
-refit_diffuse(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s,
-	int C, double *rho_d, const struct mb_brdf *b)
+refit_diffuse(const struct modelsums *ms, int C, double *rho_d)
 {
-	double n[3] = { 0 }, sm[3] = { 0 }, smm[3] = { 0 }, sr[3] = { 0 }, srm[3] = { 0 };
+	const double *n = ms->n, *sm = ms->sm, *smm = ms->mm, *sr = ms->sr, *srm = ms->srm;
 	int moved = 0;
-	FOR_USED_SAMPLES(f, pt, l, lc, y, k)
-	{
-		const float *rho = s[l].rho + (size_t)C * lc->pix[k];
-		for (int c = 0; c < C; c++) {
-			double m = model(f, pt, l, k, b->ndf.lev[0], C == 3 ? c : 3);
-			n[c]++;
-			sm[c] += m;
-			smm[c] += m * m;
-			sr[c] += rho[c];
-			srm[c] += rho[c] * m;
-		}
-	}
 	for (int c = 0; c < C; c++) {
 		double det = n[c] * smm[c] - sm[c] * sm[c], a, bb;
 		if (!(det > 0))
@@ -888,22 +1057,30 @@ specular_values(struct mb_ndffit *f, const struct point *pt, const struct mb_ndf
 	}
 }
 
-/* c_s per channel: least squares of each channel's specular samples
- * against the unit-c_s model of the shared NDF; -1 if there is no model */
+/* c_s per channel from ms's FIT sums: least squares of each channel's
+ * specular samples against the unit-c_s model of the shared NDF; -1 if
+ * there is no model */
+static int
+cs_from_sums(const struct modelsums *ms, int C, struct mb_brdf *b)
+{
+	for (int c = 0; c < 3; c++) {
+		int q = C == 3 ? c : 0;
+		if (!(ms->mm[q] > 0))
+			return -1;
+		double v = ms->sy[q] / ms->mm[q];
+		b->c_s[c] = (float)(v > 0 ? v : 0);
+	}
+	return 0;
+}
+
+/* c_s per channel (cs_from_sums) for b's table */
 static int
 fit_cs(const struct mb_ndffit *f, const struct point *pt, const struct mb_ndffit_slice *s, int C,
 	const double *rho_d, struct mb_brdf *b)
 {
-	double smm[3] = { 0, 0, 0 }, sym[3] = { 0, 0, 0 };
-	specular_pass(f, pt, s, C, b->ndf.lev[0], rho_d, NULL, smm, sym);
-	for (int c = 0; c < 3; c++) {
-		int q = C == 3 ? c : 0;
-		if (!(smm[q] > 0))
-			return -1;
-		double v = sym[q] / smm[q];
-		b->c_s[c] = (float)(v > 0 ? v : 0);
-	}
-	return 0;
+	struct modelsums ms;
+	model_sums(f, pt, s, C, b->ndf.lev[0], rho_d, NULL, SUMS_FIT, &ms);
+	return cs_from_sums(&ms, C, b);
 }
 
 const char *
@@ -924,16 +1101,19 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 			return "more LED directions than the device has";
 
 	/* eq. 19: rho_d per channel, the mean over LEDs of the minimum */
-	for (int c = 0; c < C; c++) {
-		int used = 0;
+	{
+		int used[3] = { 0, 0, 0 };
 		for (int l = 0; l < n; l++) {
-			double m = box_min(f, &s[l], C, c, f->sat, f->satc);
-			if (m != HUGE_VAL) {
-				rho_d[c] += m;
-				used++;
-			}
+			double m[3];
+			box_min(f, &s[l], C, f->sat, f->satc, m);
+			for (int c = 0; c < C; c++)
+				if (m[c] != HUGE_VAL) {
+					rho_d[c] += m[c];
+					used[c]++;
+				}
 		}
-		rho_d[c] = used && rho_d[c] > 0 ? rho_d[c] / used : 0;
+		for (int c = 0; c < C; c++)
+			rho_d[c] = used[c] && rho_d[c] > 0 ? rho_d[c] / used[c] : 0;
 	}
 
 	/* eq. 20: the specular samples, summed over channels (one shared NDF) */
@@ -942,8 +1122,10 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 	double rd = 0;
 	for (int c = 0; c < C; c++)
 		rd += rho_d[c];
-	for (size_t c = 0; c < R2; c++)
+	for (size_t c = 0; c < R2; c++) {
 		f->ohcell[c] = 2;
+		f->den[c] = 0;
+	}
 	for (int l = 0; l < n; l++) {
 		const struct ledcache *lc = pt.led[l];
 		float *y = f->ys[l];
@@ -967,6 +1149,7 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 			y[k] = (float)(v - rd);
 			for (int q = 0; q < 4; q++) {
 				int c = lc->idx[4 * k + q];
+				f->den[c] += lc->w[4 * k + q];
 				if (lc->w[4 * k + q] > 0 && lc->oh[k] < f->ohcell[c])
 					f->ohcell[c] = lc->oh[k];
 			}
@@ -1067,10 +1250,11 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 
 	/* c_s per channel, then the residual of the whole model, per channel,
 	 * relative to the data */
-	double r2 = 0;
-	if (fit_cs(f, &pt, s, C, rho_d, b))
+	struct modelsums ms;
+	model_sums(f, &pt, s, C, b->ndf.lev[0], rho_d, NULL, SUMS_FIT | SUMS_DIFFUSE, &ms);
+	if (cs_from_sums(&ms, C, b))
 		return "no specular mass";
-	if (refit_diffuse(f, &pt, s, C, rho_d, b)) {
+	if (refit_diffuse(&ms, C, rho_d)) {
 		specular_values(f, &pt, s, C, rho_d);
 		if (!round_(f, &pt, b, 0) || fit_cs(f, &pt, s, C, rho_d, b))
 			return "no specular mass";
@@ -1097,8 +1281,8 @@ mb_ndffit_point(struct mb_ndffit *f, int n, const struct mb_ndffit_slice *s, int
 			info->albedo_scale = fmin(info->albedo_scale, k);
 		}
 	}
-	specular_pass(f, &pt, s, C, b->ndf.lev[0], rho_d, b->c_s, &r2, NULL);
-	info->residual = r2 / total2;
+	model_sums(f, &pt, s, C, b->ndf.lev[0], rho_d, b->c_s, SUMS_RESIDUAL, &ms);
+	info->residual = ms.e2 / total2;
 	long ncov = 0;
 	for (size_t c = 0; c < R2; c++) {
 		/* 0, or 1 + the largest angle between o and h measured in
