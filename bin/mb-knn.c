@@ -197,10 +197,6 @@ struct gram_scratch {
 	double *dm, *c;
 };
 
-/* The outliers removed, then with -g each record's nbr_gram: the Gram
- * matrix of its neighbours less its key and its key (mb_lle_gram) in the
- * slots' order, the key last, upper triangle by columns (element (i, j), i
- * <= j, at j (j + 1) / 2 + i), 0 where a slot is empty (mbnbr(5)). */
 struct gram_job {
 	struct run *u;
 	struct block *b;
@@ -215,17 +211,21 @@ gram_scratch_new(void *ctx)
 	size_t k = (size_t)u->k, n1 = k + 1;
 	struct gram_scratch *g;
 	struct mb_arena a = mb_arena_new(mb_arena_size(1, sizeof *g) +
-		mb_arena_size(k, sizeof *g->cand) + mb_arena_size(k, sizeof *g->slot) +
+		mb_arena_size(k, sizeof *g->cand) + mb_arena_size(n1, sizeof *g->slot) +
 		mb_arena_size(mb_lle_gram_scratch(u->dim, u->k), sizeof *g->dm) +
 		mb_arena_size(n1 * n1, sizeof *g->c));
 	g = mb_arena_take(&a, 1, sizeof *g);
 	g->cand = mb_arena_take(&a, k, sizeof *g->cand);
-	g->slot = mb_arena_take(&a, k, sizeof *g->slot);
+	g->slot = mb_arena_take(&a, n1, sizeof *g->slot); /* the key's too */
 	g->dm = mb_arena_take(&a, mb_lle_gram_scratch(u->dim, u->k), sizeof *g->dm);
 	g->c = mb_arena_take(&a, n1 * n1, sizeof *g->c);
 	return g;
 }
 
+/* The outliers removed, then with -g each record's nbr_gram: the Gram
+ * matrix of its neighbours less its key and its key (mb_lle_gram) in the
+ * slots' order, the key last, upper triangle by columns (element (i, j), i
+ * <= j, at j (j + 1) / 2 + i), 0 where a slot is empty (mbnbr(5)). */
 static void
 finish_records(void *ctx, int task, void *scratch)
 {
