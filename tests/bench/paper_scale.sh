@@ -51,8 +51,11 @@
 #                   the checks (64, doubled until its recall by distance
 #                   reaches ours, at most 65536) and the recall they give
 #   knn_search_us, flann_search_us
-#                   CPU microseconds per key of either search on TSAMPLE
-#                   keys (after the sample's), its one-key run subtracted
+#                   CPU microseconds per key of either search, its one-key
+#                   run subtracted: ours on 10 x TSAMPLE keys (at most the
+#                   second half of the map), FLANN's on
+#                   TSAMPLE (ours on as few took less time than the noise
+#                   of the subtraction: 10 to 46 us a key in two runs)
 #   knn_build_s, flann_build_s
 #                   CPU seconds of that one-key run (table read, build)
 #   knn_speedup_vs_flann_equal_recall
@@ -85,13 +88,15 @@ rss() { awk '$1 == "maxrss" { print $2 }' "$1"; }
 t-proj lights 32 200 1 >lights.mbs
 mb-svd lights.mbs >svd.mbs 2>/dev/null
 t-proj reps 64 30 1 >reps.mbs
-# search_us OPTS...: "US BUILD": CPU microseconds per key of mb-knn OPTS on
-# the TSAMPLE keys of tsample.mbs less its run on one key, and that one-key
-# run's CPU seconds (the table's read, the build, KNN_MEAN_DIST)
+# search_us KEYS N OPTS...: "US BUILD": CPU microseconds per key of mb-knn
+# OPTS on the N keys of KEYS less its run on one key, and that one-key run's
+# CPU seconds (the table's read, the build, KNN_MEAN_DIST)
 search_us() {
+	keys=$1 n=$2
+	shift 2
 	maxrss mb-knn -k 10 -o 0 "$@" match.mbs <one.mbs 2>rss.one >/dev/null || exit 1
-	maxrss mb-knn -k 10 -o 0 "$@" match.mbs <tsample.mbs 2>rss.all >/dev/null || exit 1
-	awk -v a="$(cpu rss.all)" -v b="$(cpu rss.one)" -v n="$TSAMPLE" \
+	maxrss mb-knn -k 10 -o 0 "$@" match.mbs <"$keys" 2>rss.all >/dev/null || exit 1
+	awk -v a="$(cpu rss.all)" -v b="$(cpu rss.one)" -v n="$n" \
 		'BEGIN { printf "%.1f %.1f\n", (a - b) / n * 1e6, b }'
 }
 # flann P RECALL: FLANN's forest (-F) on the same table and keys, its
@@ -107,7 +112,8 @@ flann() {
 		[ $c -ge 65536 ] && break
 		c=$((c * 2))
 	done
-	ours=$(search_us) && theirs=$(search_us -F -c $c) || exit 1
+	ours=$(search_us tsample10.mbs "$n10") &&
+		theirs=$(search_us tsample.mbs "$TSAMPLE" -F -c $c) || exit 1
 	rm -f flann.mbs rss.one rss.all
 	printf '%s_knn_recall_dist %s\n%s_flann_checks %s\n%s_flann_recall_dist %s\n' "$1" "$2" "$1" $c "$1" "$fr"
 	printf '%s_knn_search_us %s\n%s_flann_search_us %s\n' "$1" "${ours% *}" "$1" "${theirs% *}"
@@ -130,6 +136,9 @@ run() {
 	mid=$((W * W / 2))
 	mb-cat -r "$mid:$((mid + SAMPLE))" ukeys.mbs >sample.mbs
 	mb-cat -r "$mid:$((mid + TSAMPLE))" ukeys.mbs >tsample.mbs
+	n10=$((10 * TSAMPLE))
+	[ $n10 -le $((W * W - mid)) ] || n10=$((W * W - mid))
+	mb-cat -r "$mid:$((mid + n10))" ukeys.mbs >tsample10.mbs
 	mb-cat -r "$mid:$((mid + 1))" ukeys.mbs >one.mbs
 	t2=$(now)
 	rm -f st.knn st.lle st.maps
@@ -154,7 +163,8 @@ run() {
 	recall=$(awk '$1 == "recall" { print $2 }' recall.txt)
 	rdist=$(awk '$1 == "recall_dist" { print $2 }' recall.txt)
 	flann "$p" "$rdist"
-	rm -f match.mbs refs.mbs sample.mbs tsample.mbs one.mbs approx.mbs exact.mbs recall.txt
+	rm -f match.mbs refs.mbs sample.mbs tsample.mbs tsample10.mbs one.mbs approx.mbs exact.mbs \
+		recall.txt
 	awk -v p="$p" -v t0="$t0" -v t1="$t1" -v t2="$t2" -v t3="$t3" -v recall="$recall" \
 		-v knn="$(cpu rss.knn)" -v lle="$(cpu rss.lle)" -v maps="$(cpu rss.maps)" \
 		-v projcpu="$(cpu rss.proj)" -v rproj="$(rss rss.proj)" -v rknn="$(rss rss.knn)" \
