@@ -72,7 +72,12 @@
 # 124.2, lle 67.1, maps 9.8 CPU s; after them, with 3k candidates and
 # mb-knn -g | mb-lle -g, knn 100.8, lle 9.2, maps 7.6, proj 21.4 CPU s,
 # recall 0.9635 (by distance 0.9556), pipeline RSS summed 2441 MiB (4399
-# before), FLANN at equal recall 1024 checks, 6.9x slower per key.
+# before), FLANN at equal recall 1024 checks, 6.9x slower per key (20000
+# keys each, too few for ours: see knn_search_us).  Then near quiet (only
+# fuzzers at the lowest priority beside it): total 102.5 s (proj 15.5,
+# pipeline 87.0), knn 93.7, lle 8.7, maps 8.6 CPU s; FLANN's 1024 checks
+# fell just short of our recall by distance (0.9556), 2048 gave 0.9708 at
+# 594 us a key against our 15.7 (37.8x; at 1024 checks about half that).
 #
 # The paper-scale run needs about 15 GB of scratch disk under tests/out
 # (ukeys 9.6 GB, match.mbs 2.1 GB, svbrdf.mbs 2.3 GB).  Environment:
