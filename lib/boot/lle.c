@@ -303,14 +303,6 @@ diff_row(double *row, const float *c, const float *key, size_t d)
 		row[i] = (double)c[i] - (double)key[i];
 }
 
-/* The first n + 1 rows of g (row-major, n columns) and x such that
- * ||g w - x|| = ||G w - key|| for every w, G the dim x n candidates (see the
- * top of the file): with D the candidates less the key and R the Cholesky
- * factor of the Gram matrix of [D key], G w - key = [D key] [w; 1^T w - 1], so
- * g = R [I; 1^T] and x = R's last column.  Differences first keep the
- * products small where neighbours are close.  dm (gram_rows_size doubles)
- * and c ((n+1)^2) are scratch; *rho gets the candidates' mean squared norm
- * and dist[p] the key's distance to candidate p. */
 size_t
 mb_lle_gram_scratch(int dim, int n)
 {
@@ -345,7 +337,15 @@ mb_lle_gram(int dim, int n, const float *key, const float *const *cand, double *
 	gram(dm, nr, st, n1, c);
 }
 
-/* given: the Gram matrix of mb_lle_gram, or NULL to make it here */
+/* The first n + 1 rows of g (row-major, n columns) and x such that
+ * ||g w - x|| = ||G w - key|| for every w, G the dim x n candidates (see the
+ * top of the file): with D the candidates less the key and R the Cholesky
+ * factor of the Gram matrix of [D key], G w - key = [D key] [w; 1^T w - 1], so
+ * g = R [I; 1^T] and x = R's last column.  Differences first keep the
+ * products small where neighbours are close.  dm (gram_rows_size doubles)
+ * and c ((n+1)^2) are scratch; *rho gets the candidates' mean squared norm
+ * and dist[p] the key's distance to candidate p.
+ * given: the Gram matrix of mb_lle_gram, or NULL to make it here. */
 static void
 reduce_rows(int dim, int n, const float *key, const float *const *cand, const double *given,
 	double *g, double *x, double *dm, double *c, double *rho, double *dist)

@@ -2,6 +2,7 @@
  * isa.c - which of the kernels' clones (mb-core.h, MB_CLONES) this
  * processor runs, for the figures of `make bench`.
  */
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -21,11 +22,21 @@ mb_isa(void)
 	return "default";
 }
 
-int
-mb_isa_wide(void)
+static int wide;
+static pthread_once_t wide_once = PTHREAD_ONCE_INIT;
+
+static void
+decide_wide(void)
 {
 	/* MB_KERNELS=narrow: the narrow twins on any processor (mb(7)), so
 	 * that a test can hold the two to the same floats */
 	const char *k = getenv("MB_KERNELS");
-	return strcmp(mb_isa(), "x86-64-v4") == 0 && !(k && strcmp(k, "narrow") == 0);
+	wide = strcmp(mb_isa(), "x86-64-v4") == 0 && !(k && strcmp(k, "narrow") == 0);
+}
+
+int
+mb_isa_wide(void)
+{
+	pthread_once(&wide_once, decide_wide); /* asked once a texel */
+	return wide;
 }
