@@ -201,14 +201,15 @@ area_nodes_wide(const struct group *gr, int ngr, const double *list, float *area
 }
 #endif
 
-/* the kernel for this processor: the eight lanes where it has AVX-512
- * (as mb_isa says), the halves elsewhere */
+/* the kernel for this processor: the eight lanes where the wide kernels
+ * run (mb_isa_wide, as mb-knn's and mb-lle's), the halves elsewhere; the
+ * same floats either way (MB_CLONES: nothing fused) */
 static void
 area_nodes(const struct group *gr, int ngr, const double *list, float *area)
 {
 	pthread_once(&node_once, node_dirs);
 #ifdef AREA_WIDE
-	if (__builtin_cpu_supports("avx512f")) {
+	if (mb_isa_wide()) {
 		area_nodes_wide(gr, ngr, list, area);
 		return;
 	}
